@@ -1,0 +1,9 @@
+//! `vbi`: probabilistic analysis of a vehicle crossing a bridge.
+//!
+//! The models under `model/` are compiled at build time by [`vbi_macros::model!`] into modules of
+//! closed-form derivative kernels; [`vbi_core`] holds the engine and the numerics.
+
+pub mod models {
+    //! The generated kernels of the project's model files.
+    vbi_macros::model!("model/smooth_road.vbi");
+}

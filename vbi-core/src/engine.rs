@@ -1,0 +1,255 @@
+//! [`Engine`]: a model file taken through the whole pipeline at run time. It implements
+//! [`Kernels`] by interpreting the lowered DAG, which is what the generated kernels are tested
+//! against, and it is what `vbi derive` prints from.
+
+use std::collections::HashMap;
+
+use crate::expr::build::{self, Derived, ModelIr};
+use crate::expr::diff::Differ;
+use crate::expr::graph::{Node, NodeId, SymId, SymKind};
+use crate::expr::interp::{Env, Interp};
+use crate::expr::lower::{self, LowerError, Lowered};
+use crate::kernels::{IntegralPlan, Kernels, OscPlan, ParamMeta, Plan, TermPlan};
+use crate::model::ast::Diagnostics;
+
+/// Why a model file could not be compiled.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    #[error("{0}")]
+    Model(#[from] Diagnostics),
+    #[error("{file}: {source}")]
+    Lower {
+        file: String,
+        #[source]
+        source: LowerError,
+    },
+}
+
+/// A compiled model: its DAG, derivatives, lowered form and plan.
+#[derive(Clone, Debug)]
+pub struct Engine {
+    pub ir: ModelIr,
+    pub derived: Derived,
+    pub lowered: Lowered,
+    pub plan: Plan,
+    /// The per-mode integrand (every integral replaced by its body, all on one variable `tau`)
+    /// and its gradient and Hessian (lower triangle): `[value, grad..., hess...]`.
+    pub integrand: Vec<NodeId>,
+    pub tau: SymId,
+}
+
+impl Engine {
+    /// Parses, checks, builds, differentiates and lowers a model file's text.
+    pub fn from_source(src: &str, file: &str) -> Result<Self, EngineError> {
+        let model = crate::model::parse_model(src, file)?;
+        let mut ir = build::build(&model)?;
+        let derived = ir.derive();
+        let lowered = lower::lower(&mut ir, &derived).map_err(|source| EngineError::Lower {
+            file: file.to_string(),
+            source,
+        })?;
+        let (integrand, tau) = integrand(&mut ir, &lowered);
+        let plan = plan_of(&ir, &lowered);
+        Ok(Engine {
+            ir,
+            derived,
+            lowered,
+            plan,
+            integrand,
+            tau,
+        })
+    }
+
+    /// Reads and compiles a model file.
+    pub fn from_file(path: &std::path::Path) -> Result<Self, EngineError> {
+        let file = path.display().to_string();
+        let src = std::fs::read_to_string(path).map_err(|e| {
+            EngineError::Model(Diagnostics(vec![crate::model::ast::Diagnostic {
+                file: file.clone(),
+                span: Default::default(),
+                message: format!("cannot read the model file: {e}"),
+            }]))
+        })?;
+        Self::from_source(&src, &file)
+    }
+
+    /// Names and nodes of every derived output: `W`, `dW/dp`, `d2W/dp dq` (lower triangle).
+    pub fn outputs(&self) -> Vec<(String, NodeId)> {
+        let w = &self.ir.response_name;
+        let names: Vec<&str> = self.ir.params.iter().map(|p| p.name.as_str()).collect();
+        let mut out = vec![(w.clone(), self.derived.value)];
+        for (i, &n) in self.derived.grad.iter().enumerate() {
+            out.push((format!("d{w}/d{}", names[i]), n));
+        }
+        let mut k = 0;
+        for a in 0..names.len() {
+            for b in 0..=a {
+                out.push((
+                    format!("d2{w}/d{}d{}", names[a], names[b]),
+                    self.derived.hess[k],
+                ));
+                k += 1;
+            }
+        }
+        out
+    }
+
+    fn interp<'e>(&'e self, env: Env<'e, f64>) -> Interp<'e, 'e, f64> {
+        Interp::new(&self.ir.graph, env)
+    }
+}
+
+fn env<'a>(p: &'a [f64], x: f64, t: f64, j: f64, ints: &'a [f64]) -> Env<'a, f64> {
+    Env {
+        params: p,
+        x,
+        t,
+        j,
+        modes: 0,
+        ints,
+    }
+}
+
+impl Kernels for Engine {
+    fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, c: &mut [f64]) {
+        let mut it = self.interp(env(p, x, f64::NAN, j, &[]));
+        for (k, &n) in self.lowered.coefs[..self.lowered.n_coefs[order]]
+            .iter()
+            .enumerate()
+        {
+            c[k] = it.eval(n);
+        }
+    }
+
+    fn limits(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, l: &mut [f64]) {
+        let mut it = self.interp(env(p, x, t, j, &[]));
+        for (k, &n) in self.lowered.limits[..self.lowered.n_limits[order]]
+            .iter()
+            .enumerate()
+        {
+            l[k] = it.eval(n);
+        }
+    }
+
+    fn outer(
+        &self,
+        order: usize,
+        p: &[f64],
+        x: f64,
+        t: f64,
+        j: f64,
+        c: &[f64],
+        ints: &[f64],
+        out: &mut [f64],
+    ) {
+        let mut it = self.interp(env(p, x, t, j, ints));
+        for (&n, &k) in &self.lowered.hoisted {
+            if k < self.lowered.n_coefs[order] {
+                it.preset(n, c[k]);
+            }
+        }
+        for (k, &n) in self.lowered.outer[..self.lowered.n_outer[order]]
+            .iter()
+            .enumerate()
+        {
+            out[k] = it.eval(n);
+        }
+    }
+}
+
+/// The integrand of the per-mode value body and its derivatives.
+fn integrand(ir: &mut ModelIr, lw: &Lowered) -> (Vec<NodeId>, SymId) {
+    let tau = ir.graph.add_symbol("tau", SymKind::Bound);
+    let tau_n = ir.graph.sym(tau);
+    let mut d = Differ::new();
+    // the value body: outer[0] with each integral value symbol replaced by its integrand
+    let mut body = lw.outer[0];
+    for (k, i) in lw.integrals.iter().enumerate() {
+        let Node::Integral { var, body: ib, .. } = ir.graph.node(i.node).clone() else {
+            continue;
+        };
+        let f = d.subst(&mut ir.graph, ib, var, tau_n);
+        body = d.subst(&mut ir.graph, body, lw.int_syms[k], f);
+    }
+    let syms: Vec<SymId> = ir.params.iter().map(|p| p.sym).collect();
+    let mut out = vec![body];
+    let grad: Vec<NodeId> = syms
+        .iter()
+        .map(|&s| d.diff(&mut ir.graph, body, s))
+        .collect();
+    out.extend_from_slice(&grad);
+    for a in 0..syms.len() {
+        for b in 0..=a {
+            out.push(d.diff(&mut ir.graph, grad[a], syms[b]));
+        }
+    }
+    (out, tau)
+}
+
+fn plan_of(ir: &ModelIr, lw: &Lowered) -> Plan {
+    let coef_pos: HashMap<NodeId, u32> = lw
+        .coefs
+        .iter()
+        .enumerate()
+        .map(|(k, &n)| (n, k as u32))
+        .collect();
+    let lim_pos: HashMap<NodeId, u32> = lw
+        .limits
+        .iter()
+        .enumerate()
+        .map(|(k, &n)| (n, k as u32))
+        .collect();
+    let integrals = lw
+        .integrals
+        .iter()
+        .map(|i| IntegralPlan {
+            lo: lim_pos[&i.lo],
+            hi: lim_pos[&i.hi],
+            terms: i
+                .terms
+                .iter()
+                .map(|t| TermPlan {
+                    coef: coef_pos[&t.coef],
+                    t_pow: t.t_pow,
+                    tau_pow: t.tau_pow,
+                    osc: t
+                        .osc
+                        .iter()
+                        .map(|o| OscPlan {
+                            kind: o.kind,
+                            rate_t: coef_pos[&o.rate_t],
+                            rate_tau: coef_pos[&o.rate_tau],
+                            phase: coef_pos[&o.phase],
+                        })
+                        .collect::<Vec<_>>()
+                        .into(),
+                })
+                .collect::<Vec<_>>()
+                .into(),
+        })
+        .collect::<Vec<_>>();
+    Plan {
+        name: ir.name.clone().into(),
+        params: ir
+            .params
+            .iter()
+            .map(|p| ParamMeta {
+                name: p.name.clone().into(),
+                mean: p.mean,
+                sd: p.sd(),
+                dist: p.dist,
+                unit: p.unit.clone().unwrap_or_default().into(),
+                doc: p.doc.clone().unwrap_or_default().into(),
+            })
+            .collect::<Vec<_>>()
+            .into(),
+        integrals: integrals.into(),
+        n_integrals: lw.n_integrals,
+        n_coefs: lw.n_coefs,
+        n_limits: lw.n_limits,
+    }
+}

@@ -1,0 +1,350 @@
+//! From a checked model file ([`crate::model::ast::Model`]) to the expression DAG, and from there
+//! to the response's gradient and Hessian with respect to every parameter.
+
+use std::collections::HashMap;
+
+use super::diff::Differ;
+use super::graph::{Func, Graph, NodeId, SymId, SymKind};
+use crate::model::ast::{self, BinOp, Diagnostic, Diagnostics, Expr, Span};
+
+/// A parameter of the model with its metadata from the model file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamInfo {
+    pub name: String,
+    pub mean: f64,
+    pub unit: Option<String>,
+    pub spread: ast::Spread,
+    pub dist: ast::Dist,
+    pub doc: Option<String>,
+    pub sym: SymId,
+}
+
+impl ParamInfo {
+    /// The standard deviation implied by the model file's spread.
+    pub fn sd(&self) -> f64 {
+        match self.spread {
+            ast::Spread::Cov(c) => c * self.mean.abs(),
+            ast::Spread::Sd(s) => s,
+        }
+    }
+}
+
+/// A model as an expression DAG.
+#[derive(Clone, Debug)]
+pub struct ModelIr {
+    pub name: String,
+    pub file: String,
+    pub graph: Graph,
+    pub params: Vec<ParamInfo>,
+    /// Position along the span.
+    pub x: SymId,
+    /// Time.
+    pub t: SymId,
+    /// The mode index.
+    pub j: SymId,
+    pub response_name: String,
+    pub response: NodeId,
+    /// Named intermediate quantities, in file order, for printing.
+    pub lets: Vec<(String, NodeId)>,
+}
+
+/// The response and its derivatives with respect to every parameter, in parameter order.
+#[derive(Clone, Debug)]
+pub struct Derived {
+    pub value: NodeId,
+    pub grad: Vec<NodeId>,
+    /// Lower triangle, row by row: `(0,0), (1,0), (1,1), (2,0), ...`; see [`hess_index`].
+    pub hess: Vec<NodeId>,
+}
+
+/// Position of Hessian entry `(a, b)` in the lower-triangle storage.
+pub fn hess_index(a: usize, b: usize) -> usize {
+    let (r, c) = if a >= b { (a, b) } else { (b, a) };
+    r * (r + 1) / 2 + c
+}
+
+fn err(file: &str, span: Span, message: String) -> Diagnostics {
+    Diagnostics(vec![Diagnostic {
+        file: file.to_string(),
+        span,
+        message,
+    }])
+}
+
+struct Builder<'a> {
+    g: Graph,
+    file: &'a str,
+    names: HashMap<String, NodeId>,
+    index_syms: HashMap<String, SymId>,
+    bound: Vec<(String, SymId)>,
+}
+
+impl Builder<'_> {
+    fn expr(&mut self, e: &Expr) -> Result<NodeId, Diagnostics> {
+        Ok(match e {
+            Expr::Num(v, _) => self.g.constant(*v),
+            Expr::Var(id) => {
+                if let Some((_, s)) = self.bound.iter().rev().find(|(n, _)| *n == id.name) {
+                    self.g.sym(*s)
+                } else if let Some(&n) = self.names.get(&id.name) {
+                    n
+                } else {
+                    return Err(err(
+                        self.file,
+                        id.span,
+                        format!("unknown name '{}'", id.name),
+                    ));
+                }
+            }
+            Expr::Neg(a, _) => {
+                let a = self.expr(a)?;
+                self.g.neg(a)
+            }
+            Expr::Binary { op, lhs, rhs, .. } => {
+                let a = self.expr(lhs)?;
+                let b = self.expr(rhs)?;
+                match op {
+                    BinOp::Add => self.g.add2(a, b),
+                    BinOp::Sub => self.g.sub(a, b),
+                    BinOp::Mul => self.g.mul2(a, b),
+                    BinOp::Div => self.g.div(a, b),
+                    BinOp::Pow => self.g.pow(a, b),
+                }
+            }
+            Expr::Call { func, args, span } => self.call(&func.name, args, *span)?,
+        })
+    }
+
+    fn bound_name<'e>(&self, e: &'e Expr) -> Result<&'e ast::Ident, Diagnostics> {
+        match e {
+            Expr::Var(id) => Ok(id),
+            other => Err(err(
+                self.file,
+                other.span(),
+                "expected a variable name here".to_string(),
+            )),
+        }
+    }
+
+    fn call(&mut self, name: &str, args: &[Expr], span: Span) -> Result<NodeId, Diagnostics> {
+        let arity = |n: usize| -> Result<(), Diagnostics> {
+            if args.len() == n {
+                Ok(())
+            } else {
+                Err(err(
+                    self.file,
+                    span,
+                    format!("'{name}' takes {n} arguments, found {}", args.len()),
+                ))
+            }
+        };
+        match name {
+            "sin" | "cos" | "exp" | "ln" | "sqrt" => {
+                arity(1)?;
+                let a = self.expr(&args[0])?;
+                Ok(match name {
+                    "sin" => self.g.func(Func::Sin, a),
+                    "cos" => self.g.func(Func::Cos, a),
+                    "exp" => self.g.func(Func::Exp, a),
+                    "ln" => self.g.func(Func::Ln, a),
+                    _ => self.g.sqrt(a),
+                })
+            }
+            "min" | "max" => {
+                arity(2)?;
+                let a = self.expr(&args[0])?;
+                let b = self.expr(&args[1])?;
+                Ok(if name == "min" {
+                    self.g.min(a, b)
+                } else {
+                    self.g.max(a, b)
+                })
+            }
+            "sum" => {
+                arity(2)?;
+                let id = self.bound_name(&args[0])?;
+                let Some(&s) = self.index_syms.get(&id.name) else {
+                    return Err(err(
+                        self.file,
+                        id.span,
+                        format!("'{}' is not declared with 'index'", id.name),
+                    ));
+                };
+                let body = self.expr(&args[1])?;
+                Ok(self.g.sum(s, body))
+            }
+            "integral" => {
+                arity(4)?;
+                let id = self.bound_name(&args[0])?.clone();
+                let lo = self.expr(&args[1])?;
+                let hi = self.expr(&args[2])?;
+                let s = self.g.add_symbol(id.name.clone(), SymKind::Bound);
+                self.bound.push((id.name, s));
+                let body = self.expr(&args[3]);
+                self.bound.pop();
+                Ok(self.g.integral(s, lo, hi, body?))
+            }
+            other => Err(err(
+                self.file,
+                span,
+                format!("'{other}' is not supported by the symbolic engine yet"),
+            )),
+        }
+    }
+}
+
+/// Builds the DAG of a checked model. The model must declare inputs `x` and `t` and one index.
+pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
+    let file = model.file.as_str();
+    let mut b = Builder {
+        g: Graph::new(),
+        file,
+        names: HashMap::new(),
+        index_syms: HashMap::new(),
+        bound: Vec::new(),
+    };
+    let pi = b.g.add_symbol("pi", SymKind::Const(std::f64::consts::PI));
+    let pi = b.g.sym(pi);
+    b.names.insert("pi".into(), pi);
+    let mut params = Vec::new();
+    for (i, p) in model.params.iter().enumerate() {
+        let s = b.g.add_symbol(p.name.name.clone(), SymKind::Param(i));
+        let n = b.g.sym(s);
+        b.names.insert(p.name.name.clone(), n);
+        params.push(ParamInfo {
+            name: p.name.name.clone(),
+            mean: p.mean,
+            unit: p.unit.clone(),
+            spread: p.spread,
+            dist: p.dist,
+            doc: p.doc.clone(),
+            sym: s,
+        });
+    }
+    for c in &model.consts {
+        let s = b.g.add_symbol(c.name.name.clone(), SymKind::Const(c.value));
+        let n = b.g.sym(s);
+        b.names.insert(c.name.name.clone(), n);
+    }
+    let mut input = |name: &str| -> Result<SymId, Diagnostics> {
+        match model.inputs.iter().find(|d| d.name.name == name) {
+            Some(d) => {
+                let s = b.g.add_symbol(d.name.name.clone(), SymKind::Input);
+                let n = b.g.sym(s);
+                b.names.insert(d.name.name.clone(), n);
+                Ok(s)
+            }
+            None => Err(err(
+                file,
+                Span {
+                    line: 1,
+                    col: 1,
+                    len: 1,
+                },
+                format!("the model must declare 'input {name}'"),
+            )),
+        }
+    };
+    let x = input("x")?;
+    let t = input("t")?;
+    if let Some(extra) = model
+        .inputs
+        .iter()
+        .find(|d| d.name.name != "x" && d.name.name != "t")
+    {
+        return Err(err(
+            file,
+            extra.span,
+            format!(
+                "input '{}': only the inputs 'x' (position) and 't' (time) are supported",
+                extra.name.name
+            ),
+        ));
+    }
+    let j = match model.indices.as_slice() {
+        [one] => {
+            let s = b.g.add_symbol(one.name.name.clone(), SymKind::Index);
+            let n = b.g.sym(s);
+            b.names.insert(one.name.name.clone(), n);
+            b.index_syms.insert(one.name.name.clone(), s);
+            s
+        }
+        [] => {
+            return Err(err(
+                file,
+                Span {
+                    line: 1,
+                    col: 1,
+                    len: 1,
+                },
+                "the model must declare one 'index' (the mode number)".into(),
+            ))
+        }
+        [_, second, ..] => {
+            return Err(err(
+                file,
+                second.span,
+                "only one 'index' (the mode number) is supported".into(),
+            ))
+        }
+    };
+    let mut lets = Vec::new();
+    for l in &model.lets {
+        let n = b.expr(&l.value)?;
+        b.names.insert(l.name.name.clone(), n);
+        lets.push((l.name.name.clone(), n));
+    }
+    let Some(resp) = model.responses.first() else {
+        return Err(err(
+            file,
+            Span {
+                line: 1,
+                col: 1,
+                len: 1,
+            },
+            "the model has no 'response'".into(),
+        ));
+    };
+    let response = b.expr(&resp.value)?;
+    Ok(ModelIr {
+        name: model
+            .name
+            .as_ref()
+            .map(|n| n.name.clone())
+            .unwrap_or_else(|| "model".into()),
+        file: model.file.clone(),
+        graph: b.g,
+        params,
+        x,
+        t,
+        j,
+        response_name: resp.name.name.clone(),
+        response,
+        lets,
+    })
+}
+
+impl ModelIr {
+    /// The response's gradient and Hessian with respect to every parameter.
+    pub fn derive(&mut self) -> Derived {
+        let mut d = Differ::new();
+        let g = &mut self.graph;
+        let syms: Vec<SymId> = self.params.iter().map(|p| p.sym).collect();
+        let grad: Vec<NodeId> = syms.iter().map(|&s| d.diff(g, self.response, s)).collect();
+        let mut hess = Vec::with_capacity(syms.len() * (syms.len() + 1) / 2);
+        for a in 0..syms.len() {
+            for b in 0..=a {
+                hess.push(d.diff(g, grad[a], syms[b]));
+            }
+        }
+        Derived {
+            value: self.response,
+            grad,
+            hess,
+        }
+    }
+
+    pub fn param_index(&self, name: &str) -> Option<usize> {
+        self.params.iter().position(|p| p.name == name)
+    }
+}

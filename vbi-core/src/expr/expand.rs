@@ -1,0 +1,270 @@
+//! The expansion of `model!("path")`: a module with the parameter struct and metadata, the
+//! integrand kernels, and an implementation of [`crate::kernels::Kernels`].
+
+use std::collections::HashMap;
+
+use proc_macro2::{Literal, TokenStream};
+use quote::{format_ident, quote};
+
+use super::codegen::{emit, Scope};
+use super::graph::NodeId;
+use crate::engine::Engine;
+use crate::kernels::{OscKind, Plan};
+
+fn lets(bindings: &[(String, TokenStream)]) -> TokenStream {
+    let ls = bindings.iter().map(|(name, e)| {
+        let id = format_ident!("{}", name);
+        quote!(let #id = #e;)
+    });
+    quote!(#(#ls)*)
+}
+
+/// A function body evaluating `roots` into `out[0..]`.
+fn body_into(
+    e: &Engine,
+    roots: &[NodeId],
+    preset: &HashMap<NodeId, TokenStream>,
+    tau: bool,
+) -> Result<TokenStream, String> {
+    let scope = Scope {
+        preset,
+        tau: tau.then_some("tau"),
+    };
+    let (bindings, outs) = emit(&e.ir.graph, roots, &scope)?;
+    let ls = lets(&bindings);
+    let assigns = outs.iter().enumerate().map(|(k, o)| {
+        let k = Literal::usize_unsuffixed(k);
+        quote!(out[#k] = #o;)
+    });
+    Ok(quote!(#ls #(#assigns)*))
+}
+
+fn plan_tokens(plan: &Plan) -> TokenStream {
+    let params = plan.params.iter().map(|p| {
+        let (name, mean, sd, unit, doc) = (
+            p.name.as_ref(),
+            Literal::f64_unsuffixed(p.mean.abs()),
+            Literal::f64_unsuffixed(p.sd),
+            p.unit.as_ref(),
+            p.doc.as_ref(),
+        );
+        let mean = if p.mean < 0.0 {
+            quote!(-#mean)
+        } else {
+            quote!(#mean)
+        };
+        let dist = match p.dist {
+            crate::model::ast::Dist::Normal => quote!(::vbi_core::kernels::Dist::Normal),
+            crate::model::ast::Dist::LogNormal => quote!(::vbi_core::kernels::Dist::LogNormal),
+        };
+        quote!(::vbi_core::kernels::ParamMeta {
+            name: ::std::borrow::Cow::Borrowed(#name),
+            mean: #mean,
+            sd: #sd,
+            dist: #dist,
+            unit: ::std::borrow::Cow::Borrowed(#unit),
+            doc: ::std::borrow::Cow::Borrowed(#doc),
+        })
+    });
+    let integrals = plan.integrals.iter().map(|i| {
+        let terms = i.terms.iter().map(|t| {
+            let osc = t.osc.iter().map(|o| {
+                let kind = match o.kind {
+                    OscKind::Exp => quote!(::vbi_core::kernels::OscKind::Exp),
+                    OscKind::Cos => quote!(::vbi_core::kernels::OscKind::Cos),
+                    OscKind::Sin => quote!(::vbi_core::kernels::OscKind::Sin),
+                };
+                let (a, b, c) = (o.rate_t, o.rate_tau, o.phase);
+                quote!(::vbi_core::kernels::OscPlan { kind: #kind, rate_t: #a, rate_tau: #b, phase: #c })
+            });
+            let (coef, tp, taup) = (t.coef, t.t_pow, t.tau_pow);
+            quote!(::vbi_core::kernels::TermPlan {
+                coef: #coef, t_pow: #tp, tau_pow: #taup,
+                osc: ::std::borrow::Cow::Borrowed(&[#(#osc),*]),
+            })
+        });
+        let (lo, hi) = (i.lo, i.hi);
+        quote!(::vbi_core::kernels::IntegralPlan {
+            lo: #lo, hi: #hi,
+            terms: ::std::borrow::Cow::Borrowed(&[#(#terms),*]),
+        })
+    });
+    let name = plan.name.as_ref();
+    let arr = |a: [usize; 3]| {
+        let [x, y, z] = a.map(Literal::usize_unsuffixed);
+        quote!([#x, #y, #z])
+    };
+    let (ni, nc, nl) = (arr(plan.n_integrals), arr(plan.n_coefs), arr(plan.n_limits));
+    quote!(::vbi_core::kernels::Plan {
+        name: ::std::borrow::Cow::Borrowed(#name),
+        params: ::std::borrow::Cow::Borrowed(&[#(#params),*]),
+        integrals: ::std::borrow::Cow::Borrowed(&[#(#integrals),*]),
+        n_integrals: #ni,
+        n_coefs: #nc,
+        n_limits: #nl,
+    })
+}
+
+/// The items of the generated module (without the `mod` wrapper).
+pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, String> {
+    let lw = &e.lowered;
+    let np = e.plan.n_params();
+    let nh = np * (np + 1) / 2;
+    let empty = HashMap::new();
+    // integrand kernels
+    let integ0 = body_into(e, &e.integrand[..1], &empty, true)?;
+    let integ1 = body_into(e, &e.integrand[1..1 + np], &empty, true)?;
+    let integ2 = body_into(e, &e.integrand[1 + np..], &empty, true)?;
+    // per-order slot functions
+    let mut coef_fns = Vec::new();
+    let mut limit_fns = Vec::new();
+    let mut outer_fns = Vec::new();
+    for order in 0..3 {
+        let c = body_into(e, &lw.coefs[..lw.n_coefs[order]], &empty, false)?;
+        let l = body_into(e, &lw.limits[..lw.n_limits[order]], &empty, false)?;
+        let preset: HashMap<NodeId, TokenStream> = lw
+            .hoisted
+            .iter()
+            .filter(|(_, &k)| k < lw.n_coefs[order])
+            .map(|(&n, &k)| {
+                let k = Literal::usize_unsuffixed(k);
+                (n, quote!(c[#k]))
+            })
+            .collect();
+        let o = body_into(e, &lw.outer[..lw.n_outer[order]], &preset, false)?;
+        let (cf, lf, of) = (
+            format_ident!("coefficients_{}", order),
+            format_ident!("limits_{}", order),
+            format_ident!("outer_{}", order),
+        );
+        coef_fns.push(quote! {
+            #[allow(unused_variables)]
+            pub fn #cf(p: &[f64], x: f64, j: f64, out: &mut [f64]) { #c }
+        });
+        limit_fns.push(quote! {
+            #[allow(unused_variables)]
+            pub fn #lf(p: &[f64], x: f64, t: f64, j: f64, out: &mut [f64]) { #l }
+        });
+        outer_fns.push(quote! {
+            #[allow(unused_variables)]
+            pub fn #of(p: &[f64], x: f64, t: f64, j: f64, c: &[f64], ints: &[f64], out: &mut [f64]) { #o }
+        });
+    }
+    let plan = plan_tokens(&e.plan);
+    let fields: Vec<_> = e
+        .plan
+        .params
+        .iter()
+        .map(|p| format_ident!("{}", p.name.as_ref()))
+        .collect();
+    let field_docs: Vec<String> = e
+        .plan
+        .params
+        .iter()
+        .map(|p| format!("{} [{}], mean {}", p.doc, p.unit, p.mean))
+        .collect();
+    let idx: Vec<_> = (0..np).map(Literal::usize_unsuffixed).collect();
+    let means: Vec<_> = e
+        .plan
+        .params
+        .iter()
+        .map(|p| Literal::f64_unsuffixed(p.mean.abs()))
+        .collect();
+    let mean_signs: Vec<_> = e
+        .plan
+        .params
+        .iter()
+        .zip(&means)
+        .map(|(p, m)| {
+            if p.mean < 0.0 {
+                quote!(-#m)
+            } else {
+                quote!(#m)
+            }
+        })
+        .collect();
+    let np_lit = Literal::usize_unsuffixed(np);
+    let nh_lit = Literal::usize_unsuffixed(nh);
+    let source = match source_path {
+        Some(p) => quote!(
+            /// The model file this module was generated from (a change to it rebuilds the module).
+            pub const SOURCE: &str = ::core::include_str!(#p);
+        ),
+        None => quote!(),
+    };
+    Ok(quote! {
+        #source
+        /// Number of parameters.
+        pub const N_PARAMS: usize = #np_lit;
+        /// Number of Hessian entries stored (lower triangle).
+        pub const N_HESS: usize = #nh_lit;
+        /// The lowered model's structure.
+        pub static PLAN: ::vbi_core::kernels::Plan = #plan;
+
+        /// The model's parameters, by name.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct Params { #( #[doc = #field_docs] pub #fields: f64, )* }
+
+        impl ::core::default::Default for Params {
+            /// The means stated in the model file.
+            fn default() -> Self { Params { #( #fields: #mean_signs, )* } }
+        }
+
+        impl Params {
+            /// In plan order.
+            pub fn to_array(&self) -> [f64; N_PARAMS] { [#( self.#fields ),*] }
+            /// From plan order.
+            pub fn from_array(p: &[f64; N_PARAMS]) -> Self { Params { #( #fields: p[#idx], )* } }
+        }
+
+        /// The per-mode integrand at `(x, t, tau, j)`: the response's summand with every
+        /// integral replaced by its integrand.
+        pub fn integrand(p: &[f64], x: f64, t: f64, tau: f64, j: f64) -> f64 {
+            let mut out = [0.0; 1];
+            integrand_into(p, x, t, tau, j, &mut out);
+            out[0]
+        }
+        #[allow(unused_variables)]
+        fn integrand_into(p: &[f64], x: f64, t: f64, tau: f64, j: f64, out: &mut [f64]) { #integ0 }
+        /// Gradient of [`integrand`] with respect to every parameter.
+        #[allow(unused_variables)]
+        pub fn integrand_grad(p: &[f64], x: f64, t: f64, tau: f64, j: f64, out: &mut [f64]) { #integ1 }
+        /// Hessian of [`integrand`], lower triangle row by row.
+        #[allow(unused_variables)]
+        pub fn integrand_hess(p: &[f64], x: f64, t: f64, tau: f64, j: f64, out: &mut [f64]) { #integ2 }
+
+        #(#coef_fns)*
+        #(#limit_fns)*
+        #(#outer_fns)*
+
+        /// The generated kernels, for [`::vbi_core::response`].
+        #[derive(Clone, Copy, Debug, Default)]
+        pub struct Model;
+
+        /// The generated kernels as a value.
+        pub static MODEL: Model = Model;
+
+        impl ::vbi_core::kernels::Kernels for Model {
+            fn plan(&self) -> &::vbi_core::kernels::Plan { &PLAN }
+            fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, c: &mut [f64]) {
+                match order { 0 => coefficients_0(p, x, j, c), 1 => coefficients_1(p, x, j, c), _ => coefficients_2(p, x, j, c) }
+            }
+            fn limits(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, l: &mut [f64]) {
+                match order { 0 => limits_0(p, x, t, j, l), 1 => limits_1(p, x, t, j, l), _ => limits_2(p, x, t, j, l) }
+            }
+            fn outer(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, c: &[f64], ints: &[f64], out: &mut [f64]) {
+                match order { 0 => outer_0(p, x, t, j, c, ints, out), 1 => outer_1(p, x, t, j, c, ints, out), _ => outer_2(p, x, t, j, c, ints, out) }
+            }
+        }
+    })
+}
+
+/// The whole `pub mod NAME { ... }` for a model, formatted with prettyplease (for snapshots
+/// and `vbi derive --rust`).
+pub fn pretty(e: &Engine) -> Result<String, String> {
+    let items = items(e, None)?;
+    let name = format_ident!("{}", e.plan.name.as_ref());
+    let file: syn::File =
+        syn::parse2(quote!(pub mod #name { #items })).map_err(|er| er.to_string())?;
+    Ok(prettyplease::unparse(&file))
+}

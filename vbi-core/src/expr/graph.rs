@@ -1,0 +1,706 @@
+//! The expression DAG: hash-consed nodes in canonical form.
+//!
+//! Every node is stored once. Constructors ([`Graph::add`], [`Graph::mul`], [`Graph::pow`], ...)
+//! bring their result into canonical form before interning it, so that structurally equal
+//! expressions are the same [`NodeId`]:
+//! - sums and products are flattened and their operands sorted (by node id, which is
+//!   deterministic because construction order is);
+//! - numeric constants are folded, `x + 0`, `x * 1`, `x * 0`, `x ^ 1`, `x ^ 0` disappear;
+//! - like terms are combined (`2*x + 3*x = 5*x`) and so are powers of a base (`x^2 * x^-1 = x`);
+//! - `a - b` is `a + (-1)*b` and `a / b` is `a * b^-1`;
+//! - `integral(tau, lo, hi, ...)` is linear: sums are split and factors free of `tau` pulled out.
+
+use std::collections::HashMap;
+use std::fmt;
+
+/// Index of a node in its [`Graph`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct NodeId(pub u32);
+
+/// Index of a symbol in its [`Graph`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SymId(pub u32);
+
+/// What a symbol stands for.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SymKind {
+    /// A model parameter, by its position in the parameter list.
+    Param(usize),
+    /// A named constant with a fixed value (`pi`, `g`).
+    Const(f64),
+    /// An evaluation input (`x`, `t`).
+    Input,
+    /// The mode index of a `sum`.
+    Index,
+    /// The variable of an `integral`.
+    Bound,
+    /// The value of the k-th lowered integral (see [`crate::expr::lower`]).
+    IntegralValue(usize),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Symbol {
+    pub name: String,
+    pub kind: SymKind,
+}
+
+/// Elementary functions of one argument. `sqrt` is `x^(1/2)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Func {
+    Sin,
+    Cos,
+    Exp,
+    Ln,
+}
+
+impl Func {
+    pub fn name(self) -> &'static str {
+        match self {
+            Func::Sin => "sin",
+            Func::Cos => "cos",
+            Func::Exp => "exp",
+            Func::Ln => "ln",
+        }
+    }
+}
+
+/// One node of the DAG.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub enum Node {
+    /// A numeric constant, stored by its bits (`-0.0` is normalised to `0.0`).
+    Const(u64),
+    Sym(SymId),
+    /// At least two terms, sorted, none of them a sum, at most one constant (the first).
+    Add(Box<[NodeId]>),
+    /// At least two factors, sorted, none of them a product, at most one constant (the first).
+    Mul(Box<[NodeId]>),
+    Pow(NodeId, NodeId),
+    Func(Func, NodeId),
+    /// `if a <= b { then } else { other }`; `min(a, b)` is `IfLe(a, b, a, b)`.
+    IfLe {
+        a: NodeId,
+        b: NodeId,
+        then: NodeId,
+        other: NodeId,
+    },
+    /// `sum(index, body)` over modes `1..=N`, `N` chosen at run time.
+    Sum {
+        index: SymId,
+        body: NodeId,
+    },
+    /// `integral(var, lo, hi, body)`.
+    Integral {
+        var: SymId,
+        lo: NodeId,
+        hi: NodeId,
+        body: NodeId,
+    },
+}
+
+/// A hash-consed expression DAG with its symbol table.
+#[derive(Clone, Default)]
+pub struct Graph {
+    nodes: Vec<Node>,
+    /// Sorted free symbols of each node.
+    free: Vec<Box<[SymId]>>,
+    index: HashMap<Node, NodeId>,
+    symbols: Vec<Symbol>,
+}
+
+impl fmt::Debug for Graph {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "Graph({} nodes, {} symbols)",
+            self.nodes.len(),
+            self.symbols.len()
+        )
+    }
+}
+
+fn key(c: f64) -> u64 {
+    if c == 0.0 {
+        0.0f64.to_bits()
+    } else {
+        c.to_bits()
+    }
+}
+
+impl Graph {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    pub fn node(&self, id: NodeId) -> &Node {
+        &self.nodes[id.0 as usize]
+    }
+
+    pub fn symbol(&self, s: SymId) -> &Symbol {
+        &self.symbols[s.0 as usize]
+    }
+
+    pub fn symbols(&self) -> &[Symbol] {
+        &self.symbols
+    }
+
+    /// Free symbols of a node, sorted.
+    pub fn free(&self, id: NodeId) -> &[SymId] {
+        &self.free[id.0 as usize]
+    }
+
+    pub fn depends_on(&self, id: NodeId, s: SymId) -> bool {
+        self.free(id).binary_search(&s).is_ok()
+    }
+
+    /// Whether the node depends on any of the given symbols.
+    pub fn depends_on_any(&self, id: NodeId, syms: &[SymId]) -> bool {
+        syms.iter().any(|&s| self.depends_on(id, s))
+    }
+
+    /// Adds a symbol. Names need not be unique (bound variables of different integrals may share
+    /// one), but each call makes a new symbol.
+    pub fn add_symbol(&mut self, name: impl Into<String>, kind: SymKind) -> SymId {
+        self.symbols.push(Symbol {
+            name: name.into(),
+            kind,
+        });
+        SymId(self.symbols.len() as u32 - 1)
+    }
+
+    /// The value of a constant node.
+    pub fn as_const(&self, id: NodeId) -> Option<f64> {
+        match self.node(id) {
+            Node::Const(b) => Some(f64::from_bits(*b)),
+            _ => None,
+        }
+    }
+
+    fn intern(&mut self, node: Node) -> NodeId {
+        if let Some(&id) = self.index.get(&node) {
+            return id;
+        }
+        let free = self.free_of(&node);
+        let id = NodeId(self.nodes.len() as u32);
+        self.nodes.push(node.clone());
+        self.free.push(free);
+        self.index.insert(node, id);
+        id
+    }
+
+    fn free_of(&self, node: &Node) -> Box<[SymId]> {
+        let mut v: Vec<SymId> = Vec::new();
+        let free = |id: NodeId| self.free(id);
+        let mut take = |id: NodeId| v.extend_from_slice(free(id));
+        match node {
+            Node::Const(_) => {}
+            Node::Sym(s) => {
+                if !matches!(self.symbol(*s).kind, SymKind::Const(_)) {
+                    v.push(*s)
+                }
+            }
+            Node::Add(xs) | Node::Mul(xs) => xs.iter().for_each(|&x| take(x)),
+            Node::Pow(a, b) => {
+                take(*a);
+                take(*b)
+            }
+            Node::Func(_, a) => take(*a),
+            Node::IfLe { a, b, then, other } => {
+                take(*a);
+                take(*b);
+                take(*then);
+                take(*other)
+            }
+            Node::Sum { index, body } => {
+                v.extend(self.free(*body).iter().filter(|s| *s != index));
+            }
+            Node::Integral { var, lo, hi, body } => {
+                v.extend(self.free(*body).iter().filter(|s| *s != var));
+                v.extend_from_slice(self.free(*lo));
+                v.extend_from_slice(self.free(*hi));
+            }
+        }
+        v.sort_unstable();
+        v.dedup();
+        v.into_boxed_slice()
+    }
+
+    // ----- leaves -----
+
+    pub fn constant(&mut self, c: f64) -> NodeId {
+        self.intern(Node::Const(key(c)))
+    }
+
+    pub fn zero(&mut self) -> NodeId {
+        self.constant(0.0)
+    }
+
+    pub fn one(&mut self) -> NodeId {
+        self.constant(1.0)
+    }
+
+    pub fn sym(&mut self, s: SymId) -> NodeId {
+        self.intern(Node::Sym(s))
+    }
+
+    // ----- sums -----
+
+    /// Splits a term into its numeric coefficient and the rest (`3*x*y` -> `(3, x*y)`).
+    fn split_coef(&mut self, id: NodeId) -> (f64, NodeId) {
+        match self.node(id) {
+            Node::Const(b) => (f64::from_bits(*b), self.one()),
+            Node::Mul(xs) => match self.as_const(xs[0]) {
+                Some(c) => {
+                    let rest: Vec<NodeId> = xs[1..].to_vec();
+                    (c, self.make_mul_sorted(rest))
+                }
+                None => (1.0, id),
+            },
+            _ => (1.0, id),
+        }
+    }
+
+    fn make_mul_sorted(&mut self, xs: Vec<NodeId>) -> NodeId {
+        match xs.len() {
+            0 => self.one(),
+            1 => xs[0],
+            _ => self.intern(Node::Mul(xs.into_boxed_slice())),
+        }
+    }
+
+    /// The canonical sum of the given terms.
+    pub fn add(&mut self, terms: &[NodeId]) -> NodeId {
+        let mut flat: Vec<NodeId> = Vec::with_capacity(terms.len());
+        for &t in terms {
+            match self.node(t) {
+                Node::Add(xs) => flat.extend_from_slice(xs),
+                _ => flat.push(t),
+            }
+        }
+        let mut constant = 0.0;
+        // Like terms: rest -> accumulated coefficient, in first-seen order.
+        let mut order: Vec<NodeId> = Vec::new();
+        let mut coefs: HashMap<NodeId, f64> = HashMap::new();
+        for t in flat {
+            let (c, rest) = self.split_coef(t);
+            if self.as_const(rest) == Some(1.0) {
+                constant += c;
+                continue;
+            }
+            match coefs.get_mut(&rest) {
+                Some(acc) => *acc += c,
+                None => {
+                    order.push(rest);
+                    coefs.insert(rest, c);
+                }
+            }
+        }
+        let mut out: Vec<NodeId> = Vec::with_capacity(order.len() + 1);
+        for rest in order {
+            let c = coefs[&rest];
+            if c != 0.0 {
+                out.push(self.scale(c, rest));
+            }
+        }
+        out.sort_unstable();
+        if constant != 0.0 || out.is_empty() {
+            out.insert(0, self.constant(constant));
+        }
+        if out.len() == 1 {
+            return out[0];
+        }
+        if self.as_const(out[0]) == Some(0.0) {
+            out.remove(0);
+            if out.len() == 1 {
+                return out[0];
+            }
+        }
+        self.intern(Node::Add(out.into_boxed_slice()))
+    }
+
+    /// `c * x` for a numeric `c`.
+    pub fn scale(&mut self, c: f64, x: NodeId) -> NodeId {
+        let k = self.constant(c);
+        self.mul(&[k, x])
+    }
+
+    pub fn add2(&mut self, a: NodeId, b: NodeId) -> NodeId {
+        self.add(&[a, b])
+    }
+
+    pub fn sub(&mut self, a: NodeId, b: NodeId) -> NodeId {
+        let nb = self.neg(b);
+        self.add(&[a, nb])
+    }
+
+    pub fn neg(&mut self, a: NodeId) -> NodeId {
+        self.scale(-1.0, a)
+    }
+
+    // ----- products -----
+
+    fn split_pow(&mut self, id: NodeId) -> (NodeId, NodeId) {
+        match self.node(id) {
+            Node::Pow(b, e) => (*b, *e),
+            _ => (id, self.one()),
+        }
+    }
+
+    /// The canonical product of the given factors.
+    pub fn mul(&mut self, factors: &[NodeId]) -> NodeId {
+        let mut flat: Vec<NodeId> = Vec::with_capacity(factors.len());
+        for &f in factors {
+            match self.node(f) {
+                Node::Mul(xs) => flat.extend_from_slice(xs),
+                _ => flat.push(f),
+            }
+        }
+        let mut constant = 1.0;
+        let mut order: Vec<NodeId> = Vec::new();
+        let mut exps: HashMap<NodeId, Vec<NodeId>> = HashMap::new();
+        for f in flat {
+            if let Some(c) = self.as_const(f) {
+                constant *= c;
+                continue;
+            }
+            let (base, e) = self.split_pow(f);
+            match exps.get_mut(&base) {
+                Some(v) => v.push(e),
+                None => {
+                    order.push(base);
+                    exps.insert(base, vec![e]);
+                }
+            }
+        }
+        if constant == 0.0 {
+            return self.zero();
+        }
+        let mut out: Vec<NodeId> = Vec::with_capacity(order.len() + 1);
+        for base in order {
+            let es = exps.remove(&base).unwrap_or_default();
+            let e = if es.len() == 1 { es[0] } else { self.add(&es) };
+            let p = self.pow(base, e);
+            match self.node(p) {
+                Node::Const(b) => constant *= f64::from_bits(*b),
+                Node::Mul(xs) => {
+                    // pow may distribute an integer power over a product
+                    let xs = xs.clone();
+                    for &x in xs.iter() {
+                        match self.as_const(x) {
+                            Some(c) => constant *= c,
+                            None => out.push(x),
+                        }
+                    }
+                }
+                _ => out.push(p),
+            }
+        }
+        if constant == 0.0 {
+            return self.zero();
+        }
+        out.sort_unstable();
+        // merging may have produced repeated bases (from distributed powers): re-canonicalise
+        if out.windows(2).any(|w| w[0] == w[1]) {
+            let mut again = out;
+            if constant != 1.0 {
+                let c = self.constant(constant);
+                again.push(c);
+            }
+            return self.mul(&again);
+        }
+        if constant != 1.0 || out.is_empty() {
+            out.insert(0, self.constant(constant));
+        }
+        if out.len() == 1 {
+            return out[0];
+        }
+        self.intern(Node::Mul(out.into_boxed_slice()))
+    }
+
+    pub fn mul2(&mut self, a: NodeId, b: NodeId) -> NodeId {
+        self.mul(&[a, b])
+    }
+
+    pub fn div(&mut self, a: NodeId, b: NodeId) -> NodeId {
+        let m1 = self.constant(-1.0);
+        let rb = self.pow(b, m1);
+        self.mul(&[a, rb])
+    }
+
+    pub fn recip(&mut self, a: NodeId) -> NodeId {
+        let one = self.one();
+        self.div(one, a)
+    }
+
+    /// `base ^ exp` in canonical form. Integer powers distribute over products and multiply
+    /// through powers; non-integer powers do neither (they need positive bases to be exact).
+    pub fn pow(&mut self, base: NodeId, exp: NodeId) -> NodeId {
+        let e = self.as_const(exp);
+        if e == Some(0.0) {
+            return self.one();
+        }
+        if e == Some(1.0) {
+            return base;
+        }
+        if let (Some(b), Some(e)) = (self.as_const(base), e) {
+            let v = b.powf(e);
+            if v.is_finite() && (e.fract() == 0.0 || b > 0.0) {
+                return self.constant(v);
+            }
+        }
+        if self.as_const(base) == Some(1.0) {
+            return base;
+        }
+        let is_int = e.is_some_and(|e| e.fract() == 0.0 && e.abs() < 1e6);
+        match self.node(base).clone() {
+            Node::Pow(b, inner) if is_int => {
+                let ne = self.mul2(inner, exp);
+                return self.pow(b, ne);
+            }
+            Node::Pow(b, inner) => {
+                // (b^k)^e with integer k >= ... only safe when k*e keeps the sign: require inner an
+                // odd/even-agnostic case: (b^(1/2))^2 = b holds for b >= 0 only, so leave it.
+                if let (Some(k), Some(e)) = (self.as_const(inner), e) {
+                    // (b^k)^e = b^(k e) whenever k is not an even integer... keep it simple: only
+                    // for k with |k| < 1 (roots), where b must be non-negative for b^k to exist.
+                    if k.abs() < 1.0 {
+                        let ne = self.constant(k * e);
+                        return self.pow(b, ne);
+                    }
+                }
+            }
+            Node::Mul(xs) if is_int => {
+                let parts: Vec<NodeId> = xs.iter().map(|&x| self.pow(x, exp)).collect();
+                return self.mul(&parts);
+            }
+            Node::Func(Func::Exp, a) => {
+                let na = self.mul2(a, exp);
+                return self.func(Func::Exp, na);
+            }
+            _ => {}
+        }
+        self.intern(Node::Pow(base, exp))
+    }
+
+    pub fn powi(&mut self, base: NodeId, n: i32) -> NodeId {
+        let e = self.constant(n as f64);
+        self.pow(base, e)
+    }
+
+    pub fn sqrt(&mut self, a: NodeId) -> NodeId {
+        let h = self.constant(0.5);
+        self.pow(a, h)
+    }
+
+    // ----- functions, piecewise, binders -----
+
+    pub fn func(&mut self, f: Func, a: NodeId) -> NodeId {
+        if let Some(c) = self.as_const(a) {
+            let folded = match f {
+                Func::Sin if c == 0.0 => Some(0.0),
+                Func::Cos if c == 0.0 => Some(1.0),
+                Func::Exp if c == 0.0 => Some(1.0),
+                Func::Ln if c == 1.0 => Some(0.0),
+                _ => None,
+            };
+            if let Some(v) = folded {
+                return self.constant(v);
+            }
+        }
+        if f == Func::Ln {
+            if let Node::Func(Func::Exp, inner) = *self.node(a) {
+                return inner;
+            }
+        }
+        self.intern(Node::Func(f, a))
+    }
+
+    /// `if a <= b { then } else { other }`.
+    pub fn if_le(&mut self, a: NodeId, b: NodeId, then: NodeId, other: NodeId) -> NodeId {
+        if then == other {
+            return then;
+        }
+        if let (Some(x), Some(y)) = (self.as_const(a), self.as_const(b)) {
+            return if x <= y { then } else { other };
+        }
+        self.intern(Node::IfLe { a, b, then, other })
+    }
+
+    pub fn min(&mut self, a: NodeId, b: NodeId) -> NodeId {
+        self.if_le(a, b, a, b)
+    }
+
+    pub fn max(&mut self, a: NodeId, b: NodeId) -> NodeId {
+        self.if_le(a, b, b, a)
+    }
+
+    /// `sum(index, body)`.
+    pub fn sum(&mut self, index: SymId, body: NodeId) -> NodeId {
+        if self.as_const(body) == Some(0.0) {
+            return body;
+        }
+        self.intern(Node::Sum { index, body })
+    }
+
+    /// `integral(var, lo, hi, body)`, split over sums, with factors free of `var` pulled out.
+    pub fn integral(&mut self, var: SymId, lo: NodeId, hi: NodeId, body: NodeId) -> NodeId {
+        if lo == hi {
+            return self.zero();
+        }
+        if !self.depends_on(body, var) {
+            let len = self.sub(hi, lo);
+            return self.mul2(body, len);
+        }
+        match self.node(body).clone() {
+            Node::Add(xs) => {
+                let parts: Vec<NodeId> =
+                    xs.iter().map(|&x| self.integral(var, lo, hi, x)).collect();
+                self.add(&parts)
+            }
+            Node::Mul(xs) => {
+                let (outside, inside): (Vec<NodeId>, Vec<NodeId>) =
+                    xs.iter().partition(|&&x| !self.depends_on(x, var));
+                if outside.is_empty() {
+                    return self.intern(Node::Integral { var, lo, hi, body });
+                }
+                let inner = self.mul(&inside);
+                let int = self.integral(var, lo, hi, inner);
+                let mut all = outside;
+                all.push(int);
+                self.mul(&all)
+            }
+            _ => self.intern(Node::Integral { var, lo, hi, body }),
+        }
+    }
+
+    /// Every node reachable from `roots`, children before parents, in a deterministic order
+    /// (depth-first, operands in stored order). Binder bodies are included.
+    pub fn topo(&self, roots: &[NodeId]) -> Vec<NodeId> {
+        let mut seen = vec![false; self.nodes.len()];
+        let mut out = Vec::new();
+        let mut stack: Vec<(NodeId, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
+        while let Some((id, expanded)) = stack.pop() {
+            if seen[id.0 as usize] {
+                continue;
+            }
+            if expanded {
+                seen[id.0 as usize] = true;
+                out.push(id);
+                continue;
+            }
+            stack.push((id, true));
+            let kids = self.children(id);
+            for &k in kids.iter().rev() {
+                if !seen[k.0 as usize] {
+                    stack.push((k, false));
+                }
+            }
+        }
+        out
+    }
+
+    /// The operands of a node, in stored order.
+    pub fn children(&self, id: NodeId) -> Vec<NodeId> {
+        match self.node(id) {
+            Node::Const(_) | Node::Sym(_) => vec![],
+            Node::Add(xs) | Node::Mul(xs) => xs.to_vec(),
+            Node::Pow(a, b) => vec![*a, *b],
+            Node::Func(_, a) => vec![*a],
+            Node::IfLe { a, b, then, other } => vec![*a, *b, *then, *other],
+            Node::Sum { body, .. } => vec![*body],
+            Node::Integral { lo, hi, body, .. } => vec![*lo, *hi, *body],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setup() -> (Graph, NodeId, NodeId) {
+        let mut g = Graph::new();
+        let x = g.add_symbol("x", SymKind::Input);
+        let y = g.add_symbol("y", SymKind::Input);
+        let (x, y) = (g.sym(x), g.sym(y));
+        (g, x, y)
+    }
+
+    #[test]
+    fn equal_expressions_are_one_node() {
+        let (mut g, x, y) = setup();
+        let a = g.mul2(x, y);
+        let b = g.mul2(y, x);
+        assert_eq!(a, b);
+        let s1 = g.add(&[x, y, a]);
+        let s2 = g.add(&[a, y, x]);
+        assert_eq!(s1, s2);
+    }
+
+    #[test]
+    fn neutral_elements_vanish() {
+        let (mut g, x, _) = setup();
+        let zero = g.zero();
+        let one = g.one();
+        assert_eq!(g.add2(x, zero), x);
+        assert_eq!(g.mul2(x, one), x);
+        assert_eq!(g.mul2(x, zero), zero);
+        assert_eq!(g.pow(x, one), x);
+        assert_eq!(g.pow(x, zero), one);
+    }
+
+    #[test]
+    fn like_terms_and_powers_combine() {
+        let (mut g, x, y) = setup();
+        let two_x = g.scale(2.0, x);
+        let three_x = g.scale(3.0, x);
+        let five_x = g.scale(5.0, x);
+        assert_eq!(g.add2(two_x, three_x), five_x);
+        let d = g.sub(x, x);
+        assert_eq!(g.as_const(d), Some(0.0));
+        let x2 = g.powi(x, 2);
+        let q = g.div(x2, x);
+        assert_eq!(q, x);
+        let xy = g.mul2(x, y);
+        let r = g.div(xy, xy);
+        assert_eq!(g.as_const(r), Some(1.0));
+        let xy2 = g.powi(xy, 2);
+        let y2 = g.powi(y, 2);
+        let prod = g.mul(&[x2, y2]);
+        assert_eq!(xy2, prod);
+    }
+
+    #[test]
+    fn constants_fold() {
+        let mut g = Graph::new();
+        let a = g.constant(2.0);
+        let b = g.constant(3.0);
+        let s = g.add2(a, b);
+        let p = g.mul2(a, b);
+        let e = g.pow(a, b);
+        assert_eq!(g.as_const(s), Some(5.0));
+        assert_eq!(g.as_const(p), Some(6.0));
+        assert_eq!(g.as_const(e), Some(8.0));
+    }
+
+    #[test]
+    fn integral_is_linear() {
+        let (mut g, x, _) = setup();
+        let tau = g.add_symbol("tau", SymKind::Bound);
+        let tn = g.sym(tau);
+        let zero = g.zero();
+        let body = g.mul(&[x, tn]);
+        let int = g.integral(tau, zero, x, body);
+        match g.node(int) {
+            Node::Mul(xs) => assert!(xs.contains(&x)),
+            other => panic!("expected x * integral, got {other:?}"),
+        }
+        assert!(!g.depends_on(int, tau));
+    }
+}

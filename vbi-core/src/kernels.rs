@@ -1,0 +1,108 @@
+//! The interface between a lowered model and the numerics: a static [`Plan`] (what the
+//! integrals look like, where their coefficients live) and the [`Kernels`] that evaluate the
+//! slots. The `model!` macro implements [`Kernels`] with generated Rust; [`crate::Engine`]
+//! implements it by interpreting the same lowered DAG.
+
+use std::borrow::Cow;
+
+pub use crate::expr::lower::OscKind;
+pub use crate::model::ast::Dist;
+
+/// A parameter's metadata, as stated in the model file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamMeta {
+    pub name: Cow<'static, str>,
+    pub mean: f64,
+    /// Standard deviation implied by the model file (COV times |mean|, or the given SD).
+    pub sd: f64,
+    pub dist: Dist,
+    pub unit: Cow<'static, str>,
+    pub doc: Cow<'static, str>,
+}
+
+/// `kind(c[rate_t] * t + c[rate_tau] * tau + c[phase])`, indices into the coefficient slots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct OscPlan {
+    pub kind: OscKind,
+    pub rate_t: u32,
+    pub rate_tau: u32,
+    pub phase: u32,
+}
+
+/// `c[coef] * t^t_pow * tau^tau_pow * prod(osc)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TermPlan {
+    pub coef: u32,
+    pub t_pow: u32,
+    pub tau_pow: u32,
+    pub osc: Cow<'static, [OscPlan]>,
+}
+
+/// `integral(tau, l[lo], l[hi], sum(terms))`, indices into the limit slots.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IntegralPlan {
+    pub lo: u32,
+    pub hi: u32,
+    pub terms: Cow<'static, [TermPlan]>,
+}
+
+/// The static structure of a lowered model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    pub name: Cow<'static, str>,
+    pub params: Cow<'static, [ParamMeta]>,
+    pub integrals: Cow<'static, [IntegralPlan]>,
+    /// Per derivative order 0, 1, 2: the prefix of integrals, coefficient and limit slots it uses.
+    pub n_integrals: [usize; 3],
+    pub n_coefs: [usize; 3],
+    pub n_limits: [usize; 3],
+}
+
+impl Plan {
+    pub fn n_params(&self) -> usize {
+        self.params.len()
+    }
+
+    /// Outputs of an order: 1, `1 + n`, or `1 + n + n(n+1)/2`.
+    pub fn n_outputs(&self, order: usize) -> usize {
+        let n = self.n_params();
+        match order {
+            0 => 1,
+            1 => 1 + n,
+            _ => 1 + n + n * (n + 1) / 2,
+        }
+    }
+
+    pub fn param_index(&self, name: &str) -> Option<usize> {
+        self.params.iter().position(|p| p.name == name)
+    }
+
+    pub fn means(&self) -> Vec<f64> {
+        self.params.iter().map(|p| p.mean).collect()
+    }
+}
+
+/// The per-mode kernels of a lowered model. `order` is 0 (value), 1 (value and gradient) or 2
+/// (value, gradient and Hessian); `p` holds every parameter in plan order and `j` is the mode
+/// number as `f64`.
+pub trait Kernels: Sync {
+    fn plan(&self) -> &Plan;
+    /// Fills the first `plan().n_coefs[order]` coefficient slots.
+    fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, c: &mut [f64]);
+    /// Fills the first `plan().n_limits[order]` limit slots.
+    fn limits(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, l: &mut [f64]);
+    /// Writes this mode's contribution to `[value, grad..., hess (lower triangle)...]`, the
+    /// first `plan().n_outputs(order)` entries of `out`, given the integral values.
+    #[allow(clippy::too_many_arguments)]
+    fn outer(
+        &self,
+        order: usize,
+        p: &[f64],
+        x: f64,
+        t: f64,
+        j: f64,
+        c: &[f64],
+        ints: &[f64],
+        out: &mut [f64],
+    );
+}

@@ -1,0 +1,810 @@
+//! Checks a parsed [`Model`] for mistakes the grammar cannot catch: names defined twice, unknown
+//! or misplaced names, unused definitions, bad parameter values and wrong function calls.
+//!
+//! Every problem is collected; the checks never stop at the first one.
+
+use std::collections::{BTreeSet, HashMap};
+
+use super::ast::{Diagnostic, Dist, Expr, Ident, Model, Span, Spread};
+use super::parse::Broken;
+use super::suggest::closest;
+
+/// The builtin constant, always defined.
+const PI: &str = "pi";
+
+/// Every builtin function with its number of arguments. `r` and `rdot` are the road roughness
+/// profile and its time derivative, supplied as data at run time.
+const FUNCTIONS: [(&str, usize); 11] = [
+    ("sin", 1),
+    ("cos", 1),
+    ("exp", 1),
+    ("ln", 1),
+    ("sqrt", 1),
+    ("min", 2),
+    ("max", 2),
+    ("sum", 2),
+    ("integral", 4),
+    ("r", 1),
+    ("rdot", 1),
+];
+
+/// How many unknown names get a "did you mean" suggestion.
+const MAX_SUGGESTIONS: usize = 100;
+
+/// The functions listed when an unknown one is called.
+const KNOWN_FUNCTIONS: &str = "sin, cos, exp, ln, sqrt, min, max, sum, integral";
+
+/// Checks a model that parsed without errors. Returns every problem found, in file order.
+#[must_use]
+pub fn check(model: &Model) -> Vec<Diagnostic> {
+    check_parsed(model, &Broken::default())
+}
+
+/// Checks a model that may have lost statements to syntax errors: uses of the names those
+/// statements defined are not reported, and if a `let` or `response` may have been lost, neither
+/// are unused definitions nor a missing response.
+#[must_use]
+pub fn check_parsed(model: &Model, broken: &Broken) -> Vec<Diagnostic> {
+    let mut checker = Checker {
+        file: &model.file,
+        broken,
+        diagnostics: Vec::new(),
+        globals: HashMap::new(),
+        order: Vec::new(),
+        let_uses: Vec::new(),
+        let_free: Vec::new(),
+        suggestions_left: MAX_SUGGESTIONS,
+    };
+    checker.collect_definitions(model);
+    checker.check_values(model);
+    checker.check_lets(model);
+    let used = checker.check_responses(model);
+    if !model.responses.is_empty() && !broken.uncertain_usage {
+        checker.check_unused(used);
+    }
+    let mut diagnostics = checker.diagnostics;
+    diagnostics.sort_by_key(|d| (d.span.line, d.span.col));
+    diagnostics
+}
+
+/// What kind of statement defined a name.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    Param,
+    Const,
+    Input,
+    Index,
+    /// With its position in [`Model::lets`].
+    Let(usize),
+    Response,
+}
+
+impl Kind {
+    fn describe(self) -> &'static str {
+        match self {
+            Kind::Param => "a parameter",
+            Kind::Const => "a constant",
+            Kind::Input => "an input",
+            Kind::Index => "an index",
+            Kind::Let(_) => "a let",
+            Kind::Response => "the response",
+        }
+    }
+}
+
+/// The first definition of a name.
+#[derive(Clone, Copy)]
+struct Def<'m> {
+    kind: Kind,
+    ident: &'m Ident,
+}
+
+/// What binds a variable inside an expression.
+#[derive(Clone, Copy, PartialEq)]
+enum Binder {
+    Sum,
+    Integral,
+}
+
+impl Binder {
+    fn name(self) -> &'static str {
+        match self {
+            Binder::Sum => "sum",
+            Binder::Integral => "integral",
+        }
+    }
+}
+
+/// Where an expression is being checked.
+#[derive(Default)]
+struct Scope<'m> {
+    /// Line of the statement whose expression this is; lets must be defined above it.
+    line: u32,
+    /// The name the statement defines.
+    own: &'m str,
+    /// In the response, indices may only be used inside a sum over them.
+    is_response: bool,
+    /// Variables bound by enclosing `sum`s and `integral`s, innermost last.
+    bound: Vec<(&'m str, Binder)>,
+    /// Integration variables whose limits are being checked (they may not use them).
+    in_limits_of: Vec<&'m str>,
+}
+
+impl Scope<'_> {
+    fn binder_of(&self, name: &str) -> Option<Binder> {
+        self.bound
+            .iter()
+            .rev()
+            .find(|(n, _)| *n == name)
+            .map(|(_, b)| *b)
+    }
+}
+
+/// What an expression uses.
+#[derive(Default)]
+struct Usage<'m> {
+    /// Defined names used directly (not through a let).
+    names: BTreeSet<&'m str>,
+    /// Indices used, directly or through lets, outside a sum over them.
+    free_indices: BTreeSet<&'m str>,
+}
+
+struct Checker<'m> {
+    file: &'m str,
+    broken: &'m Broken,
+    diagnostics: Vec<Diagnostic>,
+    globals: HashMap<&'m str, Def<'m>>,
+    /// Defined names in file order (first definitions only), for messages and suggestions.
+    order: Vec<&'m str>,
+    /// Per let (by position in [`Model::lets`]): the names it uses directly.
+    let_uses: Vec<BTreeSet<&'m str>>,
+    /// Per let: the indices it uses outside a sum over them.
+    let_free: Vec<BTreeSet<&'m str>>,
+    /// How many more unknown names may get a suggestion.
+    suggestions_left: usize,
+}
+
+impl<'m> Checker<'m> {
+    fn error(&mut self, span: Span, message: impl Into<String>) {
+        self.diagnostics.push(Diagnostic {
+            file: self.file.to_string(),
+            span,
+            message: message.into(),
+        });
+    }
+
+    /// Records every definition, reporting names defined twice or shadowing `pi`.
+    fn collect_definitions(&mut self, model: &'m Model) {
+        let mut defs: Vec<Def<'m>> = Vec::new();
+        let mut add = |kind, ident| defs.push(Def { kind, ident });
+        model.params.iter().for_each(|p| add(Kind::Param, &p.name));
+        model.consts.iter().for_each(|c| add(Kind::Const, &c.name));
+        model.inputs.iter().for_each(|d| add(Kind::Input, &d.name));
+        model.indices.iter().for_each(|d| add(Kind::Index, &d.name));
+        model
+            .lets
+            .iter()
+            .enumerate()
+            .for_each(|(i, l)| add(Kind::Let(i), &l.name));
+        model
+            .responses
+            .iter()
+            .for_each(|r| add(Kind::Response, &r.name));
+        defs.sort_by_key(|d| (d.ident.span.line, d.ident.span.col));
+        for def in defs {
+            let name = def.ident.name.as_str();
+            if name == PI {
+                self.error(
+                    def.ident.span,
+                    "'pi' is a builtin constant and cannot be redefined",
+                );
+            } else if let Some(first) = self.globals.get(name) {
+                let line = first.ident.span.line;
+                self.error(
+                    def.ident.span,
+                    format!("'{name}' is defined twice (first at line {line})"),
+                );
+            } else {
+                self.globals.insert(name, def);
+                self.order.push(name);
+            }
+        }
+    }
+
+    /// Parameter means and spreads, and constant values.
+    fn check_values(&mut self, model: &Model) {
+        for p in &model.params {
+            let name = &p.name.name;
+            let span = p.name.span;
+            if !p.mean.is_finite() {
+                self.error(
+                    span,
+                    format!(
+                        "parameter '{name}' has a mean that is not a finite number: {}",
+                        p.mean
+                    ),
+                );
+            } else if p.dist == Dist::LogNormal && p.mean <= 0.0 {
+                self.error(
+                    span,
+                    format!(
+                        "parameter '{name}' is lognormal, so its mean must be positive, found {}",
+                        p.mean
+                    ),
+                );
+            }
+            let (option, value) = match p.spread {
+                Spread::Cov(v) => ("cov", v),
+                Spread::Sd(v) => ("sd", v),
+            };
+            if !value.is_finite() {
+                self.error(
+                    span,
+                    format!("parameter '{name}' has a spread that is not a finite number: {option} {value}"),
+                );
+            } else if value < 0.0 {
+                self.error(
+                    span,
+                    format!("parameter '{name}' has a negative spread: {option} {value}"),
+                );
+            }
+        }
+        for c in &model.consts {
+            if !c.value.is_finite() {
+                let message = format!(
+                    "constant '{}' has a value that is not a finite number: {}",
+                    c.name.name, c.value
+                );
+                self.error(c.name.span, message);
+            }
+        }
+    }
+
+    fn check_lets(&mut self, model: &'m Model) {
+        for l in &model.lets {
+            let mut scope = Scope {
+                line: l.span.line,
+                own: &l.name.name,
+                is_response: false,
+                ..Scope::default()
+            };
+            let mut usage = Usage::default();
+            self.expr(&l.value, &mut scope, &mut usage);
+            self.let_uses.push(usage.names);
+            self.let_free.push(usage.free_indices);
+        }
+    }
+
+    /// Checks the number of responses and their expressions; returns the names they use.
+    fn check_responses(&mut self, model: &'m Model) -> BTreeSet<&'m str> {
+        match model.responses.first() {
+            None if !self.broken.uncertain_usage => {
+                self.error(
+                    Span {
+                        line: 1,
+                        col: 1,
+                        len: 1,
+                    },
+                    "the model has no 'response'",
+                );
+            }
+            None => {}
+            Some(first) => {
+                for extra in &model.responses[1..] {
+                    let line = first.span.line;
+                    self.error(
+                        extra.span,
+                        format!("the model has more than one 'response' (first at line {line})"),
+                    );
+                }
+            }
+        }
+        let mut used = BTreeSet::new();
+        for r in &model.responses {
+            let mut scope = Scope {
+                line: r.span.line,
+                own: &r.name.name,
+                is_response: true,
+                ..Scope::default()
+            };
+            let mut usage = Usage::default();
+            self.expr(&r.value, &mut scope, &mut usage);
+            used.extend(usage.names);
+        }
+        used
+    }
+
+    /// Reports every definition that the responses do not use, directly or through lets.
+    fn check_unused(&mut self, mut used: BTreeSet<&'m str>) {
+        let mut pending: Vec<&str> = used.iter().copied().collect();
+        while let Some(name) = pending.pop() {
+            if let Some(Def {
+                kind: Kind::Let(i), ..
+            }) = self.globals.get(name)
+            {
+                for &n in &self.let_uses[*i] {
+                    if used.insert(n) {
+                        pending.push(n);
+                    }
+                }
+            }
+        }
+        for i in 0..self.order.len() {
+            let def = self.globals[self.order[i]];
+            if def.kind != Kind::Response && !used.contains(def.ident.name.as_str()) {
+                self.error(
+                    def.ident.span,
+                    format!("'{}' is defined but never used", def.ident.name),
+                );
+            }
+        }
+    }
+
+    fn expr(&mut self, e: &'m Expr, scope: &mut Scope<'m>, usage: &mut Usage<'m>) {
+        match e {
+            Expr::Num(v, span) => {
+                if !v.is_finite() {
+                    self.error(*span, "this number is too large");
+                }
+            }
+            Expr::Var(id) => self.var(id, scope, usage),
+            Expr::Neg(x, _) => self.expr(x, scope, usage),
+            Expr::Binary { lhs, rhs, .. } => {
+                self.expr(lhs, scope, usage);
+                self.expr(rhs, scope, usage);
+            }
+            Expr::Call { func, args, .. } => self.call(func, args, scope, usage),
+        }
+    }
+
+    /// The name closest to the unknown `name` among the bound variables, `pi`, and the defined
+    /// names whose kind passes `wanted`. Only the first [`MAX_SUGGESTIONS`] unknown names get a
+    /// suggestion, so that pathological files stay fast.
+    fn guess(
+        &mut self,
+        name: &str,
+        scope: &Scope<'m>,
+        wanted: impl Fn(Kind) -> bool,
+    ) -> Option<&'m str> {
+        if self.suggestions_left == 0 {
+            return None;
+        }
+        self.suggestions_left -= 1;
+        let bound = scope.bound.iter().rev().map(|(n, _)| *n);
+        let defined = self
+            .order
+            .iter()
+            .copied()
+            .filter(|n| wanted(self.globals[n].kind));
+        let builtin = wanted(Kind::Const).then_some(PI);
+        closest(name, bound.chain(defined).chain(builtin))
+    }
+
+    fn exprs(&mut self, es: &'m [Expr], scope: &mut Scope<'m>, usage: &mut Usage<'m>) {
+        for e in es {
+            self.expr(e, scope, usage);
+        }
+    }
+
+    fn var(&mut self, id: &'m Ident, scope: &mut Scope<'m>, usage: &mut Usage<'m>) {
+        let name = id.name.as_str();
+        if scope.binder_of(name).is_some() || name == PI {
+            return;
+        }
+        if scope.in_limits_of.contains(&name) {
+            self.error(
+                id.span,
+                format!("the limits of 'integral' cannot use its integration variable '{name}'"),
+            );
+            return;
+        }
+        let Some(def) = self.globals.get(name).copied() else {
+            if !self.broken.names.contains(name) {
+                let guess = self.guess(name, scope, |kind| kind != Kind::Response);
+                let hint = guess
+                    .map(|g| format!(" (did you mean '{g}'?)"))
+                    .unwrap_or_default();
+                self.error(id.span, format!("unknown name '{name}'{hint}"));
+                // Count the likely intended name as used, so the typo is reported only once.
+                if let Some(g) = guess.filter(|g| self.globals.contains_key(g)) {
+                    usage.names.insert(g);
+                }
+            }
+            return;
+        };
+        match def.kind {
+            Kind::Response => {
+                self.error(
+                    id.span,
+                    format!("'{name}' is the response and cannot be used in an expression"),
+                );
+            }
+            Kind::Param | Kind::Const | Kind::Input => {
+                usage.names.insert(name);
+            }
+            Kind::Index => {
+                usage.names.insert(name);
+                if scope.is_response {
+                    self.error(
+                        id.span,
+                        format!("index '{name}' is used outside sum({name}, ...)"),
+                    );
+                } else {
+                    usage.free_indices.insert(name);
+                }
+            }
+            Kind::Let(i) => {
+                usage.names.insert(name);
+                let def_line = def.ident.span.line;
+                if def_line >= scope.line {
+                    let message = if name == scope.own {
+                        format!("'{name}' is used in its own definition")
+                    } else {
+                        format!("'{name}' is used before its definition at line {def_line}")
+                    };
+                    self.error(id.span, message);
+                    return;
+                }
+                let free: Vec<&'m str> = self
+                    .let_free
+                    .get(i)
+                    .into_iter()
+                    .flatten()
+                    .copied()
+                    .filter(|j| scope.binder_of(j) != Some(Binder::Sum))
+                    .collect();
+                match free.first() {
+                    Some(j) if scope.is_response => self.error(
+                        id.span,
+                        format!(
+                            "'{name}' depends on index '{j}' and is used outside sum({j}, ...)"
+                        ),
+                    ),
+                    _ => usage.free_indices.extend(free),
+                }
+            }
+        }
+    }
+
+    fn call(
+        &mut self,
+        func: &'m Ident,
+        args: &'m [Expr],
+        scope: &mut Scope<'m>,
+        usage: &mut Usage<'m>,
+    ) {
+        let name = func.name.as_str();
+        let Some(&(_, arity)) = FUNCTIONS.iter().find(|(f, _)| *f == name) else {
+            self.error(
+                func.span,
+                format!("unknown function '{name}'; known functions: {KNOWN_FUNCTIONS}"),
+            );
+            self.exprs(args, scope, usage);
+            return;
+        };
+        if args.len() != arity {
+            let plural = if arity == 1 { "" } else { "s" };
+            let message = format!(
+                "'{name}' takes {arity} argument{plural}, found {}",
+                args.len()
+            );
+            self.error(func.span, message);
+        }
+        match (name, args) {
+            ("sum", [binder, body @ ..]) => {
+                let bound = self.sum_binder(binder, scope, usage);
+                self.bound_body(bound, Binder::Sum, body, scope, usage);
+            }
+            ("integral", [binder, rest @ ..]) => {
+                let bound = self.integral_binder(binder, scope);
+                let (limits, body) = rest.split_at(rest.len().min(2));
+                if let Some(var) = bound {
+                    scope.in_limits_of.push(var);
+                }
+                self.exprs(limits, scope, usage);
+                if bound.is_some() {
+                    scope.in_limits_of.pop();
+                }
+                self.bound_body(bound, Binder::Integral, body, scope, usage);
+            }
+            _ => self.exprs(args, scope, usage),
+        }
+    }
+
+    /// Checks `body` with `bound` (if any) bound by `binder`.
+    fn bound_body(
+        &mut self,
+        bound: Option<&'m str>,
+        binder: Binder,
+        body: &'m [Expr],
+        scope: &mut Scope<'m>,
+        usage: &mut Usage<'m>,
+    ) {
+        if let Some(var) = bound {
+            scope.bound.push((var, binder));
+        }
+        self.exprs(body, scope, usage);
+        if bound.is_some() {
+            scope.bound.pop();
+        }
+    }
+
+    /// Checks the first argument of `sum`, which must name an index; returns the name to bind.
+    fn sum_binder(
+        &mut self,
+        binder: &'m Expr,
+        scope: &Scope<'m>,
+        usage: &mut Usage<'m>,
+    ) -> Option<&'m str> {
+        let Expr::Var(id) = binder else {
+            self.error(
+                binder.span(),
+                "the first argument of 'sum' must be an index name, found an expression",
+            );
+            return None;
+        };
+        let name = id.name.as_str();
+        if let Some(b) = scope.binder_of(name) {
+            self.error(
+                id.span,
+                format!("'{name}' is already bound by an enclosing {}", b.name()),
+            );
+            return Some(name);
+        }
+        match self.globals.get(name).map(|d| d.kind) {
+            Some(Kind::Index) => {
+                usage.names.insert(name);
+            }
+            Some(kind) => self.error(
+                id.span,
+                format!(
+                    "'sum' needs an index as its first argument, but '{name}' is {}",
+                    kind.describe()
+                ),
+            ),
+            None if self.broken.names.contains(name) => {}
+            None => {
+                let hint = self
+                    .guess(name, &Scope::default(), |kind| kind == Kind::Index)
+                    .map(|g| format!(" (did you mean '{g}'?)"))
+                    .unwrap_or_default();
+                self.error(
+                    id.span,
+                    format!("unknown index '{name}' in sum({name}, ...){hint}"),
+                );
+            }
+        }
+        Some(name)
+    }
+
+    /// Checks the first argument of `integral`, which must be a new name; returns the name to
+    /// bind.
+    fn integral_binder(&mut self, binder: &'m Expr, scope: &Scope<'m>) -> Option<&'m str> {
+        let Expr::Var(id) = binder else {
+            let message =
+                "the first argument of 'integral' must be a variable name, found an expression";
+            self.error(binder.span(), message);
+            return None;
+        };
+        let name = id.name.as_str();
+        if let Some(b) = scope.binder_of(name) {
+            self.error(
+                id.span,
+                format!("'{name}' is already bound by an enclosing {}", b.name()),
+            );
+        } else if name == PI {
+            self.error(
+                id.span,
+                "'pi' is a builtin constant and cannot be the integration variable",
+            );
+        } else if let Some(def) = self.globals.get(name) {
+            let line = def.ident.span.line;
+            let message = format!("'{name}' is already defined (at line {line}) and cannot be the integration variable");
+            self.error(id.span, message);
+        }
+        Some(name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::parse::parse_file;
+    use super::*;
+
+    /// Parses `src` (which must be free of syntax errors) and checks it; returns the diagnostics
+    /// as `line:col: message`.
+    fn problems(src: &str) -> Vec<String> {
+        let parsed = parse_file(src, "m.vbi");
+        assert!(
+            parsed.diagnostics.is_empty(),
+            "syntax errors: {:?}",
+            parsed.diagnostics
+        );
+        check(&parsed.model)
+            .iter()
+            .map(|d| format!("{}:{}: {}", d.span.line, d.span.col, d.message))
+            .collect()
+    }
+
+    /// `src` followed by a response using `uses`, so that nothing else is reported as unused.
+    fn with_response(src: &str, uses: &str) -> String {
+        format!("{src}\nresponse R = {uses}\n")
+    }
+
+    #[test]
+    fn a_small_valid_model_has_no_problems() {
+        let src = "param a = 1 cov 0.1\nconst c = 2\ninput x\nindex j\nlet f = a*j\n\
+                   response W = sum(j, f * r(x) + rdot(x)) + integral(s, 0, c, s*pi)";
+        assert_eq!(problems(src), Vec::<String>::new());
+    }
+
+    #[test]
+    fn duplicates_and_pi() {
+        let src = with_response(
+            "param E = 1\nconst g = 2\ninput E\nlet g = 3\nconst pi = 3",
+            "E + g",
+        );
+        assert_eq!(
+            problems(&src),
+            [
+                "3:7: 'E' is defined twice (first at line 1)",
+                "4:5: 'g' is defined twice (first at line 2)",
+                "5:7: 'pi' is a builtin constant and cannot be redefined",
+            ]
+        );
+    }
+
+    #[test]
+    fn unknown_names_with_suggestions() {
+        let src = with_response("param omega = 1", "omegaa + zzz + omega");
+        assert_eq!(
+            problems(&src),
+            [
+                "2:14: unknown name 'omegaa' (did you mean 'omega'?)",
+                "2:23: unknown name 'zzz'"
+            ]
+        );
+    }
+
+    #[test]
+    fn lets_must_be_defined_above() {
+        let src = "let a = P + a\nlet P = 1\nresponse W = a + P + W";
+        assert_eq!(
+            problems(src),
+            [
+                "1:9: 'P' is used before its definition at line 2",
+                "1:13: 'a' is used in its own definition",
+                "3:22: 'W' is the response and cannot be used in an expression",
+            ]
+        );
+    }
+
+    #[test]
+    fn unused_definitions_are_reported_transitively() {
+        let src =
+            "param c_s = 1\nparam k = 2\nconst g = 3\ninput x\nindex j\nlet a = k\nlet b = a\n\
+                   let Omega = g\nresponse W = b";
+        assert_eq!(
+            problems(src),
+            [
+                "1:7: 'c_s' is defined but never used",
+                "3:7: 'g' is defined but never used",
+                "4:7: 'x' is defined but never used",
+                "5:7: 'j' is defined but never used",
+                "8:5: 'Omega' is defined but never used",
+            ]
+        );
+    }
+
+    #[test]
+    fn response_count() {
+        assert_eq!(
+            problems("param a = 1"),
+            ["1:1: the model has no 'response'"]
+        );
+        assert_eq!(
+            problems("param a = 1\nresponse W = a\nresponse V = a"),
+            ["3:1: the model has more than one 'response' (first at line 2)"]
+        );
+    }
+
+    #[test]
+    fn parameter_values() {
+        let src = with_response(
+            "param m_s = 1600 cov -0.05\nparam b = 1 sd -3\nparam c = -5 lognormal\nparam d = 0 lognormal\n\
+             param e = 1e999\nparam f = 1 cov 1e999\nconst g = -1e999\nparam h = -5 sd 1",
+            "m_s+b+c+d+e+f+g+h",
+        );
+        assert_eq!(
+            problems(&src),
+            [
+                "1:7: parameter 'm_s' has a negative spread: cov -0.05",
+                "2:7: parameter 'b' has a negative spread: sd -3",
+                "3:7: parameter 'c' is lognormal, so its mean must be positive, found -5",
+                "4:7: parameter 'd' is lognormal, so its mean must be positive, found 0",
+                "5:7: parameter 'e' has a mean that is not a finite number: inf",
+                "6:7: parameter 'f' has a spread that is not a finite number: cov inf",
+                "7:7: constant 'g' has a value that is not a finite number: -inf",
+            ]
+        );
+    }
+
+    #[test]
+    fn function_calls() {
+        let src = with_response("input x", "sinh(x) + min(x, x, x) + sin() + ln(x) + 1e400");
+        assert_eq!(
+            problems(&src),
+            [
+                "2:14: unknown function 'sinh'; known functions: sin, cos, exp, ln, sqrt, min, max, sum, integral",
+                "2:24: 'min' takes 2 arguments, found 3",
+                "2:39: 'sin' takes 1 argument, found 0",
+                "2:55: this number is too large",
+            ]
+        );
+    }
+
+    #[test]
+    fn sum_binders() {
+        let src = with_response(
+            "index j\nindex k\ninput x",
+            "sum(j, sum(j, k)) + sum(x, x) + sum(2*j, 1) + sum(q, 1) + sum(j) + x",
+        );
+        assert_eq!(
+            problems(&src),
+            [
+                "4:25: 'j' is already bound by an enclosing sum",
+                "4:28: index 'k' is used outside sum(k, ...)",
+                "4:38: 'sum' needs an index as its first argument, but 'x' is an input",
+                "4:50: the first argument of 'sum' must be an index name, found an expression",
+                "4:64: unknown index 'q' in sum(q, ...)",
+                "4:72: 'sum' takes 2 arguments, found 1",
+            ]
+        );
+    }
+
+    #[test]
+    fn integral_binders() {
+        let src = with_response(
+            "input t",
+            "integral(tau, 0, tau, integral(tau, 0, 1, tau)) + integral(t, 0, 1, t) + integral(pi, 0, 1, 1) \
+             + integral(2, 0, 1, t) + integral(s, 0, 1) + tau",
+        );
+        assert_eq!(
+            problems(&src),
+            [
+                "2:31: the limits of 'integral' cannot use its integration variable 'tau'",
+                "2:45: 'tau' is already bound by an enclosing integral",
+                "2:73: 't' is already defined (at line 1) and cannot be the integration variable",
+                "2:96: 'pi' is a builtin constant and cannot be the integration variable",
+                "2:120: the first argument of 'integral' must be a variable name, found an expression",
+                "2:134: 'integral' takes 4 arguments, found 3",
+                "2:154: unknown name 'tau' (did you mean 't'?)",
+            ]
+        );
+    }
+
+    #[test]
+    fn indices_only_inside_their_sum() {
+        let src = "index j\nindex k\nlet a = j\nlet b = sum(j, a) + k\nlet c = a * b\n\
+                   response W = sum(j, a + b) + c + sum(k, sum(j, c)) + sum(k, a)";
+        assert_eq!(
+            problems(src),
+            [
+                "6:25: 'b' depends on index 'k' and is used outside sum(k, ...)",
+                "6:30: 'c' depends on index 'j' and is used outside sum(j, ...)",
+                "6:61: 'a' depends on index 'j' and is used outside sum(j, ...)",
+            ]
+        );
+    }
+
+    #[test]
+    fn broken_statements_do_not_cause_follow_on_errors() {
+        let parsed = parse_file("param E = 1 kov 2\nlet a = (\nresponse W = E + a + b", "m");
+        assert_eq!(parsed.diagnostics.len(), 2);
+        let messages: Vec<String> = check_parsed(&parsed.model, &parsed.broken)
+            .into_iter()
+            .map(|d| d.message)
+            .collect();
+        assert_eq!(messages, ["unknown name 'b'"]);
+    }
+}

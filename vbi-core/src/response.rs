@@ -1,0 +1,284 @@
+//! The response and its derivatives over a time grid, from any [`Kernels`].
+//!
+//! For each mode the coefficient slots are evaluated once; each integral's terms are expanded
+//! into complex exponentials (`cos z = (e^{iz} + e^{-iz})/2`, `sin z = (e^{iz} - e^{-iz})/(2i)`,
+//! of which only one of each conjugate pair is kept); then at every time point each integral is
+//! a sum of closed forms `t^k * int_lo^hi tau^p exp(pre + a tau) dtau`
+//! ([`crate::numerics::expint::exp_poly_integral`]) and the outer expressions combine them. The
+//! cost is O(number of time points x modes), the exponents are combined before they are
+//! exponentiated (no `exp(+zeta*omega*tau)` overflow), and the result is exact up to rounding.
+
+use num_complex::Complex64;
+
+use crate::kernels::{Kernels, OscKind, Plan};
+use crate::numerics::expint::exp_poly_integral;
+
+/// Why a response could not be evaluated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ResponseError {
+    #[error("parameter vector has {got} entries, the model '{model}' has {expected}")]
+    ParamCount {
+        model: String,
+        expected: usize,
+        got: usize,
+    },
+    #[error("parameter '{name}' is {value}: not a finite number")]
+    NotFinite { name: String, value: f64 },
+    #[error("the number of modes must be at least 1")]
+    NoModes,
+    #[error("time {0} is not a finite number")]
+    BadTime(f64),
+    #[error("the response is not finite (output {output}, t = {t}) at these parameters: {params}")]
+    NotFiniteResult {
+        output: String,
+        t: f64,
+        params: String,
+    },
+}
+
+/// One complex exponential component of an integral: `coef * t^t_pow * tau^tau_pow *
+/// exp(phase + rate_t t + rate_tau tau)`, real part taken (times 2 for a conjugate pair).
+#[derive(Clone, Copy, Debug)]
+struct Component {
+    coef: Complex64,
+    rate_t: Complex64,
+    rate_tau: Complex64,
+    phase: Complex64,
+    t_pow: u32,
+    tau_pow: u32,
+}
+
+/// The components of every integral of an order at one mode.
+fn components(plan: &Plan, order: usize, c: &[f64], out: &mut Vec<Vec<Component>>) {
+    let n = plan.n_integrals[order];
+    out.resize_with(n, Vec::new);
+    for (i, int) in plan.integrals[..n].iter().enumerate() {
+        let comps = &mut out[i];
+        comps.clear();
+        for term in int.terms.iter() {
+            let trig: Vec<usize> = (0..term.osc.len())
+                .filter(|&k| term.osc[k].kind != OscKind::Exp)
+                .collect();
+            // sign choices for the trigonometric factors, first one fixed to + (conjugate pairs)
+            let choices = if trig.is_empty() {
+                1
+            } else {
+                1usize << (trig.len() - 1)
+            };
+            for mask in 0..choices {
+                let mut coef = Complex64::new(c[term.coef as usize], 0.0);
+                if !trig.is_empty() {
+                    coef *= 2.0;
+                }
+                let (mut rt, mut ra, mut ph) = (
+                    Complex64::new(0.0, 0.0),
+                    Complex64::new(0.0, 0.0),
+                    Complex64::new(0.0, 0.0),
+                );
+                for (k, o) in term.osc.iter().enumerate() {
+                    let (a, b, p) = (
+                        c[o.rate_t as usize],
+                        c[o.rate_tau as usize],
+                        c[o.phase as usize],
+                    );
+                    match o.kind {
+                        OscKind::Exp => {
+                            rt += a;
+                            ra += b;
+                            ph += p;
+                        }
+                        kind => {
+                            let pos = trig.iter().position(|&x| x == k).unwrap_or(0);
+                            let s = if pos == 0 || mask & (1 << (pos - 1)) == 0 {
+                                1.0
+                            } else {
+                                -1.0
+                            };
+                            let i = Complex64::new(0.0, s);
+                            rt += i * a;
+                            ra += i * b;
+                            ph += i * p;
+                            coef *= match kind {
+                                OscKind::Cos => Complex64::new(0.5, 0.0),
+                                // s / (2i) = -i s / 2
+                                _ => Complex64::new(0.0, -0.5 * s),
+                            };
+                        }
+                    }
+                }
+                comps.push(Component {
+                    coef,
+                    rate_t: rt,
+                    rate_tau: ra,
+                    phase: ph,
+                    t_pow: term.t_pow,
+                    tau_pow: term.tau_pow,
+                });
+            }
+        }
+    }
+}
+
+/// Response values over a time grid: `data[k * n_out + m]` is output `m` (value, gradient
+/// entries, Hessian lower-triangle entries) at `times[k]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct History {
+    pub times: Vec<f64>,
+    pub order: usize,
+    pub n_out: usize,
+    pub data: Vec<f64>,
+}
+
+impl History {
+    pub fn row(&self, k: usize) -> &[f64] {
+        &self.data[k * self.n_out..(k + 1) * self.n_out]
+    }
+
+    /// The value at every time.
+    pub fn values(&self) -> Vec<f64> {
+        (0..self.times.len()).map(|k| self.row(k)[0]).collect()
+    }
+}
+
+/// Reusable buffers for [`evaluate_into`], so that repeated evaluations (Monte Carlo) do not
+/// allocate.
+#[derive(Default, Clone, Debug)]
+pub struct Workspace {
+    c: Vec<f64>,
+    l: Vec<f64>,
+    ints: Vec<f64>,
+    out: Vec<f64>,
+    comps: Vec<Vec<Component>>,
+}
+
+/// Checks the inputs of an evaluation.
+pub fn validate(plan: &Plan, p: &[f64], times: &[f64], modes: u32) -> Result<(), ResponseError> {
+    if p.len() != plan.n_params() {
+        return Err(ResponseError::ParamCount {
+            model: plan.name.to_string(),
+            expected: plan.n_params(),
+            got: p.len(),
+        });
+    }
+    for (m, &v) in plan.params.iter().zip(p) {
+        if !v.is_finite() {
+            return Err(ResponseError::NotFinite {
+                name: m.name.to_string(),
+                value: v,
+            });
+        }
+    }
+    if modes == 0 {
+        return Err(ResponseError::NoModes);
+    }
+    if let Some(&t) = times.iter().find(|t| !t.is_finite()) {
+        return Err(ResponseError::BadTime(t));
+    }
+    Ok(())
+}
+
+/// The response (order 0), with its gradient (1) and Hessian (2), at `x` over `times`.
+pub fn evaluate(
+    k: &dyn Kernels,
+    order: usize,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+) -> Result<History, ResponseError> {
+    let plan = k.plan();
+    validate(plan, p, times, modes)?;
+    let n_out = plan.n_outputs(order);
+    let mut data = vec![0.0; times.len() * n_out];
+    let mut ws = Workspace::default();
+    evaluate_into(k, order, p, x, times, modes, &mut ws, &mut data)?;
+    Ok(History {
+        times: times.to_vec(),
+        order,
+        n_out,
+        data,
+    })
+}
+
+/// [`evaluate`] into a caller's buffer (`times.len() * n_outputs(order)` entries), reusing `ws`.
+/// Inputs are not validated here (see [`validate`]); non-finite results are reported.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_into(
+    k: &dyn Kernels,
+    order: usize,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    ws: &mut Workspace,
+    data: &mut [f64],
+) -> Result<(), ResponseError> {
+    let plan = k.plan();
+    let order = order.min(2);
+    let n_out = plan.n_outputs(order);
+    data.iter_mut().for_each(|d| *d = 0.0);
+    ws.c.resize(plan.n_coefs[2].max(1), 0.0);
+    ws.l.resize(plan.n_limits[2].max(1), 0.0);
+    ws.ints.resize(plan.n_integrals[2].max(1), 0.0);
+    ws.out.resize(n_out, 0.0);
+    let n_int = plan.n_integrals[order];
+    for mode in 1..=modes {
+        let j = f64::from(mode);
+        k.coefficients(order, p, x, j, &mut ws.c);
+        components(plan, order, &ws.c, &mut ws.comps);
+        for (ti, &t) in times.iter().enumerate() {
+            k.limits(order, p, x, t, j, &mut ws.l);
+            for (i, int) in plan.integrals[..n_int].iter().enumerate() {
+                let (lo, hi) = (ws.l[int.lo as usize], ws.l[int.hi as usize]);
+                let mut acc = 0.0;
+                for comp in &ws.comps[i] {
+                    let pre = comp.phase + comp.rate_t * t;
+                    let v = exp_poly_integral(comp.tau_pow, comp.rate_tau, pre, lo, hi);
+                    acc += (comp.coef * v).re * t.powi(comp.t_pow as i32);
+                }
+                ws.ints[i] = acc;
+            }
+            k.outer(order, p, x, t, j, &ws.c, &ws.ints, &mut ws.out);
+            let row = &mut data[ti * n_out..(ti + 1) * n_out];
+            for (r, o) in row.iter_mut().zip(&ws.out) {
+                *r += o;
+            }
+        }
+    }
+    for (ti, &t) in times.iter().enumerate() {
+        let row = &data[ti * n_out..(ti + 1) * n_out];
+        if let Some(m) = row.iter().position(|v| !v.is_finite()) {
+            return Err(ResponseError::NotFiniteResult {
+                output: output_name(plan, m),
+                t,
+                params: plan
+                    .params
+                    .iter()
+                    .zip(p)
+                    .map(|(q, v)| format!("{} = {v}", q.name))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// `W`, `dW/dE`, `d2W/dE dI`, ... for output number `m`.
+pub fn output_name(plan: &Plan, m: usize) -> String {
+    let n = plan.n_params();
+    if m == 0 {
+        return "value".into();
+    }
+    if m <= n {
+        return format!("d/d{}", plan.params[m - 1].name);
+    }
+    let mut k = m - 1 - n;
+    for a in 0..n {
+        if k <= a {
+            return format!("d2/d{} d{}", plan.params[a].name, plan.params[k].name);
+        }
+        k -= a + 1;
+    }
+    format!("output {m}")
+}

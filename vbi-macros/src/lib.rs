@@ -1,0 +1,56 @@
+//! `model!("model/smooth_road.vbi")`: compiles a model file at build time into a module of
+//! closed-form derivative kernels. All the work is done by `vbi_core`'s engine
+//! ([`vbi_core::expr::expand`]); this crate only reads the file and reports errors.
+
+use proc_macro::TokenStream;
+use quote::{format_ident, quote};
+use syn::{parse_macro_input, LitStr};
+
+/// Expands to `pub mod <model name> { ... }` with the model's parameter struct, metadata,
+/// integrand kernels and a `Model` implementing `vbi_core::kernels::Kernels`. The path is
+/// relative to the crate being compiled (`CARGO_MANIFEST_DIR`). Errors in the model file are
+/// reported as `compile_error!`s at the call site, all of them.
+#[proc_macro]
+pub fn model(input: TokenStream) -> TokenStream {
+    let lit = parse_macro_input!(input as LitStr);
+    expand(&lit).into()
+}
+
+fn expand(lit: &LitStr) -> proc_macro2::TokenStream {
+    let rel = lit.value();
+    let root = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".into());
+    let path = std::path::Path::new(&root).join(&rel);
+    let errors = |msgs: Vec<String>| {
+        let es = msgs
+            .iter()
+            .map(|m| quote::quote_spanned!(lit.span()=> ::core::compile_error!(#m);));
+        quote!(#(#es)*)
+    };
+    let src = match std::fs::read_to_string(&path) {
+        Ok(s) => s,
+        Err(e) => {
+            return errors(vec![format!(
+                "cannot read model file {}: {e}",
+                path.display()
+            )])
+        }
+    };
+    let engine = match vbi_core::Engine::from_source(&src, &rel) {
+        Ok(e) => e,
+        Err(vbi_core::EngineError::Model(d)) => {
+            return errors(d.0.iter().map(|d| d.to_string()).collect())
+        }
+        Err(e) => return errors(vec![e.to_string()]),
+    };
+    let path_str = path.display().to_string();
+    match vbi_core::expr::expand::items(&engine, Some(&path_str)) {
+        Ok(items) => {
+            let name = format_ident!("{}", engine.plan.name.as_ref());
+            quote! {
+                #[allow(non_snake_case, clippy::all, clippy::pedantic, unused_parens)]
+                pub mod #name { #items }
+            }
+        }
+        Err(e) => errors(vec![format!("{rel}: code generation failed: {e}")]),
+    }
+}
