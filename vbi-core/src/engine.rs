@@ -9,7 +9,8 @@ use crate::expr::diff::Differ;
 use crate::expr::graph::{Node, NodeId, SymId, SymKind};
 use crate::expr::interp::{Env, Interp};
 use crate::expr::lower::{self, LowerError, Lowered};
-use crate::kernels::{IntegralPlan, Kernels, OscPlan, ParamMeta, Plan, TermPlan};
+use crate::kernels::{IntegralPlan, Kernels, OscPlan, ParamMeta, Plan, Requirement, TermPlan};
+use crate::model::ast::CmpOp;
 use crate::model::ast::Diagnostics;
 
 /// Why a model file could not be compiled.
@@ -115,6 +116,14 @@ impl Kernels for Engine {
         &self.plan
     }
 
+    fn check(&self, p: &[f64], x: f64) -> Option<usize> {
+        let mut it = self.interp(env(p, x, f64::NAN, f64::NAN, &[]));
+        self.ir.requires.iter().position(|r| {
+            let (a, b) = (it.eval(r.lhs), it.eval(r.rhs));
+            !holds(a, r.op, b)
+        })
+    }
+
     fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, c: &mut [f64]) {
         let mut it = self.interp(env(p, x, f64::NAN, j, &[]));
         for (k, &n) in self.lowered.coefs[..self.lowered.n_coefs[order]]
@@ -158,6 +167,16 @@ impl Kernels for Engine {
         {
             out[k] = it.eval(n);
         }
+    }
+}
+
+/// Whether `a op b` (false when either is NaN).
+pub fn holds(a: f64, op: CmpOp, b: f64) -> bool {
+    match op {
+        CmpOp::Lt => a < b,
+        CmpOp::Le => a <= b,
+        CmpOp::Gt => a > b,
+        CmpOp::Ge => a >= b,
     }
 }
 
@@ -244,6 +263,16 @@ fn plan_of(ir: &ModelIr, lw: &Lowered) -> Plan {
                 dist: p.dist,
                 unit: p.unit.clone().unwrap_or_default().into(),
                 doc: p.doc.clone().unwrap_or_default().into(),
+            })
+            .collect::<Vec<_>>()
+            .into(),
+        file: ir.file.clone().into(),
+        requires: ir
+            .requires
+            .iter()
+            .map(|r| Requirement {
+                text: r.text.clone().into(),
+                line: r.line,
             })
             .collect::<Vec<_>>()
             .into(),

@@ -46,11 +46,23 @@ pub struct IntegralPlan {
     pub terms: Cow<'static, [TermPlan]>,
 }
 
+/// A `require` statement of the model file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Requirement {
+    /// The condition as written, e.g. `zeta < 1`.
+    pub text: Cow<'static, str>,
+    /// Line of the model file.
+    pub line: u32,
+}
+
 /// The static structure of a lowered model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
     pub name: Cow<'static, str>,
     pub params: Cow<'static, [ParamMeta]>,
+    /// The model file, as given to the engine (for messages).
+    pub file: Cow<'static, str>,
+    pub requires: Cow<'static, [Requirement]>,
     pub integrals: Cow<'static, [IntegralPlan]>,
     /// Per derivative order 0, 1, 2: the prefix of integrals, coefficient and limit slots it uses.
     pub n_integrals: [usize; 3],
@@ -87,6 +99,9 @@ impl Plan {
 /// number as `f64`.
 pub trait Kernels: Sync {
     fn plan(&self) -> &Plan;
+    /// The index of the first `require` statement that fails at `(p, x)`, if any (a NaN
+    /// comparison fails).
+    fn check(&self, p: &[f64], x: f64) -> Option<usize>;
     /// Fills the first `plan().n_coefs[order]` coefficient slots.
     fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, c: &mut [f64]);
     /// Fills the first `plan().n_limits[order]` limit slots.

@@ -6,6 +6,7 @@
 //! outer expressions --[`expr::codegen`]--> Rust kernels (the `model!` macro) or
 //! [`expr::interp`] (the engine evaluating its own DAG).
 
+pub mod analysis;
 pub mod engine;
 pub mod expr;
 pub mod kernels;

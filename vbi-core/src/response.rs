@@ -24,6 +24,13 @@ pub enum ResponseError {
     },
     #[error("parameter '{name}' is {value}: not a finite number")]
     NotFinite { name: String, value: f64 },
+    #[error("{file}:{line}: requirement '{text}' does not hold at {values}")]
+    Requirement {
+        file: String,
+        line: u32,
+        text: String,
+        values: String,
+    },
     #[error("the number of modes must be at least 1")]
     NoModes,
     #[error("time {0} is not a finite number")]
@@ -151,6 +158,33 @@ pub struct Workspace {
     comps: Vec<Vec<Component>>,
 }
 
+/// Checks the model's `require` statements at `(p, x)`.
+pub fn check_requirements(k: &dyn Kernels, p: &[f64], x: f64) -> Result<(), ResponseError> {
+    match k.check(p, x) {
+        None => Ok(()),
+        Some(i) => {
+            let plan = k.plan();
+            let r = &plan.requires[i];
+            Err(ResponseError::Requirement {
+                file: plan.file.to_string(),
+                line: r.line,
+                text: r.text.to_string(),
+                values: format!("x = {x}, {}", describe(plan, p)),
+            })
+        }
+    }
+}
+
+/// `name = value, ...` for every parameter.
+pub fn describe(plan: &Plan, p: &[f64]) -> String {
+    plan.params
+        .iter()
+        .zip(p)
+        .map(|(q, v)| format!("{} = {v}", q.name))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Checks the inputs of an evaluation.
 pub fn validate(plan: &Plan, p: &[f64], times: &[f64], modes: u32) -> Result<(), ResponseError> {
     if p.len() != plan.n_params() {
@@ -188,6 +222,7 @@ pub fn evaluate(
 ) -> Result<History, ResponseError> {
     let plan = k.plan();
     validate(plan, p, times, modes)?;
+    check_requirements(k, p, x)?;
     let n_out = plan.n_outputs(order);
     let mut data = vec![0.0; times.len() * n_out];
     let mut ws = Workspace::default();
@@ -251,13 +286,7 @@ pub fn evaluate_into(
             return Err(ResponseError::NotFiniteResult {
                 output: output_name(plan, m),
                 t,
-                params: plan
-                    .params
-                    .iter()
-                    .zip(p)
-                    .map(|(q, v)| format!("{} = {v}", q.name))
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                params: describe(plan, p),
             });
         }
     }

@@ -46,6 +46,18 @@ pub struct ModelIr {
     pub response: NodeId,
     /// Named intermediate quantities, in file order, for printing.
     pub lets: Vec<(String, NodeId)>,
+    /// Validity conditions (`require` statements).
+    pub requires: Vec<RequireIr>,
+}
+
+/// A `require lhs op rhs` statement as DAG nodes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RequireIr {
+    pub lhs: NodeId,
+    pub op: ast::CmpOp,
+    pub rhs: NodeId,
+    pub text: String,
+    pub line: u32,
 }
 
 /// The response and its derivatives with respect to every parameter, in parameter order.
@@ -306,6 +318,16 @@ pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
         ));
     };
     let response = b.expr(&resp.value)?;
+    let mut requires = Vec::new();
+    for r in &model.requires {
+        requires.push(RequireIr {
+            lhs: b.expr(&r.lhs)?,
+            op: r.op,
+            rhs: b.expr(&r.rhs)?,
+            text: r.text.clone(),
+            line: r.span.line,
+        });
+    }
     Ok(ModelIr {
         name: model
             .name
@@ -321,6 +343,7 @@ pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
         response_name: resp.name.name.clone(),
         response,
         lets,
+        requires,
     })
 }
 

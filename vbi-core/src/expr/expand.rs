@@ -39,6 +39,28 @@ fn body_into(
     Ok(quote!(#ls #(#assigns)*))
 }
 
+/// The body of `check(p, x)`: each requirement's comparison, in file order.
+fn check_body(e: &Engine) -> Result<TokenStream, String> {
+    use crate::model::ast::CmpOp;
+    let roots: Vec<NodeId> = e.ir.requires.iter().flat_map(|r| [r.lhs, r.rhs]).collect();
+    let empty = HashMap::new();
+    let scope = Scope { preset: &empty, tau: None };
+    let (bindings, outs) = emit(&e.ir.graph, &roots, &scope)?;
+    let ls = lets(&bindings);
+    let tests = e.ir.requires.iter().enumerate().map(|(k, r)| {
+        let (a, b) = (&outs[2 * k], &outs[2 * k + 1]);
+        let cmp = match r.op {
+            CmpOp::Lt => quote!(#a < #b),
+            CmpOp::Le => quote!(#a <= #b),
+            CmpOp::Gt => quote!(#a > #b),
+            CmpOp::Ge => quote!(#a >= #b),
+        };
+        let k = Literal::usize_unsuffixed(k);
+        quote!(if !(#cmp) { return ::core::option::Option::Some(#k); })
+    });
+    Ok(quote!(#ls #(#tests)* ::core::option::Option::None))
+}
+
 fn plan_tokens(plan: &Plan) -> TokenStream {
     let params = plan.params.iter().map(|p| {
         let (name, mean, sd, unit, doc) = (
@@ -90,6 +112,11 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
         })
     });
     let name = plan.name.as_ref();
+    let file = plan.file.as_ref();
+    let requires = plan.requires.iter().map(|r| {
+        let (text, line) = (r.text.as_ref(), r.line);
+        quote!(::vbi_core::kernels::Requirement { text: ::std::borrow::Cow::Borrowed(#text), line: #line })
+    });
     let arr = |a: [usize; 3]| {
         let [x, y, z] = a.map(Literal::usize_unsuffixed);
         quote!([#x, #y, #z])
@@ -98,6 +125,8 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
     quote!(::vbi_core::kernels::Plan {
         name: ::std::borrow::Cow::Borrowed(#name),
         params: ::std::borrow::Cow::Borrowed(&[#(#params),*]),
+        file: ::std::borrow::Cow::Borrowed(#file),
+        requires: ::std::borrow::Cow::Borrowed(&[#(#requires),*]),
         integrals: ::std::borrow::Cow::Borrowed(&[#(#integrals),*]),
         n_integrals: #ni,
         n_coefs: #nc,
@@ -151,6 +180,7 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
         });
     }
     let plan = plan_tokens(&e.plan);
+    let check = check_body(e)?;
     let fields: Vec<_> = e
         .plan
         .params
@@ -233,6 +263,10 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
         #[allow(unused_variables)]
         pub fn integrand_hess(p: &[f64], x: f64, t: f64, tau: f64, j: f64, out: &mut [f64]) { #integ2 }
 
+        /// The index of the first `require` statement of the model file violated at `(p, x)`.
+        #[allow(unused_variables)]
+        pub fn check(p: &[f64], x: f64) -> ::core::option::Option<usize> { #check }
+
         #(#coef_fns)*
         #(#limit_fns)*
         #(#outer_fns)*
@@ -246,6 +280,7 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
 
         impl ::vbi_core::kernels::Kernels for Model {
             fn plan(&self) -> &::vbi_core::kernels::Plan { &PLAN }
+            fn check(&self, p: &[f64], x: f64) -> ::core::option::Option<usize> { check(p, x) }
             fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, c: &mut [f64]) {
                 match order { 0 => coefficients_0(p, x, j, c), 1 => coefficients_1(p, x, j, c), _ => coefficients_2(p, x, j, c) }
             }

@@ -118,6 +118,40 @@ impl Expr {
     }
 }
 
+/// A comparison operator of a `require` statement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum CmpOp {
+    Lt,
+    Le,
+    Gt,
+    Ge,
+}
+
+impl CmpOp {
+    pub fn symbol(self) -> &'static str {
+        match self {
+            CmpOp::Lt => "<",
+            CmpOp::Le => "<=",
+            CmpOp::Gt => ">",
+            CmpOp::Ge => ">=",
+        }
+    }
+}
+
+/// `require LHS OP RHS   # doc`: a condition on the parameters and `x` that must hold for the
+/// model to be valid (e.g. `require zeta < 1`, `require x <= L`). Checked before every
+/// evaluation; a violation is an error naming the statement and the values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Require {
+    pub lhs: Expr,
+    pub op: CmpOp,
+    pub rhs: Expr,
+    /// The condition as written in the file (trimmed, without the comment).
+    pub text: String,
+    pub doc: Option<String>,
+    pub span: Span,
+}
+
 /// A whole model file.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Model {
@@ -133,6 +167,8 @@ pub struct Model {
     pub lets: Vec<Let>,
     /// Exactly one after a successful check.
     pub responses: Vec<Let>,
+    /// Validity conditions, in file order.
+    pub requires: Vec<Require>,
 }
 
 /// One problem found in a model file.

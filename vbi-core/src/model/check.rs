@@ -1,5 +1,6 @@
 //! Checks a parsed [`Model`] for mistakes the grammar cannot catch: names defined twice, unknown
-//! or misplaced names, unused definitions, bad parameter values and wrong function calls.
+//! or misplaced names, unused definitions, bad parameter values, wrong function calls, and
+//! `require` conditions that use what they may not.
 //!
 //! Every problem is collected; the checks never stop at the first one.
 
@@ -31,6 +32,18 @@ const FUNCTIONS: [(&str, usize); 11] = [
 /// How many unknown names get a "did you mean" suggestion.
 const MAX_SUGGESTIONS: usize = 100;
 
+/// The only input a `require` may use.
+const POSITION: &str = "x";
+
+/// The functions a `require` may not use, directly or through a let: the binding forms and the
+/// road roughness data.
+const NOT_IN_REQUIRE: [&str; 4] = ["sum", "integral", "r", "rdot"];
+
+/// Why a `require` may use only some names.
+const REQUIRE_RULE: &str = "a 'require' is checked once per parameter point and position, so \
+                            it may use only parameters, constants, pi, the input 'x' and lets of \
+                            these";
+
 /// The functions listed when an unknown one is called.
 const KNOWN_FUNCTIONS: &str = "sin, cos, exp, ln, sqrt, min, max, sum, integral";
 
@@ -53,11 +66,13 @@ pub fn check_parsed(model: &Model, broken: &Broken) -> Vec<Diagnostic> {
         order: Vec::new(),
         let_uses: Vec::new(),
         let_free: Vec::new(),
+        let_taint: Vec::new(),
         suggestions_left: MAX_SUGGESTIONS,
     };
     checker.collect_definitions(model);
     checker.check_values(model);
     checker.check_lets(model);
+    checker.check_requires(model);
     let used = checker.check_responses(model);
     if !model.responses.is_empty() && !broken.uncertain_usage {
         checker.check_unused(used);
@@ -128,6 +143,8 @@ struct Scope<'m> {
     bound: Vec<(&'m str, Binder)>,
     /// Integration variables whose limits are being checked (they may not use them).
     in_limits_of: Vec<&'m str>,
+    /// In a `require`, only parameters, constants, `pi`, `x` and lets of these may be used.
+    in_require: bool,
 }
 
 impl Scope<'_> {
@@ -147,6 +164,29 @@ struct Usage<'m> {
     names: BTreeSet<&'m str>,
     /// Indices used, directly or through lets, outside a sum over them.
     free_indices: BTreeSet<&'m str>,
+    /// The functions of [`NOT_IN_REQUIRE`] called directly.
+    not_in_require: BTreeSet<&'m str>,
+}
+
+/// Why a let may not be used in a `require` (the first reason found, through any lets).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Taint<'m> {
+    /// It uses an input other than `x`.
+    Input(&'m str),
+    /// It uses an index.
+    Index(&'m str),
+    /// It calls one of [`NOT_IN_REQUIRE`].
+    Call(&'m str),
+}
+
+impl Taint<'_> {
+    fn describe(self) -> String {
+        match self {
+            Taint::Input(n) => format!("depends on '{n}'"),
+            Taint::Index(n) => format!("depends on index '{n}'"),
+            Taint::Call(f) => format!("uses '{f}'"),
+        }
+    }
 }
 
 struct Checker<'m> {
@@ -160,6 +200,8 @@ struct Checker<'m> {
     let_uses: Vec<BTreeSet<&'m str>>,
     /// Per let: the indices it uses outside a sum over them.
     let_free: Vec<BTreeSet<&'m str>>,
+    /// Per let: why it may not be used in a `require`, if it may not.
+    let_taint: Vec<Option<Taint<'m>>>,
     /// How many more unknown names may get a suggestion.
     suggestions_left: usize,
 }
@@ -270,8 +312,41 @@ impl<'m> Checker<'m> {
             };
             let mut usage = Usage::default();
             self.expr(&l.value, &mut scope, &mut usage);
+            let taint = self.taint(&usage);
             self.let_uses.push(usage.names);
             self.let_free.push(usage.free_indices);
+            self.let_taint.push(taint);
+        }
+    }
+
+    /// Why an expression with `usage` may not be used in a `require`, if it may not. Lets not
+    /// yet checked (used before their definition, which is an error of its own) count as fine.
+    fn taint(&self, usage: &Usage<'m>) -> Option<Taint<'m>> {
+        if let Some(f) = usage.not_in_require.first() {
+            return Some(Taint::Call(f));
+        }
+        usage
+            .names
+            .iter()
+            .find_map(|&n| match self.globals.get(n).map(|d| d.kind) {
+                Some(Kind::Input) if n != POSITION => Some(Taint::Input(n)),
+                Some(Kind::Index) => Some(Taint::Index(n)),
+                Some(Kind::Let(k)) => self.let_taint.get(k).copied().flatten(),
+                _ => None,
+            })
+    }
+
+    /// Checks the expressions of every `require`. What they use does not count as used.
+    fn check_requires(&mut self, model: &'m Model) {
+        for r in &model.requires {
+            let mut scope = Scope {
+                line: r.span.line,
+                in_require: true,
+                ..Scope::default()
+            };
+            let mut usage = Usage::default();
+            self.expr(&r.lhs, &mut scope, &mut usage);
+            self.expr(&r.rhs, &mut scope, &mut usage);
         }
     }
 
@@ -419,8 +494,17 @@ impl<'m> Checker<'m> {
                     format!("'{name}' is the response and cannot be used in an expression"),
                 );
             }
+            Kind::Input if scope.in_require && name != POSITION => {
+                self.error(id.span, format!("'require' may not use '{name}': {REQUIRE_RULE}"));
+            }
             Kind::Param | Kind::Const | Kind::Input => {
                 usage.names.insert(name);
+            }
+            Kind::Index if scope.in_require => {
+                self.error(
+                    id.span,
+                    format!("'require' may not use index '{name}': {REQUIRE_RULE}"),
+                );
             }
             Kind::Index => {
                 usage.names.insert(name);
@@ -443,6 +527,16 @@ impl<'m> Checker<'m> {
                         format!("'{name}' is used before its definition at line {def_line}")
                     };
                     self.error(id.span, message);
+                    return;
+                }
+                if scope.in_require {
+                    if let Some(taint) = self.let_taint.get(i).copied().flatten() {
+                        let why = taint.describe();
+                        self.error(
+                            id.span,
+                            format!("'require' may not use '{name}', which {why}: {REQUIRE_RULE}"),
+                        );
+                    }
                     return;
                 }
                 let free: Vec<&'m str> = self
@@ -474,6 +568,23 @@ impl<'m> Checker<'m> {
         usage: &mut Usage<'m>,
     ) {
         let name = func.name.as_str();
+        if let Some(&f) = NOT_IN_REQUIRE.iter().find(|f| **f == name) {
+            usage.not_in_require.insert(f);
+            if scope.in_require {
+                let what = if matches!(name, "r" | "rdot") {
+                    " (road roughness data)"
+                } else {
+                    ""
+                };
+                self.error(
+                    func.span,
+                    format!("'require' may not use '{name}'{what}: {REQUIRE_RULE}"),
+                );
+                if matches!(name, "sum" | "integral") {
+                    return; // Its bound variable would give follow-on errors.
+                }
+            }
+        }
         let Some(&(_, arity)) = FUNCTIONS.iter().find(|(f, _)| *f == name) else {
             self.error(
                 func.span,
@@ -793,6 +904,81 @@ mod tests {
                 "6:25: 'b' depends on index 'k' and is used outside sum(k, ...)",
                 "6:30: 'c' depends on index 'j' and is used outside sum(j, ...)",
                 "6:61: 'a' depends on index 'j' and is used outside sum(j, ...)",
+            ]
+        );
+    }
+
+    /// The explanation that ends every message about what a `require` may not use.
+    const RULE: &str = "a 'require' is checked once per parameter point and position, so it may \
+                        use only parameters, constants, pi, the input 'x' and lets of these";
+
+    #[test]
+    fn requires_may_use_params_consts_pi_x_and_their_lets() {
+        let src = "param L = 40\nparam zeta = 0.05\nconst g = 9.81\ninput x\ninput t\nindex j\n\
+                   let half = L / 2\nlet k = half * g\n\
+                   require zeta < 1\nrequire 0 <= x\nrequire x <= L\nrequire sin(pi*x/L) >= -k\n\
+                   require min(half, g) > 0\n\
+                   response W = sum(j, x * t * zeta * L * g * k * j)";
+        assert_eq!(problems(src), Vec::<String>::new());
+    }
+
+    #[test]
+    fn a_require_does_not_make_a_name_used() {
+        let src = "param L = 40\nparam zeta = 0.05\ninput x\nlet a = zeta\nrequire x <= L\n\
+                   require a < 1\nresponse W = x";
+        assert_eq!(
+            problems(src),
+            [
+                "1:7: 'L' is defined but never used",
+                "2:7: 'zeta' is defined but never used",
+                "4:5: 'a' is defined but never used",
+            ]
+        );
+    }
+
+    #[test]
+    fn what_a_require_may_not_use() {
+        let src = "param L = 1\ninput x\ninput t\ninput u\nindex j\n\
+                   let a = t * L\nlet b = j + 1\nlet c = sum(j, j) + L\nlet d = a + x\n\
+                   let e = integral(s, 0, 1, s)\nlet f = r(x)\nlet g = d * 2\n\
+                   require t < 1\nrequire 0 <= u\nrequire j > 0\nrequire a < 1\nrequire b < 1\n\
+                   require c < 1\nrequire g < 1\nrequire e < 1\nrequire f < 1\n\
+                   require sum(j, j) < 1\nrequire integral(s, 0, x, s) < 1\n\
+                   require r(x) + rdot(x) < 1\nrequire W < 1\nrequire h < 1\n\
+                   response W = sum(j, a + b + c + d + e + f + g + u)\nlet h = 1";
+        let want = [
+            "13:9: 'require' may not use 't': RULE",
+            "14:14: 'require' may not use 'u': RULE",
+            "15:9: 'require' may not use index 'j': RULE",
+            "16:9: 'require' may not use 'a', which depends on 't': RULE",
+            "17:9: 'require' may not use 'b', which depends on index 'j': RULE",
+            "18:9: 'require' may not use 'c', which uses 'sum': RULE",
+            "19:9: 'require' may not use 'g', which depends on 't': RULE",
+            "20:9: 'require' may not use 'e', which uses 'integral': RULE",
+            "21:9: 'require' may not use 'f', which uses 'r': RULE",
+            "22:9: 'require' may not use 'sum': RULE",
+            "23:9: 'require' may not use 'integral': RULE",
+            "24:9: 'require' may not use 'r' (road roughness data): RULE",
+            "24:16: 'require' may not use 'rdot' (road roughness data): RULE",
+            "25:9: 'W' is the response and cannot be used in an expression",
+            "26:9: 'h' is used before its definition at line 28",
+            "28:5: 'h' is defined but never used",
+        ]
+        .map(|w| w.replace("RULE", RULE));
+        assert_eq!(problems(src), want);
+    }
+
+    #[test]
+    fn unknown_names_and_calls_in_a_require() {
+        let src = "param zeta = 0.05\ninput x\nrequire zetaa < 1\nrequire y < sinh(x)\n\
+                   require min(x) < 1\nresponse W = zeta * x";
+        assert_eq!(
+            problems(src),
+            [
+                "3:9: unknown name 'zetaa' (did you mean 'zeta'?)",
+                "4:9: unknown name 'y'",
+                "4:13: unknown function 'sinh'; known functions: sin, cos, exp, ln, sqrt, min, max, sum, integral",
+                "5:9: 'min' takes 2 arguments, found 1",
             ]
         );
     }

@@ -5,7 +5,7 @@
 //! [`TokenKind::Newline`] tokens because the language is line-oriented, and `# comments` are kept
 //! as [`TokenKind::Comment`] tokens because a statement's trailing comment is its documentation.
 
-use super::ast::Span;
+use super::ast::{CmpOp, Span};
 
 /// What a token is.
 #[derive(Clone, Debug, PartialEq)]
@@ -23,6 +23,14 @@ pub(crate) enum TokenKind {
     RParen,
     Comma,
     Eq,
+    /// `<`
+    Lt,
+    /// `<=`
+    Le,
+    /// `>`
+    Gt,
+    /// `>=`
+    Ge,
     /// `[free text]`, holding the trimmed text between the brackets.
     Unit(String),
     /// `# text` up to the end of the line, holding the trimmed text after `#`.
@@ -42,7 +50,8 @@ pub(crate) struct Token {
 }
 
 impl Token {
-    /// True for `+ - * / ^` and `,`: a line ending with one of these continues on the next line.
+    /// True for `+ - * / ^`, `,` and the comparisons `< <= > >=`: a line ending with one of
+    /// these continues on the next line.
     pub fn continues_line(&self) -> bool {
         matches!(
             self.kind,
@@ -52,7 +61,18 @@ impl Token {
                 | TokenKind::Slash
                 | TokenKind::Caret
                 | TokenKind::Comma
-        )
+        ) || self.comparison().is_some()
+    }
+
+    /// The comparison operator this token is, if it is one.
+    pub fn comparison(&self) -> Option<CmpOp> {
+        match self.kind {
+            TokenKind::Lt => Some(CmpOp::Lt),
+            TokenKind::Le => Some(CmpOp::Le),
+            TokenKind::Gt => Some(CmpOp::Gt),
+            TokenKind::Ge => Some(CmpOp::Ge),
+            _ => None,
+        }
     }
 
     /// How the token is named in a message: its text in quotes.
@@ -161,6 +181,18 @@ fn tokenize_line(line: &str, line_no: u32, out: &mut Vec<Token>) {
                 ')' => TokenKind::RParen,
                 ',' => TokenKind::Comma,
                 '=' => TokenKind::Eq,
+                '<' | '>' => {
+                    let or_equal = chars.get(i) == Some(&'=');
+                    if or_equal {
+                        i += 1;
+                    }
+                    match (c, or_equal) {
+                        ('<', false) => TokenKind::Lt,
+                        ('<', true) => TokenKind::Le,
+                        ('>', false) => TokenKind::Gt,
+                        _ => TokenKind::Ge,
+                    }
+                }
                 _ => TokenKind::Error(format!("unexpected character '{c}'")),
             }
         };
@@ -290,6 +322,44 @@ mod tests {
                 len: 8
             }
         );
+    }
+
+    #[test]
+    fn comparisons() {
+        use TokenKind::*;
+        let toks = tokenize("a<b <= c>d>=e = < > =<", 1);
+        let k: Vec<_> = toks.iter().map(|t| t.kind.clone()).collect();
+        assert_eq!(
+            k,
+            vec![Ident, Lt, Ident, Le, Ident, Gt, Ident, Ge, Ident, Eq, Lt, Gt, Eq, Lt]
+        );
+        let texts: Vec<_> = toks.iter().map(|t| t.text.as_str()).collect();
+        assert_eq!(
+            texts,
+            ["a", "<", "b", "<=", "c", ">", "d", ">=", "e", "=", "<", ">", "=", "<"]
+        );
+        assert_eq!(
+            toks[3].span,
+            Span {
+                line: 1,
+                col: 5,
+                len: 2
+            }
+        );
+        let ops: Vec<_> = toks.iter().filter_map(Token::comparison).collect();
+        assert_eq!(
+            ops,
+            [
+                CmpOp::Lt,
+                CmpOp::Le,
+                CmpOp::Gt,
+                CmpOp::Ge,
+                CmpOp::Lt,
+                CmpOp::Gt,
+                CmpOp::Lt
+            ]
+        );
+        assert!(toks[1].continues_line() && toks[7].continues_line());
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! The model language: syntax tree, parser and checks.
 //!
 //! A model file declares parameters, constants, inputs, indices and named intermediate
-//! quantities, and one response expression; see [`parse_model`]. Formula files hold a single
+//! quantities, one response expression, and validity conditions (`require x <= L`); see
+//! [`parse_model`]. Formula files hold a single
 //! expression of the same grammar; see [`parse_expr`].
 
 pub mod ast;
@@ -44,7 +45,7 @@ pub fn parse_expr(src: &str, file: &str, line_offset: u32) -> Result<ast::Expr, 
 
 #[cfg(test)]
 mod tests {
-    use super::ast::{BinOp, Dist, Expr, Span, Spread};
+    use super::ast::{BinOp, CmpOp, Dist, Expr, Span, Spread};
     use super::*;
 
     const SMOOTH_ROAD: &str = "\
@@ -72,6 +73,11 @@ let P       = (m_s + m_u) * g              # weight [N]
 response W = sum(j, sin(j*pi*x/L) * (-2*P/(rho*L*omega_d)) *
     integral(tau, 0, min(t, L/v),
         exp(-zeta*omega*(t - tau)) * sin(omega_d*(t - tau)) * sin(Omega*tau)))
+
+require zeta < 1        # the modal damping must be below critical
+require 0 <= x          # the point must lie on the span
+require x <= L
+require m_s + m_u > 0
 ";
 
     fn sp(line: u32, col: u32, len: u32) -> Span {
@@ -278,6 +284,63 @@ response W = sum(j, sin(j*pi*x/L) * (-2*P/(rho*L*omega_d)) *
         assert!(
             matches!(&**product, Expr::Binary { op: BinOp::Mul, lhs, .. } if matches!(&**lhs, Expr::Neg(..)))
         );
+
+        let requires: Vec<_> = m
+            .requires
+            .iter()
+            .map(|r| (r.text.as_str(), r.op, r.doc.as_deref(), r.span))
+            .collect();
+        assert_eq!(
+            requires,
+            [
+                (
+                    "zeta < 1",
+                    CmpOp::Lt,
+                    Some("the modal damping must be below critical"),
+                    sp(26, 1, 7)
+                ),
+                (
+                    "0 <= x",
+                    CmpOp::Le,
+                    Some("the point must lie on the span"),
+                    sp(27, 1, 7)
+                ),
+                ("x <= L", CmpOp::Le, None, sp(28, 1, 7)),
+                ("m_s + m_u > 0", CmpOp::Gt, None, sp(29, 1, 7)),
+            ]
+        );
+        assert!(matches!(&m.requires[0].lhs, Expr::Var(id) if id.name == "zeta"));
+        assert!(matches!(m.requires[0].rhs, Expr::Num(v, _) if v == 1.0));
+        assert!(matches!(
+            &m.requires[3].lhs,
+            Expr::Binary {
+                op: BinOp::Add,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn require_errors() {
+        let rule = "a 'require' is checked once per parameter point and position, so it may use \
+                    only parameters, constants, pi, the input 'x' and lets of these";
+        let base = "param L = 1\ninput x\ninput t\nindex j\nlet a = t\nlet b = j*L\n\
+                    response W = sum(j, a*b*x)\n";
+        let cases = [
+            ("require 0 <= x <= L", "8:16: only one comparison per 'require'; write two 'require' lines".to_string()),
+            ("require x <=", "8:13: expected an expression after '<=', found end of line".into()),
+            ("require x <= LL", "8:14: unknown name 'LL' (did you mean 'L'?)".into()),
+            ("require t > 0", format!("8:9: 'require' may not use 't': {rule}")),
+            ("require j > 0", format!("8:9: 'require' may not use index 'j': {rule}")),
+            ("require a > 0", format!("8:9: 'require' may not use 'a', which depends on 't': {rule}")),
+            ("require b > 0", format!("8:9: 'require' may not use 'b', which depends on index 'j': {rule}")),
+            ("require sum(j, 1) > 0", format!("8:9: 'require' may not use 'sum': {rule}")),
+            ("let c = x < L", "8:11: unexpected '<': comparisons are only allowed in a 'require' statement".into()),
+        ];
+        for (line, want) in cases {
+            let src = format!("{base}{line}");
+            assert_eq!(errors(&src), [format!("m.vbi:{want}")], "{line}");
+        }
     }
 
     #[test]
@@ -399,7 +462,7 @@ response W = sum(j, sin(j*pi*x/L) * (-2*P/(rho*L*omega_d)) *
         use super::*;
         use proptest::prelude::*;
 
-        const TOKENS: [&str; 34] = [
+        const TOKENS: [&str; 41] = [
             "model",
             "param",
             "const",
@@ -407,7 +470,9 @@ response W = sum(j, sin(j*pi*x/L) * (-2*P/(rho*L*omega_d)) *
             "index",
             "let",
             "response",
+            "require",
             "x",
+            "t",
             "j",
             "tau",
             "pi",
@@ -421,6 +486,10 @@ response W = sum(j, sin(j*pi*x/L) * (-2*P/(rho*L*omega_d)) *
             "lognormal",
             "normal",
             "=",
+            "<",
+            "<=",
+            ">",
+            ">=",
             "+",
             "-",
             "*",

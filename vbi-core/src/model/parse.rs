@@ -1,9 +1,10 @@
 //! Turns model source text into a [`Model`] syntax tree.
 //!
 //! The source is first cut into statements: a statement is one line, continued onto the next
-//! line while a parenthesis is open or when the line ends with `+ - * / ^` or `,`. A line that
-//! starts with a statement keyword followed by a name (`let x`, `param E`, …) always starts a new
-//! statement, so one unclosed parenthesis does not swallow the rest of the file.
+//! line while a parenthesis is open or when the line ends with `+ - * / ^`, `,` or a comparison
+//! `< <= > >=`. A line that starts with a statement keyword followed by a name (`let x`,
+//! `param E`, …), or with `require` followed by a number, always starts a new statement, so one
+//! unclosed parenthesis does not swallow the rest of the file.
 //!
 //! Each statement is then parsed on its own. A syntax error ends the parse of its statement and is
 //! reported; parsing resumes with the next statement. What the broken statements would have
@@ -13,7 +14,7 @@ use std::collections::{HashMap, HashSet};
 use std::mem::discriminant;
 
 use super::ast::{
-    BinOp, Const, Decl, Diagnostic, Dist, Expr, Ident, Let, Model, Param, Span, Spread,
+    BinOp, Const, Decl, Diagnostic, Dist, Expr, Ident, Let, Model, Param, Require, Span, Spread,
 };
 use super::lexer::{tokenize, Token, TokenKind};
 use super::suggest::did_you_mean;
@@ -24,9 +25,16 @@ use super::suggest::did_you_mean;
 pub const MAX_DEPTH: u32 = 256;
 
 /// The statement keywords, in the order they are listed in messages.
-const KEYWORDS: [&str; 7] = [
-    "model", "param", "const", "input", "index", "let", "response",
+const KEYWORDS: [&str; 8] = [
+    "model", "param", "const", "input", "index", "let", "response", "require",
 ];
+
+/// The message for a line that does not start with a statement keyword.
+const EXPECTED_STATEMENT: &str =
+    "a statement (model, param, const, input, index, let, response, require)";
+
+/// Explains where a comparison may appear.
+const ONLY_IN_REQUIRE: &str = "comparisons are only allowed in a 'require' statement";
 
 /// What could not be parsed, as far as the checker needs to know.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -59,8 +67,10 @@ pub fn parse_file(src: &str, file: &str) -> ParsedFile {
         ..ParsedFile::default()
     };
     let mut model_line = None;
+    let lines: Vec<&str> = src.split('\n').collect();
     for stmt in split_statements(&tokenize(src, 1)) {
         let mut p = Parser::new(&stmt.tokens, stmt.end, "end of line");
+        p.lines = &lines;
         let result = p.statement(stmt.doc());
         let to_diag = |e: SyntaxError| Diagnostic {
             file: file.to_string(),
@@ -85,6 +95,7 @@ pub fn parse_file(src: &str, file: &str) -> ParsedFile {
             Ok(Statement::Index(x)) => out.model.indices.push(x),
             Ok(Statement::Let(x)) => out.model.lets.push(x),
             Ok(Statement::Response(x)) => out.model.responses.push(x),
+            Ok(Statement::Require(x)) => out.model.requires.push(x),
             Err(e) => {
                 out.diagnostics.push(to_diag(e));
                 if let Some(name) = p.name {
@@ -92,7 +103,7 @@ pub fn parse_file(src: &str, file: &str) -> ParsedFile {
                 }
                 if !matches!(
                     p.keyword,
-                    Some("model" | "param" | "const" | "input" | "index")
+                    Some("model" | "param" | "const" | "input" | "index" | "require")
                 ) {
                     out.broken.uncertain_usage = true;
                 }
@@ -163,13 +174,15 @@ impl RawStatement {
     }
 }
 
-/// True if `rest` (the tokens after a line break) starts with a keyword followed by a name.
+/// True if `rest` (the tokens after a line break) starts with a keyword followed by a name, or
+/// with `require` followed by a number (neither can continue an expression).
 fn starts_statement(rest: &[Token]) -> bool {
     match rest {
-        [kw, name, ..] => {
+        [kw, next, ..] => {
             kw.kind == TokenKind::Ident
                 && KEYWORDS.contains(&kw.text.as_str())
-                && name.kind == TokenKind::Ident
+                && (next.kind == TokenKind::Ident
+                    || (kw.text == "require" && matches!(next.kind, TokenKind::Num(_))))
         }
         _ => false,
     }
@@ -246,6 +259,7 @@ enum Statement {
     Index(Decl),
     Let(Let),
     Response(Let),
+    Require(Require),
 }
 
 /// A parsed expression with its extent in tokens (which, unlike the expression's span, includes
@@ -273,6 +287,9 @@ struct Parser<'t> {
     name: Option<String>,
     /// Errors that do not stop the statement's parse (e.g. an option given twice).
     extra: Vec<SyntaxError>,
+    /// The lines of the source (the first is line 1), for quoting a `require`'s condition; empty
+    /// when parsing a lone expression.
+    lines: &'t [&'t str],
 }
 
 impl<'t> Parser<'t> {
@@ -294,6 +311,7 @@ impl<'t> Parser<'t> {
             keyword: None,
             name: None,
             extra: Vec::new(),
+            lines: &[],
         }
     }
 
@@ -321,6 +339,9 @@ impl<'t> Parser<'t> {
         if let TokenKind::Error(message) = &found.kind {
             return SyntaxError::new(found.span, message.clone());
         }
+        if let Some(error) = self.misplaced_comparison() {
+            return error;
+        }
         let found_text = if self.at_end() {
             self.end.text.clone()
         } else {
@@ -334,6 +355,34 @@ impl<'t> Parser<'t> {
             None => format!("expected {expected}, found {found_text}"),
         };
         SyntaxError::new(found.span, message)
+    }
+
+    /// The error for a comparison at the current token used like an operator (after a name,
+    /// number, `)` or unit) where none may stand: outside a `require`, or inside parentheses or
+    /// function arguments within one. `None` if the current token is no such comparison.
+    fn misplaced_comparison(&self) -> Option<SyntaxError> {
+        let found = self.peek();
+        let op = found.comparison()?;
+        if self.keyword.is_some() && self.pos <= 1 {
+            return None; // Right after the statement keyword.
+        }
+        let prev = self.tokens.get(self.pos.checked_sub(1)?)?;
+        if !matches!(
+            prev.kind,
+            TokenKind::Ident | TokenKind::Num(_) | TokenKind::RParen | TokenKind::Unit(_)
+        ) {
+            return None;
+        }
+        let op = op.symbol();
+        let message = if self.keyword == Some("require") {
+            format!(
+                "the comparison '{op}' of a 'require' cannot be inside parentheses or function \
+                 arguments; write 'require A {op} B'"
+            )
+        } else {
+            format!("unexpected '{op}': {ONLY_IN_REQUIRE}")
+        };
+        Some(SyntaxError::new(found.span, message))
     }
 
     fn expect(&mut self, kind: &TokenKind, expected: &str) -> PResult<Token> {
@@ -382,8 +431,7 @@ impl<'t> Parser<'t> {
             .copied()
             .find(|k| kw.kind == TokenKind::Ident && kw.text == *k);
         let Some(keyword) = keyword else {
-            let mut message =
-                self.unexpected("a statement (model, param, const, input, index, let, response)");
+            let mut message = self.unexpected(EXPECTED_STATEMENT);
             if kw.kind == TokenKind::Ident {
                 message.message += &did_you_mean(&kw.text, KEYWORDS);
             }
@@ -426,6 +474,7 @@ impl<'t> Parser<'t> {
                     Statement::Index(decl)
                 }
             }
+            "require" => Statement::Require(self.require(span, doc)?),
             _ => {
                 let name = self.defined_name()?;
                 self.expect(&TokenKind::Eq, "'='")?;
@@ -446,6 +495,72 @@ impl<'t> Parser<'t> {
         };
         self.expect_end("end of line")?;
         Ok(stmt)
+    }
+
+    /// The rest of `require LHS OP RHS`, after the keyword at `span`.
+    fn require(&mut self, span: Span, doc: Option<String>) -> PResult<Require> {
+        let first = self.pos;
+        let lhs = self.expr()?.expr;
+        let Some(op) = self.peek().comparison() else {
+            return Err(self.unexpected("a comparison (<, <=, >, >=)"));
+        };
+        self.bump();
+        let rhs = self.expr()?.expr;
+        if self.peek().comparison().is_some() {
+            return Err(SyntaxError::new(
+                self.peek().span,
+                "only one comparison per 'require'; write two 'require' lines",
+            ));
+        }
+        self.expect_end("an operator or end of line")?;
+        let text = self.quote(&self.tokens[first..self.pos]);
+        Ok(Require {
+            lhs,
+            op,
+            rhs,
+            text,
+            doc,
+            span,
+        })
+    }
+
+    /// The source text of `tokens` (which are in file order) as written, without comments: per
+    /// line, from the start of its first token to the end of its last, joined by single spaces.
+    /// Without the source lines, the token texts joined by spaces.
+    fn quote(&self, tokens: &[Token]) -> String {
+        let mut pieces: Vec<String> = Vec::new();
+        let mut i = 0;
+        while i < tokens.len() {
+            let line = tokens[i].span.line;
+            let mut j = i;
+            while j + 1 < tokens.len() && tokens[j + 1].span.line == line {
+                j += 1;
+            }
+            let source = usize::try_from(line)
+                .ok()
+                .and_then(|l| l.checked_sub(1))
+                .and_then(|l| self.lines.get(l));
+            let piece = match source {
+                Some(source) => {
+                    let start = tokens[i].span.col.saturating_sub(1) as usize;
+                    let end = tokens[j].span.col.saturating_sub(1) as usize
+                        + tokens[j].span.len as usize;
+                    source
+                        .chars()
+                        .skip(start)
+                        .take(end.saturating_sub(start))
+                        .collect()
+                }
+                None => tokens[i..=j]
+                    .iter()
+                    .map(|t| t.text.as_str())
+                    .collect::<Vec<_>>()
+                    .join(" "),
+            };
+            pieces.push(piece);
+            i = j + 1;
+        }
+        pieces.join(" ").trim().to_string()
     }
 
     /// The name after a defining keyword; remembered in case the statement breaks later.
@@ -702,6 +817,7 @@ fn binding_power(kind: &TokenKind) -> Option<(BinOp, u8, u8)> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::ast::CmpOp;
     use super::*;
 
     fn sp(line: u32, col: u32, len: u32) -> Span {
@@ -859,8 +975,8 @@ mod tests {
     #[test]
     fn statement_errors() {
         let cases = [
-            ("lett a = 1", "1:1: expected a statement (model, param, const, input, index, let, response), found 'lett' (did you mean 'let'?)"),
-            ("(", "1:1: expected a statement (model, param, const, input, index, let, response), found '('"),
+            ("lett a = 1", "1:1: expected a statement (model, param, const, input, index, let, response, require), found 'lett' (did you mean 'let'?)"),
+            ("(", "1:1: expected a statement (model, param, const, input, index, let, response, require), found '('"),
             ("let = 1", "1:5: expected a name after 'let', found '='"),
             ("let a 1", "1:7: expected '=' after 'a', found '1'"),
             ("let a = b *", "1:12: expected an expression after '*', found end of line"),
@@ -914,6 +1030,126 @@ mod tests {
         assert_eq!(
             (p[2].mean, p[2].spread, &p[2].unit),
             (0.5, Spread::Cov(-0.1), &None)
+        );
+    }
+
+    /// Parses `src` (which must be free of syntax errors) and returns its requirements.
+    fn requires(src: &str) -> Vec<Require> {
+        let out = parse_file(src, "m");
+        assert!(out.diagnostics.is_empty(), "{src}: {:?}", out.diagnostics);
+        out.model.requires
+    }
+
+    /// The syntax errors of `src` as `line:col: message`.
+    fn syntax_errors(src: &str) -> Vec<String> {
+        parse_file(src, "m")
+            .diagnostics
+            .iter()
+            .map(|d| format!("{}:{}: {}", d.span.line, d.span.col, d.message))
+            .collect()
+    }
+
+    #[test]
+    fn require_with_each_operator() {
+        for (src, lhs, op, rhs) in [
+            ("require zeta < 1", "zeta", CmpOp::Lt, "1"),
+            ("require 0 <= x", "0", CmpOp::Le, "x"),
+            ("require m_s + m_u > 0", "(m_s + m_u)", CmpOp::Gt, "0"),
+            ("require -x^2 >= min(a, b) * 2", "(-(x ^ 2))", CmpOp::Ge, "(min(a, b) * 2)"),
+        ] {
+            let r = requires(src);
+            assert_eq!(r.len(), 1, "{src}");
+            assert_eq!(
+                (show(&r[0].lhs), r[0].op, show(&r[0].rhs)),
+                (lhs.to_string(), op, rhs.to_string()),
+                "{src}"
+            );
+        }
+    }
+
+    #[test]
+    fn require_text_doc_and_spans() {
+        let src = "param zeta = 0.05\n  require   zeta  <  1    # below critical  \n\
+                   require 0 <= x\nrequire x <=  # on the span\n    L   # right end\n\
+                   require\tx>=0";
+        let r = requires(src);
+        let got: Vec<_> = r
+            .iter()
+            .map(|r| (r.text.as_str(), r.doc.as_deref(), r.span))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                ("zeta  <  1", Some("below critical"), sp(2, 3, 7)),
+                ("0 <= x", None, sp(3, 1, 7)),
+                ("x <= L", Some("on the span right end"), sp(4, 1, 7)),
+                ("x>=0", None, sp(6, 1, 7)),
+            ]
+        );
+        assert_eq!(r[0].lhs.span(), sp(2, 13, 4));
+        assert_eq!(r[0].rhs.span(), sp(2, 22, 1));
+        // A multi-line condition's spans run to the end of their first line.
+        assert!(matches!(&r[2].rhs, Expr::Var(id) if id.name == "L" && id.span == sp(5, 5, 1)));
+    }
+
+    #[test]
+    fn require_starts_a_new_statement() {
+        let out = parse_file("let a = (1
+require 0 <= x
+require x < 1
+", "m");
+        assert_eq!(out.diagnostics.len(), 1, "{:?}", out.diagnostics);
+        assert_eq!(out.model.requires.len(), 2);
+        // A broken require does not make the use of names uncertain.
+        let out = parse_file("require x <
+response W = 1", "m");
+        assert_eq!(out.diagnostics.len(), 1);
+        assert!(!out.broken.uncertain_usage);
+        assert!(out.broken.names.is_empty());
+    }
+
+    #[test]
+    fn require_errors() {
+        let cases = [
+            ("require 0 <= x <= L", "1:16: only one comparison per 'require'; write two 'require' lines"),
+            ("require a < b > c < d", "1:15: only one comparison per 'require'; write two 'require' lines"),
+            ("require x <", "1:12: expected an expression after '<', found end of line"),
+            ("require x < # c", "1:12: expected an expression after '<', found end of line"),
+            ("require x", "1:10: expected a comparison (<, <=, >, >=) after 'x', found end of line"),
+            ("require", "1:8: expected an expression after 'require', found end of line"),
+            ("require < 1", "1:9: expected an expression after 'require', found '<'"),
+            ("require x = 1", "1:11: expected a comparison (<, <=, >, >=) after 'x', found '='"),
+            ("require x 1", "1:11: expected a comparison (<, <=, >, >=) after 'x', found '1'"),
+            ("require x < 1 2", "1:15: expected an operator or end of line after '1', found '2'"),
+            ("require x < < 1", "1:13: expected an expression after '<', found '<'"),
+            ("require x << 1", "1:12: expected an expression after '<', found '<'"),
+            ("require (x < 1)", "1:12: the comparison '<' of a 'require' cannot be inside parentheses or function arguments; write 'require A < B'"),
+            ("require min(x >= 1, 2) < 3", "1:15: the comparison '>=' of a 'require' cannot be inside parentheses or function arguments; write 'require A >= B'"),
+            ("requir x < 1", "1:1: expected a statement (model, param, const, input, index, let, response, require), found 'requir' (did you mean 'require'?)"),
+            ("let a = b < c", "1:11: unexpected '<': comparisons are only allowed in a 'require' statement"),
+            ("response W = (b >= c)", "1:17: unexpected '>=': comparisons are only allowed in a 'require' statement"),
+            ("let a = f(b > c)", "1:13: unexpected '>': comparisons are only allowed in a 'require' statement"),
+            ("param a = 1 <= 2", "1:13: unexpected '<=': comparisons are only allowed in a 'require' statement"),
+            ("param a = 1 [m] > 2", "1:17: unexpected '>': comparisons are only allowed in a 'require' statement"),
+            ("input x >", "1:9: unexpected '>': comparisons are only allowed in a 'require' statement"),
+            ("param a = <", "1:11: expected a number after '=', found '<'"),
+            ("let < = 1", "1:5: expected a name after 'let', found '<'"),
+            ("< x", "1:1: expected a statement (model, param, const, input, index, let, response, require), found '<'"),
+        ];
+        for (src, want) in cases {
+            assert_eq!(syntax_errors(src), [want], "{src}");
+        }
+    }
+
+    #[test]
+    fn comparisons_in_lone_expressions_are_errors() {
+        assert_eq!(
+            expr_err("a <= b"),
+            "1:3: unexpected '<=': comparisons are only allowed in a 'require' statement"
+        );
+        assert_eq!(
+            expr_err("a +\n< b"),
+            "2:1: expected an expression after '+', found '<'"
         );
     }
 

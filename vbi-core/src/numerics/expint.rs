@@ -69,8 +69,9 @@ fn exp_affine(pre: Complex64, a: Complex64, t: f64) -> Complex64 {
 /// The switch-over `T_p` between the series (eq. B) and the antiderivative (eq. A).
 ///
 /// Eq. A's rounding error relative to `h^{p+1}` is about `ε Σ_{m=0}^{p} p!/(p-m)! |z|^{-m-1}`,
-/// large for `|z| ≲ p/2`; eq. B's is about `ε e^{2|z|}`. The threshold balances the two: both
-/// stay below about `50 ε` for `p <= 8`, and below about `1e3 ε` for `p <= 16`.
+/// large for `|z| ≲ p/2`; eq. B's grows like `e^{|Im z|}`. The threshold balances the two
+/// (measured worst errors relative to `∫|integrand|`: `4e-15` for `p <= 6`, `2e-14` for
+/// `p <= 8`, `2e-13` for `p <= 16`, all at `|z|` near `T_p` with `z` nearly imaginary).
 fn series_threshold(p: u32) -> f64 {
     2.0 + 0.6 * f64::from(p)
 }
@@ -181,9 +182,10 @@ fn nonneg_interval(p: u32, a: Complex64, pre: Complex64, lo: f64, hi: f64) -> Co
 /// the [module documentation](self). `lo == hi` gives 0, `hi < lo` the negated integral, `a = 0`
 /// gives `e^{pre} (hi^{p+1} - lo^{p+1}) / (p + 1)`.
 ///
-/// Accuracy: the error is a few units of rounding of the scale `∫_lo^hi |τ^p e^{pre + a τ}| dτ`
-/// for `p <= 8` and every `a` (measured below `1e-14` in the tests, for `|a|(hi - lo)` from
-/// `1e-12` to `1e5`), and grows slowly with `p` beyond that. Only the exponents
+/// Accuracy, relative to the scale `∫_lo^hi |τ^p e^{pre + a τ}| dτ` (measured against
+/// composite Gauss–Legendre quadrature over all directions of `a` and `|a|(hi - lo)` from 0 to
+/// `1e4`): below `1e-15` for `|a|(hi - lo) <= 1e-6` or `>= 30`; in between, below `5e-15` for
+/// `p <= 6`, `2e-14` for `p <= 8`, `5e-14` for `p <= 12` and `2.5e-13` for `p <= 16`. Only the exponents
 /// `pre + a lo` and `pre + a hi` are exponentiated, so the result does not overflow when the
 /// integrand is bounded on `[lo, hi]`.
 pub fn exp_poly_integral(p: u32, a: Complex64, pre: Complex64, lo: f64, hi: f64) -> Complex64 {
@@ -197,7 +199,7 @@ pub fn exp_poly_integral(p: u32, a: Complex64, pre: Complex64, lo: f64, hi: f64)
         return nonneg_interval(p, a, pre, lo, hi);
     }
     // τ = -σ: ∫_lo^hi τ^p e^{pre + a τ} dτ = (-1)^p ∫_{-hi}^{-lo} σ^p e^{pre - a σ} dσ.
-    let sign = if p % 2 == 0 { 1.0 } else { -1.0 };
+    let sign = if p & 1 == 0 { 1.0 } else { -1.0 };
     if hi <= 0.0 {
         nonneg_interval(p, -a, pre, -hi, -lo) * sign
     } else {

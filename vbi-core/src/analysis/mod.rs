@@ -1,0 +1,1 @@
+//! Moment methods and Monte Carlo over time histories.
