@@ -44,7 +44,10 @@ fn check_body(e: &Engine) -> Result<TokenStream, String> {
     use crate::model::ast::CmpOp;
     let roots: Vec<NodeId> = e.ir.requires.iter().flat_map(|r| [r.lhs, r.rhs]).collect();
     let empty = HashMap::new();
-    let scope = Scope { preset: &empty, tau: None };
+    let scope = Scope {
+        preset: &empty,
+        tau: None,
+    };
     let (bindings, outs) = emit(&e.ir.graph, &roots, &scope)?;
     let ls = lets(&bindings);
     let tests = e.ir.requires.iter().enumerate().map(|(k, r)| {

@@ -495,7 +495,10 @@ impl<'m> Checker<'m> {
                 );
             }
             Kind::Input if scope.in_require && name != POSITION => {
-                self.error(id.span, format!("'require' may not use '{name}': {REQUIRE_RULE}"));
+                self.error(
+                    id.span,
+                    format!("'require' may not use '{name}': {REQUIRE_RULE}"),
+                );
             }
             Kind::Param | Kind::Const | Kind::Input => {
                 usage.names.insert(name);

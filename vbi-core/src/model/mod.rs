@@ -313,10 +313,7 @@ require m_s + m_u > 0
         assert!(matches!(m.requires[0].rhs, Expr::Num(v, _) if v == 1.0));
         assert!(matches!(
             &m.requires[3].lhs,
-            Expr::Binary {
-                op: BinOp::Add,
-                ..
-            }
+            Expr::Binary { op: BinOp::Add, .. }
         ));
     }
 
@@ -327,15 +324,15 @@ require m_s + m_u > 0
         let base = "param L = 1\ninput x\ninput t\nindex j\nlet a = t\nlet b = j*L\n\
                     response W = sum(j, a*b*x)\n";
         let cases = [
-            ("require 0 <= x <= L", "8:16: only one comparison per 'require'; write two 'require' lines".to_string()),
-            ("require x <=", "8:13: expected an expression after '<=', found end of line".into()),
-            ("require x <= LL", "8:14: unknown name 'LL' (did you mean 'L'?)".into()),
-            ("require t > 0", format!("8:9: 'require' may not use 't': {rule}")),
-            ("require j > 0", format!("8:9: 'require' may not use index 'j': {rule}")),
-            ("require a > 0", format!("8:9: 'require' may not use 'a', which depends on 't': {rule}")),
-            ("require b > 0", format!("8:9: 'require' may not use 'b', which depends on index 'j': {rule}")),
-            ("require sum(j, 1) > 0", format!("8:9: 'require' may not use 'sum': {rule}")),
-            ("let c = x < L", "8:11: unexpected '<': comparisons are only allowed in a 'require' statement".into()),
+            ("require 0 <= x <= L", "8:16: error: only one comparison per 'require'; write two 'require' lines".to_string()),
+            ("require x <=", "8:13: error: expected an expression after '<=', found end of line".into()),
+            ("require x <= LL", "8:14: error: unknown name 'LL' (did you mean 'L'?)".into()),
+            ("require t > 0", format!("8:9: error: 'require' may not use 't': {rule}")),
+            ("require j > 0", format!("8:9: error: 'require' may not use index 'j': {rule}")),
+            ("require a > 0", format!("8:9: error: 'require' may not use 'a', which depends on 't': {rule}")),
+            ("require b > 0", format!("8:9: error: 'require' may not use 'b', which depends on index 'j': {rule}")),
+            ("require sum(j, 1) > 0", format!("8:9: error: 'require' may not use 'sum': {rule}")),
+            ("let c = x < L", "8:11: error: unexpected '<': comparisons are only allowed in a 'require' statement".into()),
         ];
         for (line, want) in cases {
             let src = format!("{base}{line}");
@@ -462,7 +459,7 @@ require m_s + m_u > 0
         use super::*;
         use proptest::prelude::*;
 
-        const TOKENS: [&str; 41] = [
+        const TOKENS: [&str; 40] = [
             "model",
             "param",
             "const",

@@ -543,8 +543,8 @@ impl<'t> Parser<'t> {
             let piece = match source {
                 Some(source) => {
                     let start = tokens[i].span.col.saturating_sub(1) as usize;
-                    let end = tokens[j].span.col.saturating_sub(1) as usize
-                        + tokens[j].span.len as usize;
+                    let end =
+                        tokens[j].span.col.saturating_sub(1) as usize + tokens[j].span.len as usize;
                     source
                         .chars()
                         .skip(start)
@@ -1055,7 +1055,12 @@ mod tests {
             ("require zeta < 1", "zeta", CmpOp::Lt, "1"),
             ("require 0 <= x", "0", CmpOp::Le, "x"),
             ("require m_s + m_u > 0", "(m_s + m_u)", CmpOp::Gt, "0"),
-            ("require -x^2 >= min(a, b) * 2", "(-(x ^ 2))", CmpOp::Ge, "(min(a, b) * 2)"),
+            (
+                "require -x^2 >= min(a, b) * 2",
+                "(-(x ^ 2))",
+                CmpOp::Ge,
+                "(min(a, b) * 2)",
+            ),
         ] {
             let r = requires(src);
             assert_eq!(r.len(), 1, "{src}");
@@ -1094,15 +1099,21 @@ mod tests {
 
     #[test]
     fn require_starts_a_new_statement() {
-        let out = parse_file("let a = (1
+        let out = parse_file(
+            "let a = (1
 require 0 <= x
 require x < 1
-", "m");
+",
+            "m",
+        );
         assert_eq!(out.diagnostics.len(), 1, "{:?}", out.diagnostics);
         assert_eq!(out.model.requires.len(), 2);
         // A broken require does not make the use of names uncertain.
-        let out = parse_file("require x <
-response W = 1", "m");
+        let out = parse_file(
+            "require x <
+response W = 1",
+            "m",
+        );
         assert_eq!(out.diagnostics.len(), 1);
         assert!(!out.broken.uncertain_usage);
         assert!(out.broken.names.is_empty());

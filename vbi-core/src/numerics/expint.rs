@@ -18,7 +18,9 @@
 //! - `|z| < T_p` (eq. B, a power series in `z`): with `τ = lo + u`, the binomial expansion of
 //!   `(lo + u)^p` gives
 //!   `I = exp(pre + a lo) Σ_{k=0}^{p} C(p,k) lo^{p-k} h^{k+1} G_k(z)`,
-//!   `G_k(z) = ∫_0^1 s^k e^{z s} ds = Σ_{n>=0} z^n / (n! (n + k + 1))`.
+//!   `G_k(z) = ∫_0^1 s^k e^{z s} ds = Σ_{n>=0} z^n / (n! (n + k + 1))`, summed in Kummer's
+//!   form `e^z Σ_n (-z)^n / ((k+1)...(k+n+1))` when `Re z < 0`, so that the terms never cancel
+//!   for real `z`.
 //!
 //! Eq. B needs `lo >= 0` (so that the binomial terms all have one sign); the general case is
 //! reduced to it by the reflection `τ -> -τ` (`I_p(a, pre; lo, hi) = (-1)^p I_p(-a, pre; -hi, -lo)`)
@@ -32,7 +34,10 @@
 //! is small. So the result is finite whenever the integrand is bounded on `[lo, hi]` (by a
 //! margin of `e^{T_p}` in eq. B). The exponent `pre + a τ` is formed in double-double arithmetic
 //! (fused multiply-add) and its low part applied to first order, so a large `|a τ|` (say
-//! `1e4 · 10` rad) costs no accuracy beyond the rounding of the inputs themselves.
+//! `1e4 · 10` rad) costs no accuracy beyond the rounding of the inputs themselves. Callers
+//! should keep large phases out of `pre` where they can (integrate in the lag `u = t - τ`
+//! rather than forming `pre = i ω_d t`): `pre` arrives already rounded, and an error `δ` in its
+//! imaginary part is a relative error `δ` in the result.
 
 use num_complex::Complex64;
 

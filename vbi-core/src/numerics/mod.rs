@@ -3,7 +3,7 @@
 //! - [`quad`]: Gauss–Legendre rules and composite quadrature.
 //! - [`expint`]: `∫ τ^p exp(pre + a τ) dτ` in closed form, the building block of the Duhamel
 //!   integrals that the lowered kernels evaluate.
-//! - [`reference`]: independent reference solutions (Frýba's moving-force closed form, static
+//! - [`mod@reference`]: independent reference solutions (Frýba's moving-force closed form, static
 //!   deflection) that the engine is checked against; generic over dual numbers.
 
 pub mod expint;

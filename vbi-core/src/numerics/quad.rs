@@ -229,8 +229,9 @@ impl GaussLegendre {
     /// Composite rule: `∫_lo^hi f(x) dx ≈ Σ_panels (h/2) Σ_i w_i f(c + (h/2) x_i)`, over
     /// `panels` equal panels of width `h = (hi - lo) / panels` with centres `c`.
     ///
-    /// `panels = 0` is treated as 1. `hi < lo` gives the negated integral, as for the integral
-    /// itself.
+    /// The panel sums are added with Neumaier's compensated summation, so many panels cost no
+    /// accuracy. `panels = 0` is treated as 1. `hi < lo` gives the negated integral, as for the
+    /// integral itself.
     pub fn integrate<F: FnMut(f64) -> f64>(
         &self,
         mut f: F,
@@ -241,7 +242,7 @@ impl GaussLegendre {
         let panels = panels.max(1);
         let width = (hi - lo) / panels as f64;
         let half = 0.5 * width;
-        let mut total = 0.0;
+        let (mut total, mut compensation) = (0.0f64, 0.0f64);
         for k in 0..panels {
             // Centre computed from lo and hi directly so that the last panel ends at hi.
             let t = (k as f64 + 0.5) / panels as f64;
@@ -252,9 +253,16 @@ impl GaussLegendre {
                 .zip(&self.weights)
                 .map(|(&x, &w)| w * f(centre + half * x))
                 .sum();
-            total += half * panel;
+            let term = half * panel;
+            let sum = total + term;
+            compensation += if total.abs() >= term.abs() {
+                (total - sum) + term
+            } else {
+                (term - sum) + total
+            };
+            total = sum;
         }
-        total
+        total + compensation
     }
 }
 

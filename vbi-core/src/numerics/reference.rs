@@ -14,18 +14,25 @@ use std::f64::consts::PI;
 
 use num_dual::DualNum;
 
-/// Beam and load parameters: span `l` [m], Young's modulus `e` [N/m²], second moment of area
-/// `i` [m⁴], mass per unit length `rho` [kg/m], modal damping ratio `zeta` (the same for every
-/// mode, `0 <= zeta < 1`), speed `v` [m/s] (`> 0`) and force `p` [N] (the magnitude of the
+/// Beam and load parameters: span `l` (m), Young's modulus `e` (N/m²), second moment of area
+/// `i` (m⁴), mass per unit length `rho` (kg/m), modal damping ratio `zeta` (the same for every
+/// mode, `0 <= zeta < 1`), speed `v` (m/s) (`> 0`) and force `p` (N) (the magnitude of the
 /// downward load).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BeamParams<D> {
+    /// Span `L` (m).
     pub l: D,
+    /// Young's modulus `E` (N/m²).
     pub e: D,
+    /// Second moment of area `I` (m⁴).
     pub i: D,
+    /// Mass per unit length `ρ` (kg/m).
     pub rho: D,
+    /// Modal damping ratio `ζ`, the same for every mode.
     pub zeta: D,
+    /// Speed `v` (m/s).
     pub v: D,
+    /// Magnitude `P` of the downward force (N).
     pub p: D,
 }
 
@@ -225,6 +232,42 @@ mod tests {
             }
         }
         assert!(worst < 1e-11, "{worst:e}");
+    }
+
+    #[test]
+    fn modal_closed_form_matches_exponential_integrals() {
+        // The same Duhamel integral through `exp_poly_integral`, in the lag u = t - τ (so that the
+        // large phase ω_d u is formed inside it, in double-double):
+        // e^{-σu} sin(ω_d u) sin(Ω(t-u)) = ½ Re[e^{-iΩt + a₊u} - e^{iΩt + a₋u}],
+        // a± = -σ + i(ω_d ± Ω), u in [t - min(t, L/v), t].
+        use crate::numerics::expint::exp_poly_integral;
+        use num_complex::Complex64;
+        let b = BeamParams::paper_means();
+        for j in [1, 2, 5, 10, 20] {
+            let jf = f64::from(j);
+            let k = jf * PI / b.l;
+            let omega = k * k * (b.e * b.i / b.rho).sqrt();
+            let omega_d = omega * (1.0 - b.zeta * b.zeta).sqrt();
+            let big_omega = k * b.v;
+            let sigma = b.zeta * omega;
+            let amp = 2.0 * b.p / (b.rho * b.l * omega * omega);
+            for t in [0.3, 1.6, 2.8, 3.6, 4.4, 7.99, 8.0, 8.01, 12.0] {
+                let lo = t - f64::min(t, b.l / b.v);
+                let plus = Complex64::new(-sigma, omega_d + big_omega);
+                let minus = Complex64::new(-sigma, omega_d - big_omega);
+                let phase = Complex64::new(0.0, big_omega * t);
+                let integral = 0.5
+                    * (exp_poly_integral(0, plus, -phase, lo, t)
+                        - exp_poly_integral(0, minus, phase, lo, t))
+                    .re;
+                let via_expint = -2.0 * b.p / (b.rho * b.l * omega_d) * integral;
+                let closed = fryba_modal(&b, t, j);
+                assert!(
+                    (closed - via_expint).abs() < 1e-14 * amp,
+                    "j={j} t={t}: {closed:e} vs {via_expint:e}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,65 @@
+//! UI tests of the `model!` macro (trybuild): every kind of mistake in a model file becomes a
+//! `compile_error!` at the call site naming the file, line and column; a valid model compiles
+//! without warnings into a usable module.
+//!
+//! `model!` resolves its path against `CARGO_MANIFEST_DIR`, and trybuild compiles the cases as a
+//! generated crate in `<target dir>/tests/trybuild/<crate name>/`, which then is the manifest
+//! dir. So the model files of the cases (`tests/ui/models/*.vbi`) are copied to the same
+//! relative place under that crate before trybuild runs, and the cases name them exactly as a
+//! crate of this workspace would: `model!("tests/ui/models/<case>.vbi")`.
+//!
+//! Regenerate the expected output with `TRYBUILD=overwrite cargo test --test macro_errors`.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+/// The directory trybuild builds its generated crate in: `<target dir>/tests/trybuild/vbi/`.
+/// Cargo sets `CARGO_TARGET_TMPDIR` to `<target dir>/tmp` for integration tests, and trybuild
+/// takes the target dir from `cargo metadata`, so the two agree.
+fn trybuild_crate_dir() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .expect("CARGO_TARGET_TMPDIR has a parent")
+        .join("tests")
+        .join("trybuild")
+        .join(env!("CARGO_PKG_NAME"))
+}
+
+/// Copies `tests/ui/models/*.vbi` to the generated crate and returns how many there were.
+fn stage_models() -> usize {
+    let from = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ui/models");
+    let to = trybuild_crate_dir().join("tests/ui/models");
+    fs::create_dir_all(&to).expect("create the models directory of the trybuild crate");
+    // a stale copy of a file the `missing_file` case expects not to exist would break it
+    let _ = fs::remove_file(to.join("does_not_exist.vbi"));
+    let mut n = 0;
+    for entry in fs::read_dir(&from).expect("read tests/ui/models") {
+        let path = entry.expect("directory entry").path();
+        if path.extension().is_some_and(|e| e == "vbi") {
+            let name = path.file_name().expect("file name");
+            fs::copy(&path, to.join(name)).expect("copy a model file");
+            n += 1;
+        }
+    }
+    n
+}
+
+#[test]
+fn model_macro_ui() {
+    assert!(stage_models() >= 8, "the model files of the UI cases");
+    let t = trybuild::TestCases::new();
+    t.pass("tests/ui/pass_*.rs");
+    for case in [
+        "unknown_name",
+        "defined_twice",
+        "unused_name",
+        "negative_spread",
+        "syntax_error",
+        "three_mistakes",
+        "missing_file",
+        "no_closed_form",
+    ] {
+        t.compile_fail(format!("tests/ui/{case}.rs"));
+    }
+    // the cases run when `t` is dropped
+}
