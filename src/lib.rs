@@ -7,3 +7,5 @@ pub mod models {
     //! The generated kernels of the project's model files.
     vbi_macros::model!("model/smooth_road.vbi");
 }
+
+pub mod cli;

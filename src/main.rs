@@ -1,1 +1,5 @@
-fn main() {}
+//! The `vbi` command: see `docs/cli.md` and [`vbi::cli`].
+
+fn main() -> std::process::ExitCode {
+    vbi::cli::main()
+}

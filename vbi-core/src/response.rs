@@ -43,25 +43,131 @@ pub enum ResponseError {
     },
 }
 
+/// The largest power of `tau` handled by the fast antiderivative path (higher powers, which no
+/// model has needed, take the general [`exp_poly_integral`]).
+const MAX_FAST_POW: usize = 8;
+
 /// One complex exponential component of an integral: `coef * t^t_pow * tau^tau_pow *
-/// exp(phase + rate_t t + rate_tau tau)`, real part taken (times 2 for a conjugate pair).
+/// exp(phase + rate_t t + rate_tau tau)`, real part taken (times 2 for a conjugate pair). The
+/// exponent is that of its [`Group`].
 #[derive(Clone, Copy, Debug)]
 struct Component {
     coef: Complex64,
+    group: usize,
+    t_pow: u32,
+    tau_pow: u32,
+    /// Horner coefficients of `Q_p(tau) = sum_m (-1)^m p!/(p-m)! tau^(p-m) / a^(m+1)`, highest
+    /// power first, so that `d/dtau [exp(a tau) Q_p(tau)] = tau^p exp(a tau)`.
+    q: [Complex64; MAX_FAST_POW + 1],
+}
+
+/// Components sharing one exponent `phase + rate_t t + rate_tau tau` and one pair of limits
+/// share their exponentials.
+#[derive(Clone, Copy, Debug)]
+struct Group {
     rate_t: Complex64,
     rate_tau: Complex64,
     phase: Complex64,
-    t_pow: u32,
-    tau_pow: u32,
+    lo: usize,
+    hi: usize,
+    /// Below this `|rate_tau (hi - lo)|` the antiderivative cancels badly and the series of
+    /// [`exp_poly_integral`] is used.
+    small: f64,
+    at_lo: ExpCache,
+    at_hi: ExpCache,
+    /// `[exp(rate_t h), exp((rate_t + rate_tau) h)]` on a uniform grid of step `h`.
+    steps: Option<(f64, [Complex64; 2])>,
 }
 
-/// The components of every integral of an order at one mode.
-fn components(plan: &Plan, order: usize, c: &[f64], out: &mut Vec<Vec<Component>>) {
+/// `exp(phase + rate_t t + rate_tau lim)` along a uniform time grid. Where the limit `lim`
+/// stays put or moves with `t` from one step to the next (the pieces of `min(t, L/v)`), the new
+/// value is the old one times `exp(rate_t h)` or `exp((rate_t + rate_tau) h)`, computed once per
+/// mode: a complex multiplication instead of an exponential. Re-anchored with a direct
+/// exponential every [`ExpCache::REANCHOR`] steps and wherever the limit does anything else, so
+/// rounding does not accumulate.
+#[derive(Clone, Copy, Debug)]
+struct ExpCache {
+    value: Complex64,
+    lim: f64,
+    /// The kind of the last step: 0 limit constant, 1 limit moving with `t`, 2 neither.
+    kind: u8,
+    run: u32,
+}
+
+impl ExpCache {
+    const REANCHOR: u32 = 64;
+    const NEW: ExpCache = ExpCache {
+        value: Complex64::new(1.0, 0.0),
+        lim: f64::NAN,
+        kind: 2,
+        run: Self::REANCHOR,
+    };
+
+    /// `steps` = `[exp(rate_t h), exp((rate_t + rate_tau) h)]`, or `None` off a uniform grid.
+    fn exp(&mut self, x: Complex64, lim: f64, steps: Option<(f64, [Complex64; 2])>) -> Complex64 {
+        let kind = match steps {
+            Some((h, _)) => {
+                let d = lim - self.lim;
+                let tol = 1e-9 * h;
+                if d.abs() <= tol {
+                    0
+                } else if (d - h).abs() <= tol {
+                    1
+                } else {
+                    2
+                }
+            }
+            None => 2,
+        };
+        match steps {
+            Some((_, s)) if kind < 2 && kind == self.kind && self.run < Self::REANCHOR => {
+                self.value *= s[kind as usize];
+                self.run += 1;
+            }
+            _ => {
+                self.value = x.exp();
+                self.run = 0;
+            }
+        }
+        self.kind = kind;
+        self.lim = lim;
+        self.value
+    }
+}
+
+/// The step of `times` if they form an arithmetic progression (to `1e-9` of the step), which is
+/// then treated as exact.
+fn uniform_step(times: &[f64]) -> Option<f64> {
+    let n = times.len();
+    if n < 3 {
+        return None;
+    }
+    let h = (times[n - 1] - times[0]) / (n - 1) as f64;
+    if !(h > 0.0) {
+        return None;
+    }
+    let ok = times
+        .iter()
+        .enumerate()
+        .all(|(k, &t)| (t - (times[0] + k as f64 * h)).abs() <= 1e-9 * h);
+    ok.then_some(h)
+}
+
+/// The components of every integral of an order at one mode, grouped by exponent.
+fn components(
+    plan: &Plan,
+    order: usize,
+    c: &[f64],
+    comps: &mut Vec<Vec<Component>>,
+    groups: &mut Vec<Group>,
+) {
     let n = plan.n_integrals[order];
-    out.resize_with(n, Vec::new);
+    comps.resize_with(n, Vec::new);
+    groups.clear();
+    let zero = Complex64::new(0.0, 0.0);
     for (i, int) in plan.integrals[..n].iter().enumerate() {
-        let comps = &mut out[i];
-        comps.clear();
+        let list = &mut comps[i];
+        list.clear();
         for term in int.terms.iter() {
             let trig: Vec<usize> = (0..term.osc.len())
                 .filter(|&k| term.osc[k].kind != OscKind::Exp)
@@ -77,11 +183,7 @@ fn components(plan: &Plan, order: usize, c: &[f64], out: &mut Vec<Vec<Component>
                 if !trig.is_empty() {
                     coef *= 2.0;
                 }
-                let (mut rt, mut ra, mut ph) = (
-                    Complex64::new(0.0, 0.0),
-                    Complex64::new(0.0, 0.0),
-                    Complex64::new(0.0, 0.0),
-                );
+                let (mut rt, mut ra, mut ph) = (zero, zero, zero);
                 for (k, o) in term.osc.iter().enumerate() {
                     let (a, b, p) = (
                         c[o.rate_t as usize],
@@ -113,17 +215,58 @@ fn components(plan: &Plan, order: usize, c: &[f64], out: &mut Vec<Vec<Component>
                         }
                     }
                 }
-                comps.push(Component {
+                let (lo, hi) = (int.lo as usize, int.hi as usize);
+                let g = match groups.iter().position(|g| {
+                    g.rate_t == rt && g.rate_tau == ra && g.phase == ph && g.lo == lo && g.hi == hi
+                }) {
+                    Some(g) => g,
+                    None => {
+                        groups.push(Group {
+                            rate_t: rt,
+                            rate_tau: ra,
+                            phase: ph,
+                            lo,
+                            hi,
+                            small: 0.0,
+                            at_lo: ExpCache::NEW,
+                            at_hi: ExpCache::NEW,
+                            steps: None,
+                        });
+                        groups.len() - 1
+                    }
+                };
+                let p = term.tau_pow as usize;
+                groups[g].small = groups[g].small.max(2.0 + 0.6 * p as f64);
+                let mut q = [zero; MAX_FAST_POW + 1];
+                if p <= MAX_FAST_POW && ra != zero {
+                    // c_p = 1/a, c_{k-1} = -k c_k / a (coefficient of tau^k), stored highest first
+                    let w = ra.inv();
+                    let mut ck = w;
+                    q[0] = ck;
+                    for k in (1..=p).rev() {
+                        ck = -ck * w * k as f64;
+                        q[p + 1 - k] = ck;
+                    }
+                }
+                list.push(Component {
                     coef,
-                    rate_t: rt,
-                    rate_tau: ra,
-                    phase: ph,
+                    group: g,
                     t_pow: term.t_pow,
                     tau_pow: term.tau_pow,
+                    q,
                 });
             }
         }
     }
+}
+
+/// `Q_p(tau)` by Horner's rule from coefficients stored highest power first.
+fn horner(q: &[Complex64; MAX_FAST_POW + 1], p: usize, tau: f64) -> Complex64 {
+    let mut acc = q[0];
+    for c in &q[1..=p] {
+        acc = acc * tau + c;
+    }
+    acc
 }
 
 /// Response values over a time grid: `data[k * n_out + m]` is output `m` (value, gradient
@@ -156,6 +299,11 @@ pub struct Workspace {
     ints: Vec<f64>,
     out: Vec<f64>,
     comps: Vec<Vec<Component>>,
+    groups: Vec<Group>,
+    /// Per group at the current time: `exp` at both limits and whether the series is needed.
+    e_lo: Vec<Complex64>,
+    e_hi: Vec<Complex64>,
+    use_series: Vec<bool>,
 }
 
 /// Checks the model's `require` statements at `(p, x)`.
@@ -257,19 +405,58 @@ pub fn evaluate_into(
     ws.ints.resize(plan.n_integrals[2].max(1), 0.0);
     ws.out.resize(n_out, 0.0);
     let n_int = plan.n_integrals[order];
+    let step = uniform_step(times);
     for mode in 1..=modes {
         let j = f64::from(mode);
         k.coefficients(order, p, x, j, &mut ws.c);
-        components(plan, order, &ws.c, &mut ws.comps);
+        components(plan, order, &ws.c, &mut ws.comps, &mut ws.groups);
+        let ng = ws.groups.len();
+        ws.e_lo.resize(ng, Complex64::new(0.0, 0.0));
+        ws.e_hi.resize(ng, Complex64::new(0.0, 0.0));
+        ws.use_series.resize(ng, false);
+        if let Some(h) = step {
+            for g in ws.groups.iter_mut() {
+                let s = [(g.rate_t * h).exp(), ((g.rate_t + g.rate_tau) * h).exp()];
+                g.steps = Some((h, s));
+            }
+        }
         for (ti, &t) in times.iter().enumerate() {
+            let t = match step {
+                Some(h) => times[0] + ti as f64 * h,
+                None => t,
+            };
             k.limits(order, p, x, t, j, &mut ws.l);
+            for (gi, g) in ws.groups.iter_mut().enumerate() {
+                let (lo, hi) = (ws.l[g.lo], ws.l[g.hi]);
+                let base = g.phase + g.rate_t * t;
+                ws.use_series[gi] = (g.rate_tau * (hi - lo)).norm_sqr() < g.small * g.small;
+                if ws.use_series[gi] {
+                    g.at_lo = ExpCache::NEW;
+                    g.at_hi = ExpCache::NEW;
+                } else {
+                    ws.e_lo[gi] = g.at_lo.exp(base + g.rate_tau * lo, lo, g.steps);
+                    ws.e_hi[gi] = g.at_hi.exp(base + g.rate_tau * hi, hi, g.steps);
+                }
+            }
             for (i, int) in plan.integrals[..n_int].iter().enumerate() {
                 let (lo, hi) = (ws.l[int.lo as usize], ws.l[int.hi as usize]);
                 let mut acc = 0.0;
                 for comp in &ws.comps[i] {
-                    let pre = comp.phase + comp.rate_t * t;
-                    let v = exp_poly_integral(comp.tau_pow, comp.rate_tau, pre, lo, hi);
-                    acc += (comp.coef * v).re * t.powi(comp.t_pow as i32);
+                    let g = &ws.groups[comp.group];
+                    let p = comp.tau_pow as usize;
+                    let v = if ws.use_series[comp.group] || p > MAX_FAST_POW {
+                        let pre = g.phase + g.rate_t * t;
+                        exp_poly_integral(comp.tau_pow, g.rate_tau, pre, lo, hi)
+                    } else {
+                        ws.e_hi[comp.group] * horner(&comp.q, p, hi)
+                            - ws.e_lo[comp.group] * horner(&comp.q, p, lo)
+                    };
+                    let re = comp.coef.re * v.re - comp.coef.im * v.im;
+                    let mut tp = re;
+                    for _ in 0..comp.t_pow {
+                        tp *= t;
+                    }
+                    acc += tp;
                 }
                 ws.ints[i] = acc;
             }

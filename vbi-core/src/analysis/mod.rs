@@ -1,1 +1,31 @@
 //! Moment methods and Monte Carlo over time histories.
+//!
+//! * [`Scenario`] — every parameter's mean, spread and distribution, which ones are random and
+//!   their correlations; built from a model's [`crate::Plan`] and adjusted by a
+//!   [`ScenarioSpec`] (the scenario file) and setters. Errors name the parameter and the value.
+//! * [`Grid`] — the position `x`, the time points and the number of modes.
+//! * [`first_order`], [`second_order`] — moments from the generated gradient and Hessian at the
+//!   mean (the paper's RVFMM and its second-order extension).
+//! * [`finite_difference`] — the same moments with central-difference derivatives.
+//! * [`monte_carlo`] — the reference: seeded, parallel, streaming, with 95% confidence
+//!   intervals, rejecting (and counting) samples the model does not accept.
+//!
+//! Every function takes the model as `&dyn Kernels`, so the generated kernels and the runtime
+//! [`crate::Engine`] are interchangeable.
+
+mod error;
+mod methods;
+mod scenario;
+
+pub use error::AnalysisError;
+pub use methods::{
+    finite_difference, first_order, monte_carlo, second_order, Estimate, Grid, McEstimate,
+    McOptions, Method, Order, FD_STEP,
+};
+pub use scenario::{
+    suggest, Correlation, CorrelationSpec, DistKind, ParamSetting, ParamSpec, RunSpec, Scenario,
+    ScenarioSpec, Spread, DEFAULT_COV,
+};
+
+#[cfg(test)]
+mod tests;

@@ -19,6 +19,9 @@ use super::graph::{Func, Graph, Node, NodeId, SymKind};
 pub struct Scope<'a> {
     /// Tokens standing for a node already available (hoisted slots, integral values).
     pub preset: &'a HashMap<NodeId, TokenStream>,
+    /// Sums and products to emit as `preset-slot op remaining operands` (see
+    /// [`super::lower::Lowered::split`]).
+    pub split: Option<&'a HashMap<NodeId, (usize, Vec<NodeId>)>>,
     /// Name of the integration variable where it may appear (`tau`).
     pub tau: Option<&'a str>,
 }
@@ -63,7 +66,10 @@ pub fn emit(
         if scope.preset.contains_key(&n) {
             continue;
         }
-        let kids = g.children(n);
+        let kids = match scope.split.and_then(|s| s.get(&n)) {
+            Some((_, var)) => var.clone(),
+            None => g.children(n),
+        };
         for &k in kids.iter() {
             *uses.entry(k).or_default() += 1;
         }
@@ -81,7 +87,10 @@ pub fn emit(
         if names.contains_key(&n) {
             continue;
         }
-        let e = expr(g, n, &names, &inline, scope)?;
+        let e = match scope.split.and_then(|s| s.get(&n)) {
+            Some((k, var)) => split_expr(g, n, *k, var, &names, &inline)?,
+            None => expr(g, n, &names, &inline, scope)?,
+        };
         let leaf = matches!(g.node(n), Node::Const(_) | Node::Sym(_));
         if !leaf && uses.get(&n).copied().unwrap_or(0) > 1 {
             counter += 1;
@@ -151,7 +160,8 @@ fn expr(
             let first = it.next().copied().ok_or("empty sum")?;
             let mut acc = get(first)?;
             for &x in it {
-                match neg_multiple(g, x, names) {
+                let split = scope.split.is_some_and(|s| s.contains_key(&x));
+                match neg_multiple(g, x, names).filter(|_| !split) {
                     Some(pos) => {
                         let p = mul_tokens(g, x, pos, names, inline, scope)?;
                         acc = quote!(#acc - #p);
@@ -216,6 +226,32 @@ fn expr(
             return Err("internal: a sum or integral reached code generation".into())
         }
     })
+}
+
+/// `c[k] op v1 op v2 ...` for a split sum or product.
+fn split_expr(
+    g: &Graph,
+    n: NodeId,
+    k: usize,
+    var: &[NodeId],
+    names: &HashMap<NodeId, TokenStream>,
+    inline: &HashMap<NodeId, TokenStream>,
+) -> Result<TokenStream, String> {
+    let k = Literal::usize_unsuffixed(k);
+    let mut acc = quote!(c[#k]);
+    for v in var {
+        let e = names
+            .get(v)
+            .or_else(|| inline.get(v))
+            .cloned()
+            .ok_or_else(|| format!("internal: operand {v:?} used before it was emitted"))?;
+        acc = if matches!(g.node(n), Node::Add(_)) {
+            quote!(#acc + #e)
+        } else {
+            quote!(#acc * #e)
+        };
+    }
+    Ok(quote!((#acc)))
 }
 
 /// `Some(|c|)` when the node is a product with a negative numeric coefficient `c`.

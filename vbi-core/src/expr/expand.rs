@@ -26,8 +26,19 @@ fn body_into(
     preset: &HashMap<NodeId, TokenStream>,
     tau: bool,
 ) -> Result<TokenStream, String> {
+    body_split(e, roots, preset, tau, None)
+}
+
+fn body_split(
+    e: &Engine,
+    roots: &[NodeId],
+    preset: &HashMap<NodeId, TokenStream>,
+    tau: bool,
+    split: Option<&HashMap<NodeId, (usize, Vec<NodeId>)>>,
+) -> Result<TokenStream, String> {
     let scope = Scope {
         preset,
+        split,
         tau: tau.then_some("tau"),
     };
     let (bindings, outs) = emit(&e.ir.graph, roots, &scope)?;
@@ -46,6 +57,7 @@ fn check_body(e: &Engine) -> Result<TokenStream, String> {
     let empty = HashMap::new();
     let scope = Scope {
         preset: &empty,
+        split: None,
         tau: None,
     };
     let (bindings, outs) = emit(&e.ir.graph, &roots, &scope)?;
@@ -163,7 +175,19 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
                 (n, quote!(c[#k]))
             })
             .collect();
-        let o = body_into(e, &lw.outer[..lw.n_outer[order]], &preset, false)?;
+        let split: HashMap<NodeId, (usize, Vec<NodeId>)> = lw
+            .split
+            .iter()
+            .filter(|(_, (k, _))| *k < lw.n_coefs[order])
+            .map(|(&n, v)| (n, v.clone()))
+            .collect();
+        let o = body_split(
+            e,
+            &lw.outer[..lw.n_outer[order]],
+            &preset,
+            false,
+            Some(&split),
+        )?;
         let (cf, lf, of) = (
             format_ident!("coefficients_{}", order),
             format_ident!("limits_{}", order),

@@ -94,6 +94,10 @@ pub struct Lowered {
     pub n_outer: [usize; 3],
     /// Coefficient slot of each hoisted (loop-invariant) node of the outer expressions.
     pub hoisted: HashMap<NodeId, usize>,
+    /// Sums and products of the outer expressions with several loop-invariant operands: the
+    /// slot holding the sum or product of those operands, and the remaining (varying) operands.
+    /// Code generation emits `c[slot] * v1 * ...` for them; the value is the node's own.
+    pub split: HashMap<NodeId, (usize, Vec<NodeId>)>,
 }
 
 struct Lowerer<'a> {
@@ -438,8 +442,9 @@ pub fn lower(ir: &mut ModelIr, d: &Derived) -> Result<Lowered, LowerError> {
     let mut limits = Vec::new();
     let mut limit_pos = HashMap::new();
     let mut hoisted = HashMap::new();
+    let mut split = HashMap::new();
     let (mut n_coefs, mut n_limits) = ([0; 3], [0; 3]);
-    let g = &*lw.g;
+    let g = &mut *lw.g;
     let mut ints_done = 0;
     for order in 0..3 {
         for i in &integrals[ints_done..n_integrals[order]] {
@@ -457,7 +462,15 @@ pub fn lower(ir: &mut ModelIr, d: &Derived) -> Result<Lowered, LowerError> {
         ints_done = n_integrals[order];
         let first = if order == 0 { 0 } else { n_outer[order - 1] };
         for &o in &outer[first..n_outer[order]] {
-            hoist(g, o, t, &int_syms, &mut coefs, &mut coef_pos, &mut hoisted);
+            let mut h = Hoist {
+                t,
+                int_syms: &int_syms,
+                coefs: &mut coefs,
+                pos: &mut coef_pos,
+                hoisted: &mut hoisted,
+                split: &mut split,
+            };
+            h.run(g, o);
         }
         n_coefs[order] = coefs.len();
         n_limits[order] = limits.len();
@@ -473,6 +486,7 @@ pub fn lower(ir: &mut ModelIr, d: &Derived) -> Result<Lowered, LowerError> {
         n_limits,
         n_outer,
         hoisted,
+        split,
     })
 }
 
@@ -480,28 +494,56 @@ fn order_of(k: usize, n_outer: &[usize; 3]) -> usize {
     n_outer.iter().position(|&n| k < n).unwrap_or(2)
 }
 
-/// Marks the maximal subexpressions of an outer expression that are free of `t` and of the
-/// integral values (and not trivial leaves) as coefficient slots.
-fn hoist(
-    g: &Graph,
-    e: NodeId,
+/// Loop-invariant code motion for the outer expressions: the maximal subexpressions free of
+/// `t` and of the integral values (and not trivial leaves) become coefficient slots, computed
+/// once per mode; so do the invariant parts of sums and products that also have varying
+/// operands.
+struct Hoist<'a> {
     t: SymId,
-    int_syms: &[SymId],
-    coefs: &mut Vec<NodeId>,
-    pos: &mut HashMap<NodeId, usize>,
-    hoisted: &mut HashMap<NodeId, usize>,
-) {
-    let varying = g.depends_on(e, t) || g.depends_on_any(e, int_syms);
-    if !varying {
-        if !matches!(g.node(e), Node::Const(_) | Node::Sym(_)) {
-            let k = slot(coefs, pos, e);
-            hoisted.insert(e, k);
-        }
-        return;
+    int_syms: &'a [SymId],
+    coefs: &'a mut Vec<NodeId>,
+    pos: &'a mut HashMap<NodeId, usize>,
+    hoisted: &'a mut HashMap<NodeId, usize>,
+    split: &'a mut HashMap<NodeId, (usize, Vec<NodeId>)>,
+}
+
+impl Hoist<'_> {
+    fn varying(&self, g: &Graph, e: NodeId) -> bool {
+        g.depends_on(e, self.t) || g.depends_on_any(e, self.int_syms)
     }
-    for c in g.children(e) {
-        if !hoisted.contains_key(&c) {
-            hoist(g, c, t, int_syms, coefs, pos, hoisted);
+
+    fn run(&mut self, g: &mut Graph, e: NodeId) {
+        if self.hoisted.contains_key(&e) || self.split.contains_key(&e) {
+            return;
+        }
+        if !self.varying(g, e) {
+            if !matches!(g.node(e), Node::Const(_) | Node::Sym(_)) {
+                let k = slot(self.coefs, self.pos, e);
+                self.hoisted.insert(e, k);
+            }
+            return;
+        }
+        let kids = g.children(e);
+        if let Node::Add(_) | Node::Mul(_) = g.node(e) {
+            let (inv, var): (Vec<NodeId>, Vec<NodeId>) =
+                kids.iter().partition(|&&k| !self.varying(g, k));
+            if inv.len() >= 2 {
+                let part = if matches!(g.node(e), Node::Add(_)) {
+                    g.add(&inv)
+                } else {
+                    g.mul(&inv)
+                };
+                let k = slot(self.coefs, self.pos, part);
+                self.hoisted.insert(part, k);
+                self.split.insert(e, (k, var.clone()));
+                for v in var {
+                    self.run(g, v);
+                }
+                return;
+            }
+        }
+        for c in kids {
+            self.run(g, c);
         }
     }
 }

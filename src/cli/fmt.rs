@@ -1,0 +1,110 @@
+//! Number formatting for tables: everything to 4 significant digits.
+
+use std::time::Duration;
+
+/// `v` in scientific notation with 4 significant digits (`-1.234e-3`); `-` for NaN.
+pub fn sci(v: f64) -> String {
+    if v.is_nan() {
+        return "-".into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    format!("{v:.3e}")
+}
+
+/// `v` with 4 significant digits in positional notation (`0.1234`, `12.34`, `1234`).
+pub fn sig(v: f64) -> String {
+    if !v.is_finite() {
+        return "-".into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let d = v.abs().log10().floor() as i32;
+    let decimals = (3 - d).max(0) as usize;
+    let s = format!("{v:.decimals$}");
+    // rounding can add a digit (9.9996 -> 10.000): redo with one decimal less
+    let digits = s.chars().filter(char::is_ascii_digit).count();
+    let leading_zeros = if d < 0 { (-d) as usize } else { 0 };
+    if decimals > 0 && digits > 4 + leading_zeros {
+        return format!("{v:.prec$}", prec = decimals - 1);
+    }
+    s
+}
+
+/// A relative error as a percentage with 4 significant digits (`0.1234%`); `-` if undefined.
+pub fn pct(v: Option<f64>) -> String {
+    match v {
+        Some(v) if v.is_finite() => format!("{}%", sig(100.0 * v)),
+        _ => "-".into(),
+    }
+}
+
+/// `(a - b) / |b|`, `None` when `b` is 0 or either is not finite.
+pub fn rel(a: f64, b: f64) -> Option<f64> {
+    (b != 0.0 && a.is_finite() && b.is_finite()).then(|| (a - b) / b.abs())
+}
+
+/// A duration in ms below 1 s, else in s, 4 significant digits.
+pub fn duration(d: Duration) -> String {
+    let s = d.as_secs_f64();
+    if s < 1.0 {
+        format!("{} ms", sig(s * 1e3))
+    } else {
+        format!("{} s", sig(s))
+    }
+}
+
+/// Milliseconds as `f64`.
+pub fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// Left-aligned first column, right-aligned others, columns separated by two spaces.
+pub fn table(rows: &[Vec<String>]) -> String {
+    let ncol = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let mut width = vec![0; ncol];
+    for r in rows {
+        for (i, c) in r.iter().enumerate() {
+            width[i] = width[i].max(c.chars().count());
+        }
+    }
+    let mut out = String::new();
+    for r in rows {
+        let mut line = String::new();
+        for (i, c) in r.iter().enumerate() {
+            let pad = width[i] - c.chars().count();
+            if i == 0 {
+                line.push_str(c);
+                line.push_str(&" ".repeat(pad));
+            } else {
+                line.push_str("  ");
+                line.push_str(&" ".repeat(pad));
+                line.push_str(c);
+            }
+        }
+        out.push_str(line.trim_end());
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(sci(-0.0012345678), "-1.235e-3");
+        assert_eq!(sig(0.123456), "0.1235");
+        assert_eq!(sig(12.3456), "12.35");
+        assert_eq!(sig(9.99996), "10.00");
+        assert_eq!(sig(-0.00012344), "-0.0001234");
+        assert_eq!(sig(123456.0), "123456");
+        assert_eq!(pct(Some(0.0017)), "0.1700%");
+        assert_eq!(pct(None), "-");
+        assert_eq!(rel(1.1, 1.0).map(|r| (r * 1e6).round()), Some(100000.0));
+        assert_eq!(rel(1.0, 0.0), None);
+    }
+}

@@ -1,0 +1,457 @@
+//! The `vbi` command line: `run`, `paper`, `derive`, `check` (see `docs/cli.md`).
+//!
+//! Lives in the library so that tests can call the same code as the binary
+//! ([`run::compute`], [`run::render_table`], [`paper::compute`], ...). Exit codes: 0 success,
+//! 1 failure (writing output, a failed check), 2 bad input (options, scenario or model file,
+//! parameters the model rejects); bad input never leaves output files behind.
+
+pub mod fmt;
+pub mod output;
+pub mod paper;
+pub mod plot;
+pub mod progress;
+pub mod run;
+pub mod tools;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use vbi_core::analysis::{AnalysisError, Grid, McOptions, Scenario, ScenarioSpec};
+use vbi_core::stats::Design;
+use vbi_core::{Engine, Kernels};
+
+use crate::models::smooth_road;
+
+/// The default Monte Carlo seed.
+pub const DEFAULT_SEED: u64 = 20_240_501;
+/// The default number of Monte Carlo samples (the paper's).
+pub const DEFAULT_SAMPLES: usize = 10_000;
+/// The default time step of the output grid [s].
+pub const DEFAULT_DT: f64 = 0.01;
+/// The default number of modes.
+pub const DEFAULT_MODES: u32 = 10;
+/// The paper's table times [s].
+pub const TABLE_TIMES: [f64; 4] = [1.6, 2.8, 3.6, 4.4];
+
+/// Why a command failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CliError {
+    /// Bad input: exit code 2.
+    #[error("{0}")]
+    Input(String),
+    /// Anything else: exit code 1.
+    #[error("{0}")]
+    Failure(String),
+}
+
+impl From<AnalysisError> for CliError {
+    fn from(e: AnalysisError) -> Self {
+        CliError::Input(e.to_string())
+    }
+}
+
+impl CliError {
+    /// The process exit code.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Input(_) => 2,
+            CliError::Failure(_) => 1,
+        }
+    }
+}
+
+/// Probabilistic dynamic analysis of a vehicle crossing a bridge.
+#[derive(Parser, Debug)]
+#[command(name = "vbi", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Moments (first and second order, finite differences) and Monte Carlo of the response:
+    /// a table on stdout, CSV, JSON and plots in the output folder.
+    Run(RunArgs),
+    /// Recompute the paper's section 5.1 (Tables 3-9, Figures 2-6) into a report folder.
+    Paper(PaperArgs),
+    /// Print the derived derivative formulas.
+    Derive(DeriveArgs),
+    /// Compare the generated gradient with central finite differences, parameter by parameter.
+    Check(CheckArgs),
+}
+
+/// Output format of `vbi run` on stdout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
+pub enum Format {
+    /// A human-readable table.
+    #[default]
+    Table,
+    /// One JSON object.
+    Json,
+    /// The time histories as CSV.
+    Csv,
+}
+
+/// Monte Carlo sampling design.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DesignArg {
+    /// Independent pseudo-random samples.
+    Plain,
+    /// Latin hypercube.
+    Lhs,
+}
+
+impl From<DesignArg> for Design {
+    fn from(d: DesignArg) -> Self {
+        match d {
+            DesignArg::Plain => Design::Plain,
+            DesignArg::Lhs => Design::LatinHypercube,
+        }
+    }
+}
+
+/// Options shared by the commands that evaluate a model.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ModelArgs {
+    /// A model file to use instead of the built-in smooth-road model (interpreted at run time).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+}
+
+/// Options of `vbi run`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Position along the span [m] (default: midspan, L/2).
+    #[arg(long, allow_negative_numbers = true)]
+    pub x: Option<f64>,
+    /// Vehicle speed [m/s]: the mean of parameter v (default: the model file's, 5).
+    #[arg(long, allow_negative_numbers = true)]
+    pub v: Option<f64>,
+    /// Number of modes (default 10).
+    #[arg(long)]
+    pub modes: Option<u32>,
+    /// Time step of the output grid [s] (default 0.01).
+    #[arg(long, allow_negative_numbers = true)]
+    pub dt: Option<f64>,
+    /// End of the output grid [s] (default L/v, when the vehicle leaves the span).
+    #[arg(long = "t-end", allow_negative_numbers = true)]
+    pub t_end: Option<f64>,
+    /// Evaluate and report at exactly these times [s], e.g. 1.6,2.8.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub times: Option<Vec<f64>>,
+    /// The random parameters, e.g. m_s,E,L (default: those with a spread in the model file).
+    #[arg(long, value_delimiter = ',')]
+    pub random: Option<Vec<String>>,
+    /// Coefficient of variation of every random parameter (default: each one's own).
+    #[arg(long, allow_negative_numbers = true)]
+    pub cov: Option<f64>,
+    /// Monte Carlo samples; 0 skips Monte Carlo (default 10000).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Monte Carlo seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Monte Carlo design.
+    #[arg(long, value_enum)]
+    pub design: Option<DesignArg>,
+    /// Output folder.
+    #[arg(long, value_name = "DIR", default_value = "vbi-out")]
+    pub out: PathBuf,
+    /// Scenario file (TOML): per-parameter mean, spread, distribution, correlations, run
+    /// settings. Command-line options override it.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// What to print on stdout.
+    #[arg(long, value_enum, default_value_t = Format::Table)]
+    pub format: Format,
+}
+
+/// Options of `vbi paper`.
+#[derive(Args, Debug, Clone)]
+pub struct PaperArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Report folder.
+    #[arg(long, value_name = "DIR", default_value = "vbi-paper")]
+    pub out: PathBuf,
+    /// Monte Carlo samples per case.
+    #[arg(long, default_value_t = DEFAULT_SAMPLES)]
+    pub samples: usize,
+    /// Monte Carlo seed.
+    #[arg(long, default_value_t = DEFAULT_SEED)]
+    pub seed: u64,
+    /// Number of modes.
+    #[arg(long, default_value_t = DEFAULT_MODES)]
+    pub modes: u32,
+}
+
+/// Options of `vbi derive`.
+#[derive(Args, Debug, Clone)]
+pub struct DeriveArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Print LaTeX instead of text.
+    #[arg(long, conflicts_with = "rust")]
+    pub latex: bool,
+    /// Print the generated Rust kernels.
+    #[arg(long)]
+    pub rust: bool,
+}
+
+/// Options of `vbi check`.
+#[derive(Args, Debug, Clone)]
+pub struct CheckArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Position along the span [m] (default L/2).
+    #[arg(long, allow_negative_numbers = true)]
+    pub x: Option<f64>,
+    /// Vehicle speed [m/s] (the mean of parameter v).
+    #[arg(long, allow_negative_numbers = true)]
+    pub v: Option<f64>,
+    /// Number of modes.
+    #[arg(long, default_value_t = DEFAULT_MODES)]
+    pub modes: u32,
+    /// Times [s].
+    #[arg(long, value_delimiter = ',', default_values_t = TABLE_TIMES.to_vec())]
+    pub times: Vec<f64>,
+    /// Relative step of the central differences.
+    #[arg(long, default_value_t = 1e-6)]
+    pub step: f64,
+    /// Largest accepted difference, relative to the largest |derivative| over the times.
+    #[arg(long, default_value_t = 1e-5)]
+    pub tol: f64,
+}
+
+/// The model to evaluate: the generated kernels or a model file interpreted at run time.
+pub enum Model {
+    /// `vbi::models::smooth_road`, compiled at build time.
+    Generated,
+    /// A model file given with `--model`.
+    Runtime(Box<Engine>),
+}
+
+impl Model {
+    /// Loads `--model FILE`, or the built-in model.
+    pub fn load(args: &ModelArgs) -> Result<Self, CliError> {
+        match &args.model {
+            None => Ok(Model::Generated),
+            Some(path) => Engine::from_file(path)
+                .map(|e| Model::Runtime(Box::new(e)))
+                .map_err(|e| CliError::Input(e.to_string())),
+        }
+    }
+
+    /// The kernels.
+    pub fn kernels(&self) -> &dyn Kernels {
+        match self {
+            Model::Generated => &smooth_road::MODEL,
+            Model::Runtime(e) => e.as_ref(),
+        }
+    }
+
+    /// A compiled engine of the model (the built-in one is compiled from its source).
+    pub fn engine(&self) -> Result<Engine, CliError> {
+        match self {
+            Model::Generated => Engine::from_source(smooth_road::SOURCE, &smooth_road::PLAN.file)
+                .map_err(|e| CliError::Failure(e.to_string())),
+            Model::Runtime(e) => Ok(e.as_ref().clone()),
+        }
+    }
+}
+
+/// Reads a scenario file.
+pub fn read_scenario(path: &Path) -> Result<ScenarioSpec, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CliError::Input(format!(
+            "cannot read the scenario file {}: {e}",
+            path.display()
+        ))
+    })?;
+    toml::from_str(&text).map_err(|e| {
+        CliError::Input(format!(
+            "scenario file {}: {}",
+            path.display(),
+            e.to_string().trim_end()
+        ))
+    })
+}
+
+/// The mean of a parameter, if the model has it.
+pub fn mean_of(sc: &Scenario, name: &str) -> Option<f64> {
+    sc.params.iter().find(|p| p.name == name).map(|p| p.mean)
+}
+
+/// Everything `vbi run` needs, resolved from the defaults, the scenario file and the options.
+pub struct Setup {
+    pub model: Model,
+    pub scenario: Scenario,
+    pub grid: Grid,
+    /// Indices into `grid.times` of the times the table reports.
+    pub table_idx: Vec<usize>,
+    /// Whether `--times` (or the scenario's `times`) gave the times.
+    pub explicit_times: bool,
+    /// Monte Carlo settings (`samples` may be 0: no Monte Carlo).
+    pub mc: McOptions,
+}
+
+/// The union of the grid and the table times (sorted, equal within 1e-9 merged), and each
+/// table time's index.
+fn merge_times(grid: Vec<f64>, table: &[f64]) -> (Vec<f64>, Vec<usize>) {
+    let mut all = grid;
+    all.extend_from_slice(table);
+    all.sort_by(f64::total_cmp);
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
+    all.dedup_by(|b, a| close(*a, *b));
+    let idx: Vec<usize> = table
+        .iter()
+        .map(|&t| all.iter().position(|&g| close(g, t)).unwrap_or(0))
+        .collect();
+    // the table times exactly (a grid point k*dt may differ from them in the last bit)
+    for (&i, &t) in idx.iter().zip(table) {
+        all[i] = t;
+    }
+    (all, idx)
+}
+
+impl Setup {
+    /// Resolves the options: the model file's defaults, then the scenario file, then the
+    /// command-line options.
+    pub fn resolve(args: &RunArgs) -> Result<Self, CliError> {
+        let model = Model::load(&args.model)?;
+        let mut scenario = Scenario::from_plan(model.kernels().plan());
+        let spec = match &args.scenario {
+            Some(path) => read_scenario(path)?,
+            None => ScenarioSpec::default(),
+        };
+        scenario.apply(&spec)?;
+        let run = spec.run.clone().unwrap_or_default();
+        if let Some(v) = args.v {
+            scenario.set_mean("v", v)?;
+        }
+        if let Some(names) = &args.random {
+            let names: Vec<&str> = names
+                .iter()
+                .map(|s| s.trim())
+                .filter(|s| !s.is_empty() && *s != "none")
+                .collect();
+            scenario.set_random(&names)?;
+        }
+        if let Some(cov) = args.cov {
+            scenario.set_cov_all(cov)?;
+        }
+        scenario.validate()?;
+
+        let x = match args.x.or(run.x) {
+            Some(x) => x,
+            None => mean_of(&scenario, "L").map(|l| l / 2.0).ok_or_else(|| {
+                CliError::Input("the model has no parameter L: give the position with --x".into())
+            })?,
+        };
+        let modes = args.modes.or(run.modes).unwrap_or(DEFAULT_MODES);
+        let (times, table_idx, explicit_times) = match args.times.clone().or(run.times) {
+            Some(times) => {
+                if times.is_empty() {
+                    return Err(AnalysisError::NoTimes.into());
+                }
+                let idx = (0..times.len()).collect();
+                (times, idx, true)
+            }
+            None => {
+                let dt = args.dt.or(run.dt).unwrap_or(DEFAULT_DT);
+                let t_end = match args.t_end.or(run.t_end) {
+                    Some(t) => t,
+                    None => default_t_end(&scenario)?,
+                };
+                let grid = Grid::uniform_times(t_end, dt)?;
+                let mut table: Vec<f64> = TABLE_TIMES
+                    .iter()
+                    .copied()
+                    .filter(|&t| t <= t_end * (1.0 + 1e-12))
+                    .collect();
+                if table.is_empty() {
+                    table = (1..=4).map(|k| t_end * f64::from(k) / 4.0).collect();
+                }
+                let (all, idx) = merge_times(grid, &table);
+                (all, idx, false)
+            }
+        };
+        let grid = Grid { x, times, modes };
+        grid.validate()?;
+        let design = match (args.design, run.design.as_deref()) {
+            (Some(d), _) => d.into(),
+            (None, None | Some("plain")) => Design::Plain,
+            (None, Some("lhs")) => Design::LatinHypercube,
+            (None, Some(other)) => {
+                return Err(CliError::Input(format!(
+                    "scenario file: design must be \"plain\" or \"lhs\", got \"{other}\""
+                )))
+            }
+        };
+        let mc = McOptions {
+            samples: args.samples.or(run.samples).unwrap_or(DEFAULT_SAMPLES),
+            seed: args.seed.or(run.seed).unwrap_or(DEFAULT_SEED),
+            design,
+        };
+        Ok(Setup {
+            model,
+            scenario,
+            grid,
+            table_idx,
+            explicit_times,
+            mc,
+        })
+    }
+}
+
+/// `L / v` from the scenario's means.
+pub fn default_t_end(sc: &Scenario) -> Result<f64, CliError> {
+    match (mean_of(sc, "L"), mean_of(sc, "v")) {
+        (Some(l), Some(v)) if v > 0.0 && l > 0.0 => Ok(l / v),
+        (Some(_), Some(v)) => Err(CliError::Input(format!(
+            "the end time L/v needs positive L and v, got v = {v}; give --t-end or a positive --v"
+        ))),
+        _ => Err(CliError::Input(
+            "the model has no parameters L and v: give the end time with --t-end or the times with --times".into(),
+        )),
+    }
+}
+
+/// Parses the arguments and runs the command; prints errors on stderr.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Run(a) => run::execute(a),
+        Command::Paper(a) => paper::execute(a),
+        Command::Derive(a) => tools::derive(a),
+        Command::Check(a) => tools::check(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merged_times_keep_the_grid_and_index_the_table() {
+        let grid = Grid::uniform_times(8.0, 0.01).expect("grid");
+        let (all, idx) = merge_times(grid, &TABLE_TIMES);
+        assert_eq!(all.len(), 801);
+        assert_eq!(idx, vec![160, 280, 360, 440]);
+        let (all, idx) = merge_times(vec![0.0, 1.0, 2.0], &[0.5, 2.0]);
+        assert_eq!(all, vec![0.0, 0.5, 1.0, 2.0]);
+        assert_eq!(idx, vec![1, 3]);
+    }
+}

@@ -1,0 +1,735 @@
+//! `vbi paper`: the numerical examples of the paper's section 5.1 recomputed.
+//!
+//! Tables 3-7: each of m_s, m_u, E, rho, I random alone at COV 0.05; Tables 8 and 9: all five
+//! at COV 0.05 and 0.1; all at `v = 5 m/s`, `x = 20 m`, SD of the midspan displacement at
+//! `t = 1.6, 2.8, 3.6, 4.4 s`, first order (the paper's RVFMM), second order and Monte Carlo.
+//! Two tables the paper does not have: the mean at COV 0.1 (its Figure 6) and all five at
+//! COV 0.05 with `v = 20 m/s`. Figures 2-6 as plots. The paper's printed values are shown
+//! beside ours for comparison only; they are not a reference (see `shared/CONTEXT.md`).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use vbi_core::analysis::{
+    first_order, monte_carlo, second_order, Estimate, Grid, McEstimate, McOptions, Scenario,
+};
+use vbi_core::stats::Design;
+
+use super::fmt::{self, pct, rel, sci};
+use super::output::{create_dir, write_atomic};
+use super::plot::{Figure, Panel, Series, Style};
+use super::progress::Progress;
+use super::{default_t_end, mean_of, CliError, Model, PaperArgs, DEFAULT_DT, TABLE_TIMES};
+
+/// Values as printed in the paper: four SDs and the run time, for RVFMM and MCSM.
+#[derive(Clone, Copy, Debug)]
+pub struct Printed {
+    /// RVFMM SDs at the table times.
+    pub rvfmm: [&'static str; 4],
+    /// RVFMM run time.
+    pub rvfmm_time: &'static str,
+    /// Monte Carlo SDs.
+    pub mcsm: [&'static str; 4],
+    /// Monte Carlo run time.
+    pub mcsm_time: &'static str,
+}
+
+/// One example of section 5.1.
+#[derive(Clone, Debug)]
+pub struct Case {
+    /// Short identifier, used in file names (`table3`, ...).
+    pub id: &'static str,
+    /// The heading (`Table 3`, ...).
+    pub title: &'static str,
+    /// The paper's row label (`COV(m_s) = 0.05`).
+    pub label: String,
+    /// The random parameters.
+    pub random: Vec<&'static str>,
+    /// Their COV.
+    pub cov: f64,
+    /// Vehicle speed.
+    pub v: f64,
+    /// What the paper printed, if it has this table.
+    pub printed: Option<Printed>,
+}
+
+/// The five parameters the paper makes random.
+pub const PAPER_RANDOM: [&str; 5] = ["m_s", "m_u", "E", "rho", "I"];
+
+/// The cases, in the paper's order (plus the `v = 20` one).
+pub fn cases() -> Vec<Case> {
+    let single = |id, title, name: &'static str, printed| Case {
+        id,
+        title,
+        label: format!("COV({name}) = 0.05"),
+        random: vec![name],
+        cov: 0.05,
+        v: 5.0,
+        printed: Some(printed),
+    };
+    vec![
+        single(
+            "table3",
+            "Table 3",
+            "m_s",
+            Printed {
+                rvfmm: ["1.12E-05", "1.71E-05", "1.86E-05", "1.79E-05"],
+                rvfmm_time: "6.25 s",
+                mcsm: ["1.13E-05", "1.71E-05", "1.86E-05", "1.79E-05"],
+                mcsm_time: "7.53 h",
+            },
+        ),
+        single(
+            "table4",
+            "Table 4",
+            "m_u",
+            Printed {
+                rvfmm: ["1.72e-04", "1.07e-04", "2.54e-04", "2.81e-04"],
+                rvfmm_time: "6.38 s",
+                mcsm: ["1.72e-05", "1.07e-05", "2.55e-05", "2.82e-05"],
+                mcsm_time: "7.86 h",
+            },
+        ),
+        single(
+            "table5",
+            "Table 5",
+            "E",
+            Printed {
+                rvfmm: ["4.96e-05", "1.12e-03", "1.15e-03", "6.62e-04"],
+                rvfmm_time: "5.486 s",
+                mcsm: ["4.95e-04", "1.11e-03", "1.15e-03", "6.64e-04"],
+                mcsm_time: "6.29 h",
+            },
+        ),
+        single(
+            "table6",
+            "Table 6",
+            "rho",
+            Printed {
+                rvfmm: ["3.33e-04", "9.15e-04", "9.98e-04", "7.33e-04"],
+                rvfmm_time: "4.256 s",
+                mcsm: ["3.33e-04", "9.12e-04", "9.98e-04", "7.35e-04"],
+                mcsm_time: "5.29 h",
+            },
+        ),
+        single(
+            "table7",
+            "Table 7",
+            "I",
+            Printed {
+                rvfmm: ["4.96e-05", "1.11e-03", "1.16e-03", "6.62e-04"],
+                rvfmm_time: "4.569 s",
+                mcsm: ["4.96e-04", "1.11e-03", "1.15e-03", "6.63e-04"],
+                mcsm_time: "5.97 h",
+            },
+        ),
+        Case {
+            id: "table8",
+            title: "Table 8",
+            label: "COV(all) = 0.05".into(),
+            random: PAPER_RANDOM.to_vec(),
+            cov: 0.05,
+            v: 5.0,
+            printed: Some(Printed {
+                rvfmm: ["7.70e-04", "1.81e-03", "2.15e-03", "1.32e-03"],
+                rvfmm_time: "12.138 s",
+                mcsm: ["7.66e-04", "1.81e-03", "2.16e-03", "1.32e-03"],
+                mcsm_time: "10.58 h",
+            }),
+        },
+        Case {
+            id: "table9",
+            title: "Table 9",
+            label: "COV(all) = 0.1".into(),
+            random: PAPER_RANDOM.to_vec(),
+            cov: 0.1,
+            v: 5.0,
+            printed: Some(Printed {
+                rvfmm: ["1.35e-03", "3.96e-03", "3.33e-03", "1.79e-03"],
+                rvfmm_time: "13.486 s",
+                mcsm: ["1.33e-03", "3.94e-03", "3.30e-03", "1.77e-03"],
+                mcsm_time: "11.29 h",
+            }),
+        },
+        Case {
+            id: "v20",
+            title: "Extra table (not in the paper): v = 20 m/s",
+            label: "COV(all) = 0.05, v = 20".into(),
+            random: PAPER_RANDOM.to_vec(),
+            cov: 0.05,
+            v: 20.0,
+            printed: None,
+        },
+    ]
+}
+
+/// One case computed.
+#[derive(Clone, Debug)]
+pub struct CaseResult {
+    /// The case.
+    pub case: Case,
+    /// Evaluation times.
+    pub times: Vec<f64>,
+    /// Indices of the table times.
+    pub table_idx: Vec<usize>,
+    /// First order.
+    pub first: Estimate,
+    /// Second order.
+    pub second: Estimate,
+    /// Monte Carlo.
+    pub mc: McEstimate,
+}
+
+/// Settings of [`compute`].
+#[derive(Clone, Copy, Debug)]
+pub struct PaperOptions {
+    /// Monte Carlo samples per case.
+    pub samples: usize,
+    /// Seed (the same for every case).
+    pub seed: u64,
+    /// Number of modes.
+    pub modes: u32,
+    /// Whether to evaluate the whole time grid for the figures (else the table times only; the
+    /// table values are the same either way).
+    pub figures: bool,
+}
+
+/// Every case of section 5.1.
+pub struct PaperReport {
+    /// The settings.
+    pub options: PaperOptions,
+    /// Position.
+    pub x: f64,
+    /// The model's file.
+    pub model_file: String,
+    /// The cases, in [`cases`] order.
+    pub results: Vec<CaseResult>,
+}
+
+/// Recomputes every case.
+pub fn compute(
+    model: &Model,
+    options: PaperOptions,
+    progress: bool,
+) -> Result<PaperReport, CliError> {
+    let k = model.kernels();
+    let plan = k.plan();
+    let base = Scenario::from_plan(plan);
+    let x = mean_of(&base, "L")
+        .map(|l| l / 2.0)
+        .ok_or_else(|| CliError::Input("the model has no parameter L".into()))?;
+    for name in PAPER_RANDOM.iter().chain(["v"].iter()) {
+        base.index(name)?;
+    }
+    if options.samples == 0 {
+        return Err(CliError::Input(
+            "vbi paper needs at least 1 Monte Carlo sample".into(),
+        ));
+    }
+    let mut results = vec![];
+    let all = cases();
+    for (n, case) in all.iter().enumerate() {
+        let mut sc = base.clone();
+        sc.set_mean("v", case.v)?;
+        sc.set_random(&case.random)?;
+        sc.set_cov_all(case.cov)?;
+        let (times, table_idx) = if options.figures {
+            let t_end = default_t_end(&sc)?.max(TABLE_TIMES[3]);
+            let grid = Grid::uniform_times(t_end, DEFAULT_DT)?;
+            let idx = TABLE_TIMES
+                .iter()
+                .map(|&t| {
+                    grid.iter()
+                        .position(|&g| (g - t).abs() < 1e-9)
+                        .ok_or_else(|| CliError::Failure(format!("time {t} not on the grid")))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let mut grid = grid;
+            // the table times exactly (the grid's k*dt may differ in the last bit)
+            for (&i, &t) in idx.iter().zip(&TABLE_TIMES) {
+                grid[i] = t;
+            }
+            (grid, idx)
+        } else {
+            (TABLE_TIMES.to_vec(), (0..TABLE_TIMES.len()).collect())
+        };
+        let grid = Grid {
+            x,
+            times: times.clone(),
+            modes: options.modes,
+        };
+        let first = first_order(k, &sc, &grid)?;
+        let second = second_order(k, &sc, &grid)?;
+        let bar = progress.then(|| {
+            Progress::new(
+                options.samples,
+                &format!("case {}/{} Monte Carlo", n + 1, all.len()),
+            )
+        });
+        let update = |d: usize| {
+            if let Some(b) = &bar {
+                b.update(d);
+            }
+        };
+        let mc = monte_carlo(
+            k,
+            &sc,
+            &grid,
+            McOptions {
+                samples: options.samples,
+                seed: options.seed,
+                design: Design::Plain,
+            },
+            Some(&update),
+        );
+        if let Some(b) = &bar {
+            b.finish();
+        }
+        results.push(CaseResult {
+            case: case.clone(),
+            times,
+            table_idx,
+            first,
+            second,
+            mc: mc?,
+        });
+    }
+    Ok(PaperReport {
+        options,
+        x,
+        model_file: plan.file.to_string(),
+        results,
+    })
+}
+
+fn md_row(cells: &[String]) -> String {
+    format!("| {} |\n", cells.join(" | "))
+}
+
+/// The SD table of one case in the paper's layout (markdown).
+fn case_table(r: &CaseResult, samples: usize, timings: bool) -> String {
+    let c = &r.case;
+    let idx = &r.table_idx;
+    let time = |d: std::time::Duration| {
+        if timings {
+            fmt::duration(d)
+        } else {
+            "-".into()
+        }
+    };
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "### {}: {} (v = {} m/s): SD of the midspan displacement [m]\n",
+        c.title, c.label, c.v
+    );
+    let mut head = vec!["Time (s)".to_string(), String::new()];
+    head.extend(TABLE_TIMES.iter().map(|t| t.to_string()));
+    head.push("time".into());
+    s.push_str(&md_row(&head));
+    s.push_str("|---|---|--:|--:|--:|--:|--:|\n");
+    let row = |label: &str, first: bool, vals: Vec<String>, t: String| {
+        let mut v = vec![
+            if first {
+                c.label.clone()
+            } else {
+                String::new()
+            },
+            label.to_string(),
+        ];
+        v.extend(vals);
+        v.push(t);
+        md_row(&v)
+    };
+    let vals = |e: &Estimate| idx.iter().map(|&i| sci(e.sd[i])).collect::<Vec<_>>();
+    let m = &r.mc.estimate;
+    s.push_str(&row(
+        "first order (RVFMM)",
+        true,
+        vals(&r.first),
+        time(r.first.wall),
+    ));
+    s.push_str(&row(
+        "second order",
+        false,
+        vals(&r.second),
+        time(r.second.wall),
+    ));
+    s.push_str(&row(
+        &format!("Monte Carlo ({samples})"),
+        false,
+        vals(m),
+        time(m.wall),
+    ));
+    s.push_str(&row(
+        "MC 95% CI",
+        false,
+        idx.iter()
+            .map(|&i| format!("{} - {}", sci(r.mc.sd_ci95[i].0), sci(r.mc.sd_ci95[i].1)))
+            .collect(),
+        String::new(),
+    ));
+    for (label, e) in [
+        ("rel. error, first order", &r.first),
+        ("rel. error, second order", &r.second),
+    ] {
+        s.push_str(&row(
+            label,
+            false,
+            idx.iter()
+                .map(|&i| {
+                    let (lo, hi) = r.mc.sd_ci95[i];
+                    let mark = if e.sd[i] < lo || e.sd[i] > hi {
+                        " *"
+                    } else {
+                        ""
+                    };
+                    format!("{}{mark}", pct(rel(e.sd[i], m.sd[i])))
+                })
+                .collect(),
+            String::new(),
+        ));
+    }
+    s.push_str(&row(
+        "MC CI half-width (rel.)",
+        false,
+        idx.iter()
+            .map(|&i| {
+                let (lo, hi) = r.mc.sd_ci95[i];
+                pct(rel(0.5 * (hi - lo) + m.sd[i], m.sd[i]))
+            })
+            .collect(),
+        String::new(),
+    ));
+    if let Some(p) = &c.printed {
+        s.push_str(&row(
+            "paper: RVFMM (as printed)",
+            false,
+            p.rvfmm.iter().map(|v| v.to_string()).collect(),
+            p.rvfmm_time.into(),
+        ));
+        s.push_str(&row(
+            "paper: MCSM (as printed)",
+            false,
+            p.mcsm.iter().map(|v| v.to_string()).collect(),
+            p.mcsm_time.into(),
+        ));
+    }
+    s.push('\n');
+    s
+}
+
+/// The mean table of the COV 0.1 case (the paper's Figure 6 at the table times).
+fn mean_table(r: &CaseResult) -> String {
+    let idx = &r.table_idx;
+    let m = &r.mc.estimate;
+    let mut s = format!(
+        "### Extra table (not in the paper): {} (v = {} m/s): mean of the midspan displacement [m]\n\n",
+        r.case.label, r.case.v
+    );
+    let mut head = vec!["Time (s)".to_string()];
+    head.extend(TABLE_TIMES.iter().map(|t| t.to_string()));
+    s.push_str(&md_row(&head));
+    s.push_str("|---|--:|--:|--:|--:|\n");
+    let line = |label: &str, f: &dyn Fn(usize) -> String| {
+        let mut v = vec![label.to_string()];
+        v.extend(idx.iter().map(|&i| f(i)));
+        md_row(&v)
+    };
+    s.push_str(&line("first order (W at the mean)", &|i| {
+        sci(r.first.mean[i])
+    }));
+    s.push_str(&line("second order", &|i| sci(r.second.mean[i])));
+    s.push_str(&line("Monte Carlo", &|i| sci(m.mean[i])));
+    s.push_str(&line("MC 95% CI half-width", &|i| sci(r.mc.mean_ci95[i])));
+    for (label, e) in [
+        ("rel. error, first order", &r.first),
+        ("rel. error, second order", &r.second),
+    ] {
+        s.push_str(&line(label, &|i| {
+            let mark = if (e.mean[i] - m.mean[i]).abs() > r.mc.mean_ci95[i] {
+                " *"
+            } else {
+                ""
+            };
+            format!("{}{mark}", pct(rel(e.mean[i], m.mean[i])))
+        }));
+    }
+    s.push('\n');
+    s
+}
+
+/// The largest |relative error| of an estimate's SD (or mean) against Monte Carlo over the
+/// table times, and the largest relative CI half-width.
+fn worst(r: &CaseResult, e: &Estimate, sd: bool) -> (f64, f64) {
+    let m = &r.mc.estimate;
+    let mut err = 0.0f64;
+    let mut ci = 0.0f64;
+    for &i in &r.table_idx {
+        if sd {
+            err = err.max(rel(e.sd[i], m.sd[i]).unwrap_or(0.0).abs());
+            let (lo, hi) = r.mc.sd_ci95[i];
+            ci = ci.max(0.5 * (hi - lo) / m.sd[i].abs());
+        } else {
+            err = err.max(rel(e.mean[i], m.mean[i]).unwrap_or(0.0).abs());
+            ci = ci.max(r.mc.mean_ci95[i] / m.mean[i].abs());
+        }
+    }
+    (err, ci)
+}
+
+/// The summary paragraph: how far first and second order are from Monte Carlo.
+fn summary(rep: &PaperReport) -> String {
+    let mut s = String::from("## Summary\n\n");
+    let _ = writeln!(
+        s,
+        "Largest relative difference from Monte Carlo ({} samples) over the four table times, \
+         with the largest relative 95% CI half-width of Monte Carlo itself:\n",
+        rep.options.samples
+    );
+    s.push_str("| case | SD, first order | SD, second order | SD, MC CI | mean, first order | mean, second order | mean, MC CI |\n");
+    s.push_str("|---|--:|--:|--:|--:|--:|--:|\n");
+    for r in &rep.results {
+        let (f, ci) = worst(r, &r.first, true);
+        let (q, _) = worst(r, &r.second, true);
+        let (fm, cim) = worst(r, &r.first, false);
+        let (qm, _) = worst(r, &r.second, false);
+        let _ = writeln!(
+            s,
+            "| {} ({}) | {} | {} | {} | {} | {} | {} |",
+            r.case.label,
+            r.case.title.split(':').next().unwrap_or(""),
+            pct(Some(f)),
+            pct(Some(q)),
+            pct(Some(ci)),
+            pct(Some(fm)),
+            pct(Some(qm)),
+            pct(Some(cim))
+        );
+    }
+    s.push_str(
+        "\nA difference smaller than the CI half-width is not resolved by this many samples. \
+         Rows marked * in the tables lie outside Monte Carlo's 95% confidence interval.\n\n",
+    );
+    s
+}
+
+/// The markdown tables (Tables 3-9 and the extra ones) and the summary. Without `timings` the
+/// text is deterministic (the snapshot tests use that).
+pub fn render_tables(rep: &PaperReport, timings: bool) -> String {
+    let mut s = String::new();
+    for r in &rep.results {
+        s.push_str(&case_table(r, rep.options.samples, timings));
+        if r.case.id == "table9" {
+            s.push_str(&mean_table(r));
+        }
+    }
+    s.push_str(&summary(rep));
+    s
+}
+
+fn subset(r: &CaseResult, v: &[f64], t_max: f64) -> (Vec<f64>, Vec<f64>) {
+    r.times
+        .iter()
+        .zip(v)
+        .filter(|(t, _)| **t <= t_max + 1e-9)
+        .map(|(&t, &y)| (t, y))
+        .unzip()
+}
+
+fn line(label: &str, color: usize, style: Style, x: Vec<f64>, y: Vec<f64>) -> Series {
+    Series {
+        label: label.into(),
+        color,
+        style,
+        x,
+        y,
+    }
+}
+
+/// Figures 2-6.
+pub fn figures(rep: &PaperReport) -> Vec<(String, Figure)> {
+    let by_id = |id: &str| rep.results.iter().find(|r| r.case.id == id);
+    let mut figs = vec![];
+    let displacement = |r: &CaseResult, t_max: f64, title: String| {
+        let (t, w) = subset(r, &r.first.mean, t_max);
+        Figure {
+            panels: vec![Panel {
+                title,
+                x_label: "t [s]".into(),
+                y_label: "W [m]".into(),
+                series: vec![line("W at the mean parameters", 0, Style::Line, t, w)],
+            }],
+            cols: 1,
+            panel_size: (900, 450),
+        }
+    };
+    if let Some(r) = by_id("table8") {
+        figs.push((
+            "fig2_displacement_v5".into(),
+            displacement(
+                r,
+                8.0,
+                format!("Fig. 2: midspan displacement, v = 5 m/s, x = {} m", rep.x),
+            ),
+        ));
+    }
+    if let Some(r) = by_id("v20") {
+        figs.push((
+            "fig3_displacement_v20".into(),
+            displacement(
+                r,
+                f64::INFINITY,
+                format!(
+                    "Fig. 3: midspan displacement, v = 20 m/s, x = {} m (vehicle leaves at 2 s)",
+                    rep.x
+                ),
+            ),
+        ));
+    }
+    let letters = ["a", "b", "c", "d", "e", "f"];
+    let mut panels = vec![];
+    for (k, id) in ["table3", "table4", "table5", "table6", "table7", "table8"]
+        .iter()
+        .enumerate()
+    {
+        if let Some(r) = by_id(id) {
+            let (t, f) = subset(r, &r.first.sd, 8.0);
+            let (tm, m) = subset(r, &r.mc.estimate.sd, 8.0);
+            panels.push(Panel {
+                title: format!("Fig. 4({}): SD, {}", letters[k], r.case.label),
+                x_label: "t [s]".into(),
+                y_label: "SD [m]".into(),
+                series: vec![
+                    line("first order", 0, Style::Line, t, f),
+                    line("Monte Carlo", 1, Style::Dashed, tm, m),
+                ],
+            });
+        }
+    }
+    figs.push((
+        "fig4_sd_each_parameter".into(),
+        Figure {
+            panels,
+            cols: 2,
+            panel_size: (700, 380),
+        },
+    ));
+    if let Some(r) = by_id("table9") {
+        let (t, lo) = subset(
+            r,
+            &r.mc.sd_ci95.iter().map(|c| c.0).collect::<Vec<_>>(),
+            8.0,
+        );
+        let (_, hi) = subset(
+            r,
+            &r.mc.sd_ci95.iter().map(|c| c.1).collect::<Vec<_>>(),
+            8.0,
+        );
+        let (_, f) = subset(r, &r.first.sd, 8.0);
+        let (_, q) = subset(r, &r.second.sd, 8.0);
+        let (_, m) = subset(r, &r.mc.estimate.sd, 8.0);
+        figs.push((
+            "fig5_sd_cov01".into(),
+            Figure {
+                panels: vec![Panel {
+                    title: "Fig. 5: SD of the midspan displacement, COV of all parameters 0.1"
+                        .into(),
+                    x_label: "t [s]".into(),
+                    y_label: "SD [m]".into(),
+                    series: vec![
+                        line("Monte Carlo 95% CI", 2, Style::Band(hi), t.clone(), lo),
+                        line("first order", 0, Style::Line, t.clone(), f),
+                        line("second order", 1, Style::Dashed, t.clone(), q),
+                        line("Monte Carlo", 2, Style::Line, t, m),
+                    ],
+                }],
+                cols: 1,
+                panel_size: (900, 450),
+            },
+        ));
+        let (t, f) = subset(r, &r.first.mean, 8.0);
+        let (_, q) = subset(r, &r.second.mean, 8.0);
+        let (_, m) = subset(r, &r.mc.estimate.mean, 8.0);
+        figs.push((
+            "fig6_mean_cov01".into(),
+            Figure {
+                panels: vec![Panel {
+                    title: "Fig. 6: mean of the midspan displacement, COV of all parameters 0.1"
+                        .into(),
+                    x_label: "t [s]".into(),
+                    y_label: "mean W [m]".into(),
+                    series: vec![
+                        line("first order (W at the mean)", 0, Style::Line, t.clone(), f),
+                        line("second order", 1, Style::Dashed, t.clone(), q),
+                        line("Monte Carlo", 2, Style::Line, t, m),
+                    ],
+                }],
+                cols: 1,
+                panel_size: (900, 450),
+            },
+        ));
+    }
+    figs
+}
+
+/// The whole markdown report.
+pub fn render_report(rep: &PaperReport, images: &[(String, String)]) -> String {
+    let o = &rep.options;
+    let mut s = String::from("# Section 5.1 of the paper, recomputed\n\n");
+    let _ = writeln!(
+        s,
+        "Model `{}`, midspan x = {} m, {} modes, Gaussian parameters, Monte Carlo with {} plain \
+         samples (seed {}) per case. SD and mean of the midspan displacement W [m]; the paper's \
+         RVFMM is our first order. The paper's printed values are quoted for comparison only: \
+         they are not a reference (several are inconsistent with each other, e.g. Table 4's \
+         RVFMM row is ten times its MCSM row). Our numbers come from the closed-form kernels; \
+         relative errors are against our Monte Carlo, and `*` marks a value outside its 95% \
+         confidence interval.\n",
+        rep.model_file, rep.x, o.modes, o.samples, o.seed
+    );
+    for (title, file) in images {
+        let _ = writeln!(s, "![{title}]({file})\n");
+    }
+    s.push_str(&render_tables(rep, true));
+    s
+}
+
+/// Writes the report folder: `report.md`, the figures (PNG and SVG) and `tables.md`.
+pub fn write_report(rep: &PaperReport, dir: &Path) -> Result<Vec<String>, CliError> {
+    create_dir(dir)?;
+    let mut files = vec![];
+    let mut images = vec![];
+    for (name, fig) in figures(rep) {
+        let written = fig.write(dir, &name)?;
+        images.push((name.clone(), format!("{name}.png")));
+        files.extend(written);
+    }
+    write_atomic(&dir.join("tables.md"), render_tables(rep, true).as_bytes())?;
+    files.push("tables.md".into());
+    write_atomic(
+        &dir.join("report.md"),
+        render_report(rep, &images).as_bytes(),
+    )?;
+    files.push("report.md".into());
+    Ok(files)
+}
+
+/// `vbi paper`.
+pub fn execute(args: &PaperArgs) -> Result<(), CliError> {
+    let model = Model::load(&args.model)?;
+    let rep = compute(
+        &model,
+        PaperOptions {
+            samples: args.samples,
+            seed: args.seed,
+            modes: args.modes,
+            figures: true,
+        },
+        true,
+    )?;
+    let files = write_report(&rep, &args.out)?;
+    print!("{}", render_tables(&rep, true));
+    println!("wrote {}: {}", args.out.display(), files.join(", "));
+    Ok(())
+}

@@ -1,0 +1,154 @@
+//! `vbi derive` and `vbi check`.
+
+use vbi_core::analysis::{Grid, Scenario};
+use vbi_core::expr::{expand, print};
+use vbi_core::response;
+
+use super::fmt::{sci, table};
+use super::{mean_of, CheckArgs, CliError, DeriveArgs, Model};
+
+/// `vbi derive`: the response and its derivatives as formulas (text or LaTeX), or the generated
+/// Rust kernels.
+pub fn derive(args: &DeriveArgs) -> Result<(), CliError> {
+    let engine = Model::load(&args.model)?.engine()?;
+    let text = if args.rust {
+        expand::pretty(&engine).map_err(CliError::Failure)?
+    } else {
+        print::listing(&engine.ir.graph, &engine.outputs(), args.latex)
+    };
+    print!("{text}");
+    if !text.ends_with('\n') {
+        println!();
+    }
+    Ok(())
+}
+
+/// One parameter's comparison: rows of `(t, generated, finite difference)` and the largest
+/// difference relative to the largest |derivative|.
+pub struct CheckResult {
+    /// The parameter.
+    pub name: String,
+    /// The central-difference step.
+    pub step: f64,
+    /// `(t, generated, finite difference)`.
+    pub rows: Vec<(f64, f64, f64)>,
+    /// `max |generated - fd| / max |generated|`.
+    pub max_rel: f64,
+}
+
+/// Compares the generated gradient with central differences `(W(p + h) - W(p - h)) / 2h`,
+/// `h = step * |p|` (or `step` for a zero mean), for every parameter.
+pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliError> {
+    let model = Model::load(&args.model)?;
+    let k = model.kernels();
+    let mut sc = Scenario::from_plan(k.plan());
+    if let Some(v) = args.v {
+        sc.set_mean("v", v)?;
+    }
+    let x = match args.x {
+        Some(x) => x,
+        None => mean_of(&sc, "L")
+            .map(|l| l / 2.0)
+            .ok_or_else(|| CliError::Input("the model has no parameter L: give --x".into()))?,
+    };
+    if !(args.step.is_finite() && args.step > 0.0) {
+        return Err(CliError::Input(format!(
+            "--step must be a positive number, got {}",
+            args.step
+        )));
+    }
+    let grid = Grid {
+        x,
+        times: args.times.clone(),
+        modes: args.modes,
+    };
+    grid.validate()?;
+    let p = sc.means();
+    let eval = |order: usize, q: &[f64]| {
+        response::evaluate(k, order, q, x, &grid.times, grid.modes)
+            .map_err(|e| CliError::Input(e.to_string()))
+    };
+    let gen = eval(1, &p)?;
+    let mut out = vec![];
+    for (i, meta) in sc.params.iter().enumerate() {
+        let h = if p[i] != 0.0 {
+            args.step * p[i].abs()
+        } else {
+            args.step
+        };
+        let (mut up, mut down) = (p.clone(), p.clone());
+        up[i] += h;
+        down[i] -= h;
+        let (wu, wd) = (eval(0, &up)?.values(), eval(0, &down)?.values());
+        let rows: Vec<(f64, f64, f64)> = grid
+            .times
+            .iter()
+            .enumerate()
+            .map(|(ti, &t)| (t, gen.row(ti)[1 + i], (wu[ti] - wd[ti]) / (2.0 * h)))
+            .collect();
+        let scale = rows.iter().fold(0.0f64, |m, r| m.max(r.1.abs()));
+        let diff = rows.iter().fold(0.0f64, |m, r| m.max((r.1 - r.2).abs()));
+        let max_rel = if scale > 0.0 { diff / scale } else { diff };
+        out.push(CheckResult {
+            name: meta.name.clone(),
+            step: h,
+            rows,
+            max_rel,
+        });
+    }
+    Ok((out, grid))
+}
+
+/// The tables of [`compute_check`].
+pub fn render_check(results: &[CheckResult], grid: &Grid, tol: f64) -> String {
+    let mut out = format!(
+        "generated gradient vs central finite differences at x = {} m, {} modes\n",
+        grid.x, grid.modes
+    );
+    for r in results {
+        out.push_str(&format!(
+            "\ndW/d{} (step {}): largest difference {} of the largest |dW/d{}| [{}]\n",
+            r.name,
+            sci(r.step),
+            sci(r.max_rel),
+            r.name,
+            if r.max_rel <= tol { "ok" } else { "FAIL" }
+        ));
+        let mut rows = vec![vec![
+            "  t [s]".to_string(),
+            "generated".into(),
+            "finite difference".into(),
+            "difference".into(),
+        ]];
+        for &(t, g, f) in &r.rows {
+            rows.push(vec![format!("  {t}"), sci(g), sci(f), sci(g - f)]);
+        }
+        out.push_str(&table(&rows));
+    }
+    out
+}
+
+/// `vbi check`: exit code 1 if a difference exceeds `--tol`.
+pub fn check(args: &CheckArgs) -> Result<(), CliError> {
+    let (results, grid) = compute_check(args)?;
+    print!("{}", render_check(&results, &grid, args.tol));
+    let bad: Vec<&str> = results
+        .iter()
+        .filter(|r| r.max_rel > args.tol)
+        .map(|r| r.name.as_str())
+        .collect();
+    if bad.is_empty() {
+        println!(
+            "\nall {} derivatives agree within {}",
+            results.len(),
+            args.tol
+        );
+        Ok(())
+    } else {
+        Err(CliError::Failure(format!(
+            "derivatives differing from finite differences by more than {}: {}",
+            args.tol,
+            bad.join(", ")
+        )))
+    }
+}

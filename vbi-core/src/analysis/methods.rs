@@ -1,0 +1,446 @@
+//! The moment methods and Monte Carlo over a time grid.
+
+use std::time::{Duration, Instant};
+
+use nalgebra::DMatrix;
+
+use super::error::AnalysisError;
+use super::scenario::Scenario;
+use crate::expr::build::hess_index;
+use crate::kernels::Kernels;
+use crate::response::{self, check_requirements, evaluate_into, Workspace};
+use crate::stats::{self, Design, Sampler};
+
+/// Where and when the response is evaluated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid {
+    /// Position along the span.
+    pub x: f64,
+    /// Time points.
+    pub times: Vec<f64>,
+    /// Number of modes.
+    pub modes: u32,
+}
+
+impl Grid {
+    /// `t_k = k * dt` for `k = 0..=n`, `n = round(t_end / dt)` (the last point is moved to
+    /// `t_end` exactly when `t_end` is not a multiple of `dt`, within 1e-9 relative).
+    pub fn uniform_times(t_end: f64, dt: f64) -> Result<Vec<f64>, AnalysisError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(AnalysisError::BadSetting {
+                what: "the time step dt",
+                expected: "a positive number",
+                value: dt,
+            });
+        }
+        if !(t_end.is_finite() && t_end >= 0.0) {
+            return Err(AnalysisError::BadSetting {
+                what: "the end time t_end",
+                expected: "a non-negative number",
+                value: t_end,
+            });
+        }
+        let steps = t_end / dt;
+        if steps > 1e7 {
+            return Err(AnalysisError::BadSetting {
+                what: "t_end / dt (the number of time steps)",
+                expected: "at most 1e7",
+                value: steps,
+            });
+        }
+        let n = (steps * (1.0 + 1e-9)).floor() as usize;
+        let mut t: Vec<f64> = (0..=n).map(|k| k as f64 * dt).collect();
+        if (n as f64 * dt - t_end).abs() > 1e-9 * t_end.max(dt) {
+            t.push(t_end);
+        } else if let Some(last) = t.last_mut() {
+            *last = t_end;
+        }
+        Ok(t)
+    }
+
+    /// Checks the grid: a finite position, at least one mode, finite times (at least one).
+    pub fn validate(&self) -> Result<(), AnalysisError> {
+        if !self.x.is_finite() {
+            return Err(AnalysisError::BadSetting {
+                what: "the position x",
+                expected: "a finite number",
+                value: self.x,
+            });
+        }
+        if self.modes == 0 {
+            return Err(AnalysisError::BadSetting {
+                what: "the number of modes",
+                expected: "at least 1",
+                value: 0.0,
+            });
+        }
+        if self.times.is_empty() {
+            return Err(AnalysisError::NoTimes);
+        }
+        if let Some(&t) = self.times.iter().find(|t| !t.is_finite()) {
+            return Err(AnalysisError::BadSetting {
+                what: "a time",
+                expected: "a finite number",
+                value: t,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Which moment estimate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// First-order perturbation (the paper's RVFMM), generated gradient.
+    FirstOrder,
+    /// Second-order moments, generated gradient and Hessian.
+    SecondOrder,
+    /// First order with a finite-difference gradient.
+    FdFirstOrder,
+    /// Second order with finite-difference gradient and Hessian.
+    FdSecondOrder,
+    /// Monte Carlo.
+    MonteCarlo,
+}
+
+impl Method {
+    /// A short human-readable name.
+    pub fn label(self) -> &'static str {
+        match self {
+            Method::FirstOrder => "first order",
+            Method::SecondOrder => "second order",
+            Method::FdFirstOrder => "first order (FD)",
+            Method::FdSecondOrder => "second order (FD)",
+            Method::MonteCarlo => "Monte Carlo",
+        }
+    }
+}
+
+/// The mean and standard deviation of the response at every time of a grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimate {
+    /// How it was computed.
+    pub method: Method,
+    /// Mean at each time.
+    pub mean: Vec<f64>,
+    /// Standard deviation at each time.
+    pub sd: Vec<f64>,
+    /// For each random parameter (in [`Scenario::random_indices`] order), its first-order
+    /// contribution to the standard deviation at each time: `sqrt(g_i (C g)_i)` where `g` is
+    /// the gradient and `C` the covariance of the random inputs. For independent inputs this is
+    /// `|dW/dtheta_i| sd_i`, the square root of the parameter's share of the first-order
+    /// variance, and also the first-order SD with that parameter alone random (the shares add
+    /// up to the first-order variance, not the SDs). With correlated inputs a share can be
+    /// negative; it is reported as `-sqrt(|share|)`. Empty for Monte Carlo.
+    pub sd_by_parameter: Vec<Vec<f64>>,
+    /// Wall time, evaluation included.
+    pub wall: Duration,
+}
+
+/// Which order of derivatives a moment estimate uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Order {
+    /// Gradient only: `mean = W(mu)`, `Var = g' C g`.
+    First,
+    /// Gradient and Hessian: `mean += tr(HC)/2`, `Var += tr((HC)^2)/2`.
+    Second,
+}
+
+/// Checks the scenario and grid, and the model's requirements at the mean.
+fn prepare(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+) -> Result<(Vec<f64>, Vec<usize>, DMatrix<f64>), AnalysisError> {
+    grid.validate()?;
+    sc.validate()?;
+    let p = sc.means();
+    response::validate(k.plan(), &p, &grid.times, grid.modes)?;
+    check_requirements(k, &p, grid.x)?;
+    let cov = sc.covariance()?;
+    Ok((p, sc.random_indices(), cov))
+}
+
+/// `sign(s) sqrt(|s|)`.
+fn signed_sqrt(s: f64) -> f64 {
+    s.signum() * s.abs().sqrt()
+}
+
+/// Moments at every time from the gradient and (for [`Order::Second`]) the Hessian with respect
+/// to the random parameters, `grad(t)` filling `g` and `hess(t)` filling `h`.
+fn moments_over_time(
+    n_times: usize,
+    cov: &DMatrix<f64>,
+    order: Order,
+    method: Method,
+    start: Instant,
+    mut fill: impl FnMut(usize, &mut f64, &mut [f64], &mut DMatrix<f64>),
+) -> Estimate {
+    let nr = cov.nrows();
+    let mut g = vec![0.0; nr];
+    let mut h = DMatrix::zeros(nr, nr);
+    let mut mean = Vec::with_capacity(n_times);
+    let mut sd = Vec::with_capacity(n_times);
+    let mut by = vec![Vec::with_capacity(n_times); nr];
+    for ti in 0..n_times {
+        let mut value = 0.0;
+        fill(ti, &mut value, &mut g, &mut h);
+        let m = match order {
+            Order::First => stats::first_order(value, &g, cov),
+            Order::Second => stats::second_order(value, &g, &h, cov),
+        };
+        mean.push(m.mean);
+        sd.push(m.sd());
+        for (b, c) in by.iter_mut().zip(&m.contributions) {
+            b.push(signed_sqrt(*c));
+        }
+    }
+    Estimate {
+        method,
+        mean,
+        sd,
+        sd_by_parameter: by,
+        wall: start.elapsed(),
+    }
+}
+
+/// Moments from the generated (or interpreted) derivative kernels.
+fn kernel_moments(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+    order: Order,
+) -> Result<Estimate, AnalysisError> {
+    let start = Instant::now();
+    let (p, rnd, cov) = prepare(k, sc, grid)?;
+    let ord = match order {
+        Order::First => 1,
+        Order::Second => 2,
+    };
+    let hist = response::evaluate(k, ord, &p, grid.x, &grid.times, grid.modes)?;
+    let n = p.len();
+    let method = match order {
+        Order::First => Method::FirstOrder,
+        Order::Second => Method::SecondOrder,
+    };
+    Ok(moments_over_time(
+        grid.times.len(),
+        &cov,
+        order,
+        method,
+        start,
+        |ti, value, g, h| {
+            let row = hist.row(ti);
+            *value = row[0];
+            for (a, &ia) in rnd.iter().enumerate() {
+                g[a] = row[1 + ia];
+                if order == Order::Second {
+                    for (b, &ib) in rnd.iter().enumerate() {
+                        h[(a, b)] = row[1 + n + hess_index(ia, ib)];
+                    }
+                }
+            }
+        },
+    ))
+}
+
+/// First-order (RVFMM) moments: `mean = W(mu)`, `Var = g' C g` with `g` the generated gradient
+/// at the mean and `C` the covariance of the random parameters. Exact for a response linear in
+/// the random parameters, whatever their distribution.
+pub fn first_order(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Estimate, AnalysisError> {
+    kernel_moments(k, sc, grid, Order::First)
+}
+
+/// Second-order moments: `mean = W(mu) + tr(H C)/2`, `Var = g' C g + tr((H C)^2)/2`, with the
+/// generated gradient `g` and Hessian `H` at the mean.
+///
+/// These are the exact mean and variance of the second-order Taylor polynomial of `W` when the
+/// random parameters are jointly Gaussian (the variance uses the Gaussian third and fourth
+/// moments: zero skewness, `E[z^4] = 3`). For lognormal inputs they use only the inputs' means
+/// and covariance, so they are an approximation even for a quadratic response.
+pub fn second_order(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+) -> Result<Estimate, AnalysisError> {
+    kernel_moments(k, sc, grid, Order::Second)
+}
+
+/// Relative step of [`finite_difference`]: `h_i = FD_STEP * |mean_i|` (or `FD_STEP * sd_i` for
+/// a zero mean).
+pub const FD_STEP: f64 = 1e-4;
+
+/// The same moments as [`first_order`] or [`second_order`], with the derivatives taken by
+/// central finite differences of value-only (order 0) evaluations instead of the derivative
+/// kernels: a baseline and a cross-check.
+///
+/// Step `h_i = FD_STEP * |mean_i|` for each random parameter (`FD_STEP * sd_i` if the mean is
+/// 0). Gradient `(W(+h_i) - W(-h_i)) / (2 h_i)`; Hessian diagonal
+/// `(W(+h_i) - 2 W + W(-h_i)) / h_i^2`, off-diagonal
+/// `(W(+h_i,+h_j) - W(+h_i,-h_j) - W(-h_i,+h_j) + W(-h_i,-h_j)) / (4 h_i h_j)`. With a relative
+/// step of 1e-4 the truncation error is about 1e-8 relative and the rounding error about 1e-12
+/// (gradient) and 1e-8 (Hessian). Needs `1 + 2n` evaluations for first order and
+/// `1 + 2n + 2n(n-1)` for second order (`n` random parameters), run in parallel.
+pub fn finite_difference(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+    order: Order,
+) -> Result<Estimate, AnalysisError> {
+    use rayon::prelude::*;
+    let start = Instant::now();
+    let (p, rnd, cov) = prepare(k, sc, grid)?;
+    let steps: Vec<f64> = rnd
+        .iter()
+        .map(|&i| {
+            let m = p[i].abs();
+            FD_STEP * if m > 0.0 { m } else { sc.params[i].sd() }
+        })
+        .collect();
+    // the perturbations: (a, sa, b, sb) with b = usize::MAX for a single-parameter step
+    let nr = rnd.len();
+    let mut shifts: Vec<Vec<(usize, f64)>> = vec![vec![]];
+    for a in 0..nr {
+        shifts.push(vec![(a, 1.0)]);
+        shifts.push(vec![(a, -1.0)]);
+    }
+    if order == Order::Second {
+        for a in 0..nr {
+            for b in 0..a {
+                for (sa, sb) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+                    shifts.push(vec![(a, sa), (b, sb)]);
+                }
+            }
+        }
+    }
+    let values: Vec<Vec<f64>> = shifts
+        .par_iter()
+        .map(|s| {
+            let mut q = p.clone();
+            for &(a, sign) in s {
+                q[rnd[a]] += sign * steps[a];
+            }
+            response::evaluate(k, 0, &q, grid.x, &grid.times, grid.modes).map(|h| h.values())
+        })
+        .collect::<Result<_, _>>()?;
+    let plus = |a: usize| &values[1 + 2 * a];
+    let minus = |a: usize| &values[2 + 2 * a];
+    // index of the mixed evaluations of (a, b), b < a
+    let mixed = |a: usize, b: usize| 1 + 2 * nr + 4 * (a * (a - 1) / 2 + b);
+    let method = match order {
+        Order::First => Method::FdFirstOrder,
+        Order::Second => Method::FdSecondOrder,
+    };
+    Ok(moments_over_time(
+        grid.times.len(),
+        &cov,
+        order,
+        method,
+        start,
+        |ti, value, g, h| {
+            let w0 = values[0][ti];
+            *value = w0;
+            for a in 0..nr {
+                g[a] = (plus(a)[ti] - minus(a)[ti]) / (2.0 * steps[a]);
+                if order == Order::Second {
+                    h[(a, a)] = (plus(a)[ti] - 2.0 * w0 + minus(a)[ti]) / (steps[a] * steps[a]);
+                    for b in 0..a {
+                        let m = mixed(a, b);
+                        let d = values[m][ti] - values[m + 1][ti] - values[m + 2][ti]
+                            + values[m + 3][ti];
+                        h[(a, b)] = d / (4.0 * steps[a] * steps[b]);
+                        h[(b, a)] = h[(a, b)];
+                    }
+                }
+            }
+        },
+    ))
+}
+
+/// Settings of a Monte Carlo run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct McOptions {
+    /// Number of samples.
+    pub samples: usize,
+    /// Seed: the same seed gives the same numbers whatever the number of threads.
+    pub seed: u64,
+    /// Plain or Latin hypercube sampling.
+    pub design: Design,
+}
+
+/// The outcome of [`monte_carlo`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct McEstimate {
+    /// Sample mean and SD (`sd_by_parameter` is empty).
+    pub estimate: Estimate,
+    /// Half-widths of the 95% confidence intervals of the mean at each time.
+    pub mean_ci95: Vec<f64>,
+    /// 95% confidence intervals `(lower, upper)` of the SD at each time.
+    pub sd_ci95: Vec<(f64, f64)>,
+    /// The settings.
+    pub options: McOptions,
+    /// Samples whose history entered the statistics.
+    pub accepted: usize,
+    /// Samples rejected: a `require` of the model failed or the response was not finite.
+    pub rejected: usize,
+    /// The first few rejections: sample index and reason.
+    pub rejections: Vec<(usize, String)>,
+}
+
+/// Monte Carlo: `options.samples` samples of the random parameters (the others at their
+/// means), the value history of each evaluated by [`evaluate_into`] with one [`Workspace`] and
+/// parameter buffer per worker, statistics streamed (no history is stored).
+///
+/// A sample that violates a `require` statement of the model (say a negative mass, `zeta >= 1`)
+/// or whose response is not finite is rejected and counted, never folded into the statistics.
+/// Parallel (rayon) and reproducible: see [`stats::run_with_init`]. `progress`, if given, is
+/// called with the number of samples done.
+pub fn monte_carlo(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+    options: McOptions,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<McEstimate, AnalysisError> {
+    let start = Instant::now();
+    let (p, rnd, _) = prepare(k, sc, grid)?;
+    let corr = sc.correlation_matrix()?;
+    let sampler = Sampler::new(
+        sc.random_dists(),
+        corr,
+        options.design,
+        options.samples,
+        options.seed,
+    )?;
+    let n_t = grid.times.len();
+    let r = stats::run_with_init(
+        &sampler,
+        n_t,
+        || (Workspace::default(), p.clone()),
+        |(ws, q), theta, out| {
+            for (&i, &v) in rnd.iter().zip(theta) {
+                q[i] = v;
+            }
+            check_requirements(k, q, grid.x).map_err(|e| e.to_string())?;
+            evaluate_into(k, 0, q, grid.x, &grid.times, grid.modes, ws, out)
+                .map_err(|e| e.to_string())
+        },
+        progress,
+    )?;
+    Ok(McEstimate {
+        estimate: Estimate {
+            method: Method::MonteCarlo,
+            mean: r.mean,
+            sd: r.sd,
+            sd_by_parameter: Vec::new(),
+            wall: start.elapsed(),
+        },
+        mean_ci95: r.mean_ci95,
+        sd_ci95: r.sd_ci95,
+        options,
+        accepted: r.accepted,
+        rejected: r.rejected,
+        rejections: r.rejections,
+    })
+}

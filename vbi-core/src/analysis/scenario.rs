@@ -1,0 +1,612 @@
+//! [`Scenario`]: which parameters are random, with what distribution and correlation.
+//!
+//! A scenario starts from a model's [`Plan`]: every parameter at the mean and spread stated in
+//! the model file, the random ones being those with a positive standard deviation there. It is
+//! then adjusted by a [`ScenarioSpec`] (the TOML scenario file of `vbi run --scenario`) and by
+//! individual setters (`--v`, `--random`, `--cov`).
+//!
+//! Spreads are kept as given: a coefficient of variation stays a COV when the mean changes (the
+//! standard deviation follows the mean), a standard deviation stays fixed.
+
+use std::collections::BTreeMap;
+
+use nalgebra::DMatrix;
+
+use super::error::AnalysisError;
+use crate::kernels::{Dist as ModelDist, Plan};
+use crate::stats::{self, Dist};
+
+/// The COV a parameter gets when it is made random but has no spread of its own (the paper's
+/// value).
+pub const DEFAULT_COV: f64 = 0.05;
+
+/// The kind of a parameter's marginal distribution.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DistKind {
+    /// Gaussian.
+    Normal,
+    /// Lognormal (the parameter's own mean and standard deviation are given).
+    #[serde(alias = "log-normal")]
+    Lognormal,
+}
+
+impl DistKind {
+    /// `"normal"` or `"lognormal"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DistKind::Normal => "normal",
+            DistKind::Lognormal => "lognormal",
+        }
+    }
+}
+
+impl From<ModelDist> for DistKind {
+    fn from(d: ModelDist) -> Self {
+        match d {
+            ModelDist::Normal => DistKind::Normal,
+            ModelDist::LogNormal => DistKind::Lognormal,
+        }
+    }
+}
+
+/// How a parameter's spread is given.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Spread {
+    /// Coefficient of variation: `sd = cov * |mean|`.
+    Cov(f64),
+    /// Standard deviation, in the parameter's unit.
+    Sd(f64),
+}
+
+/// One parameter of a scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamSetting {
+    /// The parameter's name in the model file.
+    pub name: String,
+    /// Its unit, as written in the model file.
+    pub unit: String,
+    /// Its mean (the value used by deterministic parameters).
+    pub mean: f64,
+    /// Its spread (used only when the parameter is random).
+    pub spread: Spread,
+    /// Its marginal distribution (used only when the parameter is random).
+    pub dist: DistKind,
+    /// Whether it is random.
+    pub random: bool,
+}
+
+impl ParamSetting {
+    /// The standard deviation implied by the spread (whether or not the parameter is random).
+    pub fn spread_sd(&self) -> f64 {
+        match self.spread {
+            Spread::Cov(c) => c * self.mean.abs(),
+            Spread::Sd(s) => s,
+        }
+    }
+
+    /// The standard deviation: [`ParamSetting::spread_sd`] if random, 0 otherwise.
+    pub fn sd(&self) -> f64 {
+        if self.random {
+            self.spread_sd()
+        } else {
+            0.0
+        }
+    }
+
+    /// The coefficient of variation `sd / |mean|` (NaN for a zero mean with a spread).
+    pub fn cov(&self) -> f64 {
+        match self.spread {
+            Spread::Cov(c) if self.random => c,
+            _ => self.sd() / self.mean.abs(),
+        }
+    }
+
+    /// The marginal distribution (deterministic, `sd = 0`, if not random).
+    pub fn distribution(&self) -> Dist {
+        let (mean, sd) = (self.mean, self.sd());
+        match self.dist {
+            DistKind::Normal => Dist::Normal { mean, sd },
+            DistKind::Lognormal => Dist::LogNormal { mean, sd },
+        }
+    }
+}
+
+/// A correlation coefficient between two random parameters (of the underlying standard normals,
+/// see [`stats::Sampler`]; for normal inputs it is the inputs' correlation).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Correlation {
+    /// Index of the first parameter in the model's order.
+    pub a: usize,
+    /// Index of the second parameter.
+    pub b: usize,
+    /// The coefficient, in `[-1, 1]`.
+    pub r: f64,
+}
+
+/// Every parameter of a model with its mean, spread, distribution and whether it is random, and
+/// the correlations among the random ones.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// The model's name (for messages).
+    pub model: String,
+    /// One entry per model parameter, in the model's order.
+    pub params: Vec<ParamSetting>,
+    /// Correlations between pairs of random parameters (all others are independent).
+    pub correlations: Vec<Correlation>,
+}
+
+/// The `[param.NAME]` table of a scenario file.
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamSpec {
+    /// New mean.
+    pub mean: Option<f64>,
+    /// Standard deviation (exclusive with `cov`).
+    pub sd: Option<f64>,
+    /// Coefficient of variation (exclusive with `sd`).
+    pub cov: Option<f64>,
+    /// Distribution.
+    pub dist: Option<DistKind>,
+    /// Whether the parameter is random.
+    pub random: Option<bool>,
+}
+
+/// A `[[correlation]]` entry of a scenario file.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CorrelationSpec {
+    /// The two parameters.
+    pub between: [String; 2],
+    /// The correlation coefficient.
+    pub r: f64,
+}
+
+/// The `[run]` table of a scenario file: settings of the analysis rather than of the
+/// parameters (each is overridden by the command-line option of the same name).
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RunSpec {
+    /// Position along the span.
+    pub x: Option<f64>,
+    /// Number of modes.
+    pub modes: Option<u32>,
+    /// Time step of the output grid.
+    pub dt: Option<f64>,
+    /// End of the output grid.
+    pub t_end: Option<f64>,
+    /// Report at these times only.
+    pub times: Option<Vec<f64>>,
+    /// Monte Carlo samples (0 skips Monte Carlo).
+    pub samples: Option<usize>,
+    /// Monte Carlo seed.
+    pub seed: Option<u64>,
+    /// Monte Carlo design, `"plain"` or `"lhs"`.
+    pub design: Option<String>,
+}
+
+/// A scenario file, as deserialized (from TOML by the command line):
+///
+/// ```toml
+/// random = ["I", "E", "rho", "m_s", "m_u"]   # which parameters are random
+/// cov = 0.05                                   # COV of the random ones without their own spread
+///
+/// [run]
+/// x = 20.0
+/// times = [1.6, 2.8, 3.6, 4.4]
+///
+/// [param.m_s]
+/// mean = 1800.0
+/// sd = 120.0
+/// dist = "lognormal"
+///
+/// [[correlation]]
+/// between = ["E", "I"]
+/// r = 0.3
+/// ```
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioSpec {
+    /// Exactly these parameters are random (before the per-parameter `random` flags apply).
+    pub random: Option<Vec<String>>,
+    /// COV of every random parameter that has no `sd` or `cov` of its own in this file.
+    pub cov: Option<f64>,
+    /// Run settings.
+    pub run: Option<RunSpec>,
+    /// Per-parameter settings.
+    #[serde(default)]
+    pub param: BTreeMap<String, ParamSpec>,
+    /// Correlations between random parameters.
+    #[serde(default)]
+    pub correlation: Vec<CorrelationSpec>,
+}
+
+/// Levenshtein distance in characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    let mut cur = vec![0; b.len() + 1];
+    for (i, ca) in a.chars().enumerate() {
+        cur[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    prev[b.len()]
+}
+
+/// The closest candidate within edit distance 2 (or equal ignoring case), if any.
+pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let len = name.chars().count();
+    candidates
+        .into_iter()
+        .filter(|c| *c != name)
+        .map(|c| {
+            let d = if c.eq_ignore_ascii_case(name) {
+                0
+            } else {
+                edit_distance(name, c)
+            };
+            (d, c)
+        })
+        .filter(|&(d, _)| d <= 2 && d < len)
+        .min_by_key(|&(d, _)| d)
+        .map(|(_, c)| c)
+}
+
+/// Checks a value given for a parameter: finite, and for a spread non-negative.
+fn check_value(name: &str, what: &'static str, value: f64) -> Result<(), AnalysisError> {
+    if !value.is_finite() {
+        return Err(AnalysisError::NotFinite {
+            name: name.to_string(),
+            what,
+            value,
+        });
+    }
+    Ok(())
+}
+
+fn check_spread(name: &str, what: &'static str, value: f64) -> Result<(), AnalysisError> {
+    check_value(name, what, value)?;
+    if value < 0.0 {
+        return Err(AnalysisError::NegativeSpread {
+            name: name.to_string(),
+            what,
+            value,
+        });
+    }
+    Ok(())
+}
+
+impl Scenario {
+    /// Every parameter at the model file's mean, spread and distribution; random are those with
+    /// a positive standard deviation in the model file. A model-file spread is kept as a COV
+    /// (`sd / |mean|`) so that it follows a changed mean, unless the mean is zero.
+    pub fn from_plan(plan: &Plan) -> Self {
+        let params = plan
+            .params
+            .iter()
+            .map(|p| {
+                let spread = if p.mean != 0.0 {
+                    Spread::Cov(p.sd / p.mean.abs())
+                } else {
+                    Spread::Sd(p.sd)
+                };
+                ParamSetting {
+                    name: p.name.to_string(),
+                    unit: p.unit.to_string(),
+                    mean: p.mean,
+                    spread,
+                    dist: p.dist.into(),
+                    random: p.sd > 0.0,
+                }
+            })
+            .collect();
+        Scenario {
+            model: plan.name.to_string(),
+            params,
+            correlations: Vec::new(),
+        }
+    }
+
+    /// The index of a parameter, or an error naming it with a suggestion.
+    pub fn index(&self, name: &str) -> Result<usize, AnalysisError> {
+        self.params
+            .iter()
+            .position(|p| p.name == name)
+            .ok_or_else(|| {
+                let names = self.params.iter().map(|p| p.name.as_str());
+                AnalysisError::UnknownParam {
+                    name: name.to_string(),
+                    model: self.model.clone(),
+                    hint: suggest(name, names)
+                        .map(|c| format!(" (did you mean '{c}'?)"))
+                        .unwrap_or_default(),
+                    known: self
+                        .params
+                        .iter()
+                        .map(|p| p.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                }
+            })
+    }
+
+    /// The setting of a parameter by name.
+    pub fn param(&self, name: &str) -> Result<&ParamSetting, AnalysisError> {
+        Ok(&self.params[self.index(name)?])
+    }
+
+    /// Sets a parameter's mean.
+    pub fn set_mean(&mut self, name: &str, mean: f64) -> Result<(), AnalysisError> {
+        check_value(name, "mean", mean)?;
+        let i = self.index(name)?;
+        self.params[i].mean = mean;
+        Ok(())
+    }
+
+    /// Sets a parameter's standard deviation.
+    pub fn set_sd(&mut self, name: &str, sd: f64) -> Result<(), AnalysisError> {
+        check_spread(name, "standard deviation", sd)?;
+        let i = self.index(name)?;
+        self.params[i].spread = Spread::Sd(sd);
+        Ok(())
+    }
+
+    /// Sets a parameter's coefficient of variation.
+    pub fn set_cov(&mut self, name: &str, cov: f64) -> Result<(), AnalysisError> {
+        check_spread(name, "COV", cov)?;
+        let i = self.index(name)?;
+        self.params[i].spread = Spread::Cov(cov);
+        Ok(())
+    }
+
+    /// Sets a parameter's distribution.
+    pub fn set_dist(&mut self, name: &str, dist: DistKind) -> Result<(), AnalysisError> {
+        let i = self.index(name)?;
+        self.params[i].dist = dist;
+        Ok(())
+    }
+
+    /// Makes one parameter random or deterministic. A parameter made random without a spread
+    /// gets the COV [`DEFAULT_COV`].
+    pub fn set_random_flag(&mut self, name: &str, random: bool) -> Result<(), AnalysisError> {
+        let i = self.index(name)?;
+        let p = &mut self.params[i];
+        p.random = random;
+        if random && p.spread_sd() == 0.0 {
+            p.spread = Spread::Cov(DEFAULT_COV);
+        }
+        Ok(())
+    }
+
+    /// Makes exactly the named parameters random (every name must be a parameter of the model).
+    pub fn set_random<S: AsRef<str>>(&mut self, names: &[S]) -> Result<(), AnalysisError> {
+        let idx = names
+            .iter()
+            .map(|n| self.index(n.as_ref()))
+            .collect::<Result<Vec<_>, _>>()?;
+        for (i, p) in self.params.iter_mut().enumerate() {
+            p.random = idx.contains(&i);
+        }
+        for n in names {
+            self.set_random_flag(n.as_ref(), true)?;
+        }
+        Ok(())
+    }
+
+    /// Gives every random parameter the coefficient of variation `cov`.
+    pub fn set_cov_all(&mut self, cov: f64) -> Result<(), AnalysisError> {
+        if !cov.is_finite() || cov < 0.0 {
+            return Err(AnalysisError::BadCovAll { value: cov });
+        }
+        for p in self.params.iter_mut().filter(|p| p.random) {
+            p.spread = Spread::Cov(cov);
+        }
+        Ok(())
+    }
+
+    /// Sets the correlation between two parameters (replacing an earlier one of the same pair).
+    /// Both must be random when the scenario is used (checked by [`Scenario::validate`]).
+    pub fn set_correlation(&mut self, a: &str, b: &str, r: f64) -> Result<(), AnalysisError> {
+        let (ia, ib) = (self.index(a)?, self.index(b)?);
+        if ia == ib {
+            return Err(AnalysisError::SelfCorrelation {
+                name: a.to_string(),
+            });
+        }
+        if !r.is_finite() || r.abs() > 1.0 {
+            return Err(AnalysisError::BadCorrelation {
+                a: a.to_string(),
+                b: b.to_string(),
+                r,
+            });
+        }
+        self.correlations
+            .retain(|c| !((c.a == ia && c.b == ib) || (c.a == ib && c.b == ia)));
+        self.correlations.push(Correlation { a: ia, b: ib, r });
+        Ok(())
+    }
+
+    /// Applies a scenario file: first `random`, then each `[param.NAME]` (mean, distribution,
+    /// spread, random flag), then `cov` for the random parameters without a spread of their own
+    /// in the file, then the correlations. The `[run]` table is left to the caller.
+    pub fn apply(&mut self, spec: &ScenarioSpec) -> Result<(), AnalysisError> {
+        if let Some(names) = &spec.random {
+            self.set_random(names)?;
+        }
+        for (name, p) in &spec.param {
+            self.index(name)?;
+            if let Some(m) = p.mean {
+                self.set_mean(name, m)?;
+            }
+            if let Some(d) = p.dist {
+                self.set_dist(name, d)?;
+            }
+            match (p.sd, p.cov) {
+                (Some(_), Some(_)) => {
+                    return Err(AnalysisError::SdAndCov { name: name.clone() });
+                }
+                (Some(sd), None) => self.set_sd(name, sd)?,
+                (None, Some(cov)) => self.set_cov(name, cov)?,
+                (None, None) => {}
+            }
+            if let Some(r) = p.random {
+                self.set_random_flag(name, r)?;
+            }
+        }
+        if let Some(cov) = spec.cov {
+            if !cov.is_finite() || cov < 0.0 {
+                return Err(AnalysisError::BadCovAll { value: cov });
+            }
+            for i in 0..self.params.len() {
+                let own = spec
+                    .param
+                    .get(&self.params[i].name)
+                    .is_some_and(|p| p.sd.is_some() || p.cov.is_some());
+                if self.params[i].random && !own {
+                    self.params[i].spread = Spread::Cov(cov);
+                }
+            }
+        }
+        for c in &spec.correlation {
+            self.set_correlation(&c.between[0], &c.between[1], c.r)?;
+        }
+        Ok(())
+    }
+
+    /// Indices (model order) of the random parameters.
+    pub fn random_indices(&self) -> Vec<usize> {
+        (0..self.params.len())
+            .filter(|&i| self.params[i].random)
+            .collect()
+    }
+
+    /// Names of the random parameters.
+    pub fn random_names(&self) -> Vec<String> {
+        self.params
+            .iter()
+            .filter(|p| p.random)
+            .map(|p| p.name.clone())
+            .collect()
+    }
+
+    /// Every parameter's mean, in model order.
+    pub fn means(&self) -> Vec<f64> {
+        self.params.iter().map(|p| p.mean).collect()
+    }
+
+    /// The marginal distributions of the random parameters.
+    pub fn random_dists(&self) -> Vec<Dist> {
+        self.params
+            .iter()
+            .filter(|p| p.random)
+            .map(ParamSetting::distribution)
+            .collect()
+    }
+
+    /// The correlation matrix of the random parameters, `None` if they are independent.
+    pub fn correlation_matrix(&self) -> Result<Option<DMatrix<f64>>, AnalysisError> {
+        if self.correlations.is_empty() {
+            return Ok(None);
+        }
+        let rnd = self.random_indices();
+        let mut m = DMatrix::identity(rnd.len(), rnd.len());
+        for c in &self.correlations {
+            let pos = |i: usize| {
+                rnd.iter().position(|&k| k == i).ok_or_else(|| {
+                    AnalysisError::CorrelationNotRandom {
+                        a: self.params[c.a].name.clone(),
+                        b: self.params[c.b].name.clone(),
+                        name: self.params[i].name.clone(),
+                    }
+                })
+            };
+            let (a, b) = (pos(c.a)?, pos(c.b)?);
+            m[(a, b)] = c.r;
+            m[(b, a)] = c.r;
+        }
+        Ok(Some(m))
+    }
+
+    /// The covariance matrix of the random parameters (their order as in
+    /// [`Scenario::random_indices`]).
+    pub fn covariance(&self) -> Result<DMatrix<f64>, AnalysisError> {
+        self.validate()?;
+        let sd: Vec<f64> = self.random_dists().iter().map(Dist::sd).collect();
+        let corr = self.correlation_matrix()?;
+        stats::covariance(&sd, corr.as_ref()).map_err(|e| self.name_stats_error(e))
+    }
+
+    /// Checks every parameter: finite means; for the random ones a finite, positive standard
+    /// deviation and, for a lognormal, a positive mean; correlations only between random
+    /// parameters, forming a positive definite matrix.
+    pub fn validate(&self) -> Result<(), AnalysisError> {
+        for p in &self.params {
+            check_value(&p.name, "mean", p.mean)?;
+            if !p.random {
+                continue;
+            }
+            match p.spread {
+                Spread::Cov(c) => check_spread(&p.name, "COV", c)?,
+                Spread::Sd(s) => check_spread(&p.name, "standard deviation", s)?,
+            }
+            p.distribution().validate(&p.name)?;
+            if p.sd() == 0.0 {
+                return Err(AnalysisError::ZeroSpread {
+                    name: p.name.clone(),
+                });
+            }
+        }
+        if let Some(r) = self.correlation_matrix()? {
+            stats::moments::correlation_cholesky(&r, r.nrows())
+                .map_err(|e| self.name_stats_error(e))?;
+        }
+        Ok(())
+    }
+
+    /// Replaces matrix indices in a correlation error by parameter names.
+    fn name_stats_error(&self, e: stats::StatsError) -> AnalysisError {
+        let rnd = self.random_indices();
+        let name = |i: usize| {
+            rnd.get(i)
+                .map(|&k| self.params[k].name.clone())
+                .unwrap_or_else(|| format!("#{i}"))
+        };
+        match e {
+            stats::StatsError::NotPositiveDefinite => AnalysisError::NotPositiveDefinite {
+                names: self.random_names().join(", "),
+            },
+            stats::StatsError::CorrelationOutOfRange { i, j, value } => {
+                AnalysisError::BadCorrelation {
+                    a: name(i),
+                    b: name(j),
+                    r: value,
+                }
+            }
+            other => AnalysisError::Stats(other),
+        }
+    }
+
+    /// One line per random parameter: `name: dist, mean, sd (COV)`.
+    pub fn describe_random(&self) -> Vec<String> {
+        self.params
+            .iter()
+            .filter(|p| p.random)
+            .map(|p| {
+                format!(
+                    "{} = {} {} ({}, sd {}, COV {})",
+                    p.name,
+                    p.mean,
+                    p.unit,
+                    p.dist.as_str(),
+                    p.sd(),
+                    p.cov()
+                )
+            })
+            .collect()
+    }
+}
