@@ -53,7 +53,8 @@ const MAX_FAST_POW: usize = 8;
 #[derive(Clone, Copy, Debug)]
 struct Component {
     coef: Complex64,
-    group: usize,
+    /// The integral it belongs to.
+    integral: usize,
     t_pow: u32,
     tau_pow: u32,
     /// Horner coefficients of `Q_p(tau) = sum_m (-1)^m p!/(p-m)! tau^(p-m) / a^(m+1)`, highest
@@ -153,7 +154,8 @@ fn uniform_step(times: &[f64]) -> Option<f64> {
     ok.then_some(h)
 }
 
-/// The components of every integral of an order at one mode, grouped by exponent.
+/// The components of every integral of an order at one mode, grouped by exponent:
+/// `comps[g]` are the components of group `groups[g]`.
 fn components(
     plan: &Plan,
     order: usize,
@@ -162,12 +164,10 @@ fn components(
     groups: &mut Vec<Group>,
 ) {
     let n = plan.n_integrals[order];
-    comps.resize_with(n, Vec::new);
+    comps.iter_mut().for_each(Vec::clear);
     groups.clear();
     let zero = Complex64::new(0.0, 0.0);
     for (i, int) in plan.integrals[..n].iter().enumerate() {
-        let list = &mut comps[i];
-        list.clear();
         for term in int.terms.iter() {
             let trig: Vec<usize> = (0..term.osc.len())
                 .filter(|&k| term.osc[k].kind != OscKind::Exp)
@@ -235,6 +235,9 @@ fn components(
                         groups.len() - 1
                     }
                 };
+                if comps.len() < groups.len() {
+                    comps.resize_with(groups.len(), Vec::new);
+                }
                 let p = term.tau_pow as usize;
                 groups[g].small = groups[g].small.max(2.0 + 0.6 * p as f64);
                 let mut q = [zero; MAX_FAST_POW + 1];
@@ -248,9 +251,9 @@ fn components(
                         q[p + 1 - k] = ck;
                     }
                 }
-                list.push(Component {
+                comps[g].push(Component {
                     coef,
-                    group: g,
+                    integral: i,
                     t_pow: term.t_pow,
                     tau_pow: term.tau_pow,
                     q,
@@ -296,14 +299,18 @@ impl History {
 pub struct Workspace {
     c: Vec<f64>,
     l: Vec<f64>,
-    ints: Vec<f64>,
     out: Vec<f64>,
     comps: Vec<Vec<Component>>,
     groups: Vec<Group>,
-    /// Per group at the current time: `exp` at both limits and whether the series is needed.
-    e_lo: Vec<Complex64>,
-    e_hi: Vec<Complex64>,
-    use_series: Vec<bool>,
+    /// The times evaluated (the exact progression on a uniform grid).
+    t: Vec<f64>,
+    /// Limit slots at every time, `[time][slot]`.
+    lims: Vec<f64>,
+    /// Integral values at every time, `[time][integral]`.
+    ints_t: Vec<f64>,
+    /// For the current group at every time: `exp` at both limits, or `None` where the
+    /// antiderivative would cancel and the series is used.
+    e: Vec<Option<(Complex64, Complex64)>>,
 }
 
 /// Checks the model's `require` statements at `(p, x)`.
@@ -402,65 +409,73 @@ pub fn evaluate_into(
     data.iter_mut().for_each(|d| *d = 0.0);
     ws.c.resize(plan.n_coefs[2].max(1), 0.0);
     ws.l.resize(plan.n_limits[2].max(1), 0.0);
-    ws.ints.resize(plan.n_integrals[2].max(1), 0.0);
     ws.out.resize(n_out, 0.0);
     let n_int = plan.n_integrals[order];
+    let n_lim = plan.n_limits[order];
+    let n_t = times.len();
     let step = uniform_step(times);
+    ws.t.clear();
+    ws.t.extend(times.iter().enumerate().map(|(ti, &t)| match step {
+        Some(h) => times[0] + ti as f64 * h,
+        None => t,
+    }));
+    ws.lims.resize(n_t * n_lim.max(1), 0.0);
+    ws.ints_t.resize(n_t * n_int.max(1), 0.0);
+    ws.e.resize(n_t, None);
     for mode in 1..=modes {
         let j = f64::from(mode);
         k.coefficients(order, p, x, j, &mut ws.c);
         components(plan, order, &ws.c, &mut ws.comps, &mut ws.groups);
-        let ng = ws.groups.len();
-        ws.e_lo.resize(ng, Complex64::new(0.0, 0.0));
-        ws.e_hi.resize(ng, Complex64::new(0.0, 0.0));
-        ws.use_series.resize(ng, false);
-        if let Some(h) = step {
-            for g in ws.groups.iter_mut() {
+        for (ti, &t) in ws.t.iter().enumerate() {
+            k.limits(order, p, x, t, j, &mut ws.l);
+            ws.lims[ti * n_lim..(ti + 1) * n_lim].copy_from_slice(&ws.l[..n_lim]);
+        }
+        ws.ints_t.iter_mut().for_each(|v| *v = 0.0);
+        for (g, comps) in ws.groups.iter_mut().zip(&ws.comps) {
+            if let Some(h) = step {
                 let s = [(g.rate_t * h).exp(), ((g.rate_t + g.rate_tau) * h).exp()];
                 g.steps = Some((h, s));
             }
-        }
-        for (ti, &t) in times.iter().enumerate() {
-            let t = match step {
-                Some(h) => times[0] + ti as f64 * h,
-                None => t,
-            };
-            k.limits(order, p, x, t, j, &mut ws.l);
-            for (gi, g) in ws.groups.iter_mut().enumerate() {
-                let (lo, hi) = (ws.l[g.lo], ws.l[g.hi]);
-                let base = g.phase + g.rate_t * t;
-                ws.use_series[gi] = (g.rate_tau * (hi - lo)).norm_sqr() < g.small * g.small;
-                if ws.use_series[gi] {
+            // the group's exponentials at both limits over the whole grid
+            for (ti, &t) in ws.t.iter().enumerate() {
+                let (lo, hi) = (ws.lims[ti * n_lim + g.lo], ws.lims[ti * n_lim + g.hi]);
+                ws.e[ti] = if (g.rate_tau * (hi - lo)).norm_sqr() < g.small * g.small {
                     g.at_lo = ExpCache::NEW;
                     g.at_hi = ExpCache::NEW;
+                    None
                 } else {
-                    ws.e_lo[gi] = g.at_lo.exp(base + g.rate_tau * lo, lo, g.steps);
-                    ws.e_hi[gi] = g.at_hi.exp(base + g.rate_tau * hi, hi, g.steps);
-                }
+                    let base = g.phase + g.rate_t * t;
+                    Some((
+                        g.at_lo.exp(base + g.rate_tau * lo, lo, g.steps),
+                        g.at_hi.exp(base + g.rate_tau * hi, hi, g.steps),
+                    ))
+                };
             }
-            for (i, int) in plan.integrals[..n_int].iter().enumerate() {
-                let (lo, hi) = (ws.l[int.lo as usize], ws.l[int.hi as usize]);
-                let mut acc = 0.0;
-                for comp in &ws.comps[i] {
-                    let g = &ws.groups[comp.group];
-                    let p = comp.tau_pow as usize;
-                    let v = if ws.use_series[comp.group] || p > MAX_FAST_POW {
-                        let pre = g.phase + g.rate_t * t;
-                        exp_poly_integral(comp.tau_pow, g.rate_tau, pre, lo, hi)
-                    } else {
-                        ws.e_hi[comp.group] * horner(&comp.q, p, hi)
-                            - ws.e_lo[comp.group] * horner(&comp.q, p, lo)
+            // its components, accumulated into their integrals
+            for comp in comps {
+                let pw = comp.tau_pow as usize;
+                for (ti, &t) in ws.t.iter().enumerate() {
+                    let (lo, hi) = (ws.lims[ti * n_lim + g.lo], ws.lims[ti * n_lim + g.hi]);
+                    let v = match ws.e[ti] {
+                        Some((e_lo, e_hi)) if pw <= MAX_FAST_POW => {
+                            e_hi * horner(&comp.q, pw, hi) - e_lo * horner(&comp.q, pw, lo)
+                        }
+                        _ => {
+                            let pre = g.phase + g.rate_t * t;
+                            exp_poly_integral(comp.tau_pow, g.rate_tau, pre, lo, hi)
+                        }
                     };
-                    let re = comp.coef.re * v.re - comp.coef.im * v.im;
-                    let mut tp = re;
+                    let mut re = comp.coef.re * v.re - comp.coef.im * v.im;
                     for _ in 0..comp.t_pow {
-                        tp *= t;
+                        re *= t;
                     }
-                    acc += tp;
+                    ws.ints_t[ti * n_int + comp.integral] += re;
                 }
-                ws.ints[i] = acc;
             }
-            k.outer(order, p, x, t, j, &ws.c, &ws.ints, &mut ws.out);
+        }
+        for (ti, &t) in ws.t.iter().enumerate() {
+            let ints = &ws.ints_t[ti * n_int..(ti + 1) * n_int];
+            k.outer(order, p, x, t, j, &ws.c, ints, &mut ws.out);
             let row = &mut data[ti * n_out..(ti + 1) * n_out];
             for (r, o) in row.iter_mut().zip(&ws.out) {
                 *r += o;
