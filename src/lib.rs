@@ -6,6 +6,7 @@
 pub mod models {
     //! The generated kernels of the project's model files.
     vbi_macros::model!("model/smooth_road.vbi");
+    vbi_macros::model!("model/rough_road.vbi");
 }
 
 pub mod cli;

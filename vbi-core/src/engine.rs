@@ -9,7 +9,9 @@ use crate::expr::diff::Differ;
 use crate::expr::graph::{Node, NodeId, SymId, SymKind};
 use crate::expr::interp::{Env, Interp};
 use crate::expr::lower::{self, LowerError, Lowered};
-use crate::kernels::{IntegralPlan, Kernels, OscPlan, ParamMeta, Plan, Requirement, TermPlan};
+use crate::kernels::{
+    IntegralPlan, Kernels, OscPlan, ParamMeta, Plan, Requirement, Road, TermPlan,
+};
 use crate::model::ast::CmpOp;
 use crate::model::ast::Diagnostics;
 
@@ -124,8 +126,8 @@ impl Kernels for Engine {
         })
     }
 
-    fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, c: &mut [f64]) {
-        let mut it = self.interp(env(p, x, f64::NAN, j, &[]));
+    fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, road: Road<'_>, c: &mut [f64]) {
+        let mut it = self.interp(env(p, x, f64::NAN, j, &[])).with_road(road);
         for (k, &n) in self.lowered.coefs[..self.lowered.n_coefs[order]]
             .iter()
             .enumerate()
@@ -153,9 +155,10 @@ impl Kernels for Engine {
         j: f64,
         c: &[f64],
         ints: &[f64],
+        road: Road<'_>,
         out: &mut [f64],
     ) {
-        let mut it = self.interp(env(p, x, t, j, ints));
+        let mut it = self.interp(env(p, x, t, j, ints)).with_road(road);
         for (&n, &k) in &self.lowered.hoisted {
             if k < self.lowered.n_coefs[order] {
                 it.preset(n, c[k]);
@@ -280,5 +283,11 @@ fn plan_of(ir: &ModelIr, lw: &Lowered) -> Plan {
         n_integrals: lw.n_integrals,
         n_coefs: lw.n_coefs,
         n_limits: lw.n_limits,
+        uses_road: ir.graph.topo(&[ir.response]).iter().any(|&n| {
+            matches!(
+                ir.graph.node(n),
+                Node::Func(crate::expr::graph::Func::Road(_), _)
+            )
+        }),
     }
 }

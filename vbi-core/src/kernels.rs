@@ -68,6 +68,8 @@ pub struct Plan {
     pub n_integrals: [usize; 3],
     pub n_coefs: [usize; 3],
     pub n_limits: [usize; 3],
+    /// Whether the model uses the road profile `r` (then evaluations take one).
+    pub uses_road: bool,
 }
 
 impl Plan {
@@ -103,7 +105,7 @@ pub trait Kernels: Sync {
     /// comparison fails).
     fn check(&self, p: &[f64], x: f64) -> Option<usize>;
     /// Fills the first `plan().n_coefs[order]` coefficient slots.
-    fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, c: &mut [f64]);
+    fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, road: Road<'_>, c: &mut [f64]);
     /// Fills the first `plan().n_limits[order]` limit slots.
     fn limits(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, l: &mut [f64]);
     /// Writes this mode's contribution to `[value, grad..., hess (lower triangle)...]`, the
@@ -118,6 +120,10 @@ pub trait Kernels: Sync {
         j: f64,
         c: &[f64],
         ints: &[f64],
+        road: Road<'_>,
         out: &mut [f64],
     );
 }
+
+/// The road profile an evaluation uses for `r(...)`; `None` is a smooth road (`r = 0`).
+pub type Road<'a> = Option<&'a crate::roughness::Profile>;

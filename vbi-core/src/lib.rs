@@ -7,6 +7,7 @@
 //! [`expr::interp`] (the engine evaluating its own DAG).
 
 pub mod analysis;
+pub mod audit;
 pub mod engine;
 pub mod expr;
 pub mod kernels;

@@ -10,7 +10,7 @@
 
 use num_complex::Complex64;
 
-use crate::kernels::{Kernels, OscKind, Plan};
+use crate::kernels::{Kernels, OscKind, Plan, Road};
 use crate::numerics::expint::exp_poly_integral;
 
 /// Why a response could not be evaluated.
@@ -160,6 +160,7 @@ fn components(
     plan: &Plan,
     order: usize,
     c: &[f64],
+    road: Road<'_>,
     comps: &mut Vec<Vec<Component>>,
     groups: &mut Vec<Group>,
 ) {
@@ -167,100 +168,157 @@ fn components(
     comps.iter_mut().for_each(Vec::clear);
     groups.clear();
     let zero = Complex64::new(0.0, 0.0);
+    // (coefficient, oscillators as (kind, rate_t, rate_tau, phase)) of one expanded term
+    let mut expanded: Vec<(f64, Vec<(OscKind, f64, f64, f64)>)> = Vec::new();
+    let mut next = Vec::new();
     for (i, int) in plan.integrals[..n].iter().enumerate() {
         for term in int.terms.iter() {
-            let trig: Vec<usize> = (0..term.osc.len())
-                .filter(|&k| term.osc[k].kind != OscKind::Exp)
-                .collect();
-            // sign choices for the trigonometric factors, first one fixed to + (conjugate pairs)
-            let choices = if trig.is_empty() {
-                1
-            } else {
-                1usize << (trig.len() - 1)
-            };
-            for mask in 0..choices {
-                let mut coef = Complex64::new(c[term.coef as usize], 0.0);
-                if !trig.is_empty() {
-                    coef *= 2.0;
+            // road oscillators become banks of cosines, one per harmonic
+            expanded.clear();
+            expanded.push((c[term.coef as usize], Vec::with_capacity(term.osc.len())));
+            for o in term.osc.iter() {
+                let (a, b, ph) = (
+                    c[o.rate_t as usize],
+                    c[o.rate_tau as usize],
+                    c[o.phase as usize],
+                );
+                match o.kind {
+                    OscKind::Road(deriv) => {
+                        next.clear();
+                        if let Some(r) = road {
+                            let shift = f64::from(deriv) * std::f64::consts::FRAC_PI_2;
+                            for (coef, list) in &expanded {
+                                for k in 0..r.len() {
+                                    let w = r.w[k];
+                                    let mut l = list.clone();
+                                    l.push((
+                                        OscKind::Cos,
+                                        w * a,
+                                        w * b,
+                                        w * ph - r.phase[k] + shift,
+                                    ));
+                                    next.push((coef * r.amp[k] * w.powi(i32::from(deriv)), l));
+                                }
+                            }
+                        }
+                        std::mem::swap(&mut expanded, &mut next);
+                    }
+                    kind => expanded
+                        .iter_mut()
+                        .for_each(|(_, l)| l.push((kind, a, b, ph))),
                 }
-                let (mut rt, mut ra, mut ph) = (zero, zero, zero);
-                for (k, o) in term.osc.iter().enumerate() {
-                    let (a, b, p) = (
-                        c[o.rate_t as usize],
-                        c[o.rate_tau as usize],
-                        c[o.phase as usize],
-                    );
-                    match o.kind {
-                        OscKind::Exp => {
+            }
+            for (coef0, osc) in &expanded {
+                let trig: Vec<usize> = (0..osc.len())
+                    .filter(|&k| osc[k].0 != OscKind::Exp)
+                    .collect();
+                // sign choices for the trigonometric factors, first one fixed to + (conjugate pairs)
+                let choices = if trig.is_empty() {
+                    1
+                } else {
+                    1usize << (trig.len() - 1)
+                };
+                for mask in 0..choices {
+                    let mut coef = Complex64::new(*coef0, 0.0);
+                    if !trig.is_empty() {
+                        coef *= 2.0;
+                    }
+                    let (mut rt, mut ra, mut ph) = (zero, zero, zero);
+                    for (k, &(kind, a, b, p)) in osc.iter().enumerate() {
+                        if kind == OscKind::Exp {
                             rt += a;
                             ra += b;
                             ph += p;
+                            continue;
                         }
-                        kind => {
-                            let pos = trig.iter().position(|&x| x == k).unwrap_or(0);
-                            let s = if pos == 0 || mask & (1 << (pos - 1)) == 0 {
-                                1.0
-                            } else {
-                                -1.0
-                            };
-                            let i = Complex64::new(0.0, s);
-                            rt += i * a;
-                            ra += i * b;
-                            ph += i * p;
-                            coef *= match kind {
-                                OscKind::Cos => Complex64::new(0.5, 0.0),
-                                // s / (2i) = -i s / 2
-                                _ => Complex64::new(0.0, -0.5 * s),
-                            };
-                        }
+                        let pos = trig.iter().position(|&x| x == k).unwrap_or(0);
+                        let s = if pos == 0 || mask & (1 << (pos - 1)) == 0 {
+                            1.0
+                        } else {
+                            -1.0
+                        };
+                        let i = Complex64::new(0.0, s);
+                        rt += i * a;
+                        ra += i * b;
+                        ph += i * p;
+                        coef *= match kind {
+                            OscKind::Cos => Complex64::new(0.5, 0.0),
+                            // s / (2i) = -i s / 2
+                            _ => Complex64::new(0.0, -0.5 * s),
+                        };
                     }
+                    push_component(
+                        groups,
+                        comps,
+                        int,
+                        i,
+                        coef,
+                        (rt, ra, ph),
+                        term.t_pow,
+                        term.tau_pow,
+                    );
                 }
-                let (lo, hi) = (int.lo as usize, int.hi as usize);
-                let g = match groups.iter().position(|g| {
-                    g.rate_t == rt && g.rate_tau == ra && g.phase == ph && g.lo == lo && g.hi == hi
-                }) {
-                    Some(g) => g,
-                    None => {
-                        groups.push(Group {
-                            rate_t: rt,
-                            rate_tau: ra,
-                            phase: ph,
-                            lo,
-                            hi,
-                            small: 0.0,
-                            at_lo: ExpCache::NEW,
-                            at_hi: ExpCache::NEW,
-                            steps: None,
-                        });
-                        groups.len() - 1
-                    }
-                };
-                if comps.len() < groups.len() {
-                    comps.resize_with(groups.len(), Vec::new);
-                }
-                let p = term.tau_pow as usize;
-                groups[g].small = groups[g].small.max(2.0 + 0.6 * p as f64);
-                let mut q = [zero; MAX_FAST_POW + 1];
-                if p <= MAX_FAST_POW && ra != zero {
-                    // c_p = 1/a, c_{k-1} = -k c_k / a (coefficient of tau^k), stored highest first
-                    let w = ra.inv();
-                    let mut ck = w;
-                    q[0] = ck;
-                    for k in (1..=p).rev() {
-                        ck = -ck * w * k as f64;
-                        q[p + 1 - k] = ck;
-                    }
-                }
-                comps[g].push(Component {
-                    coef,
-                    integral: i,
-                    t_pow: term.t_pow,
-                    tau_pow: term.tau_pow,
-                    q,
-                });
             }
         }
     }
+}
+
+/// Adds one component to the group of its exponent (making the group if it is new).
+#[allow(clippy::too_many_arguments)]
+fn push_component(
+    groups: &mut Vec<Group>,
+    comps: &mut Vec<Vec<Component>>,
+    int: &crate::kernels::IntegralPlan,
+    integral: usize,
+    coef: Complex64,
+    (rt, ra, ph): (Complex64, Complex64, Complex64),
+    t_pow: u32,
+    tau_pow: u32,
+) {
+    let zero = Complex64::new(0.0, 0.0);
+    let (lo, hi) = (int.lo as usize, int.hi as usize);
+    let g = match groups.iter().position(|g| {
+        g.rate_t == rt && g.rate_tau == ra && g.phase == ph && g.lo == lo && g.hi == hi
+    }) {
+        Some(g) => g,
+        None => {
+            groups.push(Group {
+                rate_t: rt,
+                rate_tau: ra,
+                phase: ph,
+                lo,
+                hi,
+                small: 0.0,
+                at_lo: ExpCache::NEW,
+                at_hi: ExpCache::NEW,
+                steps: None,
+            });
+            groups.len() - 1
+        }
+    };
+    if comps.len() < groups.len() {
+        comps.resize_with(groups.len(), Vec::new);
+    }
+    let p = tau_pow as usize;
+    groups[g].small = groups[g].small.max(2.0 + 0.6 * p as f64);
+    let mut q = [zero; MAX_FAST_POW + 1];
+    if p <= MAX_FAST_POW && ra != zero {
+        // c_p = 1/a, c_{k-1} = -k c_k / a (coefficient of tau^k), stored highest first
+        let w = ra.inv();
+        let mut ck = w;
+        q[0] = ck;
+        for k in (1..=p).rev() {
+            ck = -ck * w * k as f64;
+            q[p + 1 - k] = ck;
+        }
+    }
+    comps[g].push(Component {
+        coef,
+        integral,
+        t_pow,
+        tau_pow,
+        q,
+    });
 }
 
 /// `Q_p(tau)` by Horner's rule from coefficients stored highest power first.
@@ -366,7 +424,8 @@ pub fn validate(plan: &Plan, p: &[f64], times: &[f64], modes: u32) -> Result<(),
     Ok(())
 }
 
-/// The response (order 0), with its gradient (1) and Hessian (2), at `x` over `times`.
+/// The response (order 0), with its gradient (1) and Hessian (2), at `x` over `times`, on a
+/// smooth road (a model that uses the road profile `r` sees `r = 0`).
 pub fn evaluate(
     k: &dyn Kernels,
     order: usize,
@@ -375,13 +434,26 @@ pub fn evaluate(
     times: &[f64],
     modes: u32,
 ) -> Result<History, ResponseError> {
+    evaluate_on(k, order, p, x, times, modes, None)
+}
+
+/// [`evaluate`] on a given road profile.
+pub fn evaluate_on(
+    k: &dyn Kernels,
+    order: usize,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    road: Road<'_>,
+) -> Result<History, ResponseError> {
     let plan = k.plan();
     validate(plan, p, times, modes)?;
     check_requirements(k, p, x)?;
     let n_out = plan.n_outputs(order);
     let mut data = vec![0.0; times.len() * n_out];
     let mut ws = Workspace::default();
-    evaluate_into(k, order, p, x, times, modes, &mut ws, &mut data)?;
+    evaluate_into_on(k, order, p, x, times, modes, road, &mut ws, &mut data)?;
     Ok(History {
         times: times.to_vec(),
         order,
@@ -400,6 +472,22 @@ pub fn evaluate_into(
     x: f64,
     times: &[f64],
     modes: u32,
+    ws: &mut Workspace,
+    data: &mut [f64],
+) -> Result<(), ResponseError> {
+    evaluate_into_on(k, order, p, x, times, modes, None, ws, data)
+}
+
+/// [`evaluate_into`] on a given road profile.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_into_on(
+    k: &dyn Kernels,
+    order: usize,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    road: Road<'_>,
     ws: &mut Workspace,
     data: &mut [f64],
 ) -> Result<(), ResponseError> {
@@ -424,8 +512,8 @@ pub fn evaluate_into(
     ws.e.resize(n_t, None);
     for mode in 1..=modes {
         let j = f64::from(mode);
-        k.coefficients(order, p, x, j, &mut ws.c);
-        components(plan, order, &ws.c, &mut ws.comps, &mut ws.groups);
+        k.coefficients(order, p, x, j, road, &mut ws.c);
+        components(plan, order, &ws.c, road, &mut ws.comps, &mut ws.groups);
         for (ti, &t) in ws.t.iter().enumerate() {
             k.limits(order, p, x, t, j, &mut ws.l);
             ws.lims[ti * n_lim..(ti + 1) * n_lim].copy_from_slice(&ws.l[..n_lim]);
@@ -475,7 +563,7 @@ pub fn evaluate_into(
         }
         for (ti, &t) in ws.t.iter().enumerate() {
             let ints = &ws.ints_t[ti * n_int..(ti + 1) * n_int];
-            k.outer(order, p, x, t, j, &ws.c, ints, &mut ws.out);
+            k.outer(order, p, x, t, j, &ws.c, ints, road, &mut ws.out);
             let row = &mut data[ti * n_out..(ti + 1) * n_out];
             for (r, o) in row.iter_mut().zip(&ws.out) {
                 *r += o;

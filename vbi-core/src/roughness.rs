@@ -413,6 +413,17 @@ impl Profile {
         self.w.is_empty()
     }
 
+    /// The `n`-th derivative of the elevation at `y`:
+    /// `r^(n)(y) = Σ a_k w_k^n cos(w_k y - φ_k + n π/2)`, in any dual-number type.
+    pub fn derivative<D: num_dual::DualNum<Primitive = f64> + Copy>(&self, n: u32, y: D) -> D {
+        let shift = f64::from(n) * std::f64::consts::FRAC_PI_2;
+        let mut acc = D::from(0.0);
+        for (w, a, p) in self.harmonics() {
+            acc += (y * w - p + shift).cos() * (a * w.powi(n as i32));
+        }
+        acc
+    }
+
     /// Elevation `r(x)` (m).
     pub fn elevation(&self, x: f64) -> f64 {
         self.harmonics()
@@ -893,4 +904,10 @@ mod tests {
         );
         assert!(err.to_string().contains("phases[17] = NaN"), "{err}");
     }
+}
+
+/// `r^(n)(y)` of an optional profile; a missing profile is a smooth road (`r = 0`). Used by the
+/// generated kernels.
+pub fn derivative(road: Option<&Profile>, n: u32, y: f64) -> f64 {
+    road.map_or(0.0, |r| r.derivative(n, y))
 }

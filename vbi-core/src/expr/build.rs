@@ -196,6 +196,28 @@ impl Builder<'_> {
                 self.bound.pop();
                 Ok(self.g.integral(s, lo, hi, body?))
             }
+            "r" => {
+                arity(1)?;
+                let a = self.expr(&args[0])?;
+                Ok(self.g.func(Func::Road(0), a))
+            }
+            "rdot" => {
+                // rdot(u) = d/dtau r(u) = r'(u) du/dtau, tau the innermost integration variable
+                arity(1)?;
+                let Some(&(_, tau)) = self.bound.last() else {
+                    return Err(err(
+                        self.file,
+                        span,
+                        "'rdot(u)' is the rate of change of r(u) along an integral's variable; \
+                         use it inside integral(...)"
+                            .into(),
+                    ));
+                };
+                let a = self.expr(&args[0])?;
+                let du = super::diff::Differ::new().diff(&mut self.g, a, tau);
+                let slope = self.g.func(Func::Road(1), a);
+                Ok(self.g.mul2(slope, du))
+            }
             other => Err(err(
                 self.file,
                 span,
@@ -370,4 +392,68 @@ impl ModelIr {
     pub fn param_index(&self, name: &str) -> Option<usize> {
         self.params.iter().position(|p| p.name == name)
     }
+}
+
+/// Builds extra named expressions into an existing model's DAG, in order, and returns their
+/// nodes (used by [`crate::audit`] to evaluate a paper's printed formulas next to the model).
+///
+/// The expressions may use the model's parameters, constants, inputs, index (inside
+/// `sum(j, ...)`), `pi`, the model's response by its name (`W`), and the names of earlier
+/// entries of `defs`. The model's own `let` definitions are deliberately not visible, so that
+/// expressions written against the model do not silently reuse its definitions. `file` names the
+/// file the expressions come from, for diagnostics. The model's existing nodes are unchanged.
+///
+/// # Errors
+///
+/// The first unknown name, unsupported function or misuse of `sum`/`integral`, with its place in
+/// `file`.
+pub fn build_exprs(
+    ir: &mut ModelIr,
+    defs: &[(String, ast::Expr)],
+    file: &str,
+) -> Result<Vec<NodeId>, Diagnostics> {
+    let mut b = Builder {
+        g: std::mem::take(&mut ir.graph),
+        file,
+        names: HashMap::new(),
+        index_syms: HashMap::new(),
+        bound: Vec::new(),
+    };
+    let symbols: Vec<(String, SymKind)> =
+        b.g.symbols()
+            .iter()
+            .map(|s| (s.name.clone(), s.kind.clone()))
+            .collect();
+    for (i, (name, kind)) in symbols.into_iter().enumerate() {
+        let s = SymId(i as u32);
+        match kind {
+            SymKind::Param(_) | SymKind::Const(_) | SymKind::Input => {
+                let n = b.g.sym(s);
+                b.names.insert(name, n);
+            }
+            SymKind::Index => {
+                let n = b.g.sym(s);
+                b.names.insert(name.clone(), n);
+                b.index_syms.insert(name, s);
+            }
+            SymKind::Bound | SymKind::IntegralValue(_) => {}
+        }
+    }
+    b.names.insert(ir.response_name.clone(), ir.response);
+    let mut out = Vec::with_capacity(defs.len());
+    let mut result = Ok(());
+    for (name, e) in defs {
+        match b.expr(e) {
+            Ok(n) => {
+                b.names.insert(name.clone(), n);
+                out.push(n);
+            }
+            Err(d) => {
+                result = Err(d);
+                break;
+            }
+        }
+    }
+    ir.graph = b.g;
+    result.map(|()| out)
 }

@@ -216,6 +216,10 @@ fn expr(
                 Func::Cos => quote!(#a.cos()),
                 Func::Exp => quote!(#a.exp()),
                 Func::Ln => quote!(#a.ln()),
+                Func::Road(n) => {
+                    let n = u32::from(*n);
+                    quote!(::vbi_core::roughness::derivative(road, #n, #a))
+                }
             }
         }
         Node::IfLe { a, b, then, other } => {

@@ -95,6 +95,7 @@ impl Differ {
                     }
                     Func::Exp => node,
                     Func::Ln => g.recip(a),
+                    Func::Road(n) => g.func(Func::Road(n.saturating_add(1)), a),
                 };
                 g.mul2(outer, da)
             }

@@ -110,6 +110,7 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
                     OscKind::Exp => quote!(::vbi_core::kernels::OscKind::Exp),
                     OscKind::Cos => quote!(::vbi_core::kernels::OscKind::Cos),
                     OscKind::Sin => quote!(::vbi_core::kernels::OscKind::Sin),
+                    OscKind::Road(n) => quote!(::vbi_core::kernels::OscKind::Road(#n)),
                 };
                 let (a, b, c) = (o.rate_t, o.rate_tau, o.phase);
                 quote!(::vbi_core::kernels::OscPlan { kind: #kind, rate_t: #a, rate_tau: #b, phase: #c })
@@ -137,6 +138,7 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
         quote!([#x, #y, #z])
     };
     let (ni, nc, nl) = (arr(plan.n_integrals), arr(plan.n_coefs), arr(plan.n_limits));
+    let uses_road = plan.uses_road;
     quote!(::vbi_core::kernels::Plan {
         name: ::std::borrow::Cow::Borrowed(#name),
         params: ::std::borrow::Cow::Borrowed(&[#(#params),*]),
@@ -146,6 +148,7 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
         n_integrals: #ni,
         n_coefs: #nc,
         n_limits: #nl,
+        uses_road: #uses_road,
     })
 }
 
@@ -155,6 +158,12 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
     let np = e.plan.n_params();
     let nh = np * (np + 1) / 2;
     let empty = HashMap::new();
+    // models that use the road profile take it as an argument (`r = 0` when `None`)
+    let (rp, ra) = if e.plan.uses_road {
+        (quote!(road: ::vbi_core::kernels::Road<'_>,), quote!(road,))
+    } else {
+        (quote!(), quote!())
+    };
     // integrand kernels
     let integ0 = body_into(e, &e.integrand[..1], &empty, true)?;
     let integ1 = body_into(e, &e.integrand[1..1 + np], &empty, true)?;
@@ -195,7 +204,7 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
         );
         coef_fns.push(quote! {
             #[allow(unused_variables)]
-            pub fn #cf(p: &[f64], x: f64, j: f64, out: &mut [f64]) { #c }
+            pub fn #cf(p: &[f64], x: f64, j: f64, #rp out: &mut [f64]) { #c }
         });
         limit_fns.push(quote! {
             #[allow(unused_variables)]
@@ -203,7 +212,7 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
         });
         outer_fns.push(quote! {
             #[allow(unused_variables)]
-            pub fn #of(p: &[f64], x: f64, t: f64, j: f64, c: &[f64], ints: &[f64], out: &mut [f64]) { #o }
+            pub fn #of(p: &[f64], x: f64, t: f64, j: f64, c: &[f64], ints: &[f64], #rp out: &mut [f64]) { #o }
         });
     }
     let plan = plan_tokens(&e.plan);
@@ -276,19 +285,19 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
 
         /// The per-mode integrand at `(x, t, tau, j)`: the response's summand with every
         /// integral replaced by its integrand.
-        pub fn integrand(p: &[f64], x: f64, t: f64, tau: f64, j: f64) -> f64 {
+        pub fn integrand(p: &[f64], x: f64, t: f64, tau: f64, j: f64, #rp) -> f64 {
             let mut out = [0.0; 1];
-            integrand_into(p, x, t, tau, j, &mut out);
+            integrand_into(p, x, t, tau, j, #ra &mut out);
             out[0]
         }
         #[allow(unused_variables)]
-        fn integrand_into(p: &[f64], x: f64, t: f64, tau: f64, j: f64, out: &mut [f64]) { #integ0 }
+        fn integrand_into(p: &[f64], x: f64, t: f64, tau: f64, j: f64, #rp out: &mut [f64]) { #integ0 }
         /// Gradient of [`integrand`] with respect to every parameter.
         #[allow(unused_variables)]
-        pub fn integrand_grad(p: &[f64], x: f64, t: f64, tau: f64, j: f64, out: &mut [f64]) { #integ1 }
+        pub fn integrand_grad(p: &[f64], x: f64, t: f64, tau: f64, j: f64, #rp out: &mut [f64]) { #integ1 }
         /// Hessian of [`integrand`], lower triangle row by row.
         #[allow(unused_variables)]
-        pub fn integrand_hess(p: &[f64], x: f64, t: f64, tau: f64, j: f64, out: &mut [f64]) { #integ2 }
+        pub fn integrand_hess(p: &[f64], x: f64, t: f64, tau: f64, j: f64, #rp out: &mut [f64]) { #integ2 }
 
         /// The index of the first `require` statement of the model file violated at `(p, x)`.
         #[allow(unused_variables)]
@@ -308,14 +317,16 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
         impl ::vbi_core::kernels::Kernels for Model {
             fn plan(&self) -> &::vbi_core::kernels::Plan { &PLAN }
             fn check(&self, p: &[f64], x: f64) -> ::core::option::Option<usize> { check(p, x) }
-            fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, c: &mut [f64]) {
-                match order { 0 => coefficients_0(p, x, j, c), 1 => coefficients_1(p, x, j, c), _ => coefficients_2(p, x, j, c) }
+            #[allow(unused_variables)]
+            fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, road: ::vbi_core::kernels::Road<'_>, c: &mut [f64]) {
+                match order { 0 => coefficients_0(p, x, j, #ra c), 1 => coefficients_1(p, x, j, #ra c), _ => coefficients_2(p, x, j, #ra c) }
             }
             fn limits(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, l: &mut [f64]) {
                 match order { 0 => limits_0(p, x, t, j, l), 1 => limits_1(p, x, t, j, l), _ => limits_2(p, x, t, j, l) }
             }
-            fn outer(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, c: &[f64], ints: &[f64], out: &mut [f64]) {
-                match order { 0 => outer_0(p, x, t, j, c, ints, out), 1 => outer_1(p, x, t, j, c, ints, out), _ => outer_2(p, x, t, j, c, ints, out) }
+            #[allow(unused_variables)]
+            fn outer(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, c: &[f64], ints: &[f64], road: ::vbi_core::kernels::Road<'_>, out: &mut [f64]) {
+                match order { 0 => outer_0(p, x, t, j, c, ints, #ra out), 1 => outer_1(p, x, t, j, c, ints, #ra out), _ => outer_2(p, x, t, j, c, ints, #ra out) }
             }
         }
     })

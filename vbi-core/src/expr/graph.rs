@@ -51,6 +51,9 @@ pub enum Func {
     Cos,
     Exp,
     Ln,
+    /// The n-th derivative of the road profile `r(y)` (run-time data, see
+    /// [`crate::roughness::Profile`]); `Road(0)` is the elevation.
+    Road(u8),
 }
 
 impl Func {
@@ -60,6 +63,10 @@ impl Func {
             Func::Cos => "cos",
             Func::Exp => "exp",
             Func::Ln => "ln",
+            Func::Road(0) => "r",
+            Func::Road(1) => "r'",
+            Func::Road(2) => "r''",
+            Func::Road(_) => "r^(n)",
         }
     }
 }

@@ -54,6 +54,8 @@ pub struct Interp<'g, 'e, D> {
     /// `(symbol, value)` of the binders being evaluated, innermost last.
     bound: Vec<(super::graph::SymId, D)>,
     cache: Vec<Option<D>>,
+    /// The road profile for `r(...)`; `None` is a smooth road.
+    road: Option<&'e crate::roughness::Profile>,
 }
 
 impl<'g, 'e, D: DualNum<Primitive = f64> + Copy> Interp<'g, 'e, D> {
@@ -73,7 +75,14 @@ impl<'g, 'e, D: DualNum<Primitive = f64> + Copy> Interp<'g, 'e, D> {
             quad,
             bound: Vec::new(),
             cache: vec![None; g.len()],
+            road: None,
         }
+    }
+
+    /// Evaluates `r(...)` on this road profile (default: a smooth road, `r = 0`).
+    pub fn with_road(mut self, road: Option<&'e crate::roughness::Profile>) -> Self {
+        self.road = road;
+        self
     }
 
     /// Value of a node (which may be a mode sum or contain integrals).
@@ -145,6 +154,10 @@ impl<'g, 'e, D: DualNum<Primitive = f64> + Copy> Interp<'g, 'e, D> {
                     Func::Cos => a.cos(),
                     Func::Exp => a.exp(),
                     Func::Ln => a.ln(),
+                    Func::Road(n) => match self.road {
+                        Some(r) => r.derivative(u32::from(*n), a),
+                        None => D::from(0.0),
+                    },
                 }
             }
             Node::IfLe { a, b, then, other } => {

@@ -28,6 +28,8 @@ pub enum OscKind {
     Exp,
     Cos,
     Sin,
+    /// The n-th derivative of the road profile, a bank of cosines given at run time.
+    Road(u8),
 }
 
 /// `kind(rate_t * t + rate_tau * tau + phase)`.
@@ -243,6 +245,7 @@ impl Lowerer<'_> {
                     Func::Exp => OscKind::Exp,
                     Func::Cos => OscKind::Cos,
                     Func::Sin => OscKind::Sin,
+                    Func::Road(n) => OscKind::Road(n),
                     Func::Ln => return None,
                 };
                 let (rate_t, rate_tau, phase) = self.linear(a, tau)?;

@@ -1,0 +1,159 @@
+//! The rough-road kernels (paper eq 20, sign of eq 18): the road profile's harmonics enter the
+//! closed-form integrals as data. Checked against the smooth model (no profile), a brute-force
+//! quadrature of the underived response for a single harmonic and for a few, finite
+//! differences, and dual numbers through the interpreter.
+
+use num_dual::Dual64;
+use vbi::models::rough_road as rr;
+use vbi::models::smooth_road as sr;
+use vbi_core::expr::interp::{Env, Interp};
+use vbi_core::response::{evaluate, evaluate_on};
+use vbi_core::roughness::Profile;
+use vbi_core::Engine;
+
+const TIMES: [f64; 5] = [0.45, 1.6, 3.6, 6.1, 9.2];
+const MODES: u32 = 6;
+
+fn engine() -> Engine {
+    let src = std::fs::read_to_string("model/rough_road.vbi").unwrap();
+    Engine::from_source(&src, "model/rough_road.vbi").unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A few harmonics with amplitudes of a few millimetres, wavelengths 1 m to 40 m.
+fn profile(n: usize) -> Profile {
+    let w: Vec<f64> = (0..n).map(|k| 0.16 + 1.3 * k as f64).collect();
+    let amp: Vec<f64> = (0..n).map(|k| 3e-3 / (1.0 + k as f64)).collect();
+    let phase: Vec<f64> = (0..n).map(|k| 0.7 + 2.1 * k as f64).collect();
+    Profile { w, amp, phase }
+}
+
+fn norm_rel(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / scale
+}
+
+/// The underived response by quadrature (the engine's interpreter), in f64 or dual numbers.
+fn quadrature<D: num_dual::DualNum<Primitive = f64> + Copy>(
+    e: &Engine,
+    p: &[D],
+    t: f64,
+    road: &Profile,
+) -> D {
+    let env = Env {
+        params: p,
+        x: D::from(20.0),
+        t: D::from(t),
+        j: D::from(0.0),
+        modes: MODES,
+        ints: &[],
+    };
+    Interp::new(&e.ir.graph, env)
+        .with_road(Some(road))
+        .eval(e.derived.value)
+}
+
+#[test]
+fn without_a_profile_the_rough_model_is_the_smooth_one() {
+    let p = rr::PLAN.means();
+    let q = sr::PLAN.means();
+    let a = evaluate(&rr::MODEL, 1, &p, 20.0, &TIMES, MODES).unwrap();
+    let b = evaluate(&sr::MODEL, 1, &q, 20.0, &TIMES, MODES).unwrap();
+    assert!(norm_rel(&a.values(), &b.values()) < 1e-14);
+    // d/dk_t and d/dC_t vanish on a smooth road
+    let kt = rr::PLAN.param_index("k_t").unwrap();
+    for k in 0..TIMES.len() {
+        assert_eq!(a.row(k)[1 + kt], 0.0);
+    }
+}
+
+#[test]
+fn single_harmonic_matches_brute_force_quadrature() {
+    let e = engine();
+    let p = rr::PLAN.means();
+    for road in [profile(1), profile(4)] {
+        let h = evaluate_on(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES, Some(&road)).unwrap();
+        let smooth = evaluate(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES).unwrap();
+        let brute: Vec<f64> = TIMES
+            .iter()
+            .map(|&t| quadrature(&e, &p, t, &road))
+            .collect();
+        // compare the roughness part (the response minus the smooth response), which is small
+        let rough: Vec<f64> = h
+            .values()
+            .iter()
+            .zip(smooth.values())
+            .map(|(a, b)| a - b)
+            .collect();
+        let brute_rough: Vec<f64> = brute
+            .iter()
+            .zip(smooth.values())
+            .map(|(a, b)| a - b)
+            .collect();
+        let err = norm_rel(&rough, &brute_rough);
+        assert!(
+            err < 1e-8,
+            "{} harmonics: roughness response error {err:e}",
+            road.len()
+        );
+        assert!(
+            brute_rough.iter().any(|v| v.abs() > 1e-6),
+            "roughness has an effect"
+        );
+    }
+}
+
+#[test]
+fn generated_kernels_agree_with_the_interpreter_on_a_road() {
+    let e = engine();
+    let road = profile(3);
+    let p = rr::PLAN.means();
+    let a = evaluate_on(&rr::MODEL, 2, &p, 17.0, &TIMES, MODES, Some(&road)).unwrap();
+    let b = evaluate_on(&e, 2, &p, 17.0, &TIMES, MODES, Some(&road)).unwrap();
+    for (x, y) in a.data.iter().zip(&b.data) {
+        assert!((x - y).abs() <= 1e-12 * y.abs() + 1e-300, "{x} vs {y}");
+    }
+}
+
+#[test]
+fn derivatives_on_a_road_match_finite_differences_and_dual_numbers() {
+    let e = engine();
+    let road = profile(3);
+    let p = rr::PLAN.means();
+    let n = p.len();
+    let h = evaluate_on(&rr::MODEL, 1, &p, 20.0, &TIMES, MODES, Some(&road)).unwrap();
+    for i in 0..n {
+        let name = &rr::PLAN.params[i].name;
+        let an: Vec<f64> = (0..TIMES.len()).map(|k| h.row(k)[1 + i]).collect();
+        // central differences, relative step
+        let step = 1e-6 * p[i].abs();
+        let (mut up, mut down) = (p.clone(), p.clone());
+        up[i] += step;
+        down[i] -= step;
+        let fu = evaluate_on(&rr::MODEL, 0, &up, 20.0, &TIMES, MODES, Some(&road)).unwrap();
+        let fd = evaluate_on(&rr::MODEL, 0, &down, 20.0, &TIMES, MODES, Some(&road)).unwrap();
+        let fdv: Vec<f64> = (0..TIMES.len())
+            .map(|k| (fu.row(k)[0] - fd.row(k)[0]) / (2.0 * step))
+            .collect();
+        let err = norm_rel(&fdv, &an);
+        assert!(err < 1e-6, "d/d{name}: finite differences {err:e}");
+        // dual numbers through the quadrature of the underived response
+        let ps: Vec<Dual64> = (0..n)
+            .map(|k| {
+                if k == i {
+                    Dual64::from(p[k]).derivative()
+                } else {
+                    Dual64::from(p[k])
+                }
+            })
+            .collect();
+        let oracle: Vec<f64> = TIMES
+            .iter()
+            .map(|&t| quadrature(&e, &ps, t, &road).eps)
+            .collect();
+        let err = norm_rel(&oracle, &an);
+        assert!(err < 1e-9, "d/d{name}: dual-number oracle {err:e}");
+    }
+}

@@ -1,0 +1,287 @@
+//! Evaluating formulas on the audit's grid (parameter points x times) with the engine's
+//! interpreter, and diagnosing how a formula relates to the quantity it claims to compute.
+
+use rayon::prelude::*;
+
+use crate::expr::graph::{Graph, Node, NodeId, SymKind};
+use crate::expr::interp::{Env, Interp, Quadrature};
+
+/// Values on the grid: `[point][time]`.
+pub type Grid = Vec<Vec<f64>>;
+
+/// Evaluates `roots` at every parameter point and time by quadrature ([`Interp`]).
+///
+/// Every mode sum whose value depends only on the parameters and inputs is evaluated mode by
+/// mode, with one interpreter per mode shared by all roots, so that subexpressions common to
+/// several formulas (and everything inside an integrand that does not depend on `tau`) are
+/// computed once per mode; its value is then preset in the interpreter of the roots.
+pub fn evaluate(
+    g: &Graph,
+    roots: &[NodeId],
+    points: &[Vec<f64>],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    quad: &Quadrature,
+) -> Vec<Grid> {
+    let sums = top_sums(g, roots);
+    let cells: Vec<(usize, usize)> = (0..points.len())
+        .flat_map(|p| (0..times.len()).map(move |k| (p, k)))
+        .collect();
+    let values: Vec<Vec<f64>> = cells
+        .par_iter()
+        .map(|&(p, k)| {
+            let env = |j: f64| Env {
+                params: &points[p],
+                x,
+                t: times[k],
+                j,
+                modes,
+                ints: &[],
+            };
+            let mut sum_values = vec![0.0; sums.len()];
+            for mode in 1..=modes {
+                let mut it = Interp::with_quadrature(g, env(f64::from(mode)), quad.clone());
+                for (s, &n) in sums.iter().enumerate() {
+                    if let Node::Sum { body, .. } = g.node(n) {
+                        sum_values[s] += it.eval(*body);
+                    }
+                }
+            }
+            let mut it = Interp::with_quadrature(g, env(f64::NAN), quad.clone());
+            for (&n, &v) in sums.iter().zip(&sum_values) {
+                it.preset(n, v);
+            }
+            roots.iter().map(|&r| it.eval(r)).collect()
+        })
+        .collect();
+    roots
+        .iter()
+        .enumerate()
+        .map(|(r, _)| {
+            (0..points.len())
+                .map(|p| {
+                    (0..times.len())
+                        .map(|k| values[p * times.len() + k][r])
+                        .collect()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The mode sums reachable from `roots` whose free symbols are only parameters and inputs.
+fn top_sums(g: &Graph, roots: &[NodeId]) -> Vec<NodeId> {
+    g.topo(roots)
+        .into_iter()
+        .filter(|&n| {
+            matches!(g.node(n), Node::Sum { .. })
+                && g.free(n).iter().all(|&s| {
+                    matches!(
+                        g.symbol(s).kind,
+                        SymKind::Param(_) | SymKind::Input | SymKind::Const(_)
+                    )
+                })
+        })
+        .collect()
+}
+
+/// The largest difference between `a` and `b`, relative to the largest `|b|` over the history,
+/// over every point (infinite if a value is not finite).
+pub fn max_rel_diff(a: &Grid, b: &Grid) -> f64 {
+    let mut worst: f64 = 0.0;
+    for (ap, bp) in a.iter().zip(b) {
+        let scale = bp.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let diff = ap
+            .iter()
+            .zip(bp)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        let rel = if !diff.is_finite() || ap.iter().any(|v| !v.is_finite()) {
+            f64::INFINITY
+        } else if scale == 0.0 {
+            if diff == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            }
+        } else {
+            diff / scale
+        };
+        worst = worst.max(rel);
+    }
+    worst
+}
+
+/// How `a` relates to `b` through their ratio `a / b`.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Relation {
+    /// The same constant ratio everywhere.
+    Constant(f64),
+    /// `ratio = c * p^k` for one parameter `p` (by index) and integer `k`.
+    Power { c: f64, param: usize, k: i32 },
+    /// Constant over time at each point, but not a simple function of the parameters; the
+    /// ratio at each point.
+    PerPoint(Vec<f64>),
+}
+
+/// The ratio `a/b` at each point if it is constant over time there (to `tol`, relative), using
+/// only times where `|b|` is at least 5% of its largest value (and `keep(point, time)`).
+fn ratios_per_point(
+    a: &Grid,
+    b: &Grid,
+    tol: f64,
+    keep: &dyn Fn(usize, usize) -> bool,
+) -> Option<Vec<f64>> {
+    let mut out = Vec::with_capacity(a.len());
+    for (p, (ap, bp)) in a.iter().zip(b).enumerate() {
+        let scale = bp
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| keep(p, *k))
+            .fold(0.0f64, |m, (_, v)| m.max(v.abs()));
+        if !(scale > 0.0) || !scale.is_finite() {
+            return None;
+        }
+        let rs: Vec<f64> = ap
+            .iter()
+            .zip(bp)
+            .enumerate()
+            .filter(|(k, (_, y))| keep(p, *k) && y.abs() >= 0.05 * scale)
+            .map(|(_, (x, y))| x / y)
+            .collect();
+        let (lo, hi) = rs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &r| {
+                (lo.min(r), hi.max(r))
+            });
+        if rs.is_empty() || !lo.is_finite() || !hi.is_finite() {
+            return None;
+        }
+        let mid = 0.5 * (lo + hi);
+        if mid == 0.0 || (hi - lo) > tol * mid.abs() {
+            return None;
+        }
+        out.push(mid);
+    }
+    Some(out)
+}
+
+fn all_close(v: &[f64], tol: f64) -> Option<f64> {
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &r| {
+            (lo.min(r), hi.max(r))
+        });
+    let mid = 0.5 * (lo + hi);
+    (lo.is_finite() && hi.is_finite() && (hi - lo) <= tol * mid.abs()).then_some(mid)
+}
+
+/// The relation of `a` to `b` over the grid, if one is simple (see [`Relation`]); `points` are
+/// the parameter points, `keep` selects the (point, time) cells used.
+pub fn relation(
+    a: &Grid,
+    b: &Grid,
+    points: &[Vec<f64>],
+    tol: f64,
+    keep: &dyn Fn(usize, usize) -> bool,
+) -> Option<Relation> {
+    let rs = ratios_per_point(a, b, tol, keep)?;
+    if let Some(c) = all_close(&rs, tol) {
+        return Some(Relation::Constant(c));
+    }
+    if points.len() >= 3 {
+        let n_params = points[0].len();
+        for k in [1, -1, 2, -2, 3, -3] {
+            for param in 0..n_params {
+                let scaled: Vec<f64> = rs
+                    .iter()
+                    .zip(points)
+                    .map(|(r, p)| r / p[param].powi(k))
+                    .collect();
+                if let Some(c) = all_close(&scaled, tol) {
+                    return Some(Relation::Power { c, param, k });
+                }
+            }
+        }
+    }
+    Some(Relation::PerPoint(rs))
+}
+
+/// A constant factor in words: `sign flipped`, `factor 2`, `factor 1/2`, `sign flipped and
+/// factor 2`, or `factor 0.3183`; `None` for 1.
+pub fn describe_factor(c: f64, tol: f64) -> Option<String> {
+    let near = |x: f64, y: f64| (x - y).abs() <= tol.max(1e-9) * y.abs().max(1.0);
+    let sign = c < 0.0;
+    let m = c.abs();
+    let magnitude = if near(m, 1.0) {
+        None
+    } else if near(m, m.round()) && m.round() >= 2.0 {
+        Some(format!("factor {}", m.round()))
+    } else if m > 0.0 && near(1.0 / m, (1.0 / m).round()) && (1.0 / m).round() >= 2.0 {
+        Some(format!("factor 1/{}", (1.0 / m).round()))
+    } else {
+        Some(format!("factor {}", super::report::sig4(m)))
+    };
+    match (sign, magnitude) {
+        (false, None) => None,
+        (true, None) => Some("sign flipped".into()),
+        (false, Some(f)) => Some(f),
+        (true, Some(f)) => Some(format!("sign flipped and {f}")),
+    }
+}
+
+/// A relation in words, `a` being the formula and `b` named `reference`.
+pub fn describe_relation(r: &Relation, reference: &str, params: &[String], tol: f64) -> String {
+    match r {
+        Relation::Constant(c) => {
+            let what = describe_factor(*c, tol).unwrap_or_else(|| "equal".into());
+            format!(
+                "constant ratio {} to {reference}: {what}",
+                super::report::sig4(*c)
+            )
+        }
+        Relation::Power { c, param, k } => {
+            let p = &params[*param];
+            let pk = if k.abs() == 1 {
+                p.clone()
+            } else {
+                format!("{p}^{}", k.abs())
+            };
+            let (kind, op) = if *k > 0 {
+                ("extra", "×")
+            } else {
+                ("missing", "/")
+            };
+            let mut s = format!("{kind} factor {pk} (formula = {reference} {op} {pk}");
+            if let Some(f) = describe_factor(*c, tol) {
+                s.push_str(&format!(" × {}; {f}", super::report::sig4(*c)));
+            }
+            s.push(')');
+            s
+        }
+        Relation::PerPoint(rs) => format!(
+            "formula/{reference} is constant over time at each point ({} at the means) but \
+             not a simple function of the parameters",
+            super::report::sig4(rs[0])
+        ),
+    }
+}
+
+/// A deterministic generator (SplitMix64) for the random parameter points, so that reports are
+/// reproducible across platforms and library versions.
+pub struct SplitMix64(pub u64);
+
+impl SplitMix64 {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform on `[0, 1)`.
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

@@ -1,0 +1,688 @@
+//! Paper audit: checks a paper's printed formulas and tables against the project's model.
+//!
+//! A formulas file ([`formulas`]) holds the paper's printed mean and sensitivity formulas,
+//! transcribed in the model language's expression syntax, and formulas written by hand. Each
+//! evaluable formula is evaluated by quadrature with the engine's interpreter
+//! ([`crate::expr::interp`]) at the model's means and at a few random parameter points, over a
+//! time history, and compared with the generated kernel ([`crate::kernels::Kernels`]) for the
+//! quantity it claims to compute: the verdict is `agrees` when the largest difference is below
+//! the tolerance relative to the largest |kernel value| over the history, and a diagnosis says
+//! how a differing formula relates to the truth (a constant ratio, a sign, a missing or extra
+//! factor of a parameter, another quantity it equals, another printed formula it repeats).
+//!
+//! A tables file ([`tables`]) holds the paper's printed standard deviations; each is listed next
+//! to the first-order standard deviation recomputed from the kernels' gradient.
+//!
+//! ```no_run
+//! # fn demo(kernels: &dyn vbi_core::Kernels) -> Result<(), vbi_core::audit::AuditError> {
+//! use std::path::Path;
+//! use vbi_core::audit::{run, AuditOptions};
+//! let report = run(
+//!     kernels,
+//!     Path::new("model/paper_formulas.vbf"),
+//!     Path::new("model/paper_tables.toml"),
+//!     &AuditOptions::default(),
+//! )?;
+//! println!("{}", report.to_markdown());
+//! # Ok(()) }
+//! ```
+
+pub mod eval;
+pub mod formulas;
+pub mod report;
+pub mod tables;
+
+use std::path::{Path, PathBuf};
+
+pub use formulas::{Quantity, Source};
+pub use report::{AuditReport, FormulaResult, TableValue, Verdict};
+
+use crate::expr::build::{self, ModelIr};
+use crate::expr::graph::SymKind;
+use crate::expr::interp::Quadrature;
+use crate::kernels::Kernels;
+use crate::model::ast::{Diagnostic, Diagnostics, Span};
+use crate::numerics::quad::GaussLegendre;
+use crate::response::{self, ResponseError};
+use eval::{Grid, Relation};
+use report::{Point, RelativeErrorCheck, Settings, TableNote};
+
+/// The model file text, when it is not named by the formulas file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelSource {
+    pub text: String,
+    /// The file name used in messages.
+    pub file: String,
+}
+
+/// How the audit runs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AuditOptions {
+    /// Number of modes of every sum (formulas and kernels).
+    pub modes: u32,
+    /// Position along the span [m].
+    pub x: f64,
+    /// The time history [s].
+    pub times: Vec<f64>,
+    /// Random parameter points besides the means.
+    pub random_points: usize,
+    /// Half-width of the random points' box, relative to each mean (0.1: within ±10%).
+    pub spread: f64,
+    /// Seed of the random points.
+    pub seed: u64,
+    /// Verdict tolerance on the relative difference (also used to recognise constant ratios).
+    pub tolerance: f64,
+    /// Relative difference beyond which a printed table value is flagged.
+    pub table_tolerance: f64,
+    /// Quadrature panels (16-point Gauss–Legendre each) per second of integration interval.
+    pub panels_per_second: f64,
+    /// The model text; `None` to read the file named by the formulas file's `model` line.
+    pub model: Option<ModelSource>,
+}
+
+impl Default for AuditOptions {
+    /// 10 modes, x = 20 m, t = 0.1, 0.2, ..., 8 s, the means and 3 random points within ±10%,
+    /// tolerance 1e-6, tables flagged beyond 5%, 100 panels per second.
+    fn default() -> Self {
+        AuditOptions {
+            modes: 10,
+            x: 20.0,
+            times: (1..=80).map(|k| f64::from(k) * 0.1).collect(),
+            random_points: 3,
+            spread: 0.1,
+            seed: 2011,
+            tolerance: 1e-6,
+            table_tolerance: 0.05,
+            panels_per_second: 100.0,
+            model: None,
+        }
+    }
+}
+
+/// Why an audit could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum AuditError {
+    #[error("cannot read {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Problems in the formulas file, the tables file or the model file, each with
+    /// `file:line:col`.
+    #[error("{0}")]
+    Input(#[from] Diagnostics),
+    #[error("{0}")]
+    Options(String),
+    #[error("the model file {model} does not match the kernels: {detail}")]
+    Mismatch { model: String, detail: String },
+    #[error("evaluating the kernels at {point}: {source}")]
+    Kernels {
+        point: String,
+        #[source]
+        source: ResponseError,
+    },
+}
+
+fn read(path: &Path) -> Result<String, AuditError> {
+    std::fs::read_to_string(path).map_err(|source| AuditError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Runs the audit of the formulas in `formulas_path` and the tables in `tables_path` against
+/// `kernels` (the generated kernels of the model the formulas file names).
+///
+/// # Errors
+///
+/// An unreadable file, any problem in the files (all of them, with `file:line:col`), a model
+/// that does not match the kernels, bad options, or kernels that cannot be evaluated at a point.
+pub fn run(
+    kernels: &dyn Kernels,
+    formulas_path: &Path,
+    tables_path: &Path,
+    options: &AuditOptions,
+) -> Result<AuditReport, AuditError> {
+    check_options(options)?;
+    let ffile = formulas_path.display().to_string();
+    let fsrc = read(formulas_path)?;
+    let parsed = formulas::parse(&fsrc, &ffile)?;
+    let model = match (&options.model, &parsed.model) {
+        (Some(m), _) => m.clone(),
+        (None, Some((path, _))) => {
+            let full = formulas_path
+                .parent()
+                .unwrap_or_else(|| Path::new(""))
+                .join(path);
+            ModelSource {
+                text: read(&full)?,
+                file: full.display().to_string(),
+            }
+        }
+        (None, None) => {
+            return Err(Diagnostics(vec![Diagnostic {
+                file: ffile,
+                span: Span {
+                    line: 1,
+                    col: 1,
+                    len: 1,
+                },
+                message: "the formulas file names no model; add a line such as \
+                          'model \"smooth_road.vbi\"'"
+                    .into(),
+            }])
+            .into())
+        }
+    };
+    let ast = crate::model::parse_model(&model.text, &model.file)?;
+    let mut ir = build::build(&ast)?;
+    check_match(&ir, kernels, &model.file)?;
+    let tsrc = read(tables_path)?;
+    let tfile = tables_path.display().to_string();
+    let params: Vec<String> = ir.params.iter().map(|p| p.name.clone()).collect();
+    let tables = tables::parse(&tsrc, &tfile, &params)?;
+    let scope = scope_of(&ir);
+    let resolved = formulas::resolve(&parsed, &scope)?;
+
+    // the formulas into the model's DAG
+    let evaluable: Vec<usize> = (0..resolved.len())
+        .filter(|&i| !resolved[i].formula.deferred)
+        .collect();
+    let defs: Vec<(String, crate::model::ast::Expr)> = evaluable
+        .iter()
+        .map(|&i| {
+            (
+                format!("{} formula", resolved[i].formula.label.name),
+                resolved[i].expanded.clone(),
+            )
+        })
+        .collect();
+    let nodes = build::build_exprs(&mut ir, &defs, &ffile)?;
+
+    // the grid
+    let means = kernels.plan().means();
+    let mut points = vec![means.clone()];
+    let mut rng = eval::SplitMix64(options.seed);
+    for _ in 0..options.random_points {
+        points.push(
+            means
+                .iter()
+                .map(|m| m * (1.0 + options.spread * (2.0 * rng.next_f64() - 1.0)))
+                .collect(),
+        );
+    }
+    let n_out = kernels.plan().n_outputs(1);
+    // refs[q][point][time]: q = 0 the value, 1 + i the derivative by parameter i
+    let mut refs: Vec<Grid> = vec![Vec::new(); n_out];
+    for (k, p) in points.iter().enumerate() {
+        let h = response::evaluate(kernels, 1, p, options.x, &options.times, options.modes)
+            .map_err(|source| AuditError::Kernels {
+                point: point_label(k),
+                source,
+            })?;
+        for (q, r) in refs.iter_mut().enumerate() {
+            r.push((0..h.times.len()).map(|t| h.row(t)[q]).collect());
+        }
+    }
+    let quad = Quadrature {
+        rule: GaussLegendre::new(16),
+        panels_per_unit: options.panels_per_second,
+        min_panels: 8,
+    };
+    let values = eval::evaluate(
+        &ir.graph,
+        &nodes,
+        &points,
+        options.x,
+        &options.times,
+        options.modes,
+        &quad,
+    );
+
+    let ctx = Context {
+        ir: &ir,
+        options,
+        points: &points,
+        refs: &refs,
+        params: &params,
+        resolved: &resolved,
+        evaluable: &evaluable,
+        values: &values,
+    };
+    let formulas = (0..resolved.len()).map(|i| ctx.formula(i)).collect();
+    let (table_values, relative_errors, table_notes) = recompute_tables(kernels, &tables, options)?;
+    Ok(AuditReport {
+        model: ir.name.clone(),
+        formulas_file: ffile,
+        tables_file: tfile,
+        settings: Settings {
+            modes: options.modes,
+            x: options.x,
+            times: options.times.clone(),
+            tolerance: options.tolerance,
+            table_tolerance: options.table_tolerance,
+            spread: options.spread,
+            seed: options.seed,
+            panels_per_second: options.panels_per_second,
+        },
+        points: points
+            .iter()
+            .enumerate()
+            .map(|(k, p)| Point {
+                label: point_label(k),
+                values: params.iter().cloned().zip(p.iter().copied()).collect(),
+            })
+            .collect(),
+        formulas,
+        tables: table_values,
+        relative_errors,
+        table_notes,
+    })
+}
+
+fn point_label(k: usize) -> String {
+    if k == 0 {
+        "means".into()
+    } else {
+        format!("random {k}")
+    }
+}
+
+fn check_options(o: &AuditOptions) -> Result<(), AuditError> {
+    let bad = |m: String| Err(AuditError::Options(m));
+    if o.modes == 0 {
+        return bad("the number of modes must be at least 1".into());
+    }
+    if o.times.is_empty() {
+        return bad("the time history is empty".into());
+    }
+    if let Some(t) = o.times.iter().find(|t| !t.is_finite() || **t < 0.0) {
+        return bad(format!("time {t} is not a finite non-negative number"));
+    }
+    if !o.x.is_finite() {
+        return bad(format!("x = {} is not a finite number", o.x));
+    }
+    if !(o.spread.is_finite() && (0.0..1.0).contains(&o.spread)) {
+        return bad(format!("spread {} must be in [0, 1)", o.spread));
+    }
+    if !(o.tolerance > 0.0 && o.tolerance.is_finite()) {
+        return bad(format!("tolerance {} must be positive", o.tolerance));
+    }
+    if !(o.table_tolerance > 0.0 && o.table_tolerance.is_finite()) {
+        return bad(format!(
+            "table tolerance {} must be positive",
+            o.table_tolerance
+        ));
+    }
+    if !(o.panels_per_second > 0.0 && o.panels_per_second.is_finite()) {
+        return bad(format!(
+            "panels per second {} must be positive",
+            o.panels_per_second
+        ));
+    }
+    Ok(())
+}
+
+fn check_match(ir: &ModelIr, kernels: &dyn Kernels, file: &str) -> Result<(), AuditError> {
+    let plan = kernels.plan();
+    let ours: Vec<&str> = ir.params.iter().map(|p| p.name.as_str()).collect();
+    let theirs: Vec<&str> = plan.params.iter().map(|p| p.name.as_ref()).collect();
+    if ours != theirs {
+        return Err(AuditError::Mismatch {
+            model: file.to_string(),
+            detail: format!(
+                "its parameters are {} but the kernels' (model '{}') are {}",
+                ours.join(", "),
+                plan.name,
+                theirs.join(", ")
+            ),
+        });
+    }
+    Ok(())
+}
+
+fn scope_of(ir: &ModelIr) -> formulas::Scope {
+    let g = &ir.graph;
+    let mut known: Vec<String> = Vec::new();
+    for s in g.symbols() {
+        if matches!(
+            s.kind,
+            SymKind::Param(_) | SymKind::Const(_) | SymKind::Input
+        ) {
+            known.push(s.name.clone());
+        }
+    }
+    known.push(ir.response_name.clone());
+    formulas::Scope {
+        known,
+        params: ir.params.iter().map(|p| p.name.clone()).collect(),
+        index: g.symbol(ir.j).name.clone(),
+        model_lets: ir.lets.iter().map(|(n, _)| n.clone()).collect(),
+    }
+}
+
+/// What the per-formula verdicts and diagnoses need.
+struct Context<'a> {
+    ir: &'a ModelIr,
+    options: &'a AuditOptions,
+    points: &'a [Vec<f64>],
+    refs: &'a [Grid],
+    params: &'a [String],
+    resolved: &'a [formulas::Resolved],
+    /// Indices into `resolved` of the evaluated formulas, in the order of `values`.
+    evaluable: &'a [usize],
+    values: &'a [Grid],
+}
+
+impl Context<'_> {
+    fn reference_index(&self, q: &Quantity) -> usize {
+        match q {
+            Quantity::Value => 0,
+            Quantity::Derivative(p) => 1 + self.params.iter().position(|x| x == p).unwrap_or(0),
+        }
+    }
+
+    fn reference_name(&self, q: usize) -> String {
+        let w = &self.ir.response_name;
+        if q == 0 {
+            w.clone()
+        } else {
+            format!("d{w}/d{}", self.params[q - 1])
+        }
+    }
+
+    fn formula(&self, i: usize) -> FormulaResult {
+        let r = &self.resolved[i];
+        let f = &r.formula;
+        let mut result = FormulaResult {
+            equation: f.label.name.clone(),
+            source: f.source,
+            quantity: f.quantity.label(&self.ir.response_name),
+            with_respect_to: f.quantity.with_respect_to().map(str::to_string),
+            verdict: Verdict::NotEvaluated,
+            max_rel_diff: None,
+            diagnosis: String::new(),
+            line: f.label.span.line,
+        };
+        let mut notes: Vec<String> = Vec::new();
+        let repeats: Vec<&str> = self.resolved[..i]
+            .iter()
+            .filter(|o| formulas::same_expr(&o.expanded, &r.expanded))
+            .map(|o| o.formula.label.name.as_str())
+            .collect();
+        if !repeats.is_empty() {
+            notes.push(format!(
+                "prints the same right-hand side as {}",
+                repeats.join(", ")
+            ));
+        }
+        let Some(slot) = self.evaluable.iter().position(|&e| e == i) else {
+            let reason = if r.reasons.is_empty() {
+                "marked deferred".to_string()
+            } else {
+                format!("needs {}", r.reasons.join(", "))
+            };
+            let uses = if r.needs.is_empty() {
+                String::new()
+            } else {
+                format!(" (uses {})", r.needs.join(", "))
+            };
+            let mut d = format!("not evaluated: {reason}{uses}");
+            for n in notes {
+                d.push_str("; ");
+                d.push_str(&n);
+            }
+            result.diagnosis = d;
+            return result;
+        };
+        let vals = &self.values[slot];
+        let q = self.reference_index(&f.quantity);
+        let diff = eval::max_rel_diff(vals, &self.refs[q]);
+        result.max_rel_diff = diff.is_finite().then_some(diff);
+        result.verdict = if diff < self.options.tolerance {
+            Verdict::Agrees
+        } else {
+            Verdict::Differs
+        };
+        if result.verdict == Verdict::Differs {
+            notes.insert(0, self.diagnose(vals, q));
+            // the same values as an earlier formula (when not already the same as printed)
+            for (s, &o) in self.evaluable[..slot].iter().enumerate() {
+                let other = &self.resolved[o].formula.label.name;
+                if repeats.contains(&other.as_str()) {
+                    continue;
+                }
+                if eval::max_rel_diff(vals, &self.values[s]) < 1e-9 {
+                    notes.push(format!("same values as {other}"));
+                }
+            }
+        }
+        result.diagnosis = notes.join("; ");
+        result
+    }
+
+    /// Whether time `k` at point `p` is while the vehicle is on the span (`t <= L/v`).
+    fn on_span(&self) -> Option<impl Fn(usize, usize) -> bool + '_> {
+        let l = self.params.iter().position(|p| p == "L")?;
+        let v = self.params.iter().position(|p| p == "v")?;
+        Some(move |p: usize, k: usize| {
+            self.options.times[k] <= self.points[p][l] / self.points[p][v] * (1.0 + 1e-12)
+        })
+    }
+
+    fn diagnose(&self, vals: &Grid, q: usize) -> String {
+        let tol = self.options.tolerance;
+        if let Some((p, k)) = first_non_finite(vals) {
+            return format!(
+                "not finite at {}, t = {}",
+                point_label(p),
+                report::sig4(self.options.times[k])
+            );
+        }
+        if vals.iter().flatten().all(|v| *v == 0.0) {
+            return "the formula is identically zero".into();
+        }
+        let all = |_: usize, _: usize| true;
+        let on_span = self.on_span();
+        let simple = |r: &Option<Relation>| {
+            matches!(r, Some(Relation::Constant(_) | Relation::Power { .. }))
+        };
+        let relate = |q: usize| -> (Option<Relation>, bool) {
+            let r = eval::relation(vals, &self.refs[q], self.points, tol, &all);
+            if simple(&r) {
+                return (r, false);
+            }
+            if let Some(keep) = &on_span {
+                let on = eval::relation(vals, &self.refs[q], self.points, tol, keep);
+                if simple(&on) {
+                    return (on, true);
+                }
+            }
+            (r, false)
+        };
+        const ON_SPAN: &str = " while the vehicle is on the span (t <= L/v), not after it has left";
+        let claimed = self.reference_name(q);
+        let (r, partial) = relate(q);
+        if let Some(rel) = r.as_ref().filter(|_| simple(&r)) {
+            let mut s = eval::describe_relation(rel, &claimed, self.params, tol);
+            if partial {
+                s.push_str(ON_SPAN);
+            }
+            return s;
+        }
+        let fallback = match &r {
+            Some(rel @ Relation::PerPoint(_)) => {
+                eval::describe_relation(rel, &claimed, self.params, tol)
+            }
+            _ => format!("no simple relation to {claimed}"),
+        };
+        for other in (0..self.refs.len()).filter(|&o| o != q) {
+            let (r, partial) = relate(other);
+            if let Some(rel) = r.as_ref().filter(|_| simple(&r)) {
+                let name = self.reference_name(other);
+                let mut s = format!(
+                    "no simple relation to {claimed}; {}",
+                    eval::describe_relation(rel, &name, self.params, tol)
+                );
+                if partial {
+                    s.push_str(ON_SPAN);
+                }
+                return s;
+            }
+        }
+        fallback
+    }
+}
+
+fn first_non_finite(g: &Grid) -> Option<(usize, usize)> {
+    g.iter()
+        .enumerate()
+        .find_map(|(p, row)| row.iter().position(|v| !v.is_finite()).map(|k| (p, k)))
+}
+
+/// `k` if `r` is within 15% of `10^k` for an integer `k != 0`.
+fn power_of_ten(r: f64) -> Option<i32> {
+    if !(r > 0.0) || !r.is_finite() {
+        return None;
+    }
+    let l = r.log10();
+    let k = l.round();
+    ((l - k).abs() < 1.15f64.log10() && k != 0.0).then_some(k as i32)
+}
+
+fn factor_text(k: i32) -> String {
+    let f = 10f64.powi(k.abs());
+    if k > 0 {
+        format!("{}×", report::sig4(f))
+    } else {
+        format!("1/{}", report::sig4(f))
+    }
+}
+
+/// Half a unit in the last of `digits` significant digits of `v`.
+fn half_ulp(v: f64, digits: i32) -> f64 {
+    if v == 0.0 {
+        return 0.0;
+    }
+    0.5 * 10f64.powi(v.abs().log10().floor() as i32 - digits + 1)
+}
+
+type TableOutput = (Vec<TableValue>, Vec<RelativeErrorCheck>, Vec<TableNote>);
+
+fn recompute_tables(
+    kernels: &dyn Kernels,
+    t: &tables::TablesFile,
+    options: &AuditOptions,
+) -> Result<TableOutput, AuditError> {
+    let plan = kernels.plan();
+    let means = plan.means();
+    let times = t.times.get_ref();
+    let h =
+        response::evaluate(kernels, 1, &means, t.x, times, options.modes).map_err(|source| {
+            AuditError::Kernels {
+                point: "means".into(),
+                source,
+            }
+        })?;
+    let mut values = Vec::new();
+    let mut checks = Vec::new();
+    let mut notes = Vec::new();
+    for table in &t.tables {
+        let random: Vec<String> = table.random.iter().map(|r| r.get_ref().clone()).collect();
+        notes.push(TableNote {
+            table: table.number,
+            header: table.header.clone(),
+            random: random.clone(),
+            cov: table.cov,
+            note: table.note.clone(),
+        });
+        let idx: Vec<usize> = random.iter().filter_map(|r| plan.param_index(r)).collect();
+        let sd: Vec<f64> = (0..times.len())
+            .map(|k| {
+                let row = h.row(k);
+                idx.iter()
+                    .map(|&i| (row[1 + i] * table.cov * means[i].abs()).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .collect();
+        for (ri, row) in table.rows.iter().enumerate() {
+            for (k, &printed) in row.sd.get_ref().iter().enumerate() {
+                let recomputed = sd[k];
+                let rel_diff = (printed - recomputed).abs() / recomputed;
+                let mut flags = Vec::new();
+                if !(rel_diff <= options.table_tolerance) {
+                    flags.push(format!("differs by {}%", report::sig4(rel_diff * 100.0)));
+                }
+                if let Some(p) = power_of_ten(printed / recomputed) {
+                    flags.push(format!("{} the recomputed value", factor_text(p)));
+                }
+                for (oi, other) in table.rows.iter().enumerate() {
+                    if oi == ri {
+                        continue;
+                    }
+                    let o = other.sd.get_ref()[k];
+                    if let Some(p) = power_of_ten(printed / o) {
+                        flags.push(format!(
+                            "{} the {} value of its column",
+                            factor_text(p),
+                            other.method
+                        ));
+                    }
+                }
+                values.push(TableValue {
+                    table: table.number,
+                    random: random.clone(),
+                    cov: table.cov,
+                    method: row.method.clone(),
+                    time: times[k],
+                    printed,
+                    recomputed,
+                    rel_diff,
+                    flags,
+                });
+            }
+        }
+        if let (Some(errs), [first, .., _]) = (&table.relative_error, table.rows.as_slice()) {
+            let reference = table
+                .rows
+                .iter()
+                .find(|r| r.method.eq_ignore_ascii_case("MCSM"))
+                .unwrap_or_else(|| &table.rows[table.rows.len() - 1]);
+            let first = if std::ptr::eq(first, reference) {
+                &table.rows[1]
+            } else {
+                first
+            };
+            for (k, &printed) in errs.get_ref().iter().enumerate() {
+                let a = first.sd.get_ref()[k];
+                let b = reference.sd.get_ref()[k];
+                let digits = t.digits.unwrap_or(3);
+                let (ha, hb) = (half_ulp(a, digits), half_ulp(b, digits));
+                let mut lo = f64::INFINITY;
+                let mut hi: f64 = 0.0;
+                for aa in [a - ha, a + ha] {
+                    for bb in [b - hb, b + hb] {
+                        let e = ((aa - bb) / bb).abs() * 100.0;
+                        lo = lo.min(e);
+                        hi = hi.max(e);
+                    }
+                }
+                if (a - ha - (b + hb)) * (a + ha - (b - hb)) <= 0.0 {
+                    lo = 0.0;
+                }
+                let slack = half_ulp(printed, 2).max(0.005);
+                checks.push(RelativeErrorCheck {
+                    table: table.number,
+                    time: times[k],
+                    printed_percent: printed,
+                    from_rows_percent: ((a - b) / b).abs() * 100.0,
+                    from_rows_range: [lo, hi],
+                    consistent: printed + slack >= lo && printed - slack <= hi,
+                });
+            }
+        }
+    }
+    Ok((values, checks, notes))
+}
