@@ -157,3 +157,93 @@ fn derivatives_on_a_road_match_finite_differences_and_dual_numbers() {
         assert!(err < 1e-9, "d/d{name}: dual-number oracle {err:e}");
     }
 }
+
+/// The exact variance over random phases against Monte Carlo over the phases alone.
+#[test]
+fn exact_phase_variance_matches_monte_carlo_over_phases() {
+    use vbi_core::roughness::{draw_phases, Psd, SynthesisOptions};
+    use vbi_core::stats::Accumulator;
+    let p = rr::PLAN.means();
+    let times = [1.6, 2.8, 3.6, 4.4];
+    let mut opts = SynthesisOptions::for_span(40.0, 7);
+    opts.n_harmonics = 24; // the longest wavelengths carry almost all the variance
+    let road = Profile::synthesize(&Psd::paper(), &opts).unwrap();
+    let exact = vbi_core::rough::phase_moments(&rr::MODEL, &p, 20.0, &times, MODES, &road).unwrap();
+    let mut acc = Accumulator::new(times.len());
+    for s in 0..3000u64 {
+        let sample = Profile {
+            phase: draw_phases(road.len(), 1000 + s),
+            ..road.clone()
+        };
+        let h = evaluate_on(&rr::MODEL, 0, &p, 20.0, &times, MODES, Some(&sample)).unwrap();
+        acc.push(&h.values());
+    }
+    // Four times are checked: use 99.9 % intervals (the 95 % ones widened by 3.29 / 1.96) so
+    // that the test as a whole fails by chance well under 1 % of the time.
+    let widen = 3.29 / 1.96;
+    let (sd, ci, mean_ci) = (acc.sd(), acc.sd_ci95(), acc.mean_ci95());
+    for k in 0..times.len() {
+        let sd_exact = exact.var[k].sqrt();
+        let (lo, hi) = (
+            sd[k] - widen * (sd[k] - ci[k].0),
+            sd[k] + widen * (ci[k].1 - sd[k]),
+        );
+        assert!(
+            lo <= sd_exact && sd_exact <= hi,
+            "t = {}: exact SD {sd_exact:e} outside MC [{lo:e}, {hi:e}] (MC {:e})",
+            times[k],
+            sd[k]
+        );
+        assert!(
+            (acc.mean()[k] - exact.mean[k]).abs() <= widen * mean_ci[k],
+            "t = {}: mean",
+            times[k]
+        );
+        assert!(
+            sd_exact > 1e-3 * exact.mean[k].abs(),
+            "the road matters at t = {}",
+            times[k]
+        );
+    }
+}
+
+/// The paper's eq (39) variant (a derivative with respect to one common phase) is not the
+/// variance over random phases: it depends on the realisation and misses most of it.
+#[test]
+fn phase_derivative_variant_is_a_poor_approximation() {
+    use vbi_core::roughness::{Psd, SynthesisOptions};
+    let p = rr::PLAN.means();
+    let times = [1.6, 2.8, 3.6, 4.4];
+    let mut opts = SynthesisOptions::for_span(40.0, 7);
+    opts.n_harmonics = 24;
+    let road = Profile::synthesize(&Psd::paper(), &opts).unwrap();
+    let exact = vbi_core::rough::phase_moments(&rr::MODEL, &p, 20.0, &times, MODES, &road).unwrap();
+    let d = vbi_core::rough::phase_derivative(&rr::MODEL, &p, 20.0, &times, MODES, &road).unwrap();
+    let var_phi = (2.0 * std::f64::consts::PI).powi(2) / 12.0;
+    let ratios: Vec<f64> = (0..times.len())
+        .map(|k| (d[k] * d[k] * var_phi / exact.var[k]).sqrt())
+        .collect();
+    // finite-difference check of the derivative itself
+    let shifted = Profile {
+        phase: road.phase.iter().map(|q| q + 1e-6).collect(),
+        ..road.clone()
+    };
+    let base = evaluate_on(&rr::MODEL, 0, &p, 20.0, &times, MODES, Some(&road))
+        .unwrap()
+        .values();
+    let moved = evaluate_on(&rr::MODEL, 0, &p, 20.0, &times, MODES, Some(&shifted))
+        .unwrap()
+        .values();
+    for k in 0..times.len() {
+        let fd = (moved[k] - base[k]) / 1e-6;
+        assert!(
+            (fd - d[k]).abs() <= 1e-5 * d[k].abs().max(1e-12),
+            "dW/dphi at t = {}",
+            times[k]
+        );
+    }
+    assert!(
+        ratios.iter().any(|r| (r - 1.0).abs() > 0.2),
+        "eq (39) SD / exact SD = {ratios:?}"
+    );
+}

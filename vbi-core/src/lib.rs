@@ -14,6 +14,7 @@ pub mod kernels;
 pub mod model;
 pub mod numerics;
 pub mod response;
+pub mod rough;
 pub mod roughness;
 pub mod stats;
 
