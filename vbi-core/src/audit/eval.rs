@@ -1,9 +1,12 @@
 //! Evaluating formulas on the audit's grid (parameter points x times) with the engine's
 //! interpreter, and diagnosing how a formula relates to the quantity it claims to compute.
 
+use std::collections::HashMap;
+
 use rayon::prelude::*;
 
-use crate::expr::graph::{Graph, Node, NodeId, SymKind};
+use crate::expr::diff::Differ;
+use crate::expr::graph::{Graph, Node, NodeId, SymId, SymKind};
 use crate::expr::interp::{Env, Interp, Quadrature};
 
 /// Values on the grid: `[point][time]`.
@@ -70,6 +73,81 @@ pub fn evaluate(
         .collect()
 }
 
+/// Rebuilds `roots` with the variable of every innermost integral replaced by one shared symbol.
+///
+/// Each `integral(tau, ...)` of a model or formulas file has its own variable, so the same
+/// integral written twice (by two formulas, or by a helper used in two places) is two nodes and
+/// would be computed twice; after this, hash-consing makes it one node, computed once. Integrals
+/// that contain other integrals keep their variable.
+pub fn share_integrals(g: &mut Graph, roots: &[NodeId]) -> Vec<NodeId> {
+    let tau = g.add_symbol("tau", SymKind::Bound);
+    let mut r = Rebuild {
+        tau,
+        tau_node: g.sym(tau),
+        differ: Differ::new(),
+        memo: HashMap::new(),
+    };
+    roots.iter().map(|&n| r.node(g, n)).collect()
+}
+
+struct Rebuild {
+    tau: SymId,
+    tau_node: NodeId,
+    differ: Differ,
+    memo: HashMap<NodeId, NodeId>,
+}
+
+impl Rebuild {
+    fn node(&mut self, g: &mut Graph, n: NodeId) -> NodeId {
+        if let Some(&m) = self.memo.get(&n) {
+            return m;
+        }
+        let out = match g.node(n).clone() {
+            Node::Const(_) | Node::Sym(_) => n,
+            Node::Add(xs) => {
+                let ys: Vec<NodeId> = xs.iter().map(|&x| self.node(g, x)).collect();
+                g.add(&ys)
+            }
+            Node::Mul(xs) => {
+                let ys: Vec<NodeId> = xs.iter().map(|&x| self.node(g, x)).collect();
+                g.mul(&ys)
+            }
+            Node::Pow(a, b) => {
+                let (a, b) = (self.node(g, a), self.node(g, b));
+                g.pow(a, b)
+            }
+            Node::Func(f, a) => {
+                let a = self.node(g, a);
+                g.func(f, a)
+            }
+            Node::IfLe { a, b, then, other } => {
+                let (a, b) = (self.node(g, a), self.node(g, b));
+                let (then, other) = (self.node(g, then), self.node(g, other));
+                g.if_le(a, b, then, other)
+            }
+            Node::Sum { index, body } => {
+                let body = self.node(g, body);
+                g.sum(index, body)
+            }
+            Node::Integral { var, lo, hi, body } => {
+                let (lo, hi, body) = (self.node(g, lo), self.node(g, hi), self.node(g, body));
+                let innermost = !g
+                    .topo(&[body])
+                    .into_iter()
+                    .any(|m| matches!(g.node(m), Node::Integral { .. }));
+                if innermost && var != self.tau {
+                    let body = self.differ.subst(g, body, var, self.tau_node);
+                    g.integral(self.tau, lo, hi, body)
+                } else {
+                    g.integral(var, lo, hi, body)
+                }
+            }
+        };
+        self.memo.insert(n, out);
+        out
+    }
+}
+
 /// The mode sums reachable from `roots` whose free symbols are only parameters and inputs.
 fn top_sums(g: &Graph, roots: &[NodeId]) -> Vec<NodeId> {
     g.topo(roots)
@@ -119,6 +197,8 @@ pub enum Relation {
     Constant(f64),
     /// `ratio = c * p^k` for one parameter `p` (by index) and integer `k`.
     Power { c: f64, param: usize, k: i32 },
+    /// `ratio = a + b * p` for one parameter `p` (by index).
+    Affine { a: f64, b: f64, param: usize },
     /// Constant over time at each point, but not a simple function of the parameters; the
     /// ratio at each point.
     PerPoint(Vec<f64>),
@@ -139,7 +219,7 @@ fn ratios_per_point(
             .enumerate()
             .filter(|(k, _)| keep(p, *k))
             .fold(0.0f64, |m, (_, v)| m.max(v.abs()));
-        if !(scale > 0.0) || !scale.is_finite() {
+        if scale.is_nan() || scale <= 0.0 || scale.is_infinite() {
             return None;
         }
         let rs: Vec<f64> = ap
@@ -159,6 +239,16 @@ fn ratios_per_point(
         }
         let mid = 0.5 * (lo + hi);
         if mid == 0.0 || (hi - lo) > tol * mid.abs() {
+            return None;
+        }
+        // the ratio must also hold where |b| is small, to the verdict's own criterion
+        let holds = ap
+            .iter()
+            .zip(bp)
+            .enumerate()
+            .filter(|(k, _)| keep(p, *k))
+            .all(|(_, (x, y))| (x - mid * y).abs() <= tol * mid.abs() * scale);
+        if !holds {
             return None;
         }
         out.push(mid);
@@ -204,7 +294,31 @@ pub fn relation(
             }
         }
     }
+    if points.len() >= 4 {
+        for param in 0..points[0].len() {
+            let (x0, x1) = (points[0][param], points[1][param]);
+            if x0 == x1 {
+                continue;
+            }
+            let b = (rs[1] - rs[0]) / (x1 - x0);
+            let a = rs[0] - b * x0;
+            let fits = rs
+                .iter()
+                .zip(points)
+                .all(|(r, p)| (a + b * p[param] - r).abs() <= tol * r.abs());
+            if fits {
+                return Some(Relation::Affine { a, b, param });
+            }
+        }
+    }
     Some(Relation::PerPoint(rs))
+}
+
+impl Relation {
+    /// A constant ratio, a power law or an affine law (not [`Relation::PerPoint`]).
+    pub fn is_simple(&self) -> bool {
+        !matches!(self, Relation::PerPoint(_))
+    }
 }
 
 /// A constant factor in words: `sign flipped`, `factor 2`, `factor 1/2`, `sign flipped and
@@ -233,6 +347,7 @@ pub fn describe_factor(c: f64, tol: f64) -> Option<String> {
 /// A relation in words, `a` being the formula and `b` named `reference`.
 pub fn describe_relation(r: &Relation, reference: &str, params: &[String], tol: f64) -> String {
     match r {
+        Relation::Constant(c) if (c - 1.0).abs() <= tol => format!("equals {reference}"),
         Relation::Constant(c) => {
             let what = describe_factor(*c, tol).unwrap_or_else(|| "equal".into());
             format!(
@@ -258,6 +373,18 @@ pub fn describe_relation(r: &Relation, reference: &str, params: &[String], tol: 
             }
             s.push(')');
             s
+        }
+        Relation::Affine { a, b, param } => {
+            let p = &params[*param];
+            let bp = if (b - 1.0).abs() <= tol {
+                p.clone()
+            } else {
+                format!("{}*{p}", super::report::sig4(*b))
+            };
+            format!(
+                "formula = {reference} × ({} + {bp}) at every point",
+                super::report::sig4(*a)
+            )
         }
         Relation::PerPoint(rs) => format!(
             "formula/{reference} is constant over time at each point ({} at the means) but \

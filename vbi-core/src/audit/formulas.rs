@@ -110,6 +110,10 @@ pub struct FormulaFile {
     order: Vec<(bool, usize)>,
 }
 
+/// How deeply helpers may use helpers (each expression may nest up to
+/// [`crate::model::parse::MAX_DEPTH`] itself; this bounds the depth of the expanded tree).
+const MAX_HELPER_DEPTH: u32 = 16;
+
 const KEYWORDS: [&str; 4] = ["model", "needs", "let", "formula"];
 
 /// A word of a statement's header, with its column (1-based, in characters).
@@ -159,6 +163,9 @@ fn is_name(s: &str) -> bool {
     matches!(cs.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
         && cs.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
+
+/// A header word and its column.
+type HeaderWord = (String, u32);
 
 struct Statement {
     /// 0-based index of the first and last line.
@@ -213,7 +220,7 @@ impl Parser<'_> {
 
     /// The expression after the first `=` of a `let` or `formula` statement, parsed with the
     /// model language's grammar, and the header words before it.
-    fn split_at_eq(&mut self, s: &Statement) -> Option<(Vec<(String, u32)>, Option<Expr>)> {
+    fn split_at_eq(&mut self, s: &Statement) -> Option<(Vec<HeaderWord>, Option<Expr>)> {
         let line = self.lines[s.first];
         let code = code_of(line);
         let Some(eq) = code.find('=') else {
@@ -739,8 +746,14 @@ impl Expander<'_> {
             return Ok(Expr::Var(id.clone()));
         }
         if let Some(&h) = self.helpers.get(name) {
-            if self.trail.iter().any(|(n, _)| n == name) || self.depth > 64 {
+            if self.trail.iter().any(|(n, _)| n == name) {
                 return Err(self.error(id.span, format!("helper '{name}' refers to itself")));
+            }
+            if self.depth >= MAX_HELPER_DEPTH {
+                return Err(self.error(
+                    id.span,
+                    format!("helpers nested more than {MAX_HELPER_DEPTH} deep"),
+                ));
             }
             self.trail.push((name.to_string(), id.span));
             self.depth += 1;
@@ -824,7 +837,7 @@ pub fn resolve(file: &FormulaFile, scope: &Scope) -> Result<Vec<Resolved>, Diagn
         let f = &file.formulas[i];
         match &f.quantity {
             Quantity::Derivative(p)
-                if !scope.params.contains(p) && !(f.deferred && needs.contains_key(p.as_str())) =>
+                if !(scope.params.contains(p) || f.deferred && needs.contains_key(p.as_str())) =>
             {
                 let hint = did_you_mean(p, scope.params.iter().map(String::as_str));
                 diags.push(Diagnostic {

@@ -82,7 +82,7 @@ pub struct AuditOptions {
 
 impl Default for AuditOptions {
     /// 10 modes, x = 20 m, t = 0.1, 0.2, ..., 8 s, the means and 3 random points within ±10%,
-    /// tolerance 1e-6, tables flagged beyond 5%, 100 panels per second.
+    /// tolerance 1e-6, tables flagged beyond 5%, 60 panels per second.
     fn default() -> Self {
         AuditOptions {
             modes: 10,
@@ -93,7 +93,7 @@ impl Default for AuditOptions {
             seed: 2011,
             tolerance: 1e-6,
             table_tolerance: 0.05,
-            panels_per_second: 100.0,
+            panels_per_second: 60.0,
             model: None,
         }
     }
@@ -199,6 +199,7 @@ pub fn run(
         })
         .collect();
     let nodes = build::build_exprs(&mut ir, &defs, &ffile)?;
+    let nodes = eval::share_integrals(&mut ir.graph, &nodes);
 
     // the grid
     let means = kernels.plan().means();
@@ -485,53 +486,51 @@ impl Context<'_> {
         }
         let all = |_: usize, _: usize| true;
         let on_span = self.on_span();
-        let simple = |r: &Option<Relation>| {
-            matches!(r, Some(Relation::Constant(_) | Relation::Power { .. }))
-        };
-        let relate = |q: usize| -> (Option<Relation>, bool) {
-            let r = eval::relation(vals, &self.refs[q], self.points, tol, &all);
-            if simple(&r) {
-                return (r, false);
+        // a simple relation over the whole history, else while the vehicle is on the span, else
+        // a ratio constant over time at each point (whole history, then on the span)
+        let relate = |q: usize| -> Option<(Relation, bool)> {
+            let whole = eval::relation(vals, &self.refs[q], self.points, tol, &all);
+            if whole.as_ref().is_some_and(Relation::is_simple) {
+                return whole.map(|r| (r, false));
             }
-            if let Some(keep) = &on_span {
-                let on = eval::relation(vals, &self.refs[q], self.points, tol, keep);
-                if simple(&on) {
-                    return (on, true);
-                }
+            let on = on_span
+                .as_ref()
+                .and_then(|keep| eval::relation(vals, &self.refs[q], self.points, tol, keep));
+            if on.as_ref().is_some_and(Relation::is_simple) {
+                return on.map(|r| (r, true));
             }
-            (r, false)
+            whole.map(|r| (r, false)).or(on.map(|r| (r, true)))
         };
         const ON_SPAN: &str = " while the vehicle is on the span (t <= L/v), not after it has left";
         let claimed = self.reference_name(q);
-        let (r, partial) = relate(q);
-        if let Some(rel) = r.as_ref().filter(|_| simple(&r)) {
-            let mut s = eval::describe_relation(rel, &claimed, self.params, tol);
-            if partial {
+        let described = |(rel, partial): &(Relation, bool), name: &str| {
+            let mut s = eval::describe_relation(rel, name, self.params, tol);
+            if *partial {
                 s.push_str(ON_SPAN);
             }
-            return s;
-        }
-        let fallback = match &r {
-            Some(rel @ Relation::PerPoint(_)) => {
-                eval::describe_relation(rel, &claimed, self.params, tol)
-            }
-            _ => format!("no simple relation to {claimed}"),
+            s
         };
+        let mine = relate(q);
+        if let Some(r) = mine.as_ref().filter(|(r, _)| r.is_simple()) {
+            return described(r, &claimed);
+        }
         for other in (0..self.refs.len()).filter(|&o| o != q) {
-            let (r, partial) = relate(other);
-            if let Some(rel) = r.as_ref().filter(|_| simple(&r)) {
-                let name = self.reference_name(other);
-                let mut s = format!(
+            if let Some(r) = relate(other).filter(|(r, _)| r.is_simple()) {
+                return format!(
                     "no simple relation to {claimed}; {}",
-                    eval::describe_relation(rel, &name, self.params, tol)
+                    described(&r, &self.reference_name(other))
                 );
-                if partial {
-                    s.push_str(ON_SPAN);
-                }
-                return s;
             }
         }
-        fallback
+        if let Some(r) = &mine {
+            return described(r, &claimed);
+        }
+        let size = |g: &Grid| g[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        format!(
+            "no simple relation to {claimed} (the formula's largest value is {} times that of \
+             {claimed} at the means)",
+            report::sig4(size(vals) / size(&self.refs[q]))
+        )
     }
 }
 
@@ -543,7 +542,7 @@ fn first_non_finite(g: &Grid) -> Option<(usize, usize)> {
 
 /// `k` if `r` is within 15% of `10^k` for an integer `k != 0`.
 fn power_of_ten(r: f64) -> Option<i32> {
-    if !(r > 0.0) || !r.is_finite() {
+    if r.is_nan() || r <= 0.0 || r.is_infinite() {
         return None;
     }
     let l = r.log10();
@@ -612,7 +611,7 @@ fn recompute_tables(
                 let recomputed = sd[k];
                 let rel_diff = (printed - recomputed).abs() / recomputed;
                 let mut flags = Vec::new();
-                if !(rel_diff <= options.table_tolerance) {
+                if rel_diff.is_nan() || rel_diff > options.table_tolerance {
                     flags.push(format!("differs by {}%", report::sig4(rel_diff * 100.0)));
                 }
                 if let Some(p) = power_of_ten(printed / recomputed) {
@@ -669,7 +668,7 @@ fn recompute_tables(
                         hi = hi.max(e);
                     }
                 }
-                if (a - ha - (b + hb)) * (a + ha - (b - hb)) <= 0.0 {
+                if (a - ha - (b + hb)) * (a + ha - (b - hb)) <= 0.0 || lo < 1e-9 {
                     lo = 0.0;
                 }
                 let slack = half_ulp(printed, 2).max(0.005);

@@ -128,7 +128,8 @@ pub struct AuditReport {
     pub table_notes: Vec<TableNote>,
 }
 
-/// `x` to 4 significant digits, without trailing zeros: `1601`, `0.04545`, `-2`, `1.12e-05`.
+/// `x` to 4 significant digits, without trailing zeros: `1601`, `0.04545`, `-2`, `1.12e-05`
+/// (scientific below 0.01 and from 100000 up).
 pub fn sig4(x: f64) -> String {
     if x == 0.0 {
         return "0".into();
@@ -144,7 +145,7 @@ pub fn sig4(x: f64) -> String {
     } else {
         e
     };
-    if (-3..5).contains(&e) {
+    if (-2..5).contains(&e) {
         let decimals = usize::try_from(3 - e).unwrap_or(0);
         trim(&format!("{rounded:.decimals$}"))
     } else {
@@ -371,6 +372,8 @@ mod tests {
         assert_eq!(sig4(9.99999), "10");
         assert_eq!(sig4(3.2e10), "3.2e10");
         assert_eq!(sig4(0.0), "0");
-        assert_eq!(sig4(12345.6), "1.235e04");
+        assert_eq!(sig4(12345.6), "12350");
+        assert_eq!(sig4(123456.0), "1.235e05");
+        assert_eq!(sig4(0.00112), "1.12e-03");
     }
 }

@@ -161,7 +161,7 @@ pub fn parse(src: &str, file: &str, params: &[String]) -> Result<TablesFile, Dia
                 diags.push(diag(
                     line_col(src, v.span().start),
                     format!(
-                        "table {}: {what} has {} values, but there are {n} times",
+                        "table {}: {what} has {} values but 'times' has {n}",
                         t.number,
                         v.get_ref().len()
                     ),
