@@ -33,9 +33,23 @@ pub fn sig(v: f64) -> String {
     s
 }
 
+/// A general number: positional with 4 significant digits between 1e-3 and 1e5, scientific
+/// otherwise.
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || (1e-3..1e5).contains(&a) {
+        sig(v)
+    } else {
+        sci(v)
+    }
+}
+
 /// A relative error as a percentage with 4 significant digits (`0.1234%`); `-` if undefined.
 pub fn pct(v: Option<f64>) -> String {
     match v {
+        Some(v) if v.is_finite() && v != 0.0 && (100.0 * v).abs() < 1e-3 => {
+            format!("{}%", sci(100.0 * v))
+        }
         Some(v) if v.is_finite() => format!("{}%", sig(100.0 * v)),
         _ => "-".into(),
     }
@@ -63,6 +77,15 @@ pub fn ms(d: Duration) -> f64 {
 
 /// Left-aligned first column, right-aligned others, columns separated by two spaces.
 pub fn table(rows: &[Vec<String>]) -> String {
+    aligned(rows, false)
+}
+
+/// Every column left-aligned, separated by two spaces.
+pub fn table_left(rows: &[Vec<String>]) -> String {
+    aligned(rows, true)
+}
+
+fn aligned(rows: &[Vec<String>], left: bool) -> String {
     let ncol = rows.iter().map(Vec::len).max().unwrap_or(0);
     let mut width = vec![0; ncol];
     for r in rows {
@@ -75,7 +98,10 @@ pub fn table(rows: &[Vec<String>]) -> String {
         let mut line = String::new();
         for (i, c) in r.iter().enumerate() {
             let pad = width[i] - c.chars().count();
-            if i == 0 {
+            if i == 0 || left {
+                if i > 0 {
+                    line.push_str("  ");
+                }
                 line.push_str(c);
                 line.push_str(&" ".repeat(pad));
             } else {
@@ -104,6 +130,7 @@ mod tests {
         assert_eq!(sig(123456.0), "123456");
         assert_eq!(pct(Some(0.0017)), "0.1700%");
         assert_eq!(pct(None), "-");
+        assert_eq!(pct(Some(3.527e-16)), "3.527e-14%");
         assert_eq!(rel(1.1, 1.0).map(|r| (r * 1e6).round()), Some(100000.0));
         assert_eq!(rel(1.0, 0.0), None);
     }

@@ -27,11 +27,11 @@ use crate::models::smooth_road;
 pub const DEFAULT_SEED: u64 = 20_240_501;
 /// The default number of Monte Carlo samples (the paper's).
 pub const DEFAULT_SAMPLES: usize = 10_000;
-/// The default time step of the output grid [s].
+/// The default time step of the output grid, in s.
 pub const DEFAULT_DT: f64 = 0.01;
 /// The default number of modes.
 pub const DEFAULT_MODES: u32 = 10;
-/// The paper's table times [s].
+/// The paper's table times, in s.
 pub const TABLE_TIMES: [f64; 4] = [1.6, 2.8, 3.6, 4.4];
 
 /// Why a command failed.
@@ -126,22 +126,22 @@ pub struct ModelArgs {
 pub struct RunArgs {
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Position along the span [m] (default: midspan, L/2).
+    /// Position along the span in m (default: midspan, L/2).
     #[arg(long, allow_negative_numbers = true)]
     pub x: Option<f64>,
-    /// Vehicle speed [m/s]: the mean of parameter v (default: the model file's, 5).
+    /// Vehicle speed in m/s: the mean of parameter v (default: the model file's, 5).
     #[arg(long, allow_negative_numbers = true)]
     pub v: Option<f64>,
     /// Number of modes (default 10).
     #[arg(long)]
     pub modes: Option<u32>,
-    /// Time step of the output grid [s] (default 0.01).
+    /// Time step of the output grid in s (default 0.01).
     #[arg(long, allow_negative_numbers = true)]
     pub dt: Option<f64>,
-    /// End of the output grid [s] (default L/v, when the vehicle leaves the span).
+    /// End of the output grid in s (default L/v, when the vehicle leaves the span).
     #[arg(long = "t-end", allow_negative_numbers = true)]
     pub t_end: Option<f64>,
-    /// Evaluate and report at exactly these times [s], e.g. 1.6,2.8.
+    /// Evaluate and report at exactly these times in s, e.g. 1.6,2.8.
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub times: Option<Vec<f64>>,
     /// The random parameters, e.g. m_s,E,L (default: those with a spread in the model file).
@@ -208,16 +208,16 @@ pub struct DeriveArgs {
 pub struct CheckArgs {
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Position along the span [m] (default L/2).
+    /// Position along the span in m (default L/2).
     #[arg(long, allow_negative_numbers = true)]
     pub x: Option<f64>,
-    /// Vehicle speed [m/s] (the mean of parameter v).
+    /// Vehicle speed in m/s (the mean of parameter v).
     #[arg(long, allow_negative_numbers = true)]
     pub v: Option<f64>,
     /// Number of modes.
     #[arg(long, default_value_t = DEFAULT_MODES)]
     pub modes: u32,
-    /// Times [s].
+    /// Times, in s.
     #[arg(long, value_delimiter = ',', default_values_t = TABLE_TIMES.to_vec())]
     pub times: Vec<f64>,
     /// Relative step of the central differences.

@@ -39,8 +39,8 @@ pub struct Printed {
 pub struct Case {
     /// Short identifier, used in file names (`table3`, ...).
     pub id: &'static str,
-    /// The heading (`Table 3`, ...).
-    pub title: &'static str,
+    /// The paper's table (`Table 3`, ...), `None` for an extra case.
+    pub table: Option<&'static str>,
     /// The paper's row label (`COV(m_s) = 0.05`).
     pub label: String,
     /// The random parameters.
@@ -58,9 +58,9 @@ pub const PAPER_RANDOM: [&str; 5] = ["m_s", "m_u", "E", "rho", "I"];
 
 /// The cases, in the paper's order (plus the `v = 20` one).
 pub fn cases() -> Vec<Case> {
-    let single = |id, title, name: &'static str, printed| Case {
+    let single = |id, table, name: &'static str, printed| Case {
         id,
-        title,
+        table: Some(table),
         label: format!("COV({name}) = 0.05"),
         random: vec![name],
         cov: 0.05,
@@ -125,7 +125,7 @@ pub fn cases() -> Vec<Case> {
         ),
         Case {
             id: "table8",
-            title: "Table 8",
+            table: Some("Table 8"),
             label: "COV(all) = 0.05".into(),
             random: PAPER_RANDOM.to_vec(),
             cov: 0.05,
@@ -139,7 +139,7 @@ pub fn cases() -> Vec<Case> {
         },
         Case {
             id: "table9",
-            title: "Table 9",
+            table: Some("Table 9"),
             label: "COV(all) = 0.1".into(),
             random: PAPER_RANDOM.to_vec(),
             cov: 0.1,
@@ -153,8 +153,8 @@ pub fn cases() -> Vec<Case> {
         },
         Case {
             id: "v20",
-            title: "Extra table (not in the paper): v = 20 m/s",
-            label: "COV(all) = 0.05, v = 20".into(),
+            table: None,
+            label: "COV(all) = 0.05".into(),
             random: PAPER_RANDOM.to_vec(),
             cov: 0.05,
             v: 20.0,
@@ -190,7 +190,7 @@ pub struct PaperOptions {
     /// Number of modes.
     pub modes: u32,
     /// Whether to evaluate the whole time grid for the figures (else the table times only; the
-    /// table values are the same either way).
+    /// table values are the same either way, to rounding).
     pub figures: bool,
 }
 
@@ -321,7 +321,9 @@ fn case_table(r: &CaseResult, samples: usize, timings: bool) -> String {
     let _ = writeln!(
         s,
         "### {}: {} (v = {} m/s): SD of the midspan displacement [m]\n",
-        c.title, c.label, c.v
+        c.table.unwrap_or("Extra table (not in the paper)"),
+        c.label,
+        c.v
     );
     let mut head = vec!["Time (s)".to_string(), String::new()];
     head.extend(TABLE_TIMES.iter().map(|t| t.to_string()));
@@ -496,9 +498,10 @@ fn summary(rep: &PaperReport) -> String {
         let (qm, _) = worst(r, &r.second, false);
         let _ = writeln!(
             s,
-            "| {} ({}) | {} | {} | {} | {} | {} | {} |",
+            "| {}: {}, v = {} | {} | {} | {} | {} | {} | {} |",
+            r.case.table.unwrap_or("extra"),
             r.case.label,
-            r.case.title.split(':').next().unwrap_or(""),
+            r.case.v,
             pct(Some(f)),
             pct(Some(q)),
             pct(Some(ci)),
@@ -511,6 +514,54 @@ fn summary(rep: &PaperReport) -> String {
         "\nA difference smaller than the CI half-width is not resolved by this many samples. \
          Rows marked * in the tables lie outside Monte Carlo's 95% confidence interval.\n\n",
     );
+    s
+}
+
+/// `max_t |a - b| / max_t |b|` over a whole history.
+fn history_diff(a: &[f64], b: &[f64]) -> f64 {
+    let d = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    let s = b.iter().fold(0.0f64, |m, y| m.max(y.abs()));
+    if s > 0.0 {
+        d / s
+    } else {
+        d
+    }
+}
+
+/// How far first and second order are from Monte Carlo over the whole time grid (only when the
+/// grid was computed): the four table times can hide the largest differences.
+fn history_summary(rep: &PaperReport) -> String {
+    if rep
+        .results
+        .iter()
+        .all(|r| r.times.len() <= TABLE_TIMES.len())
+    {
+        return String::new();
+    }
+    let mut s = String::from(
+        "Over the whole history (every 0.01 s), the largest difference from Monte Carlo \
+         relative to the largest Monte Carlo value:\n\n\
+         | case | SD, first order | SD, second order | mean, first order | mean, second order |\n\
+         |---|--:|--:|--:|--:|\n",
+    );
+    for r in &rep.results {
+        let m = &r.mc.estimate;
+        let _ = writeln!(
+            s,
+            "| {}: {}, v = {} | {} | {} | {} | {} |",
+            r.case.table.unwrap_or("extra"),
+            r.case.label,
+            r.case.v,
+            pct(Some(history_diff(&r.first.sd, &m.sd))),
+            pct(Some(history_diff(&r.second.sd, &m.sd))),
+            pct(Some(history_diff(&r.first.mean, &m.mean))),
+            pct(Some(history_diff(&r.second.mean, &m.mean))),
+        );
+    }
+    s.push('\n');
     s
 }
 
@@ -692,6 +743,7 @@ pub fn render_report(rep: &PaperReport, images: &[(String, String)]) -> String {
         let _ = writeln!(s, "![{title}]({file})\n");
     }
     s.push_str(&render_tables(rep, true));
+    s.push_str(&history_summary(rep));
     s
 }
 

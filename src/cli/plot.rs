@@ -116,7 +116,13 @@ fn draw_panel<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc(p.x_label.as_str())
         .y_desc(p.y_label.as_str())
-        .y_label_formatter(&|v| format!("{v:.3e}"))
+        .y_label_formatter(&|v| {
+            if v.abs() <= 1e-9 * (y1 - y0) {
+                "0".to_string()
+            } else {
+                format!("{v:.3e}")
+            }
+        })
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
     let mut legend = false;

@@ -169,14 +169,14 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         .map(|p| {
             vec![
                 format!("  {}", p.name),
-                format!("mean {} {}", p.mean, p.unit),
-                p.dist.as_str().to_string(),
-                format!("sd {}", sci(p.sd())),
+                format!("mean {} {}", fmt::num(p.mean), p.unit),
+                format!("sd {}", fmt::num(p.sd())),
                 format!("COV {}", fmt::sig(p.cov())),
+                p.dist.as_str().to_string(),
             ]
         })
         .collect();
-    out.push_str(&table(&rows));
+    out.push_str(&fmt::table_left(&rows));
     match &r.mc {
         Some(mc) => out.push_str(&format!(
             "Monte Carlo: {} samples ({} design, seed {}), {} accepted, {} rejected\n",
@@ -214,6 +214,15 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         v.extend(idx.iter().map(|&i| f(i)));
         v
     };
+    // outside Monte Carlo's CI, beyond rounding (a deterministic output has a zero-width CI)
+    let out_mean = |e: &Estimate, m: &McEstimate, i: usize| {
+        (e.mean[i] - m.estimate.mean[i]).abs() > m.mean_ci95[i] + 1e-12 * m.estimate.mean[i].abs()
+    };
+    let out_sd = |e: &Estimate, m: &McEstimate, i: usize| {
+        let (lo, hi) = m.sd_ci95[i];
+        let tol = 1e-12 * m.estimate.sd[i].abs().max(e.sd[i].abs());
+        e.sd[i] < lo - tol || e.sd[i] > hi + tol
+    };
     let mut rows = vec![head("mean of W [m]")];
     rows.push(row("first order", &|i| sci(r.first.mean[i])));
     rows.push(row("second order", &|i| sci(r.second.mean[i])));
@@ -227,16 +236,10 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
             ("second order vs MC", &r.second),
         ] {
             rows.push(row(label, &|i| {
-                let mark = if (e.mean[i] - m.mean[i]).abs() > mc.mean_ci95[i] {
-                    "*"
-                } else {
-                    " "
-                };
+                let mark = if out_mean(e, mc, i) { "*" } else { " " };
                 format!("{}{mark}", pct(rel(e.mean[i], m.mean[i])))
             }));
-            outside |= idx
-                .iter()
-                .any(|&i| (e.mean[i] - m.mean[i]).abs() > mc.mean_ci95[i]);
+            outside |= idx.iter().any(|&i| out_mean(e, mc, i));
         }
         rows.push(row("MC CI (relative) +-", &|i| {
             format!("{} ", pct(rel(m.mean[i] + mc.mean_ci95[i], m.mean[i])))
@@ -251,23 +254,19 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         rows.push(row("Monte Carlo", &|i| sci(m.sd[i])));
         rows.push(row("MC 95% CI low", &|i| sci(mc.sd_ci95[i].0)));
         rows.push(row("MC 95% CI high", &|i| sci(mc.sd_ci95[i].1)));
-        let out_ci = |e: &Estimate, i: usize| {
-            let (lo, hi) = mc.sd_ci95[i];
-            e.sd[i] < lo || e.sd[i] > hi
-        };
         for (label, e) in [
             ("first order vs MC", &r.first),
             ("second order vs MC", &r.second),
         ] {
             rows.push(row(label, &|i| {
-                let mark = if out_ci(e, i) { "*" } else { " " };
+                let mark = if out_sd(e, mc, i) { "*" } else { " " };
                 format!("{}{mark}", pct(rel(e.sd[i], m.sd[i])))
             }));
-            outside |= idx.iter().any(|&i| out_ci(e, i));
+            outside |= idx.iter().any(|&i| out_sd(e, mc, i));
         }
         rows.push(row("MC CI (relative)", &|i| {
             format!(
-                "{}/{} ",
+                "{}/+{} ",
                 pct(rel(mc.sd_ci95[i].0, m.sd[i])),
                 pct(rel(mc.sd_ci95[i].1, m.sd[i]))
             )

@@ -147,12 +147,11 @@ pub enum Order {
     Second,
 }
 
+/// The parameters at their means, the indices of the random ones and their covariance.
+type Prepared = (Vec<f64>, Vec<usize>, DMatrix<f64>);
+
 /// Checks the scenario and grid, and the model's requirements at the mean.
-fn prepare(
-    k: &dyn Kernels,
-    sc: &Scenario,
-    grid: &Grid,
-) -> Result<(Vec<f64>, Vec<usize>, DMatrix<f64>), AnalysisError> {
+fn prepare(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Prepared, AnalysisError> {
     grid.validate()?;
     sc.validate()?;
     let p = sc.means();

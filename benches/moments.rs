@@ -1,0 +1,125 @@
+//! Moment methods and Monte Carlo on the paper's smooth-road case: the 801-point midspan history
+//! (t = 0..8 s, step 0.01 s, 10 modes, the 5 random parameters at COV 0.05), then how each
+//! method's time grows with the number of time points, modes and random parameters.
+//!
+//! `cargo bench --bench moments`; the Monte Carlo scaling groups use 1000 samples (the time is
+//! linear in the number of samples) to keep the whole run to a couple of minutes.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use vbi::models::smooth_road::MODEL;
+use vbi_core::analysis::{first_order, monte_carlo, second_order, Grid, McOptions, Scenario};
+use vbi_core::stats::Design;
+use vbi_core::Kernels;
+
+fn scenario(random: &[&str]) -> Scenario {
+    let mut sc = Scenario::from_plan(MODEL.plan());
+    sc.set_random(random).expect("known parameters");
+    sc.set_cov_all(0.05).expect("valid COV");
+    sc
+}
+
+const PAPER_RANDOM: [&str; 5] = ["I", "E", "rho", "m_s", "m_u"];
+
+fn grid(dt: f64, modes: u32) -> Grid {
+    Grid {
+        x: 20.0,
+        times: Grid::uniform_times(8.0, dt).expect("grid"),
+        modes,
+    }
+}
+
+fn mc(samples: usize) -> McOptions {
+    McOptions {
+        samples,
+        seed: 1,
+        design: Design::Plain,
+    }
+}
+
+/// The paper's case: first order, second order, Monte Carlo with 10000 samples.
+fn paper_case(c: &mut Criterion) {
+    let sc = scenario(&PAPER_RANDOM);
+    let g = grid(0.01, 10);
+    assert_eq!(g.times.len(), 801);
+    let mut group = c.benchmark_group("midspan_801");
+    group.sample_size(10);
+    group.bench_function("first_order", |b| {
+        b.iter(|| first_order(&MODEL, black_box(&sc), &g).expect("ok"))
+    });
+    group.bench_function("second_order", |b| {
+        b.iter(|| second_order(&MODEL, black_box(&sc), &g).expect("ok"))
+    });
+    group.measurement_time(Duration::from_secs(20));
+    group.warm_up_time(Duration::from_millis(500));
+    group.bench_function("monte_carlo_10000", |b| {
+        b.iter(|| monte_carlo(&MODEL, black_box(&sc), &g, mc(10_000), None).expect("ok"))
+    });
+    group.finish();
+}
+
+/// Runs the three methods (Monte Carlo with 1000 samples) on each setting.
+fn scaling<P: std::fmt::Display + Copy>(
+    c: &mut Criterion,
+    name: &str,
+    sizes: &[P],
+    setup: impl Fn(P) -> (Scenario, Grid),
+) {
+    let mut group = c.benchmark_group(name);
+    group.sample_size(10);
+    group.warm_up_time(Duration::from_millis(300));
+    group.measurement_time(Duration::from_secs(2));
+    for &s in sizes {
+        let (sc, g) = setup(s);
+        group.bench_with_input(BenchmarkId::new("first_order", s), &s, |b, _| {
+            b.iter(|| first_order(&MODEL, &sc, &g).expect("ok"))
+        });
+        group.bench_with_input(BenchmarkId::new("second_order", s), &s, |b, _| {
+            b.iter(|| second_order(&MODEL, &sc, &g).expect("ok"))
+        });
+        group.bench_with_input(BenchmarkId::new("monte_carlo_1000", s), &s, |b, _| {
+            b.iter(|| monte_carlo(&MODEL, &sc, &g, mc(1000), None).expect("ok"))
+        });
+    }
+    group.finish();
+}
+
+fn scaling_time_points(c: &mut Criterion) {
+    // 201, 401 and 801 points over 0..8 s
+    scaling(c, "time_points", &[201usize, 401, 801], |n| {
+        (scenario(&PAPER_RANDOM), grid(8.0 / (n - 1) as f64, 10))
+    });
+}
+
+fn scaling_modes(c: &mut Criterion) {
+    scaling(c, "modes", &[5u32, 10, 20], |m| {
+        (scenario(&PAPER_RANDOM), grid(0.01, m))
+    });
+}
+
+fn scaling_random_parameters(c: &mut Criterion) {
+    let sets: [&[&str]; 3] = [
+        &["m_s"],
+        &PAPER_RANDOM,
+        &["L", "I", "zeta", "E", "rho", "m_s", "m_u", "v"],
+    ];
+    scaling(c, "random_parameters", &[1usize, 5, 8], |n| {
+        let set = sets
+            .iter()
+            .find(|s| s.len() == n)
+            .copied()
+            .unwrap_or(&PAPER_RANDOM);
+        (scenario(set), grid(0.01, 10))
+    });
+}
+
+criterion_group!(
+    benches,
+    paper_case,
+    scaling_time_points,
+    scaling_modes,
+    scaling_random_parameters
+);
+criterion_main!(benches);

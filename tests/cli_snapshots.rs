@@ -1,0 +1,75 @@
+//! Regression snapshots of the `vbi run` and `vbi paper` tables (numbers to 4 significant
+//! digits, no timings). A change in any result shows up as a snapshot diff in review.
+
+use vbi::cli::paper::{self, PaperOptions};
+use vbi::cli::run::{self, RunReport};
+use vbi::cli::{Model, RunArgs, DEFAULT_SAMPLES, DEFAULT_SEED, TABLE_TIMES};
+
+/// `vbi run` with the default scenario (10000 Monte Carlo samples, the default seed) at the
+/// table times: the numbers of the default run's table.
+fn default_run() -> RunReport {
+    let args = RunArgs {
+        times: Some(TABLE_TIMES.to_vec()),
+        ..RunArgs::default()
+    };
+    run::compute(&args, false).expect("default run")
+}
+
+#[test]
+fn run_table() {
+    let r = default_run();
+    assert_eq!(
+        r.mc.as_ref().map(|m| m.options.samples),
+        Some(DEFAULT_SAMPLES)
+    );
+    insta::assert_snapshot!("run_table", run::render_table(&r, false));
+}
+
+#[test]
+fn run_table_cov_01_lognormal() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("snap_scenario");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let file = dir.join("scenario.toml");
+    std::fs::write(
+        &file,
+        r#"
+random = ["E", "I", "m_s"]
+cov = 0.1
+
+[run]
+times = [1.6, 3.6]
+samples = 4000
+design = "lhs"
+
+[param.m_s]
+dist = "lognormal"
+
+[[correlation]]
+between = ["E", "I"]
+r = -0.5
+"#,
+    )
+    .expect("write");
+    let args = RunArgs {
+        scenario: Some(file),
+        ..RunArgs::default()
+    };
+    let r = run::compute(&args, false).expect("scenario run");
+    insta::assert_snapshot!("run_table_scenario", run::render_table(&r, false));
+}
+
+#[test]
+fn paper_tables() {
+    let rep = paper::compute(
+        &Model::Generated,
+        PaperOptions {
+            samples: DEFAULT_SAMPLES,
+            seed: DEFAULT_SEED,
+            modes: 10,
+            figures: false,
+        },
+        false,
+    )
+    .expect("paper");
+    insta::assert_snapshot!("paper_tables", paper::render_tables(&rep, false));
+}
