@@ -215,3 +215,39 @@ fn runtime_model_file_gives_the_same_numbers() {
         assert!((x - y).abs() <= 1e-9 * x.abs().max(y.abs()), "{x} vs {y}");
     }
 }
+
+#[test]
+fn audit_reports_verdicts_as_json_and_markdown() {
+    let dir = scratch("audit");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let formulas = format!("{root}/model/paper_formulas.vbf");
+    let tables = format!("{root}/model/paper_tables.toml");
+    let out = dir.join("audit.md");
+    let o = vbi(
+        &["audit", "--formulas", &formulas, "--tables", &tables, "--times", "1.6,4.4", "--points", "1", "--format", "json"],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let formulas_out = v["formulas"].as_array().expect("formulas array");
+    let verdict = |label: &str| {
+        formulas_out
+            .iter()
+            .find(|f| f["equation"] == label)
+            .map(|f| f["verdict"].as_str().unwrap_or("").to_string())
+    };
+    assert_eq!(verdict("eq25").as_deref(), Some("differs"));
+    assert!(formulas_out.iter().any(|f| f["source"] == "hand" && f["verdict"] == "agrees"));
+    assert!(v["tables"].as_array().is_some_and(|t| !t.is_empty()));
+    let o = vbi(
+        &["audit", "--formulas", &formulas, "--tables", &tables, "--times", "1.6", "--points", "0", "--out", out.to_str().unwrap()],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read_to_string(&out).unwrap().contains("| eq25 |"));
+    // a formulas file that does not exist: exit 2, nothing written
+    let missing = dir.join("nope.vbf");
+    let o = vbi(&["audit", "--formulas", missing.to_str().unwrap(), "--out", dir.join("x.md").to_str().unwrap()], &dir);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!dir.join("x.md").exists());
+}

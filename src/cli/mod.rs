@@ -81,6 +81,41 @@ pub enum Command {
     Derive(DeriveArgs),
     /// Compare the generated gradient with central finite differences, parameter by parameter.
     Check(CheckArgs),
+    /// Check a paper's printed formulas and tables against the derived ones (docs/audit.md).
+    Audit(AuditArgs),
+}
+
+/// Options of `vbi audit`.
+#[derive(Args, Debug, Clone)]
+pub struct AuditArgs {
+    /// The formulas file.
+    #[arg(long, value_name = "FILE", default_value = "model/paper_formulas.vbf")]
+    pub formulas: PathBuf,
+    /// The printed tables.
+    #[arg(long, value_name = "FILE", default_value = "model/paper_tables.toml")]
+    pub tables: PathBuf,
+    /// Report times, in s (default 0.1, 0.2, ..., 8).
+    #[arg(long, value_delimiter = ',')]
+    pub times: Option<Vec<f64>>,
+    /// Number of modes.
+    #[arg(long, default_value_t = DEFAULT_MODES)]
+    pub modes: u32,
+    /// Random parameter points besides the means.
+    #[arg(long, default_value_t = 3)]
+    pub points: usize,
+    /// Output format on stdout.
+    #[arg(long, value_enum, default_value_t = AuditFormat::Markdown)]
+    pub format: AuditFormat,
+    /// Also write the report to this file (atomically).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
+/// Output format of `vbi audit`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum AuditFormat {
+    Markdown,
+    Json,
 }
 
 /// Output format of `vbi run` on stdout.
@@ -430,6 +465,7 @@ pub fn main() -> ExitCode {
         Command::Paper(a) => paper::execute(a),
         Command::Derive(a) => tools::derive(a),
         Command::Check(a) => tools::check(a),
+        Command::Audit(a) => tools::audit(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -152,3 +152,26 @@ pub fn check(args: &CheckArgs) -> Result<(), CliError> {
         )))
     }
 }
+
+/// `vbi audit`: the paper's printed formulas and tables against the smooth-road kernels.
+pub fn audit(a: &super::AuditArgs) -> Result<(), CliError> {
+    let mut opts = vbi_core::audit::AuditOptions {
+        modes: a.modes,
+        random_points: a.points,
+        ..Default::default()
+    };
+    if let Some(t) = &a.times {
+        opts.times = t.clone();
+    }
+    let report = vbi_core::audit::run(&crate::models::smooth_road::MODEL, &a.formulas, &a.tables, &opts)
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    let text = match a.format {
+        super::AuditFormat::Markdown => report.to_markdown(),
+        super::AuditFormat::Json => report.to_json(),
+    };
+    if let Some(path) = &a.out {
+        super::output::write_atomic(path, text.as_bytes())?;
+    }
+    println!("{text}");
+    Ok(())
+}
