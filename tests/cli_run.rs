@@ -224,7 +224,19 @@ fn audit_reports_verdicts_as_json_and_markdown() {
     let tables = format!("{root}/model/paper_tables.toml");
     let out = dir.join("audit.md");
     let o = vbi(
-        &["audit", "--formulas", &formulas, "--tables", &tables, "--times", "1.6,4.4", "--points", "1", "--format", "json"],
+        &[
+            "audit",
+            "--formulas",
+            &formulas,
+            "--tables",
+            &tables,
+            "--times",
+            "1.6,4.4",
+            "--points",
+            "1",
+            "--format",
+            "json",
+        ],
         &dir,
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -237,17 +249,40 @@ fn audit_reports_verdicts_as_json_and_markdown() {
             .map(|f| f["verdict"].as_str().unwrap_or("").to_string())
     };
     assert_eq!(verdict("eq25").as_deref(), Some("differs"));
-    assert!(formulas_out.iter().any(|f| f["source"] == "hand" && f["verdict"] == "agrees"));
+    assert!(formulas_out
+        .iter()
+        .any(|f| f["source"] == "hand" && f["verdict"] == "agrees"));
     assert!(v["tables"].as_array().is_some_and(|t| !t.is_empty()));
     let o = vbi(
-        &["audit", "--formulas", &formulas, "--tables", &tables, "--times", "1.6", "--points", "0", "--out", out.to_str().unwrap()],
+        &[
+            "audit",
+            "--formulas",
+            &formulas,
+            "--tables",
+            &tables,
+            "--times",
+            "1.6",
+            "--points",
+            "0",
+            "--out",
+            out.to_str().unwrap(),
+        ],
         &dir,
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(std::fs::read_to_string(&out).unwrap().contains("| eq25 |"));
     // a formulas file that does not exist: exit 2, nothing written
     let missing = dir.join("nope.vbf");
-    let o = vbi(&["audit", "--formulas", missing.to_str().unwrap(), "--out", dir.join("x.md").to_str().unwrap()], &dir);
+    let o = vbi(
+        &[
+            "audit",
+            "--formulas",
+            missing.to_str().unwrap(),
+            "--out",
+            dir.join("x.md").to_str().unwrap(),
+        ],
+        &dir,
+    );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!dir.join("x.md").exists());
 }

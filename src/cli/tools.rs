@@ -163,8 +163,13 @@ pub fn audit(a: &super::AuditArgs) -> Result<(), CliError> {
     if let Some(t) = &a.times {
         opts.times = t.clone();
     }
-    let report = vbi_core::audit::run(&crate::models::smooth_road::MODEL, &a.formulas, &a.tables, &opts)
-        .map_err(|e| CliError::Input(e.to_string()))?;
+    let report = vbi_core::audit::run(
+        &crate::models::smooth_road::MODEL,
+        &a.formulas,
+        &a.tables,
+        &opts,
+    )
+    .map_err(|e| CliError::Input(e.to_string()))?;
     let text = match a.format {
         super::AuditFormat::Markdown => report.to_markdown(),
         super::AuditFormat::Json => report.to_json(),

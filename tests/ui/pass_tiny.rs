@@ -22,7 +22,7 @@ fn main() {
     assert!(tiny::SOURCE.contains("model tiny"));
 
     // integrand = sin(j x) exp(-k (t - tau)) sin(j tau), and its k-derivatives
-    let (x, t, tau, j) = (0.7, 1.5, 0.25, 2.0);
+    let (x, t, tau, j): (f64, f64, f64, f64) = (0.7, 1.5, 0.25, 2.0);
     let k = p.k;
     let f = (j * x).sin() * (-k * (t - tau)).exp() * (j * tau).sin();
     let a = p.to_array();

@@ -7,6 +7,10 @@ use super::diff::Differ;
 use super::graph::{Func, Graph, NodeId, SymId, SymKind};
 use crate::model::ast::{self, BinOp, Diagnostic, Diagnostics, Expr, Span};
 
+/// The deepest response DAG the engine accepts (the parser limits one expression's nesting; a
+/// chain of `let`s can nest deeper).
+pub const MAX_DEPTH: u32 = 400;
+
 /// A parameter of the model with its metadata from the model file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamInfo {
@@ -340,6 +344,29 @@ pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
         ));
     };
     let response = b.expr(&resp.value)?;
+    if b.g
+        .topo(&[response])
+        .iter()
+        .any(|&n| b.g.as_const(n).is_some_and(f64::is_nan))
+    {
+        return Err(err(
+            file,
+            resp.span,
+            "the response divides by a literal zero (an undefined constant such as 1/0 or 0^-1)"
+                .into(),
+        ));
+    }
+    let depth = b.g.depth(response);
+    if depth > MAX_DEPTH {
+        return Err(err(
+            file,
+            resp.span,
+            format!(
+                "the response is nested {depth} levels deep through its definitions (at most \
+                 {MAX_DEPTH}): the engine's recursive stages would need too much stack"
+            ),
+        ));
+    }
     let mut requires = Vec::new();
     for r in &model.requires {
         requires.push(RequireIr {

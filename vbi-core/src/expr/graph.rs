@@ -110,6 +110,8 @@ pub struct Graph {
     nodes: Vec<Node>,
     /// Sorted free symbols of each node.
     free: Vec<Box<[SymId]>>,
+    /// Longest path from each node to a leaf (leaves have depth 1).
+    depth: Vec<u32>,
     index: HashMap<Node, NodeId>,
     symbols: Vec<Symbol>,
 }
@@ -125,8 +127,16 @@ impl fmt::Debug for Graph {
     }
 }
 
+/// The sum of `xs` in increasing order (so independent of the order they came in).
+fn sorted_sum(xs: &mut [f64]) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs.iter().sum()
+}
+
 fn key(c: f64) -> u64 {
-    if c == 0.0 {
+    if c.is_nan() {
+        f64::NAN.to_bits()
+    } else if c == 0.0 {
         0.0f64.to_bits()
     } else {
         c.to_bits()
@@ -156,6 +166,12 @@ impl Graph {
 
     pub fn symbols(&self) -> &[Symbol] {
         &self.symbols
+    }
+
+    /// Longest path from the node to a leaf (a leaf has depth 1). The recursive stages
+    /// (differentiation, substitution, interpretation) need stack in proportion to it.
+    pub fn depth(&self, id: NodeId) -> u32 {
+        self.depth[id.0 as usize]
     }
 
     /// Free symbols of a node, sorted.
@@ -198,6 +214,13 @@ impl Graph {
         let id = NodeId(self.nodes.len() as u32);
         self.nodes.push(node.clone());
         self.free.push(free);
+        let d = 1 + self
+            .children(id)
+            .iter()
+            .map(|c| self.depth[c.0 as usize])
+            .max()
+            .unwrap_or(0);
+        self.depth.push(d);
         self.index.insert(node, id);
         id
     }
@@ -286,36 +309,79 @@ impl Graph {
     pub fn add(&mut self, terms: &[NodeId]) -> NodeId {
         let mut flat: Vec<NodeId> = Vec::with_capacity(terms.len());
         for &t in terms {
-            match self.node(t) {
-                Node::Add(xs) => flat.extend_from_slice(xs),
+            match self.node(t).clone() {
+                Node::Add(xs) => flat.extend_from_slice(&xs),
+                // c * (a + b) enters a sum as c*a + c*b, so that like terms meet
+                Node::Mul(xs) if xs.len() == 2 && self.as_const(xs[0]).is_some() => {
+                    match self.node(xs[1]).clone() {
+                        Node::Add(inner) => {
+                            let c = self.as_const(xs[0]).unwrap_or(1.0);
+                            for &x in inner.iter() {
+                                let cx = self.scale(c, x);
+                                flat.push(cx);
+                            }
+                        }
+                        _ => flat.push(t),
+                    }
+                }
                 _ => flat.push(t),
             }
         }
-        let mut constant = 0.0;
-        // Like terms: rest -> accumulated coefficient, in first-seen order.
+        // Numeric parts are collected and summed in sorted order, so that the result does not
+        // depend on the order of the operands (floating-point addition is not associative).
+        let mut constants: Vec<f64> = Vec::new();
+        // Like terms: rest -> coefficients, in first-seen order.
         let mut order: Vec<NodeId> = Vec::new();
-        let mut coefs: HashMap<NodeId, f64> = HashMap::new();
+        let mut coefs: HashMap<NodeId, Vec<f64>> = HashMap::new();
         for t in flat {
             let (c, rest) = self.split_coef(t);
             if self.as_const(rest) == Some(1.0) {
-                constant += c;
+                constants.push(c);
                 continue;
             }
             match coefs.get_mut(&rest) {
-                Some(acc) => *acc += c,
+                Some(acc) => acc.push(c),
                 None => {
                     order.push(rest);
-                    coefs.insert(rest, c);
+                    coefs.insert(rest, vec![c]);
                 }
             }
         }
-        let mut out: Vec<NodeId> = Vec::with_capacity(order.len() + 1);
+        let constant = sorted_sum(&mut constants);
+        let mut summed: Vec<(NodeId, f64)> = Vec::with_capacity(order.len());
         for rest in order {
-            let c = coefs[&rest];
+            let c = coefs.get_mut(&rest).map_or(0.0, |cs| sorted_sum(cs));
             if c != 0.0 {
-                out.push(self.scale(c, rest));
+                summed.push((rest, c));
             }
         }
+        if constant.is_nan() || summed.iter().any(|(_, c)| c.is_nan()) {
+            return self.constant(f64::NAN);
+        }
+        // Normal form of a multiple of a sum: the coefficient of the term of smallest id is
+        // +-1 and the magnitude is pulled out, `2a + 0.5 = 2 (a + 0.25)`; `mul` sends
+        // `c * (sum)` here too, so a sum and its multiples are one node each.
+        if summed.len() + usize::from(constant != 0.0) >= 2 {
+            let lead = summed
+                .iter()
+                .min_by_key(|(r, _)| *r)
+                .map_or(constant, |(_, c)| *c);
+            let c0 = lead.abs();
+            if c0 != 1.0 && c0.is_finite() && c0 != 0.0 {
+                let mut inner: Vec<NodeId> =
+                    summed.iter().map(|&(r, c)| self.scale(c / c0, r)).collect();
+                if constant != 0.0 {
+                    inner.push(self.constant(constant / c0));
+                }
+                let s = self.add(&inner);
+                let k = self.constant(c0);
+                return match self.node(s) {
+                    Node::Add(_) => self.intern(Node::Mul(vec![k, s].into_boxed_slice())),
+                    _ => self.mul(&[k, s]),
+                };
+            }
+        }
+        let mut out: Vec<NodeId> = summed.iter().map(|&(r, c)| self.scale(c, r)).collect();
         out.sort_unstable();
         if constant != 0.0 || out.is_empty() {
             out.insert(0, self.constant(constant));
@@ -369,12 +435,28 @@ impl Graph {
                 _ => flat.push(f),
             }
         }
-        let mut constant = 1.0;
+        // exp(a) * exp(b) = exp(a + b)
+        let exp_args: Vec<NodeId> = flat
+            .iter()
+            .filter_map(|&f| match self.node(f) {
+                Node::Func(Func::Exp, a) => Some(*a),
+                _ => None,
+            })
+            .collect();
+        if exp_args.len() >= 2 {
+            flat.retain(|&f| !matches!(self.node(f), Node::Func(Func::Exp, _)));
+            let arg = self.add(&exp_args);
+            let e = self.func(Func::Exp, arg);
+            if self.as_const(e) != Some(1.0) {
+                flat.push(e);
+            }
+        }
+        let mut constants: Vec<f64> = Vec::new();
         let mut order: Vec<NodeId> = Vec::new();
         let mut exps: HashMap<NodeId, Vec<NodeId>> = HashMap::new();
         for f in flat {
             if let Some(c) = self.as_const(f) {
-                constant *= c;
+                constants.push(c);
                 continue;
             }
             let (base, e) = self.split_pow(f);
@@ -385,6 +467,12 @@ impl Graph {
                     exps.insert(base, vec![e]);
                 }
             }
+        }
+        // multiplied in sorted order: independent of the order of the operands
+        constants.sort_by(f64::total_cmp);
+        let mut constant: f64 = constants.iter().product();
+        if constant.is_nan() {
+            return self.constant(f64::NAN);
         }
         if constant == 0.0 {
             return self.zero();
@@ -422,6 +510,12 @@ impl Graph {
             }
             return self.mul(&again);
         }
+        // c * (sum): the normal form of multiples of sums is made by `add`
+        if out.len() == 1 && constant != 1.0 && matches!(self.node(out[0]), Node::Add(_)) {
+            let k = self.constant(constant);
+            let m = self.intern(Node::Mul(vec![k, out[0]].into_boxed_slice()));
+            return self.add(&[m]);
+        }
         if constant != 1.0 || out.is_empty() {
             out.insert(0, self.constant(constant));
         }
@@ -457,6 +551,13 @@ impl Graph {
             return base;
         }
         if let (Some(b), Some(e)) = (self.as_const(base), e) {
+            if b == 0.0 && e < 0.0 {
+                // a division by a literal zero: undefined, and absorbing (see `mul`, `add`)
+                return self.constant(f64::NAN);
+            }
+            if b == 0.0 && e > 0.0 {
+                return self.zero();
+            }
             let v = b.powf(e);
             if v.is_finite() && (e.fract() == 0.0 || b > 0.0) {
                 return self.constant(v);
@@ -681,6 +782,24 @@ mod tests {
         let y2 = g.powi(y, 2);
         let prod = g.mul(&[x2, y2]);
         assert_eq!(xy2, prod);
+    }
+
+    #[test]
+    fn sums_cancel_and_exponentials_merge() {
+        let (mut g, x, y) = setup();
+        let s = g.add2(x, y);
+        let d = g.sub(s, s);
+        assert_eq!(g.as_const(d), Some(0.0));
+        let two = g.scale(2.0, s);
+        assert_eq!(g.add2(s, s), two);
+        let e = g.func(Func::Exp, x);
+        let q = g.div(e, e);
+        assert_eq!(g.as_const(q), Some(1.0));
+        let ey = g.func(Func::Exp, y);
+        let prod = g.mul2(e, ey);
+        let sum = g.add2(x, y);
+        let expect = g.func(Func::Exp, sum);
+        assert_eq!(prod, expect);
     }
 
     #[test]

@@ -73,6 +73,10 @@ pub enum LowerError {
     NotClosedForm { var: String, expr: String },
     #[error("an integral may not be nested inside another one or inside its limits: `{expr}`")]
     Nested { expr: String },
+    #[error(
+        "the integrand expands into more than {max} terms of closed-form shape; simplify it: `{expr}`"
+    )]
+    TooManyTerms { max: usize, expr: String },
 }
 
 /// The lowered model: integrals, slots and outer expressions for orders 0 (value), 1 (value and
@@ -102,10 +106,15 @@ pub struct Lowered {
     pub split: HashMap<NodeId, (usize, Vec<NodeId>)>,
 }
 
+/// The most terms an integrand may expand into.
+pub const MAX_TERMS: usize = 4096;
+
 struct Lowerer<'a> {
     g: &'a mut Graph,
     t: SymId,
     j: SymId,
+    /// Set when an expansion exceeded [`MAX_TERMS`].
+    too_many: bool,
 }
 
 impl Lowerer<'_> {
@@ -219,7 +228,7 @@ impl Lowerer<'_> {
                 }];
                 for &x in xs.iter() {
                     let ts = self.terms(x, tau)?;
-                    acc = self.product(&acc, &ts);
+                    acc = self.product(&acc, &ts)?;
                 }
                 Some(acc)
             }
@@ -236,7 +245,7 @@ impl Lowerer<'_> {
                     osc: vec![],
                 }];
                 for _ in 0..n as u32 {
-                    acc = self.product(&acc, &base);
+                    acc = self.product(&acc, &base)?;
                 }
                 Some(acc)
             }
@@ -265,7 +274,13 @@ impl Lowerer<'_> {
         }
     }
 
-    fn product(&mut self, a: &[Term], b: &[Term]) -> Vec<Term> {
+    /// The product of two sums of terms, like terms merged; `None` past [`MAX_TERMS`] (and
+    /// `self.too_many` set), so that no integrand can make the expansion explode.
+    fn product(&mut self, a: &[Term], b: &[Term]) -> Option<Vec<Term>> {
+        if a.len() * b.len() > MAX_TERMS {
+            self.too_many = true;
+            return None;
+        }
         let mut out = Vec::with_capacity(a.len() * b.len());
         for x in a {
             for y in b {
@@ -280,7 +295,12 @@ impl Lowerer<'_> {
                 });
             }
         }
-        out
+        let merged = self.merge(out);
+        if merged.len() > MAX_TERMS {
+            self.too_many = true;
+            return None;
+        }
+        Some(merged)
     }
 
     /// Merges terms of the same shape, keeping first-seen order; drops zero terms.
@@ -375,6 +395,7 @@ pub fn lower(ir: &mut ModelIr, d: &Derived) -> Result<Lowered, LowerError> {
         g: &mut ir.graph,
         t,
         j,
+        too_many: false,
     };
     // Per-mode bodies of every output, by order.
     let mut outputs: Vec<NodeId> = vec![d.value];
@@ -404,6 +425,12 @@ pub fn lower(ir: &mut ModelIr, d: &Derived) -> Result<Lowered, LowerError> {
                     return Err(LowerError::Nested { expr: lw.text(n) });
                 }
                 let Some(terms) = lw.terms(body, var) else {
+                    if lw.too_many {
+                        return Err(LowerError::TooManyTerms {
+                            max: MAX_TERMS,
+                            expr: lw.text(body),
+                        });
+                    }
                     return Err(LowerError::NotClosedForm {
                         var: lw.g.symbol(var).name.clone(),
                         expr: lw.text(body),

@@ -1,0 +1,163 @@
+//! Benchmarks of the generated kernels of the smooth-road model, of a time history built from
+//! them, and of the engine processing the model file.
+//!
+//! `cargo bench --bench kernels`. Goals (issue 2): gradient cost / value cost <= 4, Hessian cost
+//! / value cost <= 15 (compare `integrand/grad` and `integrand/hess` with `integrand/value`); a
+//! first-order time history at midspan over 801 points with 10 modes under 5 ms; the engine
+//! processes the model file in under 1 s.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use vbi::models::smooth_road as m;
+
+/// A point inside the span and inside the vehicle's crossing (`L/v` = 8 s): midspan, `t` =
+/// 4 s, `tau` = 2.5 s, first mode.
+const X: f64 = 20.0;
+const T: f64 = 4.0;
+const TAU: f64 = 2.5;
+const J: f64 = 1.0;
+
+/// The paper's means (Tables 1-2), as stated in the model file.
+fn means() -> [f64; m::N_PARAMS] {
+    m::Params::default().to_array()
+}
+
+fn integrand(c: &mut Criterion) {
+    let p = means();
+    let mut g = c.benchmark_group("integrand");
+    g.warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    g.bench_function("value", |b| {
+        b.iter(|| m::integrand(black_box(&p), black_box(X), black_box(T), black_box(TAU), J))
+    });
+    let mut grad = [0.0; m::N_PARAMS];
+    g.bench_function("grad", |b| {
+        b.iter(|| {
+            m::integrand_grad(
+                black_box(&p),
+                black_box(X),
+                black_box(T),
+                black_box(TAU),
+                J,
+                &mut grad,
+            );
+            black_box(&grad);
+        })
+    });
+    let mut hess = [0.0; m::N_HESS];
+    g.bench_function("hess", |b| {
+        b.iter(|| {
+            m::integrand_hess(
+                black_box(&p),
+                black_box(X),
+                black_box(T),
+                black_box(TAU),
+                J,
+                &mut hess,
+            );
+            black_box(&hess);
+        })
+    });
+    g.finish();
+}
+
+/// The per-mode slot kernels the time history calls: coefficients once per mode, limits and
+/// outer expressions once per mode and time point; for derivative orders 0, 1 and 2.
+fn slots(c: &mut Criterion) {
+    let p = means();
+    let plan = &m::PLAN;
+    let mut coefs = vec![0.0; plan.n_coefs[2]];
+    let mut lims = vec![0.0; plan.n_limits[2].max(1)];
+    let mut out = vec![0.0; plan.n_outputs(2)];
+    // integral values of the right magnitude (their values do not change the cost)
+    let ints: Vec<f64> = (0..plan.n_integrals[2].max(1))
+        .map(|k| 1e-3 / (k as f64 + 1.0))
+        .collect();
+    m::coefficients_2(&p, X, J, &mut coefs);
+    let mut g = c.benchmark_group("slots");
+    g.warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    type Coef = fn(&[f64], f64, f64, &mut [f64]);
+    type Outer = fn(&[f64], f64, f64, f64, &[f64], &[f64], &mut [f64]);
+    type Limit = fn(&[f64], f64, f64, f64, &mut [f64]);
+    let kernels: [(Coef, Limit, Outer); 3] = [
+        (m::coefficients_0, m::limits_0, m::outer_0),
+        (m::coefficients_1, m::limits_1, m::outer_1),
+        (m::coefficients_2, m::limits_2, m::outer_2),
+    ];
+    for (order, (coef, limit, outer)) in kernels.into_iter().enumerate() {
+        let mut scratch = coefs.clone();
+        g.bench_function(format!("coefficients_{order}"), |b| {
+            b.iter(|| {
+                coef(black_box(&p), black_box(X), J, &mut scratch);
+                black_box(&scratch);
+            })
+        });
+        g.bench_function(format!("limits_{order}"), |b| {
+            b.iter(|| {
+                limit(black_box(&p), black_box(X), black_box(T), J, &mut lims);
+                black_box(&lims);
+            })
+        });
+        g.bench_function(format!("outer_{order}"), |b| {
+            b.iter(|| {
+                outer(
+                    black_box(&p),
+                    black_box(X),
+                    black_box(T),
+                    J,
+                    &coefs,
+                    &ints,
+                    &mut out,
+                );
+                black_box(&out);
+            })
+        });
+    }
+    g.finish();
+}
+
+/// Time histories at midspan, `t = 0..8 s` step 0.01 s (801 points), 10 modes, at the means
+/// (`v` = 5 m/s): value only, value and gradient (the goal: under 5 ms), and with the Hessian.
+fn history(c: &mut Criterion) {
+    let p = means();
+    let times: Vec<f64> = (0..=800).map(|k| f64::from(k) * 0.01).collect();
+    // sanity: the value is a deflection of millimetres downwards at midspan
+    let h = vbi_core::response::evaluate(&m::MODEL, 1, &p, X, &times, 10).expect("evaluates");
+    let mid = h.row(400)[0];
+    assert!(mid < 0.0 && mid > -0.1, "W(L/2, 4 s) = {mid}");
+    let mut g = c.benchmark_group("history_801x10");
+    g.warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(3))
+        .sample_size(20);
+    for order in 0..3 {
+        g.bench_function(format!("order_{order}"), |b| {
+            b.iter(|| {
+                vbi_core::response::evaluate(&m::MODEL, order, black_box(&p), X, &times, 10)
+                    .expect("evaluates")
+            })
+        });
+    }
+    g.finish();
+}
+
+/// Parsing, checking, building, differentiating and lowering the model file at run time.
+fn engine(c: &mut Criterion) {
+    let src = include_str!("../model/smooth_road.vbi");
+    let mut g = c.benchmark_group("engine");
+    g.warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(3))
+        .sample_size(10);
+    g.bench_function("from_source", |b| {
+        b.iter(|| {
+            vbi_core::Engine::from_source(black_box(src), "model/smooth_road.vbi")
+                .expect("compiles")
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, integrand, slots, history, engine);
+criterion_main!(benches);

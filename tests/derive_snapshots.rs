@@ -1,0 +1,87 @@
+//! insta snapshots of everything the engine derives from the smooth-road model: every derived
+//! expression as text and as LaTeX, the lowered plan with its slot expressions, and the
+//! generated Rust formatted with prettyplease.
+//!
+//! The snapshots live in `tests/snapshots/`. After a deliberate change to the engine, review and
+//! accept new ones with `INSTA_UPDATE=always cargo test --test derive_snapshots` (or
+//! `cargo insta review`); CI runs with `INSTA_UPDATE=no`, so any difference fails.
+
+use vbi_core::expr::graph::NodeId;
+use vbi_core::expr::print::listing;
+use vbi_core::Engine;
+
+const SMOOTH_ROAD: &str = include_str!("../model/smooth_road.vbi");
+
+fn engine() -> Engine {
+    Engine::from_source(SMOOTH_ROAD, "model/smooth_road.vbi").expect("the model compiles")
+}
+
+/// Every derived expression (`W`, `dW/dp`, `d2W/dp dq`) with shared subexpressions bound once.
+#[test]
+fn derived_expressions_text() {
+    let e = engine();
+    let outputs = e.outputs();
+    // 8 parameters: value, 8 gradient entries, 36 Hessian entries
+    assert_eq!(outputs.len(), 1 + 8 + 36);
+    insta::assert_snapshot!("derived_text", listing(&e.ir.graph, &outputs, false));
+}
+
+#[test]
+fn derived_expressions_latex() {
+    let e = engine();
+    let tex = listing(&e.ir.graph, &e.outputs(), true);
+    assert!(tex.starts_with("\\begin{aligned}\n") && tex.ends_with("\\end{aligned}\n"));
+    insta::assert_snapshot!("derived_latex", tex);
+}
+
+/// `name = expression` for each of a list of slot nodes, as one listing.
+fn slots(prefix: &str, nodes: &[NodeId]) -> Vec<(String, NodeId)> {
+    nodes
+        .iter()
+        .enumerate()
+        .map(|(k, &n)| (format!("{prefix}[{k}]"), n))
+        .collect()
+}
+
+/// The lowered form: the plan (integrals as terms over coefficient and limit slots, with the
+/// per-order prefixes), then the expressions of the coefficient slots, the limit slots and the
+/// outer per-mode expressions.
+#[test]
+fn lowered_plan() {
+    let e = engine();
+    let lw = &e.lowered;
+    let mut out = format!("{:#?}\n\n", e.plan);
+    let mut named = slots("c", &lw.coefs);
+    named.extend(slots("l", &lw.limits));
+    named.extend(slots("outer", &lw.outer));
+    out.push_str(&listing(&e.ir.graph, &named, false));
+    assert_eq!(lw.outer.len(), 1 + 8 + 36);
+    assert!(e.plan.n_coefs[0] <= e.plan.n_coefs[1] && e.plan.n_coefs[1] <= e.plan.n_coefs[2]);
+    insta::assert_snapshot!("lowered_plan", out);
+}
+
+/// The module `model!("model/smooth_road.vbi")` expands to (without the `include_str!` of the
+/// file, whose absolute path differs between machines).
+#[test]
+fn generated_rust() {
+    let e = engine();
+    let code = vbi_core::expr::expand::pretty(&e).expect("code generation");
+    assert!(code.starts_with("pub mod smooth_road {"));
+    insta::assert_snapshot!("generated_rust", code);
+}
+
+/// Two derivations in one process (so with differently seeded hash maps) print the same: the
+/// snapshots cannot depend on hashing.
+#[test]
+fn derivation_is_deterministic() {
+    let (a, b) = (engine(), engine());
+    assert_eq!(
+        listing(&a.ir.graph, &a.outputs(), false),
+        listing(&b.ir.graph, &b.outputs(), false)
+    );
+    assert_eq!(
+        vbi_core::expr::expand::pretty(&a),
+        vbi_core::expr::expand::pretty(&b)
+    );
+    assert_eq!(format!("{:?}", a.plan), format!("{:?}", b.plan));
+}
