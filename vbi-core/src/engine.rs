@@ -20,9 +20,12 @@ use crate::model::ast::Diagnostics;
 pub enum EngineError {
     #[error("{0}")]
     Model(#[from] Diagnostics),
-    #[error("{file}: {source}")]
+    #[error("{file}:{line}:{col}: {source}")]
     Lower {
         file: String,
+        /// Where the response is defined (the lowering works on the whole response).
+        line: u32,
+        col: u32,
         #[source]
         source: LowerError,
     },
@@ -47,8 +50,11 @@ impl Engine {
         let model = crate::model::parse_model(src, file)?;
         let mut ir = build::build(&model)?;
         let derived = ir.derive();
+        let span = model.responses.first().map(|r| r.span).unwrap_or_default();
         let lowered = lower::lower(&mut ir, &derived).map_err(|source| EngineError::Lower {
             file: file.to_string(),
+            line: span.line,
+            col: span.col,
             source,
         })?;
         let (integrand, tau) = integrand(&mut ir, &lowered);

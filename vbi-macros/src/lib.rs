@@ -30,15 +30,15 @@ fn expand(lit: &LitStr) -> proc_macro2::TokenStream {
         Ok(s) => s,
         Err(e) => {
             return errors(vec![format!(
-                "cannot read model file {}: {e}",
-                path.display()
+                "cannot read model file {rel} (relative to {}): {e}",
+                std::path::Path::new(&root).display()
             )])
         }
     };
     let engine = match vbi_core::Engine::from_source(&src, &rel) {
         Ok(e) => e,
         Err(vbi_core::EngineError::Model(d)) => {
-            return errors(d.0.iter().map(|d| d.to_string()).collect())
+            return errors(d.0.iter().map(|d| d.located()).collect())
         }
         Err(e) => return errors(vec![e.to_string()]),
     };

@@ -179,6 +179,17 @@ pub struct Diagnostic {
     pub message: String,
 }
 
+impl Diagnostic {
+    /// `file:line:col: message`, without the `error:` of [`Display`](fmt::Display) (for tools
+    /// that add their own, like `compile_error!`).
+    pub fn located(&self) -> String {
+        format!(
+            "{}:{}:{}: {}",
+            self.file, self.span.line, self.span.col, self.message
+        )
+    }
+}
+
 impl fmt::Display for Diagnostic {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
