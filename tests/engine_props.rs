@@ -1017,7 +1017,6 @@ fn no_two_lets_have_the_same_right_hand_side() {
 /// A second CSE pass over the generated code would find nothing to bind: no non-trivial
 /// subexpression occurs twice in a function.
 #[test]
-#[ignore = "known gap (issue 2 note): x^k and x^-k, X and -X, and repeated min(t, L/v) tests are still emitted separately"]
 fn a_second_cse_pass_removes_nothing() {
     let mut problems = Vec::new();
     for (name, v) in generated_functions() {

@@ -68,7 +68,11 @@ pub fn emit(
         }
         let kids = match scope.split.and_then(|s| s.get(&n)) {
             Some((_, var)) => var.clone(),
-            None => g.children(n),
+            None => match counterpart(g, n) {
+                // computed from its counterpart: `x^-k = 1/x^k`, `c*X = c*(X)`
+                Some(c) => vec![c],
+                None => g.children(n),
+            },
         };
         for &k in kids.iter() {
             *uses.entry(k).or_default() += 1;
@@ -83,13 +87,83 @@ pub fn emit(
     let mut lets = Vec::new();
     let mut counter = 0usize;
     let mut inline: HashMap<NodeId, TokenStream> = HashMap::new();
+    // comparisons shared by several piecewise nodes are computed once, as `let cK = a <= b;`
+    let mut cond_uses: HashMap<(NodeId, NodeId), usize> = HashMap::new();
+    for &n in &order {
+        if let Node::IfLe { a, b, .. } = g.node(n) {
+            if !names.contains_key(&n) {
+                *cond_uses.entry((*a, *b)).or_default() += 1;
+            }
+        }
+    }
+    let mut conds: HashMap<(NodeId, NodeId), TokenStream> = HashMap::new();
     for &n in &order {
         if names.contains_key(&n) {
             continue;
         }
+        if let Node::IfLe { a, b, then, other } = *g.node(n) {
+            if cond_uses.get(&(a, b)).copied().unwrap_or(0) > 1 {
+                let get = |k: NodeId| {
+                    names
+                        .get(&k)
+                        .or_else(|| inline.get(&k))
+                        .cloned()
+                        .ok_or_else(|| {
+                            format!("internal: operand {k:?} used before it was emitted")
+                        })
+                };
+                let cond = match conds.get(&(a, b)) {
+                    Some(c) => c.clone(),
+                    None => {
+                        let (at, bt) = (get(a)?, get(b)?);
+                        let id = format_ident!("c{}", conds.len() + 1);
+                        lets.push((id.to_string(), quote!(#at <= #bt)));
+                        conds.insert((a, b), quote!(#id));
+                        quote!(#id)
+                    }
+                };
+                let (x, y) = (get(then)?, get(other)?);
+                let e = quote!((if #cond { #x } else { #y }));
+                if uses.get(&n).copied().unwrap_or(0) > 1 {
+                    counter += 1;
+                    let id = format_ident!("s{}", counter);
+                    lets.push((id.to_string(), e));
+                    names.insert(n, quote!(#id));
+                } else {
+                    inline.insert(n, e);
+                }
+                continue;
+            }
+        }
         let e = match scope.split.and_then(|s| s.get(&n)) {
             Some((k, var)) => split_expr(g, n, *k, var, &names, &inline)?,
-            None => expr(g, n, &names, &inline, scope)?,
+            None => match counterpart(g, n) {
+                Some(c) => {
+                    let ct = names
+                        .get(&c)
+                        .or_else(|| inline.get(&c))
+                        .cloned()
+                        .ok_or("internal: counterpart not emitted")?;
+                    match g.node(n) {
+                        Node::Pow(..) => quote!(#ct.recip()),
+                        Node::Mul(xs) => {
+                            let mut k = g.as_const(xs[0]).unwrap_or(1.0);
+                            if let Node::Mul(cs) = g.node(c) {
+                                // the counterpart has a coefficient of its own (-c*X from c*X)
+                                k /= g.as_const(cs[0]).unwrap_or(1.0);
+                            }
+                            if k == -1.0 {
+                                quote!((-#ct))
+                            } else {
+                                let k = lit(k);
+                                quote!((#k * #ct))
+                            }
+                        }
+                        _ => expr(g, n, &names, &inline, scope)?,
+                    }
+                }
+                None => expr(g, n, &names, &inline, scope)?,
+            },
         };
         let leaf = matches!(g.node(n), Node::Const(_) | Node::Sym(_));
         if !leaf && uses.get(&n).copied().unwrap_or(0) > 1 {
@@ -258,6 +332,49 @@ fn split_expr(
     Ok(quote!((#acc)))
 }
 
+/// A node this one is emitted from when both are in the graph: `x^k` for `x^-k` (`k != 1`),
+/// and the product `X` for a numeric multiple `c*X`, so that neither is computed twice.
+fn counterpart(g: &Graph, n: NodeId) -> Option<NodeId> {
+    match g.node(n) {
+        Node::Pow(b, e) => {
+            let k = g.as_const(*e)?;
+            if k >= 0.0 || k == -1.0 {
+                return None;
+            }
+            let pos = g.find(&Node::Const(key(-k)))?;
+            g.find(&Node::Pow(*b, pos))
+        }
+        Node::Mul(xs) if g.as_const(xs[0]).is_some() => {
+            let rest = &xs[1..];
+            let plain = if rest.len() == 1 {
+                Some(rest[0])
+            } else {
+                g.find(&Node::Mul(rest.to_vec().into_boxed_slice()))
+            };
+            // -c*X from c*X when X alone is not in the graph
+            let c = g.as_const(xs[0])?;
+            plain.or_else(|| {
+                if c >= 0.0 {
+                    return None;
+                }
+                let pos = g.find(&Node::Const(key(-c)))?;
+                let mut v = vec![pos];
+                v.extend_from_slice(rest);
+                g.find(&Node::Mul(v.into_boxed_slice()))
+            })
+        }
+        _ => None,
+    }
+}
+
+fn key(c: f64) -> u64 {
+    if c == 0.0 {
+        0.0f64.to_bits()
+    } else {
+        c.to_bits()
+    }
+}
+
 /// `Some(|c|)` when the node is a product with a negative numeric coefficient `c`.
 fn neg_multiple(g: &Graph, n: NodeId, names: &HashMap<NodeId, TokenStream>) -> Option<f64> {
     if names.contains_key(&n) {
@@ -304,7 +421,11 @@ fn mul_tokens(
                 if let Some(c) = g.as_const(*e) {
                     if c < 0.0 && c.fract() == 0.0 && c >= -64.0 {
                         let base = get(*b)?;
-                        den.push(if c == -1.0 {
+                        let shared = counterpart(g, x)
+                            .and_then(|p| names.get(&p).or_else(|| inline.get(&p)).cloned());
+                        den.push(if let Some(pos) = shared {
+                            pos
+                        } else if c == -1.0 {
                             base
                         } else {
                             let k = Literal::i32_unsuffixed(-c as i32);

@@ -168,6 +168,11 @@ impl Graph {
         &self.symbols
     }
 
+    /// The id of a node if it is in the graph (without adding it).
+    pub fn find(&self, node: &Node) -> Option<NodeId> {
+        self.index.get(node).copied()
+    }
+
     /// Longest path from the node to a leaf (a leaf has depth 1). The recursive stages
     /// (differentiation, substitution, interpretation) need stack in proportion to it.
     pub fn depth(&self, id: NodeId) -> u32 {
