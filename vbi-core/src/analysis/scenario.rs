@@ -221,40 +221,10 @@ pub struct ScenarioSpec {
     pub correlation: Vec<CorrelationSpec>,
 }
 
-/// Levenshtein distance in characters.
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    let mut cur = vec![0; b.len() + 1];
-    for (i, ca) in a.chars().enumerate() {
-        cur[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[b.len()]
-}
-
-/// The closest candidate within edit distance 2 (or equal ignoring case), if any.
+/// The closest candidate within edit distance 2 (or equal ignoring case), if any (the model
+/// language's suggestion rule).
 pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
-    let len = name.chars().count();
-    candidates
-        .into_iter()
-        .filter(|c| *c != name)
-        .map(|c| {
-            let d = if c.eq_ignore_ascii_case(name) {
-                0
-            } else {
-                edit_distance(name, c)
-            };
-            (d, c)
-        })
-        .filter(|&(d, _)| d <= 2 && d < len)
-        .min_by_key(|&(d, _)| d)
-        .map(|(_, c)| c)
+    crate::model::suggest::closest(name, candidates)
 }
 
 /// Checks a value given for a parameter: finite, and for a spread non-negative.

@@ -590,35 +590,9 @@ pub struct Resolved {
     pub reasons: Vec<String>,
 }
 
-/// Levenshtein distance, in characters.
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    let mut cur = vec![0; b.len() + 1];
-    for (i, ca) in a.chars().enumerate() {
-        cur[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[b.len()]
-}
-
 fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
-    let len = name.chars().count();
-    if len > 64 {
-        return String::new();
-    }
-    candidates
-        .into_iter()
-        .filter(|c| *c != name)
-        .map(|c| (edit_distance(name, c), c))
-        .filter(|(d, _)| *d <= 2 && *d < len)
-        .min_by_key(|(d, _)| *d)
-        .map(|(_, c)| format!(" (did you mean '{c}'?)"))
+    crate::model::suggest::closest(name, candidates)
+        .map(|c| format!(" (did you mean '{c}'?)"))
         .unwrap_or_default()
 }
 

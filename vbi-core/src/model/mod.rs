@@ -9,7 +9,7 @@ pub mod ast;
 pub mod check;
 mod lexer;
 pub mod parse;
-mod suggest;
+pub mod suggest;
 
 /// Parses and checks a whole model file.
 ///

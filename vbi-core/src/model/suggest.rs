@@ -7,7 +7,7 @@ const MAX_NAME_LEN: usize = 64;
 const MAX_DISTANCE: usize = 2;
 
 /// Levenshtein distance between `a` and `b`, counted in characters.
-pub(crate) fn edit_distance(a: &str, b: &str) -> usize {
+pub fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
     let mut prev: Vec<usize> = (0..=b.len()).collect();
     let mut cur = vec![0; b.len() + 1];
@@ -24,10 +24,7 @@ pub(crate) fn edit_distance(a: &str, b: &str) -> usize {
 
 /// The candidate closest to `name` by edit distance (the first one wins a tie), if one is within
 /// distance 2 and differs in fewer characters than `name` has, or differs only in letter case.
-pub(crate) fn closest<'a>(
-    name: &str,
-    candidates: impl IntoIterator<Item = &'a str>,
-) -> Option<&'a str> {
+pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
     let len = name.chars().count();
     if len > MAX_NAME_LEN {
         return None;
