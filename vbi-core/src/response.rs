@@ -104,8 +104,15 @@ impl ExpCache {
         run: Self::REANCHOR,
     };
 
-    /// `steps` = `[exp(rate_t h), exp((rate_t + rate_tau) h)]`, or `None` off a uniform grid.
-    fn exp(&mut self, x: Complex64, lim: f64, steps: Option<(f64, [Complex64; 2])>) -> Complex64 {
+    /// `exp(x())` at limit value `lim`; `steps` = `[exp(rate_t h), exp((rate_t + rate_tau) h)]`,
+    /// or `None` off a uniform grid. `x` is only evaluated where the recurrence does not apply.
+    #[inline]
+    fn exp(
+        &mut self,
+        x: impl FnOnce() -> Complex64,
+        lim: f64,
+        steps: Option<(f64, [Complex64; 2])>,
+    ) -> Complex64 {
         let kind = match steps {
             Some((h, _)) => {
                 let d = lim - self.lim;
@@ -126,7 +133,7 @@ impl ExpCache {
                 self.run += 1;
             }
             _ => {
-                self.value = x.exp();
+                self.value = x().exp();
                 self.run = 0;
             }
         }
@@ -369,6 +376,8 @@ pub struct Workspace {
     /// For the current group at every time: `exp` at both limits, or `None` where the
     /// antiderivative would cancel and the series is used.
     e: Vec<Option<(Complex64, Complex64)>>,
+    /// The previous group's `exp` at the lower limit at every time (NaN where not computed).
+    prev_lo: Vec<Complex64>,
 }
 
 /// Checks the model's `require` statements at `(p, x)`.
@@ -519,7 +528,14 @@ pub fn evaluate_into_on(
             ws.lims[ti * n_lim..(ti + 1) * n_lim].copy_from_slice(&ws.l[..n_lim]);
         }
         ws.ints_t.iter_mut().for_each(|v| *v = 0.0);
+        let mut prev_key: Option<(Complex64, Complex64, usize)> = None;
         for (g, comps) in ws.groups.iter_mut().zip(&ws.comps) {
+            // consecutive groups that differ only in `rate_tau` (the sign choices of a forcing
+            // term) share the exponential at a lower limit of 0, which does not involve `rate_tau`
+            let key = (g.rate_t, g.phase, g.lo);
+            let share = prev_key == Some(key);
+            prev_key = Some(key);
+            ws.prev_lo.resize(n_t, Complex64::new(f64::NAN, 0.0));
             if let Some(h) = step {
                 let s = [(g.rate_t * h).exp(), ((g.rate_t + g.rate_tau) * h).exp()];
                 g.steps = Some((h, s));
@@ -530,13 +546,27 @@ pub fn evaluate_into_on(
                 ws.e[ti] = if (g.rate_tau * (hi - lo)).norm_sqr() < g.small * g.small {
                     g.at_lo = ExpCache::NEW;
                     g.at_hi = ExpCache::NEW;
+                    if !share {
+                        ws.prev_lo[ti] = Complex64::new(f64::NAN, 0.0);
+                    }
                     None
                 } else {
-                    let base = g.phase + g.rate_t * t;
-                    Some((
-                        g.at_lo.exp(base + g.rate_tau * lo, lo, g.steps),
-                        g.at_hi.exp(base + g.rate_tau * hi, hi, g.steps),
-                    ))
+                    let (ph, rt, ra) = (g.phase, g.rate_t, g.rate_tau);
+                    // exp(phase + rate_t t + rate_tau lo) is free of rate_tau only where lo = 0
+                    let e_lo = if share && lo == 0.0 && !ws.prev_lo[ti].re.is_nan() {
+                        ws.prev_lo[ti]
+                    } else {
+                        if share {
+                            // this group's own cache missed the shared steps: start afresh
+                            g.at_lo = ExpCache::NEW;
+                        }
+                        let v = g.at_lo.exp(|| ph + rt * t + ra * lo, lo, g.steps);
+                        if !share {
+                            ws.prev_lo[ti] = v;
+                        }
+                        v
+                    };
+                    Some((e_lo, g.at_hi.exp(|| ph + rt * t + ra * hi, hi, g.steps)))
                 };
             }
             // its components, accumulated into their integrals
@@ -545,6 +575,7 @@ pub fn evaluate_into_on(
                 for (ti, &t) in ws.t.iter().enumerate() {
                     let (lo, hi) = (ws.lims[ti * n_lim + g.lo], ws.lims[ti * n_lim + g.hi]);
                     let v = match ws.e[ti] {
+                        Some((e_lo, e_hi)) if pw == 0 => (e_hi - e_lo) * comp.q[0],
                         Some((e_lo, e_hi)) if pw <= MAX_FAST_POW => {
                             e_hi * horner(&comp.q, pw, hi) - e_lo * horner(&comp.q, pw, lo)
                         }
