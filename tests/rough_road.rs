@@ -127,8 +127,10 @@ fn derivatives_on_a_road_match_finite_differences_and_dual_numbers() {
     for i in 0..n {
         let name = &rr::PLAN.params[i].name;
         let an: Vec<f64> = (0..TIMES.len()).map(|k| h.row(k)[1 + i]).collect();
-        // central differences, relative step
-        let step = 1e-6 * p[i].abs();
+        // central differences, relative step 1e-5: the truncation error (largest for v, which
+        // moves the phase w v tau of every harmonic) and the rounding of the value (dominated
+        // by k_t r, large against the small C_t term) both stay near 2e-7 relative
+        let step = 1e-5 * p[i].abs();
         let (mut up, mut down) = (p.clone(), p.clone());
         up[i] += step;
         down[i] -= step;
@@ -246,4 +248,225 @@ fn phase_derivative_variant_is_a_poor_approximation() {
         ratios.iter().any(|r| (r - 1.0).abs() > 0.2),
         "eq (39) SD / exact SD = {ratios:?}"
     );
+}
+
+/// The bank of unit-harmonic responses (the default evaluation on a road) against the
+/// expansion of every harmonic into one closed-form evaluation, at every derivative order, on
+/// the uniform grid the recurrences use and on scattered times (including after the vehicle
+/// has left the span at t = 8 s).
+#[test]
+fn harmonic_bank_matches_the_expanded_evaluation() {
+    use vbi_core::response::evaluate_on_expanded;
+    let p = rr::PLAN.means();
+    let road = profile(6);
+    let uniform: Vec<f64> = (0..=250).map(|k| k as f64 * 0.04).collect();
+    for times in [&TIMES[..], &uniform[..]] {
+        for order in 0..3 {
+            let a = evaluate_on(&rr::MODEL, order, &p, 20.0, times, MODES, Some(&road)).unwrap();
+            let b = evaluate_on_expanded(&rr::MODEL, order, &p, 20.0, times, MODES, Some(&road))
+                .unwrap();
+            // per output, relative to that output's largest value over time
+            let n_out = a.n_out;
+            for m in 0..n_out {
+                let col = |h: &vbi_core::response::History| -> Vec<f64> {
+                    (0..times.len()).map(|k| h.row(k)[m]).collect()
+                };
+                let (ca, cb) = (col(&a), col(&b));
+                if cb.iter().all(|v| *v == 0.0) {
+                    // an entry that vanishes identically (say d2/dm_s2)
+                    assert!(
+                        ca.iter().all(|v| v.abs() < 1e-25),
+                        "order {order}, output {m}"
+                    );
+                    continue;
+                }
+                let err = norm_rel(&ca, &cb);
+                assert!(err < 1e-11, "order {order}, output {m}: {err:e}");
+            }
+        }
+    }
+}
+
+/// `C_k`, `S_k` from the bank against the expanded evaluation of the unit profiles
+/// `cos(w y)` and `sin(w y)` minus the smooth response.
+#[test]
+fn harmonic_responses_are_the_responses_to_unit_harmonics() {
+    use vbi_core::response::evaluate_on_expanded;
+    let p = rr::PLAN.means();
+    let road = profile(5);
+    let hs =
+        vbi_core::rough::harmonic_responses(&rr::MODEL, &p, 20.0, &TIMES, MODES, &road).unwrap();
+    let smooth = evaluate(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES)
+        .unwrap()
+        .values();
+    for h in &hs {
+        for (phase, got) in [(0.0, &h.cos), (std::f64::consts::FRAC_PI_2, &h.sin)] {
+            let unit = Profile {
+                w: vec![h.w],
+                amp: vec![1.0],
+                phase: vec![phase],
+            };
+            let e = evaluate_on_expanded(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES, Some(&unit))
+                .unwrap()
+                .values();
+            let want: Vec<f64> = e.iter().zip(&smooth).map(|(a, b)| a - b).collect();
+            assert!(norm_rel(got, &want) < 1e-11, "w = {}", h.w);
+        }
+    }
+}
+
+/// A model that is not linear in r cannot be superposed harmonic by harmonic: a clear error,
+/// not a wrong answer.
+#[test]
+fn a_model_not_linear_in_the_road_is_rejected() {
+    let src = std::fs::read_to_string("model/rough_road.vbi")
+        .unwrap()
+        .replace("k_t*r(v*tau)", "k_t*r(v*tau)*r(v*tau)/0.001");
+    let e = Engine::from_source(&src, "squared.vbi").unwrap_or_else(|e| panic!("{e}"));
+    let p = e.plan.means();
+    let err = evaluate_on(&e, 0, &p, 20.0, &TIMES, MODES, Some(&profile(3))).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("not linear in the road profile"), "{msg}");
+    assert!(msg.contains("two road factors"), "{msg}");
+}
+
+mod combined {
+    //! Moments over parameters and random phases together (law of total variance) against
+    //! Monte Carlo over both.
+    use super::*;
+    use vbi_core::analysis::{
+        first_order, random_road_first_order, random_road_monte_carlo, AnalysisError, Grid,
+        McOptions, RandomRoad, RoughOptions, Scenario,
+    };
+    use vbi_core::roughness::{Psd, SynthesisOptions};
+    use vbi_core::stats::Design;
+
+    /// The paper's spectrum, its 24 longest wavelengths (which carry almost all the variance of
+    /// the response), so that the test runs in a debug build.
+    fn road() -> RandomRoad {
+        let mut synthesis = SynthesisOptions::for_span(40.0, 3);
+        synthesis.n_harmonics = 24;
+        RandomRoad {
+            psd: Psd::paper(),
+            synthesis,
+        }
+    }
+
+    fn grid() -> Grid {
+        Grid {
+            x: 20.0,
+            times: vec![1.6, 2.8, 3.6, 4.4, 6.0],
+            modes: 4,
+            road: None,
+        }
+    }
+
+    #[test]
+    fn first_order_over_parameters_and_phases_matches_monte_carlo() {
+        let sc = Scenario::from_plan(&rr::PLAN); // the seven at COV 0.05
+        assert_eq!(sc.random_indices().len(), 7);
+        let (g, r) = (grid(), road());
+        let plain =
+            random_road_first_order(&rr::MODEL, &sc, &g, &r, RoughOptions::default()).unwrap();
+        let sens = RoughOptions { sensitivity: true };
+        let lin = random_road_first_order(&rr::MODEL, &sc, &g, &r, sens).unwrap();
+        let options = McOptions {
+            samples: 4000,
+            seed: 11,
+            design: Design::Plain,
+        };
+        let mc = random_road_monte_carlo(&rr::MODEL, &sc, &g, &r, options, None).unwrap();
+        assert_eq!(mc.accepted, 4000);
+        // the smooth part alone, for the decomposition
+        let smooth = first_order(&rr::MODEL, &sc, &g).unwrap();
+        let widen = 3.29 / 1.96; // 99.9 % intervals over five times
+        for k in 0..g.times.len() {
+            let t = g.times[k];
+            // mean: E_phi W = W_0, so the first-order mean is the smooth one
+            assert_eq!(plain.estimate.mean[k], smooth.mean[k]);
+            assert!(
+                (mc.estimate.mean[k] - plain.estimate.mean[k]).abs() <= widen * mc.mean_ci95[k],
+                "t = {t}: mean {} vs MC {} +- {}",
+                plain.estimate.mean[k],
+                mc.estimate.mean[k],
+                mc.mean_ci95[k]
+            );
+            // the parts add up in variance
+            let parts = plain.phase_sd[k].powi(2) + plain.param_sd[k].powi(2);
+            assert!((parts - plain.estimate.sd[k].powi(2)).abs() <= 1e-12 * parts);
+            assert!((plain.param_sd[k] - smooth.sd[k]).abs() <= 1e-12 * smooth.sd[k]);
+            let s = lin.sensitivity_sd.as_ref().unwrap()[k];
+            assert!(
+                s > 0.0 && s < plain.phase_sd[k],
+                "t = {t}: sensitivity SD {s:e}"
+            );
+            // the SD against Monte Carlo's interval
+            let (sd, (lo, hi)) = (mc.estimate.sd[k], mc.sd_ci95[k]);
+            let (lo, hi) = (sd - widen * (sd - lo), sd + widen * (hi - sd));
+            for (label, est) in [("first order", &plain), ("with sensitivity", &lin)] {
+                let v = est.estimate.sd[k];
+                assert!(
+                    lo <= v && v <= hi,
+                    "t = {t}: {label} SD {v:e} outside MC [{lo:e}, {hi:e}]"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_fixed_realisation_gives_moments_over_the_parameters() {
+        let sc = Scenario::from_plan(&rr::PLAN);
+        let r = road();
+        let mut g = grid();
+        g.road = Some(r.realisation(5).unwrap());
+        let f = first_order(&rr::MODEL, &sc, &g).unwrap();
+        let fd = vbi_core::analysis::finite_difference(
+            &rr::MODEL,
+            &sc,
+            &g,
+            vbi_core::analysis::Order::First,
+        )
+        .unwrap();
+        let road = g.road.clone().unwrap();
+        let w = evaluate_on(
+            &rr::MODEL,
+            0,
+            &rr::PLAN.means(),
+            20.0,
+            &g.times,
+            4,
+            Some(&road),
+        )
+        .unwrap()
+        .values();
+        for k in 0..g.times.len() {
+            assert_eq!(f.mean[k], w[k]);
+            assert!(
+                (f.sd[k] - fd.sd[k]).abs() <= 1e-6 * f.sd[k],
+                "t = {}",
+                g.times[k]
+            );
+        }
+        // and the fixed road must not be combined with random phases
+        let err =
+            random_road_first_order(&rr::MODEL, &sc, &g, &r, RoughOptions::default()).unwrap_err();
+        assert_eq!(err, AnalysisError::RoadFixedAndRandom);
+    }
+
+    #[test]
+    fn a_model_without_r_cannot_take_a_random_road() {
+        let sc = Scenario::from_plan(&vbi::models::smooth_road::PLAN);
+        let err = random_road_first_order(
+            &vbi::models::smooth_road::MODEL,
+            &sc,
+            &grid(),
+            &road(),
+            RoughOptions::default(),
+        )
+        .unwrap_err();
+        assert!(
+            err.to_string().contains("does not use the road profile"),
+            "{err}"
+        );
+    }
 }

@@ -61,6 +61,7 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
         x,
         times: args.times.clone(),
         modes: args.modes,
+        road: None,
     };
     grid.validate()?;
     let p = sc.means();

@@ -13,6 +13,8 @@ use num_complex::Complex64;
 use crate::kernels::{Kernels, OscKind, Plan, Road};
 use crate::numerics::expint::exp_poly_integral;
 
+pub(crate) mod bank;
+
 /// Why a response could not be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ResponseError {
@@ -31,6 +33,8 @@ pub enum ResponseError {
         text: String,
         values: String,
     },
+    #[error("model '{model}' is not linear in the road profile r ({detail}); the road's harmonics cannot be superposed")]
+    NotLinearInRoad { model: String, detail: String },
     #[error("the number of modes must be at least 1")]
     NoModes,
     #[error("time {0} is not a finite number")]
@@ -281,7 +285,7 @@ fn push_component(
     (rt, ra, ph): (Complex64, Complex64, Complex64),
     t_pow: u32,
     tau_pow: u32,
-) {
+) -> usize {
     let zero = Complex64::new(0.0, 0.0);
     let (lo, hi) = (int.lo as usize, int.hi as usize);
     let g = match groups.iter().position(|g| {
@@ -326,6 +330,7 @@ fn push_component(
         tau_pow,
         q,
     });
+    g
 }
 
 /// `Q_p(tau)` by Horner's rule from coefficients stored highest power first.
@@ -378,6 +383,8 @@ pub struct Workspace {
     e: Vec<Option<(Complex64, Complex64)>>,
     /// The previous group's `exp` at the lower limit at every time (NaN where not computed).
     prev_lo: Vec<Complex64>,
+    /// The road part's buffers.
+    bank: bank::BankWs,
 }
 
 /// Checks the model's `require` statements at `(p, x)`.
@@ -462,7 +469,7 @@ pub fn evaluate_on(
     let n_out = plan.n_outputs(order);
     let mut data = vec![0.0; times.len() * n_out];
     let mut ws = Workspace::default();
-    evaluate_into_on(k, order, p, x, times, modes, road, &mut ws, &mut data)?;
+    superposed_into(k, order, p, x, times, modes, road, true, &mut ws, &mut data)?;
     Ok(History {
         times: times.to_vec(),
         order,
@@ -487,9 +494,95 @@ pub fn evaluate_into(
     evaluate_into_on(k, order, p, x, times, modes, None, ws, data)
 }
 
-/// [`evaluate_into`] on a given road profile.
+/// [`evaluate_into`] on a given road profile. The road's part of the response is superposed
+/// harmonic by harmonic from the bank of unit-harmonic responses ([`bank`]), which costs
+/// O(harmonics x modes x times); the model must be linear in `r`
+/// ([`ResponseError::NotLinearInRoad`] otherwise). Sequential (Monte Carlo runs its samples in
+/// parallel); [`evaluate_on`] spreads the harmonics over threads.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate_into_on(
+    k: &dyn Kernels,
+    order: usize,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    road: Road<'_>,
+    ws: &mut Workspace,
+    data: &mut [f64],
+) -> Result<(), ResponseError> {
+    superposed_into(k, order, p, x, times, modes, road, false, ws, data)
+}
+
+/// The smooth part by [`expanded_into`], the road's part superposed from the bank.
+#[allow(clippy::too_many_arguments)]
+fn superposed_into(
+    k: &dyn Kernels,
+    order: usize,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    road: Road<'_>,
+    parallel: bool,
+    ws: &mut Workspace,
+    data: &mut [f64],
+) -> Result<(), ResponseError> {
+    let Some(r) = road.filter(|r| k.plan().uses_road && !r.is_empty()) else {
+        return expanded_into(k, order, p, x, times, modes, road, ws, data);
+    };
+    expanded_into(k, order, p, x, times, modes, None, ws, data)?;
+    let b = bank::Bank::new(k, order, p, x, times, modes)?;
+    // a hand-built profile with unequal lengths is evaluated over the shortest
+    let n_h = r.w.len().min(r.amp.len()).min(r.phase.len());
+    let weights: Vec<Complex64> = (0..n_h)
+        .map(|kk| Complex64::from_polar(r.amp[kk], -r.phase[kk]))
+        .collect();
+    let roadpart = b.superpose(&r.w[..n_h], &weights, parallel, &mut ws.bank);
+    data.iter_mut().zip(&roadpart).for_each(|(d, v)| *d += v);
+    check_finite(k.plan(), p, times, k.plan().n_outputs(order.min(2)), data)
+}
+
+/// [`evaluate_on`] by expanding every harmonic of the road into the closed forms of one
+/// evaluation, without the bank: the reference the bank is tested against (its grouping costs
+/// O(harmonics^2) per mode, so it is slow for long profiles).
+pub fn evaluate_on_expanded(
+    k: &dyn Kernels,
+    order: usize,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    road: Road<'_>,
+) -> Result<History, ResponseError> {
+    let plan = k.plan();
+    validate(plan, p, times, modes)?;
+    check_requirements(k, p, x)?;
+    let n_out = plan.n_outputs(order.min(2));
+    let mut data = vec![0.0; times.len() * n_out];
+    expanded_into(
+        k,
+        order,
+        p,
+        x,
+        times,
+        modes,
+        road,
+        &mut Workspace::default(),
+        &mut data,
+    )?;
+    Ok(History {
+        times: times.to_vec(),
+        order: order.min(2),
+        n_out,
+        data,
+    })
+}
+
+/// The evaluation proper: every integral's terms, a road profile's harmonics included,
+/// expanded into closed forms.
+#[allow(clippy::too_many_arguments)]
+fn expanded_into(
     k: &dyn Kernels,
     order: usize,
     p: &[f64],
@@ -529,61 +622,21 @@ pub fn evaluate_into_on(
         }
         ws.ints_t.iter_mut().for_each(|v| *v = 0.0);
         let mut prev_key: Option<(Complex64, Complex64, usize)> = None;
+        ws.prev_lo.resize(n_t, Complex64::new(f64::NAN, 0.0));
         for (g, comps) in ws.groups.iter_mut().zip(&ws.comps) {
-            // consecutive groups that differ only in `rate_tau` (the sign choices of a forcing
-            // term) share the exponential at a lower limit of 0, which does not involve `rate_tau`
-            let key = (g.rate_t, g.phase, g.lo);
-            let share = prev_key == Some(key);
-            prev_key = Some(key);
-            ws.prev_lo.resize(n_t, Complex64::new(f64::NAN, 0.0));
-            if let Some(h) = step {
-                let s = [(g.rate_t * h).exp(), ((g.rate_t + g.rate_tau) * h).exp()];
-                g.steps = Some((h, s));
-            }
-            // the group's exponentials at both limits over the whole grid
-            for (ti, &t) in ws.t.iter().enumerate() {
-                let (lo, hi) = (ws.lims[ti * n_lim + g.lo], ws.lims[ti * n_lim + g.hi]);
-                ws.e[ti] = if (g.rate_tau * (hi - lo)).norm_sqr() < g.small * g.small {
-                    g.at_lo = ExpCache::NEW;
-                    g.at_hi = ExpCache::NEW;
-                    if !share {
-                        ws.prev_lo[ti] = Complex64::new(f64::NAN, 0.0);
-                    }
-                    None
-                } else {
-                    let (ph, rt, ra) = (g.phase, g.rate_t, g.rate_tau);
-                    // exp(phase + rate_t t + rate_tau lo) is free of rate_tau only where lo = 0
-                    let e_lo = if share && lo == 0.0 && !ws.prev_lo[ti].re.is_nan() {
-                        ws.prev_lo[ti]
-                    } else {
-                        if share {
-                            // this group's own cache missed the shared steps: start afresh
-                            g.at_lo = ExpCache::NEW;
-                        }
-                        let v = g.at_lo.exp(|| ph + rt * t + ra * lo, lo, g.steps);
-                        if !share {
-                            ws.prev_lo[ti] = v;
-                        }
-                        v
-                    };
-                    Some((e_lo, g.at_hi.exp(|| ph + rt * t + ra * hi, hi, g.steps)))
-                };
-            }
+            let share = shares_lower(&mut prev_key, g);
+            let lims = Limits {
+                t: &ws.t,
+                values: &ws.lims,
+                n: n_lim,
+                step,
+            };
+            group_exponentials(g, &lims, share, &mut ws.e, &mut ws.prev_lo);
             // its components, accumulated into their integrals
             for comp in comps {
-                let pw = comp.tau_pow as usize;
                 for (ti, &t) in ws.t.iter().enumerate() {
-                    let (lo, hi) = (ws.lims[ti * n_lim + g.lo], ws.lims[ti * n_lim + g.hi]);
-                    let v = match ws.e[ti] {
-                        Some((e_lo, e_hi)) if pw == 0 => (e_hi - e_lo) * comp.q[0],
-                        Some((e_lo, e_hi)) if pw <= MAX_FAST_POW => {
-                            e_hi * horner(&comp.q, pw, hi) - e_lo * horner(&comp.q, pw, lo)
-                        }
-                        _ => {
-                            let pre = g.phase + g.rate_t * t;
-                            exp_poly_integral(comp.tau_pow, g.rate_tau, pre, lo, hi)
-                        }
-                    };
+                    let (lo, hi) = lims.at(ti, g);
+                    let v = comp_integral(g, comp, t, lo, hi, ws.e[ti]);
                     let mut re = comp.coef.re * v.re - comp.coef.im * v.im;
                     for _ in 0..comp.t_pow {
                         re *= t;
@@ -601,6 +654,17 @@ pub fn evaluate_into_on(
             }
         }
     }
+    check_finite(plan, p, times, n_out, data)
+}
+
+/// [`ResponseError::NotFiniteResult`] for the first non-finite entry of `data`.
+fn check_finite(
+    plan: &Plan,
+    p: &[f64],
+    times: &[f64],
+    n_out: usize,
+    data: &[f64],
+) -> Result<(), ResponseError> {
     for (ti, &t) in times.iter().enumerate() {
         let row = &data[ti * n_out..(ti + 1) * n_out];
         if let Some(m) = row.iter().position(|v| !v.is_finite()) {
@@ -612,6 +676,103 @@ pub fn evaluate_into_on(
         }
     }
     Ok(())
+}
+
+/// The time points of an evaluation and the limit slots at each.
+pub(crate) struct Limits<'a> {
+    t: &'a [f64],
+    /// `values[ti * n + slot]`.
+    values: &'a [f64],
+    n: usize,
+    /// The step of a uniform grid.
+    step: Option<f64>,
+}
+
+impl Limits<'_> {
+    /// The lower and upper limits of group `g` at time index `ti`.
+    #[inline]
+    fn at(&self, ti: usize, g: &Group) -> (f64, f64) {
+        (
+            self.values[ti * self.n + g.lo],
+            self.values[ti * self.n + g.hi],
+        )
+    }
+}
+
+/// Whether group `g` may reuse the previous group's exponentials at a lower limit of 0:
+/// consecutive groups that differ only in `rate_tau` (the sign choices of a forcing term) share
+/// them, since `exp(phase + rate_t t + rate_tau * 0)` does not involve `rate_tau`.
+fn shares_lower(prev_key: &mut Option<(Complex64, Complex64, usize)>, g: &Group) -> bool {
+    let key = (g.rate_t, g.phase, g.lo);
+    let share = *prev_key == Some(key);
+    *prev_key = Some(key);
+    share
+}
+
+/// The exponentials of group `g` at both limits at every time, into `e` (`None` where the
+/// antiderivative would cancel and the series is used); `prev_lo` carries the lower-limit
+/// exponentials from one group to the next (see [`shares_lower`]).
+fn group_exponentials(
+    g: &mut Group,
+    lims: &Limits<'_>,
+    share: bool,
+    e: &mut [Option<(Complex64, Complex64)>],
+    prev_lo: &mut [Complex64],
+) {
+    if let Some(h) = lims.step {
+        let s = [(g.rate_t * h).exp(), ((g.rate_t + g.rate_tau) * h).exp()];
+        g.steps = Some((h, s));
+    }
+    for (ti, &t) in lims.t.iter().enumerate() {
+        let (lo, hi) = lims.at(ti, g);
+        e[ti] = if (g.rate_tau * (hi - lo)).norm_sqr() < g.small * g.small {
+            g.at_lo = ExpCache::NEW;
+            g.at_hi = ExpCache::NEW;
+            if !share {
+                prev_lo[ti] = Complex64::new(f64::NAN, 0.0);
+            }
+            None
+        } else {
+            let (ph, rt, ra) = (g.phase, g.rate_t, g.rate_tau);
+            // exp(phase + rate_t t + rate_tau lo) is free of rate_tau only where lo = 0
+            let e_lo = if share && lo == 0.0 && !prev_lo[ti].re.is_nan() {
+                prev_lo[ti]
+            } else {
+                if share {
+                    // this group's own cache missed the shared steps: start afresh
+                    g.at_lo = ExpCache::NEW;
+                }
+                let v = g.at_lo.exp(|| ph + rt * t + ra * lo, lo, g.steps);
+                if !share {
+                    prev_lo[ti] = v;
+                }
+                v
+            };
+            Some((e_lo, g.at_hi.exp(|| ph + rt * t + ra * hi, hi, g.steps)))
+        };
+    }
+}
+
+/// `int_lo^hi tau^p exp(phase + rate_t t + rate_tau tau) dtau` of a component of group `g`
+/// (neither its coefficient nor its power of `t` applied), from the exponentials `e` at the
+/// limits or, where they are `None`, by the series.
+#[inline]
+fn comp_integral(
+    g: &Group,
+    comp: &Component,
+    t: f64,
+    lo: f64,
+    hi: f64,
+    e: Option<(Complex64, Complex64)>,
+) -> Complex64 {
+    let pw = comp.tau_pow as usize;
+    match e {
+        Some((e_lo, e_hi)) if pw == 0 => (e_hi - e_lo) * comp.q[0],
+        Some((e_lo, e_hi)) if pw <= MAX_FAST_POW => {
+            e_hi * horner(&comp.q, pw, hi) - e_lo * horner(&comp.q, pw, lo)
+        }
+        _ => exp_poly_integral(comp.tau_pow, g.rate_tau, g.phase + g.rate_t * t, lo, hi),
+    }
 }
 
 /// `W`, `dW/dE`, `d2W/dE dI`, ... for output number `m`.

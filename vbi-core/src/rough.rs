@@ -11,13 +11,13 @@
 //! with `W_0` the smooth-road response and `C_k`, `S_k` the responses to the unit profiles
 //! `cos(w_k y)` and `sin(w_k y)`. With independent phases uniform on `[0, 2 pi)`,
 //! `E[W] = W_0` and `Var[W] = sum_k a_k^2 / 2 (C_k^2 + S_k^2)`, exactly (no Taylor expansion).
-//! Combined with parameter uncertainty by the law of total variance,
-//! `Var = E_theta[Var_phi] + Var_theta[W_0]`; at first order the first term is taken at the mean
-//! parameters and the second is the smooth response's `grad' C grad`.
+//! `C_k + i S_k` is the response to `exp(i w_k y)`, computed for every harmonic by the bank of
+//! [`crate::response`]. Combined with parameter uncertainty in [`crate::analysis::rough`].
 
-use rayon::prelude::*;
+use nalgebra::DMatrix;
 
 use crate::kernels::Kernels;
+use crate::response::bank::Bank;
 use crate::response::{evaluate, evaluate_on, ResponseError};
 use crate::roughness::Profile;
 
@@ -36,9 +36,14 @@ pub struct PhaseMoments {
     pub var: Vec<f64>,
 }
 
-/// `C_k` and `S_k` for every harmonic of `road` (its amplitudes and phases are not used), by
-/// evaluating the model on the unit profiles `cos(w_k y)` and `sin(w_k y)` and subtracting the
-/// smooth response. Harmonics are evaluated in parallel.
+/// Elementwise sum, for folding over harmonics.
+fn add(mut a: Vec<f64>, b: Vec<f64>) -> Vec<f64> {
+    a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
+    a
+}
+
+/// `C_k` and `S_k` for every harmonic of `road` (its amplitudes and phases are not used), from
+/// the bank of unit-harmonic responses, in parallel.
 pub fn harmonic_responses(
     k: &dyn Kernels,
     p: &[f64],
@@ -47,30 +52,28 @@ pub fn harmonic_responses(
     modes: u32,
     road: &Profile,
 ) -> Result<Vec<HarmonicResponse>, ResponseError> {
-    let smooth = evaluate(k, 0, p, x, times, modes)?.values();
-    road.w
-        .par_iter()
-        .map(|&w| {
-            let unit = |phase: f64| -> Result<Vec<f64>, ResponseError> {
-                let one = Profile {
-                    w: vec![w],
-                    amp: vec![1.0],
-                    phase: vec![phase],
-                };
-                let h = evaluate_on(k, 0, p, x, times, modes, Some(&one))?;
-                Ok(h.values().iter().zip(&smooth).map(|(a, b)| a - b).collect())
-            };
-            Ok(HarmonicResponse {
-                w,
-                cos: unit(0.0)?,
-                sin: unit(std::f64::consts::FRAC_PI_2)?,
+    let bank = Bank::new(k, 0, p, x, times, modes)?;
+    bank.fold(
+        &road.w,
+        true,
+        &mut Default::default(),
+        Vec::new,
+        |acc, kk, z| {
+            acc.push(HarmonicResponse {
+                w: road.w[kk],
+                cos: z.iter().map(|z| z.re).collect(),
+                sin: z.iter().map(|z| z.im).collect(),
             })
-        })
-        .collect()
+        },
+        |mut a, b| {
+            a.extend(b);
+            a
+        },
+    )
 }
 
 /// The exact mean and variance of the response over independent uniform phases of `road`'s
-/// harmonics (amplitudes from `road`), at parameters `p`.
+/// harmonics (amplitudes from `road`), at parameters `p`: `W_0` and `sum_k a_k^2/2 |Z_k|^2`.
 pub fn phase_moments(
     k: &dyn Kernels,
     p: &[f64],
@@ -80,14 +83,65 @@ pub fn phase_moments(
     road: &Profile,
 ) -> Result<PhaseMoments, ResponseError> {
     let mean = evaluate(k, 0, p, x, times, modes)?.values();
-    let hs = harmonic_responses(k, p, x, times, modes, road)?;
-    let mut var = vec![0.0; times.len()];
-    for (h, a) in hs.iter().zip(&road.amp) {
-        for (v, (c, s)) in var.iter_mut().zip(h.cos.iter().zip(&h.sin)) {
-            *v += 0.5 * a * a * (c * c + s * s);
-        }
-    }
+    let bank = Bank::new(k, 0, p, x, times, modes)?;
+    let n_t = times.len();
+    let var = bank.fold(
+        &road.w,
+        true,
+        &mut Default::default(),
+        || vec![0.0; n_t],
+        |acc, kk, z| {
+            let h = 0.5 * road.amp[kk] * road.amp[kk];
+            for (v, z) in acc.iter_mut().zip(z) {
+                *v += h * z.norm_sqr();
+            }
+        },
+        add,
+    )?;
     Ok(PhaseMoments { mean, var })
+}
+
+/// The roughness-sensitivity variance at every time:
+/// `sum_k a_k^2/2 (grad C_k' C grad C_k + grad S_k' C grad S_k)`, the gradients taken with
+/// respect to the parameters `random` (indices into `p`) whose covariance is `cov`. This is
+/// the parameter variance of the linearised roughness response, averaged over the phases.
+#[allow(clippy::too_many_arguments)]
+pub fn sensitivity_variance(
+    k: &dyn Kernels,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    road: &Profile,
+    random: &[usize],
+    cov: &DMatrix<f64>,
+) -> Result<Vec<f64>, ResponseError> {
+    let bank = Bank::new(k, 1, p, x, times, modes)?;
+    let n_out = bank.n_out();
+    let n_t = times.len();
+    let nr = random.len();
+    bank.fold(
+        &road.w,
+        true,
+        &mut Default::default(),
+        || vec![0.0; n_t],
+        |acc, kk, z| {
+            let h = 0.5 * road.amp[kk] * road.amp[kk];
+            for (ti, v) in acc.iter_mut().enumerate() {
+                let row = &z[ti * n_out..(ti + 1) * n_out];
+                let mut q = 0.0;
+                for a in 0..nr {
+                    let za = row[1 + random[a]];
+                    for b in 0..nr {
+                        let zb = row[1 + random[b]];
+                        q += cov[(a, b)] * (za.re * zb.re + za.im * zb.im);
+                    }
+                }
+                *v += h * q;
+            }
+        },
+        add,
+    )
 }
 
 /// The paper's eq (39) variant: the response's derivative with respect to "the phase", taken

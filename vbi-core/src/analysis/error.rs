@@ -60,6 +60,21 @@ pub enum AnalysisError {
     /// No time points.
     #[error("no time points to evaluate")]
     NoTimes,
+    /// A bad roughness spectrum or synthesis setting.
+    #[error(transparent)]
+    Roughness(#[from] crate::roughness::RoughnessError),
+    /// A random-phase road analysis given a grid that already fixes a road realisation.
+    #[error("the grid fixes a road realisation; random-phase moments take the road's spectrum instead (set grid.road to None)")]
+    RoadFixedAndRandom,
+    /// The model does not use the road profile `r`, so a rough road changes nothing.
+    #[error("model '{model}' does not use the road profile r(...); a rough road needs a model that does (e.g. model/rough_road.vbi)")]
+    ModelIgnoresRoad { model: String },
+    /// A method that is not available for this kind of analysis.
+    #[error("{method} is not available {context}")]
+    Unsupported {
+        method: &'static str,
+        context: &'static str,
+    },
     /// From the statistics layer.
     #[error(transparent)]
     Stats(#[from] StatsError),

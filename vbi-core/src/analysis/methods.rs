@@ -8,7 +8,7 @@ use super::error::AnalysisError;
 use super::scenario::Scenario;
 use crate::expr::build::hess_index;
 use crate::kernels::Kernels;
-use crate::response::{self, check_requirements, evaluate_into, Workspace};
+use crate::response::{self, check_requirements, evaluate_into_on, Workspace};
 use crate::stats::{self, Design, Sampler};
 
 /// Where and when the response is evaluated.
@@ -20,6 +20,10 @@ pub struct Grid {
     pub times: Vec<f64>,
     /// Number of modes.
     pub modes: u32,
+    /// A fixed road profile for models that use `r` (`None`: a smooth road, `r = 0`). The
+    /// moments are then over the parameters alone, for this one realisation; see
+    /// [`super::rough`] for random phases.
+    pub road: Option<crate::roughness::Profile>,
 }
 
 impl Grid {
@@ -217,7 +221,15 @@ fn kernel_moments(
         Order::First => 1,
         Order::Second => 2,
     };
-    let hist = response::evaluate(k, ord, &p, grid.x, &grid.times, grid.modes)?;
+    let hist = response::evaluate_on(
+        k,
+        ord,
+        &p,
+        grid.x,
+        &grid.times,
+        grid.modes,
+        grid.road.as_ref(),
+    )?;
     let n = p.len();
     let method = match order {
         Order::First => Method::FirstOrder,
@@ -320,7 +332,16 @@ pub fn finite_difference(
             for &(a, sign) in s {
                 q[rnd[a]] += sign * steps[a];
             }
-            response::evaluate(k, 0, &q, grid.x, &grid.times, grid.modes).map(|h| h.values())
+            response::evaluate_on(
+                k,
+                0,
+                &q,
+                grid.x,
+                &grid.times,
+                grid.modes,
+                grid.road.as_ref(),
+            )
+            .map(|h| h.values())
         })
         .collect::<Result<_, _>>()?;
     let plus = |a: usize| &values[1 + 2 * a];
@@ -417,13 +438,23 @@ pub fn monte_carlo(
         &sampler,
         n_t,
         || (Workspace::default(), p.clone()),
-        |(ws, q), theta, out| {
+        |(ws, q), _, theta, out| {
             for (&i, &v) in rnd.iter().zip(theta) {
                 q[i] = v;
             }
             check_requirements(k, q, grid.x).map_err(|e| e.to_string())?;
-            evaluate_into(k, 0, q, grid.x, &grid.times, grid.modes, ws, out)
-                .map_err(|e| e.to_string())
+            evaluate_into_on(
+                k,
+                0,
+                q,
+                grid.x,
+                &grid.times,
+                grid.modes,
+                grid.road.as_ref(),
+                ws,
+                out,
+            )
+            .map_err(|e| e.to_string())
         },
         progress,
     )?;

@@ -7,6 +7,9 @@
 //! * [`first_order`], [`second_order`] — moments from the generated gradient and Hessian at the
 //!   mean (the paper's RVFMM and its second-order extension).
 //! * [`finite_difference`] — the same moments with central-difference derivatives.
+//! * [`random_road_first_order`], [`random_road_monte_carlo`] — the same over a rough road with
+//!   random phases (the exact phase variance combined by the law of total variance); a fixed
+//!   road realisation is [`Grid::road`].
 //! * [`monte_carlo`] — the reference: seeded, parallel, streaming, with 95% confidence
 //!   intervals, rejecting (and counting) samples the model does not accept.
 //!
@@ -15,12 +18,16 @@
 
 mod error;
 mod methods;
+pub mod rough;
 mod scenario;
 
 pub use error::AnalysisError;
 pub use methods::{
     finite_difference, first_order, monte_carlo, second_order, Estimate, Grid, McEstimate,
     McOptions, Method, Order, FD_STEP,
+};
+pub use rough::{
+    random_road_first_order, random_road_monte_carlo, RandomRoad, RoughEstimate, RoughOptions,
 };
 pub use scenario::{
     suggest, Correlation, CorrelationSpec, DistKind, ParamSetting, ParamSpec, RunSpec, Scenario,

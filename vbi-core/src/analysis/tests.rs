@@ -125,6 +125,7 @@ fn methods_agree_on_a_short_grid() {
         x: 20.0,
         times: vec![1.6, 3.6],
         modes: 4,
+        road: None,
     };
     let f = first_order(&e, &sc, &grid).expect("first");
     let s = second_order(&e, &sc, &grid).expect("second");
@@ -162,6 +163,7 @@ fn bad_grid_and_invalid_samples() {
         x: 20.0,
         times: vec![],
         modes: 4,
+        road: None,
     };
     assert!(matches!(
         first_order(&e, &sc, &grid),
@@ -175,6 +177,7 @@ fn bad_grid_and_invalid_samples() {
         x: 20.0,
         times: vec![1.0, 2.0],
         modes: 2,
+        road: None,
     };
     let mc = monte_carlo(
         &e,

@@ -295,7 +295,7 @@ where
         sampler,
         n_out,
         || (),
-        |_, theta, out| f(theta, out),
+        |_, _, theta, out| f(theta, out),
         progress,
     )
 }
@@ -305,7 +305,8 @@ where
 ///
 /// `init` makes per-worker scratch state (buffers, workspaces), handed to `f` as `&mut S`; it is
 /// called once per chunk of work a rayon worker takes, so `f` must not rely on the state's
-/// contents between calls. `f(state, theta, out)` receives the sample `theta` and fills `out`
+/// contents between calls. `f(state, i, theta, out)` receives the sample's index `i` (for
+/// randomness of its own, drawn from the seed and `i`) and the sample `theta`, and fills `out`
 /// (length `n_out`, preset to NaN, so an output left unset counts as non-finite), or returns
 /// `Err(reason)` to reject the sample (say `zeta >= 1`, or a negative mass drawn).
 ///
@@ -331,7 +332,7 @@ pub fn run_with_init<S, I, F>(
 ) -> Result<McResult, StatsError>
 where
     I: Fn() -> S + Sync,
-    F: Fn(&mut S, &[f64], &mut [f64]) -> Result<(), String> + Sync,
+    F: Fn(&mut S, usize, &[f64], &mut [f64]) -> Result<(), String> + Sync,
 {
     let n = sampler.n_samples();
     let dim = sampler.dim();
@@ -347,7 +348,7 @@ where
         for i in lo..hi {
             sampler.sample(i, theta);
             out.fill(f64::NAN);
-            match f(state, theta, out) {
+            match f(state, i, theta, out) {
                 Err(reason) => tally.reject(i, reason),
                 Ok(()) => match out.iter().position(|y| !y.is_finite()) {
                     Some(k) => tally.reject(i, format!("output {k} is not finite: {}", out[k])),
@@ -674,7 +675,7 @@ mod tests {
             &s,
             1,
             || vec![0.0; 3],
-            |buf, t, y| {
+            |buf, _, t, y| {
                 for (b, x) in buf.iter_mut().zip(t) {
                     *b = x * x;
                 }

@@ -1,0 +1,73 @@
+//! Rough timings of the rough-road evaluations (the criterion benches are the reference):
+//! `cargo run --release --example rough_timing`.
+use std::time::Instant;
+use vbi::models::rough_road as rr;
+use vbi_core::response::{evaluate_on, evaluate_on_expanded};
+use vbi_core::roughness::{Profile, Psd, SynthesisOptions};
+fn ms(t0: Instant, n: usize) -> f64 {
+    t0.elapsed().as_secs_f64() * 1e3 / n as f64
+}
+fn main() {
+    let p = rr::PLAN.means();
+    let times: Vec<f64> = (0..=800).map(|k| k as f64 * 0.01).collect();
+    let road = Profile::synthesize(&Psd::paper(), &SynthesisOptions::for_span(40.0, 1)).unwrap();
+    let max_order = if std::env::args().any(|a| a == "--order0") {
+        1
+    } else {
+        2
+    };
+    for order in 0..max_order {
+        let n = 5;
+        let t0 = Instant::now();
+        let mut h = None;
+        for _ in 0..n {
+            h = Some(evaluate_on(&rr::MODEL, order, &p, 20.0, &times, 10, Some(&road)).unwrap());
+        }
+        println!("bank, full road, order {order}: {:.3} ms", ms(t0, n));
+        if std::env::args().any(|a| a == "--check") {
+            let e =
+                evaluate_on_expanded(&rr::MODEL, order, &p, 20.0, &times, 10, Some(&road)).unwrap();
+            let h = h.unwrap();
+            let scale = e.data.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let err = h
+                .data
+                .iter()
+                .zip(&e.data)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            println!("  vs expanded: max abs diff {err:e}, scale {scale:e}");
+        }
+    }
+    if std::env::args().any(|a| a == "--sample") {
+        let mut ws = vbi_core::response::Workspace::default();
+        let mut out = vec![0.0; times.len()];
+        let n = 40;
+        let t0 = Instant::now();
+        for _ in 0..n {
+            vbi_core::response::evaluate_into_on(
+                &rr::MODEL,
+                0,
+                &p,
+                20.0,
+                &times,
+                10,
+                Some(&road),
+                &mut ws,
+                &mut out,
+            )
+            .unwrap();
+        }
+        println!("one Monte Carlo sample (sequential): {:.3} ms", ms(t0, n));
+        return;
+    }
+    let n = 10;
+    let t0 = Instant::now();
+    let mut pm = None;
+    for _ in 0..n {
+        pm = Some(vbi_core::rough::phase_moments(&rr::MODEL, &p, 20.0, &times, 10, &road).unwrap());
+    }
+    println!(
+        "phase_moments: {:.3} ms  sd(400)={}",
+        ms(t0, n),
+        pm.unwrap().var[400].sqrt()
+    );
+}

@@ -1,0 +1,854 @@
+//! The response to each harmonic of a road profile separately: a bank of unit-harmonic
+//! responses.
+//!
+//! For a model linear in the road profile `r`, the response to `r(y) = exp(i w y)` is the complex
+//! number `Z(w) = C(w) + i S(w)`, `C` and `S` the (real) responses to `cos(w y)` and `sin(w y)`;
+//! the response to `a cos(w y - phi)` is `a Re(exp(-i phi) Z(w))`. The bank computes `Z` (and its
+//! derivatives) for every harmonic with the closed forms of the smooth evaluation: for each mode
+//! the coefficient slots, limits and the outer map are evaluated once, and for each harmonic
+//! only the integrals of the terms carrying `r` are formed, as complex exponentials, the road
+//! factor entering as `(i w)^n exp(i w (a t + b tau + c))` for the `n`-th derivative of `r`.
+//!
+//! The outer expressions are applied as the linear map they are: `outer(ints) = A ints + B_0`
+//! with `A` probed column by column at every time (and checked affine). Where an outer
+//! expression reads `r` itself (the Leibniz boundary terms of a derivative with respect to a
+//! parameter in a limit) it is called once per harmonic with the unit profiles `cos` and `sin`.
+//! A model that is not linear in `r` (a product of two road factors, a coefficient that depends
+//! on `r`, an outer expression non-linear in the integrals or in `r`) is rejected with
+//! [`ResponseError::NotLinearInRoad`].
+
+use num_complex::Complex64;
+use rayon::prelude::*;
+
+use super::{check_requirements, uniform_step, validate, ExpCache, ResponseError};
+use crate::kernels::{Kernels, OscKind};
+use crate::numerics::expint::exp_poly_integral;
+use crate::roughness::Profile;
+
+/// Per-mode data of a bank evaluation.
+struct ModeSetup {
+    j: f64,
+    c: Vec<f64>,
+    /// Limit slots at every time, `[ti][slot]`.
+    lims: Vec<f64>,
+    /// The outer map restricted to the road integrals, `a[(ti * n_out + m) * n_ri + r]`.
+    a: Vec<f64>,
+    /// Times at which an outer expression reads `r` directly.
+    outer_road: Vec<bool>,
+    /// `outer(0)` on a smooth road where `outer_road` (else unused), `[ti][m]`.
+    b0: Vec<f64>,
+    /// For each limit slot, how its exponential is advanced at every time: 0 times
+    /// `exp(rate_t h)` (the limit stayed put), 1 times `exp((rate_t + rate_tau) h)` (it moved
+    /// with `t`), 2 afresh (anything else, the first point, and every
+    /// [`ExpCache::REANCHOR`] steps so rounding does not accumulate). `[slot][ti]`.
+    codes: Vec<Vec<u8>>,
+    /// Whether each limit slot has the same values at every time as at mode 1.
+    shared: Vec<bool>,
+    /// The road terms, by exponent.
+    templates: Vec<Template>,
+    /// Each template's mode parts at its upper and lower limits at every time,
+    /// `exp(ph_m + rt_m t + ra_m lim(t))`.
+    f: Vec<[Vec<Complex64>; 2]>,
+}
+
+/// The road terms of one mode that share an exponent and limits: their exponent is
+/// `ph_m + rt_m t + ra_m tau` (the mode's part, from the exponential and trigonometric factors)
+/// plus `i w (c_r + a_r t + b_r tau)` (the road factor's, for harmonic `w`).
+#[derive(Clone, Debug)]
+struct Template {
+    lo: usize,
+    hi: usize,
+    /// `[rt_m, ra_m, ph_m]`.
+    m: [Complex64; 3],
+    /// `[a_r, b_r, c_r]`.
+    r: [f64; 3],
+    comps: Vec<TComp>,
+}
+
+/// One component of a [`Template`]:
+/// `sum_d coefs[d] (i w)^d t^t_pow int tau^tau_pow exp(...)`, `d` the derivative order of `r`.
+#[derive(Clone, Debug)]
+struct TComp {
+    /// The road integral it adds to.
+    slot: usize,
+    coefs: Vec<Complex64>,
+    t_pow: u32,
+    tau_pow: u32,
+}
+
+/// [`ModeSetup::codes`] for one limit slot.
+fn step_codes(lims: &[f64], n_lim: usize, slot: usize, step: Option<f64>) -> Vec<u8> {
+    let n_t = lims.len() / n_lim.max(1);
+    let mut codes = vec![2u8; n_t];
+    let Some(h) = step else {
+        return codes;
+    };
+    let tol = 1e-9 * h;
+    let (mut prev, mut run) = (2u8, 0u32);
+    for ti in 1..n_t {
+        let d = lims[ti * n_lim + slot] - lims[(ti - 1) * n_lim + slot];
+        let kind = if d.abs() <= tol {
+            0
+        } else if (d - h).abs() <= tol {
+            1
+        } else {
+            2
+        };
+        codes[ti] = if kind < 2 && kind == prev && run < ExpCache::REANCHOR {
+            run += 1;
+            kind
+        } else {
+            run = 0;
+            2
+        };
+        prev = kind;
+    }
+    codes
+}
+
+/// What a bank evaluation needs that does not depend on the harmonic.
+pub(crate) struct Bank<'a> {
+    k: &'a dyn Kernels,
+    p: &'a [f64],
+    x: f64,
+    order: usize,
+    n_out: usize,
+    n_int: usize,
+    /// The integrals carrying road terms.
+    road_ints: Vec<usize>,
+    t: Vec<f64>,
+    step: Option<f64>,
+    n_lim: usize,
+    modes: Vec<ModeSetup>,
+}
+
+/// Harmonics evaluated together (the inner dimension of the loops) for a weighted sum.
+const SUM_CHUNK: usize = 64;
+
+/// Harmonics evaluated together for harmonic-by-harmonic results: as many as keep the chunk's
+/// responses near 1 MB, 16 to 256. Depends only on the sizes, not on the number of threads.
+fn chunk_len(n_t: usize, n_out: usize) -> usize {
+    ((1usize << 16) / (n_t * n_out).max(1)).clamp(16, 256)
+}
+
+/// Scratch of one worker.
+#[derive(Default, Clone, Debug)]
+pub(crate) struct BankWs {
+    /// The road parts `exp(i w (c_r + a_r t + b_r lim(t)))` of the chunk's harmonics at every
+    /// time, `[ti][kk]`: `(mode or usize::MAX when the limit is the same for every mode, slot,
+    /// [a_r, b_r, c_r], values, whether all are 1)`.
+    g: Vec<RoadPart>,
+    /// The road integrals of one mode, `[r][ti][kk]`.
+    ints: Vec<Complex64>,
+    /// The chunk's responses, `[ti][m][kk]`.
+    zc: Vec<Complex64>,
+    /// Per harmonic of the chunk: the coefficients of `Q_p` and the component's coefficient.
+    q: Vec<[Complex64; MAX_POW + 1]>,
+    coef: Vec<Complex64>,
+    /// One harmonic's response, `[ti][output]`.
+    pub(crate) z: Vec<Complex64>,
+    zeros: Vec<f64>,
+    out: Vec<f64>,
+    out2: Vec<f64>,
+}
+
+/// A road part of [`BankWs::g`]: `(owner, slot, [a_r, b_r, c_r], values, all ones)`.
+type RoadPart = (usize, usize, [f64; 3], Vec<Complex64>, bool);
+
+/// The largest power of `tau` of the fast path (higher ones use the series everywhere).
+const MAX_POW: usize = 8;
+
+/// A profile of three harmonics used to detect where an expression reads `r`.
+fn probe_profile(scale: f64) -> Profile {
+    Profile {
+        w: vec![0.37, 1.91, 4.3],
+        amp: vec![0.8 * scale, 0.45 * scale, 0.3 * scale],
+        phase: vec![0.3, 2.2, 4.9],
+    }
+}
+
+fn not_linear(plan: &crate::kernels::Plan, what: &str) -> ResponseError {
+    ResponseError::NotLinearInRoad {
+        model: plan.name.to_string(),
+        detail: what.to_string(),
+    }
+}
+
+/// `|a - b| <= 1e-9 max(|a|, |b|, scale)`.
+fn close(a: f64, b: f64, scale: f64) -> bool {
+    (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(scale)
+}
+
+impl<'a> Bank<'a> {
+    /// Validates the inputs and evaluates everything that does not depend on the harmonic.
+    pub(crate) fn new(
+        k: &'a dyn Kernels,
+        order: usize,
+        p: &'a [f64],
+        x: f64,
+        times: &[f64],
+        modes: u32,
+    ) -> Result<Self, ResponseError> {
+        let plan = k.plan();
+        validate(plan, p, times, modes)?;
+        check_requirements(k, p, x)?;
+        let order = order.min(2);
+        let n_out = plan.n_outputs(order);
+        let n_int = plan.n_integrals[order];
+        let n_lim = plan.n_limits[order];
+        // the integrals with road terms; a term with two road factors is not linear in r
+        let mut road_ints = Vec::new();
+        for (i, int) in plan.integrals[..n_int].iter().enumerate() {
+            let mut any = false;
+            for term in int.terms.iter() {
+                let n = term
+                    .osc
+                    .iter()
+                    .filter(|o| matches!(o.kind, OscKind::Road(_)))
+                    .count();
+                if n > 1 {
+                    return Err(not_linear(
+                        plan,
+                        "a term of an integral has two road factors",
+                    ));
+                }
+                any |= n == 1;
+            }
+            if any {
+                road_ints.push(i);
+            }
+        }
+        let mut slot = vec![usize::MAX; n_int];
+        for (r, &i) in road_ints.iter().enumerate() {
+            slot[i] = r;
+        }
+        let step = uniform_step(times);
+        let t: Vec<f64> = times
+            .iter()
+            .enumerate()
+            .map(|(ti, &t)| match step {
+                Some(h) => times[0] + ti as f64 * h,
+                None => t,
+            })
+            .collect();
+        let n_t = t.len();
+        let n_ri = road_ints.len();
+        let probe = probe_profile(1.0);
+        let probe2 = probe_profile(2.0);
+        let mut mode_setups = Vec::with_capacity(modes as usize);
+        let mut ints = vec![0.0; n_int.max(1)];
+        let mut out0 = vec![0.0; n_out];
+        let mut out = vec![0.0; n_out];
+        let mut out2 = vec![0.0; n_out];
+        for mode in 1..=modes {
+            let j = f64::from(mode);
+            let mut c = vec![0.0; plan.n_coefs[2].max(1)];
+            k.coefficients(order, p, x, j, None, &mut c);
+            let mut c2 = vec![0.0; c.len()];
+            k.coefficients(order, p, x, j, Some(&probe), &mut c2);
+            let n_c = plan.n_coefs[order];
+            if (0..n_c).any(|s| !close(c[s], c2[s], 0.0) && !(c[s].is_nan() && c2[s].is_nan())) {
+                return Err(not_linear(
+                    plan,
+                    "a coefficient outside the integrals reads r",
+                ));
+            }
+            let mut lims = vec![0.0; n_t * n_lim.max(1)];
+            let mut l = vec![0.0; plan.n_limits[2].max(1)];
+            for (ti, &tt) in t.iter().enumerate() {
+                k.limits(order, p, x, tt, j, &mut l);
+                lims[ti * n_lim..(ti + 1) * n_lim].copy_from_slice(&l[..n_lim]);
+            }
+            let mut a = vec![0.0; n_t * n_out * n_ri];
+            let mut outer_road = vec![false; n_t];
+            let mut b0 = vec![0.0; n_t * n_out];
+            for (ti, &tt) in t.iter().enumerate() {
+                ints.iter_mut().for_each(|v| *v = 0.0);
+                k.outer(order, p, x, tt, j, &c, &ints, None, &mut out0);
+                for (r, &i) in road_ints.iter().enumerate() {
+                    ints[i] = 1.0;
+                    k.outer(order, p, x, tt, j, &c, &ints, None, &mut out);
+                    ints[i] = 0.0;
+                    for m in 0..n_out {
+                        a[(ti * n_out + m) * n_ri + r] = out[m] - out0[m];
+                    }
+                }
+                // affine in the integrals: a combination of the columns, at a few times
+                if ti % 97 == 0 || ti + 1 == n_t {
+                    for (r, &i) in road_ints.iter().enumerate() {
+                        ints[i] = 1.3 - 0.7 * r as f64;
+                    }
+                    k.outer(order, p, x, tt, j, &c, &ints, None, &mut out);
+                    for m in 0..n_out {
+                        let lin: f64 = road_ints
+                            .iter()
+                            .enumerate()
+                            .map(|(r, _)| (1.3 - 0.7 * r as f64) * a[(ti * n_out + m) * n_ri + r])
+                            .sum();
+                        if !close(out[m] - out0[m], lin, out0[m].abs()) {
+                            return Err(not_linear(
+                                plan,
+                                "an outer expression is not linear in the integrals",
+                            ));
+                        }
+                    }
+                    ints.iter_mut().for_each(|v| *v = 0.0);
+                }
+                // an outer expression that reads r itself, and linearly
+                k.outer(order, p, x, tt, j, &c, &ints, Some(&probe), &mut out);
+                if (0..n_out).any(|m| out[m] != out0[m]) {
+                    k.outer(order, p, x, tt, j, &c, &ints, Some(&probe2), &mut out2);
+                    let scale = out0.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                    if (0..n_out)
+                        .any(|m| !close(out2[m] - out0[m], 2.0 * (out[m] - out0[m]), scale))
+                    {
+                        return Err(not_linear(plan, "an outer expression is not linear in r"));
+                    }
+                    outer_road[ti] = true;
+                    b0[ti * n_out..(ti + 1) * n_out].copy_from_slice(&out0);
+                }
+            }
+            let codes = (0..n_lim)
+                .map(|slot| step_codes(&lims, n_lim, slot, step))
+                .collect();
+            let templates = templates(plan, order, &c, &slot);
+            let shared = (0..n_lim)
+                .map(|slot| {
+                    mode_setups.first().is_none_or(|m0: &ModeSetup| {
+                        (0..n_t).all(|ti| lims[ti * n_lim + slot] == m0.lims[ti * n_lim + slot])
+                    })
+                })
+                .collect();
+            let mut md = ModeSetup {
+                templates,
+                f: Vec::new(),
+                shared,
+                j,
+                c,
+                lims,
+                a,
+                outer_road,
+                b0,
+                codes,
+            };
+            md.f = md
+                .templates
+                .iter()
+                .map(|tp| [tp.hi, tp.lo].map(|slot| along(&t, step, n_lim, &md, slot, tp.m)))
+                .collect();
+            mode_setups.push(md);
+        }
+        Ok(Bank {
+            k,
+            p,
+            x,
+            order,
+            n_out,
+            n_int,
+            road_ints,
+            t,
+            step,
+            n_lim,
+            modes: mode_setups,
+        })
+    }
+
+    /// Outputs per time: `plan.n_outputs(order)`.
+    pub(crate) fn n_out(&self) -> usize {
+        self.n_out
+    }
+
+    /// The responses to the unit harmonics `exp(i w y)` of `ws_k`  into
+    /// `ws.zc`, `[ti][output][kk]`.
+    /// With `weights`, their weighted sum `sum_kk weights[kk] Z(w[kk])` instead, `[ti][output]`.
+    fn chunk(&self, w: &[f64], weights: Option<&[Complex64]>, ws: &mut BankWs) {
+        let n_t = self.t.len();
+        let (n_out, n_ri) = (self.n_out, self.road_ints.len());
+        // columns of ints and zc: one per harmonic, or one sum
+        let nk = if weights.is_some() { 1 } else { w.len() };
+        let zero = zero_c();
+        ws.zc.clear();
+        ws.zc.resize(n_t * n_out * nk, zero);
+        ws.g.clear();
+        ws.zeros.clear();
+        ws.zeros.resize(self.n_int.max(1), 0.0);
+        ws.out.resize(n_out, 0.0);
+        ws.out2.resize(n_out, 0.0);
+        for (mi, md) in self.modes.iter().enumerate() {
+            ws.ints.clear();
+            ws.ints.resize(n_ri * n_t * nk, zero);
+            for (tp, f) in md.templates.iter().zip(&md.f) {
+                let gh = self.road_part(&mut ws.g, mi, md, tp.hi, w, tp.r);
+                let gl = self.road_part(&mut ws.g, mi, md, tp.lo, w, tp.r);
+                for comp in &tp.comps {
+                    self.component(md, tp, f, comp, w, weights, [gh, gl], ws);
+                }
+            }
+            // the outer map: z[ti][m][kk] += a[ti][m][r] ints[r][ti][kk]
+            for ti in 0..n_t {
+                for m in 0..n_out {
+                    let zrow = &mut ws.zc[(ti * n_out + m) * nk..(ti * n_out + m + 1) * nk];
+                    for r in 0..n_ri {
+                        let a = md.a[(ti * n_out + m) * n_ri + r];
+                        if a == 0.0 {
+                            continue;
+                        }
+                        let irow = &ws.ints[(r * n_t + ti) * nk..(r * n_t + ti + 1) * nk];
+                        for (z, v) in zrow.iter_mut().zip(irow) {
+                            *z += v * a;
+                        }
+                    }
+                }
+            }
+            if md.outer_road.iter().any(|&b| b) {
+                self.outer_reads_road(md, w, weights, ws);
+            }
+        }
+    }
+
+    /// Adds one component of template `tp` for every harmonic of the chunk into `ws.ints`.
+    #[allow(clippy::too_many_arguments)]
+    fn component(
+        &self,
+        md: &ModeSetup,
+        tp: &Template,
+        f: &[Vec<Complex64>; 2],
+        comp: &TComp,
+        w: &[f64],
+        weights: Option<&[Complex64]>,
+        [gh, gl]: [usize; 2],
+        ws: &mut BankWs,
+    ) {
+        let n_t = self.t.len();
+        let nk = w.len();
+        let nc = if weights.is_some() { 1 } else { nk };
+        let n_lim = self.n_lim;
+        let p = comp.tau_pow as usize;
+        let [rt_m, ra_m, ph_m] = tp.m;
+        // per harmonic: the coefficient and the Horner coefficients of Q_p (highest power
+        // first), d/dtau [exp(a tau) Q_p(tau)] = tau^p exp(a tau)
+        ws.q.clear();
+        ws.coef.clear();
+        let mut thresh = 0.0f64;
+        for &wk in w {
+            let iw = Complex64::new(0.0, wk);
+            let ra = ra_m + iw * tp.r[1];
+            let mut q = [zero_c(); MAX_POW + 1];
+            let fast = p <= MAX_POW && ra.norm_sqr() > 0.0;
+            if fast {
+                let inv = ra.inv();
+                let mut ck = inv;
+                q[0] = ck;
+                for kk in (1..=p).rev() {
+                    ck = -ck * inv * kk as f64;
+                    q[p + 1 - kk] = ck;
+                }
+                thresh = thresh.max(series_below(comp.tau_pow) / ra.norm());
+            } else {
+                thresh = f64::INFINITY;
+            }
+            ws.q.push(q);
+            // sum_d coefs[d] (i w)^d by Horner's rule
+            let c = comp
+                .coefs
+                .iter()
+                .rev()
+                .fold(zero_c(), |acc, c| acc * iw + c);
+            ws.coef.push(if p == 0 { c * q[0] } else { c });
+        }
+        if let Some(wt) = weights {
+            ws.coef.iter_mut().zip(wt).for_each(|(c, b)| *c *= b);
+        }
+        let (fh, fl) = (&f[0], &f[1]);
+        let gl_unit = ws.g[gl].4;
+        let (gh, gl) = (&ws.g[gh].3, &ws.g[gl].3);
+        let base = comp.slot * n_t * nc;
+        for (ti, &t) in self.t.iter().enumerate() {
+            let (lo, hi) = (md.lims[ti * n_lim + tp.lo], md.lims[ti * n_lim + tp.hi]);
+            let tp_pow = t.powi(comp.t_pow as i32);
+            let cell = &mut ws.ints[base + ti * nc..base + (ti + 1) * nc];
+            // the harmonic's cell, or the one sum
+            let col = |kk: usize| if nc == 1 { 0 } else { kk };
+            let (gh, gl) = (&gh[ti * nk..(ti + 1) * nk], &gl[ti * nk..(ti + 1) * nk]);
+            if hi - lo < thresh {
+                // near cancellation for some harmonic: each one by the series where it needs it
+                for kk in 0..nk {
+                    let iw = Complex64::new(0.0, w[kk]);
+                    let ra = ra_m + iw * tp.r[1];
+                    let v = if p > MAX_POW
+                        || ra.norm_sqr() == 0.0
+                        || (hi - lo) * ra.norm() < series_below(comp.tau_pow)
+                    {
+                        let pre = ph_m + iw * tp.r[2] + (rt_m + iw * tp.r[0]) * t;
+                        exp_poly_integral(comp.tau_pow, ra, pre, lo, hi)
+                    } else {
+                        let (eh, el) = (fh[ti] * gh[kk], fl[ti] * gl[kk]);
+                        eh * horner(&ws.q[kk], p, hi) - el * horner(&ws.q[kk], p, lo)
+                    };
+                    let c = if p == 0 && fast_at(&ws.q[kk]) {
+                        ws.coef[kk] / ws.q[kk][0]
+                    } else {
+                        ws.coef[kk]
+                    };
+                    cell[col(kk)] += v * c * tp_pow;
+                }
+                continue;
+            }
+            let (u, v) = (fh[ti] * tp_pow, fl[ti] * tp_pow);
+            if nc == 1 {
+                // the weighted sum: sum_k coef_k (u gh_k Q_k(hi) - v gl_k Q_k(lo))
+                let mut acc = zero_c();
+                if p == 0 && gl_unit {
+                    let (mut sh, mut sl) = (zero_c(), zero_c());
+                    for kk in 0..nk {
+                        sh += gh[kk] * ws.coef[kk];
+                        sl += ws.coef[kk];
+                    }
+                    acc += u * sh - v * sl;
+                } else {
+                    for kk in 0..nk {
+                        let q = &ws.q[kk];
+                        let e = u * gh[kk] * horner(q, p, hi) - v * gl[kk] * horner(q, p, lo);
+                        acc += e * ws.coef[kk];
+                    }
+                }
+                cell[0] += acc;
+            } else if p == 0 && gl_unit {
+                for kk in 0..nk {
+                    cell[kk] += (u * gh[kk] - v) * ws.coef[kk];
+                }
+            } else if p == 0 {
+                for kk in 0..nk {
+                    cell[kk] += (u * gh[kk] - v * gl[kk]) * ws.coef[kk];
+                }
+            } else {
+                for kk in 0..nk {
+                    let q = &ws.q[kk];
+                    let e = u * gh[kk] * horner(q, p, hi) - v * gl[kk] * horner(q, p, lo);
+                    cell[kk] += e * ws.coef[kk];
+                }
+            }
+        }
+    }
+
+    /// The part of the outer expressions that reads `r` itself, for every harmonic of the
+    /// chunk, by calling them with the unit profiles `cos(w y)` and `sin(w y)`.
+    fn outer_reads_road(
+        &self,
+        md: &ModeSetup,
+        w: &[f64],
+        weights: Option<&[Complex64]>,
+        ws: &mut BankWs,
+    ) {
+        let n_out = self.n_out;
+        let nk = if weights.is_some() { 1 } else { w.len() };
+        let (p, x, j, c, ord) = (self.p, self.x, md.j, &md.c, self.order);
+        for (kk, &wk) in w.iter().enumerate() {
+            let cos = Profile {
+                w: vec![wk],
+                amp: vec![1.0],
+                phase: vec![0.0],
+            };
+            let sin = Profile {
+                phase: vec![std::f64::consts::FRAC_PI_2],
+                ..cos.clone()
+            };
+            for (ti, &t) in self.t.iter().enumerate() {
+                if !md.outer_road[ti] {
+                    continue;
+                }
+                self.k
+                    .outer(ord, p, x, t, j, c, &ws.zeros, Some(&cos), &mut ws.out);
+                self.k
+                    .outer(ord, p, x, t, j, c, &ws.zeros, Some(&sin), &mut ws.out2);
+                let b0 = &md.b0[ti * n_out..(ti + 1) * n_out];
+                let (col, wt) = match weights {
+                    Some(b) => (0, b[kk]),
+                    None => (kk, Complex64::new(1.0, 0.0)),
+                };
+                for m in 0..n_out {
+                    ws.zc[(ti * n_out + m) * nk + col] +=
+                        wt * Complex64::new(ws.out[m] - b0[m], ws.out2[m] - b0[m]);
+                }
+            }
+        }
+    }
+
+    /// The index in `cache` of the road part `r` of the chunk's harmonics along limit `slot`
+    /// (shared by the modes whose limit is the same), computed if it is new.
+    fn road_part(
+        &self,
+        cache: &mut Vec<RoadPart>,
+        mi: usize,
+        md: &ModeSetup,
+        slot: usize,
+        w: &[f64],
+        r: [f64; 3],
+    ) -> usize {
+        let owner = if md.shared[slot] { usize::MAX } else { mi };
+        if let Some(i) = cache
+            .iter()
+            .position(|(o, s, key, _, _)| *o == owner && *s == slot && *key == r)
+        {
+            return i;
+        }
+        let nk = w.len();
+        let mut vals = vec![zero_c(); self.t.len() * nk];
+        for (kk, &wk) in w.iter().enumerate() {
+            let iw = Complex64::new(0.0, wk);
+            let along = along(
+                &self.t,
+                self.step,
+                self.n_lim,
+                md,
+                slot,
+                [iw * r[0], iw * r[1], iw * r[2]],
+            );
+            for (ti, v) in along.into_iter().enumerate() {
+                vals[ti * nk + kk] = v;
+            }
+        }
+        let unit = vals.iter().all(|v| *v == Complex64::new(1.0, 0.0));
+        cache.push((owner, slot, r, vals, unit));
+        cache.len() - 1
+    }
+
+    /// `sum_k Re(weights[k] Z(w[k]))`, `[ti][output]`: the response to the profile
+    /// `sum_k |b_k| cos(w_k y + arg b_k)` for `weights = b`. Chunks in order (in parallel if
+    /// `parallel`), so the result does not depend on the number of threads.
+    pub(crate) fn superpose(
+        &self,
+        w: &[f64],
+        weights: &[Complex64],
+        parallel: bool,
+        ws: &mut BankWs,
+    ) -> Vec<f64> {
+        let n = self.t.len() * self.n_out;
+        const CHUNK: usize = SUM_CHUNK;
+        let chunk = |c: usize, ws: &mut BankWs| -> Vec<f64> {
+            let ks = c * CHUNK..((c + 1) * CHUNK).min(w.len());
+            self.chunk(&w[ks.clone()], Some(&weights[ks]), ws);
+            ws.zc.iter().map(|z| z.re).collect()
+        };
+        let n_chunks = w.len().div_ceil(CHUNK);
+        let parts: Vec<Vec<f64>> = if parallel {
+            (0..n_chunks)
+                .into_par_iter()
+                .map_init(BankWs::default, |ws, c| chunk(c, ws))
+                .collect()
+        } else {
+            (0..n_chunks).map(|c| chunk(c, ws)).collect()
+        };
+        let mut out = vec![0.0; n];
+        for part in parts {
+            out.iter_mut().zip(&part).for_each(|(o, v)| *o += v);
+        }
+        out
+    }
+
+    /// Folds `f(state, k, z_k)` over the harmonics `ws` of a profile, `z_k` the response to
+    /// `exp(i w_k y)` (`[ti][output]`). The harmonics are split into fixed chunks, each folded in
+    /// order from `init()` and the chunk results combined in order by `reduce`, so that the
+    /// result does not depend on the number of threads. In parallel (rayon) if `parallel`.
+    pub(crate) fn fold<T: Send>(
+        &self,
+        w: &[f64],
+        parallel: bool,
+        ws: &mut BankWs,
+        init: impl Fn() -> T + Sync,
+        f: impl Fn(&mut T, usize, &[Complex64]) + Sync,
+        reduce: impl Fn(T, T) -> T,
+    ) -> Result<T, ResponseError> {
+        let (n_t, n_out) = (self.t.len(), self.n_out);
+        let chunk_n = chunk_len(n_t, n_out);
+        let chunk = |c: usize, ws: &mut BankWs| -> T {
+            let ks = c * chunk_n..((c + 1) * chunk_n).min(w.len());
+            let nk = ks.len();
+            self.chunk(&w[ks.clone()], None, ws);
+            let mut acc = init();
+            for (kk, k) in ks.enumerate() {
+                ws.z.clear();
+                ws.z.extend((0..n_t * n_out).map(|i| ws.zc[i * nk + kk]));
+                f(&mut acc, k, &ws.z);
+            }
+            acc
+        };
+        let n_chunks = w.len().div_ceil(chunk_n);
+        let parts: Vec<T> = if parallel {
+            (0..n_chunks)
+                .into_par_iter()
+                .map_init(BankWs::default, |ws, c| chunk(c, ws))
+                .collect()
+        } else {
+            (0..n_chunks).map(|c| chunk(c, ws)).collect()
+        };
+        Ok(parts.into_iter().reduce(reduce).unwrap_or_else(init))
+    }
+}
+
+/// The `|rate_tau| (hi - lo)` below which the antiderivative of `tau^p exp(rate_tau tau)`
+/// loses more than about `1e-12` relative to cancellation (`eps (p+1)! / x^(p+1)`), so that the
+/// series is used instead: `((p+1)! 1e-4)^(1/(p+1))`, `1e-4` for `p = 0`, `0.014` for `p = 1`,
+/// `0.22` for `p = 3`. (The evaluation of one history uses the stricter `2 + 0.6 p`, which
+/// costs nothing there; a bank has hundreds of harmonics near resonance.)
+fn series_below(p: u32) -> f64 {
+    let n = f64::from(p + 1);
+    let fact: f64 = (1..=p + 1).map(f64::from).product();
+    (fact * 1e-4).powf(1.0 / n)
+}
+
+fn zero_c() -> Complex64 {
+    Complex64::new(0.0, 0.0)
+}
+
+/// Whether the Horner coefficients were formed (a non-zero `rate_tau`).
+fn fast_at(q: &[Complex64; MAX_POW + 1]) -> bool {
+    q[0] != zero_c()
+}
+
+/// `Q_p(tau)` by Horner's rule from coefficients stored highest power first.
+#[inline]
+fn horner(q: &[Complex64; MAX_POW + 1], p: usize, tau: f64) -> Complex64 {
+    let mut acc = q[0];
+    for c in &q[1..=p] {
+        acc = acc * tau + c;
+    }
+    acc
+}
+
+/// `exp(ph + rt t + ra lim(t))` along limit `slot` of mode `md` at every time `t`, advanced by
+/// the recurrences of [`ModeSetup::codes`].
+fn along(
+    t: &[f64],
+    step: Option<f64>,
+    n_lim: usize,
+    md: &ModeSetup,
+    slot: usize,
+    [rt, ra, ph]: [Complex64; 3],
+) -> Vec<Complex64> {
+    let (s0, s1) = match step {
+        Some(h) => ((rt * h).exp(), ((rt + ra) * h).exp()),
+        None => (zero_c(), zero_c()),
+    };
+    let codes = &md.codes[slot];
+    let mut v = zero_c();
+    t.iter()
+        .enumerate()
+        .map(|(ti, &t)| {
+            v = match codes[ti] {
+                0 => v * s0,
+                1 => v * s1,
+                _ => (ph + rt * t + ra * md.lims[ti * n_lim + slot]).exp(),
+            };
+            v
+        })
+        .collect()
+}
+
+/// The road terms of every integral of an order at one mode, as templates. Unlike the real
+/// evaluation, both signs of every trigonometric factor other than the road's are kept (the
+/// response to `exp(i w y)` is complex); components of one template that share an integral,
+/// derivative order and powers are merged.
+fn templates(
+    plan: &crate::kernels::Plan,
+    order: usize,
+    c: &[f64],
+    slot: &[usize],
+) -> Vec<Template> {
+    let n = plan.n_integrals[order];
+    let zero = zero_c();
+    let mut out: Vec<Template> = Vec::new();
+    for (i, int) in plan.integrals[..n].iter().enumerate() {
+        for term in int.terms.iter() {
+            let Some(road) = term.osc.iter().find(|o| matches!(o.kind, OscKind::Road(_))) else {
+                continue;
+            };
+            let OscKind::Road(deriv) = road.kind else {
+                unreachable!("found a road factor")
+            };
+            let r = [
+                c[road.rate_t as usize],
+                c[road.rate_tau as usize],
+                c[road.phase as usize],
+            ];
+            let (mut rt0, mut ra0, mut ph0) = (zero, zero, zero);
+            let mut trig = Vec::with_capacity(term.osc.len());
+            for o in term.osc.iter() {
+                let (a, b, ph) = (
+                    c[o.rate_t as usize],
+                    c[o.rate_tau as usize],
+                    c[o.phase as usize],
+                );
+                match o.kind {
+                    OscKind::Road(_) => {}
+                    OscKind::Exp => {
+                        rt0 += a;
+                        ra0 += b;
+                        ph0 += ph;
+                    }
+                    kind => trig.push((kind, a, b, ph)),
+                }
+            }
+            for mask in 0..1usize << trig.len() {
+                let mut coef = Complex64::new(c[term.coef as usize], 0.0);
+                let (mut rt, mut ra, mut ph) = (rt0, ra0, ph0);
+                for (q, &(kind, a, b, p)) in trig.iter().enumerate() {
+                    let s = if mask & (1 << q) == 0 { 1.0 } else { -1.0 };
+                    let i = Complex64::new(0.0, s);
+                    rt += i * a;
+                    ra += i * b;
+                    ph += i * p;
+                    coef *= match kind {
+                        OscKind::Cos => Complex64::new(0.5, 0.0),
+                        // s / (2i) = -i s / 2
+                        _ => Complex64::new(0.0, -0.5 * s),
+                    };
+                }
+                if coef == zero {
+                    continue;
+                }
+                let key = (slot[i], term.t_pow, term.tau_pow);
+                let (lo, hi, m) = (int.lo as usize, int.hi as usize, [rt, ra, ph]);
+                let tp = match out
+                    .iter_mut()
+                    .find(|tp| tp.lo == lo && tp.hi == hi && tp.m == m && tp.r == r)
+                {
+                    Some(tp) => tp,
+                    None => {
+                        out.push(Template {
+                            lo,
+                            hi,
+                            m,
+                            r,
+                            comps: Vec::new(),
+                        });
+                        out.last_mut().expect("just pushed")
+                    }
+                };
+                let d = usize::from(deriv);
+                let at = match tp
+                    .comps
+                    .iter()
+                    .position(|x| (x.slot, x.t_pow, x.tau_pow) == key)
+                {
+                    Some(at) => at,
+                    None => {
+                        tp.comps.push(TComp {
+                            slot: key.0,
+                            coefs: Vec::new(),
+                            t_pow: key.1,
+                            tau_pow: key.2,
+                        });
+                        tp.comps.len() - 1
+                    }
+                };
+                let coefs = &mut tp.comps[at].coefs;
+                if coefs.len() <= d {
+                    coefs.resize(d + 1, zero);
+                }
+                coefs[d] += coef;
+            }
+        }
+    }
+    out
+}
