@@ -85,3 +85,24 @@ fn derivation_is_deterministic() {
     );
     assert_eq!(format!("{:?}", a.plan), format!("{:?}", b.plan));
 }
+
+const ROUGH_ROAD: &str = include_str!("../model/rough_road.vbi");
+
+/// The rough-road model's value and gradient (the derivatives with respect to `k_t` and `C_t`
+/// among them) as text, and its lowered plan: the road factors `r` and `r'` appear as
+/// oscillators whose harmonics are run-time data.
+#[test]
+fn rough_road_derived_gradient_and_plan() {
+    let e = Engine::from_source(ROUGH_ROAD, "model/rough_road.vbi").expect("the model compiles");
+    let n = e.plan.n_params();
+    assert_eq!(n, 10);
+    let outputs = e.outputs();
+    // value and gradient (the Hessian is in the generated code, not in this snapshot)
+    let first: Vec<_> = outputs[..1 + n].to_vec();
+    let names: Vec<&str> = first.iter().map(|(name, _)| name.as_str()).collect();
+    assert!(names.iter().any(|s| s.contains("k_t")) && names.iter().any(|s| s.contains("C_t")));
+    let mut out = listing(&e.ir.graph, &first, false);
+    out.push_str("\n\n");
+    out.push_str(&format!("{:#?}", e.plan.integrals[..e.plan.n_integrals[1]].to_vec()));
+    insta::assert_snapshot!("rough_road_gradient", out);
+}

@@ -1,0 +1,137 @@
+//! The rough road (paper section 5.2): first-order moments over the seven random parameters
+//! (COV 0.05) and random phases, with the exact phase variance, on the 801-point midspan history
+//! (t = 0..8 s, 10 modes, the paper's spectrum with 240 harmonics); one Monte Carlo sample over
+//! parameters and phases; and how both grow with the number of harmonics.
+//!
+//! `cargo bench --bench rough`. A full 10000-sample Monte Carlo run is not benched (minutes);
+//! `monte_carlo_200` gives its rate, and the time is linear in the number of samples.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use vbi::models::rough_road::{MODEL, PLAN};
+use vbi_core::analysis::{
+    first_order, random_road_first_order, random_road_monte_carlo, Grid, McOptions, RandomRoad,
+    RoughOptions, Scenario,
+};
+use vbi_core::response::{evaluate_into_on, Workspace};
+use vbi_core::roughness::{Psd, SynthesisOptions};
+use vbi_core::stats::Design;
+
+fn grid() -> Grid {
+    Grid {
+        x: 20.0,
+        times: Grid::uniform_times(8.0, 0.01).expect("grid"),
+        modes: 10,
+        road: None,
+    }
+}
+
+fn road(harmonics: usize) -> RandomRoad {
+    let mut synthesis = SynthesisOptions::for_span(40.0, 1);
+    synthesis.n_harmonics = harmonics;
+    RandomRoad {
+        psd: Psd::paper(),
+        synthesis,
+    }
+}
+
+fn paper_case(c: &mut Criterion) {
+    let sc = Scenario::from_plan(&PLAN);
+    assert_eq!(sc.random_indices().len(), 7);
+    let g = grid();
+    assert_eq!(g.times.len(), 801);
+    let r = road(240);
+    let mut group = c.benchmark_group("rough_801");
+    group.sample_size(10);
+    group.warm_up_time(Duration::from_millis(500));
+    group.measurement_time(Duration::from_secs(4));
+    group.bench_function("smooth_first_order", |b| {
+        b.iter(|| first_order(&MODEL, black_box(&sc), &g).expect("ok"))
+    });
+    group.bench_function("first_order_exact_phase_variance", |b| {
+        b.iter(|| {
+            random_road_first_order(&MODEL, black_box(&sc), &g, &r, RoughOptions::default())
+                .expect("ok")
+        })
+    });
+    group.bench_function("first_order_with_sensitivity", |b| {
+        let o = RoughOptions { sensitivity: true };
+        b.iter(|| random_road_first_order(&MODEL, black_box(&sc), &g, &r, o).expect("ok"))
+    });
+    // one sample: parameters at the means, one realisation of the 240 phases
+    let profile = r.realisation(3).expect("profile");
+    let p = PLAN.means();
+    let mut ws = Workspace::default();
+    let mut out = vec![0.0; g.times.len()];
+    group.bench_function("one_sample", |b| {
+        b.iter(|| {
+            evaluate_into_on(
+                &MODEL,
+                0,
+                &p,
+                20.0,
+                &g.times,
+                10,
+                Some(&profile),
+                &mut ws,
+                &mut out,
+            )
+            .expect("ok")
+        })
+    });
+    group.measurement_time(Duration::from_secs(10));
+    group.bench_function("monte_carlo_200", |b| {
+        let o = McOptions {
+            samples: 200,
+            seed: 1,
+            design: Design::Plain,
+        };
+        b.iter(|| random_road_monte_carlo(&MODEL, black_box(&sc), &g, &r, o, None).expect("ok"))
+    });
+    group.finish();
+}
+
+/// First order with the exact phase variance and one Monte Carlo sample, against the number
+/// of harmonics.
+fn harmonics(c: &mut Criterion) {
+    let sc = Scenario::from_plan(&PLAN);
+    let g = grid();
+    let p = PLAN.means();
+    let mut group = c.benchmark_group("rough_harmonics");
+    group.sample_size(10);
+    group.warm_up_time(Duration::from_millis(300));
+    group.measurement_time(Duration::from_secs(2));
+    for n in [30usize, 60, 120, 240, 480] {
+        let r = road(n);
+        group.bench_with_input(BenchmarkId::new("first_order", n), &n, |b, _| {
+            b.iter(|| {
+                random_road_first_order(&MODEL, &sc, &g, &r, RoughOptions::default()).expect("ok")
+            })
+        });
+        let profile = r.realisation(3).expect("profile");
+        let mut ws = Workspace::default();
+        let mut out = vec![0.0; g.times.len()];
+        group.bench_with_input(BenchmarkId::new("one_sample", n), &n, |b, _| {
+            b.iter(|| {
+                evaluate_into_on(
+                    &MODEL,
+                    0,
+                    &p,
+                    20.0,
+                    &g.times,
+                    10,
+                    Some(&profile),
+                    &mut ws,
+                    &mut out,
+                )
+                .expect("ok")
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, paper_case, harmonics);
+criterion_main!(benches);
