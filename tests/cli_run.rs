@@ -286,3 +286,296 @@ fn audit_reports_verdicts_as_json_and_markdown() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!dir.join("x.md").exists());
 }
+
+fn json_of(o: &Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout).expect("JSON on stdout")
+}
+
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+/// Tiny settings for the rough road: 16 harmonics, 3 modes, a 0.1 s grid.
+const TINY: [&str; 6] = ["--harmonics", "16", "--modes", "3", "--dt", "0.1"];
+
+/// `--road rough` with random phases: the files, the road object, the variance parts, and the
+/// numbers against the smooth road and against Monte Carlo.
+#[test]
+fn rough_road_random_phases_end_to_end() {
+    let dir = scratch("rough_random");
+    let mut args = vec![
+        "run",
+        "--road",
+        "rough",
+        "--samples",
+        "400",
+        "--sensitivity",
+    ];
+    args.extend(TINY);
+    let o = vbi(&args, &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8(o.stdout).expect("utf-8");
+    for needle in [
+        "rough road: A_r = 2.000e-6 m^3/rad (the paper's), 16 harmonics",
+        "random phases",
+        "part: road phases",
+        "part: parameters",
+        "part: sensitivity",
+        "not available with random phases",
+    ] {
+        assert!(table.contains(needle), "table lacks {needle:?}:\n{table}");
+    }
+    assert!(!table.contains("second order vs MC"), "{table}");
+    let out = dir.join("vbi-out");
+    for f in [
+        "history.csv",
+        "summary.json",
+        "table.txt",
+        "moments.png",
+        "moments.svg",
+        "sd_by_parameter.png",
+        "sd_by_parameter.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("summary.json")).expect("summary.json"),
+    )
+    .expect("valid JSON");
+    let road = &json["road"];
+    assert_eq!(road["kind"], "rough");
+    assert_eq!(road["a_r"], 2e-6);
+    assert_eq!(road["harmonics"], 16);
+    assert_eq!(road["phases"], "random");
+    assert!(road["seed"].is_null() && road["class"].is_null());
+    assert_eq!(json["model"], "rough_road");
+    assert!(json["mean"]["second_order"].is_null() && json["sd"]["fd_first_order"].is_null());
+    assert_eq!(
+        json["sd_by_parameter"].as_object().map(|o| o.len()),
+        Some(7)
+    );
+    let (mean, sd) = (
+        floats(&json["mean"]["first_order"]),
+        floats(&json["sd"]["first_order"]),
+    );
+    let parts = &json["sd_parts"];
+    let (ph, pa, se) = (
+        floats(&parts["phase"]),
+        floats(&parts["parameters"]),
+        floats(&parts["sensitivity"]),
+    );
+    for i in 0..sd.len() {
+        let total = (ph[i].powi(2) + pa[i].powi(2) + se[i].powi(2)).sqrt();
+        assert!(
+            (total - sd[i]).abs() <= 1e-12 + 1e-9 * sd[i],
+            "t[{i}]: {total} vs {}",
+            sd[i]
+        );
+    }
+    // Monte Carlo over parameters and phases within a few CIs of first order (t > 0)
+    let (mc_mean, mc_ci) = (
+        floats(&json["mean"]["mc"]),
+        floats(&json["mc"]["mean_ci95"]),
+    );
+    let mc_sd = floats(&json["sd"]["mc"]);
+    let sd_ci = json["mc"]["sd_ci95"].as_array().expect("array");
+    for i in 1..sd.len() {
+        assert!(
+            (mc_mean[i] - mean[i]).abs() <= 4.0 * mc_ci[i],
+            "mean at t[{i}]"
+        );
+        let (lo, hi) = (
+            sd_ci[i][0].as_f64().expect("lo"),
+            sd_ci[i][1].as_f64().expect("hi"),
+        );
+        let half = 0.5 * (hi - lo);
+        // against the first order without the sensitivity term (the term, a linearisation of
+        // oscillations in the frequencies, overestimates the SD late in the crossing)
+        let without = ph[i].hypot(pa[i]);
+        assert!(
+            (mc_sd[i] - without).abs() <= 4.0 * half,
+            "sd at t[{i}]: {} vs {without}",
+            mc_sd[i]
+        );
+        assert!(sd[i] >= without);
+    }
+    let csv = std::fs::read_to_string(out.join("history.csv")).expect("history.csv");
+    let head = csv.lines().next().expect("header");
+    assert!(
+        head.ends_with(",sd_phase,sd_parameters,sd_sensitivity"),
+        "{head}"
+    );
+
+    // the smooth road at the same settings: the same first-order mean, a much smaller SD
+    let mut smooth = vec![
+        "run",
+        "--samples",
+        "0",
+        "--format",
+        "json",
+        "--out",
+        "smooth",
+    ];
+    smooth.extend(&TINY[2..]);
+    let o = vbi(&smooth, &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = json_of(&o);
+    assert_eq!(s["road"]["kind"], "smooth");
+    let (s_mean, s_sd) = (
+        floats(&s["mean"]["first_order"]),
+        floats(&s["sd"]["first_order"]),
+    );
+    assert_eq!(s_mean.len(), mean.len());
+    let scale = s_mean.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for i in 0..mean.len() {
+        assert!((mean[i] - s_mean[i]).abs() <= 1e-9 * scale, "t[{i}]");
+        if i > 0 {
+            assert!(
+                sd[i] > s_sd[i],
+                "t[{i}]: rough {} <= smooth {}",
+                sd[i],
+                s_sd[i]
+            );
+            assert!(
+                (pa[i] - s_sd[i]).abs() <= 1e-9 * s_sd[i].max(1e-300),
+                "t[{i}]"
+            );
+        }
+    }
+}
+
+/// `--phases fixed`: one realisation, every smooth-road method over the parameters.
+#[test]
+fn rough_road_fixed_phases_end_to_end() {
+    let dir = scratch("rough_fixed");
+    let run = |seed: &str, out: &str| {
+        let mut args = vec![
+            "run",
+            "--road",
+            "rough",
+            "--phases",
+            "fixed",
+            "--road-seed",
+            seed,
+            "--samples",
+            "300",
+            "--format",
+            "json",
+            "--out",
+            out,
+        ];
+        args.extend(TINY);
+        let o = vbi(&args, &dir);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(dir.join(out).join("summary.json").is_file());
+        json_of(&o)
+    };
+    let a = run("7", "a");
+    assert_eq!(a["road"]["phases"], "fixed");
+    assert_eq!(a["road"]["seed"], 7);
+    assert!(a["sd_parts"].is_null());
+    for m in ["second_order", "fd_first_order", "fd_second_order", "mc"] {
+        assert!(a["mean"][m].is_array() && a["sd"][m].is_array(), "{m}");
+    }
+    let (mean, sd) = (
+        floats(&a["mean"]["first_order"]),
+        floats(&a["sd"]["first_order"]),
+    );
+    let mean2 = floats(&a["mean"]["second_order"]);
+    let fd = floats(&a["sd"]["fd_first_order"]);
+    let (mc_mean, mc_ci) = (floats(&a["mean"]["mc"]), floats(&a["mc"]["mean_ci95"]));
+    let scale = sd.iter().fold(0.0f64, |m, v| m.max(*v));
+    for i in 1..mean.len() {
+        assert!(
+            (fd[i] - sd[i]).abs() <= 1e-4 * scale,
+            "FD vs kernels at t[{i}]"
+        );
+        // the response is far from linear in the parameters on a rough road: the second-order
+        // mean, within a few CIs and 10% of the SD
+        assert!(
+            (mc_mean[i] - mean2[i]).abs() <= 4.0 * mc_ci[i] + 0.1 * sd[i],
+            "mean at t[{i}]: {} vs {}",
+            mc_mean[i],
+            mean2[i]
+        );
+    }
+    // k_t and C_t matter on a rough road
+    let by = a["sd_by_parameter"].as_object().expect("object");
+    assert!(floats(&by["k_t"]).iter().any(|&v| v > 0.0));
+    // another realisation, another response
+    let b = run("8", "b");
+    let other = floats(&b["mean"]["first_order"]);
+    assert!(mean.iter().zip(&other).any(|(x, y)| (x - y).abs() > 1e-6));
+}
+
+/// Bad road options: exit code 2, a message naming the option and the value, nothing written.
+#[test]
+fn bad_road_options_exit_2_and_write_nothing() {
+    let dir = scratch("bad_road");
+    let cases: [(&[&str], &[&str]); 10] = [
+        (
+            &["--road", "rough", "--class", "I"],
+            &["--class I", "\"I\"", "A, B"],
+        ),
+        (&["--road", "rough", "--a-r", "-1"], &["--a-r -1", "A_r"]),
+        (&["--road", "rough", "--a-r", "NaN"], &["--a-r NaN"]),
+        (
+            &["--road", "rough", "--class", "B", "--a-r", "1e-6"],
+            &["--class B", "--a-r 0.000001", "one of them"],
+        ),
+        (&["--road", "rough", "--harmonics", "0"], &["--harmonics 0"]),
+        (&["--class", "A"], &["--class A", "--road rough"]),
+        (&["--harmonics", "16"], &["--harmonics 16", "--road rough"]),
+        (&["--phases", "fixed"], &["--phases fixed", "--road rough"]),
+        (
+            &["--road", "rough", "--road-seed", "3"],
+            &["--road-seed 3", "--phases fixed"],
+        ),
+        (
+            &["--road", "rough", "--phases", "fixed", "--sensitivity"],
+            &["--sensitivity", "--phases random"],
+        ),
+    ];
+    for (extra, needles) in cases {
+        let mut args = vec!["run", "--out", "out", "--samples", "10"];
+        args.extend_from_slice(extra);
+        let o = vbi(&args, &dir);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{extra:?}: message lacks {n:?}: {err}");
+        }
+        assert!(o.stdout.is_empty(), "{extra:?}: stdout not empty");
+        assert!(!dir.join("out").exists(), "{extra:?}: output written");
+    }
+    // a model file without r(...) cannot take a rough road
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("model/smooth_road.vbi");
+    let m = model.to_string_lossy().into_owned();
+    let o = vbi(
+        &["run", "--out", "out", "--road", "rough", "--model", &m],
+        &dir,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("does not use the road profile"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.join("out").exists());
+    // vbi paper checks section 5.2's settings before the long section 5.1
+    for (extra, needle) in [
+        (["--rough-samples", "0"], "--rough-samples 0"),
+        (["--harmonics", "0"], "--harmonics 0"),
+    ] {
+        let mut args = vec!["paper", "--out", "paper"];
+        args.extend(extra);
+        let o = vbi(&args, &dir);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{}", stderr(&o));
+        assert!(!dir.join("paper").exists());
+    }
+}

@@ -67,9 +67,50 @@ fn paper_tables() {
             seed: DEFAULT_SEED,
             modes: 10,
             figures: false,
+            rough: None,
         },
         false,
     )
     .expect("paper");
     insta::assert_snapshot!("paper_tables", paper::render_tables(&rep, false));
+}
+
+/// `vbi run --road rough` (random phases, with the sensitivity term) at the table times, with
+/// 40 harmonics and 2000 samples over parameters and phases.
+#[test]
+fn run_table_rough_road() {
+    let mut args = RunArgs {
+        times: Some(TABLE_TIMES.to_vec()),
+        samples: Some(2000),
+        ..RunArgs::default()
+    };
+    args.road.road = vbi::cli::RoadKind::Rough;
+    args.road.harmonics = Some(40);
+    args.road.sensitivity = true;
+    let r = run::compute(&args, false).expect("rough run");
+    assert!(r.random_phases() && r.second.is_none());
+    insta::assert_snapshot!("run_table_rough", run::render_table(&r, false));
+}
+
+/// Section 5.2 of `vbi paper` at the table times: 240 harmonics, 2000 smooth and 1000 rough
+/// Monte Carlo samples.
+#[test]
+fn paper_rough_tables() {
+    let sec = vbi::cli::paper_rough::compute(
+        vbi::cli::paper_rough::RoughPaperOptions {
+            samples: 1000,
+            road_seed: vbi::cli::DEFAULT_ROAD_SEED,
+            harmonics: None,
+        },
+        10,
+        2000,
+        DEFAULT_SEED,
+        false,
+        false,
+    )
+    .expect("section 5.2");
+    insta::assert_snapshot!(
+        "paper_rough_tables",
+        vbi::cli::paper_rough::render_tables(&sec, false)
+    );
 }

@@ -8,6 +8,7 @@
 pub mod fmt;
 pub mod output;
 pub mod paper;
+pub mod paper_rough;
 pub mod plot;
 pub mod progress;
 pub mod run;
@@ -17,11 +18,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use vbi_core::analysis::{AnalysisError, Grid, McOptions, Scenario, ScenarioSpec};
+use vbi_core::analysis::{AnalysisError, Grid, McOptions, RandomRoad, Scenario, ScenarioSpec};
+use vbi_core::roughness::{IsoClass, Psd, SynthesisOptions};
 use vbi_core::stats::Design;
 use vbi_core::{Engine, Kernels};
 
-use crate::models::smooth_road;
+use crate::models::{rough_road, smooth_road};
 
 /// The default Monte Carlo seed.
 pub const DEFAULT_SEED: u64 = 20_240_501;
@@ -70,12 +72,15 @@ pub struct Cli {
 }
 
 /// The subcommands.
+// parsed once per process: the size of `RunArgs` does not matter
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Moments (first and second order, finite differences) and Monte Carlo of the response:
     /// a table on stdout, CSV, JSON and plots in the output folder.
     Run(RunArgs),
-    /// Recompute the paper's section 5.1 (Tables 3-9, Figures 2-6) into a report folder.
+    /// Recompute the paper's sections 5.1 (Tables 3-9, Figures 2-6) and 5.2 (rough road,
+    /// Figures 7-9) into a report folder.
     Paper(PaperArgs),
     /// Print the derived derivative formulas.
     Derive(DeriveArgs),
@@ -148,10 +153,233 @@ impl From<DesignArg> for Design {
     }
 }
 
+/// The road surface of `vbi run`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
+pub enum RoadKind {
+    /// No roughness (`r = 0`): the built-in smooth-road model.
+    #[default]
+    Smooth,
+    /// ISO 8608 roughness: the built-in rough-road model (paper eq 20).
+    Rough,
+}
+
+/// How the phases of the roughness harmonics are treated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
+pub enum PhasesArg {
+    /// Random phases: moments over the parameters and the phases.
+    #[default]
+    Random,
+    /// One realisation (from `--road-seed`): moments over the parameters for that road.
+    Fixed,
+}
+
+impl PhasesArg {
+    /// `"random"` or `"fixed"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PhasesArg::Random => "random",
+            PhasesArg::Fixed => "fixed",
+        }
+    }
+}
+
+/// The road options of `vbi run`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct RoadArgs {
+    /// Road surface: smooth, or rough (ISO 8608 roughness, the built-in rough-road model).
+    #[arg(long, value_enum, default_value_t = RoadKind::Smooth)]
+    pub road: RoadKind,
+    /// ISO 8608 road class A..H (rough road; not with --a-r).
+    #[arg(long, value_name = "A..H")]
+    pub class: Option<String>,
+    /// Roughness coefficient A_r in m^3/rad (rough road; default the paper's 2e-6).
+    #[arg(long = "a-r", value_name = "A_R", allow_negative_numbers = true)]
+    pub a_r: Option<f64>,
+    /// Number of roughness harmonics (rough road; default 3 per metre of 2L: 240 for L = 40).
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub harmonics: Option<i64>,
+    /// Seed of the road realisation's phases (rough road with --phases fixed).
+    #[arg(long = "road-seed", value_name = "S")]
+    pub road_seed: Option<u64>,
+    /// Random phases (moments over parameters and phases) or one fixed realisation.
+    #[arg(long, value_enum)]
+    pub phases: Option<PhasesArg>,
+    /// Add the roughness-sensitivity term to the first-order variance (rough road, random
+    /// phases; costs about one first-order evaluation per harmonic).
+    #[arg(long)]
+    pub sensitivity: bool,
+}
+
+/// Where the roughness spectrum came from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Spectrum {
+    /// The paper's `A_r = 2e-6` m^3/rad (the default).
+    Paper,
+    /// `--a-r VALUE`.
+    Coefficient(f64),
+    /// `--class X`.
+    Class(IsoClass),
+}
+
+/// A resolved rough road.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RoughRoad {
+    /// Where the spectrum came from.
+    pub spectrum: Spectrum,
+    /// The spectrum and its harmonics.
+    pub road: RandomRoad,
+    /// Random phases or one realisation.
+    pub phases: PhasesArg,
+    /// The realisation's seed (`--phases fixed`).
+    pub seed: u64,
+    /// Whether the first order adds the roughness-sensitivity term (`--phases random`).
+    pub sensitivity: bool,
+}
+
+/// The default seed of a road realisation (`--road-seed`).
+pub const DEFAULT_ROAD_SEED: u64 = 1;
+
+impl RoughRoad {
+    /// The road's options checked and resolved; `l` is the span (the harmonics' default count
+    /// and their spacing, `2 pi / 2L`, follow from it). `None` for a smooth road.
+    pub fn resolve(args: &RoadArgs, l: Option<f64>) -> Result<Option<Self>, CliError> {
+        if args.road == RoadKind::Smooth {
+            let given: Vec<String> = [
+                args.class.as_ref().map(|c| format!("--class {c}")),
+                args.a_r.map(|a| format!("--a-r {a}")),
+                args.harmonics.map(|n| format!("--harmonics {n}")),
+                args.road_seed.map(|s| format!("--road-seed {s}")),
+                args.phases.map(|p| format!("--phases {}", p.as_str())),
+                args.sensitivity.then(|| "--sensitivity".to_string()),
+            ]
+            .into_iter()
+            .flatten()
+            .collect();
+            if let Some(first) = given.first() {
+                return Err(CliError::Input(format!(
+                    "{first} describes a rough road: add --road rough (the road is smooth by default)"
+                )));
+            }
+            return Ok(None);
+        }
+        let spectrum = match (&args.class, args.a_r) {
+            (Some(c), Some(a)) => {
+                return Err(CliError::Input(format!(
+                    "--class {c} and --a-r {a} both set the roughness spectrum: give one of them"
+                )))
+            }
+            (Some(c), None) => Spectrum::Class(
+                c.parse::<IsoClass>()
+                    .map_err(|e| CliError::Input(format!("--class {c}: {e}")))?,
+            ),
+            (None, Some(a)) => {
+                if !(a.is_finite() && a >= 0.0) {
+                    return Err(CliError::Input(format!(
+                        "--a-r {a}: the roughness coefficient A_r must be a finite number >= 0 (m^3/rad)"
+                    )));
+                }
+                Spectrum::Coefficient(a)
+            }
+            (None, None) => Spectrum::Paper,
+        };
+        let psd = match spectrum {
+            Spectrum::Paper => Psd::paper(),
+            Spectrum::Coefficient(a_r) => Psd {
+                a_r,
+                ..Psd::paper()
+            },
+            Spectrum::Class(c) => Psd::iso(c),
+        };
+        let phases = args.phases.unwrap_or_default();
+        if phases == PhasesArg::Random {
+            if let Some(s) = args.road_seed {
+                return Err(CliError::Input(format!(
+                    "--road-seed {s} chooses one road realisation: add --phases fixed (with random \
+                     phases every Monte Carlo sample draws its own, from --seed)"
+                )));
+            }
+        } else if args.sensitivity {
+            return Err(CliError::Input(
+                "--sensitivity is a term of the random-phase first order: it needs --phases random"
+                    .into(),
+            ));
+        }
+        let l = match l {
+            Some(l) if l.is_finite() && l > 0.0 => l,
+            Some(l) => {
+                return Err(CliError::Input(format!(
+                    "a rough road needs a positive span L, got L = {l}"
+                )))
+            }
+            None => {
+                return Err(CliError::Input(
+                    "the model has no parameter L, which sets the roughness harmonics".into(),
+                ))
+            }
+        };
+        let seed = args.road_seed.unwrap_or(DEFAULT_ROAD_SEED);
+        let mut synthesis = SynthesisOptions::for_span(l, seed);
+        if let Some(n) = args.harmonics {
+            if n < 1 {
+                return Err(CliError::Input(format!(
+                    "--harmonics {n}: the number of roughness harmonics must be at least 1"
+                )));
+            }
+            synthesis.n_harmonics = usize::try_from(n).unwrap_or(usize::MAX);
+        }
+        let road = RandomRoad { psd, synthesis };
+        road.harmonics()?;
+        Ok(Some(RoughRoad {
+            spectrum,
+            road,
+            phases,
+            seed,
+            sensitivity: args.sensitivity,
+        }))
+    }
+
+    /// `A_r` in m^3/rad.
+    pub fn a_r(&self) -> f64 {
+        self.road.psd.a_r
+    }
+
+    /// The ISO class, if the spectrum is one.
+    pub fn class(&self) -> Option<IsoClass> {
+        match self.spectrum {
+            Spectrum::Class(c) => Some(c),
+            _ => None,
+        }
+    }
+
+    /// One line describing the road, e.g. `rough road: A_r = 2e-6 m^3/rad (the paper's), 240
+    /// harmonics (to 3 cycle/m), random phases`.
+    pub fn describe(&self) -> String {
+        let spectrum = match self.spectrum {
+            Spectrum::Paper => format!("A_r = {} m^3/rad (the paper's)", fmt::num(self.a_r())),
+            Spectrum::Coefficient(a) => format!("A_r = {} m^3/rad", fmt::num(a)),
+            Spectrum::Class(c) => {
+                format!("ISO 8608 class {c}, A_r = {} m^3/rad", fmt::num(self.a_r()))
+            }
+        };
+        let s = &self.road.synthesis;
+        let phases = match self.phases {
+            PhasesArg::Random => "random phases".to_string(),
+            PhasesArg::Fixed => format!("one realisation (phases fixed, road seed {})", self.seed),
+        };
+        format!(
+            "rough road: {spectrum}, {} harmonics (wavelengths {} m down to {} m), {phases}",
+            s.n_harmonics,
+            fmt::sig(s.l_c),
+            fmt::sig(std::f64::consts::TAU / s.w_max())
+        )
+    }
+}
+
 /// Options shared by the commands that evaluate a model.
 #[derive(Args, Debug, Clone, Default)]
 pub struct ModelArgs {
-    /// A model file to use instead of the built-in smooth-road model (interpreted at run time).
+    /// A model file to use instead of the built-in model (smooth road; rough road with
+    /// `vbi run --road rough`), interpreted at run time.
     #[arg(long, value_name = "FILE")]
     pub model: Option<PathBuf>,
 }
@@ -204,6 +432,8 @@ pub struct RunArgs {
     /// What to print on stdout.
     #[arg(long, value_enum, default_value_t = Format::Table)]
     pub format: Format,
+    #[command(flatten)]
+    pub road: RoadArgs,
 }
 
 /// Options of `vbi paper`.
@@ -223,7 +453,23 @@ pub struct PaperArgs {
     /// Number of modes.
     #[arg(long, default_value_t = DEFAULT_MODES)]
     pub modes: u32,
+    /// Monte Carlo samples of section 5.2 (rough road, random phases): each costs about 50 ms
+    /// per core with 240 harmonics.
+    #[arg(long = "rough-samples", default_value_t = DEFAULT_ROUGH_SAMPLES)]
+    pub rough_samples: usize,
+    /// Seed of the road realisation of Figure 7 (and of the one-realisation curves).
+    #[arg(long = "road-seed", default_value_t = DEFAULT_ROAD_SEED)]
+    pub road_seed: u64,
+    /// Number of roughness harmonics in section 5.2 (default 240 for L = 40).
+    #[arg(long)]
+    pub harmonics: Option<usize>,
+    /// Leave out section 5.2 (the rough road).
+    #[arg(long = "skip-rough")]
+    pub skip_rough: bool,
 }
+
+/// The default number of Monte Carlo samples of `vbi paper`'s section 5.2.
+pub const DEFAULT_ROUGH_SAMPLES: usize = 2000;
 
 /// Options of `vbi derive`.
 #[derive(Args, Debug, Clone)]
@@ -267,16 +513,24 @@ pub struct CheckArgs {
 pub enum Model {
     /// `vbi::models::smooth_road`, compiled at build time.
     Generated,
+    /// `vbi::models::rough_road`, compiled at build time.
+    GeneratedRough,
     /// A model file given with `--model`.
     Runtime(Box<Engine>),
 }
 
 impl Model {
-    /// Loads `--model FILE`, or the built-in model.
+    /// Loads `--model FILE`, or the built-in smooth-road model.
     pub fn load(args: &ModelArgs) -> Result<Self, CliError> {
-        match &args.model {
-            None => Ok(Model::Generated),
-            Some(path) => Engine::from_file(path)
+        Self::load_for(args, RoadKind::Smooth)
+    }
+
+    /// Loads `--model FILE`, or the built-in model of the road: smooth or rough.
+    pub fn load_for(args: &ModelArgs, road: RoadKind) -> Result<Self, CliError> {
+        match (&args.model, road) {
+            (None, RoadKind::Smooth) => Ok(Model::Generated),
+            (None, RoadKind::Rough) => Ok(Model::GeneratedRough),
+            (Some(path), _) => Engine::from_file(path)
                 .map(|e| Model::Runtime(Box::new(e)))
                 .map_err(|e| CliError::Input(e.to_string())),
         }
@@ -286,15 +540,19 @@ impl Model {
     pub fn kernels(&self) -> &dyn Kernels {
         match self {
             Model::Generated => &smooth_road::MODEL,
+            Model::GeneratedRough => &rough_road::MODEL,
             Model::Runtime(e) => e.as_ref(),
         }
     }
 
     /// A compiled engine of the model (the built-in one is compiled from its source).
     pub fn engine(&self) -> Result<Engine, CliError> {
+        let built_in = |source: &str, file: &str| {
+            Engine::from_source(source, file).map_err(|e| CliError::Failure(e.to_string()))
+        };
         match self {
-            Model::Generated => Engine::from_source(smooth_road::SOURCE, &smooth_road::PLAN.file)
-                .map_err(|e| CliError::Failure(e.to_string())),
+            Model::Generated => built_in(smooth_road::SOURCE, &smooth_road::PLAN.file),
+            Model::GeneratedRough => built_in(rough_road::SOURCE, &rough_road::PLAN.file),
             Model::Runtime(e) => Ok(e.as_ref().clone()),
         }
     }
@@ -333,6 +591,9 @@ pub struct Setup {
     pub explicit_times: bool,
     /// Monte Carlo settings (`samples` may be 0: no Monte Carlo).
     pub mc: McOptions,
+    /// The rough road, `None` for a smooth one. With fixed phases its realisation is also in
+    /// `grid.road`.
+    pub road: Option<RoughRoad>,
 }
 
 /// The union of the grid and the table times (sorted, equal within 1e-9 merged), and each
@@ -358,7 +619,11 @@ impl Setup {
     /// Resolves the options: the model file's defaults, then the scenario file, then the
     /// command-line options.
     pub fn resolve(args: &RunArgs) -> Result<Self, CliError> {
-        let model = Model::load(&args.model)?;
+        let model = Model::load_for(&args.model, args.road.road)?;
+        // the road's own options first: they need no model evaluation
+        if args.road.road == RoadKind::Smooth {
+            RoughRoad::resolve(&args.road, None)?;
+        }
         let mut scenario = Scenario::from_plan(model.kernels().plan());
         let spec = match &args.scenario {
             Some(path) => read_scenario(path)?,
@@ -416,7 +681,26 @@ impl Setup {
                 (all, idx, false)
             }
         };
-        let grid = Grid { x, times, modes };
+        let road = RoughRoad::resolve(&args.road, mean_of(&scenario, "L"))?;
+        if road.is_some() {
+            let plan = model.kernels().plan();
+            if !plan.uses_road {
+                return Err(AnalysisError::ModelIgnoresRoad {
+                    model: plan.name.to_string(),
+                }
+                .into());
+            }
+        }
+        let fixed = match &road {
+            Some(r) if r.phases == PhasesArg::Fixed => Some(r.road.realisation(r.seed)?),
+            _ => None,
+        };
+        let grid = Grid {
+            x,
+            times,
+            modes,
+            road: fixed,
+        };
         grid.validate()?;
         let design = match (args.design, run.design.as_deref()) {
             (Some(d), _) => d.into(),
@@ -440,6 +724,7 @@ impl Setup {
             table_idx,
             explicit_times,
             mc,
+            road,
         })
     }
 }

@@ -6,6 +6,7 @@
 //! Two tables the paper does not have: the mean at COV 0.1 (its Figure 6) and all five at
 //! COV 0.05 with `v = 20 m/s`. Figures 2-6 as plots. The paper's printed values are shown
 //! beside ours for comparison only; they are not a reference (see `shared/CONTEXT.md`).
+//! Section 5.2 (the rough road, Figures 7-9) is [`super::paper_rough`], unless skipped.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -17,6 +18,7 @@ use vbi_core::stats::Design;
 
 use super::fmt::{self, pct, rel, sci};
 use super::output::{create_dir, write_atomic};
+use super::paper_rough::{self, RoughPaperOptions, RoughSection};
 use super::plot::{Figure, Panel, Series, Style};
 use super::progress::Progress;
 use super::{default_t_end, mean_of, CliError, Model, PaperArgs, DEFAULT_DT, TABLE_TIMES};
@@ -192,6 +194,8 @@ pub struct PaperOptions {
     /// Whether to evaluate the whole time grid for the figures (else the table times only; the
     /// table values are the same either way, to rounding).
     pub figures: bool,
+    /// Section 5.2 (the rough road); `None` skips it.
+    pub rough: Option<RoughPaperOptions>,
 }
 
 /// Every case of section 5.1.
@@ -204,6 +208,31 @@ pub struct PaperReport {
     pub model_file: String,
     /// The cases, in [`cases`] order.
     pub results: Vec<CaseResult>,
+    /// Section 5.2, unless skipped.
+    pub rough: Option<RoughSection>,
+}
+
+/// The evaluation times of a case and the indices of the table times: with `figures` the grid
+/// `0, 0.01, ..., max(L/v, 4.4)`, else the table times alone.
+pub fn time_grid(sc: &Scenario, figures: bool) -> Result<(Vec<f64>, Vec<usize>), CliError> {
+    if !figures {
+        return Ok((TABLE_TIMES.to_vec(), (0..TABLE_TIMES.len()).collect()));
+    }
+    let t_end = default_t_end(sc)?.max(TABLE_TIMES[3]);
+    let mut grid = Grid::uniform_times(t_end, DEFAULT_DT)?;
+    let idx = TABLE_TIMES
+        .iter()
+        .map(|&t| {
+            grid.iter()
+                .position(|&g| (g - t).abs() < 1e-9)
+                .ok_or_else(|| CliError::Failure(format!("time {t} not on the grid")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    // the table times exactly (the grid's k*dt may differ in the last bit)
+    for (&i, &t) in idx.iter().zip(&TABLE_TIMES) {
+        grid[i] = t;
+    }
+    Ok((grid, idx))
 }
 
 /// Recomputes every case.
@@ -226,6 +255,10 @@ pub fn compute(
             "vbi paper needs at least 1 Monte Carlo sample".into(),
         ));
     }
+    // section 5.2's own settings are checked before the long section 5.1 runs
+    if let Some(o) = &options.rough {
+        o.validate()?;
+    }
     let mut results = vec![];
     let all = cases();
     for (n, case) in all.iter().enumerate() {
@@ -233,30 +266,12 @@ pub fn compute(
         sc.set_mean("v", case.v)?;
         sc.set_random(&case.random)?;
         sc.set_cov_all(case.cov)?;
-        let (times, table_idx) = if options.figures {
-            let t_end = default_t_end(&sc)?.max(TABLE_TIMES[3]);
-            let grid = Grid::uniform_times(t_end, DEFAULT_DT)?;
-            let idx = TABLE_TIMES
-                .iter()
-                .map(|&t| {
-                    grid.iter()
-                        .position(|&g| (g - t).abs() < 1e-9)
-                        .ok_or_else(|| CliError::Failure(format!("time {t} not on the grid")))
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            let mut grid = grid;
-            // the table times exactly (the grid's k*dt may differ in the last bit)
-            for (&i, &t) in idx.iter().zip(&TABLE_TIMES) {
-                grid[i] = t;
-            }
-            (grid, idx)
-        } else {
-            (TABLE_TIMES.to_vec(), (0..TABLE_TIMES.len()).collect())
-        };
+        let (times, table_idx) = time_grid(&sc, options.figures)?;
         let grid = Grid {
             x,
             times: times.clone(),
             modes: options.modes,
+            road: None,
         };
         let first = first_order(k, &sc, &grid)?;
         let second = second_order(k, &sc, &grid)?;
@@ -294,11 +309,23 @@ pub fn compute(
             mc: mc?,
         });
     }
+    let rough = match options.rough {
+        Some(o) => Some(paper_rough::compute(
+            o,
+            options.modes,
+            options.samples,
+            options.seed,
+            options.figures,
+            progress,
+        )?),
+        None => None,
+    };
     Ok(PaperReport {
         options,
         x,
         model_file: plan.file.to_string(),
         results,
+        rough,
     })
 }
 
@@ -576,6 +603,9 @@ pub fn render_tables(rep: &PaperReport, timings: bool) -> String {
         }
     }
     s.push_str(&summary(rep));
+    if let Some(sec) = &rep.rough {
+        s.push_str(&paper_rough::render_tables(sec, timings));
+    }
     s
 }
 
@@ -721,13 +751,20 @@ pub fn figures(rep: &PaperReport) -> Vec<(String, Figure)> {
             },
         ));
     }
+    if let Some(sec) = &rep.rough {
+        figs.extend(paper_rough::figures(sec));
+    }
     figs
 }
 
 /// The whole markdown report.
 pub fn render_report(rep: &PaperReport, images: &[(String, String)]) -> String {
     let o = &rep.options;
-    let mut s = String::from("# Section 5.1 of the paper, recomputed\n\n");
+    let mut s = String::from(if rep.rough.is_some() {
+        "# Sections 5.1 and 5.2 of the paper, recomputed\n\n## Section 5.1: smooth road\n\n"
+    } else {
+        "# Section 5.1 of the paper, recomputed\n\n"
+    });
     let _ = writeln!(
         s,
         "Model `{}`, midspan x = {} m, {} modes, Gaussian parameters, Monte Carlo with {} plain \
@@ -739,11 +776,30 @@ pub fn render_report(rep: &PaperReport, images: &[(String, String)]) -> String {
          confidence interval.\n",
         rep.model_file, rep.x, o.modes, o.samples, o.seed
     );
-    for (title, file) in images {
+    let rough_figure = |name: &str| {
+        ["fig7_", "fig8_", "fig9_"]
+            .iter()
+            .any(|p| name.starts_with(p))
+    };
+    for (title, file) in images.iter().filter(|(t, _)| !rough_figure(t)) {
         let _ = writeln!(s, "![{title}]({file})\n");
     }
-    s.push_str(&render_tables(rep, true));
+    for r in &rep.results {
+        s.push_str(&case_table(r, rep.options.samples, true));
+        if r.case.id == "table9" {
+            s.push_str(&mean_table(r));
+        }
+    }
+    s.push_str(&summary(rep));
     s.push_str(&history_summary(rep));
+    if let Some(sec) = &rep.rough {
+        let own: Vec<(String, String)> = images
+            .iter()
+            .filter(|(t, _)| rough_figure(t))
+            .cloned()
+            .collect();
+        s.push_str(&paper_rough::render_report(sec, &own));
+    }
     s
 }
 
@@ -777,6 +833,11 @@ pub fn execute(args: &PaperArgs) -> Result<(), CliError> {
             seed: args.seed,
             modes: args.modes,
             figures: true,
+            rough: (!args.skip_rough).then_some(RoughPaperOptions {
+                samples: args.rough_samples,
+                road_seed: args.road_seed,
+                harmonics: args.harmonics,
+            }),
         },
         true,
     )?;

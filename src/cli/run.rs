@@ -5,8 +5,8 @@ use std::path::Path;
 
 use serde_json::{json, Value};
 use vbi_core::analysis::{
-    finite_difference, first_order, monte_carlo, second_order, Estimate, McEstimate, Order,
-    ParamSetting, FD_STEP,
+    finite_difference, first_order, monte_carlo, random_road_first_order, random_road_monte_carlo,
+    second_order, Estimate, McEstimate, Order, ParamSetting, RoughOptions, FD_STEP,
 };
 use vbi_core::stats::Design;
 
@@ -14,7 +14,19 @@ use super::fmt::{self, pct, rel, sci, table};
 use super::output::{create_dir, write_atomic};
 use super::plot::{Figure, Panel, Series, Style};
 use super::progress::Progress;
-use super::{mean_of, CliError, Format, RunArgs, Setup};
+use super::{mean_of, CliError, Format, PhasesArg, RoughRoad, RunArgs, Setup};
+
+/// The parts of the first-order SD over a rough road with random phases
+/// ([`vbi_core::analysis::RoughEstimate`]): the total variance is the sum of their squares.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SdParts {
+    /// The SD from the road's phases alone, at the mean parameters.
+    pub phase: Vec<f64>,
+    /// The SD from the parameters on a smooth road.
+    pub parameters: Vec<f64>,
+    /// The roughness-sensitivity SD, with `--sensitivity`.
+    pub sensitivity: Option<Vec<f64>>,
+}
 
 /// Everything `vbi run` computed.
 #[derive(Clone, Debug)]
@@ -39,16 +51,29 @@ pub struct RunReport {
     pub random: Vec<ParamSetting>,
     /// Correlations `(a, b, r)` by name.
     pub correlations: Vec<(String, String, f64)>,
-    /// First order (generated gradient).
+    /// The rough road, `None` for a smooth one.
+    pub road: Option<RoughRoad>,
+    /// First order (generated gradient); over parameters and phases with random phases.
     pub first: Estimate,
-    /// Second order (generated gradient and Hessian).
-    pub second: Estimate,
-    /// First order with finite differences.
-    pub fd_first: Estimate,
-    /// Second order with finite differences.
-    pub fd_second: Estimate,
-    /// Monte Carlo, unless `--samples 0`.
+    /// The parts of the first-order SD (random phases only).
+    pub parts: Option<SdParts>,
+    /// Second order (generated gradient and Hessian); not with random phases.
+    pub second: Option<Estimate>,
+    /// First order with finite differences; not with random phases.
+    pub fd_first: Option<Estimate>,
+    /// Second order with finite differences; not with random phases.
+    pub fd_second: Option<Estimate>,
+    /// Monte Carlo, unless `--samples 0` (over parameters and phases with random phases).
     pub mc: Option<McEstimate>,
+}
+
+impl RunReport {
+    /// Whether the road is rough with random phases.
+    pub fn random_phases(&self) -> bool {
+        self.road
+            .as_ref()
+            .is_some_and(|r| r.phases == PhasesArg::Random)
+    }
 }
 
 /// Runs every method on the resolved setup. `progress` shows a bar for Monte Carlo (on a
@@ -56,10 +81,33 @@ pub struct RunReport {
 pub fn compute_setup(s: &Setup, progress: bool) -> Result<RunReport, CliError> {
     let k = s.model.kernels();
     let (sc, grid) = (&s.scenario, &s.grid);
-    let first = first_order(k, sc, grid)?;
-    let second = second_order(k, sc, grid)?;
-    let fd_first = finite_difference(k, sc, grid, Order::First)?;
-    let fd_second = finite_difference(k, sc, grid, Order::Second)?;
+    let random_road = s.road.as_ref().filter(|r| r.phases == PhasesArg::Random);
+    let (first, parts, second, fd_first, fd_second) = match random_road {
+        Some(r) => {
+            let e = random_road_first_order(
+                k,
+                sc,
+                grid,
+                &r.road,
+                RoughOptions {
+                    sensitivity: r.sensitivity,
+                },
+            )?;
+            let parts = SdParts {
+                phase: e.phase_sd,
+                parameters: e.param_sd,
+                sensitivity: e.sensitivity_sd,
+            };
+            (e.estimate, Some(parts), None, None, None)
+        }
+        None => (
+            first_order(k, sc, grid)?,
+            None,
+            Some(second_order(k, sc, grid)?),
+            Some(finite_difference(k, sc, grid, Order::First)?),
+            Some(finite_difference(k, sc, grid, Order::Second)?),
+        ),
+    };
     let mc = if s.mc.samples == 0 {
         None
     } else {
@@ -69,7 +117,10 @@ pub fn compute_setup(s: &Setup, progress: bool) -> Result<RunReport, CliError> {
                 b.update(n);
             }
         };
-        let r = monte_carlo(k, sc, grid, s.mc, Some(&update));
+        let r = match random_road {
+            Some(road) => random_road_monte_carlo(k, sc, grid, &road.road, s.mc, Some(&update)),
+            None => monte_carlo(k, sc, grid, s.mc, Some(&update)),
+        };
         if let Some(b) = &bar {
             b.finish();
         }
@@ -97,7 +148,9 @@ pub fn compute_setup(s: &Setup, progress: bool) -> Result<RunReport, CliError> {
                 )
             })
             .collect(),
+        road: s.road.clone(),
         first,
+        parts,
         second,
         fd_first,
         fd_second,
@@ -149,6 +202,10 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         r.modes,
         if n == 1 { "" } else { "s" }
     ));
+    if let Some(road) = &r.road {
+        out.push_str(&road.describe());
+        out.push('\n');
+    }
     let corr = if r.correlations.is_empty() {
         "independent".to_string()
     } else {
@@ -225,16 +282,19 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     };
     let mut rows = vec![head("mean of W [m]")];
     rows.push(row("first order", &|i| sci(r.first.mean[i])));
-    rows.push(row("second order", &|i| sci(r.second.mean[i])));
+    if let Some(second) = &r.second {
+        rows.push(row("second order", &|i| sci(second.mean[i])));
+    }
     let mut outside = false;
+    let mut vs_mc = vec![("first order vs MC", &r.first)];
+    if let Some(second) = &r.second {
+        vs_mc.push(("second order vs MC", second));
+    }
     if let Some(mc) = &r.mc {
         let m = &mc.estimate;
         rows.push(row("Monte Carlo", &|i| sci(m.mean[i])));
         rows.push(row("MC 95% CI +-", &|i| sci(mc.mean_ci95[i])));
-        for (label, e) in [
-            ("first order vs MC", &r.first),
-            ("second order vs MC", &r.second),
-        ] {
+        for &(label, e) in &vs_mc {
             rows.push(row(label, &|i| {
                 let mark = if out_mean(e, mc, i) { "*" } else { " " };
                 format!("{}{mark}", pct(rel(e.mean[i], m.mean[i])))
@@ -248,16 +308,22 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     rows.push(vec![]);
     rows.push(head("SD of W [m]"));
     rows.push(row("first order", &|i| sci(r.first.sd[i])));
-    rows.push(row("second order", &|i| sci(r.second.sd[i])));
+    if let Some(parts) = &r.parts {
+        rows.push(row("  part: road phases", &|i| sci(parts.phase[i])));
+        rows.push(row("  part: parameters", &|i| sci(parts.parameters[i])));
+        if let Some(s) = &parts.sensitivity {
+            rows.push(row("  part: sensitivity", &|i| sci(s[i])));
+        }
+    }
+    if let Some(second) = &r.second {
+        rows.push(row("second order", &|i| sci(second.sd[i])));
+    }
     if let Some(mc) = &r.mc {
         let m = &mc.estimate;
         rows.push(row("Monte Carlo", &|i| sci(m.sd[i])));
         rows.push(row("MC 95% CI low", &|i| sci(mc.sd_ci95[i].0)));
         rows.push(row("MC 95% CI high", &|i| sci(mc.sd_ci95[i].1)));
-        for (label, e) in [
-            ("first order vs MC", &r.first),
-            ("second order vs MC", &r.second),
-        ] {
+        for &(label, e) in &vs_mc {
             rows.push(row(label, &|i| {
                 let mark = if out_sd(e, mc, i) { "*" } else { " " };
                 format!("{}{mark}", pct(rel(e.sd[i], m.sd[i])))
@@ -274,7 +340,11 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     }
     if !r.random.is_empty() {
         rows.push(vec![]);
-        rows.push(head("first-order SD by parameter [m]"));
+        rows.push(head(if r.parts.is_some() {
+            "first-order SD by parameter, smooth-road part [m]"
+        } else {
+            "first-order SD by parameter [m]"
+        }));
         for (p, s) in r.random.iter().zip(&r.first.sd_by_parameter) {
             rows.push(row(&p.name, &|i| sci(s[i])));
         }
@@ -283,23 +353,45 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     if outside {
         out.push_str("* outside Monte Carlo's 95% confidence interval\n");
     }
-    out.push_str(&format!(
-        "\nfinite differences (relative step {}) vs generated derivatives, largest difference over \
-         all times relative to the largest SD:\n  first order: mean {}, SD {}; second order: mean {}, SD {}\n",
-        FD_STEP,
-        sci(max_rel_diff(&r.fd_first.mean, &r.first.mean, &r.first.sd)),
-        sci(max_rel_diff(&r.fd_first.sd, &r.first.sd, &r.first.sd)),
-        sci(max_rel_diff(&r.fd_second.mean, &r.second.mean, &r.second.sd)),
-        sci(max_rel_diff(&r.fd_second.sd, &r.second.sd, &r.second.sd)),
-    ));
+    if let Some(parts) = &r.parts {
+        out.push_str(&format!(
+            "first-order variance = (road phases)^2 + (parameters)^2{}\n\
+             first-order mean = W at the mean parameters on a smooth road (the phases average out)\n",
+            if parts.sensitivity.is_some() {
+                " + (sensitivity)^2"
+            } else {
+                "\n  (the roughness-sensitivity term, the parameter variance of the roughness response, \
+                 needs --sensitivity)"
+            }
+        ));
+    }
+    match (&r.second, &r.fd_first, &r.fd_second) {
+        (Some(second), Some(fd_first), Some(fd_second)) => out.push_str(&format!(
+            "\nfinite differences (relative step {}) vs generated derivatives, largest difference over \
+             all times relative to the largest SD:\n  first order: mean {}, SD {}; second order: mean {}, SD {}\n",
+            FD_STEP,
+            sci(max_rel_diff(&fd_first.mean, &r.first.mean, &r.first.sd)),
+            sci(max_rel_diff(&fd_first.sd, &r.first.sd, &r.first.sd)),
+            sci(max_rel_diff(&fd_second.mean, &second.mean, &second.sd)),
+            sci(max_rel_diff(&fd_second.sd, &second.sd, &second.sd)),
+        )),
+        _ => out.push_str(
+            "\nsecond order and finite differences: not available with random phases (--phases fixed \
+             gives every method on one road realisation)\n",
+        ),
+    }
     if timings {
-        let mut t = format!(
-            "\ntiming: first order {}, second order {}, finite differences {} + {}",
-            fmt::duration(r.first.wall),
-            fmt::duration(r.second.wall),
-            fmt::duration(r.fd_first.wall),
-            fmt::duration(r.fd_second.wall),
-        );
+        let mut t = format!("\ntiming: first order {}", fmt::duration(r.first.wall));
+        if let (Some(second), Some(fd_first), Some(fd_second)) =
+            (&r.second, &r.fd_first, &r.fd_second)
+        {
+            t.push_str(&format!(
+                ", second order {}, finite differences {} + {}",
+                fmt::duration(second.wall),
+                fmt::duration(fd_first.wall),
+                fmt::duration(fd_second.wall),
+            ));
+        }
         if let Some(mc) = &r.mc {
             let ratio = mc.estimate.wall.as_secs_f64() / r.first.wall.as_secs_f64().max(1e-9);
             t.push_str(&format!(
@@ -327,12 +419,35 @@ pub fn to_json(r: &RunReport) -> Value {
         .zip(&r.first.sd_by_parameter)
         .map(|(p, s)| (p.name.clone(), json!(s)))
         .collect();
+    fn opt(e: &Option<Estimate>, f: fn(&Estimate) -> &Vec<f64>) -> Option<&Vec<f64>> {
+        e.as_ref().map(f)
+    }
+    fn mean(e: &Estimate) -> &Vec<f64> {
+        &e.mean
+    }
+    fn sd(e: &Estimate) -> &Vec<f64> {
+        &e.sd
+    }
+    let road = match &r.road {
+        None => json!({ "kind": "smooth" }),
+        Some(road) => json!({
+            "kind": "rough",
+            "a_r": road.a_r(),
+            "class": road.class().map(|c| c.to_string()),
+            "harmonics": road.road.synthesis.n_harmonics,
+            "l_c": road.road.synthesis.l_c,
+            "phases": road.phases.as_str(),
+            "seed": (road.phases == PhasesArg::Fixed).then_some(road.seed),
+            "sensitivity": road.sensitivity,
+        }),
+    };
     json!({
         "model": r.model,
         "model_file": r.model_file,
         "x": r.x,
         "v": r.v,
         "modes": r.modes,
+        "road": road,
         "t": r.times,
         "table_times": r.table_idx.iter().map(|&i| r.times[i]).collect::<Vec<_>>(),
         "random": r.random.iter().map(|p| json!({
@@ -343,18 +458,23 @@ pub fn to_json(r: &RunReport) -> Value {
             .collect::<Vec<_>>(),
         "mean": {
             "first_order": r.first.mean,
-            "second_order": r.second.mean,
-            "fd_first_order": r.fd_first.mean,
-            "fd_second_order": r.fd_second.mean,
+            "second_order": opt(&r.second, mean),
+            "fd_first_order": opt(&r.fd_first, mean),
+            "fd_second_order": opt(&r.fd_second, mean),
             "mc": mc.map(|m| &m.estimate.mean),
         },
         "sd": {
             "first_order": r.first.sd,
-            "second_order": r.second.sd,
-            "fd_first_order": r.fd_first.sd,
-            "fd_second_order": r.fd_second.sd,
+            "second_order": opt(&r.second, sd),
+            "fd_first_order": opt(&r.fd_first, sd),
+            "fd_second_order": opt(&r.fd_second, sd),
             "mc": mc.map(|m| &m.estimate.sd),
         },
+        "sd_parts": r.parts.as_ref().map(|p| json!({
+            "phase": p.phase,
+            "parameters": p.parameters,
+            "sensitivity": p.sensitivity,
+        })),
         "sd_by_parameter": by,
         "mc": mc.map(|m| json!({
             "samples": m.options.samples,
@@ -370,17 +490,18 @@ pub fn to_json(r: &RunReport) -> Value {
         "rel_error_vs_mc": mc.map(|m| json!({
             "mean": {
                 "first_order": rel_all(&r.first.mean, &m.estimate.mean),
-                "second_order": rel_all(&r.second.mean, &m.estimate.mean),
+                "second_order": r.second.as_ref().map(|e| rel_all(&e.mean, &m.estimate.mean)),
             },
             "sd": {
                 "first_order": rel_all(&r.first.sd, &m.estimate.sd),
-                "second_order": rel_all(&r.second.sd, &m.estimate.sd),
+                "second_order": r.second.as_ref().map(|e| rel_all(&e.sd, &m.estimate.sd)),
             },
         })),
         "timing_ms": {
             "first_order": fmt::ms(r.first.wall),
-            "second_order": fmt::ms(r.second.wall),
-            "finite_difference": fmt::ms(r.fd_first.wall) + fmt::ms(r.fd_second.wall),
+            "second_order": r.second.as_ref().map(|e| fmt::ms(e.wall)),
+            "finite_difference": r.fd_first.as_ref().zip(r.fd_second.as_ref())
+                .map(|(a, b)| fmt::ms(a.wall) + fmt::ms(b.wall)),
             "mc": mc.map(|m| fmt::ms(m.estimate.wall)),
         },
     })
@@ -410,6 +531,12 @@ pub fn to_csv(r: &RunReport) -> String {
             .iter()
             .map(|p| format!("sd_first_order_{}", p.name)),
     );
+    if let Some(parts) = &r.parts {
+        head.extend(["sd_phase".to_string(), "sd_parameters".into()]);
+        if parts.sensitivity.is_some() {
+            head.push("sd_sensitivity".into());
+        }
+    }
     let mut out = head.join(",");
     out.push('\n');
     let num = |v: f64| {
@@ -419,39 +546,48 @@ pub fn to_csv(r: &RunReport) -> String {
             String::new()
         }
     };
+    let cell = |e: &Option<Estimate>, f: fn(&Estimate, usize) -> f64, i: usize| {
+        e.as_ref().map_or_else(String::new, |e| num(f(e, i)))
+    };
+    let mean = |e: &Estimate, i: usize| e.mean[i];
+    let sd = |e: &Estimate, i: usize| e.sd[i];
     for (i, t) in r.times.iter().enumerate() {
         let mut row = vec![
             format!("{t}"),
             num(r.first.mean[i]),
-            num(r.second.mean[i]),
-            num(r.fd_first.mean[i]),
-            num(r.fd_second.mean[i]),
+            cell(&r.second, mean, i),
+            cell(&r.fd_first, mean, i),
+            cell(&r.fd_second, mean, i),
+        ];
+        let sds = [
+            num(r.first.sd[i]),
+            cell(&r.second, sd, i),
+            cell(&r.fd_first, sd, i),
+            cell(&r.fd_second, sd, i),
         ];
         match &r.mc {
-            Some(m) => row.extend([
-                num(m.estimate.mean[i]),
-                num(m.mean_ci95[i]),
-                num(r.first.sd[i]),
-                num(r.second.sd[i]),
-                num(r.fd_first.sd[i]),
-                num(r.fd_second.sd[i]),
-                num(m.estimate.sd[i]),
-                num(m.sd_ci95[i].0),
-                num(m.sd_ci95[i].1),
-            ]),
-            None => row.extend([
-                String::new(),
-                String::new(),
-                num(r.first.sd[i]),
-                num(r.second.sd[i]),
-                num(r.fd_first.sd[i]),
-                num(r.fd_second.sd[i]),
-                String::new(),
-                String::new(),
-                String::new(),
-            ]),
+            Some(m) => {
+                row.extend([num(m.estimate.mean[i]), num(m.mean_ci95[i])]);
+                row.extend(sds);
+                row.extend([
+                    num(m.estimate.sd[i]),
+                    num(m.sd_ci95[i].0),
+                    num(m.sd_ci95[i].1),
+                ]);
+            }
+            None => {
+                row.extend([String::new(), String::new()]);
+                row.extend(sds);
+                row.extend([String::new(), String::new(), String::new()]);
+            }
         }
         row.extend(r.first.sd_by_parameter.iter().map(|s| num(s[i])));
+        if let Some(parts) = &r.parts {
+            row.extend([num(parts.phase[i]), num(parts.parameters[i])]);
+            if let Some(s) = &parts.sensitivity {
+                row.push(num(s[i]));
+            }
+        }
         out.push_str(&row.join(","));
         out.push('\n');
     }
@@ -476,8 +612,10 @@ pub fn figures(r: &RunReport) -> Vec<(String, Figure)> {
         y_label: "SD [m]".into(),
         series: vec![],
     };
-    let mut methods: Vec<(&str, &Estimate, usize)> =
-        vec![("first order", &r.first, 0), ("second order", &r.second, 1)];
+    let mut methods: Vec<(&str, &Estimate, usize)> = vec![("first order", &r.first, 0)];
+    if let Some(second) = &r.second {
+        methods.push(("second order", second, 1));
+    }
     if let Some(mc) = &r.mc {
         methods.push(("Monte Carlo", &mc.estimate, 2));
     }
@@ -518,6 +656,24 @@ pub fn figures(r: &RunReport) -> Vec<(String, Figure)> {
                 y: mc.sd_ci95.iter().map(|c| c.0).collect(),
             },
         );
+    }
+    if let Some(parts) = &r.parts {
+        let mut extra = vec![
+            ("first order: road phases", &parts.phase, 3),
+            ("first order: parameters", &parts.parameters, 4),
+        ];
+        if let Some(s) = &parts.sensitivity {
+            extra.push(("first order: sensitivity", s, 5));
+        }
+        for (label, y, c) in extra {
+            sds.series.push(Series {
+                label: label.into(),
+                color: c,
+                style: Style::Dashed,
+                x: t.clone(),
+                y: y.clone(),
+            });
+        }
     }
     let mut contrib = Panel {
         title: "first-order SD contribution of each random parameter".into(),
