@@ -440,7 +440,9 @@ mod combined {
         .unwrap()
         .values();
         for k in 0..g.times.len() {
-            assert_eq!(f.mean[k], w[k]);
+            // the value from the gradient evaluation and from the value-only one (a different
+            // summation order)
+            assert!((f.mean[k] - w[k]).abs() <= 1e-13 * w[k].abs());
             assert!(
                 (f.sd[k] - fd.sd[k]).abs() <= 1e-6 * f.sd[k],
                 "t = {}",
@@ -468,5 +470,10 @@ mod combined {
             err.to_string().contains("does not use the road profile"),
             "{err}"
         );
+        // nor a fixed road, which it would silently ignore
+        let mut g = grid();
+        g.road = Some(road().realisation(1).unwrap());
+        let err = first_order(&vbi::models::smooth_road::MODEL, &sc, &g).unwrap_err();
+        assert!(matches!(err, AnalysisError::ModelIgnoresRoad { .. }), "{err}");
     }
 }

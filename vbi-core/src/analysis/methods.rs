@@ -156,6 +156,11 @@ type Prepared = (Vec<f64>, Vec<usize>, DMatrix<f64>);
 
 /// Checks the scenario and grid, and the model's requirements at the mean.
 fn prepare(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Prepared, AnalysisError> {
+    if grid.road.is_some() && !k.plan().uses_road {
+        return Err(AnalysisError::ModelIgnoresRoad {
+            model: k.plan().name.to_string(),
+        });
+    }
     grid.validate()?;
     sc.validate()?;
     let p = sc.means();

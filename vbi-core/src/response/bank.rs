@@ -23,6 +23,8 @@ use rayon::prelude::*;
 use super::{check_requirements, uniform_step, validate, ExpCache, ResponseError};
 use crate::kernels::{Kernels, OscKind};
 use crate::numerics::expint::exp_poly_integral;
+
+mod matrix;
 use crate::roughness::Profile;
 
 /// Per-mode data of a bank evaluation.
@@ -120,7 +122,13 @@ pub(crate) struct Bank<'a> {
     step: Option<f64>,
     n_lim: usize,
     modes: Vec<ModeSetup>,
+    /// The value-only bank as matrix products, where it applies.
+    matrix: Option<matrix::MatrixForm>,
 }
+
+/// Harmonics per matrix product of [`matrix::MatrixForm`] (fixed, so that results do not
+/// depend on the number of threads).
+const MATRIX_CHUNK: usize = 128;
 
 /// Harmonics evaluated together (the inner dimension of the loops) for a weighted sum.
 const SUM_CHUNK: usize = 64;
@@ -150,6 +158,8 @@ pub(crate) struct BankWs {
     zeros: Vec<f64>,
     out: Vec<f64>,
     out2: Vec<f64>,
+    /// Road parts of the matrix form, kept between evaluations.
+    roads: matrix::RoadCache,
 }
 
 /// A road part of [`BankWs::g`]: `(owner, slot, [a_r, b_r, c_r], values, all ones)`.
@@ -338,7 +348,7 @@ impl<'a> Bank<'a> {
                 .collect();
             mode_setups.push(md);
         }
-        Ok(Bank {
+        let mut bank = Bank {
             k,
             p,
             x,
@@ -350,7 +360,10 @@ impl<'a> Bank<'a> {
             step,
             n_lim,
             modes: mode_setups,
-        })
+            matrix: None,
+        };
+        bank.matrix = matrix::MatrixForm::new(&bank);
+        Ok(bank)
     }
 
     /// Outputs per time: `plan.n_outputs(order)`.
@@ -624,6 +637,27 @@ impl<'a> Bank<'a> {
         ws: &mut BankWs,
     ) -> Vec<f64> {
         let n = self.t.len() * self.n_out;
+        if let Some(mf) = &self.matrix {
+            let n_chunks = w.len().div_ceil(MATRIX_CHUNK);
+            let part = |c: usize, cache: &mut matrix::RoadCache| -> Vec<f64> {
+                let ks = c * MATRIX_CHUNK..((c + 1) * MATRIX_CHUNK).min(w.len());
+                let v = mf.weighted(self, &w[ks.clone()], &weights[ks], cache);
+                v.iter().map(|z| z.re).collect()
+            };
+            let parts: Vec<Vec<f64>> = if parallel {
+                (0..n_chunks)
+                    .into_par_iter()
+                    .map_init(Vec::new, |cache, c| part(c, cache))
+                    .collect()
+            } else {
+                (0..n_chunks).map(|c| part(c, &mut ws.roads)).collect()
+            };
+            let mut out = vec![0.0; n];
+            for part in parts {
+                out.iter_mut().zip(&part).for_each(|(o, v)| *o += v);
+            }
+            return out;
+        }
         const CHUNK: usize = SUM_CHUNK;
         let chunk = |c: usize, ws: &mut BankWs| -> Vec<f64> {
             let ks = c * CHUNK..((c + 1) * CHUNK).min(w.len());
@@ -660,6 +694,24 @@ impl<'a> Bank<'a> {
         reduce: impl Fn(T, T) -> T,
     ) -> Result<T, ResponseError> {
         let (n_t, n_out) = (self.t.len(), self.n_out);
+        if let Some(mf) = &self.matrix {
+            let n_chunks = w.len().div_ceil(MATRIX_CHUNK);
+            let part = |c: usize| -> T {
+                let ks = c * MATRIX_CHUNK..((c + 1) * MATRIX_CHUNK).min(w.len());
+                let z = mf.harmonics(self, &w[ks.clone()]);
+                let mut acc = init();
+                for (k, zk) in ks.zip(&z) {
+                    f(&mut acc, k, zk);
+                }
+                acc
+            };
+            let parts: Vec<T> = if parallel {
+                (0..n_chunks).into_par_iter().map(part).collect()
+            } else {
+                (0..n_chunks).map(part).collect()
+            };
+            return Ok(parts.into_iter().reduce(reduce).unwrap_or_else(init));
+        }
         let chunk_n = chunk_len(n_t, n_out);
         let chunk = |c: usize, ws: &mut BankWs| -> T {
             let ks = c * chunk_n..((c + 1) * chunk_n).min(w.len());

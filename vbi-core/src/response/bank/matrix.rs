@@ -1,0 +1,407 @@
+//! The value-only bank as matrix products (order 0).
+//!
+//! Every road component of every mode is a *row*: a function of time `f(t)` (the outer map, the
+//! powers of `t` and of the limit, the mode part of the exponential at that limit) times a
+//! coefficient that depends on the harmonic (the component's coefficient times the Horner
+//! coefficient of `Q_p`, both functions of `rate_tau = ra_m + i w b_r`), times the road part
+//! `G(t, w) = exp(i w (c_r + a_r t + b_r lim(t)))`, which rows along the same limit share:
+//!
+//! ```text
+//! Z(t, w_k) = sum_keys G_key(t, w_k) sum_rows coef_row(w_k) f_row(t)
+//! ```
+//!
+//! so for each key the harmonic-by-harmonic responses are one complex matrix product
+//! `Coef (K x rows) . F (rows x times)`, and a weighted sum over harmonics
+//! `sum_k b_k Z(t, w_k)` is `sum_rows f_row(t) [(b . Coef)' G](row, t)`. The products go to
+//! `matrixmultiply` through `nalgebra`. Where `|rate_tau| (hi - lo)` is small the closed form
+//! cancels; those few (row, harmonic, time) cells are corrected with the series.
+
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+
+use super::{along, horner, series_below, zero_c, Bank, TComp, MAX_POW};
+use crate::numerics::expint::exp_poly_integral;
+
+/// A complex matrix as its real and imaginary parts.
+#[derive(Clone, Debug)]
+pub(super) struct CMat {
+    re: DMatrix<f64>,
+    im: DMatrix<f64>,
+}
+
+impl CMat {
+    fn zeros(r: usize, c: usize) -> Self {
+        CMat {
+            re: DMatrix::zeros(r, c),
+            im: DMatrix::zeros(r, c),
+        }
+    }
+
+    fn set(&mut self, i: usize, j: usize, v: Complex64) {
+        self.re[(i, j)] = v.re;
+        self.im[(i, j)] = v.im;
+    }
+
+    fn get(&self, i: usize, j: usize) -> Complex64 {
+        Complex64::new(self.re[(i, j)], self.im[(i, j)])
+    }
+
+    /// `a . b` (four real products).
+    fn mul(a: &CMat, b: &CMat) -> CMat {
+        let mut c = CMat::zeros(a.re.nrows(), b.re.ncols());
+        c.re.gemm(1.0, &a.re, &b.re, 0.0);
+        c.re.gemm(-1.0, &a.im, &b.im, 1.0);
+        c.im.gemm(1.0, &a.re, &b.im, 0.0);
+        c.im.gemm(1.0, &a.im, &b.re, 1.0);
+        c
+    }
+}
+
+/// Where a row comes from.
+#[derive(Clone, Copy, Debug)]
+struct Row {
+    mode: usize,
+    template: usize,
+    comp: usize,
+    /// The index into the Horner coefficients of `Q_p` (power `p - n` of the limit).
+    n: usize,
+}
+
+/// The rows along one limit (one road part).
+#[derive(Clone, Debug)]
+struct Key {
+    slot: usize,
+    /// `[a_r, b_r, c_r]`.
+    r: [f64; 3],
+    /// The mode whose limits define the road part.
+    mode: usize,
+    rows: Vec<Row>,
+    /// `f_row(t)`, rows by times.
+    f: CMat,
+    /// Whether the road part is 1 for every harmonic and time (`c_r + a_r t + b_r lim(t) = 0`,
+    /// say a lower limit of 0 with `r(v tau)`).
+    unit: bool,
+}
+
+/// Road parts kept between evaluations (a Monte Carlo worker's samples share them while the
+/// harmonics, the road factor's slots and the limits are the same):
+/// `(harmonics, [a_r, b_r, c_r], the limit at every time, road part)`.
+pub(crate) type RoadCache = Vec<(Vec<f64>, [f64; 3], Vec<f64>, CMat)>;
+
+/// The order-0 bank in matrix form.
+#[derive(Clone, Debug)]
+pub(super) struct MatrixForm {
+    keys: Vec<Key>,
+}
+
+/// Sign of a row at the upper (0) or lower (1) limit.
+fn side_sign(side: usize) -> f64 {
+    if side == 0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// `sum_d coefs[d] (i w)^d`.
+fn comp_coef(comp: &TComp, w: f64) -> Complex64 {
+    let iw = Complex64::new(0.0, w);
+    comp.coefs
+        .iter()
+        .rev()
+        .fold(zero_c(), |acc, c| acc * iw + c)
+}
+
+/// The Horner coefficients of `Q_p` for `rate_tau = ra` (highest power first), `None` when the
+/// antiderivative does not apply (`ra = 0` or `p` above the fast path).
+fn q_coefs(ra: Complex64, p: usize) -> Option<[Complex64; MAX_POW + 1]> {
+    if p > MAX_POW || ra.norm_sqr() == 0.0 {
+        return None;
+    }
+    let mut q = [zero_c(); MAX_POW + 1];
+    let inv = ra.inv();
+    let mut ck = inv;
+    q[0] = ck;
+    for kk in (1..=p).rev() {
+        ck = -ck * inv * kk as f64;
+        q[p + 1 - kk] = ck;
+    }
+    Some(q)
+}
+
+impl MatrixForm {
+    /// The matrix form of an order-0 bank, or `None` when it does not apply (another order, an
+    /// outer expression that reads `r` itself, a power of `tau` beyond the fast path).
+    pub(super) fn new(b: &Bank<'_>) -> Option<Self> {
+        if b.order != 0 || b.modes.iter().any(|md| md.outer_road.iter().any(|&x| x)) {
+            return None;
+        }
+        let (n_t, n_out, n_ri, n_lim) = (b.t.len(), b.n_out, b.road_ints.len(), b.n_lim);
+        let mut keys: Vec<Key> = Vec::new();
+        let mut fs: Vec<Vec<Vec<Complex64>>> = Vec::new();
+        for (mi, md) in b.modes.iter().enumerate() {
+            for (ti_, (tp, f)) in md.templates.iter().zip(&md.f).enumerate() {
+                for (ci, comp) in tp.comps.iter().enumerate() {
+                    let p = comp.tau_pow as usize;
+                    if p > MAX_POW {
+                        return None;
+                    }
+                    for (side, slot) in [tp.hi, tp.lo].into_iter().enumerate() {
+                        let owner = if md.shared[slot] { 0 } else { mi };
+                        let key = match keys
+                            .iter()
+                            .position(|k| k.slot == slot && k.r == tp.r && k.mode == owner)
+                        {
+                            Some(i) => i,
+                            None => {
+                                let unit = tp.r[0] == 0.0
+                                    && tp.r[2] == 0.0
+                                    && (tp.r[1] == 0.0
+                                        || (0..n_t).all(|ti| md.lims[ti * n_lim + slot] == 0.0));
+                                keys.push(Key {
+                                    slot,
+                                    r: tp.r,
+                                    mode: owner,
+                                    rows: Vec::new(),
+                                    f: CMat::zeros(0, 0),
+                                    unit,
+                                });
+                                fs.push(Vec::new());
+                                keys.len() - 1
+                            }
+                        };
+                        for n in 0..=p {
+                            let (tpow, lpow) = (comp.t_pow as i32, (p - n) as i32);
+                            let vals: Vec<Complex64> = (0..n_t)
+                                .map(|ti| {
+                                    let a = md.a[ti * n_out * n_ri + comp.slot];
+                                    let mut scale = side_sign(side) * a;
+                                    if tpow > 0 {
+                                        scale *= b.t[ti].powi(tpow);
+                                    }
+                                    if lpow > 0 {
+                                        scale *= md.lims[ti * n_lim + slot].powi(lpow);
+                                    }
+                                    f[side][ti] * scale
+                                })
+                                .collect();
+                            keys[key].rows.push(Row {
+                                mode: mi,
+                                template: ti_,
+                                comp: ci,
+                                n,
+                            });
+                            fs[key].push(vals);
+                        }
+                    }
+                }
+            }
+        }
+        for (key, rows) in keys.iter_mut().zip(fs) {
+            let mut m = CMat::zeros(rows.len(), n_t);
+            for (i, row) in rows.iter().enumerate() {
+                for (ti, v) in row.iter().enumerate() {
+                    m.set(i, ti, *v);
+                }
+            }
+            key.f = m;
+        }
+        Some(MatrixForm { keys })
+    }
+
+    /// The road part of `key` for harmonics `w`, harmonics by times.
+    fn road(&self, b: &Bank<'_>, key: &Key, w: &[f64]) -> CMat {
+        let md = &b.modes[key.mode];
+        let (nk, n_t) = (w.len(), b.t.len());
+        // column-major storage: element (kk, ti) at kk + ti * nk
+        let (mut re, mut im) = (vec![0.0; nk * n_t], vec![0.0; nk * n_t]);
+        for (kk, &wk) in w.iter().enumerate() {
+            let iw = Complex64::new(0.0, wk);
+            let r = key.r;
+            let vals = along(
+                &b.t,
+                b.step,
+                b.n_lim,
+                md,
+                key.slot,
+                [iw * r[0], iw * r[1], iw * r[2]],
+            );
+            for (ti, v) in vals.into_iter().enumerate() {
+                re[kk + ti * nk] = v.re;
+                im[kk + ti * nk] = v.im;
+            }
+        }
+        CMat {
+            re: DMatrix::from_vec(nk, n_t, re),
+            im: DMatrix::from_vec(nk, n_t, im),
+        }
+    }
+
+    /// The coefficients of the rows of `key` for harmonics `w` (times `weights` if given),
+    /// harmonics by rows.
+    fn coefs(&self, b: &Bank<'_>, key: &Key, w: &[f64], weights: Option<&[Complex64]>) -> CMat {
+        let mut c = CMat::zeros(w.len(), key.rows.len());
+        for (ri, row) in key.rows.iter().enumerate() {
+            let tp = &b.modes[row.mode].templates[row.template];
+            let comp = &tp.comps[row.comp];
+            for (kk, &wk) in w.iter().enumerate() {
+                let ra = tp.m[1] + Complex64::new(0.0, wk * tp.r[1]);
+                let Some(q) = q_coefs(ra, comp.tau_pow as usize) else {
+                    continue; // all by the series, in the corrections
+                };
+                let mut v = comp_coef(comp, wk) * q[row.n];
+                if let Some(bw) = weights {
+                    v *= bw[kk];
+                }
+                c.set(kk, ri, v);
+            }
+        }
+        c
+    }
+
+    /// The responses to the unit harmonics `w`, `z[kk][ti]`.
+    pub(super) fn harmonics(&self, b: &Bank<'_>, w: &[f64]) -> Vec<Vec<Complex64>> {
+        let n_t = b.t.len();
+        let mut z = vec![vec![zero_c(); n_t]; w.len()];
+        for key in &self.keys {
+            let m = CMat::mul(&self.coefs(b, key, w, None), &key.f);
+            if key.unit {
+                for (kk, zk) in z.iter_mut().enumerate() {
+                    for (ti, v) in zk.iter_mut().enumerate() {
+                        *v += m.get(kk, ti);
+                    }
+                }
+                continue;
+            }
+            let g = self.road(b, key, w);
+            for (kk, zk) in z.iter_mut().enumerate() {
+                for (ti, v) in zk.iter_mut().enumerate() {
+                    *v += g.get(kk, ti) * m.get(kk, ti);
+                }
+            }
+        }
+        self.correct(b, w, |kk, ti, v| z[kk][ti] += v);
+        z
+    }
+
+    /// [`MatrixForm::road`] through `cache`.
+    fn road_cached<'c>(
+        &self,
+        b: &Bank<'_>,
+        key: &Key,
+        w: &[f64],
+        cache: &'c mut RoadCache,
+    ) -> &'c CMat {
+        let md = &b.modes[key.mode];
+        let lims: Vec<f64> = (0..b.t.len())
+            .map(|ti| md.lims[ti * b.n_lim + key.slot])
+            .collect();
+        let hit = cache
+            .iter()
+            .position(|(cw, r, l, _)| cw.as_slice() == w && *r == key.r && *l == lims);
+        let i = match hit {
+            Some(i) => i,
+            None => {
+                if cache.len() >= 4 {
+                    cache.remove(0);
+                }
+                cache.push((w.to_vec(), key.r, lims, self.road(b, key, w)));
+                cache.len() - 1
+            }
+        };
+        &cache[i].3
+    }
+
+    /// `sum_k weights[k] Z(t, w_k)` at every time; road parts from and into `cache`.
+    pub(super) fn weighted(
+        &self,
+        b: &Bank<'_>,
+        w: &[f64],
+        weights: &[Complex64],
+        cache: &mut RoadCache,
+    ) -> Vec<Complex64> {
+        let n_t = b.t.len();
+        let mut out = vec![zero_c(); n_t];
+        for key in &self.keys {
+            let c = self.coefs(b, key, w, Some(weights));
+            if key.unit {
+                // sum_rows f_row(t) sum_k c[k][row]
+                for ri in 0..key.rows.len() {
+                    let s = (0..w.len()).fold(zero_c(), |acc, kk| acc + c.get(kk, ri));
+                    for (ti, o) in out.iter_mut().enumerate() {
+                        *o += key.f.get(ri, ti) * s;
+                    }
+                }
+                continue;
+            }
+            let g = self.road_cached(b, key, w, cache);
+            // rows by times: sum_k c[k][row] g[k][t]
+            let ct = CMat {
+                re: c.re.transpose(),
+                im: c.im.transpose(),
+            };
+            let p = CMat::mul(&ct, g);
+            for (ti, o) in out.iter_mut().enumerate() {
+                for ri in 0..key.rows.len() {
+                    *o += key.f.get(ri, ti) * p.get(ri, ti);
+                }
+            }
+        }
+        self.correct(b, w, |kk, ti, v| out[ti] += weights[kk] * v);
+        out
+    }
+
+    /// Calls `add(kk, ti, series - closed form)` where the closed form of a component cancels
+    /// (`|rate_tau| (hi - lo)` below [`series_below`]) for harmonic `w[kk]` at time index `ti`.
+    fn correct(&self, b: &Bank<'_>, w: &[f64], mut add: impl FnMut(usize, usize, Complex64)) {
+        let (n_out, n_ri, n_lim) = (b.n_out, b.road_ints.len(), b.n_lim);
+        for md in &b.modes {
+            for (tp, f) in md.templates.iter().zip(&md.f) {
+                // the smallest positive hi - lo over the grid
+                let gaps = (0..b.t.len())
+                    .map(|ti| md.lims[ti * n_lim + tp.hi] - md.lims[ti * n_lim + tp.lo]);
+                let min_gap = gaps.filter(|d| *d > 0.0).fold(f64::INFINITY, f64::min);
+                for comp in &tp.comps {
+                    let p = comp.tau_pow as usize;
+                    for (kk, &wk) in w.iter().enumerate() {
+                        let iw = Complex64::new(0.0, wk);
+                        let ra = tp.m[1] + iw * tp.r[1];
+                        let q = q_coefs(ra, p);
+                        let thresh = match q {
+                            Some(_) => series_below(comp.tau_pow) / ra.norm(),
+                            None => f64::INFINITY,
+                        };
+                        if thresh <= min_gap {
+                            continue;
+                        }
+                        let coef = comp_coef(comp, wk);
+                        for (ti, &t) in b.t.iter().enumerate() {
+                            let (lo, hi) =
+                                (md.lims[ti * n_lim + tp.lo], md.lims[ti * n_lim + tp.hi]);
+                            let gap = hi - lo;
+                            if !(gap > 0.0 && gap < thresh) && q.is_some() {
+                                continue;
+                            }
+                            let rt = tp.m[0] + iw * tp.r[0];
+                            let ph = tp.m[2] + iw * tp.r[2];
+                            let series = exp_poly_integral(comp.tau_pow, ra, ph + rt * t, lo, hi);
+                            let closed = match q {
+                                Some(q) => {
+                                    let e_hi = f[0][ti]
+                                        * (iw * (tp.r[0] * t + tp.r[1] * hi + tp.r[2])).exp();
+                                    let e_lo = f[1][ti]
+                                        * (iw * (tp.r[0] * t + tp.r[1] * lo + tp.r[2])).exp();
+                                    e_hi * horner(&q, p, hi) - e_lo * horner(&q, p, lo)
+                                }
+                                None => zero_c(),
+                            };
+                            let a = md.a[ti * n_out * n_ri + comp.slot];
+                            let v = (series - closed) * coef * (a * t.powi(comp.t_pow as i32));
+                            add(kk, ti, v);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
