@@ -470,6 +470,12 @@ pub fn draw_phases(n: usize, seed: u64) -> Vec<f64> {
     (0..n).map(|_| TAU * rng.random::<f64>()).collect()
 }
 
+/// `r^(n)(y)` of an optional profile; a missing profile is a smooth road (`r = 0`). Used by the
+/// generated kernels.
+pub fn derivative(road: Option<&Profile>, n: u32, y: f64) -> f64 {
+    road.map_or(0.0, |r| r.derivative(n, y))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -904,10 +910,4 @@ mod tests {
         );
         assert!(err.to_string().contains("phases[17] = NaN"), "{err}");
     }
-}
-
-/// `r^(n)(y)` of an optional profile; a missing profile is a smooth road (`r = 0`). Used by the
-/// generated kernels.
-pub fn derivative(road: Option<&Profile>, n: u32, y: f64) -> f64 {
-    road.map_or(0.0, |r| r.derivative(n, y))
 }

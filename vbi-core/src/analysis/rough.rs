@@ -92,13 +92,16 @@ pub struct RoughOptions {
     pub sensitivity: bool,
 }
 
+/// The means, the random indices, their covariance and the road's harmonics.
+type Prepared = (Vec<f64>, Vec<usize>, DMatrix<f64>, Profile);
+
 /// Checks the common inputs of the random-road analyses.
 fn prepare(
     k: &dyn Kernels,
     sc: &Scenario,
     grid: &Grid,
     road: &RandomRoad,
-) -> Result<(Vec<f64>, Vec<usize>, DMatrix<f64>, Profile), AnalysisError> {
+) -> Result<Prepared, AnalysisError> {
     if grid.road.is_some() {
         return Err(AnalysisError::RoadFixedAndRandom);
     }

@@ -257,7 +257,8 @@ impl<'a> Bank<'a> {
             let mut c2 = vec![0.0; c.len()];
             k.coefficients(order, p, x, j, Some(&probe), &mut c2);
             let n_c = plan.n_coefs[order];
-            if (0..n_c).any(|s| !close(c[s], c2[s], 0.0) && !(c[s].is_nan() && c2[s].is_nan())) {
+            let differs = |s: usize| !(close(c[s], c2[s], 0.0) || c[s].is_nan() && c2[s].is_nan());
+            if (0..n_c).any(differs) {
                 return Err(not_linear(
                     plan,
                     "a coefficient outside the integrals reads r",
@@ -513,9 +514,9 @@ impl<'a> Bank<'a> {
                 let mut acc = zero_c();
                 if p == 0 && gl_unit {
                     let (mut sh, mut sl) = (zero_c(), zero_c());
-                    for kk in 0..nk {
-                        sh += gh[kk] * ws.coef[kk];
-                        sl += ws.coef[kk];
+                    for (g, c) in gh.iter().zip(&ws.coef) {
+                        sh += g * c;
+                        sl += c;
                     }
                     acc += u * sh - v * sl;
                 } else {
@@ -579,9 +580,9 @@ impl<'a> Bank<'a> {
                     Some(b) => (0, b[kk]),
                     None => (kk, Complex64::new(1.0, 0.0)),
                 };
-                for m in 0..n_out {
+                for (m, b0m) in b0.iter().enumerate() {
                     ws.zc[(ti * n_out + m) * nk + col] +=
-                        wt * Complex64::new(ws.out[m] - b0[m], ws.out2[m] - b0[m]);
+                        wt * Complex64::new(ws.out[m] - b0m, ws.out2[m] - b0m);
                 }
             }
         }
