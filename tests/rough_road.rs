@@ -287,6 +287,43 @@ fn harmonic_bank_matches_the_expanded_evaluation() {
     }
 }
 
+/// The sequential superposition of Monte Carlo (one chunk, rates merged across every
+/// harmonic and mode: with the default period 2 L the paper's 240 harmonics fall on one comb
+/// with the modes' driving frequencies) against the expanded evaluation.
+#[test]
+fn superposition_for_monte_carlo_matches_the_expanded_evaluation() {
+    use vbi_core::response::{evaluate_into_on, evaluate_on_expanded, Workspace};
+    use vbi_core::roughness::{Psd, SynthesisOptions};
+    let p = rr::PLAN.means();
+    let mut opts = SynthesisOptions::for_span(40.0, 9);
+    opts.n_harmonics = 40;
+    let road = Profile::synthesize(&Psd::paper(), &opts).unwrap();
+    // past the vehicle's exit at 8 s: two runs of the grid
+    let times: Vec<f64> = (0..=120).map(|k| k as f64 * 0.08).collect();
+    let mut ws = Workspace::default();
+    let mut got = vec![0.0; times.len()];
+    for _ in 0..2 {
+        // the second time through the worker's cached road parts
+        evaluate_into_on(
+            &rr::MODEL,
+            0,
+            &p,
+            20.0,
+            &times,
+            8,
+            Some(&road),
+            &mut ws,
+            &mut got,
+        )
+        .unwrap();
+        let want = evaluate_on_expanded(&rr::MODEL, 0, &p, 20.0, &times, 8, Some(&road))
+            .unwrap()
+            .values();
+        let err = norm_rel(&got, &want);
+        assert!(err < 1e-11, "{err:e}");
+    }
+}
+
 /// `C_k`, `S_k` from the bank against the expanded evaluation of the unit profiles
 /// `cos(w y)` and `sin(w y)` minus the smooth response.
 #[test]
@@ -474,6 +511,9 @@ mod combined {
         let mut g = grid();
         g.road = Some(road().realisation(1).unwrap());
         let err = first_order(&vbi::models::smooth_road::MODEL, &sc, &g).unwrap_err();
-        assert!(matches!(err, AnalysisError::ModelIgnoresRoad { .. }), "{err}");
+        assert!(
+            matches!(err, AnalysisError::ModelIgnoresRoad { .. }),
+            "{err}"
+        );
     }
 }

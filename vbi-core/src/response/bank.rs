@@ -639,9 +639,15 @@ impl<'a> Bank<'a> {
     ) -> Vec<f64> {
         let n = self.t.len() * self.n_out;
         if let Some(mf) = &self.matrix {
-            let n_chunks = w.len().div_ceil(MATRIX_CHUNK);
+            // sequentially one chunk: the more harmonics a sum sees, the more rates it merges
+            let chunk = if parallel {
+                MATRIX_CHUNK
+            } else {
+                w.len().max(1)
+            };
+            let n_chunks = w.len().div_ceil(chunk);
             let part = |c: usize, cache: &mut matrix::RoadCache| -> Vec<f64> {
-                let ks = c * MATRIX_CHUNK..((c + 1) * MATRIX_CHUNK).min(w.len());
+                let ks = c * chunk..((c + 1) * chunk).min(w.len());
                 let v = mf.weighted(self, &w[ks.clone()], &weights[ks], cache);
                 v.iter().map(|z| z.re).collect()
             };

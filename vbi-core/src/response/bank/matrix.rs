@@ -92,7 +92,16 @@ pub(crate) type RoadCache = Vec<(Vec<f64>, [f64; 3], Vec<f64>, CMat)>;
 #[derive(Clone, Debug)]
 pub(super) struct MatrixForm {
     keys: Vec<Key>,
+    /// Runs `[n0, n1)` of the time grid on which every limit is affine in the time index and
+    /// every outer coefficient constant, when every component is free of powers of `t` and
+    /// `tau` (see [`MatrixForm::weighted`]); `None` otherwise.
+    runs: Option<Vec<(usize, usize)>>,
 }
+
+/// The quantum below which two per-step rates of [`MatrixForm::weighted`] count as one: a few
+/// ulps of rates of order 1, so that merging them moves a phase by at most about 1e-11 over a
+/// thousand steps.
+const RATE_QUANTUM: f64 = 1e-14;
 
 /// Sign of a row at the upper (0) or lower (1) limit.
 fn side_sign(side: usize) -> f64 {
@@ -101,6 +110,40 @@ fn side_sign(side: usize) -> f64 {
     } else {
         -1.0
     }
+}
+
+/// Maximal runs `[n0, n1)` of the time grid on which every limit of every mode is affine in the
+/// time index and every entry of the outer map constant.
+fn affine_runs(b: &Bank<'_>) -> Vec<(usize, usize)> {
+    let (n_t, n_lim) = (b.t.len(), b.n_lim);
+    let h = b.step.unwrap_or(1.0);
+    let tol = 1e-9 * h;
+    let fits = |n0: usize, n: usize| {
+        b.modes.iter().all(|md| {
+            let lim = |n: usize, s: usize| md.lims[n * n_lim + s];
+            let width = md.a.len() / n_t.max(1);
+            (0..n_lim).all(|s| {
+                let d = lim(n0 + 1, s) - lim(n0, s);
+                (lim(n, s) - lim(n0, s) - (n - n0) as f64 * d).abs() <= tol
+            }) && md.a[n * width..(n + 1) * width] == md.a[n0 * width..(n0 + 1) * width]
+        })
+    };
+    let mut runs = Vec::new();
+    let mut n0 = 0;
+    while n0 < n_t {
+        let mut n1 = (n0 + 2).min(n_t);
+        // two points fix the run's slopes; the outer map must agree at the second too
+        if n1 == n0 + 2 && !fits(n0, n0 + 1) {
+            n1 = n0 + 1;
+        } else {
+            while n1 < n_t && fits(n0, n1) {
+                n1 += 1;
+            }
+        }
+        runs.push((n0, n1));
+        n0 = n1;
+    }
+    runs
 }
 
 /// `sum_d coefs[d] (i w)^d`.
@@ -206,7 +249,13 @@ impl MatrixForm {
             }
             key.f = m;
         }
-        Some(MatrixForm { keys })
+        let plain = b.modes.iter().all(|md| {
+            md.templates
+                .iter()
+                .all(|tp| tp.comps.iter().all(|c| c.tau_pow == 0 && c.t_pow == 0))
+        });
+        let runs = (plain && b.step.is_some()).then(|| affine_runs(b));
+        Some(MatrixForm { keys, runs })
     }
 
     /// The road part of `key` for harmonics `w`, harmonics by times.
@@ -320,6 +369,9 @@ impl MatrixForm {
         weights: &[Complex64],
         cache: &mut RoadCache,
     ) -> Vec<Complex64> {
+        if let Some(runs) = &self.runs {
+            return self.weighted_by_rates(b, w, weights, runs);
+        }
         let n_t = b.t.len();
         let mut out = vec![zero_c(); n_t];
         for key in &self.keys {
@@ -351,6 +403,103 @@ impl MatrixForm {
         out
     }
 
+    /// [`MatrixForm::weighted`] on runs of the grid where every row is `f0 exp(rho n)` and every
+    /// road part `exp(i w (Y0 + n dY))`: the weighted sum is then a sum of exponentials in the
+    /// time index, `sum_(row, k) f0 c_k exp(i w_k Y0) exp((rho + i w_k dY) n)`, and terms with
+    /// the same rate are merged before the sum over time. (With the default profile period
+    /// `2 L` the road's frequencies `w_k v` and the modes' driving frequencies `j pi v / L`
+    /// fall on one comb, so 40 rows x 240 harmonics reduce to about 260 distinct rates.)
+    fn weighted_by_rates(
+        &self,
+        b: &Bank<'_>,
+        w: &[f64],
+        weights: &[Complex64],
+        runs: &[(usize, usize)],
+    ) -> Vec<Complex64> {
+        use std::collections::HashMap;
+        let n_t = b.t.len();
+        let n_lim = b.n_lim;
+        let h = b.step.expect("runs need a uniform grid");
+        let mut out = vec![zero_c(); n_t];
+        let coefs: Vec<CMat> = self
+            .keys
+            .iter()
+            .map(|k| self.coefs(b, k, w, Some(weights)))
+            .collect();
+        let mut bucket: HashMap<(i64, i64), usize> = HashMap::new();
+        let mut terms: Vec<(Complex64, Complex64)> = Vec::new();
+        for &(n0, n1) in runs {
+            bucket.clear();
+            terms.clear();
+            for (key, c) in self.keys.iter().zip(&coefs) {
+                // the road part along the key's limit: Y(n) = Y0 + (n - n0) dY
+                let lim = |md: &super::ModeSetup, slot: usize, n: usize| md.lims[n * n_lim + slot];
+                let mdk = &b.modes[key.mode];
+                let d_key = if n1 > n0 + 1 {
+                    lim(mdk, key.slot, n0 + 1) - lim(mdk, key.slot, n0)
+                } else {
+                    0.0
+                };
+                let y0 = key.r[2] + key.r[0] * b.t[n0] + key.r[1] * lim(mdk, key.slot, n0);
+                let dy = key.r[0] * h + key.r[1] * d_key;
+                for (ri, row) in key.rows.iter().enumerate() {
+                    let md = &b.modes[row.mode];
+                    let tp = &md.templates[row.template];
+                    let d = if n1 > n0 + 1 {
+                        lim(md, key.slot, n0 + 1) - lim(md, key.slot, n0)
+                    } else {
+                        0.0
+                    };
+                    let rho = tp.m[0] * h + tp.m[1] * d;
+                    let f0 = key.f.get(ri, n0);
+                    if f0 == zero_c() {
+                        continue;
+                    }
+                    for (kk, &wk) in w.iter().enumerate() {
+                        let ck = c.get(kk, ri);
+                        if ck == zero_c() {
+                            continue;
+                        }
+                        let iw = Complex64::new(0.0, wk);
+                        let amp = if y0 == 0.0 {
+                            f0 * ck
+                        } else {
+                            f0 * ck * (iw * y0).exp()
+                        };
+                        let rate = rho + iw * dy;
+                        let id = (
+                            (rate.re / RATE_QUANTUM).round() as i64,
+                            (rate.im / RATE_QUANTUM).round() as i64,
+                        );
+                        match bucket.get(&id) {
+                            Some(&i) => terms[i].1 += amp,
+                            None => {
+                                bucket.insert(id, terms.len());
+                                terms.push((rate, amp));
+                            }
+                        }
+                    }
+                }
+            }
+            for &(rate, amp) in &terms {
+                let step = rate.exp();
+                let mut v = amp;
+                for (m, o) in out[n0..n1].iter_mut().enumerate() {
+                    if m > 0 {
+                        v = if m % 64 == 0 {
+                            amp * (rate * m as f64).exp()
+                        } else {
+                            v * step
+                        };
+                    }
+                    *o += v;
+                }
+            }
+        }
+        self.correct(b, w, |kk, ti, v| out[ti] += weights[kk] * v);
+        out
+    }
+
     /// Calls `add(kk, ti, series - closed form)` where the closed form of a component cancels
     /// (`|rate_tau| (hi - lo)` below [`series_below`]) for harmonic `w[kk]` at time index `ti`.
     fn correct(&self, b: &Bank<'_>, w: &[f64], mut add: impl FnMut(usize, usize, Complex64)) {
@@ -363,9 +512,14 @@ impl MatrixForm {
                 let min_gap = gaps.filter(|d| *d > 0.0).fold(f64::INFINITY, f64::min);
                 for comp in &tp.comps {
                     let p = comp.tau_pow as usize;
+                    // |ra| min_gap >= series_below(p) everywhere: nothing to correct
+                    let sb = series_below(comp.tau_pow) / min_gap;
                     for (kk, &wk) in w.iter().enumerate() {
                         let iw = Complex64::new(0.0, wk);
                         let ra = tp.m[1] + iw * tp.r[1];
+                        if p <= MAX_POW && ra.norm_sqr() >= sb * sb {
+                            continue;
+                        }
                         let q = q_coefs(ra, p);
                         let thresh = match q {
                             Some(_) => series_below(comp.tau_pow) / ra.norm(),
