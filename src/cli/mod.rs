@@ -453,8 +453,8 @@ pub struct PaperArgs {
     /// Number of modes.
     #[arg(long, default_value_t = DEFAULT_MODES)]
     pub modes: u32,
-    /// Monte Carlo samples of section 5.2 (rough road, random phases): each costs about 50 ms
-    /// per core with 240 harmonics.
+    /// Monte Carlo samples of section 5.2 (rough road, random phases): each costs about 5 ms of
+    /// CPU with 240 harmonics (10000 samples: about 26 s on 2 cores).
     #[arg(long = "rough-samples", default_value_t = DEFAULT_ROUGH_SAMPLES)]
     pub rough_samples: usize,
     /// Seed of the road realisation of Figure 7 (and of the one-realisation curves).
@@ -468,8 +468,8 @@ pub struct PaperArgs {
     pub skip_rough: bool,
 }
 
-/// The default number of Monte Carlo samples of `vbi paper`'s section 5.2.
-pub const DEFAULT_ROUGH_SAMPLES: usize = 2000;
+/// The default number of Monte Carlo samples of `vbi paper`'s section 5.2 (the paper's 10000).
+pub const DEFAULT_ROUGH_SAMPLES: usize = 10_000;
 
 /// Options of `vbi derive`.
 #[derive(Args, Debug, Clone)]
