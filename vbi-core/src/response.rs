@@ -248,15 +248,11 @@ fn components(
                         } else {
                             -1.0
                         };
-                        let i = Complex64::new(0.0, s);
-                        rt += i * a;
-                        ra += i * b;
-                        ph += i * p;
-                        coef *= match kind {
-                            OscKind::Cos => Complex64::new(0.5, 0.0),
-                            // s / (2i) = -i s / 2
-                            _ => Complex64::new(0.0, -0.5 * s),
-                        };
+                        let (factor, [dt, da, dp]) = trig_branch(kind, s, a, b, p);
+                        rt += dt;
+                        ra += da;
+                        ph += dp;
+                        coef *= factor;
                     }
                     push_component(
                         groups,
@@ -272,6 +268,25 @@ fn components(
             }
         }
     }
+}
+
+/// One branch of a trigonometric factor `kind(a t + b tau + p)`, `cos z = (e^{iz} + e^{-iz})/2`,
+/// `sin z = (e^{iz} - e^{-iz})/(2i)`: for the sign `s` (+1 or -1) of the exponent, its factor and
+/// the increments `i s (a, b, p)` of the exponent's rates and phase.
+pub(crate) fn trig_branch(
+    kind: OscKind,
+    s: f64,
+    a: f64,
+    b: f64,
+    p: f64,
+) -> (Complex64, [Complex64; 3]) {
+    let i = Complex64::new(0.0, s);
+    let factor = match kind {
+        OscKind::Cos => Complex64::new(0.5, 0.0),
+        // s / (2i) = -i s / 2
+        _ => Complex64::new(0.0, -0.5 * s),
+    };
+    (factor, [i * a, i * b, i * p])
 }
 
 /// Adds one component to the group of its exponent (making the group if it is new).
@@ -463,13 +478,28 @@ pub fn evaluate_on(
     modes: u32,
     road: Road<'_>,
 ) -> Result<History, ResponseError> {
+    history(k, order, p, x, times, modes, |ws, data| {
+        superposed_into(k, order, p, x, times, modes, road, true, ws, data)
+    })
+}
+
+/// Validates the inputs, runs `fill` on a fresh workspace and buffer, and wraps the result.
+fn history(
+    k: &dyn Kernels,
+    order: usize,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    fill: impl FnOnce(&mut Workspace, &mut [f64]) -> Result<(), ResponseError>,
+) -> Result<History, ResponseError> {
     let plan = k.plan();
     validate(plan, p, times, modes)?;
     check_requirements(k, p, x)?;
+    let order = order.min(2);
     let n_out = plan.n_outputs(order);
     let mut data = vec![0.0; times.len() * n_out];
-    let mut ws = Workspace::default();
-    superposed_into(k, order, p, x, times, modes, road, true, &mut ws, &mut data)?;
+    fill(&mut Workspace::default(), &mut data)?;
     Ok(History {
         times: times.to_vec(),
         order,
@@ -555,27 +585,8 @@ pub fn evaluate_on_expanded(
     modes: u32,
     road: Road<'_>,
 ) -> Result<History, ResponseError> {
-    let plan = k.plan();
-    validate(plan, p, times, modes)?;
-    check_requirements(k, p, x)?;
-    let n_out = plan.n_outputs(order.min(2));
-    let mut data = vec![0.0; times.len() * n_out];
-    expanded_into(
-        k,
-        order,
-        p,
-        x,
-        times,
-        modes,
-        road,
-        &mut Workspace::default(),
-        &mut data,
-    )?;
-    Ok(History {
-        times: times.to_vec(),
-        order: order.min(2),
-        n_out,
-        data,
+    history(k, order, p, x, times, modes, |ws, data| {
+        expanded_into(k, order, p, x, times, modes, road, ws, data)
     })
 }
 

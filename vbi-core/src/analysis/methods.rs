@@ -463,19 +463,26 @@ pub fn monte_carlo(
         },
         progress,
     )?;
-    Ok(McEstimate {
-        estimate: Estimate {
-            method: Method::MonteCarlo,
-            mean: r.mean,
-            sd: r.sd,
-            sd_by_parameter: Vec::new(),
-            wall: start.elapsed(),
-        },
-        mean_ci95: r.mean_ci95,
-        sd_ci95: r.sd_ci95,
-        options,
-        accepted: r.accepted,
-        rejected: r.rejected,
-        rejections: r.rejections,
-    })
+    Ok(McEstimate::from_run(r, options, start))
+}
+
+impl McEstimate {
+    /// The estimate of a finished run of the statistics layer, started at `start`.
+    pub(crate) fn from_run(r: stats::McResult, options: McOptions, start: Instant) -> Self {
+        McEstimate {
+            estimate: Estimate {
+                method: Method::MonteCarlo,
+                mean: r.mean,
+                sd: r.sd,
+                sd_by_parameter: Vec::new(),
+                wall: start.elapsed(),
+            },
+            mean_ci95: r.mean_ci95,
+            sd_ci95: r.sd_ci95,
+            options,
+            accepted: r.accepted,
+            rejected: r.rejected,
+            rejections: r.rejections,
+        }
+    }
 }

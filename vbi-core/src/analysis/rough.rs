@@ -217,19 +217,5 @@ pub fn random_road_monte_carlo(
         },
         progress,
     )?;
-    Ok(McEstimate {
-        estimate: Estimate {
-            method: Method::MonteCarlo,
-            mean: r.mean,
-            sd: r.sd,
-            sd_by_parameter: Vec::new(),
-            wall: start.elapsed(),
-        },
-        mean_ci95: r.mean_ci95,
-        sd_ci95: r.sd_ci95,
-        options,
-        accepted: r.accepted,
-        rejected: r.rejected,
-        rejections: r.rejections,
-    })
+    Ok(McEstimate::from_run(r, options, start))
 }

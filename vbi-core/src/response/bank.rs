@@ -651,19 +651,8 @@ impl<'a> Bank<'a> {
                 let v = mf.weighted(self, &w[ks.clone()], &weights[ks], cache);
                 v.iter().map(|z| z.re).collect()
             };
-            let parts: Vec<Vec<f64>> = if parallel {
-                (0..n_chunks)
-                    .into_par_iter()
-                    .map_init(Vec::new, |cache, c| part(c, cache))
-                    .collect()
-            } else {
-                (0..n_chunks).map(|c| part(c, &mut ws.roads)).collect()
-            };
-            let mut out = vec![0.0; n];
-            for part in parts {
-                out.iter_mut().zip(&part).for_each(|(o, v)| *o += v);
-            }
-            return out;
+            let parts = in_chunks(n_chunks, parallel, &mut ws.roads, Vec::new, part);
+            return sum_parts(n, parts);
         }
         const CHUNK: usize = SUM_CHUNK;
         let chunk = |c: usize, ws: &mut BankWs| -> Vec<f64> {
@@ -672,19 +661,7 @@ impl<'a> Bank<'a> {
             ws.zc.iter().map(|z| z.re).collect()
         };
         let n_chunks = w.len().div_ceil(CHUNK);
-        let parts: Vec<Vec<f64>> = if parallel {
-            (0..n_chunks)
-                .into_par_iter()
-                .map_init(BankWs::default, |ws, c| chunk(c, ws))
-                .collect()
-        } else {
-            (0..n_chunks).map(|c| chunk(c, ws)).collect()
-        };
-        let mut out = vec![0.0; n];
-        for part in parts {
-            out.iter_mut().zip(&part).for_each(|(o, v)| *o += v);
-        }
-        out
+        sum_parts(n, in_chunks(n_chunks, parallel, ws, BankWs::default, chunk))
     }
 
     /// Folds `f(state, k, z_k)` over the harmonics `ws` of a profile, `z_k` the response to
@@ -712,11 +689,7 @@ impl<'a> Bank<'a> {
                 }
                 acc
             };
-            let parts: Vec<T> = if parallel {
-                (0..n_chunks).into_par_iter().map(part).collect()
-            } else {
-                (0..n_chunks).map(part).collect()
-            };
+            let parts = in_chunks(n_chunks, parallel, &mut (), || (), |c, _| part(c));
             return Ok(parts.into_iter().reduce(reduce).unwrap_or_else(init));
         }
         let chunk_n = chunk_len(n_t, n_out);
@@ -733,16 +706,37 @@ impl<'a> Bank<'a> {
             acc
         };
         let n_chunks = w.len().div_ceil(chunk_n);
-        let parts: Vec<T> = if parallel {
-            (0..n_chunks)
-                .into_par_iter()
-                .map_init(BankWs::default, |ws, c| chunk(c, ws))
-                .collect()
-        } else {
-            (0..n_chunks).map(|c| chunk(c, ws)).collect()
-        };
+        let parts = in_chunks(n_chunks, parallel, ws, BankWs::default, chunk);
         Ok(parts.into_iter().reduce(reduce).unwrap_or_else(init))
     }
+}
+
+/// `f(c, state)` for the chunks `c = 0..n`, results in chunk order: in parallel (rayon, a state
+/// from `init` per job) or sequentially with `state`.
+fn in_chunks<T: Send, S>(
+    n: usize,
+    parallel: bool,
+    state: &mut S,
+    init: impl Fn() -> S + Sync + Send,
+    f: impl Fn(usize, &mut S) -> T + Sync + Send,
+) -> Vec<T> {
+    if parallel {
+        (0..n)
+            .into_par_iter()
+            .map_init(init, |s, c| f(c, s))
+            .collect()
+    } else {
+        (0..n).map(|c| f(c, state)).collect()
+    }
+}
+
+/// The elementwise sum of `parts`, in order.
+fn sum_parts(n: usize, parts: Vec<Vec<f64>>) -> Vec<f64> {
+    let mut out = vec![0.0; n];
+    for part in parts {
+        out.iter_mut().zip(&part).for_each(|(o, v)| *o += v);
+    }
+    out
 }
 
 /// The `|rate_tau| (hi - lo)` below which the antiderivative of `tau^p exp(rate_tau tau)`
@@ -853,15 +847,11 @@ fn templates(
                 let (mut rt, mut ra, mut ph) = (rt0, ra0, ph0);
                 for (q, &(kind, a, b, p)) in trig.iter().enumerate() {
                     let s = if mask & (1 << q) == 0 { 1.0 } else { -1.0 };
-                    let i = Complex64::new(0.0, s);
-                    rt += i * a;
-                    ra += i * b;
-                    ph += i * p;
-                    coef *= match kind {
-                        OscKind::Cos => Complex64::new(0.5, 0.0),
-                        // s / (2i) = -i s / 2
-                        _ => Complex64::new(0.0, -0.5 * s),
-                    };
+                    let (factor, [dt, da, dp]) = super::trig_branch(kind, s, a, b, p);
+                    rt += dt;
+                    ra += da;
+                    ph += dp;
+                    coef *= factor;
                 }
                 if coef == zero {
                     continue;
