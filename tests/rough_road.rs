@@ -248,6 +248,22 @@ fn phase_derivative_variant_is_a_poor_approximation() {
         ratios.iter().any(|r| (r - 1.0).abs() > 0.2),
         "eq (39) SD / exact SD = {ratios:?}"
     );
+    // and it depends on which realisation it is taken at, unlike the variance over phases
+    let at_seed = |seed: u64| -> f64 {
+        let mut o = opts;
+        o.seed = seed;
+        let r = Profile::synthesize(&Psd::paper(), &o).unwrap();
+        let d = vbi_core::rough::phase_derivative(&rr::MODEL, &p, 20.0, &times, MODES, &r).unwrap();
+        (d[2] * d[2] * var_phi / exact.var[2]).sqrt()
+    };
+    let by_seed: Vec<f64> = (1..=6).map(at_seed).collect();
+    eprintln!(
+        "eq (39) SD / exact SD: at t = {times:?} {ratios:.3?}; at 3.6 s by seed {by_seed:.3?}"
+    );
+    let (lo, hi) = by_seed
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
+    assert!(hi > 1.5 * lo, "eq (39) by seed: {by_seed:?}");
 }
 
 /// The bank of unit-harmonic responses (the default evaluation on a road) against the
