@@ -579,3 +579,272 @@ fn bad_road_options_exit_2_and_write_nothing() {
         assert!(!dir.join("paper").exists());
     }
 }
+
+/// Tiny run settings for the scenario files below (the `[run]` counterpart of `TINY`).
+const TINY_RUN: &str = "[run]\nmodes = 3\ndt = 0.1\nsamples = 100\n";
+
+/// The `[road]` table of a scenario file gives the same run as the command-line options.
+#[test]
+fn scenario_road_table_matches_the_flags() {
+    let dir = scratch("road_table");
+    let cases: [(&str, &[&str]); 2] = [
+        (
+            "kind = \"rough\"\nclass = \"C\"\nharmonics = 16\nphases = \"fixed\"\nseed = 3\n",
+            &[
+                "--road",
+                "rough",
+                "--class",
+                "C",
+                "--harmonics",
+                "16",
+                "--phases",
+                "fixed",
+                "--road-seed",
+                "3",
+            ],
+        ),
+        (
+            "kind = \"rough\"\na_r = 4e-6\nharmonics = 16\nphases = \"random\"\nsensitivity = true\n",
+            &[
+                "--road",
+                "rough",
+                "--a-r",
+                "4e-6",
+                "--harmonics",
+                "16",
+                "--sensitivity",
+            ],
+        ),
+    ];
+    for (k, (table, flags)) in cases.into_iter().enumerate() {
+        let file = format!("road{k}.toml");
+        std::fs::write(dir.join(&file), format!("{TINY_RUN}\n[road]\n{table}")).expect("write");
+        let from_file = vbi(
+            &["run", "--format", "json", "--out", "a", "--scenario", &file],
+            &dir,
+        );
+        assert!(
+            from_file.status.success(),
+            "{table}: {}",
+            stderr(&from_file)
+        );
+        let mut args = vec!["run", "--format", "json", "--out", "b", "--samples", "100"];
+        args.extend_from_slice(flags);
+        args.extend(&TINY[2..]);
+        let from_flags = vbi(&args, &dir);
+        assert!(
+            from_flags.status.success(),
+            "{flags:?}: {}",
+            stderr(&from_flags)
+        );
+        let (a, b) = (json_of(&from_file), json_of(&from_flags));
+        assert_eq!(a["road"]["kind"], "rough", "{table}");
+        for key in ["road", "t", "mean", "sd", "sd_parts", "sd_by_parameter"] {
+            assert_eq!(a[key], b[key], "{table}: {key} differs");
+        }
+        assert_eq!(a["mc"]["samples"], 100);
+        for m in ["mean_ci95", "sd_ci95", "accepted"] {
+            assert_eq!(a["mc"][m], b["mc"][m], "{table}: mc {m}");
+        }
+    }
+}
+
+/// A command-line option replaces the `[road]` key of the same setting.
+#[test]
+fn road_flags_override_the_scenario_file() {
+    let dir = scratch("road_override");
+    std::fs::write(
+        dir.join("fixed.toml"),
+        format!(
+            "{TINY_RUN}\n[road]\nkind = \"rough\"\na_r = 1e-6\nharmonics = 16\n\
+             phases = \"fixed\"\nseed = 3\n"
+        ),
+    )
+    .expect("write");
+    let run = |extra: &[&str], out: &str| {
+        let mut args = vec!["run", "--format", "json", "--samples", "0", "--out", out];
+        args.extend_from_slice(extra);
+        let o = vbi(&args, &dir);
+        assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
+        json_of(&o)
+    };
+    let file = run(&["--scenario", "fixed.toml"], "file");
+    assert_eq!(file["road"]["seed"], 3);
+    assert_eq!(file["road"]["a_r"], 1e-6);
+    // --road-seed replaces seed, and gives the flags' road
+    let seed4 = run(&["--scenario", "fixed.toml", "--road-seed", "4"], "seed4");
+    let flags4 = run(
+        &[
+            "--road",
+            "rough",
+            "--a-r",
+            "1e-6",
+            "--harmonics",
+            "16",
+            "--phases",
+            "fixed",
+            "--road-seed",
+            "4",
+            "--modes",
+            "3",
+            "--dt",
+            "0.1",
+        ],
+        "flags4",
+    );
+    assert_eq!(seed4["road"]["seed"], 4);
+    assert_eq!(seed4["mean"], flags4["mean"]);
+    assert_ne!(seed4["mean"], file["mean"]);
+    // --class replaces the file's a_r (one setting, the spectrum); --harmonics its harmonics
+    let class = run(
+        &[
+            "--scenario",
+            "fixed.toml",
+            "--class",
+            "B",
+            "--harmonics",
+            "8",
+        ],
+        "class",
+    );
+    assert_eq!(class["road"]["class"], "B");
+    assert_eq!(class["road"]["harmonics"], 8);
+    assert_eq!(class["road"]["seed"], 3);
+    // --road smooth replaces the file's rough road with all its settings
+    let smooth = run(&["--scenario", "fixed.toml", "--road", "smooth"], "smooth");
+    assert_eq!(smooth["road"], serde_json::json!({"kind": "smooth"}));
+    assert_eq!(smooth["model"], "smooth_road");
+    // the file's kind = "rough" takes the command line's rough-road options
+    std::fs::write(
+        dir.join("rough.toml"),
+        format!("{TINY_RUN}\n[road]\nkind = \"rough\"\n"),
+    )
+    .expect("write");
+    let rough = run(
+        &[
+            "--scenario",
+            "rough.toml",
+            "--harmonics",
+            "16",
+            "--sensitivity",
+        ],
+        "rough",
+    );
+    assert_eq!(rough["road"]["harmonics"], 16);
+    assert_eq!(rough["road"]["sensitivity"], true);
+    assert!(rough["sd_parts"]["sensitivity"].is_array());
+}
+
+/// A bad `[road]` table: exit code 2, a message naming the key and the value, nothing written.
+#[test]
+fn bad_road_table_exits_2_and_writes_nothing() {
+    let dir = scratch("bad_road_table");
+    let cases: [(&str, &[&str], &[&str]); 14] = [
+        (
+            "kind = \"rough\"\nclas = \"C\"",
+            &[],
+            &["unknown key `clas` in [road]", "did you mean `class`?"],
+        ),
+        (
+            "kind = \"rough\"\nroad-seed = 3",
+            &[],
+            &["`road-seed`", "did you mean `seed`?"],
+        ),
+        (
+            "kind = \"rough\"\nclass = \"B\"\na_r = 1e-6",
+            &[],
+            &["class = \"B\"", "a_r = 0.000001", "one of them"],
+        ),
+        (
+            "kind = \"rough\"\na_r = -1",
+            &[],
+            &["[road] a_r = -1", "A_r"],
+        ),
+        (
+            "kind = \"rough\"\na_r = nan",
+            &[],
+            &["[road] a_r = NaN", "A_r"],
+        ),
+        (
+            "kind = \"rough\"\nharmonics = 0",
+            &[],
+            &["[road] harmonics = 0", "at least 1"],
+        ),
+        (
+            "kind = \"rough\"\nclass = \"I\"",
+            &[],
+            &["[road] class = \"I\"", "A, B"],
+        ),
+        (
+            "kind = \"smooth\"\nharmonics = 16",
+            &[],
+            &["[road] harmonics = 16", "kind = \"smooth\""],
+        ),
+        (
+            "phases = \"fixed\"",
+            &[],
+            &["[road] phases = \"fixed\"", "kind = \"rough\""],
+        ),
+        (
+            "kind = \"bumpy\"",
+            &[],
+            &["[road] kind = \"bumpy\"", "\"smooth\" or \"rough\""],
+        ),
+        (
+            "kind = \"rough\"\nphases = \"fixd\"",
+            &[],
+            &["[road] phases = \"fixd\"", "did you mean \"fixed\""],
+        ),
+        (
+            "kind = \"rough\"\nseed = 3",
+            &[],
+            &["[road] seed = 3", "phases = \"fixed\""],
+        ),
+        (
+            "kind = \"rough\"\nphases = \"fixed\"\nsensitivity = true",
+            &[],
+            &["[road] sensitivity = true", "phases = \"fixed\""],
+        ),
+        // a command-line option against the file's table
+        (
+            "kind = \"rough\"\nphases = \"fixed\"\nseed = 3",
+            &["--phases", "random"],
+            &["[road] seed = 3", "--phases random"],
+        ),
+    ];
+    for (k, (table, extra, needles)) in cases.into_iter().enumerate() {
+        let file = format!("bad{k}.toml");
+        std::fs::write(dir.join(&file), format!("{TINY_RUN}\n[road]\n{table}\n")).expect("write");
+        let mut args = vec!["run", "--out", "out", "--scenario", &file];
+        args.extend_from_slice(extra);
+        let o = vbi(&args, &dir);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{table}: {err}");
+        assert!(
+            err.contains(&file),
+            "{table}: message lacks the file: {err}"
+        );
+        for n in needles {
+            assert!(err.contains(n), "{table}: message lacks {n:?}: {err}");
+        }
+        assert!(o.stdout.is_empty(), "{table}: stdout not empty");
+        assert!(!dir.join("out").exists(), "{table}: output written");
+    }
+    // a flag's message is unchanged by a scenario file without a road
+    std::fs::write(dir.join("plain.toml"), TINY_RUN).expect("write");
+    let o = vbi(
+        &[
+            "run",
+            "--out",
+            "out",
+            "--scenario",
+            "plain.toml",
+            "--class",
+            "A",
+        ],
+        &dir,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--class A describes a rough road: add --road rough"));
+    assert!(!dir.join("out").exists());
+}

@@ -103,6 +103,9 @@ fn rough_road_derived_gradient_and_plan() {
     assert!(names.iter().any(|s| s.contains("k_t")) && names.iter().any(|s| s.contains("C_t")));
     let mut out = listing(&e.ir.graph, &first, false);
     out.push_str("\n\n");
-    out.push_str(&format!("{:#?}", e.plan.integrals[..e.plan.n_integrals[1]].to_vec()));
+    out.push_str(&format!(
+        "{:#?}",
+        e.plan.integrals[..e.plan.n_integrals[1]].to_vec()
+    ));
     insta::assert_snapshot!("rough_road_gradient", out);
 }

@@ -17,7 +17,8 @@ pub mod tools;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::parser::ValueSource;
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use vbi_core::analysis::{AnalysisError, Grid, McOptions, RandomRoad, Scenario, ScenarioSpec};
 use vbi_core::roughness::{IsoClass, Psd, SynthesisOptions};
 use vbi_core::stats::Design;
@@ -208,6 +209,10 @@ pub struct RoadArgs {
     /// phases; costs about one first-order evaluation per harmonic).
     #[arg(long)]
     pub sensitivity: bool,
+    /// Whether `--road` was given on the command line (set by [`main`]; `road = Rough` counts
+    /// as given either way). An explicit `--road smooth` overrides a scenario file's `[road]`.
+    #[arg(skip)]
+    pub road_given: bool,
 }
 
 /// Where the roughness spectrum came from.
@@ -239,46 +244,253 @@ pub struct RoughRoad {
 /// The default seed of a road realisation (`--road-seed`).
 pub const DEFAULT_ROAD_SEED: u64 = 1;
 
-impl RoughRoad {
-    /// The road's options checked and resolved; `l` is the span (the harmonics' default count
-    /// and their spacing, `2 pi / 2L`, follow from it). `None` for a smooth road.
-    pub fn resolve(args: &RoadArgs, l: Option<f64>) -> Result<Option<Self>, CliError> {
-        if args.road == RoadKind::Smooth {
-            let given: Vec<String> = [
-                args.class.as_ref().map(|c| format!("--class {c}")),
-                args.a_r.map(|a| format!("--a-r {a}")),
-                args.harmonics.map(|n| format!("--harmonics {n}")),
-                args.road_seed.map(|s| format!("--road-seed {s}")),
-                args.phases.map(|p| format!("--phases {}", p.as_str())),
-                args.sensitivity.then(|| "--sensitivity".to_string()),
+/// One road setting and where it came from: the command line or the scenario file's `[road]`
+/// table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Given<T> {
+    /// The value.
+    pub value: T,
+    /// As the user wrote it, for messages: `--a-r -1`, or `[road] a_r = -1` from the file.
+    pub label: String,
+    /// Whether it came from the scenario file.
+    pub from_file: bool,
+}
+
+impl<T> Given<T> {
+    fn flag(value: T, label: String) -> Self {
+        Given {
+            value,
+            label,
+            from_file: false,
+        }
+    }
+
+    fn file(value: T, label: String) -> Self {
+        Given {
+            value,
+            label: format!("[road] {label}"),
+            from_file: true,
+        }
+    }
+}
+
+/// The road settings of `vbi run`, not yet checked: each command-line option, or else the key
+/// of the scenario file's `[road]` table (`--class` and `--a-r` are one setting, the spectrum:
+/// either option replaces the file's `class` or `a_r`). An explicit `--road smooth` makes the
+/// file's `[road]` table unused.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RoadSettings {
+    /// `--road` / `kind`.
+    pub kind: Option<Given<RoadKind>>,
+    /// `--class` / `class`.
+    pub class: Option<Given<String>>,
+    /// `--a-r` / `a_r`.
+    pub a_r: Option<Given<f64>>,
+    /// `--harmonics` / `harmonics`.
+    pub harmonics: Option<Given<i64>>,
+    /// `--phases` / `phases`.
+    pub phases: Option<Given<PhasesArg>>,
+    /// `--road-seed` / `seed`.
+    pub seed: Option<Given<u64>>,
+    /// `--sensitivity` / `sensitivity`.
+    pub sensitivity: Option<Given<bool>>,
+    /// The scenario file, for messages about its keys.
+    pub file: Option<PathBuf>,
+}
+
+/// `"value"`, or `"value" (did you mean "x"?)` for a near miss among `choices`.
+fn quoted_with_hint(value: &str, choices: &[&str]) -> String {
+    match vbi_core::analysis::suggest(value, choices.iter().copied()) {
+        Some(c) => format!("\"{value}\" (did you mean \"{c}\"?)"),
+        None => format!("\"{value}\""),
+    }
+}
+
+impl RoadSettings {
+    /// The command-line options alone.
+    pub fn from_args(args: &RoadArgs) -> Self {
+        let kind = (args.road_given || args.road == RoadKind::Rough).then(|| {
+            let name = match args.road {
+                RoadKind::Smooth => "smooth",
+                RoadKind::Rough => "rough",
+            };
+            Given::flag(args.road, format!("--road {name}"))
+        });
+        RoadSettings {
+            kind,
+            class: args
+                .class
+                .clone()
+                .map(|c| Given::flag(c.clone(), format!("--class {c}"))),
+            a_r: args.a_r.map(|a| Given::flag(a, format!("--a-r {a}"))),
+            harmonics: args
+                .harmonics
+                .map(|n| Given::flag(n, format!("--harmonics {n}"))),
+            phases: args
+                .phases
+                .map(|p| Given::flag(p, format!("--phases {}", p.as_str()))),
+            seed: args
+                .road_seed
+                .map(|s| Given::flag(s, format!("--road-seed {s}"))),
+            sensitivity: args
+                .sensitivity
+                .then(|| Given::flag(true, "--sensitivity".to_string())),
+            file: None,
+        }
+    }
+
+    /// The command-line options over the `[road]` table of a scenario file (`path`, for
+    /// messages). Checks the file's `kind` and `phases` strings.
+    pub fn merge(
+        args: &RoadArgs,
+        spec: &ScenarioSpec,
+        path: Option<&Path>,
+    ) -> Result<Self, CliError> {
+        let mut s = Self::from_args(args);
+        s.file = path.map(Path::to_path_buf);
+        let Some(road) = &spec.road else {
+            return Ok(s);
+        };
+        if s.kind.as_ref().is_some_and(|k| k.value == RoadKind::Smooth) {
+            // `--road smooth`: the file's rough road is replaced, with all its settings
+            return Ok(s);
+        }
+        if s.kind.is_none() {
+            if let Some(k) = &road.kind {
+                let kind = match k.as_str() {
+                    "smooth" => RoadKind::Smooth,
+                    "rough" => RoadKind::Rough,
+                    _ => {
+                        return Err(s.error(
+                            true,
+                            format!(
+                                "[road] kind = {}: the road is \"smooth\" or \"rough\"",
+                                quoted_with_hint(k, &["smooth", "rough"])
+                            ),
+                        ))
+                    }
+                };
+                s.kind = Some(Given::file(kind, format!("kind = \"{k}\"")));
+            }
+        }
+        if s.class.is_none() && s.a_r.is_none() {
+            s.class = road
+                .class
+                .clone()
+                .map(|c| Given::file(c.clone(), format!("class = \"{c}\"")));
+            s.a_r = road.a_r.map(|a| Given::file(a, format!("a_r = {a}")));
+        }
+        if s.harmonics.is_none() {
+            s.harmonics = road
+                .harmonics
+                .map(|n| Given::file(n, format!("harmonics = {n}")));
+        }
+        if s.phases.is_none() {
+            if let Some(p) = &road.phases {
+                let phases = match p.as_str() {
+                    "random" => PhasesArg::Random,
+                    "fixed" => PhasesArg::Fixed,
+                    _ => {
+                        return Err(s.error(
+                            true,
+                            format!(
+                                "[road] phases = {}: the phases are \"random\" or \"fixed\"",
+                                quoted_with_hint(p, &["random", "fixed"])
+                            ),
+                        ))
+                    }
+                };
+                s.phases = Some(Given::file(phases, format!("phases = \"{p}\"")));
+            }
+        }
+        if s.seed.is_none() {
+            s.seed = road.seed.map(|n| Given::file(n, format!("seed = {n}")));
+        }
+        if s.sensitivity.is_none() {
+            s.sensitivity = road
+                .sensitivity
+                .map(|b| Given::file(b, format!("sensitivity = {b}")));
+        }
+        Ok(s)
+    }
+
+    /// The road surface: smooth unless given.
+    pub fn kind(&self) -> RoadKind {
+        self.kind.as_ref().map_or(RoadKind::Smooth, |k| k.value)
+    }
+
+    /// A bad-input error, prefixed with the scenario file when a setting of it is named.
+    fn error(&self, from_file: bool, message: String) -> CliError {
+        match (&self.file, from_file) {
+            (Some(path), true) => {
+                CliError::Input(format!("scenario file {}: {message}", path.display()))
+            }
+            _ => CliError::Input(message),
+        }
+    }
+
+    /// The settings checked and resolved; `l` is the span (the harmonics' default count and
+    /// their spacing, `2 pi / 2L`, follow from it). `None` for a smooth road.
+    pub fn resolve(&self, l: Option<f64>) -> Result<Option<RoughRoad>, CliError> {
+        if self.kind() == RoadKind::Smooth {
+            let first = [
+                self.class.as_ref().map(|g| (&g.label, g.from_file)),
+                self.a_r.as_ref().map(|g| (&g.label, g.from_file)),
+                self.harmonics.as_ref().map(|g| (&g.label, g.from_file)),
+                self.seed.as_ref().map(|g| (&g.label, g.from_file)),
+                self.phases.as_ref().map(|g| (&g.label, g.from_file)),
+                self.sensitivity.as_ref().map(|g| (&g.label, g.from_file)),
             ]
             .into_iter()
             .flatten()
-            .collect();
-            if let Some(first) = given.first() {
-                return Err(CliError::Input(format!(
-                    "{first} describes a rough road: add --road rough (the road is smooth by default)"
-                )));
+            .next();
+            if let Some((label, from_file)) = first {
+                let message = match &self.kind {
+                    Some(k) => format!(
+                        "{label} describes a rough road, but the road is smooth ({})",
+                        k.label
+                    ),
+                    None if from_file => format!(
+                        "{label} describes a rough road: add kind = \"rough\" to [road] (the \
+                         road is smooth by default)"
+                    ),
+                    None => format!(
+                        "{label} describes a rough road: add --road rough (the road is smooth by \
+                         default)"
+                    ),
+                };
+                let file = from_file || self.kind.as_ref().is_some_and(|k| k.from_file);
+                return Err(self.error(file, message));
             }
             return Ok(None);
         }
-        let spectrum = match (&args.class, args.a_r) {
+        let spectrum = match (&self.class, &self.a_r) {
             (Some(c), Some(a)) => {
-                return Err(CliError::Input(format!(
-                    "--class {c} and --a-r {a} both set the roughness spectrum: give one of them"
-                )))
+                return Err(self.error(
+                    c.from_file || a.from_file,
+                    format!(
+                        "{} and {} both set the roughness spectrum: give one of them",
+                        c.label, a.label
+                    ),
+                ))
             }
             (Some(c), None) => Spectrum::Class(
-                c.parse::<IsoClass>()
-                    .map_err(|e| CliError::Input(format!("--class {c}: {e}")))?,
+                c.value
+                    .parse::<IsoClass>()
+                    .map_err(|e| self.error(c.from_file, format!("{}: {e}", c.label)))?,
             ),
             (None, Some(a)) => {
-                if !(a.is_finite() && a >= 0.0) {
-                    return Err(CliError::Input(format!(
-                        "--a-r {a}: the roughness coefficient A_r must be a finite number >= 0 (m^3/rad)"
-                    )));
+                if !(a.value.is_finite() && a.value >= 0.0) {
+                    return Err(self.error(
+                        a.from_file,
+                        format!(
+                            "{}: the roughness coefficient A_r must be a finite number >= 0 \
+                             (m^3/rad)",
+                            a.label
+                        ),
+                    ));
                 }
-                Spectrum::Coefficient(a)
+                Spectrum::Coefficient(a.value)
             }
             (None, None) => Spectrum::Paper,
         };
@@ -290,19 +502,39 @@ impl RoughRoad {
             },
             Spectrum::Class(c) => Psd::iso(c),
         };
-        let phases = args.phases.unwrap_or_default();
+        let phases = self
+            .phases
+            .as_ref()
+            .map_or(PhasesArg::default(), |p| p.value);
+        let sensitivity = self.sensitivity.as_ref().filter(|g| g.value);
         if phases == PhasesArg::Random {
-            if let Some(s) = args.road_seed {
-                return Err(CliError::Input(format!(
-                    "--road-seed {s} chooses one road realisation: add --phases fixed (with random \
-                     phases every Monte Carlo sample draws its own, from --seed)"
-                )));
+            if let Some(s) = &self.seed {
+                let fix = match &self.phases {
+                    Some(p) => format!("it needs fixed phases, not {}", p.label),
+                    None if s.from_file => "add phases = \"fixed\" to [road]".to_string(),
+                    None => "add --phases fixed".to_string(),
+                };
+                let file = s.from_file || self.phases.as_ref().is_some_and(|p| p.from_file);
+                return Err(self.error(
+                    file,
+                    format!(
+                        "{} chooses one road realisation: {fix} (with random phases every Monte \
+                         Carlo sample draws its own, from --seed)",
+                        s.label
+                    ),
+                ));
             }
-        } else if args.sensitivity {
-            return Err(CliError::Input(
+        } else if let (Some(g), Some(p)) = (sensitivity, &self.phases) {
+            let message = if g.from_file || p.from_file {
+                format!(
+                    "{} is a term of the random-phase first order: it needs random phases, not {}",
+                    g.label, p.label
+                )
+            } else {
                 "--sensitivity is a term of the random-phase first order: it needs --phases random"
-                    .into(),
-            ));
+                    .to_string()
+            };
+            return Err(self.error(g.from_file || p.from_file, message));
         }
         let l = match l {
             Some(l) if l.is_finite() && l > 0.0 => l,
@@ -317,15 +549,19 @@ impl RoughRoad {
                 ))
             }
         };
-        let seed = args.road_seed.unwrap_or(DEFAULT_ROAD_SEED);
+        let seed = self.seed.as_ref().map_or(DEFAULT_ROAD_SEED, |s| s.value);
         let mut synthesis = SynthesisOptions::for_span(l, seed);
-        if let Some(n) = args.harmonics {
-            if n < 1 {
-                return Err(CliError::Input(format!(
-                    "--harmonics {n}: the number of roughness harmonics must be at least 1"
-                )));
+        if let Some(n) = &self.harmonics {
+            if n.value < 1 {
+                return Err(self.error(
+                    n.from_file,
+                    format!(
+                        "{}: the number of roughness harmonics must be at least 1",
+                        n.label
+                    ),
+                ));
             }
-            synthesis.n_harmonics = usize::try_from(n).unwrap_or(usize::MAX);
+            synthesis.n_harmonics = usize::try_from(n.value).unwrap_or(usize::MAX);
         }
         let road = RandomRoad { psd, synthesis };
         road.harmonics()?;
@@ -334,8 +570,16 @@ impl RoughRoad {
             road,
             phases,
             seed,
-            sensitivity: args.sensitivity,
+            sensitivity: sensitivity.is_some(),
         }))
+    }
+}
+
+impl RoughRoad {
+    /// The road's command-line options checked and resolved (without a scenario file; see
+    /// [`RoadSettings`]); `l` is the span. `None` for a smooth road.
+    pub fn resolve(args: &RoadArgs, l: Option<f64>) -> Result<Option<Self>, CliError> {
+        RoadSettings::from_args(args).resolve(l)
     }
 
     /// `A_r` in m^3/rad.
@@ -426,7 +670,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "DIR", default_value = "vbi-out")]
     pub out: PathBuf,
     /// Scenario file (TOML): per-parameter mean, spread, distribution, correlations, run
-    /// settings. Command-line options override it.
+    /// settings, the road. Command-line options override it.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// What to print on stdout.
@@ -619,16 +863,17 @@ impl Setup {
     /// Resolves the options: the model file's defaults, then the scenario file, then the
     /// command-line options.
     pub fn resolve(args: &RunArgs) -> Result<Self, CliError> {
-        let model = Model::load_for(&args.model, args.road.road)?;
-        // the road's own options first: they need no model evaluation
-        if args.road.road == RoadKind::Smooth {
-            RoughRoad::resolve(&args.road, None)?;
-        }
-        let mut scenario = Scenario::from_plan(model.kernels().plan());
         let spec = match &args.scenario {
             Some(path) => read_scenario(path)?,
             None => ScenarioSpec::default(),
         };
+        let road_settings = RoadSettings::merge(&args.road, &spec, args.scenario.as_deref())?;
+        let model = Model::load_for(&args.model, road_settings.kind())?;
+        // the road's own options first: they need no model evaluation
+        if road_settings.kind() == RoadKind::Smooth {
+            road_settings.resolve(None)?;
+        }
+        let mut scenario = Scenario::from_plan(model.kernels().plan());
         scenario.apply(&spec)?;
         let run = spec.run.clone().unwrap_or_default();
         if let Some(v) = args.v {
@@ -681,7 +926,7 @@ impl Setup {
                 (all, idx, false)
             }
         };
-        let road = RoughRoad::resolve(&args.road, mean_of(&scenario, "L"))?;
+        let road = road_settings.resolve(mean_of(&scenario, "L"))?;
         if road.is_some() {
             let plan = model.kernels().plan();
             if !plan.uses_road {
@@ -744,7 +989,13 @@ pub fn default_t_end(sc: &Scenario) -> Result<f64, CliError> {
 
 /// Parses the arguments and runs the command; prints errors on stderr.
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = Cli::command().get_matches();
+    let mut cli = Cli::from_arg_matches(&matches)
+        .map_err(|e| e.format(&mut Cli::command()))
+        .unwrap_or_else(|e| e.exit());
+    if let (Command::Run(a), Some(("run", m))) = (&mut cli.command, matches.subcommand()) {
+        a.road.road_given = m.value_source("road") == Some(ValueSource::CommandLine);
+    }
     let result = match &cli.command {
         Command::Run(a) => run::execute(a),
         Command::Paper(a) => paper::execute(a),

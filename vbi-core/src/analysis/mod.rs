@@ -30,8 +30,8 @@ pub use rough::{
     random_road_first_order, random_road_monte_carlo, RandomRoad, RoughEstimate, RoughOptions,
 };
 pub use scenario::{
-    suggest, Correlation, CorrelationSpec, DistKind, ParamSetting, ParamSpec, RunSpec, Scenario,
-    ScenarioSpec, Spread, DEFAULT_COV,
+    suggest, Correlation, CorrelationSpec, DistKind, ParamSetting, ParamSpec, RoadSpec, RunSpec,
+    Scenario, ScenarioSpec, Spread, DEFAULT_COV,
 };
 
 #[cfg(test)]

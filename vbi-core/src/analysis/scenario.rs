@@ -185,6 +185,127 @@ pub struct RunSpec {
     pub design: Option<String>,
 }
 
+/// The `[road]` table of a scenario file: the road surface, the settings of the command-line
+/// options `--road`, `--class`, `--a-r`, `--harmonics`, `--phases`, `--road-seed` and
+/// `--sensitivity` (each overridden by its option). The keys are those of the `road` object of
+/// `vbi run`'s JSON output. Values are checked by the caller (like [`RunSpec::design`]); an
+/// unknown key is rejected while parsing, with a suggestion:
+///
+/// ```toml
+/// [road]
+/// kind = "rough"      # "smooth" or "rough"
+/// class = "C"         # ISO 8608 class A..H (or a_r = 2e-6, m^3/rad; not both)
+/// harmonics = 240
+/// phases = "fixed"    # "random" or "fixed"
+/// seed = 3            # the realisation's phases (phases = "fixed")
+/// sensitivity = false # the roughness-sensitivity term (phases = "random")
+/// ```
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RoadSpec {
+    /// The road surface, `"smooth"` or `"rough"`.
+    pub kind: Option<String>,
+    /// ISO 8608 road class, a letter `A..H` (exclusive with `a_r`).
+    pub class: Option<String>,
+    /// Roughness coefficient `A_r` in m^3/rad (exclusive with `class`).
+    pub a_r: Option<f64>,
+    /// Number of roughness harmonics (signed, so that the caller can name a bad count).
+    pub harmonics: Option<i64>,
+    /// `"random"` or `"fixed"`.
+    pub phases: Option<String>,
+    /// Seed of the road realisation's phases.
+    pub seed: Option<u64>,
+    /// Whether the random-phase first order adds the roughness-sensitivity term.
+    pub sensitivity: Option<bool>,
+}
+
+impl RoadSpec {
+    /// The keys of the table, in the documented order.
+    pub const KEYS: [&'static str; 7] = [
+        "kind",
+        "class",
+        "a_r",
+        "harmonics",
+        "phases",
+        "seed",
+        "sensitivity",
+    ];
+
+    /// Whether the table sets anything besides `kind` (the settings of a rough road).
+    pub fn has_rough_settings(&self) -> bool {
+        self.class.is_some()
+            || self.a_r.is_some()
+            || self.harmonics.is_some()
+            || self.phases.is_some()
+            || self.seed.is_some()
+            || self.sensitivity.is_some()
+    }
+
+    /// The message for an unknown key: a suggestion (by spelling, or the table's name for a
+    /// command-line option's spelling such as `road-seed`) and the known keys.
+    fn unknown_key(key: &str) -> String {
+        let by_option = match key {
+            "road" => Some("kind"),
+            "road-seed" | "road_seed" => Some("seed"),
+            "a-r" => Some("a_r"),
+            _ => None,
+        };
+        let hint = by_option
+            .or_else(|| suggest(key, Self::KEYS))
+            .map(|c| format!(" (did you mean `{c}`?)"))
+            .unwrap_or_default();
+        let known = Self::KEYS.map(|k| format!("`{k}`")).join(", ");
+        format!("unknown key `{key}` in [road]{hint}, expected one of {known}")
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for RoadSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = RoadSpec;
+
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a [road] table")
+            }
+
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<RoadSpec, A::Error> {
+                use serde::de::Error;
+                fn set<T, E: Error>(
+                    slot: &mut Option<T>,
+                    key: &'static str,
+                    value: T,
+                ) -> Result<(), E> {
+                    if slot.is_some() {
+                        return Err(E::duplicate_field(key));
+                    }
+                    *slot = Some(value);
+                    Ok(())
+                }
+                let mut r = RoadSpec::default();
+                while let Some(key) = map.next_key::<String>()? {
+                    match key.as_str() {
+                        "kind" => set(&mut r.kind, "kind", map.next_value()?)?,
+                        "class" => set(&mut r.class, "class", map.next_value()?)?,
+                        "a_r" => set(&mut r.a_r, "a_r", map.next_value()?)?,
+                        "harmonics" => set(&mut r.harmonics, "harmonics", map.next_value()?)?,
+                        "phases" => set(&mut r.phases, "phases", map.next_value()?)?,
+                        "seed" => set(&mut r.seed, "seed", map.next_value()?)?,
+                        "sensitivity" => {
+                            set(&mut r.sensitivity, "sensitivity", map.next_value()?)?;
+                        }
+                        other => return Err(A::Error::custom(RoadSpec::unknown_key(other))),
+                    }
+                }
+                Ok(r)
+            }
+        }
+        deserializer.deserialize_map(Visitor)
+    }
+}
+
 /// A scenario file, as deserialized (from TOML by the command line):
 ///
 /// ```toml
@@ -200,6 +321,10 @@ pub struct RunSpec {
 /// sd = 120.0
 /// dist = "lognormal"
 ///
+/// [road]
+/// kind = "rough"
+/// class = "C"
+///
 /// [[correlation]]
 /// between = ["E", "I"]
 /// r = 0.3
@@ -213,6 +338,8 @@ pub struct ScenarioSpec {
     pub cov: Option<f64>,
     /// Run settings.
     pub run: Option<RunSpec>,
+    /// The road surface (left to the caller, like `[run]`).
+    pub road: Option<RoadSpec>,
     /// Per-parameter settings.
     #[serde(default)]
     pub param: BTreeMap<String, ParamSpec>,
@@ -403,7 +530,7 @@ impl Scenario {
 
     /// Applies a scenario file: first `random`, then each `[param.NAME]` (mean, distribution,
     /// spread, random flag), then `cov` for the random parameters without a spread of their own
-    /// in the file, then the correlations. The `[run]` table is left to the caller.
+    /// in the file, then the correlations. The `[run]` and `[road]` tables are left to the caller.
     pub fn apply(&mut self, spec: &ScenarioSpec) -> Result<(), AnalysisError> {
         if let Some(names) = &spec.random {
             self.set_random(names)?;
@@ -578,5 +705,80 @@ impl Scenario {
                 )
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod road_table_tests {
+    use super::{RoadSpec, ScenarioSpec};
+
+    fn parse(text: &str) -> Result<ScenarioSpec, String> {
+        toml::from_str(text).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn road_table_parses_every_key() {
+        let spec = parse(
+            "[road]\nkind = \"rough\"\nclass = \"C\"\na_r = 2e-6\nharmonics = 240\n\
+             phases = \"fixed\"\nseed = 3\nsensitivity = true\n",
+        )
+        .expect("valid");
+        let road = spec.road.expect("road table");
+        assert_eq!(
+            road,
+            RoadSpec {
+                kind: Some("rough".into()),
+                class: Some("C".into()),
+                a_r: Some(2e-6),
+                harmonics: Some(240),
+                phases: Some("fixed".into()),
+                seed: Some(3),
+                sensitivity: Some(true),
+            }
+        );
+        assert!(road.has_rough_settings());
+        // an integer A_r, a negative harmonics count and NaN are left to the caller to check
+        let road = parse("[road]\na_r = 0\nharmonics = -2\n")
+            .expect("valid")
+            .road
+            .expect("road");
+        assert_eq!((road.a_r, road.harmonics), (Some(0.0), Some(-2)));
+        let road = parse("[road]\na_r = nan\n")
+            .expect("valid")
+            .road
+            .expect("road");
+        assert!(road.a_r.is_some_and(f64::is_nan));
+        let road = parse("[road]\nkind = \"smooth\"\n")
+            .expect("valid")
+            .road
+            .expect("road");
+        assert!(!road.has_rough_settings());
+        assert!(parse("cov = 0.1\n").expect("valid").road.is_none());
+    }
+
+    #[test]
+    fn unknown_road_keys_are_rejected_with_a_suggestion() {
+        for (key, hint) in [
+            ("clas", Some("class")),
+            ("harmonic", Some("harmonics")),
+            ("a-r", Some("a_r")),
+            ("road-seed", Some("seed")),
+            ("road", Some("kind")),
+            ("speed_limit", None),
+        ] {
+            let err = parse(&format!("[road]\n{key} = 1\n")).expect_err(key);
+            assert!(
+                err.contains(&format!("unknown key `{key}` in [road]")),
+                "{err}"
+            );
+            match hint {
+                Some(h) => assert!(err.contains(&format!("did you mean `{h}`?")), "{err}"),
+                None => assert!(!err.contains("did you mean"), "{err}"),
+            }
+            assert!(err.contains("`sensitivity`"), "{err}");
+        }
+        // a value of the wrong type names the key's line
+        let err = parse("[road]\nharmonics = \"many\"\n").expect_err("string");
+        assert!(err.contains("harmonics = \"many\""), "{err}");
     }
 }
