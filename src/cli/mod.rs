@@ -697,8 +697,8 @@ pub struct PaperArgs {
     /// Number of modes.
     #[arg(long, default_value_t = DEFAULT_MODES)]
     pub modes: u32,
-    /// Monte Carlo samples of section 5.2 (rough road, random phases): each costs about 5 ms of
-    /// CPU with 240 harmonics (10000 samples: about 26 s on 2 cores).
+    /// Monte Carlo samples of section 5.2 (rough road, random phases): each costs about 3.5 ms of
+    /// CPU with 240 harmonics (10000 samples: about 18 s on 2 cores).
     #[arg(long = "rough-samples", default_value_t = DEFAULT_ROUGH_SAMPLES)]
     pub rough_samples: usize,
     /// Seed of the road realisation of Figure 7 (and of the one-realisation curves).
