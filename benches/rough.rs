@@ -37,6 +37,22 @@ fn road(harmonics: usize) -> RandomRoad {
     }
 }
 
+/// What one Monte Carlo sample evaluates: the value history at the mean parameters on one
+/// realisation of `r` (seed 3), sequentially, with a reused workspace.
+fn one_sample<'a>(r: &RandomRoad, g: &'a Grid) -> impl FnMut() + 'a {
+    let profile = r.realisation(3).expect("profile");
+    let p = PLAN.means();
+    let mut ws = Workspace::default();
+    let mut out = vec![0.0; g.times.len()];
+    move || {
+        let road = Some(&profile);
+        evaluate_into_on(
+            &MODEL, 0, &p, g.x, &g.times, g.modes, road, &mut ws, &mut out,
+        )
+        .expect("ok")
+    }
+}
+
 fn paper_case(c: &mut Criterion) {
     let sc = Scenario::from_plan(&PLAN);
     assert_eq!(sc.random_indices().len(), 7);
@@ -61,26 +77,8 @@ fn paper_case(c: &mut Criterion) {
         b.iter(|| random_road_first_order(&MODEL, black_box(&sc), &g, &r, o).expect("ok"))
     });
     // one sample: parameters at the means, one realisation of the 240 phases
-    let profile = r.realisation(3).expect("profile");
-    let p = PLAN.means();
-    let mut ws = Workspace::default();
-    let mut out = vec![0.0; g.times.len()];
-    group.bench_function("one_sample", |b| {
-        b.iter(|| {
-            evaluate_into_on(
-                &MODEL,
-                0,
-                &p,
-                20.0,
-                &g.times,
-                10,
-                Some(&profile),
-                &mut ws,
-                &mut out,
-            )
-            .expect("ok")
-        })
-    });
+    let mut one = one_sample(&r, &g);
+    group.bench_function("one_sample", |b| b.iter(&mut one));
     group.measurement_time(Duration::from_secs(10));
     group.bench_function("monte_carlo_200", |b| {
         let o = McOptions {
@@ -98,7 +96,6 @@ fn paper_case(c: &mut Criterion) {
 fn harmonics(c: &mut Criterion) {
     let sc = Scenario::from_plan(&PLAN);
     let g = grid();
-    let p = PLAN.means();
     let mut group = c.benchmark_group("rough_harmonics");
     group.sample_size(10);
     group.warm_up_time(Duration::from_millis(300));
@@ -110,24 +107,9 @@ fn harmonics(c: &mut Criterion) {
                 random_road_first_order(&MODEL, &sc, &g, &r, RoughOptions::default()).expect("ok")
             })
         });
-        let profile = r.realisation(3).expect("profile");
-        let mut ws = Workspace::default();
-        let mut out = vec![0.0; g.times.len()];
+        let mut one = one_sample(&r, &g);
         group.bench_with_input(BenchmarkId::new("one_sample", n), &n, |b, _| {
-            b.iter(|| {
-                evaluate_into_on(
-                    &MODEL,
-                    0,
-                    &p,
-                    20.0,
-                    &g.times,
-                    10,
-                    Some(&profile),
-                    &mut ws,
-                    &mut out,
-                )
-                .expect("ok")
-            })
+            b.iter(&mut one)
         });
     }
     group.finish();

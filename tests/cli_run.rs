@@ -23,6 +23,23 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// `vbi run --out out --samples 10 EXTRA` for each case exits with 2, says every needle on
+/// stderr, prints nothing on stdout and writes no output folder.
+fn expect_bad_input(dir: &Path, cases: &[(&[&str], &[&str])]) {
+    for (extra, needles) in cases {
+        let mut args = vec!["run", "--out", "out", "--samples", "10"];
+        args.extend_from_slice(extra);
+        let o = vbi(&args, dir);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        for n in needles.iter() {
+            assert!(err.contains(n), "{extra:?}: message lacks {n:?}: {err}");
+        }
+        assert!(o.stdout.is_empty(), "{extra:?}: stdout not empty");
+        assert!(!dir.join("out").exists(), "{extra:?}: output written");
+    }
+}
+
 /// The README's first command, `vbi run` (with `--samples 2000`: 10000 Monte Carlo samples of
 /// the 801-point history take too long in an unoptimised test build).
 #[test]
@@ -152,18 +169,7 @@ fn bad_input_exits_2_and_writes_nothing() {
         (&["--scenario", "neg.toml"], &["'E'", "-0.2"]),
         (&["--scenario", "missing.toml"], &["missing.toml"]),
     ];
-    for (extra, needles) in cases {
-        let mut args = vec!["run", "--out", "out", "--samples", "10"];
-        args.extend_from_slice(extra);
-        let o = vbi(&args, &dir);
-        let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
-        for n in needles {
-            assert!(err.contains(n), "{extra:?}: message lacks {n:?}: {err}");
-        }
-        assert!(o.stdout.is_empty(), "{extra:?}: stdout not empty");
-        assert!(!dir.join("out").exists(), "{extra:?}: output written");
-    }
+    expect_bad_input(&dir, &cases);
 }
 
 #[test]
@@ -540,18 +546,7 @@ fn bad_road_options_exit_2_and_write_nothing() {
             &["--sensitivity", "--phases random"],
         ),
     ];
-    for (extra, needles) in cases {
-        let mut args = vec!["run", "--out", "out", "--samples", "10"];
-        args.extend_from_slice(extra);
-        let o = vbi(&args, &dir);
-        let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
-        for n in needles {
-            assert!(err.contains(n), "{extra:?}: message lacks {n:?}: {err}");
-        }
-        assert!(o.stdout.is_empty(), "{extra:?}: stdout not empty");
-        assert!(!dir.join("out").exists(), "{extra:?}: output written");
-    }
+    expect_bad_input(&dir, &cases);
     // a model file without r(...) cannot take a rough road
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("model/smooth_road.vbi");
     let m = model.to_string_lossy().into_owned();

@@ -357,19 +357,9 @@ impl RoadSettings {
         }
         if s.kind.is_none() {
             if let Some(k) = &road.kind {
-                let kind = match k.as_str() {
-                    "smooth" => RoadKind::Smooth,
-                    "rough" => RoadKind::Rough,
-                    _ => {
-                        return Err(s.error(
-                            true,
-                            format!(
-                                "[road] kind = {}: the road is \"smooth\" or \"rough\"",
-                                quoted_with_hint(k, &["smooth", "rough"])
-                            ),
-                        ))
-                    }
-                };
+                let choices = [("smooth", RoadKind::Smooth), ("rough", RoadKind::Rough)];
+                let kind =
+                    s.file_choice("kind", k, &choices, "the road is \"smooth\" or \"rough\"")?;
                 s.kind = Some(Given::file(kind, format!("kind = \"{k}\"")));
             }
         }
@@ -387,19 +377,9 @@ impl RoadSettings {
         }
         if s.phases.is_none() {
             if let Some(p) = &road.phases {
-                let phases = match p.as_str() {
-                    "random" => PhasesArg::Random,
-                    "fixed" => PhasesArg::Fixed,
-                    _ => {
-                        return Err(s.error(
-                            true,
-                            format!(
-                                "[road] phases = {}: the phases are \"random\" or \"fixed\"",
-                                quoted_with_hint(p, &["random", "fixed"])
-                            ),
-                        ))
-                    }
-                };
+                let choices = [("random", PhasesArg::Random), ("fixed", PhasesArg::Fixed)];
+                let what = "the phases are \"random\" or \"fixed\"";
+                let phases = s.file_choice("phases", p, &choices, what)?;
                 s.phases = Some(Given::file(phases, format!("phases = \"{p}\"")));
             }
         }
@@ -420,6 +400,25 @@ impl RoadSettings {
     }
 
     /// A bad-input error, prefixed with the scenario file when a setting of it is named.
+    /// The value named `value` among `choices` for `[road] key`, or an error saying `what` the
+    /// choices are (with a did-you-mean).
+    fn file_choice<T: Copy>(
+        &self,
+        key: &str,
+        value: &str,
+        choices: &[(&str, T)],
+        what: &str,
+    ) -> Result<T, CliError> {
+        match choices.iter().find(|(name, _)| *name == value) {
+            Some(&(_, v)) => Ok(v),
+            None => {
+                let names: Vec<&str> = choices.iter().map(|(name, _)| *name).collect();
+                let shown = quoted_with_hint(value, &names);
+                Err(self.error(true, format!("[road] {key} = {shown}: {what}")))
+            }
+        }
+    }
+
     fn error(&self, from_file: bool, message: String) -> CliError {
         match (&self.file, from_file) {
             (Some(path), true) => {

@@ -29,6 +29,17 @@ pub struct OscPlan {
     pub phase: u32,
 }
 
+impl OscPlan {
+    /// Its argument's `[rate_t, rate_tau, phase]` from the coefficient slots `c`.
+    pub fn args(&self, c: &[f64]) -> [f64; 3] {
+        [
+            c[self.rate_t as usize],
+            c[self.rate_tau as usize],
+            c[self.phase as usize],
+        ]
+    }
+}
+
 /// `c[coef] * t^t_pow * tau^tau_pow * prod(osc)`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TermPlan {

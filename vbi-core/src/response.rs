@@ -188,11 +188,7 @@ fn components(
             expanded.clear();
             expanded.push((c[term.coef as usize], Vec::with_capacity(term.osc.len())));
             for o in term.osc.iter() {
-                let (a, b, ph) = (
-                    c[o.rate_t as usize],
-                    c[o.rate_tau as usize],
-                    c[o.phase as usize],
-                );
+                let [a, b, ph] = o.args(c);
                 match o.kind {
                     OscKind::Road(deriv) => {
                         next.clear();
@@ -327,17 +323,7 @@ fn push_component(
     }
     let p = tau_pow as usize;
     groups[g].small = groups[g].small.max(2.0 + 0.6 * p as f64);
-    let mut q = [zero; MAX_FAST_POW + 1];
-    if p <= MAX_FAST_POW && ra != zero {
-        // c_p = 1/a, c_{k-1} = -k c_k / a (coefficient of tau^k), stored highest first
-        let w = ra.inv();
-        let mut ck = w;
-        q[0] = ck;
-        for k in (1..=p).rev() {
-            ck = -ck * w * k as f64;
-            q[p + 1 - k] = ck;
-        }
-    }
+    let q = q_coefs(ra, p).unwrap_or([zero; MAX_FAST_POW + 1]);
     comps[g].push(Component {
         coef,
         integral,
@@ -348,7 +334,27 @@ fn push_component(
     g
 }
 
+/// The coefficients of `Q_p(tau) = sum_m (-1)^m p!/(p-m)! tau^(p-m) / a^(m+1)` for
+/// `a = rate_tau`, highest power first, so that `d/dtau [exp(a tau) Q_p(tau)] = tau^p exp(a tau)`;
+/// `None` when the antiderivative does not apply (`a = 0`, or `p` above [`MAX_FAST_POW`]).
+fn q_coefs(ra: Complex64, p: usize) -> Option<[Complex64; MAX_FAST_POW + 1]> {
+    if p > MAX_FAST_POW || ra.norm_sqr() == 0.0 {
+        return None;
+    }
+    // c_p = 1/a, c_{k-1} = -k c_k / a (coefficient of tau^k), stored highest first
+    let mut q = [Complex64::new(0.0, 0.0); MAX_FAST_POW + 1];
+    let w = ra.inv();
+    let mut ck = w;
+    q[0] = ck;
+    for k in (1..=p).rev() {
+        ck = -ck * w * k as f64;
+        q[p + 1 - k] = ck;
+    }
+    Some(q)
+}
+
 /// `Q_p(tau)` by Horner's rule from coefficients stored highest power first.
+#[inline]
 fn horner(q: &[Complex64; MAX_FAST_POW + 1], p: usize, tau: f64) -> Complex64 {
     let mut acc = q[0];
     for c in &q[1..=p] {

@@ -73,7 +73,7 @@ pub fn harmonic_responses(
 }
 
 /// The exact mean and variance of the response over independent uniform phases of `road`'s
-/// harmonics (amplitudes from `road`), at parameters `p`: `W_0` and `sum_k a_k^2/2 |Z_k|^2`.
+/// harmonics (amplitudes from `road`), at parameters `p`: `W_0` and [`phase_variance`].
 pub fn phase_moments(
     k: &dyn Kernels,
     p: &[f64],
@@ -83,9 +83,22 @@ pub fn phase_moments(
     road: &Profile,
 ) -> Result<PhaseMoments, ResponseError> {
     let mean = evaluate(k, 0, p, x, times, modes)?.values();
+    let var = phase_variance(k, p, x, times, modes, road)?;
+    Ok(PhaseMoments { mean, var })
+}
+
+/// The variance over independent uniform phases, `sum_k a_k^2/2 |Z_k|^2`, at every time.
+pub fn phase_variance(
+    k: &dyn Kernels,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    modes: u32,
+    road: &Profile,
+) -> Result<Vec<f64>, ResponseError> {
     let bank = Bank::new(k, 0, p, x, times, modes)?;
     let n_t = times.len();
-    let var = bank.fold(
+    bank.fold(
         &road.w,
         true,
         &mut Default::default(),
@@ -97,8 +110,7 @@ pub fn phase_moments(
             }
         },
         add,
-    )?;
-    Ok(PhaseMoments { mean, var })
+    )
 }
 
 /// The roughness-sensitivity variance at every time:

@@ -171,7 +171,7 @@ fn prepare(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Prepared, Anal
 }
 
 /// `sign(s) sqrt(|s|)`.
-fn signed_sqrt(s: f64) -> f64 {
+pub(super) fn signed_sqrt(s: f64) -> f64 {
     s.signum() * s.abs().sqrt()
 }
 

@@ -34,7 +34,7 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 
 use super::error::AnalysisError;
-use super::methods::{Estimate, Grid, McEstimate, McOptions, Method};
+use super::methods::{signed_sqrt, Estimate, Grid, McEstimate, McOptions, Method};
 use super::scenario::Scenario;
 use crate::kernels::Kernels;
 use crate::response::{self, check_requirements, evaluate_into_on, Workspace};
@@ -131,7 +131,8 @@ pub fn random_road_first_order(
     let (p, rnd, cov, harmonics) = prepare(k, sc, grid, road)?;
     let (x, times, modes) = (grid.x, &grid.times, grid.modes);
     let smooth = response::evaluate(k, 1, &p, x, times, modes)?;
-    let phase = rough::phase_moments(k, &p, x, times, modes, &harmonics)?;
+    // the smooth evaluation above gives the mean: only the variance over the phases here
+    let phase_var = rough::phase_variance(k, &p, x, times, modes, &harmonics)?;
     let sens = if options.sensitivity {
         Some(rough::sensitivity_variance(
             k, &p, x, times, modes, &harmonics, &rnd, &cov,
@@ -149,12 +150,12 @@ pub fn random_road_first_order(
             g[a] = row[1 + i];
         }
         let m = stats::first_order(row[0], &g, &cov);
-        let total = m.var + phase.var[ti] + sens.as_ref().map_or(0.0, |s| s[ti]);
+        let total = m.var + phase_var[ti] + sens.as_ref().map_or(0.0, |s| s[ti]);
         mean.push(row[0]);
         sd.push(total.max(0.0).sqrt());
         param_sd.push(m.sd());
         for (b, c) in by.iter_mut().zip(&m.contributions) {
-            b.push(c.signum() * c.abs().sqrt());
+            b.push(signed_sqrt(*c));
         }
     }
     Ok(RoughEstimate {
@@ -165,7 +166,7 @@ pub fn random_road_first_order(
             sd_by_parameter: by,
             wall: start.elapsed(),
         },
-        phase_sd: phase.var.iter().map(|v| v.max(0.0).sqrt()).collect(),
+        phase_sd: phase_var.iter().map(|v| v.max(0.0).sqrt()).collect(),
         param_sd,
         sensitivity_sd: sens.map(|s| s.iter().map(|v| v.max(0.0).sqrt()).collect()),
     })

@@ -20,7 +20,10 @@
 use num_complex::Complex64;
 use rayon::prelude::*;
 
-use super::{check_requirements, uniform_step, validate, ExpCache, ResponseError};
+use super::{
+    check_requirements, horner, q_coefs, uniform_step, validate, ExpCache, ResponseError,
+    MAX_FAST_POW as MAX_POW,
+};
 use crate::kernels::{Kernels, OscKind};
 use crate::numerics::expint::exp_poly_integral;
 
@@ -65,6 +68,17 @@ struct Template {
     /// `[a_r, b_r, c_r]`.
     r: [f64; 3],
     comps: Vec<TComp>,
+}
+
+impl TComp {
+    /// Its coefficient for harmonic `w`: `sum_d coefs[d] (i w)^d`, by Horner's rule.
+    fn at(&self, w: f64) -> Complex64 {
+        let iw = Complex64::new(0.0, w);
+        self.coefs
+            .iter()
+            .rev()
+            .fold(zero_c(), |acc, c| acc * iw + c)
+    }
 }
 
 /// One component of a [`Template`]:
@@ -164,9 +178,6 @@ pub(crate) struct BankWs {
 
 /// A road part of [`BankWs::g`]: `(owner, slot, [a_r, b_r, c_r], values, all ones)`.
 type RoadPart = (usize, usize, [f64; 3], Vec<Complex64>, bool);
-
-/// The largest power of `tau` of the fast path (higher ones use the series everywhere).
-const MAX_POW: usize = 8;
 
 /// A profile of three harmonics used to detect where an expression reads `r`.
 fn probe_profile(scale: f64) -> Profile {
@@ -447,27 +458,18 @@ impl<'a> Bank<'a> {
         for &wk in w {
             let iw = Complex64::new(0.0, wk);
             let ra = ra_m + iw * tp.r[1];
-            let mut q = [zero_c(); MAX_POW + 1];
-            let fast = p <= MAX_POW && ra.norm_sqr() > 0.0;
-            if fast {
-                let inv = ra.inv();
-                let mut ck = inv;
-                q[0] = ck;
-                for kk in (1..=p).rev() {
-                    ck = -ck * inv * kk as f64;
-                    q[p + 1 - kk] = ck;
+            let q = match q_coefs(ra, p) {
+                Some(q) => {
+                    thresh = thresh.max(series_below(comp.tau_pow) / ra.norm());
+                    q
                 }
-                thresh = thresh.max(series_below(comp.tau_pow) / ra.norm());
-            } else {
-                thresh = f64::INFINITY;
-            }
+                None => {
+                    thresh = f64::INFINITY;
+                    [zero_c(); MAX_POW + 1]
+                }
+            };
             ws.q.push(q);
-            // sum_d coefs[d] (i w)^d by Horner's rule
-            let c = comp
-                .coefs
-                .iter()
-                .rev()
-                .fold(zero_c(), |acc, c| acc * iw + c);
+            let c = comp.at(wk);
             ws.coef.push(if p == 0 { c * q[0] } else { c });
         }
         if let Some(wt) = weights {
@@ -759,16 +761,6 @@ fn fast_at(q: &[Complex64; MAX_POW + 1]) -> bool {
     q[0] != zero_c()
 }
 
-/// `Q_p(tau)` by Horner's rule from coefficients stored highest power first.
-#[inline]
-fn horner(q: &[Complex64; MAX_POW + 1], p: usize, tau: f64) -> Complex64 {
-    let mut acc = q[0];
-    for c in &q[1..=p] {
-        acc = acc * tau + c;
-    }
-    acc
-}
-
 /// `exp(ph + rt t + ra lim(t))` along limit `slot` of mode `md` at every time `t`, advanced by
 /// the recurrences of [`ModeSetup::codes`].
 fn along(
@@ -819,19 +811,11 @@ fn templates(
             let OscKind::Road(deriv) = road.kind else {
                 unreachable!("found a road factor")
             };
-            let r = [
-                c[road.rate_t as usize],
-                c[road.rate_tau as usize],
-                c[road.phase as usize],
-            ];
+            let r = road.args(c);
             let (mut rt0, mut ra0, mut ph0) = (zero, zero, zero);
             let mut trig = Vec::with_capacity(term.osc.len());
             for o in term.osc.iter() {
-                let (a, b, ph) = (
-                    c[o.rate_t as usize],
-                    c[o.rate_tau as usize],
-                    c[o.phase as usize],
-                );
+                let [a, b, ph] = o.args(c);
                 match o.kind {
                     OscKind::Road(_) => {}
                     OscKind::Exp => {

@@ -19,7 +19,7 @@
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
-use super::{along, horner, series_below, zero_c, Bank, TComp, MAX_POW};
+use super::{along, horner, q_coefs, series_below, zero_c, Bank, MAX_POW};
 use crate::numerics::expint::exp_poly_integral;
 
 /// A complex matrix as its real and imaginary parts.
@@ -144,32 +144,6 @@ fn affine_runs(b: &Bank<'_>) -> Vec<(usize, usize)> {
         n0 = n1;
     }
     runs
-}
-
-/// `sum_d coefs[d] (i w)^d`.
-fn comp_coef(comp: &TComp, w: f64) -> Complex64 {
-    let iw = Complex64::new(0.0, w);
-    comp.coefs
-        .iter()
-        .rev()
-        .fold(zero_c(), |acc, c| acc * iw + c)
-}
-
-/// The Horner coefficients of `Q_p` for `rate_tau = ra` (highest power first), `None` when the
-/// antiderivative does not apply (`ra = 0` or `p` above the fast path).
-fn q_coefs(ra: Complex64, p: usize) -> Option<[Complex64; MAX_POW + 1]> {
-    if p > MAX_POW || ra.norm_sqr() == 0.0 {
-        return None;
-    }
-    let mut q = [zero_c(); MAX_POW + 1];
-    let inv = ra.inv();
-    let mut ck = inv;
-    q[0] = ck;
-    for kk in (1..=p).rev() {
-        ck = -ck * inv * kk as f64;
-        q[p + 1 - kk] = ck;
-    }
-    Some(q)
 }
 
 impl MatrixForm {
@@ -298,7 +272,7 @@ impl MatrixForm {
                 let Some(q) = q_coefs(ra, comp.tau_pow as usize) else {
                     continue; // all by the series, in the corrections
                 };
-                let mut v = comp_coef(comp, wk) * q[row.n];
+                let mut v = comp.at(wk) * q[row.n];
                 if let Some(bw) = weights {
                     v *= bw[kk];
                 }
@@ -528,7 +502,7 @@ impl MatrixForm {
                         if thresh <= min_gap {
                             continue;
                         }
-                        let coef = comp_coef(comp, wk);
+                        let coef = comp.at(wk);
                         for (ti, &t) in b.t.iter().enumerate() {
                             let (lo, hi) =
                                 (md.lims[ti * n_lim + tp.lo], md.lims[ti * n_lim + tp.hi]);
