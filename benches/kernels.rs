@@ -125,7 +125,7 @@ fn history(c: &mut Criterion) {
     let p = means();
     let times: Vec<f64> = (0..=800).map(|k| f64::from(k) * 0.01).collect();
     // sanity: the value is a deflection of millimetres downwards at midspan
-    let h = vbi_core::response::evaluate(&m::MODEL, 1, &p, X, &times, 10).expect("evaluates");
+    let h = vbi_core::eval::evaluate(&m::MODEL, 1, &p, X, &times, 10).expect("evaluates");
     let mid = h.row(400)[0];
     assert!(mid < 0.0 && mid > -0.1, "W(L/2, 4 s) = {mid}");
     let mut g = c.benchmark_group("history_801x10");
@@ -135,7 +135,7 @@ fn history(c: &mut Criterion) {
     for order in 0..3 {
         g.bench_function(format!("order_{order}"), |b| {
             b.iter(|| {
-                vbi_core::response::evaluate(&m::MODEL, order, black_box(&p), X, &times, 10)
+                vbi_core::eval::evaluate(&m::MODEL, order, black_box(&p), X, &times, 10)
                     .expect("evaluates")
             })
         });

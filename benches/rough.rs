@@ -15,8 +15,8 @@ use vbi_core::analysis::{
     first_order, random_road_first_order, random_road_monte_carlo, Grid, McOptions, RandomRoad,
     RoughOptions, Scenario,
 };
-use vbi_core::response::{evaluate_into_on, Workspace};
-use vbi_core::roughness::{Psd, SynthesisOptions};
+use vbi_core::eval::{evaluate_into_on, Workspace};
+use vbi_core::road::{Psd, SynthesisOptions};
 use vbi_core::stats::Design;
 
 fn grid() -> Grid {

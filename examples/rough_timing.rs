@@ -2,8 +2,8 @@
 //! `cargo run --release --example rough_timing`.
 use std::time::Instant;
 use vbi::models::rough_road as rr;
-use vbi_core::response::{evaluate_on, evaluate_on_expanded};
-use vbi_core::roughness::{Profile, Psd, SynthesisOptions};
+use vbi_core::eval::{evaluate_on, evaluate_on_expanded};
+use vbi_core::road::{Profile, Psd, SynthesisOptions};
 fn ms(t0: Instant, n: usize) -> f64 {
     t0.elapsed().as_secs_f64() * 1e3 / n as f64
 }
@@ -38,12 +38,12 @@ fn main() {
         }
     }
     if std::env::args().any(|a| a == "--sample") {
-        let mut ws = vbi_core::response::Workspace::default();
+        let mut ws = vbi_core::eval::Workspace::default();
         let mut out = vec![0.0; times.len()];
         let n = 40;
         let t0 = Instant::now();
         for _ in 0..n {
-            vbi_core::response::evaluate_into_on(
+            vbi_core::eval::evaluate_into_on(
                 &rr::MODEL,
                 0,
                 &p,
@@ -63,7 +63,9 @@ fn main() {
     let t0 = Instant::now();
     let mut pm = None;
     for _ in 0..n {
-        pm = Some(vbi_core::rough::phase_moments(&rr::MODEL, &p, 20.0, &times, 10, &road).unwrap());
+        pm = Some(
+            vbi_core::road::phase::phase_moments(&rr::MODEL, &p, 20.0, &times, 10, &road).unwrap(),
+        );
     }
     println!(
         "phase_moments: {:.3} ms  sd(400)={}",

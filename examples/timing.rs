@@ -14,7 +14,7 @@ fn main() {
         let t0 = Instant::now();
         for _ in 0..n {
             std::hint::black_box(
-                vbi_core::response::evaluate(&sr::MODEL, order, &p, 20.0, &times, 10).unwrap(),
+                vbi_core::eval::evaluate(&sr::MODEL, order, &p, 20.0, &times, 10).unwrap(),
             );
         }
         println!(

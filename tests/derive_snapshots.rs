@@ -6,8 +6,8 @@
 //! accept new ones with `INSTA_UPDATE=always cargo test --test derive_snapshots` (or
 //! `cargo insta review`); CI runs with `INSTA_UPDATE=no`, so any difference fails.
 
-use vbi_core::expr::graph::NodeId;
-use vbi_core::expr::print::listing;
+use vbi_core::symbolic::graph::NodeId;
+use vbi_core::symbolic::print::listing;
 use vbi_core::Engine;
 
 const SMOOTH_ROAD: &str = include_str!("../model/smooth_road.vbi");
@@ -65,7 +65,7 @@ fn lowered_plan() {
 #[test]
 fn generated_rust() {
     let e = engine();
-    let code = vbi_core::expr::expand::pretty(&e).expect("code generation");
+    let code = vbi_core::codegen::module::pretty(&e).expect("code generation");
     assert!(code.starts_with("pub mod smooth_road {"));
     insta::assert_snapshot!("generated_rust", code);
 }
@@ -80,8 +80,8 @@ fn derivation_is_deterministic() {
         listing(&b.ir.graph, &b.outputs(), false)
     );
     assert_eq!(
-        vbi_core::expr::expand::pretty(&a),
-        vbi_core::expr::expand::pretty(&b)
+        vbi_core::codegen::module::pretty(&a),
+        vbi_core::codegen::module::pretty(&b)
     );
     assert_eq!(format!("{:?}", a.plan), format!("{:?}", b.plan));
 }

@@ -16,9 +16,9 @@ use std::collections::HashMap;
 
 use num_dual::{Dual64, DualNum, HyperDual64};
 use proptest::prelude::*;
-use vbi_core::expr::diff::Differ;
-use vbi_core::expr::graph::{Func, Graph, NodeId, SymId, SymKind};
-use vbi_core::expr::interp::{Env, Interp};
+use vbi_core::interp::dual::{Env, Interp};
+use vbi_core::symbolic::diff::Differ;
+use vbi_core::symbolic::graph::{Func, Graph, NodeId, SymId, SymKind};
 use vbi_core::Engine;
 
 const SMOOTH_ROAD: &str = include_str!("../model/smooth_road.vbi");
@@ -475,8 +475,8 @@ proptest! {
             prop_assert_eq!(
                 x, y,
                 "{} vs {}",
-                vbi_core::expr::print::text(&g, x),
-                vbi_core::expr::print::text(&g, y)
+                vbi_core::symbolic::print::text(&g, x),
+                vbi_core::symbolic::print::text(&g, y)
             );
         }
     }
@@ -519,8 +519,8 @@ proptest! {
         prop_assert_eq!(
             g.as_const(d), Some(0.0),
             "({x}) - ({x}) is {d}",
-            x = vbi_core::expr::print::text(&g, x),
-            d = vbi_core::expr::print::text(&g, d)
+            x = vbi_core::symbolic::print::text(&g, x),
+            d = vbi_core::symbolic::print::text(&g, d)
         );
     }
 
@@ -552,8 +552,8 @@ proptest! {
         prop_assert_eq!(
             g.as_const(q), Some(1.0),
             "({x}) / ({x}) is {q}",
-            x = vbi_core::expr::print::text(&g, x),
-            q = vbi_core::expr::print::text(&g, q)
+            x = vbi_core::symbolic::print::text(&g, x),
+            q = vbi_core::symbolic::print::text(&g, q)
         );
     }
 }
@@ -579,7 +579,7 @@ mod canonical_form_regressions {
             g.as_const(d),
             Some(0.0),
             "{}",
-            vbi_core::expr::print::text(&g, d)
+            vbi_core::symbolic::print::text(&g, d)
         );
     }
 
@@ -594,8 +594,8 @@ mod canonical_form_regressions {
             twice,
             scaled,
             "{} vs {}",
-            vbi_core::expr::print::text(&g, twice),
-            vbi_core::expr::print::text(&g, scaled)
+            vbi_core::symbolic::print::text(&g, twice),
+            vbi_core::symbolic::print::text(&g, scaled)
         );
     }
 
@@ -610,7 +610,7 @@ mod canonical_form_regressions {
             g.as_const(q),
             Some(1.0),
             "{}",
-            vbi_core::expr::print::text(&g, q)
+            vbi_core::symbolic::print::text(&g, q)
         );
     }
 }
@@ -749,17 +749,17 @@ fn apply(src: &str, m: &Mutation) -> String {
 /// generate code, print, and evaluate the response and its derivatives from the interpreted
 /// kernels. Any panic fails the property.
 fn run_engine(src: &str) {
-    let _ = vbi_core::model::parse_model(src, "m.vbi");
+    let _ = vbi_core::syntax::parse_model(src, "m.vbi");
     let Ok(engine) = Engine::from_source(src, "m.vbi") else {
         return;
     };
     let outputs = engine.outputs();
-    let _ = vbi_core::expr::print::listing(&engine.ir.graph, &outputs, false);
-    let _ = vbi_core::expr::print::listing(&engine.ir.graph, &outputs, true);
-    let _ = vbi_core::expr::expand::items(&engine, None);
+    let _ = vbi_core::symbolic::print::listing(&engine.ir.graph, &outputs, false);
+    let _ = vbi_core::symbolic::print::listing(&engine.ir.graph, &outputs, true);
+    let _ = vbi_core::codegen::module::items(&engine, None);
     let p = engine.plan.means();
     let x = engine.plan.param_index("L").map_or(1.0, |i| p[i] / 2.0);
-    let _ = vbi_core::response::evaluate(&engine, 2, &p, x, &[0.0, 0.5, 4.0, 9.0], 3);
+    let _ = vbi_core::eval::evaluate(&engine, 2, &p, x, &[0.0, 0.5, 4.0, 9.0], 3);
 }
 
 proptest! {
@@ -779,7 +779,7 @@ proptest! {
 fn the_smooth_road_model_goes_through_the_whole_engine() {
     let engine = Engine::from_source(SMOOTH_ROAD, "smooth_road.vbi").expect("the model compiles");
     let p = engine.plan.means();
-    let h = vbi_core::response::evaluate(&engine, 2, &p, 20.0, &[0.0, 0.5, 4.0, 9.0], 3)
+    let h = vbi_core::eval::evaluate(&engine, 2, &p, 20.0, &[0.0, 0.5, 4.0, 9.0], 3)
         .expect("evaluates at the means");
     assert_eq!(h.n_out, 1 + 8 + 36);
     assert_eq!(h.row(0)[0], 0.0);
@@ -983,7 +983,7 @@ impl<'ast> syn::visit::Visit<'ast> for Subexprs {
 fn generated_functions() -> Vec<(String, Subexprs)> {
     use syn::visit::Visit;
     let engine = Engine::from_source(SMOOTH_ROAD, "smooth_road.vbi").expect("the model compiles");
-    let items = vbi_core::expr::expand::items(&engine, None).expect("code generation");
+    let items = vbi_core::codegen::module::items(&engine, None).expect("code generation");
     let file: syn::File = syn::parse2(items).expect("the generated code parses");
     let mut out = Vec::new();
     for item in &file.items {
@@ -1038,7 +1038,7 @@ fn a_second_cse_pass_removes_nothing() {
 #[test]
 fn listing_bindings_are_distinct() {
     let engine = Engine::from_source(SMOOTH_ROAD, "smooth_road.vbi").expect("the model compiles");
-    let text = vbi_core::expr::print::listing(&engine.ir.graph, &engine.outputs(), false);
+    let text = vbi_core::symbolic::print::listing(&engine.ir.graph, &engine.outputs(), false);
     let mut seen: HashMap<&str, &str> = HashMap::new();
     let mut bindings = 0;
     for line in text.lines() {

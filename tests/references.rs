@@ -8,11 +8,11 @@
 
 use num_dual::{Dual64, HyperDual64};
 use vbi::models::smooth_road as sr;
-use vbi_core::expr::build::hess_index;
-use vbi_core::expr::interp::{Env, Interp};
-use vbi_core::kernels::Kernels;
+use vbi_core::eval::evaluate;
+use vbi_core::interp::dual::{Env, Interp};
+use vbi_core::lower::plan::Kernels;
 use vbi_core::numerics::reference::{fryba_response, static_deflection, BeamParams};
-use vbi_core::response::evaluate;
+use vbi_core::symbolic::build::hess_index;
 use vbi_core::Engine;
 
 mod leibniz_model {
@@ -309,7 +309,7 @@ fn check_oracle(k: &dyn Kernels, path: &str, x: f64, times: &[f64], modes: u32) 
         }
         for m in 0..an_h.len() {
             let err = norm_rel(&an_h[m], &or_h[m]);
-            let name = vbi_core::response::output_name(k.plan(), 1 + n + m);
+            let name = vbi_core::eval::output_name(k.plan(), 1 + n + m);
             assert!(err < 1e-10, "{path} {name} (point {seed}): {err:e}");
         }
     }
@@ -342,7 +342,7 @@ fn leibniz_boundary_term_is_present_and_nonzero() {
     let e = engine("tests/models/leibniz.vbi");
     let outputs = e.outputs();
     let (_, dl) = outputs.iter().find(|(n, _)| n == "dW/dL").unwrap();
-    let text = vbi_core::expr::print::text(&e.ir.graph, *dl);
+    let text = vbi_core::symbolic::print::text(&e.ir.graph, *dl);
     assert!(
         text.contains("if t <= "),
         "no piecewise boundary term in {text}"

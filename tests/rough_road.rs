@@ -6,9 +6,9 @@
 use num_dual::Dual64;
 use vbi::models::rough_road as rr;
 use vbi::models::smooth_road as sr;
-use vbi_core::expr::interp::{Env, Interp};
-use vbi_core::response::{evaluate, evaluate_on};
-use vbi_core::roughness::Profile;
+use vbi_core::eval::{evaluate, evaluate_on};
+use vbi_core::interp::dual::{Env, Interp};
+use vbi_core::road::Profile;
 use vbi_core::Engine;
 
 const TIMES: [f64; 5] = [0.45, 1.6, 3.6, 6.1, 9.2];
@@ -163,14 +163,15 @@ fn derivatives_on_a_road_match_finite_differences_and_dual_numbers() {
 /// The exact variance over random phases against Monte Carlo over the phases alone.
 #[test]
 fn exact_phase_variance_matches_monte_carlo_over_phases() {
-    use vbi_core::roughness::{draw_phases, Psd, SynthesisOptions};
+    use vbi_core::road::{draw_phases, Psd, SynthesisOptions};
     use vbi_core::stats::Accumulator;
     let p = rr::PLAN.means();
     let times = [1.6, 2.8, 3.6, 4.4];
     let mut opts = SynthesisOptions::for_span(40.0, 7);
     opts.n_harmonics = 24; // the longest wavelengths carry almost all the variance
     let road = Profile::synthesize(&Psd::paper(), &opts).unwrap();
-    let exact = vbi_core::rough::phase_moments(&rr::MODEL, &p, 20.0, &times, MODES, &road).unwrap();
+    let exact =
+        vbi_core::road::phase::phase_moments(&rr::MODEL, &p, 20.0, &times, MODES, &road).unwrap();
     let mut acc = Accumulator::new(times.len());
     for s in 0..3000u64 {
         let sample = Profile {
@@ -213,14 +214,16 @@ fn exact_phase_variance_matches_monte_carlo_over_phases() {
 /// variance over random phases: it depends on the realisation and misses most of it.
 #[test]
 fn phase_derivative_variant_is_a_poor_approximation() {
-    use vbi_core::roughness::{Psd, SynthesisOptions};
+    use vbi_core::road::{Psd, SynthesisOptions};
     let p = rr::PLAN.means();
     let times = [1.6, 2.8, 3.6, 4.4];
     let mut opts = SynthesisOptions::for_span(40.0, 7);
     opts.n_harmonics = 24;
     let road = Profile::synthesize(&Psd::paper(), &opts).unwrap();
-    let exact = vbi_core::rough::phase_moments(&rr::MODEL, &p, 20.0, &times, MODES, &road).unwrap();
-    let d = vbi_core::rough::phase_derivative(&rr::MODEL, &p, 20.0, &times, MODES, &road).unwrap();
+    let exact =
+        vbi_core::road::phase::phase_moments(&rr::MODEL, &p, 20.0, &times, MODES, &road).unwrap();
+    let d = vbi_core::road::phase::phase_derivative(&rr::MODEL, &p, 20.0, &times, MODES, &road)
+        .unwrap();
     let var_phi = (2.0 * std::f64::consts::PI).powi(2) / 12.0;
     let ratios: Vec<f64> = (0..times.len())
         .map(|k| (d[k] * d[k] * var_phi / exact.var[k]).sqrt())
@@ -253,7 +256,8 @@ fn phase_derivative_variant_is_a_poor_approximation() {
         let mut o = opts;
         o.seed = seed;
         let r = Profile::synthesize(&Psd::paper(), &o).unwrap();
-        let d = vbi_core::rough::phase_derivative(&rr::MODEL, &p, 20.0, &times, MODES, &r).unwrap();
+        let d = vbi_core::road::phase::phase_derivative(&rr::MODEL, &p, 20.0, &times, MODES, &r)
+            .unwrap();
         (d[2] * d[2] * var_phi / exact.var[2]).sqrt()
     };
     let by_seed: Vec<f64> = (1..=6).map(at_seed).collect();
@@ -272,7 +276,7 @@ fn phase_derivative_variant_is_a_poor_approximation() {
 /// has left the span at t = 8 s).
 #[test]
 fn harmonic_bank_matches_the_expanded_evaluation() {
-    use vbi_core::response::evaluate_on_expanded;
+    use vbi_core::eval::evaluate_on_expanded;
     let p = rr::PLAN.means();
     let road = profile(6);
     let uniform: Vec<f64> = (0..=250).map(|k| k as f64 * 0.04).collect();
@@ -284,7 +288,7 @@ fn harmonic_bank_matches_the_expanded_evaluation() {
             // per output, relative to that output's largest value over time
             let n_out = a.n_out;
             for m in 0..n_out {
-                let col = |h: &vbi_core::response::History| -> Vec<f64> {
+                let col = |h: &vbi_core::eval::History| -> Vec<f64> {
                     (0..times.len()).map(|k| h.row(k)[m]).collect()
                 };
                 let (ca, cb) = (col(&a), col(&b));
@@ -308,8 +312,8 @@ fn harmonic_bank_matches_the_expanded_evaluation() {
 /// with the modes' driving frequencies) against the expanded evaluation.
 #[test]
 fn superposition_for_monte_carlo_matches_the_expanded_evaluation() {
-    use vbi_core::response::{evaluate_into_on, evaluate_on_expanded, Workspace};
-    use vbi_core::roughness::{Psd, SynthesisOptions};
+    use vbi_core::eval::{evaluate_into_on, evaluate_on_expanded, Workspace};
+    use vbi_core::road::{Psd, SynthesisOptions};
     let p = rr::PLAN.means();
     let mut opts = SynthesisOptions::for_span(40.0, 9);
     opts.n_harmonics = 40;
@@ -344,11 +348,11 @@ fn superposition_for_monte_carlo_matches_the_expanded_evaluation() {
 /// `cos(w y)` and `sin(w y)` minus the smooth response.
 #[test]
 fn harmonic_responses_are_the_responses_to_unit_harmonics() {
-    use vbi_core::response::evaluate_on_expanded;
+    use vbi_core::eval::evaluate_on_expanded;
     let p = rr::PLAN.means();
     let road = profile(5);
-    let hs =
-        vbi_core::rough::harmonic_responses(&rr::MODEL, &p, 20.0, &TIMES, MODES, &road).unwrap();
+    let hs = vbi_core::road::phase::harmonic_responses(&rr::MODEL, &p, 20.0, &TIMES, MODES, &road)
+        .unwrap();
     let smooth = evaluate(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES)
         .unwrap()
         .values();
@@ -391,7 +395,7 @@ mod combined {
         first_order, random_road_first_order, random_road_monte_carlo, AnalysisError, Grid,
         McOptions, RandomRoad, RoughOptions, Scenario,
     };
-    use vbi_core::roughness::{Psd, SynthesisOptions};
+    use vbi_core::road::{Psd, SynthesisOptions};
     use vbi_core::stats::Design;
 
     /// The paper's spectrum, its 24 longest wavelengths (which carry almost all the variance of

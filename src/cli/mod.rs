@@ -20,7 +20,7 @@ use std::process::ExitCode;
 use clap::parser::ValueSource;
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use vbi_core::analysis::{AnalysisError, Grid, McOptions, RandomRoad, Scenario, ScenarioSpec};
-use vbi_core::roughness::{IsoClass, Psd, SynthesisOptions};
+use vbi_core::road::{IsoClass, Psd, SynthesisOptions};
 use vbi_core::stats::Design;
 use vbi_core::{Engine, Kernels};
 

@@ -16,7 +16,7 @@ use vbi_core::analysis::{
     first_order, monte_carlo, random_road_first_order, random_road_monte_carlo, Estimate, Grid,
     McEstimate, McOptions, RandomRoad, RoughEstimate, RoughOptions, Scenario,
 };
-use vbi_core::roughness::{Profile, Psd, SynthesisOptions};
+use vbi_core::road::{Profile, Psd, SynthesisOptions};
 use vbi_core::stats::Design;
 
 use super::fmt::{self, pct, rel, sci};

@@ -1,8 +1,9 @@
 //! `vbi derive` and `vbi check`.
 
 use vbi_core::analysis::{Grid, Scenario};
-use vbi_core::expr::{expand, print};
-use vbi_core::response;
+use vbi_core::codegen::module as expand;
+use vbi_core::eval;
+use vbi_core::symbolic::print;
 
 use super::fmt::{sci, table};
 use super::{mean_of, CheckArgs, CliError, DeriveArgs, Model};
@@ -66,7 +67,7 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
     grid.validate()?;
     let p = sc.means();
     let eval = |order: usize, q: &[f64]| {
-        response::evaluate(k, order, q, x, &grid.times, grid.modes)
+        eval::evaluate(k, order, q, x, &grid.times, grid.modes)
             .map_err(|e| CliError::Input(e.to_string()))
     };
     let gen = eval(1, &p)?;

@@ -1,22 +1,23 @@
 //! `vbi-core`: the model language, the symbolic engine and the numerics of `vbi`.
 //!
-//! The pipeline, one module per stage:
-//! model file --[`model`]--> typed model --[`expr::build`]--> expression DAG
-//! --[`expr::diff`]--> gradient and Hessian --[`expr::lower`]--> integrals in closed form plus
-//! outer expressions --[`expr::codegen`]--> Rust kernels (the `model!` macro) or
-//! [`expr::interp`] (the engine evaluating its own DAG).
+//! The pipeline, one folder per stage:
+//! model file --[`syntax`]--> typed model --[`symbolic`]--> expression DAG, gradient and Hessian
+//! --[`lower`]--> closed-form integrals, slots and a [`Plan`] --[`codegen`]--> Rust kernels (the
+//! `model!` macro) or [`interp`] (the [`Engine`] evaluating its own DAG) --[`eval`]--> time
+//! histories --[`analysis`]--> moments and Monte Carlo ([`stats`], [`road`]); [`audit`] checks a
+//! paper's printed formulas against the derived ones.
 
 pub mod analysis;
 pub mod audit;
-pub mod engine;
-pub mod expr;
-pub mod kernels;
-pub mod model;
+pub mod codegen;
+pub mod eval;
+pub mod interp;
+pub mod lower;
 pub mod numerics;
-pub mod response;
-pub mod rough;
-pub mod roughness;
+pub mod road;
 pub mod stats;
+pub mod symbolic;
+pub mod syntax;
 
-pub use engine::{Engine, EngineError};
-pub use kernels::{Kernels, Plan};
+pub use interp::{Engine, EngineError};
+pub use lower::plan::{Kernels, Plan};

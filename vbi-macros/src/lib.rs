@@ -1,13 +1,13 @@
 //! `model!("model/smooth_road.vbi")`: compiles a model file at build time into a module of
 //! closed-form derivative kernels. All the work is done by `vbi_core`'s engine
-//! ([`vbi_core::expr::expand`]); this crate only reads the file and reports errors.
+//! ([`vbi_core::codegen::module`]); this crate only reads the file and reports errors.
 
 use proc_macro::TokenStream;
 use quote::{format_ident, quote};
 use syn::{parse_macro_input, LitStr};
 
 /// Expands to `pub mod <model name> { ... }` with the model's parameter struct, metadata,
-/// integrand kernels and a `Model` implementing `vbi_core::kernels::Kernels`. The path is
+/// integrand kernels and a `Model` implementing `vbi_core::lower::plan::Kernels`. The path is
 /// relative to the crate being compiled (`CARGO_MANIFEST_DIR`). Errors in the model file are
 /// reported as `compile_error!`s at the call site, all of them.
 #[proc_macro]
@@ -43,7 +43,7 @@ fn expand(lit: &LitStr) -> proc_macro2::TokenStream {
         Err(e) => return errors(vec![e.to_string()]),
     };
     let path_str = path.display().to_string();
-    match vbi_core::expr::expand::items(&engine, Some(&path_str)) {
+    match vbi_core::codegen::module::items(&engine, Some(&path_str)) {
         Ok(items) => {
             let name = format_ident!("{}", engine.plan.name.as_ref());
             quote! {

@@ -1,6 +1,6 @@
 //! Errors of the analysis layer. Every message names the offending parameter and value.
 
-use crate::response::ResponseError;
+use crate::eval::ResponseError;
 use crate::stats::StatsError;
 
 /// Why an analysis could not be set up or run.
@@ -62,7 +62,7 @@ pub enum AnalysisError {
     NoTimes,
     /// A bad roughness spectrum or synthesis setting.
     #[error(transparent)]
-    Roughness(#[from] crate::roughness::RoughnessError),
+    Roughness(#[from] crate::road::RoughnessError),
     /// A random-phase road analysis given a grid that already fixes a road realisation.
     #[error("the grid fixes a road realisation; random-phase moments take the road's spectrum instead (set grid.road to None)")]
     RoadFixedAndRandom,

@@ -6,10 +6,10 @@ use nalgebra::DMatrix;
 
 use super::error::AnalysisError;
 use super::scenario::Scenario;
-use crate::expr::build::hess_index;
-use crate::kernels::Kernels;
-use crate::response::{self, check_requirements, evaluate_into_on, Workspace};
+use crate::eval::{self, check_requirements, evaluate_into_on, Workspace};
+use crate::lower::plan::Kernels;
 use crate::stats::{self, Design, Sampler};
+use crate::symbolic::build::hess_index;
 
 /// Where and when the response is evaluated.
 #[derive(Clone, Debug, PartialEq)]
@@ -23,7 +23,7 @@ pub struct Grid {
     /// A fixed road profile for models that use `r` (`None`: a smooth road, `r = 0`). The
     /// moments are then over the parameters alone, for this one realisation; see
     /// [`super::rough`] for random phases.
-    pub road: Option<crate::roughness::Profile>,
+    pub road: Option<crate::road::Profile>,
 }
 
 impl Grid {
@@ -164,7 +164,7 @@ fn prepare(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Prepared, Anal
     grid.validate()?;
     sc.validate()?;
     let p = sc.means();
-    response::validate(k.plan(), &p, &grid.times, grid.modes)?;
+    eval::validate(k.plan(), &p, &grid.times, grid.modes)?;
     check_requirements(k, &p, grid.x)?;
     let cov = sc.covariance()?;
     Ok((p, sc.random_indices(), cov))
@@ -226,7 +226,7 @@ fn kernel_moments(
         Order::First => 1,
         Order::Second => 2,
     };
-    let hist = response::evaluate_on(
+    let hist = eval::evaluate_on(
         k,
         ord,
         &p,
@@ -337,7 +337,7 @@ pub fn finite_difference(
             for &(a, sign) in s {
                 q[rnd[a]] += sign * steps[a];
             }
-            response::evaluate_on(
+            eval::evaluate_on(
                 k,
                 0,
                 &q,

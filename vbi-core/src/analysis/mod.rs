@@ -18,7 +18,7 @@
 
 mod error;
 mod methods;
-pub mod rough;
+pub mod random_road;
 mod scenario;
 
 pub use error::AnalysisError;
@@ -26,7 +26,7 @@ pub use methods::{
     finite_difference, first_order, monte_carlo, second_order, Estimate, Grid, McEstimate,
     McOptions, Method, Order, FD_STEP,
 };
-pub use rough::{
+pub use random_road::{
     random_road_first_order, random_road_monte_carlo, RandomRoad, RoughEstimate, RoughOptions,
 };
 pub use scenario::{

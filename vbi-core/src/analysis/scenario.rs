@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use nalgebra::DMatrix;
 
 use super::error::AnalysisError;
-use crate::kernels::{Dist as ModelDist, Plan};
+use crate::lower::plan::{Dist as ModelDist, Plan};
 use crate::stats::{self, Dist};
 
 /// The COV a parameter gets when it is made random but has no spread of its own (the paper's
@@ -351,7 +351,7 @@ pub struct ScenarioSpec {
 /// The closest candidate within edit distance 2 (or equal ignoring case), if any (the model
 /// language's suggestion rule).
 pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
-    crate::model::suggest::closest(name, candidates)
+    crate::syntax::suggest::closest(name, candidates)
 }
 
 /// Checks a value given for a parameter: finite, and for a spread non-negative.

@@ -3,8 +3,8 @@
 //! A formulas file ([`formulas`]) holds the paper's printed mean and sensitivity formulas,
 //! transcribed in the model language's expression syntax, and formulas written by hand. Each
 //! evaluable formula is evaluated by quadrature with the engine's interpreter
-//! ([`crate::expr::interp`]) at the model's means and at a few random parameter points, over a
-//! time history, and compared with the generated kernel ([`crate::kernels::Kernels`]) for the
+//! ([`crate::interp::dual`]) at the model's means and at a few random parameter points, over a
+//! time history, and compared with the generated kernel ([`crate::lower::plan::Kernels`]) for the
 //! quantity it claims to compute: the verdict is `agrees` when the largest difference is below
 //! the tolerance relative to the largest |kernel value| over the history, and a diagnosis says
 //! how a differing formula relates to the truth (a constant ratio, a sign, a missing or extra
@@ -27,24 +27,23 @@
 //! # Ok(()) }
 //! ```
 
-pub mod eval;
-pub mod formulas;
+pub mod compare;
 pub mod report;
 pub mod tables;
 
 use std::path::{Path, PathBuf};
 
-pub use formulas::{Quantity, Source};
+pub use crate::syntax::formulas::{self, Quantity, Source};
 pub use report::{AuditReport, FormulaResult, TableValue, Verdict};
 
-use crate::expr::build::{self, ModelIr};
-use crate::expr::graph::SymKind;
-use crate::expr::interp::Quadrature;
-use crate::kernels::Kernels;
-use crate::model::ast::{Diagnostic, Diagnostics, Span};
+use crate::eval::{self, ResponseError};
+use crate::interp::dual::Quadrature;
+use crate::lower::plan::Kernels;
 use crate::numerics::quad::GaussLegendre;
-use crate::response::{self, ResponseError};
-use eval::{Grid, Relation};
+use crate::symbolic::build::{self, ModelIr};
+use crate::symbolic::graph::SymKind;
+use crate::syntax::ast::{Diagnostic, Diagnostics, Span};
+use compare::{Grid, Relation};
 use report::{Point, RelativeErrorCheck, Settings, TableNote};
 
 /// The model file text, when it is not named by the formulas file.
@@ -175,7 +174,7 @@ pub fn run(
             .into())
         }
     };
-    let ast = crate::model::parse_model(&model.text, &model.file)?;
+    let ast = crate::syntax::parse_model(&model.text, &model.file)?;
     let mut ir = build::build(&ast)?;
     check_match(&ir, kernels, &model.file)?;
     let tsrc = read(tables_path)?;
@@ -189,7 +188,7 @@ pub fn run(
     let evaluable: Vec<usize> = (0..resolved.len())
         .filter(|&i| !resolved[i].formula.deferred)
         .collect();
-    let defs: Vec<(String, crate::model::ast::Expr)> = evaluable
+    let defs: Vec<(String, crate::syntax::ast::Expr)> = evaluable
         .iter()
         .map(|&i| {
             (
@@ -199,12 +198,12 @@ pub fn run(
         })
         .collect();
     let nodes = build::build_exprs(&mut ir, &defs, &ffile)?;
-    let nodes = eval::share_integrals(&mut ir.graph, &nodes);
+    let nodes = compare::share_integrals(&mut ir.graph, &nodes);
 
     // the grid
     let means = kernels.plan().means();
     let mut points = vec![means.clone()];
-    let mut rng = eval::SplitMix64(options.seed);
+    let mut rng = compare::SplitMix64(options.seed);
     for _ in 0..options.random_points {
         points.push(
             means
@@ -217,11 +216,12 @@ pub fn run(
     // refs[q][point][time]: q = 0 the value, 1 + i the derivative by parameter i
     let mut refs: Vec<Grid> = vec![Vec::new(); n_out];
     for (k, p) in points.iter().enumerate() {
-        let h = response::evaluate(kernels, 1, p, options.x, &options.times, options.modes)
-            .map_err(|source| AuditError::Kernels {
+        let h = eval::evaluate(kernels, 1, p, options.x, &options.times, options.modes).map_err(
+            |source| AuditError::Kernels {
                 point: point_label(k),
                 source,
-            })?;
+            },
+        )?;
         for (q, r) in refs.iter_mut().enumerate() {
             r.push((0..h.times.len()).map(|t| h.row(t)[q]).collect());
         }
@@ -231,7 +231,7 @@ pub fn run(
         panels_per_unit: options.panels_per_second,
         min_panels: 8,
     };
-    let values = eval::evaluate(
+    let values = compare::evaluate(
         &ir.graph,
         &nodes,
         &points,
@@ -439,7 +439,7 @@ impl Context<'_> {
         };
         let vals = &self.values[slot];
         let q = self.reference_index(&f.quantity);
-        let diff = eval::max_rel_diff(vals, &self.refs[q]);
+        let diff = compare::max_rel_diff(vals, &self.refs[q]);
         result.max_rel_diff = diff.is_finite().then_some(diff);
         result.verdict = if diff < self.options.tolerance {
             Verdict::Agrees
@@ -454,7 +454,7 @@ impl Context<'_> {
                 if repeats.contains(&other.as_str()) {
                     continue;
                 }
-                if eval::max_rel_diff(vals, &self.values[s]) < 1e-9 {
+                if compare::max_rel_diff(vals, &self.values[s]) < 1e-9 {
                     notes.push(format!("same values as {other}"));
                 }
             }
@@ -489,13 +489,13 @@ impl Context<'_> {
         // a simple relation over the whole history, else while the vehicle is on the span, else
         // a ratio constant over time at each point (whole history, then on the span)
         let relate = |q: usize| -> Option<(Relation, bool)> {
-            let whole = eval::relation(vals, &self.refs[q], self.points, tol, &all);
+            let whole = compare::relation(vals, &self.refs[q], self.points, tol, &all);
             if whole.as_ref().is_some_and(Relation::is_simple) {
                 return whole.map(|r| (r, false));
             }
             let on = on_span
                 .as_ref()
-                .and_then(|keep| eval::relation(vals, &self.refs[q], self.points, tol, keep));
+                .and_then(|keep| compare::relation(vals, &self.refs[q], self.points, tol, keep));
             if on.as_ref().is_some_and(Relation::is_simple) {
                 return on.map(|r| (r, true));
             }
@@ -504,7 +504,7 @@ impl Context<'_> {
         const ON_SPAN: &str = " while the vehicle is on the span (t <= L/v), not after it has left";
         let claimed = self.reference_name(q);
         let described = |(rel, partial): &(Relation, bool), name: &str| {
-            let mut s = eval::describe_relation(rel, name, self.params, tol);
+            let mut s = compare::describe_relation(rel, name, self.params, tol);
             if *partial {
                 s.push_str(ON_SPAN);
             }
@@ -577,13 +577,12 @@ fn recompute_tables(
     let plan = kernels.plan();
     let means = plan.means();
     let times = t.times.get_ref();
-    let h =
-        response::evaluate(kernels, 1, &means, t.x, times, options.modes).map_err(|source| {
-            AuditError::Kernels {
-                point: "means".into(),
-                source,
-            }
-        })?;
+    let h = eval::evaluate(kernels, 1, &means, t.x, times, options.modes).map_err(|source| {
+        AuditError::Kernels {
+            point: "means".into(),
+            source,
+        }
+    })?;
     let mut values = Vec::new();
     let mut checks = Vec::new();
     let mut notes = Vec::new();

@@ -21,7 +21,7 @@
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::model::ast::{Diagnostic, Diagnostics, Span};
+use crate::syntax::ast::{Diagnostic, Diagnostics, Span};
 
 /// The whole data file.
 #[derive(Clone, Debug, Deserialize)]

@@ -240,7 +240,7 @@ mod tests {
         // large phase ω_d u is formed inside it, in double-double):
         // e^{-σu} sin(ω_d u) sin(Ω(t-u)) = ½ Re[e^{-iΩt + a₊u} - e^{iΩt + a₋u}],
         // a± = -σ + i(ω_d ± Ω), u in [t - min(t, L/v), t].
-        use crate::numerics::expint::exp_poly_integral;
+        use crate::eval::expint::exp_poly_integral;
         use num_complex::Complex64;
         let b = BeamParams::paper_means();
         for j in [1, 2, 5, 10, 20] {

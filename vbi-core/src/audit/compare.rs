@@ -5,9 +5,9 @@ use std::collections::HashMap;
 
 use rayon::prelude::*;
 
-use crate::expr::diff::Differ;
-use crate::expr::graph::{Graph, Node, NodeId, SymId, SymKind};
-use crate::expr::interp::{Env, Interp, Quadrature};
+use crate::interp::dual::{Env, Interp, Quadrature};
+use crate::symbolic::diff::Differ;
+use crate::symbolic::graph::{Graph, Node, NodeId, SymId, SymKind};
 
 /// Values on the grid: `[point][time]`.
 pub type Grid = Vec<Vec<f64>>;

@@ -20,7 +20,7 @@ use nalgebra::DMatrix;
 use num_complex::Complex64;
 
 use super::{along, horner, q_coefs, series_below, zero_c, Bank, MAX_POW};
-use crate::numerics::expint::exp_poly_integral;
+use crate::eval::expint::exp_poly_integral;
 
 /// A complex matrix as its real and imaginary parts.
 #[derive(Clone, Debug)]

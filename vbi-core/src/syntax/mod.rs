@@ -7,6 +7,7 @@
 
 pub mod ast;
 pub mod check;
+pub mod formulas;
 mod lexer;
 pub mod parse;
 pub mod suggest;

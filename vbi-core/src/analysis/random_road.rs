@@ -9,7 +9,7 @@
 //! ```
 //!
 //! (`W_0` the smooth-road response, `Z_k = C_k + i S_k` the responses to `cos(w_k y)` and
-//! `sin(w_k y)`; [`crate::rough`]). Over the phases alone, exactly: `E_phi[W] = W_0` and
+//! `sin(w_k y)`; [`crate::road::phase`]). Over the phases alone, exactly: `E_phi[W] = W_0` and
 //! `Var_phi[W] = sum_k a_k^2/2 |Z_k|^2`. The law of total variance gives
 //!
 //! ```text
@@ -36,10 +36,10 @@ use nalgebra::DMatrix;
 use super::error::AnalysisError;
 use super::methods::{signed_sqrt, Estimate, Grid, McEstimate, McOptions, Method};
 use super::scenario::Scenario;
-use crate::kernels::Kernels;
-use crate::response::{self, check_requirements, evaluate_into_on, Workspace};
-use crate::rough;
-use crate::roughness::{Profile, Psd, SynthesisOptions};
+use crate::eval::{self, check_requirements, evaluate_into_on, Workspace};
+use crate::lower::plan::Kernels;
+use crate::road::phase;
+use crate::road::{Profile, Psd, SynthesisOptions};
 use crate::stats::{self, Sampler};
 
 /// A road with random phases: the harmonics of a spectrum (`synthesis.seed` is not used).
@@ -60,10 +60,10 @@ impl RandomRoad {
         )?)
     }
 
-    /// One realisation: the phases drawn from `seed` ([`crate::roughness::draw_phases`]).
+    /// One realisation: the phases drawn from `seed` ([`crate::road::draw_phases`]).
     pub fn realisation(&self, seed: u64) -> Result<Profile, AnalysisError> {
         let n = self.synthesis.n_harmonics;
-        let phases = crate::roughness::draw_phases(n, seed);
+        let phases = crate::road::draw_phases(n, seed);
         Ok(Profile::with_phases(&self.psd, &self.synthesis, phases)?)
     }
 }
@@ -113,7 +113,7 @@ fn prepare(
     grid.validate()?;
     sc.validate()?;
     let p = sc.means();
-    response::validate(k.plan(), &p, &grid.times, grid.modes)?;
+    eval::validate(k.plan(), &p, &grid.times, grid.modes)?;
     check_requirements(k, &p, grid.x)?;
     let harmonics = road.harmonics()?;
     Ok((p, sc.random_indices(), sc.covariance()?, harmonics))
@@ -130,11 +130,11 @@ pub fn random_road_first_order(
     let start = Instant::now();
     let (p, rnd, cov, harmonics) = prepare(k, sc, grid, road)?;
     let (x, times, modes) = (grid.x, &grid.times, grid.modes);
-    let smooth = response::evaluate(k, 1, &p, x, times, modes)?;
+    let smooth = eval::evaluate(k, 1, &p, x, times, modes)?;
     // the smooth evaluation above gives the mean: only the variance over the phases here
-    let phase_var = rough::phase_variance(k, &p, x, times, modes, &harmonics)?;
+    let phase_var = phase::phase_variance(k, &p, x, times, modes, &harmonics)?;
     let sens = if options.sensitivity {
-        Some(rough::sensitivity_variance(
+        Some(phase::sensitivity_variance(
             k, &p, x, times, modes, &harmonics, &rnd, &cov,
         )?)
     } else {
@@ -209,8 +209,7 @@ pub fn random_road_monte_carlo(
             for (&j, &v) in rnd.iter().zip(theta) {
                 q[j] = v;
             }
-            profile.phase =
-                crate::roughness::draw_phases(profile.len(), phase_seed(options.seed, i));
+            profile.phase = crate::road::draw_phases(profile.len(), phase_seed(options.seed, i));
             check_requirements(k, q, grid.x).map_err(|e| e.to_string())?;
             let (x, times, modes) = (grid.x, &grid.times, grid.modes);
             evaluate_into_on(k, 0, q, x, times, modes, Some(profile), ws, out)

@@ -4,12 +4,12 @@
 //! Integrals are done by composite Gauss–Legendre quadrature whose nodes move with the limits,
 //! so evaluating the *underived* response in dual numbers differentiates through the limits
 //! too (Leibniz' rule falls out of the arithmetic). This makes the interpreter a reference that
-//! shares nothing with [`super::diff`], [`super::lower`] or the generated kernels.
+//! shares nothing with [`crate::symbolic::diff`], [`crate::lower`] or the generated kernels.
 
 use num_dual::DualNum;
 
-use super::graph::{Func, Graph, Node, NodeId, SymKind};
 use crate::numerics::quad::GaussLegendre;
+use crate::symbolic::graph::{Func, Graph, Node, NodeId, SymKind};
 
 /// Quadrature settings for integrals: `panels_per_unit` panels per unit length of the
 /// integration interval (at least `min_panels`), each with a Gauss–Legendre rule.
@@ -52,10 +52,10 @@ pub struct Interp<'g, 'e, D> {
     env: Env<'e, D>,
     quad: Quadrature,
     /// `(symbol, value)` of the binders being evaluated, innermost last.
-    bound: Vec<(super::graph::SymId, D)>,
+    bound: Vec<(crate::symbolic::graph::SymId, D)>,
     cache: Vec<Option<D>>,
     /// The road profile for `r(...)`; `None` is a smooth road.
-    road: Option<&'e crate::roughness::Profile>,
+    road: Option<&'e crate::road::Profile>,
 }
 
 impl<'g, 'e, D: DualNum<Primitive = f64> + Copy> Interp<'g, 'e, D> {
@@ -80,7 +80,7 @@ impl<'g, 'e, D: DualNum<Primitive = f64> + Copy> Interp<'g, 'e, D> {
     }
 
     /// Evaluates `r(...)` on this road profile (default: a smooth road, `r = 0`).
-    pub fn with_road(mut self, road: Option<&'e crate::roughness::Profile>) -> Self {
+    pub fn with_road(mut self, road: Option<&'e crate::road::Profile>) -> Self {
         self.road = road;
         self
     }

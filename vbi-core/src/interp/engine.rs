@@ -4,16 +4,16 @@
 
 use std::collections::HashMap;
 
-use crate::expr::build::{self, Derived, ModelIr};
-use crate::expr::diff::Differ;
-use crate::expr::graph::{Node, NodeId, SymId, SymKind};
-use crate::expr::interp::{Env, Interp};
-use crate::expr::lower::{self, LowerError, Lowered};
-use crate::kernels::{
+use crate::interp::dual::{Env, Interp};
+use crate::lower::plan::{
     IntegralPlan, Kernels, OscPlan, ParamMeta, Plan, Requirement, Road, TermPlan,
 };
-use crate::model::ast::CmpOp;
-use crate::model::ast::Diagnostics;
+use crate::lower::{self, LowerError, Lowered};
+use crate::symbolic::build::{self, Derived, ModelIr};
+use crate::symbolic::diff::Differ;
+use crate::symbolic::graph::{Node, NodeId, SymId, SymKind};
+use crate::syntax::ast::CmpOp;
+use crate::syntax::ast::Diagnostics;
 
 /// Why a model file could not be compiled.
 #[derive(Debug, thiserror::Error)]
@@ -47,7 +47,7 @@ pub struct Engine {
 impl Engine {
     /// Parses, checks, builds, differentiates and lowers a model file's text.
     pub fn from_source(src: &str, file: &str) -> Result<Self, EngineError> {
-        let model = crate::model::parse_model(src, file)?;
+        let model = crate::syntax::parse_model(src, file)?;
         let mut ir = build::build(&model)?;
         let derived = ir.derive();
         let span = model.responses.first().map(|r| r.span).unwrap_or_default();
@@ -73,7 +73,7 @@ impl Engine {
     pub fn from_file(path: &std::path::Path) -> Result<Self, EngineError> {
         let file = path.display().to_string();
         let src = std::fs::read_to_string(path).map_err(|e| {
-            EngineError::Model(Diagnostics(vec![crate::model::ast::Diagnostic {
+            EngineError::Model(Diagnostics(vec![crate::syntax::ast::Diagnostic {
                 file: file.clone(),
                 span: Default::default(),
                 message: format!("cannot read the model file: {e}"),
@@ -292,7 +292,7 @@ fn plan_of(ir: &ModelIr, lw: &Lowered) -> Plan {
         uses_road: ir.graph.topo(&[ir.response]).iter().any(|&n| {
             matches!(
                 ir.graph.node(n),
-                Node::Func(crate::expr::graph::Func::Road(_), _)
+                Node::Func(crate::symbolic::graph::Func::Road(_), _)
             )
         }),
     }

@@ -18,7 +18,7 @@
 
 use std::collections::HashMap;
 
-use crate::model::ast::{Diagnostic, Diagnostics, Expr, Ident, Span};
+use crate::syntax::ast::{Diagnostic, Diagnostics, Expr, Ident, Span};
 
 /// Where a formula comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -111,7 +111,7 @@ pub struct FormulaFile {
 }
 
 /// How deeply helpers may use helpers (each expression may nest up to
-/// [`crate::model::parse::MAX_DEPTH`] itself; this bounds the depth of the expanded tree).
+/// [`crate::syntax::parse::MAX_DEPTH`] itself; this bounds the depth of the expanded tree).
 const MAX_HELPER_DEPTH: u32 = 16;
 
 const KEYWORDS: [&str; 4] = ["model", "needs", "let", "formula"];
@@ -235,7 +235,7 @@ impl Parser<'_> {
             text.push_str(l);
         }
         let first_line = u32::try_from(s.first).unwrap_or(u32::MAX);
-        let expr = match crate::model::parse_expr(&text, self.file, first_line) {
+        let expr = match crate::syntax::parse_expr(&text, self.file, first_line) {
             Ok(e) => Some(e),
             Err(d) => {
                 self.diags.extend(d.0);
@@ -591,7 +591,7 @@ pub struct Resolved {
 }
 
 fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
-    crate::model::suggest::closest(name, candidates)
+    crate::syntax::suggest::closest(name, candidates)
         .map(|c| format!(" (did you mean '{c}'?)"))
         .unwrap_or_default()
 }

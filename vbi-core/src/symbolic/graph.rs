@@ -34,7 +34,7 @@ pub enum SymKind {
     Index,
     /// The variable of an `integral`.
     Bound,
-    /// The value of the k-th lowered integral (see [`crate::expr::lower`]).
+    /// The value of the k-th lowered integral (see [`crate::lower`]).
     IntegralValue(usize),
 }
 
@@ -52,7 +52,7 @@ pub enum Func {
     Exp,
     Ln,
     /// The n-th derivative of the road profile `r(y)` (run-time data, see
-    /// [`crate::roughness::Profile`]); `Road(0)` is the elevation.
+    /// [`crate::road::Profile`]); `Road(0)` is the elevation.
     Road(u8),
 }
 

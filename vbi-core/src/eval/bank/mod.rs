@@ -24,11 +24,11 @@ use super::{
     check_requirements, horner, q_coefs, uniform_step, validate, ExpCache, ResponseError,
     MAX_FAST_POW as MAX_POW,
 };
-use crate::kernels::{Kernels, OscKind};
-use crate::numerics::expint::exp_poly_integral;
+use crate::eval::expint::exp_poly_integral;
+use crate::lower::plan::{Kernels, OscKind};
 
 mod matrix;
-use crate::roughness::Profile;
+use crate::road::Profile;
 
 /// Per-mode data of a bank evaluation.
 struct ModeSetup {
@@ -188,7 +188,7 @@ fn probe_profile(scale: f64) -> Profile {
     }
 }
 
-fn not_linear(plan: &crate::kernels::Plan, what: &str) -> ResponseError {
+fn not_linear(plan: &crate::lower::plan::Plan, what: &str) -> ResponseError {
     ResponseError::NotLinearInRoad {
         model: plan.name.to_string(),
         detail: what.to_string(),
@@ -795,7 +795,7 @@ fn along(
 /// response to `exp(i w y)` is complex); components of one template that share an integral,
 /// derivative order and powers are merged.
 fn templates(
-    plan: &crate::kernels::Plan,
+    plan: &crate::lower::plan::Plan,
     order: usize,
     c: &[f64],
     slot: &[usize],

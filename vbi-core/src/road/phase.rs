@@ -12,14 +12,14 @@
 //! `cos(w_k y)` and `sin(w_k y)`. With independent phases uniform on `[0, 2 pi)`,
 //! `E[W] = W_0` and `Var[W] = sum_k a_k^2 / 2 (C_k^2 + S_k^2)`, exactly (no Taylor expansion).
 //! `C_k + i S_k` is the response to `exp(i w_k y)`, computed for every harmonic by the bank of
-//! [`crate::response`]. Combined with parameter uncertainty in [`crate::analysis::rough`].
+//! [`crate::eval`]. Combined with parameter uncertainty in [`crate::analysis::random_road`].
 
 use nalgebra::DMatrix;
 
-use crate::kernels::Kernels;
-use crate::response::bank::Bank;
-use crate::response::{evaluate, evaluate_on, ResponseError};
-use crate::roughness::Profile;
+use crate::eval::bank::Bank;
+use crate::eval::{evaluate, evaluate_on, ResponseError};
+use crate::lower::plan::Kernels;
+use crate::road::Profile;
 
 /// The unit responses of one harmonic: `C_k` and `S_k` at every time.
 #[derive(Clone, Debug, PartialEq)]

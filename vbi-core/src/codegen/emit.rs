@@ -13,14 +13,14 @@ use std::collections::HashMap;
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
-use super::graph::{Func, Graph, Node, NodeId, SymKind};
+use crate::symbolic::graph::{Func, Graph, Node, NodeId, SymKind};
 
 /// How symbols and pre-computed nodes are referred to inside an emitted function.
 pub struct Scope<'a> {
     /// Tokens standing for a node already available (hoisted slots, integral values).
     pub preset: &'a HashMap<NodeId, TokenStream>,
     /// Sums and products to emit as `preset-slot op remaining operands` (see
-    /// [`super::lower::Lowered::split`]).
+    /// [`crate::lower::Lowered::split`]).
     pub split: Option<&'a HashMap<NodeId, (usize, Vec<NodeId>)>>,
     /// Name of the integration variable where it may appear (`tau`).
     pub tau: Option<&'a str>,
@@ -292,7 +292,7 @@ fn expr(
                 Func::Ln => quote!(#a.ln()),
                 Func::Road(n) => {
                     let n = u32::from(*n);
-                    quote!(::vbi_core::roughness::derivative(road, #n, #a))
+                    quote!(::vbi_core::road::derivative(road, #n, #a))
                 }
             }
         }

@@ -1,15 +1,15 @@
 //! The expansion of `model!("path")`: a module with the parameter struct and metadata, the
-//! integrand kernels, and an implementation of [`crate::kernels::Kernels`].
+//! integrand kernels, and an implementation of [`crate::lower::plan::Kernels`].
 
 use std::collections::HashMap;
 
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
-use super::codegen::{emit, Scope};
-use super::graph::NodeId;
-use crate::engine::Engine;
-use crate::kernels::{OscKind, Plan};
+use super::emit::{emit, Scope};
+use crate::interp::engine::Engine;
+use crate::lower::plan::{OscKind, Plan};
+use crate::symbolic::graph::NodeId;
 
 fn lets(bindings: &[(String, TokenStream)]) -> TokenStream {
     let ls = bindings.iter().map(|(name, e)| {
@@ -52,7 +52,7 @@ fn body_split(
 
 /// The body of `check(p, x)`: each requirement's comparison, in file order.
 fn check_body(e: &Engine) -> Result<TokenStream, String> {
-    use crate::model::ast::CmpOp;
+    use crate::syntax::ast::CmpOp;
     let roots: Vec<NodeId> = e.ir.requires.iter().flat_map(|r| [r.lhs, r.rhs]).collect();
     let empty = HashMap::new();
     let scope = Scope {
@@ -91,10 +91,10 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
             quote!(#mean)
         };
         let dist = match p.dist {
-            crate::model::ast::Dist::Normal => quote!(::vbi_core::kernels::Dist::Normal),
-            crate::model::ast::Dist::LogNormal => quote!(::vbi_core::kernels::Dist::LogNormal),
+            crate::syntax::ast::Dist::Normal => quote!(::vbi_core::lower::plan::Dist::Normal),
+            crate::syntax::ast::Dist::LogNormal => quote!(::vbi_core::lower::plan::Dist::LogNormal),
         };
-        quote!(::vbi_core::kernels::ParamMeta {
+        quote!(::vbi_core::lower::plan::ParamMeta {
             name: ::std::borrow::Cow::Borrowed(#name),
             mean: #mean,
             sd: #sd,
@@ -107,22 +107,22 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
         let terms = i.terms.iter().map(|t| {
             let osc = t.osc.iter().map(|o| {
                 let kind = match o.kind {
-                    OscKind::Exp => quote!(::vbi_core::kernels::OscKind::Exp),
-                    OscKind::Cos => quote!(::vbi_core::kernels::OscKind::Cos),
-                    OscKind::Sin => quote!(::vbi_core::kernels::OscKind::Sin),
-                    OscKind::Road(n) => quote!(::vbi_core::kernels::OscKind::Road(#n)),
+                    OscKind::Exp => quote!(::vbi_core::lower::plan::OscKind::Exp),
+                    OscKind::Cos => quote!(::vbi_core::lower::plan::OscKind::Cos),
+                    OscKind::Sin => quote!(::vbi_core::lower::plan::OscKind::Sin),
+                    OscKind::Road(n) => quote!(::vbi_core::lower::plan::OscKind::Road(#n)),
                 };
                 let (a, b, c) = (o.rate_t, o.rate_tau, o.phase);
-                quote!(::vbi_core::kernels::OscPlan { kind: #kind, rate_t: #a, rate_tau: #b, phase: #c })
+                quote!(::vbi_core::lower::plan::OscPlan { kind: #kind, rate_t: #a, rate_tau: #b, phase: #c })
             });
             let (coef, tp, taup) = (t.coef, t.t_pow, t.tau_pow);
-            quote!(::vbi_core::kernels::TermPlan {
+            quote!(::vbi_core::lower::plan::TermPlan {
                 coef: #coef, t_pow: #tp, tau_pow: #taup,
                 osc: ::std::borrow::Cow::Borrowed(&[#(#osc),*]),
             })
         });
         let (lo, hi) = (i.lo, i.hi);
-        quote!(::vbi_core::kernels::IntegralPlan {
+        quote!(::vbi_core::lower::plan::IntegralPlan {
             lo: #lo, hi: #hi,
             terms: ::std::borrow::Cow::Borrowed(&[#(#terms),*]),
         })
@@ -131,7 +131,7 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
     let file = plan.file.as_ref();
     let requires = plan.requires.iter().map(|r| {
         let (text, line) = (r.text.as_ref(), r.line);
-        quote!(::vbi_core::kernels::Requirement { text: ::std::borrow::Cow::Borrowed(#text), line: #line })
+        quote!(::vbi_core::lower::plan::Requirement { text: ::std::borrow::Cow::Borrowed(#text), line: #line })
     });
     let arr = |a: [usize; 3]| {
         let [x, y, z] = a.map(Literal::usize_unsuffixed);
@@ -139,7 +139,7 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
     };
     let (ni, nc, nl) = (arr(plan.n_integrals), arr(plan.n_coefs), arr(plan.n_limits));
     let uses_road = plan.uses_road;
-    quote!(::vbi_core::kernels::Plan {
+    quote!(::vbi_core::lower::plan::Plan {
         name: ::std::borrow::Cow::Borrowed(#name),
         params: ::std::borrow::Cow::Borrowed(&[#(#params),*]),
         file: ::std::borrow::Cow::Borrowed(#file),
@@ -160,7 +160,10 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
     let empty = HashMap::new();
     // models that use the road profile take it as an argument (`r = 0` when `None`)
     let (rp, ra) = if e.plan.uses_road {
-        (quote!(road: ::vbi_core::kernels::Road<'_>,), quote!(road,))
+        (
+            quote!(road: ::vbi_core::lower::plan::Road<'_>,),
+            quote!(road,),
+        )
     } else {
         (quote!(), quote!())
     };
@@ -265,7 +268,7 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
         /// Number of Hessian entries stored (lower triangle).
         pub const N_HESS: usize = #nh_lit;
         /// The lowered model's structure.
-        pub static PLAN: ::vbi_core::kernels::Plan = #plan;
+        pub static PLAN: ::vbi_core::lower::plan::Plan = #plan;
 
         /// The model's parameters, by name.
         #[derive(Clone, Copy, Debug, PartialEq)]
@@ -307,25 +310,25 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
         #(#limit_fns)*
         #(#outer_fns)*
 
-        /// The generated kernels, for [`::vbi_core::response`].
+        /// The generated kernels, for [`::vbi_core::eval`].
         #[derive(Clone, Copy, Debug, Default)]
         pub struct Model;
 
         /// The generated kernels as a value.
         pub static MODEL: Model = Model;
 
-        impl ::vbi_core::kernels::Kernels for Model {
-            fn plan(&self) -> &::vbi_core::kernels::Plan { &PLAN }
+        impl ::vbi_core::lower::plan::Kernels for Model {
+            fn plan(&self) -> &::vbi_core::lower::plan::Plan { &PLAN }
             fn check(&self, p: &[f64], x: f64) -> ::core::option::Option<usize> { check(p, x) }
             #[allow(unused_variables)]
-            fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, road: ::vbi_core::kernels::Road<'_>, c: &mut [f64]) {
+            fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, road: ::vbi_core::lower::plan::Road<'_>, c: &mut [f64]) {
                 match order { 0 => coefficients_0(p, x, j, #ra c), 1 => coefficients_1(p, x, j, #ra c), _ => coefficients_2(p, x, j, #ra c) }
             }
             fn limits(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, l: &mut [f64]) {
                 match order { 0 => limits_0(p, x, t, j, l), 1 => limits_1(p, x, t, j, l), _ => limits_2(p, x, t, j, l) }
             }
             #[allow(unused_variables)]
-            fn outer(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, c: &[f64], ints: &[f64], road: ::vbi_core::kernels::Road<'_>, out: &mut [f64]) {
+            fn outer(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, c: &[f64], ints: &[f64], road: ::vbi_core::lower::plan::Road<'_>, out: &mut [f64]) {
                 match order { 0 => outer_0(p, x, t, j, c, ints, #ra out), 1 => outer_1(p, x, t, j, c, ints, #ra out), _ => outer_2(p, x, t, j, c, ints, #ra out) }
             }
         }

@@ -1,11 +1,11 @@
-//! From a checked model file ([`crate::model::ast::Model`]) to the expression DAG, and from there
+//! From a checked model file ([`crate::syntax::ast::Model`]) to the expression DAG, and from there
 //! to the response's gradient and Hessian with respect to every parameter.
 
 use std::collections::HashMap;
 
 use super::diff::Differ;
 use super::graph::{Func, Graph, NodeId, SymId, SymKind};
-use crate::model::ast::{self, BinOp, Diagnostic, Diagnostics, Expr, Span};
+use crate::syntax::ast::{self, BinOp, Diagnostic, Diagnostics, Expr, Span};
 
 /// The deepest response DAG the engine accepts (the parser limits one expression's nesting; a
 /// chain of `let`s can nest deeper).

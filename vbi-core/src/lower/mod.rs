@@ -6,7 +6,7 @@
 //!   `coef * t^k * tau^p * prod_i osc_i(rate_t_i * t + rate_tau_i * tau + phase_i)` with
 //!   `osc in {exp, cos, sin}` and every `coef`, `rate`, `phase` free of `t` and `tau`; the numerics
 //!   expand the oscillators into complex exponentials and integrate exactly
-//!   ([`crate::numerics::expint`]), so a time history costs O(number of time points);
+//!   ([`crate::eval::expint`]), so a time history costs O(number of time points);
 //! - **coefficient slots**: every expression free of `t` and of the integrals (term coefficients,
 //!   rates, phases, and the loop-invariant parts of the outer expressions), evaluated once per mode
 //!   and parameter point;
@@ -17,10 +17,12 @@
 //! Everything is ordered by derivative order (value, then gradient, then Hessian), so that the
 //! slots an order needs are a prefix of the slots of the next one.
 
+pub mod plan;
+
 use std::collections::HashMap;
 
-use super::build::{Derived, ModelIr};
-use super::graph::{Func, Graph, Node, NodeId, SymId, SymKind};
+use crate::symbolic::build::{Derived, ModelIr};
+use crate::symbolic::graph::{Func, Graph, Node, NodeId, SymId, SymKind};
 
 /// The kind of an oscillating factor of an integrand term.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -119,7 +121,7 @@ struct Lowerer<'a> {
 
 impl Lowerer<'_> {
     fn text(&self, n: NodeId) -> String {
-        super::print::text(self.g, n)
+        crate::symbolic::print::text(self.g, n)
     }
 
     /// The per-mode body `b` of `e = sum(j, b)`.

@@ -185,7 +185,7 @@ impl Differ {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expr::graph::SymKind;
+    use crate::symbolic::graph::SymKind;
 
     #[test]
     fn product_and_chain_rule() {

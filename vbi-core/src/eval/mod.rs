@@ -4,16 +4,17 @@
 //! into complex exponentials (`cos z = (e^{iz} + e^{-iz})/2`, `sin z = (e^{iz} - e^{-iz})/(2i)`,
 //! of which only one of each conjugate pair is kept); then at every time point each integral is
 //! a sum of closed forms `t^k * int_lo^hi tau^p exp(pre + a tau) dtau`
-//! ([`crate::numerics::expint::exp_poly_integral`]) and the outer expressions combine them. The
+//! ([`crate::eval::expint::exp_poly_integral`]) and the outer expressions combine them. The
 //! cost is O(number of time points x modes), the exponents are combined before they are
 //! exponentiated (no `exp(+zeta*omega*tau)` overflow), and the result is exact up to rounding.
 
 use num_complex::Complex64;
 
-use crate::kernels::{Kernels, OscKind, Plan, Road};
-use crate::numerics::expint::exp_poly_integral;
+use crate::eval::expint::exp_poly_integral;
+use crate::lower::plan::{Kernels, OscKind, Plan, Road};
 
 pub(crate) mod bank;
+pub mod expint;
 
 /// Why a response could not be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -290,7 +291,7 @@ pub(crate) fn trig_branch(
 fn push_component(
     groups: &mut Vec<Group>,
     comps: &mut Vec<Vec<Component>>,
-    int: &crate::kernels::IntegralPlan,
+    int: &crate::lower::plan::IntegralPlan,
     integral: usize,
     coef: Complex64,
     (rt, ra, ph): (Complex64, Complex64, Complex64),

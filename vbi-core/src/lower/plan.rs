@@ -5,8 +5,8 @@
 
 use std::borrow::Cow;
 
-pub use crate::expr::lower::OscKind;
-pub use crate::model::ast::Dist;
+pub use crate::lower::OscKind;
+pub use crate::syntax::ast::Dist;
 
 /// A parameter's metadata, as stated in the model file.
 #[derive(Clone, Debug, PartialEq)]
@@ -137,4 +137,4 @@ pub trait Kernels: Sync {
 }
 
 /// The road profile an evaluation uses for `r(...)`; `None` is a smooth road (`r = 0`).
-pub type Road<'a> = Option<&'a crate::roughness::Profile>;
+pub type Road<'a> = Option<&'a crate::road::Profile>;

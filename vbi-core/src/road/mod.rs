@@ -1,0 +1,13 @@
+//! The road: its roughness spectrum ([`spectrum`]: ISO 8608 classes, the paper's `A_r`), sample
+//! profiles synthesised from it ([`profile`]) and the exact moments of the response over random
+//! phases ([`phase`], from the bank of unit-harmonic responses in [`crate::eval`]).
+//!
+//! Boundary: the spectrum and the profiles are data and depend on nothing else in the crate; the
+//! phase moments read the evaluation layer through [`crate::Kernels`].
+
+pub mod phase;
+pub mod profile;
+pub mod spectrum;
+
+pub use profile::{derivative, draw_phases, Profile, SynthesisOptions, DEFAULT_MAX_CYCLES_PER_M};
+pub use spectrum::{IsoClass, Psd, RoughnessError, ISO_N0, ISO_WAVINESS};
