@@ -139,7 +139,7 @@ impl<'g, 'e, D: DualNum<Primitive = f64> + Copy> Interp<'g, 'e, D> {
                 let bv = self.eval(*b);
                 match g.as_const(*e) {
                     Some(c) if c.fract() == 0.0 && c.abs() < 64.0 => bv.powi(c as i32),
-                    Some(c) if c == 0.5 => bv.sqrt(),
+                    Some(0.5) => bv.sqrt(),
                     Some(c) => bv.powf(c),
                     None => {
                         let ev = self.eval(*e);

@@ -450,8 +450,8 @@ pub fn lower(ir: &mut ModelIr, d: &Derived) -> Result<Lowered, LowerError> {
             }
         }
         let order = order_of(k, &n_outer);
-        for o in order..3 {
-            n_integrals[o] = integrals.len();
+        for n in &mut n_integrals[order..] {
+            *n = integrals.len();
         }
     }
     // Outer expressions: integrals replaced by symbols.

@@ -404,9 +404,9 @@ impl ModelIr {
         let syms: Vec<SymId> = self.params.iter().map(|p| p.sym).collect();
         let grad: Vec<NodeId> = syms.iter().map(|&s| d.diff(g, self.response, s)).collect();
         let mut hess = Vec::with_capacity(syms.len() * (syms.len() + 1) / 2);
-        for a in 0..syms.len() {
-            for b in 0..=a {
-                hess.push(d.diff(g, grad[a], syms[b]));
+        for (a, &da) in grad.iter().enumerate() {
+            for &sb in &syms[..=a] {
+                hess.push(d.diff(g, da, sb));
             }
         }
         Derived {

@@ -106,7 +106,7 @@ impl Printer<'_> {
             Node::Pow(b, e) => {
                 let ev = g.as_const(*e);
                 match ev {
-                    Some(h) if h == 0.5 => self.call("sqrt", &[*b]),
+                    Some(0.5) => self.call("sqrt", &[*b]),
                     Some(h) if h < 0.0 => {
                         let den = self.pow_str(*b, -h);
                         if tex {
