@@ -104,8 +104,8 @@ pub fn compute_setup(s: &Setup, progress: bool) -> Result<RunReport, CliError> {
             first_order(k, sc, grid)?,
             None,
             Some(second_order(k, sc, grid)?),
-            Some(finite_difference(k, sc, grid, Order::First)?),
-            Some(finite_difference(k, sc, grid, Order::Second)?),
+            Some(finite_difference(k, sc, grid, Order::Gradient)?),
+            Some(finite_difference(k, sc, grid, Order::Hessian)?),
         ),
     };
     let mc = if s.mc.samples == 0 {

@@ -2,7 +2,7 @@
 
 use vbi_core::analysis::{Grid, Scenario};
 use vbi_core::codegen::module as expand;
-use vbi_core::eval;
+use vbi_core::eval::{self, Order, Request};
 use vbi_core::symbolic::print;
 
 use super::fmt::{sci, table};
@@ -15,7 +15,7 @@ pub fn derive(args: &DeriveArgs) -> Result<(), CliError> {
     let text = if args.rust {
         expand::pretty(&engine).map_err(CliError::Failure)?
     } else {
-        print::listing(&engine.ir.graph, &engine.outputs(), args.latex)
+        print::listing(&engine.ir().graph, &engine.outputs(), args.latex)
     };
     print!("{text}");
     if !text.ends_with('\n') {
@@ -66,11 +66,11 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
     };
     grid.validate()?;
     let p = sc.means();
-    let eval = |order: usize, q: &[f64]| {
-        eval::evaluate(k, order, q, x, &grid.times, grid.modes)
-            .map_err(|e| CliError::Input(e.to_string()))
+    let eval = |order: Order, q: &[f64]| {
+        let req = Request::new(q, x, &grid.times, grid.modes).with_order(order);
+        eval::evaluate(k, &req).map_err(|e| CliError::Input(e.to_string()))
     };
-    let gen = eval(1, &p)?;
+    let gen = eval(Order::Gradient, &p)?;
     let mut out = vec![];
     for (i, meta) in sc.params.iter().enumerate() {
         let h = if p[i] != 0.0 {
@@ -81,7 +81,7 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
         let (mut up, mut down) = (p.clone(), p.clone());
         up[i] += h;
         down[i] -= h;
-        let (wu, wd) = (eval(0, &up)?.values(), eval(0, &down)?.values());
+        let (wu, wd) = (eval(Order::Value, &up)?.values(), eval(Order::Value, &down)?.values());
         let rows: Vec<(f64, f64, f64)> = grid
             .times
             .iter()

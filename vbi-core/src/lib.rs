@@ -20,4 +20,4 @@ pub mod symbolic;
 pub mod syntax;
 
 pub use interp::{Engine, EngineError};
-pub use lower::plan::{Kernels, Plan};
+pub use lower::plan::{Kernels, ModeContext, Order, Plan};

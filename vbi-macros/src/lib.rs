@@ -45,7 +45,7 @@ fn expand(lit: &LitStr) -> proc_macro2::TokenStream {
     let path_str = path.display().to_string();
     match vbi_core::codegen::module::items(&engine, Some(&path_str)) {
         Ok(items) => {
-            let name = format_ident!("{}", engine.plan.name.as_ref());
+            let name = format_ident!("{}", engine.plan().name.as_ref());
             quote! {
                 #[allow(non_snake_case, clippy::all, clippy::pedantic, unused_parens)]
                 pub mod #name { #items }

@@ -6,7 +6,8 @@ use nalgebra::DMatrix;
 
 use super::error::AnalysisError;
 use super::scenario::Scenario;
-use crate::eval::{self, check_requirements, evaluate_into_on, Workspace};
+use crate::eval::{self, check_requirements, evaluate_into, Request, Workspace};
+pub use crate::lower::plan::Order;
 use crate::lower::plan::Kernels;
 use crate::stats::{self, Design, Sampler};
 use crate::symbolic::build::hess_index;
@@ -142,15 +143,6 @@ pub struct Estimate {
     pub wall: Duration,
 }
 
-/// Which order of derivatives a moment estimate uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Order {
-    /// Gradient only: `mean = W(mu)`, `Var = g' C g`.
-    First,
-    /// Gradient and Hessian: `mean += tr(HC)/2`, `Var += tr((HC)^2)/2`.
-    Second,
-}
-
 /// The parameters at their means, the indices of the random ones and their covariance.
 type Prepared = (Vec<f64>, Vec<usize>, DMatrix<f64>);
 
@@ -175,7 +167,7 @@ pub(super) fn signed_sqrt(s: f64) -> f64 {
     s.signum() * s.abs().sqrt()
 }
 
-/// Moments at every time from the gradient and (for [`Order::Second`]) the Hessian with respect
+/// Moments at every time from the gradient and (for [`Order::Hessian`]) the Hessian with respect
 /// to the random parameters, `grad(t)` filling `g` and `hess(t)` filling `h`.
 fn moments_over_time(
     n_times: usize,
@@ -195,8 +187,8 @@ fn moments_over_time(
         let mut value = 0.0;
         fill(ti, &mut value, &mut g, &mut h);
         let m = match order {
-            Order::First => stats::first_order(value, &g, cov),
-            Order::Second => stats::second_order(value, &g, &h, cov),
+            Order::Value | Order::Gradient => stats::first_order(value, &g, cov),
+            Order::Hessian => stats::second_order(value, &g, &h, cov),
         };
         mean.push(m.mean);
         sd.push(m.sd());
@@ -220,25 +212,18 @@ fn kernel_moments(
     grid: &Grid,
     order: Order,
 ) -> Result<Estimate, AnalysisError> {
+    // the first-order estimate needs the gradient even if asked for less
+    let order = order.max(Order::Gradient);
     let start = Instant::now();
     let (p, rnd, cov) = prepare(k, sc, grid)?;
-    let ord = match order {
-        Order::First => 1,
-        Order::Second => 2,
-    };
-    let hist = eval::evaluate_on(
-        k,
-        ord,
-        &p,
-        grid.x,
-        &grid.times,
-        grid.modes,
-        grid.road.as_ref(),
-    )?;
+    let req = Request::new(&p, grid.x, &grid.times, grid.modes)
+        .with_order(order)
+        .with_road(grid.road.as_ref());
+    let hist = eval::evaluate(k, &req)?;
     let n = p.len();
     let method = match order {
-        Order::First => Method::FirstOrder,
-        Order::Second => Method::SecondOrder,
+        Order::Value | Order::Gradient => Method::FirstOrder,
+        Order::Hessian => Method::SecondOrder,
     };
     Ok(moments_over_time(
         grid.times.len(),
@@ -251,7 +236,7 @@ fn kernel_moments(
             *value = row[0];
             for (a, &ia) in rnd.iter().enumerate() {
                 g[a] = row[1 + ia];
-                if order == Order::Second {
+                if order == Order::Hessian {
                     for (b, &ib) in rnd.iter().enumerate() {
                         h[(a, b)] = row[1 + n + hess_index(ia, ib)];
                     }
@@ -265,7 +250,7 @@ fn kernel_moments(
 /// at the mean and `C` the covariance of the random parameters. Exact for a response linear in
 /// the random parameters, whatever their distribution.
 pub fn first_order(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Estimate, AnalysisError> {
-    kernel_moments(k, sc, grid, Order::First)
+    kernel_moments(k, sc, grid, Order::Gradient)
 }
 
 /// Second-order moments: `mean = W(mu) + tr(H C)/2`, `Var = g' C g + tr((H C)^2)/2`, with the
@@ -280,7 +265,7 @@ pub fn second_order(
     sc: &Scenario,
     grid: &Grid,
 ) -> Result<Estimate, AnalysisError> {
-    kernel_moments(k, sc, grid, Order::Second)
+    kernel_moments(k, sc, grid, Order::Hessian)
 }
 
 /// Relative step of [`finite_difference`]: `h_i = FD_STEP * |mean_i|` (or `FD_STEP * sd_i` for
@@ -288,7 +273,7 @@ pub fn second_order(
 pub const FD_STEP: f64 = 1e-4;
 
 /// The same moments as [`first_order`] or [`second_order`], with the derivatives taken by
-/// central finite differences of value-only (order 0) evaluations instead of the derivative
+/// central finite differences of value-only ([`Order::Value`]) evaluations instead of the derivative
 /// kernels: a baseline and a cross-check.
 ///
 /// Step `h_i = FD_STEP * |mean_i|` for each random parameter (`FD_STEP * sd_i` if the mean is
@@ -297,7 +282,9 @@ pub const FD_STEP: f64 = 1e-4;
 /// `(W(+h_i,+h_j) - W(+h_i,-h_j) - W(-h_i,+h_j) + W(-h_i,-h_j)) / (4 h_i h_j)`. With a relative
 /// step of 1e-4 the truncation error is about 1e-8 relative and the rounding error about 1e-12
 /// (gradient) and 1e-8 (Hessian). Needs `1 + 2n` evaluations for first order and
-/// `1 + 2n + 2n(n-1)` for second order (`n` random parameters), run in parallel.
+/// `1 + 2n + 2n(n-1)` for second order (`n` random parameters), run in parallel. `order` is the
+/// highest derivative: [`Order::Gradient`] for first order, [`Order::Hessian`] for second order
+/// ([`Order::Value`] is rejected).
 pub fn finite_difference(
     k: &dyn Kernels,
     sc: &Scenario,
@@ -305,6 +292,12 @@ pub fn finite_difference(
     order: Order,
 ) -> Result<Estimate, AnalysisError> {
     use rayon::prelude::*;
+    if order == Order::Value {
+        return Err(AnalysisError::Unsupported {
+            method: "a moment estimate without derivatives (Order::Value)",
+            context: "from finite differences; use Order::Gradient (first order) or Order::Hessian (second order)",
+        });
+    }
     let start = Instant::now();
     let (p, rnd, cov) = prepare(k, sc, grid)?;
     let steps: Vec<f64> = rnd
@@ -321,7 +314,7 @@ pub fn finite_difference(
         shifts.push(vec![(a, 1.0)]);
         shifts.push(vec![(a, -1.0)]);
     }
-    if order == Order::Second {
+    if order == Order::Hessian {
         for a in 0..nr {
             for b in 0..a {
                 for (sa, sb) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
@@ -337,16 +330,9 @@ pub fn finite_difference(
             for &(a, sign) in s {
                 q[rnd[a]] += sign * steps[a];
             }
-            eval::evaluate_on(
-                k,
-                0,
-                &q,
-                grid.x,
-                &grid.times,
-                grid.modes,
-                grid.road.as_ref(),
-            )
-            .map(|h| h.values())
+            let req = Request::new(&q, grid.x, &grid.times, grid.modes)
+                .with_road(grid.road.as_ref());
+            eval::evaluate(k, &req).map(|h| h.values())
         })
         .collect::<Result<_, _>>()?;
     let plus = |a: usize| &values[1 + 2 * a];
@@ -354,8 +340,8 @@ pub fn finite_difference(
     // index of the mixed evaluations of (a, b), b < a
     let mixed = |a: usize, b: usize| 1 + 2 * nr + 4 * (a * (a - 1) / 2 + b);
     let method = match order {
-        Order::First => Method::FdFirstOrder,
-        Order::Second => Method::FdSecondOrder,
+        Order::Value | Order::Gradient => Method::FdFirstOrder,
+        Order::Hessian => Method::FdSecondOrder,
     };
     Ok(moments_over_time(
         grid.times.len(),
@@ -368,7 +354,7 @@ pub fn finite_difference(
             *value = w0;
             for a in 0..nr {
                 g[a] = (plus(a)[ti] - minus(a)[ti]) / (2.0 * steps[a]);
-                if order == Order::Second {
+                if order == Order::Hessian {
                     h[(a, a)] = (plus(a)[ti] - 2.0 * w0 + minus(a)[ti]) / (steps[a] * steps[a]);
                     for b in 0..a {
                         let m = mixed(a, b);
@@ -448,18 +434,9 @@ pub fn monte_carlo(
                 q[i] = v;
             }
             check_requirements(k, q, grid.x).map_err(|e| e.to_string())?;
-            evaluate_into_on(
-                k,
-                0,
-                q,
-                grid.x,
-                &grid.times,
-                grid.modes,
-                grid.road.as_ref(),
-                ws,
-                out,
-            )
-            .map_err(|e| e.to_string())
+            let req = Request::new(q, grid.x, &grid.times, grid.modes)
+                .with_road(grid.road.as_ref());
+            evaluate_into(k, &req, ws, out).map_err(|e| e.to_string())
         },
         progress,
     )?;

@@ -36,7 +36,7 @@ use nalgebra::DMatrix;
 use super::error::AnalysisError;
 use super::methods::{signed_sqrt, Estimate, Grid, McEstimate, McOptions, Method};
 use super::scenario::Scenario;
-use crate::eval::{self, check_requirements, evaluate_into_on, Workspace};
+use crate::eval::{self, check_requirements, evaluate_into, Order, Request, Workspace};
 use crate::lower::plan::Kernels;
 use crate::road::phase;
 use crate::road::{Profile, Psd, SynthesisOptions};
@@ -130,12 +130,19 @@ pub fn random_road_first_order(
     let start = Instant::now();
     let (p, rnd, cov, harmonics) = prepare(k, sc, grid, road)?;
     let (x, times, modes) = (grid.x, &grid.times, grid.modes);
-    let smooth = eval::evaluate(k, 1, &p, x, times, modes)?;
+    let smooth = eval::evaluate(
+        k,
+        &Request::new(&p, x, times, modes).with_order(Order::Gradient),
+    )?;
     // the smooth evaluation above gives the mean: only the variance over the phases here
     let phase_var = phase::phase_variance(k, &p, x, times, modes, &harmonics)?;
     let sens = if options.sensitivity {
+        let random = phase::RandomParams {
+            indices: &rnd,
+            cov: &cov,
+        };
         Some(phase::sensitivity_variance(
-            k, &p, x, times, modes, &harmonics, &rnd, &cov,
+            k, &p, x, times, modes, &harmonics, random,
         )?)
     } else {
         None
@@ -209,11 +216,11 @@ pub fn random_road_monte_carlo(
             for (&j, &v) in rnd.iter().zip(theta) {
                 q[j] = v;
             }
-            profile.phase = crate::road::draw_phases(profile.len(), phase_seed(options.seed, i));
+            let phases = crate::road::draw_phases(profile.len(), phase_seed(options.seed, i));
+            profile.set_phases(phases).map_err(|e| e.to_string())?;
             check_requirements(k, q, grid.x).map_err(|e| e.to_string())?;
-            let (x, times, modes) = (grid.x, &grid.times, grid.modes);
-            evaluate_into_on(k, 0, q, x, times, modes, Some(profile), ws, out)
-                .map_err(|e| e.to_string())
+            let req = Request::new(q, grid.x, &grid.times, grid.modes).with_road(Some(profile));
+            evaluate_into(k, &req, ws, out).map_err(|e| e.to_string())
         },
         progress,
     )?;

@@ -129,8 +129,8 @@ fn methods_agree_on_a_short_grid() {
     };
     let f = first_order(&e, &sc, &grid).expect("first");
     let s = second_order(&e, &sc, &grid).expect("second");
-    let fdf = finite_difference(&e, &sc, &grid, Order::First).expect("fd first");
-    let fds = finite_difference(&e, &sc, &grid, Order::Second).expect("fd second");
+    let fdf = finite_difference(&e, &sc, &grid, Order::Gradient).expect("fd first");
+    let fds = finite_difference(&e, &sc, &grid, Order::Hessian).expect("fd second");
     for ti in 0..2 {
         assert_eq!(f.mean[ti], fdf.mean[ti]);
         assert!((f.sd[ti] - fdf.sd[ti]).abs() < 1e-6 * f.sd[ti]);

@@ -36,7 +36,7 @@ use std::path::{Path, PathBuf};
 pub use crate::syntax::formulas::{self, Quantity, Source};
 pub use report::{AuditReport, FormulaResult, TableValue, Verdict};
 
-use crate::eval::{self, ResponseError};
+use crate::eval::{self, Order, Request, ResponseError};
 use crate::interp::dual::Quadrature;
 use crate::lower::plan::Kernels;
 use crate::numerics::quad::GaussLegendre;
@@ -212,16 +212,16 @@ pub fn run(
                 .collect(),
         );
     }
-    let n_out = kernels.plan().n_outputs(1);
+    let n_out = kernels.plan().n_outputs(Order::Gradient);
     // refs[q][point][time]: q = 0 the value, 1 + i the derivative by parameter i
     let mut refs: Vec<Grid> = vec![Vec::new(); n_out];
     for (k, p) in points.iter().enumerate() {
-        let h = eval::evaluate(kernels, 1, p, options.x, &options.times, options.modes).map_err(
-            |source| AuditError::Kernels {
-                point: point_label(k),
-                source,
-            },
-        )?;
+        let req = Request::new(p, options.x, &options.times, options.modes)
+            .with_order(Order::Gradient);
+        let h = eval::evaluate(kernels, &req).map_err(|source| AuditError::Kernels {
+            point: point_label(k),
+            source,
+        })?;
         for (q, r) in refs.iter_mut().enumerate() {
             r.push((0..h.times.len()).map(|t| h.row(t)[q]).collect());
         }
@@ -577,11 +577,10 @@ fn recompute_tables(
     let plan = kernels.plan();
     let means = plan.means();
     let times = t.times.get_ref();
-    let h = eval::evaluate(kernels, 1, &means, t.x, times, options.modes).map_err(|source| {
-        AuditError::Kernels {
-            point: "means".into(),
-            source,
-        }
+    let req = Request::new(&means, t.x, times, options.modes).with_order(Order::Gradient);
+    let h = eval::evaluate(kernels, &req).map_err(|source| AuditError::Kernels {
+        point: "means".into(),
+        source,
     })?;
     let mut values = Vec::new();
     let mut checks = Vec::new();

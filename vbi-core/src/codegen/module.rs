@@ -159,13 +159,14 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
     let nh = np * (np + 1) / 2;
     let empty = HashMap::new();
     // models that use the road profile take it as an argument (`r = 0` when `None`)
-    let (rp, ra) = if e.plan.uses_road {
+    let (rp, ra, mra) = if e.plan.uses_road {
         (
             quote!(road: ::vbi_core::lower::plan::Road<'_>,),
             quote!(road,),
+            quote!(m.road,),
         )
     } else {
-        (quote!(), quote!())
+        (quote!(), quote!(), quote!())
     };
     // integrand kernels
     let integ0 = body_into(e, &e.integrand[..1], &empty, true)?;
@@ -320,16 +321,17 @@ pub fn items(e: &Engine, source_path: Option<&str>) -> Result<TokenStream, Strin
         impl ::vbi_core::lower::plan::Kernels for Model {
             fn plan(&self) -> &::vbi_core::lower::plan::Plan { &PLAN }
             fn check(&self, p: &[f64], x: f64) -> ::core::option::Option<usize> { check(p, x) }
-            #[allow(unused_variables)]
-            fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, road: ::vbi_core::lower::plan::Road<'_>, c: &mut [f64]) {
-                match order { 0 => coefficients_0(p, x, j, #ra c), 1 => coefficients_1(p, x, j, #ra c), _ => coefficients_2(p, x, j, #ra c) }
+            fn coefficients(&self, order: ::vbi_core::lower::plan::Order, m: &::vbi_core::lower::plan::ModeContext<'_>, c: &mut [f64]) {
+                use ::vbi_core::lower::plan::Order;
+                match order { Order::Value => coefficients_0(m.p, m.x, m.j, #mra c), Order::Gradient => coefficients_1(m.p, m.x, m.j, #mra c), Order::Hessian => coefficients_2(m.p, m.x, m.j, #mra c) }
             }
-            fn limits(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, l: &mut [f64]) {
-                match order { 0 => limits_0(p, x, t, j, l), 1 => limits_1(p, x, t, j, l), _ => limits_2(p, x, t, j, l) }
+            fn limits(&self, order: ::vbi_core::lower::plan::Order, m: &::vbi_core::lower::plan::ModeContext<'_>, t: f64, l: &mut [f64]) {
+                use ::vbi_core::lower::plan::Order;
+                match order { Order::Value => limits_0(m.p, m.x, t, m.j, l), Order::Gradient => limits_1(m.p, m.x, t, m.j, l), Order::Hessian => limits_2(m.p, m.x, t, m.j, l) }
             }
-            #[allow(unused_variables)]
-            fn outer(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, c: &[f64], ints: &[f64], road: ::vbi_core::lower::plan::Road<'_>, out: &mut [f64]) {
-                match order { 0 => outer_0(p, x, t, j, c, ints, #ra out), 1 => outer_1(p, x, t, j, c, ints, #ra out), _ => outer_2(p, x, t, j, c, ints, #ra out) }
+            fn outer(&self, order: ::vbi_core::lower::plan::Order, m: &::vbi_core::lower::plan::ModeContext<'_>, t: f64, c: &[f64], ints: &[f64], out: &mut [f64]) {
+                use ::vbi_core::lower::plan::Order;
+                match order { Order::Value => outer_0(m.p, m.x, t, m.j, c, ints, #mra out), Order::Gradient => outer_1(m.p, m.x, t, m.j, c, ints, #mra out), Order::Hessian => outer_2(m.p, m.x, t, m.j, c, ints, #mra out) }
             }
         }
     })

@@ -11,7 +11,8 @@
 use num_complex::Complex64;
 
 use crate::eval::expint::exp_poly_integral;
-use crate::lower::plan::{Kernels, OscKind, Plan, Road};
+pub use crate::lower::plan::Order;
+use crate::lower::plan::{Kernels, ModeContext, OscKind, Plan, Road};
 
 pub(crate) mod bank;
 pub mod expint;
@@ -95,9 +96,50 @@ struct Group {
 struct ExpCache {
     value: Complex64,
     lim: f64,
-    /// The kind of the last step: 0 limit constant, 1 limit moving with `t`, 2 neither.
-    kind: u8,
+    /// How the limit moved in the last step.
+    kind: Step,
     run: u32,
+}
+
+/// How a limit moves from one point of a uniform time grid (step `h`) to the next, and so how
+/// `exp(phase + rate_t t + rate_tau lim)` is advanced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Step {
+    /// The limit stays put: times `exp(rate_t h)`.
+    Stays,
+    /// The limit moves with `t` (by `h`): times `exp((rate_t + rate_tau) h)`.
+    Follows,
+    /// Anything else (or off a uniform grid, or to re-anchor): a direct exponential.
+    Anew,
+}
+
+impl Step {
+    /// The step of a limit that moved by `d` on a grid of step `h` (to `1e-9 h`).
+    pub(crate) fn of(d: f64, h: f64) -> Step {
+        let tol = 1e-9 * h;
+        if d.abs() <= tol {
+            Step::Stays
+        } else if (d - h).abs() <= tol {
+            Step::Follows
+        } else {
+            Step::Anew
+        }
+    }
+
+    /// Whether the value can be advanced by a recurrence factor.
+    pub(crate) fn recurs(self) -> bool {
+        self != Step::Anew
+    }
+
+    /// Its factor among `[exp(rate_t h), exp((rate_t + rate_tau) h)]` (`None` for
+    /// [`Step::Anew`]).
+    pub(crate) fn factor<T: Copy>(self, s: &[T; 2]) -> Option<T> {
+        match self {
+            Step::Stays => Some(s[0]),
+            Step::Follows => Some(s[1]),
+            Step::Anew => None,
+        }
+    }
 }
 
 impl ExpCache {
@@ -105,7 +147,7 @@ impl ExpCache {
     const NEW: ExpCache = ExpCache {
         value: Complex64::new(1.0, 0.0),
         lim: f64::NAN,
-        kind: 2,
+        kind: Step::Anew,
         run: Self::REANCHOR,
     };
 
@@ -119,25 +161,19 @@ impl ExpCache {
         steps: Option<(f64, [Complex64; 2])>,
     ) -> Complex64 {
         let kind = match steps {
-            Some((h, _)) => {
-                let d = lim - self.lim;
-                let tol = 1e-9 * h;
-                if d.abs() <= tol {
-                    0
-                } else if (d - h).abs() <= tol {
-                    1
-                } else {
-                    2
-                }
-            }
-            None => 2,
+            Some((h, _)) => Step::of(lim - self.lim, h),
+            None => Step::Anew,
         };
-        match steps {
-            Some((_, s)) if kind < 2 && kind == self.kind && self.run < Self::REANCHOR => {
-                self.value *= s[kind as usize];
+        let factor = match steps {
+            Some((_, s)) if kind == self.kind && self.run < Self::REANCHOR => kind.factor(&s),
+            _ => None,
+        };
+        match factor {
+            Some(f) => {
+                self.value *= f;
                 self.run += 1;
             }
-            _ => {
+            None => {
                 self.value = x().exp();
                 self.run = 0;
             }
@@ -170,20 +206,19 @@ fn uniform_step(times: &[f64]) -> Option<f64> {
 /// `comps[g]` are the components of group `groups[g]`.
 fn components(
     plan: &Plan,
-    order: usize,
+    order: Order,
     c: &[f64],
     road: Road<'_>,
     comps: &mut Vec<Vec<Component>>,
     groups: &mut Vec<Group>,
 ) {
-    let n = plan.n_integrals[order];
     comps.iter_mut().for_each(Vec::clear);
     groups.clear();
     let zero = Complex64::new(0.0, 0.0);
     // (coefficient, oscillators as (kind, rate_t, rate_tau, phase)) of one expanded term
     let mut expanded: Vec<(f64, Vec<(OscKind, f64, f64, f64)>)> = Vec::new();
     let mut next = Vec::new();
-    for (i, int) in plan.integrals[..n].iter().enumerate() {
+    for (i, int) in plan.integrals_for(order).iter().enumerate() {
         for term in int.terms.iter() {
             // road oscillators become banks of cosines, one per harmonic
             expanded.clear();
@@ -196,16 +231,10 @@ fn components(
                         if let Some(r) = road {
                             let shift = f64::from(deriv) * std::f64::consts::FRAC_PI_2;
                             for (coef, list) in &expanded {
-                                for k in 0..r.len() {
-                                    let w = r.w[k];
+                                for (w, amp, phase) in r.harmonics() {
                                     let mut l = list.clone();
-                                    l.push((
-                                        OscKind::Cos,
-                                        w * a,
-                                        w * b,
-                                        w * ph - r.phase[k] + shift,
-                                    ));
-                                    next.push((coef * r.amp[k] * w.powi(i32::from(deriv)), l));
+                                    l.push((OscKind::Cos, w * a, w * b, w * ph - phase + shift));
+                                    next.push((coef * amp * w.powi(i32::from(deriv)), l));
                                 }
                             }
                         }
@@ -254,12 +283,10 @@ fn components(
                     push_component(
                         groups,
                         comps,
-                        int,
-                        i,
+                        (int, i),
                         coef,
                         (rt, ra, ph),
-                        term.t_pow,
-                        term.tau_pow,
+                        (term.t_pow, term.tau_pow),
                     );
                 }
             }
@@ -286,17 +313,15 @@ pub(crate) fn trig_branch(
     (factor, [i * a, i * b, i * p])
 }
 
-/// Adds one component to the group of its exponent (making the group if it is new).
-#[allow(clippy::too_many_arguments)]
+/// Adds one component to the group of its exponent (making the group if it is new); `powers`
+/// are its `(t_pow, tau_pow)`.
 fn push_component(
     groups: &mut Vec<Group>,
     comps: &mut Vec<Vec<Component>>,
-    int: &crate::lower::plan::IntegralPlan,
-    integral: usize,
+    (int, integral): (&crate::lower::plan::IntegralPlan, usize),
     coef: Complex64,
     (rt, ra, ph): (Complex64, Complex64, Complex64),
-    t_pow: u32,
-    tau_pow: u32,
+    (t_pow, tau_pow): (u32, u32),
 ) -> usize {
     let zero = Complex64::new(0.0, 0.0);
     let (lo, hi) = (int.lo as usize, int.hi as usize);
@@ -369,7 +394,7 @@ fn horner(q: &[Complex64; MAX_FAST_POW + 1], p: usize, tau: f64) -> Complex64 {
 #[derive(Clone, Debug, PartialEq)]
 pub struct History {
     pub times: Vec<f64>,
-    pub order: usize,
+    pub order: Order,
     pub n_out: usize,
     pub data: Vec<f64>,
 }
@@ -462,139 +487,130 @@ pub fn validate(plan: &Plan, p: &[f64], times: &[f64], modes: u32) -> Result<(),
     Ok(())
 }
 
-/// The response (order 0), with its gradient (1) and Hessian (2), at `x` over `times`, on a
-/// smooth road (a model that uses the road profile `r` sees `r = 0`).
-pub fn evaluate(
-    k: &dyn Kernels,
-    order: usize,
-    p: &[f64],
-    x: f64,
-    times: &[f64],
-    modes: u32,
-) -> Result<History, ResponseError> {
-    evaluate_on(k, order, p, x, times, modes, None)
+/// One evaluation: the response and the derivatives `order` asks for, at parameters `params`
+/// (every one, in plan order) and position `x`, at every one of `times`, summed over `modes`
+/// modes, on the road profile `road` (`None`: a smooth road; a model that uses `r` sees
+/// `r = 0`). Build it with [`Request::new`] and the `with_` methods, or as a struct literal.
+#[derive(Clone, Copy, Debug)]
+pub struct Request<'a> {
+    pub order: Order,
+    pub params: &'a [f64],
+    pub x: f64,
+    pub times: &'a [f64],
+    pub modes: u32,
+    pub road: Road<'a>,
 }
 
-/// [`evaluate`] on a given road profile.
-pub fn evaluate_on(
-    k: &dyn Kernels,
-    order: usize,
-    p: &[f64],
-    x: f64,
-    times: &[f64],
-    modes: u32,
-    road: Road<'_>,
-) -> Result<History, ResponseError> {
-    history(k, order, p, x, times, modes, |ws, data| {
-        superposed_into(k, order, p, x, times, modes, road, true, ws, data)
-    })
+impl<'a> Request<'a> {
+    /// The value ([`Order::Value`]) on a smooth road.
+    pub fn new(params: &'a [f64], x: f64, times: &'a [f64], modes: u32) -> Self {
+        Request {
+            order: Order::Value,
+            params,
+            x,
+            times,
+            modes,
+            road: None,
+        }
+    }
+
+    /// The same request for the derivatives of `order`.
+    pub fn with_order(self, order: Order) -> Self {
+        Request { order, ..self }
+    }
+
+    /// The same request on the road `road`.
+    pub fn with_road(self, road: Road<'a>) -> Self {
+        Request { road, ..self }
+    }
+
+    /// The same request at other parameters.
+    pub fn with_params(self, params: &'a [f64]) -> Self {
+        Request { params, ..self }
+    }
+
+    /// The kernels' context of mode `j` on the road `road`.
+    fn mode(&self, j: f64, road: Road<'a>) -> ModeContext<'a> {
+        ModeContext {
+            p: self.params,
+            x: self.x,
+            j,
+            road,
+        }
+    }
+}
+
+/// The response (and the derivatives `req.order` asks for) over `req.times`, as a [`History`].
+/// The inputs are validated ([`validate`], then the model's `require` statements at the
+/// parameters). On a rough road the road's part is superposed harmonic by harmonic from the
+/// bank of unit-harmonic responses, the harmonics spread over threads; the model must be linear
+/// in `r` ([`ResponseError::NotLinearInRoad`] otherwise).
+pub fn evaluate(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseError> {
+    history(k, req, |ws, data| superposed_into(k, req, true, ws, data))
 }
 
 /// Validates the inputs, runs `fill` on a fresh workspace and buffer, and wraps the result.
 fn history(
     k: &dyn Kernels,
-    order: usize,
-    p: &[f64],
-    x: f64,
-    times: &[f64],
-    modes: u32,
+    req: &Request<'_>,
     fill: impl FnOnce(&mut Workspace, &mut [f64]) -> Result<(), ResponseError>,
 ) -> Result<History, ResponseError> {
     let plan = k.plan();
-    validate(plan, p, times, modes)?;
-    check_requirements(k, p, x)?;
-    let order = order.min(2);
-    let n_out = plan.n_outputs(order);
-    let mut data = vec![0.0; times.len() * n_out];
+    validate(plan, req.params, req.times, req.modes)?;
+    check_requirements(k, req.params, req.x)?;
+    let n_out = plan.n_outputs(req.order);
+    let mut data = vec![0.0; req.times.len() * n_out];
     fill(&mut Workspace::default(), &mut data)?;
     Ok(History {
-        times: times.to_vec(),
-        order,
+        times: req.times.to_vec(),
+        order: req.order,
         n_out,
         data,
     })
 }
 
-/// [`evaluate`] into a caller's buffer (`times.len() * n_outputs(order)` entries), reusing `ws`.
-/// Inputs are not validated here (see [`validate`]); non-finite results are reported.
-#[allow(clippy::too_many_arguments)]
+/// [`evaluate`] into a caller's buffer (`req.times.len() * n_outputs(req.order)` entries),
+/// reusing `ws`: repeated evaluations (Monte Carlo) do not allocate. The inputs are not
+/// validated here (see [`validate`] and [`check_requirements`]); non-finite results are
+/// reported. Sequential, the road's harmonics included (Monte Carlo runs its samples in
+/// parallel).
 pub fn evaluate_into(
     k: &dyn Kernels,
-    order: usize,
-    p: &[f64],
-    x: f64,
-    times: &[f64],
-    modes: u32,
+    req: &Request<'_>,
     ws: &mut Workspace,
     data: &mut [f64],
 ) -> Result<(), ResponseError> {
-    evaluate_into_on(k, order, p, x, times, modes, None, ws, data)
-}
-
-/// [`evaluate_into`] on a given road profile. The road's part of the response is superposed
-/// harmonic by harmonic from the bank of unit-harmonic responses ([`bank`]), which costs
-/// O(harmonics x modes x times); the model must be linear in `r`
-/// ([`ResponseError::NotLinearInRoad`] otherwise). Sequential (Monte Carlo runs its samples in
-/// parallel); [`evaluate_on`] spreads the harmonics over threads.
-#[allow(clippy::too_many_arguments)]
-pub fn evaluate_into_on(
-    k: &dyn Kernels,
-    order: usize,
-    p: &[f64],
-    x: f64,
-    times: &[f64],
-    modes: u32,
-    road: Road<'_>,
-    ws: &mut Workspace,
-    data: &mut [f64],
-) -> Result<(), ResponseError> {
-    superposed_into(k, order, p, x, times, modes, road, false, ws, data)
+    superposed_into(k, req, false, ws, data)
 }
 
 /// The smooth part by [`expanded_into`], the road's part superposed from the bank.
-#[allow(clippy::too_many_arguments)]
 fn superposed_into(
     k: &dyn Kernels,
-    order: usize,
-    p: &[f64],
-    x: f64,
-    times: &[f64],
-    modes: u32,
-    road: Road<'_>,
+    req: &Request<'_>,
     parallel: bool,
     ws: &mut Workspace,
     data: &mut [f64],
 ) -> Result<(), ResponseError> {
-    let Some(r) = road.filter(|r| k.plan().uses_road && !r.is_empty()) else {
-        return expanded_into(k, order, p, x, times, modes, road, ws, data);
+    let Some(r) = req.road.filter(|r| k.plan().uses_road && !r.is_empty()) else {
+        return expanded_into(k, req, ws, data);
     };
-    expanded_into(k, order, p, x, times, modes, None, ws, data)?;
-    let b = bank::Bank::new(k, order, p, x, times, modes)?;
-    // a hand-built profile with unequal lengths is evaluated over the shortest
-    let n_h = r.w.len().min(r.amp.len()).min(r.phase.len());
-    let weights: Vec<Complex64> = (0..n_h)
-        .map(|kk| Complex64::from_polar(r.amp[kk], -r.phase[kk]))
+    expanded_into(k, &req.with_road(None), ws, data)?;
+    let b = bank::Bank::new(k, req)?;
+    let weights: Vec<Complex64> = r
+        .harmonics()
+        .map(|(_, amp, phase)| Complex64::from_polar(amp, -phase))
         .collect();
-    let roadpart = b.superpose(&r.w[..n_h], &weights, parallel, &mut ws.bank);
+    let roadpart = b.superpose(r.w(), &weights, parallel, &mut ws.bank);
     data.iter_mut().zip(&roadpart).for_each(|(d, v)| *d += v);
-    check_finite(k.plan(), p, times, k.plan().n_outputs(order.min(2)), data)
+    check_finite(k.plan(), req.params, req.times, k.plan().n_outputs(req.order), data)
 }
 
-/// [`evaluate_on`] by expanding every harmonic of the road into the closed forms of one
-/// evaluation, without the bank: the reference the bank is tested against (its grouping costs
-/// O(harmonics^2) per mode, so it is slow for long profiles).
-pub fn evaluate_on_expanded(
-    k: &dyn Kernels,
-    order: usize,
-    p: &[f64],
-    x: f64,
-    times: &[f64],
-    modes: u32,
-    road: Road<'_>,
-) -> Result<History, ResponseError> {
-    history(k, order, p, x, times, modes, |ws, data| {
-        expanded_into(k, order, p, x, times, modes, road, ws, data)
-    })
+/// Test oracle, not part of the API: [`evaluate`] with every harmonic of the road expanded into
+/// the closed forms of one evaluation, without the bank, which is what the bank is tested
+/// against (its grouping costs O(harmonics^2) per mode, so it is slow for long profiles).
+#[doc(hidden)]
+pub fn evaluate_expanded(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseError> {
+    history(k, req, |ws, data| expanded_into(k, req, ws, data))
 }
 
 /// The evaluation proper: every integral's terms, a road profile's harmonics included,
@@ -602,24 +618,19 @@ pub fn evaluate_on_expanded(
 #[allow(clippy::too_many_arguments)]
 fn expanded_into(
     k: &dyn Kernels,
-    order: usize,
-    p: &[f64],
-    x: f64,
-    times: &[f64],
-    modes: u32,
-    road: Road<'_>,
+    req: &Request<'_>,
     ws: &mut Workspace,
     data: &mut [f64],
 ) -> Result<(), ResponseError> {
     let plan = k.plan();
-    let order = order.min(2);
+    let (order, p, times, road) = (req.order, req.params, req.times, req.road);
     let n_out = plan.n_outputs(order);
     data.iter_mut().for_each(|d| *d = 0.0);
     ws.c.resize(plan.n_coefs[2].max(1), 0.0);
     ws.l.resize(plan.n_limits[2].max(1), 0.0);
     ws.out.resize(n_out, 0.0);
-    let n_int = plan.n_integrals[order];
-    let n_lim = plan.n_limits[order];
+    let n_int = plan.n_integrals[order.index()];
+    let n_lim = plan.n_limits[order.index()];
     let n_t = times.len();
     let step = uniform_step(times);
     ws.t.clear();
@@ -630,12 +641,12 @@ fn expanded_into(
     ws.lims.resize(n_t * n_lim.max(1), 0.0);
     ws.ints_t.resize(n_t * n_int.max(1), 0.0);
     ws.e.resize(n_t, None);
-    for mode in 1..=modes {
-        let j = f64::from(mode);
-        k.coefficients(order, p, x, j, road, &mut ws.c);
+    for mode in 1..=req.modes {
+        let m = req.mode(f64::from(mode), road);
+        k.coefficients(order, &m, &mut ws.c);
         components(plan, order, &ws.c, road, &mut ws.comps, &mut ws.groups);
         for (ti, &t) in ws.t.iter().enumerate() {
-            k.limits(order, p, x, t, j, &mut ws.l);
+            k.limits(order, &m, t, &mut ws.l);
             ws.lims[ti * n_lim..(ti + 1) * n_lim].copy_from_slice(&ws.l[..n_lim]);
         }
         ws.ints_t.iter_mut().for_each(|v| *v = 0.0);
@@ -665,7 +676,7 @@ fn expanded_into(
         }
         for (ti, &t) in ws.t.iter().enumerate() {
             let ints = &ws.ints_t[ti * n_int..(ti + 1) * n_int];
-            k.outer(order, p, x, t, j, &ws.c, ints, road, &mut ws.out);
+            k.outer(order, &m, t, &ws.c, ints, &mut ws.out);
             let row = &mut data[ti * n_out..(ti + 1) * n_out];
             for (r, o) in row.iter_mut().zip(&ws.out) {
                 *r += o;

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 
 use crate::interp::dual::{Env, Interp};
 use crate::lower::plan::{
-    IntegralPlan, Kernels, OscPlan, ParamMeta, Plan, Requirement, Road, TermPlan,
+    IntegralPlan, Kernels, ModeContext, OscPlan, Order, ParamMeta, Plan, Requirement, TermPlan,
 };
 use crate::lower::{self, LowerError, Lowered};
 use crate::symbolic::build::{self, Derived, ModelIr};
@@ -31,17 +31,19 @@ pub enum EngineError {
     },
 }
 
-/// A compiled model: its DAG, derivatives, lowered form and plan.
+/// A compiled model: its DAG, derivatives, lowered form and plan, built together by
+/// [`Engine::from_source`] (the plan and the integrand are derived from the DAG and the lowered
+/// form, so the parts are read-only outside the crate).
 #[derive(Clone, Debug)]
 pub struct Engine {
-    pub ir: ModelIr,
-    pub derived: Derived,
-    pub lowered: Lowered,
-    pub plan: Plan,
+    pub(crate) ir: ModelIr,
+    pub(crate) derived: Derived,
+    pub(crate) lowered: Lowered,
+    pub(crate) plan: Plan,
     /// The per-mode integrand (every integral replaced by its body, all on one variable `tau`)
     /// and its gradient and Hessian (lower triangle): `[value, grad..., hess...]`.
-    pub integrand: Vec<NodeId>,
-    pub tau: SymId,
+    pub(crate) integrand: Vec<NodeId>,
+    pub(crate) tau: SymId,
 }
 
 impl Engine {
@@ -80,6 +82,38 @@ impl Engine {
             }]))
         })?;
         Self::from_source(&src, &file)
+    }
+
+    /// The model's DAG, parameters and requirements.
+    pub fn ir(&self) -> &ModelIr {
+        &self.ir
+    }
+
+    /// The response's value, gradient and Hessian nodes.
+    pub fn derived(&self) -> &Derived {
+        &self.derived
+    }
+
+    /// The lowered form: integrals, coefficient, limit and outer slots.
+    pub fn lowered(&self) -> &Lowered {
+        &self.lowered
+    }
+
+    /// The static structure (the same as [`Kernels::plan`]).
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// The per-mode integrand (every integral replaced by its body, all on the variable
+    /// [`Engine::tau`]) and its gradient and Hessian (lower triangle): `[value, grad...,
+    /// hess...]`.
+    pub fn integrand(&self) -> &[NodeId] {
+        &self.integrand
+    }
+
+    /// The integration variable of [`Engine::integrand`].
+    pub fn tau(&self) -> SymId {
+        self.tau
     }
 
     /// Names and nodes of every derived output: `W`, `dW/dp`, `d2W/dp dq` (lower triangle).
@@ -132,9 +166,11 @@ impl Kernels for Engine {
         })
     }
 
-    fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, road: Road<'_>, c: &mut [f64]) {
-        let mut it = self.interp(env(p, x, f64::NAN, j, &[])).with_road(road);
-        for (k, &n) in self.lowered.coefs[..self.lowered.n_coefs[order]]
+    fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]) {
+        let mut it = self
+            .interp(env(m.p, m.x, f64::NAN, m.j, &[]))
+            .with_road(m.road);
+        for (k, &n) in self.lowered.coefs[..self.lowered.n_coefs[order.index()]]
             .iter()
             .enumerate()
         {
@@ -142,9 +178,9 @@ impl Kernels for Engine {
         }
     }
 
-    fn limits(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, l: &mut [f64]) {
-        let mut it = self.interp(env(p, x, t, j, &[]));
-        for (k, &n) in self.lowered.limits[..self.lowered.n_limits[order]]
+    fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]) {
+        let mut it = self.interp(env(m.p, m.x, t, m.j, &[]));
+        for (k, &n) in self.lowered.limits[..self.lowered.n_limits[order.index()]]
             .iter()
             .enumerate()
         {
@@ -154,23 +190,21 @@ impl Kernels for Engine {
 
     fn outer(
         &self,
-        order: usize,
-        p: &[f64],
-        x: f64,
+        order: Order,
+        m: &ModeContext<'_>,
         t: f64,
-        j: f64,
         c: &[f64],
         ints: &[f64],
-        road: Road<'_>,
         out: &mut [f64],
     ) {
-        let mut it = self.interp(env(p, x, t, j, ints)).with_road(road);
+        let mut it = self.interp(env(m.p, m.x, t, m.j, ints)).with_road(m.road);
+        let o = order.index();
         for (&n, &k) in &self.lowered.hoisted {
-            if k < self.lowered.n_coefs[order] {
+            if k < self.lowered.n_coefs[o] {
                 it.preset(n, c[k]);
             }
         }
-        for (k, &n) in self.lowered.outer[..self.lowered.n_outer[order]]
+        for (k, &n) in self.lowered.outer[..self.lowered.n_outer[o]]
             .iter()
             .enumerate()
         {

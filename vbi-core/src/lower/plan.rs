@@ -75,7 +75,8 @@ pub struct Plan {
     pub file: Cow<'static, str>,
     pub requires: Cow<'static, [Requirement]>,
     pub integrals: Cow<'static, [IntegralPlan]>,
-    /// Per derivative order 0, 1, 2: the prefix of integrals, coefficient and limit slots it uses.
+    /// Per derivative order (indexed by [`Order::index`]): the prefix of integrals,
+    /// coefficient and limit slots it uses.
     pub n_integrals: [usize; 3],
     pub n_coefs: [usize; 3],
     pub n_limits: [usize; 3],
@@ -89,13 +90,13 @@ impl Plan {
     }
 
     /// Outputs of an order: 1, `1 + n`, or `1 + n + n(n+1)/2`.
-    pub fn n_outputs(&self, order: usize) -> usize {
-        let n = self.n_params();
-        match order {
-            0 => 1,
-            1 => 1 + n,
-            _ => 1 + n + n * (n + 1) / 2,
-        }
+    pub fn n_outputs(&self, order: Order) -> usize {
+        order.n_outputs(self.n_params())
+    }
+
+    /// The integrals an order uses (a prefix of [`Plan::integrals`]).
+    pub fn integrals_for(&self, order: Order) -> &[IntegralPlan] {
+        &self.integrals[..self.n_integrals[order.index()]]
     }
 
     pub fn param_index(&self, name: &str) -> Option<usize> {
@@ -107,31 +108,73 @@ impl Plan {
     }
 }
 
-/// The per-mode kernels of a lowered model. `order` is 0 (value), 1 (value and gradient) or 2
-/// (value, gradient and Hessian); `p` holds every parameter in plan order and `j` is the mode
-/// number as `f64`.
+/// Which derivatives with respect to the parameters an evaluation takes. Ordered, so that
+/// `order >= Order::Gradient` reads "with the gradient".
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Order {
+    /// The value only.
+    Value,
+    /// The value and the gradient.
+    Gradient,
+    /// The value, the gradient and the Hessian (lower triangle).
+    Hessian,
+}
+
+impl Order {
+    /// Every order, lowest first (`ALL[o.index()] == o`).
+    pub const ALL: [Order; 3] = [Order::Value, Order::Gradient, Order::Hessian];
+
+    /// Its position in the per-order arrays of [`Plan`] (`n_integrals`, `n_coefs`, `n_limits`):
+    /// 0, 1, 2, the number of derivatives taken.
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Outputs for `n` parameters: 1, `1 + n`, or `1 + n + n(n+1)/2`.
+    pub const fn n_outputs(self, n: usize) -> usize {
+        match self {
+            Order::Value => 1,
+            Order::Gradient => 1 + n,
+            Order::Hessian => 1 + n + n * (n + 1) / 2,
+        }
+    }
+}
+
+/// What the kernels of one mode read besides the time: the parameters `p` (every one, in plan
+/// order), the position `x`, the mode number `j` (as `f64`) and the road profile. The same for
+/// every time point of an evaluation.
+#[derive(Clone, Copy, Debug)]
+pub struct ModeContext<'a> {
+    pub p: &'a [f64],
+    pub x: f64,
+    pub j: f64,
+    /// Read by models that use `r` (see [`Plan::uses_road`]); ignored by the others.
+    pub road: Road<'a>,
+}
+
+/// The per-mode kernels of a lowered model. Each slot function fills the prefix its
+/// [`Order`] uses; `m` is the mode and `t` the time.
 pub trait Kernels: Sync {
     fn plan(&self) -> &Plan;
     /// The index of the first `require` statement that fails at `(p, x)`, if any (a NaN
     /// comparison fails).
     fn check(&self, p: &[f64], x: f64) -> Option<usize>;
-    /// Fills the first `plan().n_coefs[order]` coefficient slots.
-    fn coefficients(&self, order: usize, p: &[f64], x: f64, j: f64, road: Road<'_>, c: &mut [f64]);
-    /// Fills the first `plan().n_limits[order]` limit slots.
-    fn limits(&self, order: usize, p: &[f64], x: f64, t: f64, j: f64, l: &mut [f64]);
+    /// Fills the first `plan().n_coefs[order.index()]` coefficient slots (they do not depend on
+    /// the time).
+    fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]);
+    /// Fills the first `plan().n_limits[order.index()]` limit slots at time `t` (limits do not
+    /// read the road).
+    fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]);
     /// Writes this mode's contribution to `[value, grad..., hess (lower triangle)...]`, the
-    /// first `plan().n_outputs(order)` entries of `out`, given the integral values.
-    #[allow(clippy::too_many_arguments)]
+    /// first `plan().n_outputs(order)` entries of `out`, at time `t`, given the coefficient
+    /// slots `c` and the integral values `ints`.
     fn outer(
         &self,
-        order: usize,
-        p: &[f64],
-        x: f64,
+        order: Order,
+        m: &ModeContext<'_>,
         t: f64,
-        j: f64,
         c: &[f64],
         ints: &[f64],
-        road: Road<'_>,
         out: &mut [f64],
     );
 }

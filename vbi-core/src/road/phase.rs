@@ -17,8 +17,8 @@
 use nalgebra::DMatrix;
 
 use crate::eval::bank::Bank;
-use crate::eval::{evaluate, evaluate_on, ResponseError};
-use crate::lower::plan::Kernels;
+use crate::eval::{evaluate, Request, ResponseError};
+use crate::lower::plan::{Kernels, Order};
 use crate::road::Profile;
 
 /// The unit responses of one harmonic: `C_k` and `S_k` at every time.
@@ -42,8 +42,9 @@ fn add(mut a: Vec<f64>, b: Vec<f64>) -> Vec<f64> {
     a
 }
 
-/// `C_k` and `S_k` for every harmonic of `road` (its amplitudes and phases are not used), from
-/// the bank of unit-harmonic responses, in parallel.
+/// Test oracle, not part of the API: `C_k` and `S_k` for every harmonic of `road` (its
+/// amplitudes and phases are not used), from the bank of unit-harmonic responses, in parallel.
+#[doc(hidden)]
 pub fn harmonic_responses(
     k: &dyn Kernels,
     p: &[f64],
@@ -52,15 +53,15 @@ pub fn harmonic_responses(
     modes: u32,
     road: &Profile,
 ) -> Result<Vec<HarmonicResponse>, ResponseError> {
-    let bank = Bank::new(k, 0, p, x, times, modes)?;
+    let bank = Bank::new(k, &Request::new(p, x, times, modes))?;
     bank.fold(
-        &road.w,
+        road.w(),
         true,
         &mut Default::default(),
         Vec::new,
         |acc, kk, z| {
             acc.push(HarmonicResponse {
-                w: road.w[kk],
+                w: road.w()[kk],
                 cos: z.iter().map(|z| z.re).collect(),
                 sin: z.iter().map(|z| z.im).collect(),
             })
@@ -82,7 +83,7 @@ pub fn phase_moments(
     modes: u32,
     road: &Profile,
 ) -> Result<PhaseMoments, ResponseError> {
-    let mean = evaluate(k, 0, p, x, times, modes)?.values();
+    let mean = evaluate(k, &Request::new(p, x, times, modes))?.values();
     let var = phase_variance(k, p, x, times, modes, road)?;
     Ok(PhaseMoments { mean, var })
 }
@@ -96,15 +97,16 @@ pub fn phase_variance(
     modes: u32,
     road: &Profile,
 ) -> Result<Vec<f64>, ResponseError> {
-    let bank = Bank::new(k, 0, p, x, times, modes)?;
+    let bank = Bank::new(k, &Request::new(p, x, times, modes))?;
     let n_t = times.len();
+    let amp = road.amp();
     bank.fold(
-        &road.w,
+        road.w(),
         true,
         &mut Default::default(),
         || vec![0.0; n_t],
         |acc, kk, z| {
-            let h = 0.5 * road.amp[kk] * road.amp[kk];
+            let h = 0.5 * amp[kk] * amp[kk];
             for (v, z) in acc.iter_mut().zip(z) {
                 *v += h * z.norm_sqr();
             }
@@ -113,11 +115,18 @@ pub fn phase_variance(
     )
 }
 
+/// The random parameters of a [`sensitivity_variance`]: their indices into the parameter
+/// vector and their covariance (`indices.len()` square).
+#[derive(Clone, Copy, Debug)]
+pub struct RandomParams<'a> {
+    pub indices: &'a [usize],
+    pub cov: &'a DMatrix<f64>,
+}
+
 /// The roughness-sensitivity variance at every time:
 /// `sum_k a_k^2/2 (grad C_k' C grad C_k + grad S_k' C grad S_k)`, the gradients taken with
-/// respect to the parameters `random` (indices into `p`) whose covariance is `cov`. This is
-/// the parameter variance of the linearised roughness response, averaged over the phases.
-#[allow(clippy::too_many_arguments)]
+/// respect to the parameters `random.indices` (into `p`) whose covariance is `random.cov`. This
+/// is the parameter variance of the linearised roughness response, averaged over the phases.
 pub fn sensitivity_variance(
     k: &dyn Kernels,
     p: &[f64],
@@ -125,20 +134,27 @@ pub fn sensitivity_variance(
     times: &[f64],
     modes: u32,
     road: &Profile,
-    random: &[usize],
-    cov: &DMatrix<f64>,
+    random: RandomParams<'_>,
 ) -> Result<Vec<f64>, ResponseError> {
-    let bank = Bank::new(k, 1, p, x, times, modes)?;
+    let bank = Bank::new(
+        k,
+        &Request::new(p, x, times, modes).with_order(Order::Gradient),
+    )?;
     let n_out = bank.n_out();
     let n_t = times.len();
+    let RandomParams {
+        indices: random,
+        cov,
+    } = random;
     let nr = random.len();
+    let amp = road.amp();
     bank.fold(
-        &road.w,
+        road.w(),
         true,
         &mut Default::default(),
         || vec![0.0; n_t],
         |acc, kk, z| {
-            let h = 0.5 * road.amp[kk] * road.amp[kk];
+            let h = 0.5 * amp[kk] * amp[kk];
             for (ti, v) in acc.iter_mut().enumerate() {
                 let row = &z[ti * n_out..(ti + 1) * n_out];
                 let mut q = 0.0;
@@ -156,10 +172,12 @@ pub fn sensitivity_variance(
     )
 }
 
-/// The paper's eq (39) variant: the response's derivative with respect to "the phase", taken
+/// Test oracle, not part of the API (the tests show it is a poor approximation). The paper's
+/// eq (39) variant: the response's derivative with respect to "the phase", taken
 /// as one common phase shift `phi` of every harmonic (`phi_k -> phi_k + phi`) at the given
 /// realisation, so that its first-order variance contribution is `(dW/dphi)^2 * var_phi` with
 /// `var_phi = (2 pi)^2 / 12` for a uniform phase. Kept for comparison with the exact variance.
+#[doc(hidden)]
 pub fn phase_derivative(
     k: &dyn Kernels,
     p: &[f64],
@@ -170,16 +188,9 @@ pub fn phase_derivative(
 ) -> Result<Vec<f64>, ResponseError> {
     // d/dphi of a_k cos(w y - phi_k - phi) at phi = 0 is the response to a_k sin(w y - phi_k),
     // i.e. to the same profile with every phase moved by +pi/2.
-    let shifted = Profile {
-        w: road.w.clone(),
-        amp: road.amp.clone(),
-        phase: road
-            .phase
-            .iter()
-            .map(|q| q + std::f64::consts::FRAC_PI_2)
-            .collect(),
-    };
-    let smooth = evaluate(k, 0, p, x, times, modes)?.values();
-    let h = evaluate_on(k, 0, p, x, times, modes, Some(&shifted))?;
+    let shifted = road.shifted(std::f64::consts::FRAC_PI_2);
+    let req = Request::new(p, x, times, modes);
+    let smooth = evaluate(k, &req)?.values();
+    let h = evaluate(k, &req.with_road(Some(&shifted)))?;
     Ok(h.values().iter().zip(&smooth).map(|(a, b)| a - b).collect())
 }

@@ -18,8 +18,8 @@
 //! (a 0.33 m wavelength), that is `N = floor(3 L_c)`: 240 for `L = 40` m.
 //!
 //! The response of the linear bridge model is linear in `r`, so the variance over the phases
-//! follows from the harmonics exactly; the public fields [`Profile::w`] and [`Profile::amp`]
-//! give what that computation needs.
+//! follows from the harmonics exactly; [`Profile::w`] and [`Profile::amp`] give what that
+//! computation needs.
 
 use std::f64::consts::TAU;
 
@@ -87,22 +87,124 @@ impl SynthesisOptions {
     }
 }
 
-/// A synthesized road profile `r(x) = Σ_k amp[k] cos(w[k] x − phase[k])`.
+/// A road profile `r(x) = Σ_k amp[k] cos(w[k] x − phase[k])`.
 ///
-/// The three vectors have one entry per harmonic. Built by [`Profile::synthesize`] or
-/// [`Profile::with_phases`], which guarantee equal lengths; a hand-built profile with unequal
-/// lengths is evaluated over the shortest.
+/// The three vectors have one entry per harmonic, every entry finite. Built by
+/// [`Profile::synthesize`] or [`Profile::with_phases`] from a spectrum, or by [`Profile::new`]
+/// from given harmonics; each checks the lengths and the values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "Harmonics")]
 pub struct Profile {
-    /// Angular spatial frequencies `w_k = k Δw` (rad/m).
-    pub w: Vec<f64>,
-    /// Amplitudes `a_k = sqrt(2 S_r(w_k) Δw)` (m).
-    pub amp: Vec<f64>,
+    /// Angular spatial frequencies `w_k` (rad/m); `k Δw` when synthesized.
+    w: Vec<f64>,
+    /// Amplitudes `a_k` (m); `sqrt(2 S_r(w_k) Δw)` when synthesized.
+    amp: Vec<f64>,
     /// Phases `φ_k` (rad).
-    pub phase: Vec<f64>,
+    phase: Vec<f64>,
+}
+
+/// The serialized form of a [`Profile`], checked by [`Profile::new`] when read.
+#[derive(Deserialize)]
+struct Harmonics {
+    w: Vec<f64>,
+    amp: Vec<f64>,
+    phase: Vec<f64>,
+}
+
+impl TryFrom<Harmonics> for Profile {
+    type Error = RoughnessError;
+
+    fn try_from(h: Harmonics) -> Result<Self, RoughnessError> {
+        Profile::new(h.w, h.amp, h.phase)
+    }
+}
+
+/// The first entry of `v` that is not finite, as `(index, value)`.
+fn first_non_finite(v: &[f64]) -> Option<(usize, f64)> {
+    v.iter()
+        .copied()
+        .enumerate()
+        .find(|(_, x)| !x.is_finite())
 }
 
 impl Profile {
+    /// A profile of the given harmonics: frequencies `w` (rad/m), amplitudes `amp` (m) and
+    /// phases `phase` (rad), one entry each per harmonic, all finite (no harmonics is a smooth
+    /// road).
+    pub fn new(w: Vec<f64>, amp: Vec<f64>, phase: Vec<f64>) -> Result<Self, RoughnessError> {
+        for (field, v) in [("amp", &amp), ("phase", &phase)] {
+            if v.len() != w.len() {
+                return Err(RoughnessError::HarmonicCount {
+                    field,
+                    expected: w.len(),
+                    got: v.len(),
+                });
+            }
+        }
+        for (field, v) in [("w", &w), ("amp", &amp)] {
+            if let Some((index, value)) = first_non_finite(v) {
+                return Err(RoughnessError::NonFiniteHarmonic {
+                    field,
+                    index,
+                    value,
+                });
+            }
+        }
+        if let Some((index, value)) = first_non_finite(&phase) {
+            return Err(RoughnessError::NonFinitePhase { index, value });
+        }
+        Ok(Profile { w, amp, phase })
+    }
+
+    /// A profile of harmonics the crate built itself and knows to be valid (equal lengths,
+    /// finite): the unit and probe profiles of the bank.
+    pub(crate) fn trusted(w: Vec<f64>, amp: Vec<f64>, phase: Vec<f64>) -> Profile {
+        debug_assert!(
+            amp.len() == w.len() && phase.len() == w.len(),
+            "a profile needs one amplitude and phase per frequency"
+        );
+        Profile { w, amp, phase }
+    }
+
+    /// The angular spatial frequencies `w_k` (rad/m).
+    pub fn w(&self) -> &[f64] {
+        &self.w
+    }
+
+    /// The amplitudes `a_k` (m).
+    pub fn amp(&self) -> &[f64] {
+        &self.amp
+    }
+
+    /// The phases `φ_k` (rad).
+    pub fn phase(&self) -> &[f64] {
+        &self.phase
+    }
+
+    /// Replaces the phases (one per harmonic, finite), keeping the frequencies and amplitudes:
+    /// a new realisation of the same spectrum.
+    pub fn set_phases(&mut self, phases: Vec<f64>) -> Result<(), RoughnessError> {
+        if phases.len() != self.len() {
+            return Err(RoughnessError::PhaseCount {
+                expected: self.len(),
+                got: phases.len(),
+            });
+        }
+        if let Some((index, value)) = first_non_finite(&phases) {
+            return Err(RoughnessError::NonFinitePhase { index, value });
+        }
+        self.phase = phases;
+        Ok(())
+    }
+
+    /// The same harmonics with every phase moved by `shift` (rad).
+    pub fn shifted(&self, shift: f64) -> Profile {
+        Profile {
+            phase: self.phase.iter().map(|q| q + shift).collect(),
+            ..self.clone()
+        }
+    }
+
     /// A profile with phases drawn from `opts.seed` by [`draw_phases`].
     pub fn synthesize(psd: &Psd, opts: &SynthesisOptions) -> Result<Self, RoughnessError> {
         psd.validate()?;
@@ -189,7 +291,8 @@ impl Profile {
         self.amp.iter().map(|a| 0.5 * a * a).sum()
     }
 
-    fn harmonics(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+    /// The harmonics as `(w_k, a_k, φ_k)`.
+    pub fn harmonics(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
         self.w
             .iter()
             .zip(&self.amp)

@@ -77,6 +77,26 @@ pub enum RoughnessError {
         /// The length of the given vector.
         got: usize,
     },
+    /// A profile's `amp` or `phase` vector whose length differs from that of its frequencies.
+    #[error("invalid profile: {field} has length {got}, expected {expected} (one per frequency)")]
+    HarmonicCount {
+        /// `"amp"` or `"phase"`.
+        field: &'static str,
+        /// The number of frequencies.
+        expected: usize,
+        /// The length of the given vector.
+        got: usize,
+    },
+    /// A profile's frequency or amplitude that is NaN or infinite.
+    #[error("invalid profile: {field}[{index}] = {value}: must be finite")]
+    NonFiniteHarmonic {
+        /// `"w"` or `"amp"`.
+        field: &'static str,
+        /// Position in the vector.
+        index: usize,
+        /// The rejected value.
+        value: f64,
+    },
     /// A phase that is NaN or infinite.
     #[error("invalid phases[{index}] = {value}: must be finite")]
     NonFinitePhase {

@@ -21,11 +21,11 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 
 use super::{
-    check_requirements, horner, q_coefs, uniform_step, validate, ExpCache, ResponseError,
-    MAX_FAST_POW as MAX_POW,
+    check_requirements, horner, q_coefs, uniform_step, validate, ExpCache, Request,
+    ResponseError, Step, MAX_FAST_POW as MAX_POW,
 };
 use crate::eval::expint::exp_poly_integral;
-use crate::lower::plan::{Kernels, OscKind};
+use crate::lower::plan::{Kernels, ModeContext, OscKind, Order};
 
 mod matrix;
 use crate::road::Profile;
@@ -42,11 +42,10 @@ struct ModeSetup {
     outer_road: Vec<bool>,
     /// `outer(0)` on a smooth road where `outer_road` (else unused), `[ti][m]`.
     b0: Vec<f64>,
-    /// For each limit slot, how its exponential is advanced at every time: 0 times
-    /// `exp(rate_t h)` (the limit stayed put), 1 times `exp((rate_t + rate_tau) h)` (it moved
-    /// with `t`), 2 afresh (anything else, the first point, and every
-    /// [`ExpCache::REANCHOR`] steps so rounding does not accumulate). `[slot][ti]`.
-    codes: Vec<Vec<u8>>,
+    /// For each limit slot, how its exponential is advanced at every time (see [`Step`];
+    /// [`Step::Anew`] also at the first point and every [`ExpCache::REANCHOR`] steps so
+    /// rounding does not accumulate). `[slot][ti]`.
+    codes: Vec<Vec<Step>>,
     /// Whether each limit slot has the same values at every time as at mode 1.
     shared: Vec<bool>,
     /// The road terms, by exponent.
@@ -93,29 +92,22 @@ struct TComp {
 }
 
 /// [`ModeSetup::codes`] for one limit slot.
-fn step_codes(lims: &[f64], n_lim: usize, slot: usize, step: Option<f64>) -> Vec<u8> {
+fn step_codes(lims: &[f64], n_lim: usize, slot: usize, step: Option<f64>) -> Vec<Step> {
     let n_t = lims.len() / n_lim.max(1);
-    let mut codes = vec![2u8; n_t];
+    let mut codes = vec![Step::Anew; n_t];
     let Some(h) = step else {
         return codes;
     };
-    let tol = 1e-9 * h;
-    let (mut prev, mut run) = (2u8, 0u32);
+    let (mut prev, mut run) = (Step::Anew, 0u32);
     for ti in 1..n_t {
         let d = lims[ti * n_lim + slot] - lims[(ti - 1) * n_lim + slot];
-        let kind = if d.abs() <= tol {
-            0
-        } else if (d - h).abs() <= tol {
-            1
-        } else {
-            2
-        };
-        codes[ti] = if kind < 2 && kind == prev && run < ExpCache::REANCHOR {
+        let kind = Step::of(d, h);
+        codes[ti] = if kind.recurs() && kind == prev && run < ExpCache::REANCHOR {
             run += 1;
             kind
         } else {
             run = 0;
-            2
+            Step::Anew
         };
         prev = kind;
     }
@@ -127,7 +119,7 @@ pub(crate) struct Bank<'a> {
     k: &'a dyn Kernels,
     p: &'a [f64],
     x: f64,
-    order: usize,
+    order: Order,
     n_out: usize,
     n_int: usize,
     /// The integrals carrying road terms.
@@ -181,11 +173,11 @@ type RoadPart = (usize, usize, [f64; 3], Vec<Complex64>, bool);
 
 /// A profile of three harmonics used to detect where an expression reads `r`.
 fn probe_profile(scale: f64) -> Profile {
-    Profile {
-        w: vec![0.37, 1.91, 4.3],
-        amp: vec![0.8 * scale, 0.45 * scale, 0.3 * scale],
-        phase: vec![0.3, 2.2, 4.9],
-    }
+    Profile::trusted(
+        vec![0.37, 1.91, 4.3],
+        vec![0.8 * scale, 0.45 * scale, 0.3 * scale],
+        vec![0.3, 2.2, 4.9],
+    )
 }
 
 fn not_linear(plan: &crate::lower::plan::Plan, what: &str) -> ResponseError {
@@ -201,25 +193,20 @@ fn close(a: f64, b: f64, scale: f64) -> bool {
 }
 
 impl<'a> Bank<'a> {
-    /// Validates the inputs and evaluates everything that does not depend on the harmonic.
-    pub(crate) fn new(
-        k: &'a dyn Kernels,
-        order: usize,
-        p: &'a [f64],
-        x: f64,
-        times: &[f64],
-        modes: u32,
-    ) -> Result<Self, ResponseError> {
+    /// Validates the inputs and evaluates everything that does not depend on the harmonic,
+    /// for the order, parameters, position, times and modes of `req` (its road is not used:
+    /// the bank is the response to every road).
+    pub(crate) fn new(k: &'a dyn Kernels, req: &Request<'a>) -> Result<Self, ResponseError> {
         let plan = k.plan();
+        let (order, p, x, times, modes) = (req.order, req.params, req.x, req.times, req.modes);
         validate(plan, p, times, modes)?;
         check_requirements(k, p, x)?;
-        let order = order.min(2);
         let n_out = plan.n_outputs(order);
-        let n_int = plan.n_integrals[order];
-        let n_lim = plan.n_limits[order];
+        let n_int = plan.n_integrals[order.index()];
+        let n_lim = plan.n_limits[order.index()];
         // the integrals with road terms; a term with two road factors is not linear in r
         let mut road_ints = Vec::new();
-        for (i, int) in plan.integrals[..n_int].iter().enumerate() {
+        for (i, int) in plan.integrals_for(order).iter().enumerate() {
             let mut any = false;
             for term in int.terms.iter() {
                 let n = term
@@ -263,11 +250,18 @@ impl<'a> Bank<'a> {
         let mut out2 = vec![0.0; n_out];
         for mode in 1..=modes {
             let j = f64::from(mode);
+            let smooth = ModeContext {
+                p,
+                x,
+                j,
+                road: None,
+            };
+            let probed = |road| ModeContext { road, ..smooth };
             let mut c = vec![0.0; plan.n_coefs[2].max(1)];
-            k.coefficients(order, p, x, j, None, &mut c);
+            k.coefficients(order, &smooth, &mut c);
             let mut c2 = vec![0.0; c.len()];
-            k.coefficients(order, p, x, j, Some(&probe), &mut c2);
-            let n_c = plan.n_coefs[order];
+            k.coefficients(order, &probed(Some(&probe)), &mut c2);
+            let n_c = plan.n_coefs[order.index()];
             let differs = |s: usize| !(close(c[s], c2[s], 0.0) || c[s].is_nan() && c2[s].is_nan());
             if (0..n_c).any(differs) {
                 return Err(not_linear(
@@ -278,7 +272,7 @@ impl<'a> Bank<'a> {
             let mut lims = vec![0.0; n_t * n_lim.max(1)];
             let mut l = vec![0.0; plan.n_limits[2].max(1)];
             for (ti, &tt) in t.iter().enumerate() {
-                k.limits(order, p, x, tt, j, &mut l);
+                k.limits(order, &smooth, tt, &mut l);
                 lims[ti * n_lim..(ti + 1) * n_lim].copy_from_slice(&l[..n_lim]);
             }
             let mut a = vec![0.0; n_t * n_out * n_ri];
@@ -286,10 +280,10 @@ impl<'a> Bank<'a> {
             let mut b0 = vec![0.0; n_t * n_out];
             for (ti, &tt) in t.iter().enumerate() {
                 ints.iter_mut().for_each(|v| *v = 0.0);
-                k.outer(order, p, x, tt, j, &c, &ints, None, &mut out0);
+                k.outer(order, &smooth, tt, &c, &ints, &mut out0);
                 for (r, &i) in road_ints.iter().enumerate() {
                     ints[i] = 1.0;
-                    k.outer(order, p, x, tt, j, &c, &ints, None, &mut out);
+                    k.outer(order, &smooth, tt, &c, &ints, &mut out);
                     ints[i] = 0.0;
                     for m in 0..n_out {
                         a[(ti * n_out + m) * n_ri + r] = out[m] - out0[m];
@@ -300,7 +294,7 @@ impl<'a> Bank<'a> {
                     for (r, &i) in road_ints.iter().enumerate() {
                         ints[i] = 1.3 - 0.7 * r as f64;
                     }
-                    k.outer(order, p, x, tt, j, &c, &ints, None, &mut out);
+                    k.outer(order, &smooth, tt, &c, &ints, &mut out);
                     for m in 0..n_out {
                         let lin: f64 = road_ints
                             .iter()
@@ -317,9 +311,9 @@ impl<'a> Bank<'a> {
                     ints.iter_mut().for_each(|v| *v = 0.0);
                 }
                 // an outer expression that reads r itself, and linearly
-                k.outer(order, p, x, tt, j, &c, &ints, Some(&probe), &mut out);
+                k.outer(order, &probed(Some(&probe)), tt, &c, &ints, &mut out);
                 if (0..n_out).any(|m| out[m] != out0[m]) {
-                    k.outer(order, p, x, tt, j, &c, &ints, Some(&probe2), &mut out2);
+                    k.outer(order, &probed(Some(&probe2)), tt, &c, &ints, &mut out2);
                     let scale = out0.iter().fold(0.0f64, |s, v| s.max(v.abs()));
                     if (0..n_out)
                         .any(|m| !close(out2[m] - out0[m], 2.0 * (out[m] - out0[m]), scale))
@@ -406,7 +400,7 @@ impl<'a> Bank<'a> {
                 let gh = self.road_part(&mut ws.g, mi, md, tp.hi, w, tp.r);
                 let gl = self.road_part(&mut ws.g, mi, md, tp.lo, w, tp.r);
                 for comp in &tp.comps {
-                    self.component(md, tp, f, comp, w, weights, [gh, gl], ws);
+                    self.component(md, (tp, f), comp, (w, weights), [gh, gl], ws);
                 }
             }
             // the outer map: z[ti][m][kk] += a[ti][m][r] ints[r][ti][kk]
@@ -431,16 +425,14 @@ impl<'a> Bank<'a> {
         }
     }
 
-    /// Adds one component of template `tp` for every harmonic of the chunk into `ws.ints`.
-    #[allow(clippy::too_many_arguments)]
+    /// Adds one component of template `tp` (with its mode parts `f`) for every harmonic `w` of
+    /// the chunk (or their sum with `weights`) into `ws.ints`.
     fn component(
         &self,
         md: &ModeSetup,
-        tp: &Template,
-        f: &[Vec<Complex64>; 2],
+        (tp, f): (&Template, &[Vec<Complex64>; 2]),
         comp: &TComp,
-        w: &[f64],
-        weights: Option<&[Complex64]>,
+        (w, weights): (&[f64], Option<&[Complex64]>),
         [gh, gl]: [usize; 2],
         ws: &mut BankWs,
     ) {
@@ -558,25 +550,23 @@ impl<'a> Bank<'a> {
     ) {
         let n_out = self.n_out;
         let nk = if weights.is_some() { 1 } else { w.len() };
-        let (p, x, j, c, ord) = (self.p, self.x, md.j, &md.c, self.order);
+        let (c, ord) = (&md.c, self.order);
         for (kk, &wk) in w.iter().enumerate() {
-            let cos = Profile {
-                w: vec![wk],
-                amp: vec![1.0],
-                phase: vec![0.0],
+            let cos = Profile::trusted(vec![wk], vec![1.0], vec![0.0]);
+            let sin = Profile::trusted(vec![wk], vec![1.0], vec![std::f64::consts::FRAC_PI_2]);
+            let on = |road| ModeContext {
+                p: self.p,
+                x: self.x,
+                j: md.j,
+                road,
             };
-            let sin = Profile {
-                phase: vec![std::f64::consts::FRAC_PI_2],
-                ..cos.clone()
-            };
+            let (on_cos, on_sin) = (on(Some(&cos)), on(Some(&sin)));
             for (ti, &t) in self.t.iter().enumerate() {
                 if !md.outer_road[ti] {
                     continue;
                 }
-                self.k
-                    .outer(ord, p, x, t, j, c, &ws.zeros, Some(&cos), &mut ws.out);
-                self.k
-                    .outer(ord, p, x, t, j, c, &ws.zeros, Some(&sin), &mut ws.out2);
+                self.k.outer(ord, &on_cos, t, c, &ws.zeros, &mut ws.out);
+                self.k.outer(ord, &on_sin, t, c, &ws.zeros, &mut ws.out2);
                 let b0 = &md.b0[ti * n_out..(ti + 1) * n_out];
                 let (col, wt) = match weights {
                     Some(b) => (0, b[kk]),
@@ -780,10 +770,9 @@ fn along(
     t.iter()
         .enumerate()
         .map(|(ti, &t)| {
-            v = match codes[ti] {
-                0 => v * s0,
-                1 => v * s1,
-                _ => (ph + rt * t + ra * md.lims[ti * n_lim + slot]).exp(),
+            v = match codes[ti].factor(&[s0, s1]) {
+                Some(s) => v * s,
+                None => (ph + rt * t + ra * md.lims[ti * n_lim + slot]).exp(),
             };
             v
         })
@@ -796,14 +785,13 @@ fn along(
 /// derivative order and powers are merged.
 fn templates(
     plan: &crate::lower::plan::Plan,
-    order: usize,
+    order: Order,
     c: &[f64],
     slot: &[usize],
 ) -> Vec<Template> {
-    let n = plan.n_integrals[order];
     let zero = zero_c();
     let mut out: Vec<Template> = Vec::new();
-    for (i, int) in plan.integrals[..n].iter().enumerate() {
+    for (i, int) in plan.integrals_for(order).iter().enumerate() {
         for term in int.terms.iter() {
             let Some(road) = term.osc.iter().find(|o| matches!(o.kind, OscKind::Road(_))) else {
                 continue;
