@@ -11,6 +11,7 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use vbi::models::smooth_road as m;
+use vbi_core::eval::{Order, Request};
 
 /// A point inside the span and inside the vehicle's crossing (`L/v` = 8 s): midspan, `t` =
 /// 4 s, `tau` = 2.5 s, first mode.
@@ -70,7 +71,7 @@ fn slots(c: &mut Criterion) {
     let plan = &m::PLAN;
     let mut coefs = vec![0.0; plan.n_coefs[2]];
     let mut lims = vec![0.0; plan.n_limits[2].max(1)];
-    let mut out = vec![0.0; plan.n_outputs(2)];
+    let mut out = vec![0.0; plan.n_outputs(Order::Hessian)];
     // integral values of the right magnitude (their values do not change the cost)
     let ints: Vec<f64> = (0..plan.n_integrals[2].max(1))
         .map(|k| 1e-3 / (k as f64 + 1.0))
@@ -125,18 +126,25 @@ fn history(c: &mut Criterion) {
     let p = means();
     let times: Vec<f64> = (0..=800).map(|k| f64::from(k) * 0.01).collect();
     // sanity: the value is a deflection of millimetres downwards at midspan
-    let h = vbi_core::eval::evaluate(&m::MODEL, 1, &p, X, &times, 10).expect("evaluates");
+    let h = vbi_core::eval::evaluate(
+        &m::MODEL,
+        &Request::new(&p, X, &times, 10).with_order(Order::Gradient),
+    )
+    .expect("evaluates");
     let mid = h.row(400)[0];
     assert!(mid < 0.0 && mid > -0.1, "W(L/2, 4 s) = {mid}");
     let mut g = c.benchmark_group("history_801x10");
     g.warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(3))
         .sample_size(20);
-    for order in 0..3 {
-        g.bench_function(format!("order_{order}"), |b| {
+    for order in Order::ALL {
+        g.bench_function(format!("order_{}", order.index()), |b| {
             b.iter(|| {
-                vbi_core::eval::evaluate(&m::MODEL, order, black_box(&p), X, &times, 10)
-                    .expect("evaluates")
+                vbi_core::eval::evaluate(
+                    &m::MODEL,
+                    &Request::new(black_box(&p), X, &times, 10).with_order(order),
+                )
+                .expect("evaluates")
             })
         });
     }

@@ -15,7 +15,7 @@ use vbi_core::analysis::{
     first_order, random_road_first_order, random_road_monte_carlo, Grid, McOptions, RandomRoad,
     RoughOptions, Scenario,
 };
-use vbi_core::eval::{evaluate_into_on, Workspace};
+use vbi_core::eval::{evaluate_into, Request, Workspace};
 use vbi_core::road::{Psd, SynthesisOptions};
 use vbi_core::stats::Design;
 
@@ -46,8 +46,11 @@ fn one_sample<'a>(r: &RandomRoad, g: &'a Grid) -> impl FnMut() + 'a {
     let mut out = vec![0.0; g.times.len()];
     move || {
         let road = Some(&profile);
-        evaluate_into_on(
-            &MODEL, 0, &p, g.x, &g.times, g.modes, road, &mut ws, &mut out,
+        evaluate_into(
+            &MODEL,
+            &Request::new(&p, g.x, &g.times, g.modes).with_road(road),
+            &mut ws,
+            &mut out,
         )
         .expect("ok")
     }

@@ -2,7 +2,7 @@
 //! `cargo run --release --example rough_timing`.
 use std::time::Instant;
 use vbi::models::rough_road as rr;
-use vbi_core::eval::{evaluate_on, evaluate_on_expanded};
+use vbi_core::eval::{evaluate, evaluate_expanded, Order, Request};
 use vbi_core::road::{Profile, Psd, SynthesisOptions};
 fn ms(t0: Instant, n: usize) -> f64 {
     t0.elapsed().as_secs_f64() * 1e3 / n as f64
@@ -16,17 +16,34 @@ fn main() {
     } else {
         2
     };
-    for order in 0..max_order {
+    for order in Order::ALL.into_iter().take(max_order) {
         let n = 5;
         let t0 = Instant::now();
         let mut h = None;
         for _ in 0..n {
-            h = Some(evaluate_on(&rr::MODEL, order, &p, 20.0, &times, 10, Some(&road)).unwrap());
+            h = Some(
+                evaluate(
+                    &rr::MODEL,
+                    &Request::new(&p, 20.0, &times, 10)
+                        .with_order(order)
+                        .with_road(Some(&road)),
+                )
+                .unwrap(),
+            );
         }
-        println!("bank, full road, order {order}: {:.3} ms", ms(t0, n));
+        println!(
+            "bank, full road, order {}: {:.3} ms",
+            order.index(),
+            ms(t0, n)
+        );
         if std::env::args().any(|a| a == "--check") {
-            let e =
-                evaluate_on_expanded(&rr::MODEL, order, &p, 20.0, &times, 10, Some(&road)).unwrap();
+            let e = evaluate_expanded(
+                &rr::MODEL,
+                &Request::new(&p, 20.0, &times, 10)
+                    .with_order(order)
+                    .with_road(Some(&road)),
+            )
+            .unwrap();
             let h = h.unwrap();
             let scale = e.data.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let err = h
@@ -43,14 +60,9 @@ fn main() {
         let n = 40;
         let t0 = Instant::now();
         for _ in 0..n {
-            vbi_core::eval::evaluate_into_on(
+            vbi_core::eval::evaluate_into(
                 &rr::MODEL,
-                0,
-                &p,
-                20.0,
-                &times,
-                10,
-                Some(&road),
+                &Request::new(&p, 20.0, &times, 10).with_road(Some(&road)),
                 &mut ws,
                 &mut out,
             )

@@ -69,7 +69,7 @@ fn masses_only_second_order_adds_nothing() {
     };
     let f = first_order(&MODEL, &sc, &grid).expect("first");
     let s = second_order(&MODEL, &sc, &grid).expect("second");
-    let fd = finite_difference(&MODEL, &sc, &grid, Order::Second).expect("fd");
+    let fd = finite_difference(&MODEL, &sc, &grid, Order::Hessian).expect("fd");
     for i in 0..4 {
         assert!(close(s.mean[i], f.mean[i], 1e-12));
         assert!(close(s.sd[i], f.sd[i], 1e-12));
@@ -194,7 +194,7 @@ fn rejected_samples_are_counted() {
         vbi::models::smooth_road::SOURCE.trim_end()
     );
     let engine = Engine::from_source(&src, "smooth_road_require.vbi").expect("compiles");
-    let mut sc = Scenario::from_plan(&engine.plan);
+    let mut sc = Scenario::from_plan(engine.plan());
     sc.set_random(&["m_s"]).expect("known");
     sc.set_cov("m_s", 0.6).expect("valid");
     let grid = Grid {

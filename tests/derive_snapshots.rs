@@ -23,13 +23,13 @@ fn derived_expressions_text() {
     let outputs = e.outputs();
     // 8 parameters: value, 8 gradient entries, 36 Hessian entries
     assert_eq!(outputs.len(), 1 + 8 + 36);
-    insta::assert_snapshot!("derived_text", listing(&e.ir.graph, &outputs, false));
+    insta::assert_snapshot!("derived_text", listing(&e.ir().graph, &outputs, false));
 }
 
 #[test]
 fn derived_expressions_latex() {
     let e = engine();
-    let tex = listing(&e.ir.graph, &e.outputs(), true);
+    let tex = listing(&e.ir().graph, &e.outputs(), true);
     assert!(tex.starts_with("\\begin{aligned}\n") && tex.ends_with("\\end{aligned}\n"));
     insta::assert_snapshot!("derived_latex", tex);
 }
@@ -49,14 +49,16 @@ fn slots(prefix: &str, nodes: &[NodeId]) -> Vec<(String, NodeId)> {
 #[test]
 fn lowered_plan() {
     let e = engine();
-    let lw = &e.lowered;
-    let mut out = format!("{:#?}\n\n", e.plan);
+    let lw = e.lowered();
+    let mut out = format!("{:#?}\n\n", e.plan());
     let mut named = slots("c", &lw.coefs);
     named.extend(slots("l", &lw.limits));
     named.extend(slots("outer", &lw.outer));
-    out.push_str(&listing(&e.ir.graph, &named, false));
+    out.push_str(&listing(&e.ir().graph, &named, false));
     assert_eq!(lw.outer.len(), 1 + 8 + 36);
-    assert!(e.plan.n_coefs[0] <= e.plan.n_coefs[1] && e.plan.n_coefs[1] <= e.plan.n_coefs[2]);
+    assert!(
+        e.plan().n_coefs[0] <= e.plan().n_coefs[1] && e.plan().n_coefs[1] <= e.plan().n_coefs[2]
+    );
     insta::assert_snapshot!("lowered_plan", out);
 }
 
@@ -76,14 +78,14 @@ fn generated_rust() {
 fn derivation_is_deterministic() {
     let (a, b) = (engine(), engine());
     assert_eq!(
-        listing(&a.ir.graph, &a.outputs(), false),
-        listing(&b.ir.graph, &b.outputs(), false)
+        listing(&a.ir().graph, &a.outputs(), false),
+        listing(&b.ir().graph, &b.outputs(), false)
     );
     assert_eq!(
         vbi_core::codegen::module::pretty(&a),
         vbi_core::codegen::module::pretty(&b)
     );
-    assert_eq!(format!("{:?}", a.plan), format!("{:?}", b.plan));
+    assert_eq!(format!("{:?}", a.plan()), format!("{:?}", b.plan()));
 }
 
 const ROUGH_ROAD: &str = include_str!("../model/rough_road.vbi");
@@ -94,18 +96,18 @@ const ROUGH_ROAD: &str = include_str!("../model/rough_road.vbi");
 #[test]
 fn rough_road_derived_gradient_and_plan() {
     let e = Engine::from_source(ROUGH_ROAD, "model/rough_road.vbi").expect("the model compiles");
-    let n = e.plan.n_params();
+    let n = e.plan().n_params();
     assert_eq!(n, 10);
     let outputs = e.outputs();
     // value and gradient (the Hessian is in the generated code, not in this snapshot)
     let first: Vec<_> = outputs[..1 + n].to_vec();
     let names: Vec<&str> = first.iter().map(|(name, _)| name.as_str()).collect();
     assert!(names.iter().any(|s| s.contains("k_t")) && names.iter().any(|s| s.contains("C_t")));
-    let mut out = listing(&e.ir.graph, &first, false);
+    let mut out = listing(&e.ir().graph, &first, false);
     out.push_str("\n\n");
     out.push_str(&format!(
         "{:#?}",
-        e.plan.integrals[..e.plan.n_integrals[1]].to_vec()
+        e.plan().integrals[..e.plan().n_integrals[1]].to_vec()
     ));
     insta::assert_snapshot!("rough_road_gradient", out);
 }

@@ -754,12 +754,16 @@ fn run_engine(src: &str) {
         return;
     };
     let outputs = engine.outputs();
-    let _ = vbi_core::symbolic::print::listing(&engine.ir.graph, &outputs, false);
-    let _ = vbi_core::symbolic::print::listing(&engine.ir.graph, &outputs, true);
+    let _ = vbi_core::symbolic::print::listing(&engine.ir().graph, &outputs, false);
+    let _ = vbi_core::symbolic::print::listing(&engine.ir().graph, &outputs, true);
     let _ = vbi_core::codegen::module::items(&engine, None);
-    let p = engine.plan.means();
-    let x = engine.plan.param_index("L").map_or(1.0, |i| p[i] / 2.0);
-    let _ = vbi_core::eval::evaluate(&engine, 2, &p, x, &[0.0, 0.5, 4.0, 9.0], 3);
+    let p = engine.plan().means();
+    let x = engine.plan().param_index("L").map_or(1.0, |i| p[i] / 2.0);
+    let _ = vbi_core::eval::evaluate(
+        &engine,
+        &vbi_core::eval::Request::new(&p, x, &[0.0, 0.5, 4.0, 9.0], 3)
+            .with_order(vbi_core::Order::Hessian),
+    );
 }
 
 proptest! {
@@ -778,9 +782,13 @@ proptest! {
 #[test]
 fn the_smooth_road_model_goes_through_the_whole_engine() {
     let engine = Engine::from_source(SMOOTH_ROAD, "smooth_road.vbi").expect("the model compiles");
-    let p = engine.plan.means();
-    let h = vbi_core::eval::evaluate(&engine, 2, &p, 20.0, &[0.0, 0.5, 4.0, 9.0], 3)
-        .expect("evaluates at the means");
+    let p = engine.plan().means();
+    let h = vbi_core::eval::evaluate(
+        &engine,
+        &vbi_core::eval::Request::new(&p, 20.0, &[0.0, 0.5, 4.0, 9.0], 3)
+            .with_order(vbi_core::Order::Hessian),
+    )
+    .expect("evaluates at the means");
     assert_eq!(h.n_out, 1 + 8 + 36);
     assert_eq!(h.row(0)[0], 0.0);
     // the midspan deflects downwards under the vehicle: millimetres, not metres
@@ -1038,7 +1046,7 @@ fn a_second_cse_pass_removes_nothing() {
 #[test]
 fn listing_bindings_are_distinct() {
     let engine = Engine::from_source(SMOOTH_ROAD, "smooth_road.vbi").expect("the model compiles");
-    let text = vbi_core::symbolic::print::listing(&engine.ir.graph, &engine.outputs(), false);
+    let text = vbi_core::symbolic::print::listing(&engine.ir().graph, &engine.outputs(), false);
     let mut seen: HashMap<&str, &str> = HashMap::new();
     let mut bindings = 0;
     for line in text.lines() {

@@ -8,7 +8,7 @@
 
 use num_dual::{Dual64, HyperDual64};
 use vbi::models::smooth_road as sr;
-use vbi_core::eval::evaluate;
+use vbi_core::eval::{evaluate, Order, Request};
 use vbi_core::interp::dual::{Env, Interp};
 use vbi_core::lower::plan::Kernels;
 use vbi_core::numerics::reference::{fryba_response, static_deflection, BeamParams};
@@ -62,8 +62,8 @@ fn norm_rel(a: &[f64], b: &[f64]) -> f64 {
     }
 }
 
-fn column(k: &dyn Kernels, order: usize, p: &[f64], x: f64, times: &[f64], m: usize) -> Vec<f64> {
-    let h = evaluate(k, order, p, x, times, MODES).expect("evaluate");
+fn column(k: &dyn Kernels, order: Order, p: &[f64], x: f64, times: &[f64], m: usize) -> Vec<f64> {
+    let h = evaluate(k, &Request::new(p, x, times, MODES).with_order(order)).expect("evaluate");
     (0..times.len()).map(|i| h.row(i)[m]).collect()
 }
 
@@ -72,7 +72,7 @@ fn value_matches_fryba_closed_form() {
     let p = means();
     let times: Vec<f64> = (1..=60).map(|k| 0.2 * f64::from(k)).collect();
     for &x in &[20.0, 13.0, 37.5] {
-        let h = evaluate(&sr::MODEL, 0, &p, x, &times, MODES).unwrap();
+        let h = evaluate(&sr::MODEL, &Request::new(&p, x, &times, MODES)).unwrap();
         let b = BeamParams {
             l: p[0],
             i: p[1],
@@ -105,7 +105,7 @@ fn slow_crossing_tends_to_the_static_deflection() {
     let weight = (p[5] + p[6]) * 9.81;
     for &a in &[5.0, 10.0, 20.0, 31.0] {
         let t = a / p[7];
-        let h = evaluate(&sr::MODEL, 0, &p, 20.0, &[t], 50).unwrap();
+        let h = evaluate(&sr::MODEL, &Request::new(&p, 20.0, &[t], 50)).unwrap();
         let w_static = static_deflection(weight, p[3], p[1], p[0], a, 20.0);
         let rel = (h.row(0)[0] - w_static).abs() / w_static.abs();
         assert!(
@@ -137,8 +137,16 @@ fn generated_kernels_agree_with_the_interpreter() {
             } else {
                 perturbed(seed, &p)
             };
-            let a = evaluate(k, 2, &q, 3.3, &TIMES, MODES).unwrap();
-            let b = evaluate(&e, 2, &q, 3.3, &TIMES, MODES).unwrap();
+            let a = evaluate(
+                k,
+                &Request::new(&q, 3.3, &TIMES, MODES).with_order(Order::Hessian),
+            )
+            .unwrap();
+            let b = evaluate(
+                &e,
+                &Request::new(&q, 3.3, &TIMES, MODES).with_order(Order::Hessian),
+            )
+            .unwrap();
             for (x, y) in a.data.iter().zip(&b.data) {
                 assert!(
                     (x - y).abs() <= 1e-12 * y.abs().max(1e-300) + 1e-300,
@@ -153,7 +161,7 @@ fn generated_kernels_agree_with_the_interpreter() {
 /// Central differences of `f` in parameter `i` with relative step `h`.
 fn central(
     k: &dyn Kernels,
-    order: usize,
+    order: Order,
     p: &[f64],
     x: f64,
     i: usize,
@@ -183,8 +191,8 @@ fn check_fd(k: &dyn Kernels, x: f64) {
         };
         for i in 0..n {
             let name = &k.plan().params[i].name;
-            let an = column(k, 1, &p, x, &TIMES, 1 + i);
-            let fd = central(k, 0, &p, x, i, 0, 1e-6);
+            let an = column(k, Order::Gradient, &p, x, &TIMES, 1 + i);
+            let fd = central(k, Order::Value, &p, x, i, 0, 1e-6);
             let err = norm_rel(&fd, &an);
             assert!(
                 err < 1e-6,
@@ -192,8 +200,8 @@ fn check_fd(k: &dyn Kernels, x: f64) {
                 k.plan().name
             );
             for jj in 0..=i {
-                let an = column(k, 2, &p, x, &TIMES, 1 + n + hess_index(i, jj));
-                let fd = central(k, 1, &p, x, i, 1 + jj, 1e-6);
+                let an = column(k, Order::Hessian, &p, x, &TIMES, 1 + n + hess_index(i, jj));
+                let fd = central(k, Order::Gradient, &p, x, i, 1 + jj, 1e-6);
                 let err = norm_rel(&fd, &an);
                 let other = &k.plan().params[jj].name;
                 assert!(
@@ -221,8 +229,8 @@ fn leibniz_model_derivatives_match_finite_differences() {
 /// interpreter, at one time.
 fn oracle(e: &Engine, p: &[f64], x: f64, t: f64, modes: u32) -> (Vec<f64>, Vec<f64>) {
     let n = p.len();
-    let g = &e.ir.graph;
-    let w = e.derived.value;
+    let g = &e.ir().graph;
+    let w = e.derived().value;
     let mut grad = vec![0.0; n];
     for i in 0..n {
         let ps: Vec<Dual64> = (0..n)
@@ -283,7 +291,11 @@ fn check_oracle(k: &dyn Kernels, path: &str, x: f64, times: &[f64], modes: u32) 
         } else {
             perturbed(seed + 20, &p0)
         };
-        let h = evaluate(k, 2, &p, x, times, modes).unwrap();
+        let h = evaluate(
+            k,
+            &Request::new(&p, x, times, modes).with_order(Order::Hessian),
+        )
+        .unwrap();
         let mut an_g = vec![vec![]; n];
         let mut or_g = vec![vec![]; n];
         let mut an_h = vec![vec![]; n * (n + 1) / 2];
@@ -342,7 +354,7 @@ fn leibniz_boundary_term_is_present_and_nonzero() {
     let e = engine("tests/models/leibniz.vbi");
     let outputs = e.outputs();
     let (_, dl) = outputs.iter().find(|(n, _)| n == "dW/dL").unwrap();
-    let text = vbi_core::symbolic::print::text(&e.ir.graph, *dl);
+    let text = vbi_core::symbolic::print::text(&e.ir().graph, *dl);
     assert!(
         text.contains("if t <= "),
         "no piecewise boundary term in {text}"

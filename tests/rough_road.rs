@@ -6,7 +6,7 @@
 use num_dual::Dual64;
 use vbi::models::rough_road as rr;
 use vbi::models::smooth_road as sr;
-use vbi_core::eval::{evaluate, evaluate_on};
+use vbi_core::eval::{evaluate, Order, Request};
 use vbi_core::interp::dual::{Env, Interp};
 use vbi_core::road::Profile;
 use vbi_core::Engine;
@@ -24,7 +24,7 @@ fn profile(n: usize) -> Profile {
     let w: Vec<f64> = (0..n).map(|k| 0.16 + 1.3 * k as f64).collect();
     let amp: Vec<f64> = (0..n).map(|k| 3e-3 / (1.0 + k as f64)).collect();
     let phase: Vec<f64> = (0..n).map(|k| 0.7 + 2.1 * k as f64).collect();
-    Profile { w, amp, phase }
+    Profile::new(w, amp, phase).unwrap()
 }
 
 fn norm_rel(a: &[f64], b: &[f64]) -> f64 {
@@ -50,17 +50,25 @@ fn quadrature<D: num_dual::DualNum<Primitive = f64> + Copy>(
         modes: MODES,
         ints: &[],
     };
-    Interp::new(&e.ir.graph, env)
+    Interp::new(&e.ir().graph, env)
         .with_road(Some(road))
-        .eval(e.derived.value)
+        .eval(e.derived().value)
 }
 
 #[test]
 fn without_a_profile_the_rough_model_is_the_smooth_one() {
     let p = rr::PLAN.means();
     let q = sr::PLAN.means();
-    let a = evaluate(&rr::MODEL, 1, &p, 20.0, &TIMES, MODES).unwrap();
-    let b = evaluate(&sr::MODEL, 1, &q, 20.0, &TIMES, MODES).unwrap();
+    let a = evaluate(
+        &rr::MODEL,
+        &Request::new(&p, 20.0, &TIMES, MODES).with_order(Order::Gradient),
+    )
+    .unwrap();
+    let b = evaluate(
+        &sr::MODEL,
+        &Request::new(&q, 20.0, &TIMES, MODES).with_order(Order::Gradient),
+    )
+    .unwrap();
     assert!(norm_rel(&a.values(), &b.values()) < 1e-14);
     // d/dk_t and d/dC_t vanish on a smooth road
     let kt = rr::PLAN.param_index("k_t").unwrap();
@@ -74,8 +82,12 @@ fn single_harmonic_matches_brute_force_quadrature() {
     let e = engine();
     let p = rr::PLAN.means();
     for road in [profile(1), profile(4)] {
-        let h = evaluate_on(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES, Some(&road)).unwrap();
-        let smooth = evaluate(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES).unwrap();
+        let h = evaluate(
+            &rr::MODEL,
+            &Request::new(&p, 20.0, &TIMES, MODES).with_road(Some(&road)),
+        )
+        .unwrap();
+        let smooth = evaluate(&rr::MODEL, &Request::new(&p, 20.0, &TIMES, MODES)).unwrap();
         let brute: Vec<f64> = TIMES
             .iter()
             .map(|&t| quadrature(&e, &p, t, &road))
@@ -110,8 +122,20 @@ fn generated_kernels_agree_with_the_interpreter_on_a_road() {
     let e = engine();
     let road = profile(3);
     let p = rr::PLAN.means();
-    let a = evaluate_on(&rr::MODEL, 2, &p, 17.0, &TIMES, MODES, Some(&road)).unwrap();
-    let b = evaluate_on(&e, 2, &p, 17.0, &TIMES, MODES, Some(&road)).unwrap();
+    let a = evaluate(
+        &rr::MODEL,
+        &Request::new(&p, 17.0, &TIMES, MODES)
+            .with_order(Order::Hessian)
+            .with_road(Some(&road)),
+    )
+    .unwrap();
+    let b = evaluate(
+        &e,
+        &Request::new(&p, 17.0, &TIMES, MODES)
+            .with_order(Order::Hessian)
+            .with_road(Some(&road)),
+    )
+    .unwrap();
     for (x, y) in a.data.iter().zip(&b.data) {
         assert!((x - y).abs() <= 1e-12 * y.abs() + 1e-300, "{x} vs {y}");
     }
@@ -123,7 +147,13 @@ fn derivatives_on_a_road_match_finite_differences_and_dual_numbers() {
     let road = profile(3);
     let p = rr::PLAN.means();
     let n = p.len();
-    let h = evaluate_on(&rr::MODEL, 1, &p, 20.0, &TIMES, MODES, Some(&road)).unwrap();
+    let h = evaluate(
+        &rr::MODEL,
+        &Request::new(&p, 20.0, &TIMES, MODES)
+            .with_order(Order::Gradient)
+            .with_road(Some(&road)),
+    )
+    .unwrap();
     for i in 0..n {
         let name = &rr::PLAN.params[i].name;
         let an: Vec<f64> = (0..TIMES.len()).map(|k| h.row(k)[1 + i]).collect();
@@ -134,8 +164,16 @@ fn derivatives_on_a_road_match_finite_differences_and_dual_numbers() {
         let (mut up, mut down) = (p.clone(), p.clone());
         up[i] += step;
         down[i] -= step;
-        let fu = evaluate_on(&rr::MODEL, 0, &up, 20.0, &TIMES, MODES, Some(&road)).unwrap();
-        let fd = evaluate_on(&rr::MODEL, 0, &down, 20.0, &TIMES, MODES, Some(&road)).unwrap();
+        let fu = evaluate(
+            &rr::MODEL,
+            &Request::new(&up, 20.0, &TIMES, MODES).with_road(Some(&road)),
+        )
+        .unwrap();
+        let fd = evaluate(
+            &rr::MODEL,
+            &Request::new(&down, 20.0, &TIMES, MODES).with_road(Some(&road)),
+        )
+        .unwrap();
         let fdv: Vec<f64> = (0..TIMES.len())
             .map(|k| (fu.row(k)[0] - fd.row(k)[0]) / (2.0 * step))
             .collect();
@@ -174,11 +212,15 @@ fn exact_phase_variance_matches_monte_carlo_over_phases() {
         vbi_core::road::phase::phase_moments(&rr::MODEL, &p, 20.0, &times, MODES, &road).unwrap();
     let mut acc = Accumulator::new(times.len());
     for s in 0..3000u64 {
-        let sample = Profile {
-            phase: draw_phases(road.len(), 1000 + s),
-            ..road.clone()
-        };
-        let h = evaluate_on(&rr::MODEL, 0, &p, 20.0, &times, MODES, Some(&sample)).unwrap();
+        let mut sample = road.clone();
+        sample
+            .set_phases(draw_phases(road.len(), 1000 + s))
+            .unwrap();
+        let h = evaluate(
+            &rr::MODEL,
+            &Request::new(&p, 20.0, &times, MODES).with_road(Some(&sample)),
+        )
+        .unwrap();
         acc.push(&h.values());
     }
     // Four times are checked: use 99.9 % intervals (the 95 % ones widened by 3.29 / 1.96) so
@@ -229,16 +271,19 @@ fn phase_derivative_variant_is_a_poor_approximation() {
         .map(|k| (d[k] * d[k] * var_phi / exact.var[k]).sqrt())
         .collect();
     // finite-difference check of the derivative itself
-    let shifted = Profile {
-        phase: road.phase.iter().map(|q| q + 1e-6).collect(),
-        ..road.clone()
-    };
-    let base = evaluate_on(&rr::MODEL, 0, &p, 20.0, &times, MODES, Some(&road))
-        .unwrap()
-        .values();
-    let moved = evaluate_on(&rr::MODEL, 0, &p, 20.0, &times, MODES, Some(&shifted))
-        .unwrap()
-        .values();
+    let shifted = road.shifted(1e-6);
+    let base = evaluate(
+        &rr::MODEL,
+        &Request::new(&p, 20.0, &times, MODES).with_road(Some(&road)),
+    )
+    .unwrap()
+    .values();
+    let moved = evaluate(
+        &rr::MODEL,
+        &Request::new(&p, 20.0, &times, MODES).with_road(Some(&shifted)),
+    )
+    .unwrap()
+    .values();
     for k in 0..times.len() {
         let fd = (moved[k] - base[k]) / 1e-6;
         assert!(
@@ -276,15 +321,26 @@ fn phase_derivative_variant_is_a_poor_approximation() {
 /// has left the span at t = 8 s).
 #[test]
 fn harmonic_bank_matches_the_expanded_evaluation() {
-    use vbi_core::eval::evaluate_on_expanded;
+    use vbi_core::eval::evaluate_expanded;
     let p = rr::PLAN.means();
     let road = profile(6);
     let uniform: Vec<f64> = (0..=250).map(|k| k as f64 * 0.04).collect();
     for times in [&TIMES[..], &uniform[..]] {
-        for order in 0..3 {
-            let a = evaluate_on(&rr::MODEL, order, &p, 20.0, times, MODES, Some(&road)).unwrap();
-            let b = evaluate_on_expanded(&rr::MODEL, order, &p, 20.0, times, MODES, Some(&road))
-                .unwrap();
+        for order in Order::ALL {
+            let a = evaluate(
+                &rr::MODEL,
+                &Request::new(&p, 20.0, times, MODES)
+                    .with_order(order)
+                    .with_road(Some(&road)),
+            )
+            .unwrap();
+            let b = evaluate_expanded(
+                &rr::MODEL,
+                &Request::new(&p, 20.0, times, MODES)
+                    .with_order(order)
+                    .with_road(Some(&road)),
+            )
+            .unwrap();
             // per output, relative to that output's largest value over time
             let n_out = a.n_out;
             for m in 0..n_out {
@@ -296,12 +352,12 @@ fn harmonic_bank_matches_the_expanded_evaluation() {
                     // an entry that vanishes identically (say d2/dm_s2)
                     assert!(
                         ca.iter().all(|v| v.abs() < 1e-25),
-                        "order {order}, output {m}"
+                        "order {order:?}, output {m}"
                     );
                     continue;
                 }
                 let err = norm_rel(&ca, &cb);
-                assert!(err < 1e-11, "order {order}, output {m}: {err:e}");
+                assert!(err < 1e-11, "order {order:?}, output {m}: {err:e}");
             }
         }
     }
@@ -312,7 +368,7 @@ fn harmonic_bank_matches_the_expanded_evaluation() {
 /// with the modes' driving frequencies) against the expanded evaluation.
 #[test]
 fn superposition_for_monte_carlo_matches_the_expanded_evaluation() {
-    use vbi_core::eval::{evaluate_into_on, evaluate_on_expanded, Workspace};
+    use vbi_core::eval::{evaluate_expanded, evaluate_into, Workspace};
     use vbi_core::road::{Psd, SynthesisOptions};
     let p = rr::PLAN.means();
     let mut opts = SynthesisOptions::for_span(40.0, 9);
@@ -324,21 +380,19 @@ fn superposition_for_monte_carlo_matches_the_expanded_evaluation() {
     let mut got = vec![0.0; times.len()];
     for _ in 0..2 {
         // the second time through the worker's cached road parts
-        evaluate_into_on(
+        evaluate_into(
             &rr::MODEL,
-            0,
-            &p,
-            20.0,
-            &times,
-            8,
-            Some(&road),
+            &Request::new(&p, 20.0, &times, 8).with_road(Some(&road)),
             &mut ws,
             &mut got,
         )
         .unwrap();
-        let want = evaluate_on_expanded(&rr::MODEL, 0, &p, 20.0, &times, 8, Some(&road))
-            .unwrap()
-            .values();
+        let want = evaluate_expanded(
+            &rr::MODEL,
+            &Request::new(&p, 20.0, &times, 8).with_road(Some(&road)),
+        )
+        .unwrap()
+        .values();
         let err = norm_rel(&got, &want);
         assert!(err < 1e-11, "{err:e}");
     }
@@ -348,24 +402,23 @@ fn superposition_for_monte_carlo_matches_the_expanded_evaluation() {
 /// `cos(w y)` and `sin(w y)` minus the smooth response.
 #[test]
 fn harmonic_responses_are_the_responses_to_unit_harmonics() {
-    use vbi_core::eval::evaluate_on_expanded;
+    use vbi_core::eval::evaluate_expanded;
     let p = rr::PLAN.means();
     let road = profile(5);
     let hs = vbi_core::road::phase::harmonic_responses(&rr::MODEL, &p, 20.0, &TIMES, MODES, &road)
         .unwrap();
-    let smooth = evaluate(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES)
+    let smooth = evaluate(&rr::MODEL, &Request::new(&p, 20.0, &TIMES, MODES))
         .unwrap()
         .values();
     for h in &hs {
         for (phase, got) in [(0.0, &h.cos), (std::f64::consts::FRAC_PI_2, &h.sin)] {
-            let unit = Profile {
-                w: vec![h.w],
-                amp: vec![1.0],
-                phase: vec![phase],
-            };
-            let e = evaluate_on_expanded(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES, Some(&unit))
-                .unwrap()
-                .values();
+            let unit = Profile::new(vec![h.w], vec![1.0], vec![phase]).unwrap();
+            let e = evaluate_expanded(
+                &rr::MODEL,
+                &Request::new(&p, 20.0, &TIMES, MODES).with_road(Some(&unit)),
+            )
+            .unwrap()
+            .values();
             let want: Vec<f64> = e.iter().zip(&smooth).map(|(a, b)| a - b).collect();
             assert!(norm_rel(got, &want) < 1e-11, "w = {}", h.w);
         }
@@ -380,8 +433,12 @@ fn a_model_not_linear_in_the_road_is_rejected() {
         .unwrap()
         .replace("k_t*r(v*tau)", "k_t*r(v*tau)*r(v*tau)/0.001");
     let e = Engine::from_source(&src, "squared.vbi").unwrap_or_else(|e| panic!("{e}"));
-    let p = e.plan.means();
-    let err = evaluate_on(&e, 0, &p, 20.0, &TIMES, MODES, Some(&profile(3))).unwrap_err();
+    let p = e.plan().means();
+    let err = evaluate(
+        &e,
+        &Request::new(&p, 20.0, &TIMES, MODES).with_road(Some(&profile(3))),
+    )
+    .unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("not linear in the road profile"), "{msg}");
     assert!(msg.contains("two road factors"), "{msg}");
@@ -481,18 +538,13 @@ mod combined {
             &rr::MODEL,
             &sc,
             &g,
-            vbi_core::analysis::Order::First,
+            vbi_core::analysis::Order::Gradient,
         )
         .unwrap();
         let road = g.road.clone().unwrap();
-        let w = evaluate_on(
+        let w = evaluate(
             &rr::MODEL,
-            0,
-            &rr::PLAN.means(),
-            20.0,
-            &g.times,
-            4,
-            Some(&road),
+            &Request::new(&rr::PLAN.means(), 20.0, &g.times, 4).with_road(Some(&road)),
         )
         .unwrap()
         .values();

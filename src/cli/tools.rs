@@ -81,7 +81,10 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
         let (mut up, mut down) = (p.clone(), p.clone());
         up[i] += h;
         down[i] -= h;
-        let (wu, wd) = (eval(Order::Value, &up)?.values(), eval(Order::Value, &down)?.values());
+        let (wu, wd) = (
+            eval(Order::Value, &up)?.values(),
+            eval(Order::Value, &down)?.values(),
+        );
         let rows: Vec<(f64, f64, f64)> = grid
             .times
             .iter()

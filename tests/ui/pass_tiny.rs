@@ -35,7 +35,7 @@ fn main() {
     assert!((h[0] - (t - tau).powi(2) * f).abs() < 1e-15);
 
     // the kernels drive the response evaluation
-    let hist = vbi_core::eval::evaluate(&tiny::MODEL, 1, &a, x, &[0.0, 1.0], 3).unwrap();
+    let hist = vbi_core::eval::evaluate(&tiny::MODEL, &vbi_core::eval::Request::new(&a, x, &[0.0, 1.0], 3).with_order(vbi_core::Order::Gradient)).unwrap();
     assert_eq!(hist.n_out, 2);
     assert_eq!(hist.row(0), [0.0, 0.0]);
     assert!(hist.row(1)[0].is_finite() && hist.row(1)[0] != 0.0);

@@ -7,8 +7,8 @@ use nalgebra::DMatrix;
 use super::error::AnalysisError;
 use super::scenario::Scenario;
 use crate::eval::{self, check_requirements, evaluate_into, Request, Workspace};
-pub use crate::lower::plan::Order;
 use crate::lower::plan::Kernels;
+pub use crate::lower::plan::Order;
 use crate::stats::{self, Design, Sampler};
 use crate::symbolic::build::hess_index;
 
@@ -330,8 +330,8 @@ pub fn finite_difference(
             for &(a, sign) in s {
                 q[rnd[a]] += sign * steps[a];
             }
-            let req = Request::new(&q, grid.x, &grid.times, grid.modes)
-                .with_road(grid.road.as_ref());
+            let req =
+                Request::new(&q, grid.x, &grid.times, grid.modes).with_road(grid.road.as_ref());
             eval::evaluate(k, &req).map(|h| h.values())
         })
         .collect::<Result<_, _>>()?;
@@ -434,8 +434,8 @@ pub fn monte_carlo(
                 q[i] = v;
             }
             check_requirements(k, q, grid.x).map_err(|e| e.to_string())?;
-            let req = Request::new(q, grid.x, &grid.times, grid.modes)
-                .with_road(grid.road.as_ref());
+            let req =
+                Request::new(q, grid.x, &grid.times, grid.modes).with_road(grid.road.as_ref());
             evaluate_into(k, &req, ws, out).map_err(|e| e.to_string())
         },
         progress,

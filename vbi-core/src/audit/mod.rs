@@ -216,8 +216,8 @@ pub fn run(
     // refs[q][point][time]: q = 0 the value, 1 + i the derivative by parameter i
     let mut refs: Vec<Grid> = vec![Vec::new(); n_out];
     for (k, p) in points.iter().enumerate() {
-        let req = Request::new(p, options.x, &options.times, options.modes)
-            .with_order(Order::Gradient);
+        let req =
+            Request::new(p, options.x, &options.times, options.modes).with_order(Order::Gradient);
         let h = eval::evaluate(kernels, &req).map_err(|source| AuditError::Kernels {
             point: point_label(k),
             source,

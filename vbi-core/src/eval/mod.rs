@@ -602,7 +602,13 @@ fn superposed_into(
         .collect();
     let roadpart = b.superpose(r.w(), &weights, parallel, &mut ws.bank);
     data.iter_mut().zip(&roadpart).for_each(|(d, v)| *d += v);
-    check_finite(k.plan(), req.params, req.times, k.plan().n_outputs(req.order), data)
+    check_finite(
+        k.plan(),
+        req.params,
+        req.times,
+        k.plan().n_outputs(req.order),
+        data,
+    )
 }
 
 /// Test oracle, not part of the API: [`evaluate`] with every harmonic of the road expanded into

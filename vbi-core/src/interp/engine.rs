@@ -6,7 +6,7 @@ use std::collections::HashMap;
 
 use crate::interp::dual::{Env, Interp};
 use crate::lower::plan::{
-    IntegralPlan, Kernels, ModeContext, OscPlan, Order, ParamMeta, Plan, Requirement, TermPlan,
+    IntegralPlan, Kernels, ModeContext, Order, OscPlan, ParamMeta, Plan, Requirement, TermPlan,
 };
 use crate::lower::{self, LowerError, Lowered};
 use crate::symbolic::build::{self, Derived, ModelIr};

@@ -121,10 +121,7 @@ impl TryFrom<Harmonics> for Profile {
 
 /// The first entry of `v` that is not finite, as `(index, value)`.
 fn first_non_finite(v: &[f64]) -> Option<(usize, f64)> {
-    v.iter()
-        .copied()
-        .enumerate()
-        .find(|(_, x)| !x.is_finite())
+    v.iter().copied().enumerate().find(|(_, x)| !x.is_finite())
 }
 
 impl Profile {

@@ -150,7 +150,9 @@ impl MatrixForm {
     /// The matrix form of an order-0 bank, or `None` when it does not apply (another order, an
     /// outer expression that reads `r` itself, a power of `tau` beyond the fast path).
     pub(super) fn new(b: &Bank<'_>) -> Option<Self> {
-        if b.order != crate::lower::plan::Order::Value || b.modes.iter().any(|md| md.outer_road.iter().any(|&x| x)) {
+        if b.order != crate::lower::plan::Order::Value
+            || b.modes.iter().any(|md| md.outer_road.iter().any(|&x| x))
+        {
             return None;
         }
         let (n_t, n_out, n_ri, n_lim) = (b.t.len(), b.n_out, b.road_ints.len(), b.n_lim);

@@ -21,11 +21,11 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 
 use super::{
-    check_requirements, horner, q_coefs, uniform_step, validate, ExpCache, Request,
-    ResponseError, Step, MAX_FAST_POW as MAX_POW,
+    check_requirements, horner, q_coefs, uniform_step, validate, ExpCache, Request, ResponseError,
+    Step, MAX_FAST_POW as MAX_POW,
 };
 use crate::eval::expint::exp_poly_integral;
-use crate::lower::plan::{Kernels, ModeContext, OscKind, Order};
+use crate::lower::plan::{Kernels, ModeContext, Order, OscKind};
 
 mod matrix;
 use crate::road::Profile;
