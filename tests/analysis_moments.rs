@@ -256,3 +256,20 @@ fn scenario_errors_name_parameter_and_value() {
         .to_string();
     assert!(e.contains("zeta = 1.2"), "{e}");
 }
+
+/// Finite differences need a derivative order: the value order is rejected with a message that
+/// says which orders to use.
+#[test]
+fn finite_differences_of_the_value_order_are_rejected() {
+    let sc = Scenario::from_plan(MODEL.plan());
+    let grid = Grid {
+        x: 20.0,
+        times: TABLE_TIMES.to_vec(),
+        modes: 10,
+        road: None,
+    };
+    let err = finite_difference(&MODEL, &sc, &grid, Order::Value).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("Order::Value"), "{msg}");
+    assert!(msg.contains("Order::Gradient"), "{msg}");
+}

@@ -216,7 +216,8 @@ fn components(
     groups.clear();
     let zero = Complex64::new(0.0, 0.0);
     // (coefficient, oscillators as (kind, rate_t, rate_tau, phase)) of one expanded term
-    let mut expanded: Vec<(f64, Vec<(OscKind, f64, f64, f64)>)> = Vec::new();
+    type Expanded = (f64, Vec<(OscKind, f64, f64, f64)>);
+    let mut expanded: Vec<Expanded> = Vec::new();
     let mut next = Vec::new();
     for (i, int) in plan.integrals_for(order).iter().enumerate() {
         for term in int.terms.iter() {
@@ -621,7 +622,6 @@ pub fn evaluate_expanded(k: &dyn Kernels, req: &Request<'_>) -> Result<History, 
 
 /// The evaluation proper: every integral's terms, a road profile's harmonics included,
 /// expanded into closed forms.
-#[allow(clippy::too_many_arguments)]
 fn expanded_into(
     k: &dyn Kernels,
     req: &Request<'_>,
@@ -827,4 +827,71 @@ pub fn output_name(plan: &Plan, m: usize) -> String {
         k -= a + 1;
     }
     format!("output {m}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::road::Profile;
+    use crate::Engine;
+
+    fn rough() -> Engine {
+        let src = include_str!("../../../model/rough_road.vbi");
+        Engine::from_source(src, "model/rough_road.vbi").expect("model compiles")
+    }
+
+    #[test]
+    fn a_request_evaluates_the_outputs_of_its_order() {
+        let e = rough();
+        let p = e.plan().means();
+        let times = [0.5, 1.0, 2.5];
+        let road = Profile::new(vec![0.3, 1.7], vec![2e-3, 1e-3], vec![0.4, 2.0]).expect("valid");
+        let base = Request::new(&p, 20.0, &times, 3);
+        let hess = base.with_order(Order::Hessian).with_road(Some(&road));
+        for order in Order::ALL {
+            let req = hess.with_order(order);
+            let h = evaluate(&e, &req).expect("evaluates");
+            assert_eq!(h.order, order);
+            assert_eq!(h.n_out, e.plan().n_outputs(order));
+            assert_eq!(h.data.len(), times.len() * h.n_out);
+            // each order's outputs are the leading outputs of the Hessian's (to rounding: the
+            // orders group their terms differently)
+            let close = |a: &[f64], b: &[f64]| {
+                let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * scale)
+            };
+            let full = evaluate(&e, &hess).expect("evaluates");
+            for k in 0..times.len() {
+                assert!(close(h.row(k), &full.row(k)[..h.n_out]), "{order:?} at {k}");
+            }
+            // the reusable (sequential) form gives the same numbers
+            let mut ws = Workspace::default();
+            let mut data = vec![0.0; h.data.len()];
+            evaluate_into(&e, &req, &mut ws, &mut data).expect("evaluates");
+            assert!(close(&data, &h.data), "{order:?}");
+        }
+        // a road changes the response of a model that uses r
+        let smooth = evaluate(&e, &base).expect("evaluates");
+        let rough = evaluate(&e, &base.with_road(Some(&road))).expect("evaluates");
+        assert_ne!(smooth.data, rough.data);
+    }
+
+    #[test]
+    fn a_bad_request_names_the_bad_input() {
+        let e = rough();
+        let p = e.plan().means();
+        let short = &p[..3];
+        let err = evaluate(&e, &Request::new(short, 20.0, &[1.0], 3)).unwrap_err();
+        assert!(
+            matches!(err, ResponseError::ParamCount { got: 3, .. }),
+            "{err}"
+        );
+        let err = evaluate(&e, &Request::new(&p, 20.0, &[1.0], 0)).unwrap_err();
+        assert_eq!(err, ResponseError::NoModes);
+        let err = evaluate(&e, &Request::new(&p, 20.0, &[1.0, f64::NAN], 3)).unwrap_err();
+        assert!(
+            matches!(err, ResponseError::BadTime(t) if t.is_nan()),
+            "{err}"
+        );
+    }
 }

@@ -181,3 +181,21 @@ pub trait Kernels: Sync {
 
 /// The road profile an evaluation uses for `r(...)`; `None` is a smooth road (`r = 0`).
 pub type Road<'a> = Option<&'a crate::road::Profile>;
+
+#[cfg(test)]
+mod tests {
+    use super::Order;
+
+    #[test]
+    fn orders_index_the_per_order_arrays_and_count_outputs() {
+        for (k, o) in Order::ALL.into_iter().enumerate() {
+            assert_eq!(o.index(), k);
+        }
+        assert!(Order::Value < Order::Gradient && Order::Gradient < Order::Hessian);
+        assert!(Order::Hessian >= Order::Gradient);
+        assert_eq!(Order::Value.n_outputs(8), 1);
+        assert_eq!(Order::Gradient.n_outputs(8), 9);
+        assert_eq!(Order::Hessian.n_outputs(8), 1 + 8 + 36);
+        assert_eq!(Order::Hessian.n_outputs(0), 1);
+    }
+}

@@ -582,4 +582,96 @@ mod tests {
         );
         assert!(err.to_string().contains("phases[17] = NaN"), "{err}");
     }
+
+    #[test]
+    fn a_profile_of_given_harmonics_is_checked() {
+        let ok = Profile::new(vec![1.0, 2.0], vec![0.1, 0.2], vec![0.0, 3.0]).expect("valid");
+        assert_eq!(ok.w(), &[1.0, 2.0]);
+        assert_eq!(ok.amp(), &[0.1, 0.2]);
+        assert_eq!(ok.phase(), &[0.0, 3.0]);
+        assert_eq!(
+            ok.harmonics().collect::<Vec<_>>(),
+            vec![(1.0, 0.1, 0.0), (2.0, 0.2, 3.0)]
+        );
+        assert!(Profile::new(vec![], vec![], vec![])
+            .expect("flat")
+            .is_empty());
+        let err = Profile::new(vec![1.0, 2.0], vec![0.1], vec![0.0, 0.0]).expect_err("short amp");
+        assert_eq!(
+            err,
+            RoughnessError::HarmonicCount {
+                field: "amp",
+                expected: 2,
+                got: 1
+            }
+        );
+        assert!(
+            err.to_string().contains("amp has length 1, expected 2"),
+            "{err}"
+        );
+        let err = Profile::new(vec![1.0], vec![0.1], vec![]).expect_err("no phase");
+        assert!(
+            matches!(err, RoughnessError::HarmonicCount { field: "phase", .. }),
+            "{err:?}"
+        );
+        let err = Profile::new(vec![1.0, f64::INFINITY], vec![0.1, 0.1], vec![0.0, 0.0])
+            .expect_err("infinite w");
+        assert!(err.to_string().contains("w[1] = inf"), "{err}");
+        let err = Profile::new(vec![1.0], vec![f64::NAN], vec![0.0]).expect_err("NaN amplitude");
+        assert!(err.to_string().contains("amp[0] = NaN"), "{err}");
+        let err = Profile::new(vec![1.0], vec![0.1], vec![f64::NAN]).expect_err("NaN phase");
+        assert!(
+            matches!(err, RoughnessError::NonFinitePhase { index: 0, .. }),
+            "{err:?}"
+        );
+    }
+
+    #[test]
+    fn new_phases_keep_the_harmonics() {
+        let (mut profile, opts) = paper_profile(2);
+        let (w, amp) = (profile.w().to_vec(), profile.amp().to_vec());
+        let phases = draw_phases(opts.n_harmonics, 99);
+        profile.set_phases(phases.clone()).expect("valid phases");
+        assert_eq!((profile.w(), profile.amp()), (&w[..], &amp[..]));
+        assert_eq!(profile.phase(), &phases[..]);
+        let err = profile.set_phases(vec![0.0; 3]).expect_err("short");
+        assert_eq!(
+            err,
+            RoughnessError::PhaseCount {
+                expected: 240,
+                got: 3
+            }
+        );
+        let mut bad = phases.clone();
+        bad[5] = f64::INFINITY;
+        let err = profile.set_phases(bad).expect_err("infinite phase");
+        assert!(
+            matches!(err, RoughnessError::NonFinitePhase { index: 5, .. }),
+            "{err:?}"
+        );
+        assert_eq!(
+            profile.phase(),
+            &phases[..],
+            "a rejected update changes nothing"
+        );
+        let moved = profile.shifted(0.5);
+        assert_eq!(moved.w(), profile.w());
+        for (a, b) in moved.phase().iter().zip(profile.phase()) {
+            assert_eq!(*a, b + 0.5);
+        }
+    }
+
+    #[test]
+    fn a_deserialized_profile_is_checked() {
+        let ok: Profile =
+            serde_json::from_str(r#"{"w": [1.0], "amp": [0.1], "phase": [0.2]}"#).expect("valid");
+        assert_eq!(ok.len(), 1);
+        let err =
+            serde_json::from_str::<Profile>(r#"{"w": [1.0, 2.0], "amp": [0.1], "phase": [0.2]}"#)
+                .expect_err("unequal lengths");
+        assert!(
+            err.to_string().contains("amp has length 1, expected 2"),
+            "{err}"
+        );
+    }
 }
