@@ -18,8 +18,8 @@
 //! (a 0.33 m wavelength), that is `N = floor(3 L_c)`: 240 for `L = 40` m.
 //!
 //! The response of the linear bridge model is linear in `r`, so the variance over the phases
-//! follows from the harmonics exactly; the public fields [`Profile::w`] and [`Profile::amp`]
-//! give what that computation needs.
+//! follows from the harmonics exactly; [`Profile::w`] and [`Profile::amp`] give what that
+//! computation needs.
 
 use std::f64::consts::TAU;
 
@@ -87,22 +87,121 @@ impl SynthesisOptions {
     }
 }
 
-/// A synthesized road profile `r(x) = Σ_k amp[k] cos(w[k] x − phase[k])`.
+/// A road profile `r(x) = Σ_k amp[k] cos(w[k] x − phase[k])`.
 ///
-/// The three vectors have one entry per harmonic. Built by [`Profile::synthesize`] or
-/// [`Profile::with_phases`], which guarantee equal lengths; a hand-built profile with unequal
-/// lengths is evaluated over the shortest.
+/// The three vectors have one entry per harmonic, every entry finite. Built by
+/// [`Profile::synthesize`] or [`Profile::with_phases`] from a spectrum, or by [`Profile::new`]
+/// from given harmonics; each checks the lengths and the values.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "Harmonics")]
 pub struct Profile {
-    /// Angular spatial frequencies `w_k = k Δw` (rad/m).
-    pub w: Vec<f64>,
-    /// Amplitudes `a_k = sqrt(2 S_r(w_k) Δw)` (m).
-    pub amp: Vec<f64>,
+    /// Angular spatial frequencies `w_k` (rad/m); `k Δw` when synthesized.
+    w: Vec<f64>,
+    /// Amplitudes `a_k` (m); `sqrt(2 S_r(w_k) Δw)` when synthesized.
+    amp: Vec<f64>,
     /// Phases `φ_k` (rad).
-    pub phase: Vec<f64>,
+    phase: Vec<f64>,
+}
+
+/// The serialized form of a [`Profile`], checked by [`Profile::new`] when read.
+#[derive(Deserialize)]
+struct Harmonics {
+    w: Vec<f64>,
+    amp: Vec<f64>,
+    phase: Vec<f64>,
+}
+
+impl TryFrom<Harmonics> for Profile {
+    type Error = RoughnessError;
+
+    fn try_from(h: Harmonics) -> Result<Self, RoughnessError> {
+        Profile::new(h.w, h.amp, h.phase)
+    }
+}
+
+/// The first entry of `v` that is not finite, as `(index, value)`.
+fn first_non_finite(v: &[f64]) -> Option<(usize, f64)> {
+    v.iter().copied().enumerate().find(|(_, x)| !x.is_finite())
 }
 
 impl Profile {
+    /// A profile of the given harmonics: frequencies `w` (rad/m), amplitudes `amp` (m) and
+    /// phases `phase` (rad), one entry each per harmonic, all finite (no harmonics is a smooth
+    /// road).
+    pub fn new(w: Vec<f64>, amp: Vec<f64>, phase: Vec<f64>) -> Result<Self, RoughnessError> {
+        for (field, v) in [("amp", &amp), ("phase", &phase)] {
+            if v.len() != w.len() {
+                return Err(RoughnessError::HarmonicCount {
+                    field,
+                    expected: w.len(),
+                    got: v.len(),
+                });
+            }
+        }
+        for (field, v) in [("w", &w), ("amp", &amp)] {
+            if let Some((index, value)) = first_non_finite(v) {
+                return Err(RoughnessError::NonFiniteHarmonic {
+                    field,
+                    index,
+                    value,
+                });
+            }
+        }
+        if let Some((index, value)) = first_non_finite(&phase) {
+            return Err(RoughnessError::NonFinitePhase { index, value });
+        }
+        Ok(Profile { w, amp, phase })
+    }
+
+    /// A profile of harmonics the crate built itself and knows to be valid (equal lengths,
+    /// finite): the unit and probe profiles of the bank.
+    pub(crate) fn trusted(w: Vec<f64>, amp: Vec<f64>, phase: Vec<f64>) -> Profile {
+        debug_assert!(
+            amp.len() == w.len() && phase.len() == w.len(),
+            "a profile needs one amplitude and phase per frequency"
+        );
+        Profile { w, amp, phase }
+    }
+
+    /// The angular spatial frequencies `w_k` (rad/m).
+    pub fn w(&self) -> &[f64] {
+        &self.w
+    }
+
+    /// The amplitudes `a_k` (m).
+    pub fn amp(&self) -> &[f64] {
+        &self.amp
+    }
+
+    /// The phases `φ_k` (rad).
+    pub fn phase(&self) -> &[f64] {
+        &self.phase
+    }
+
+    /// Replaces the phases (one per harmonic, finite), keeping the frequencies and amplitudes:
+    /// a new realisation of the same spectrum.
+    pub fn set_phases(&mut self, phases: Vec<f64>) -> Result<(), RoughnessError> {
+        if phases.len() != self.len() {
+            return Err(RoughnessError::PhaseCount {
+                expected: self.len(),
+                got: phases.len(),
+            });
+        }
+        if let Some((index, value)) = first_non_finite(&phases) {
+            return Err(RoughnessError::NonFinitePhase { index, value });
+        }
+        self.phase = phases;
+        Ok(())
+    }
+
+    /// The same harmonics with every phase moved by `shift` (rad).
+    pub fn shifted(&self, shift: f64) -> Profile {
+        Profile {
+            phase: self.phase.iter().map(|q| q + shift).collect(),
+            ..self.clone()
+        }
+    }
+
     /// A profile with phases drawn from `opts.seed` by [`draw_phases`].
     pub fn synthesize(psd: &Psd, opts: &SynthesisOptions) -> Result<Self, RoughnessError> {
         psd.validate()?;
@@ -189,7 +288,8 @@ impl Profile {
         self.amp.iter().map(|a| 0.5 * a * a).sum()
     }
 
-    fn harmonics(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
+    /// The harmonics as `(w_k, a_k, φ_k)`.
+    pub fn harmonics(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
         self.w
             .iter()
             .zip(&self.amp)
@@ -481,5 +581,97 @@ mod tests {
             "{err:?}"
         );
         assert!(err.to_string().contains("phases[17] = NaN"), "{err}");
+    }
+
+    #[test]
+    fn a_profile_of_given_harmonics_is_checked() {
+        let ok = Profile::new(vec![1.0, 2.0], vec![0.1, 0.2], vec![0.0, 3.0]).expect("valid");
+        assert_eq!(ok.w(), &[1.0, 2.0]);
+        assert_eq!(ok.amp(), &[0.1, 0.2]);
+        assert_eq!(ok.phase(), &[0.0, 3.0]);
+        assert_eq!(
+            ok.harmonics().collect::<Vec<_>>(),
+            vec![(1.0, 0.1, 0.0), (2.0, 0.2, 3.0)]
+        );
+        assert!(Profile::new(vec![], vec![], vec![])
+            .expect("flat")
+            .is_empty());
+        let err = Profile::new(vec![1.0, 2.0], vec![0.1], vec![0.0, 0.0]).expect_err("short amp");
+        assert_eq!(
+            err,
+            RoughnessError::HarmonicCount {
+                field: "amp",
+                expected: 2,
+                got: 1
+            }
+        );
+        assert!(
+            err.to_string().contains("amp has length 1, expected 2"),
+            "{err}"
+        );
+        let err = Profile::new(vec![1.0], vec![0.1], vec![]).expect_err("no phase");
+        assert!(
+            matches!(err, RoughnessError::HarmonicCount { field: "phase", .. }),
+            "{err:?}"
+        );
+        let err = Profile::new(vec![1.0, f64::INFINITY], vec![0.1, 0.1], vec![0.0, 0.0])
+            .expect_err("infinite w");
+        assert!(err.to_string().contains("w[1] = inf"), "{err}");
+        let err = Profile::new(vec![1.0], vec![f64::NAN], vec![0.0]).expect_err("NaN amplitude");
+        assert!(err.to_string().contains("amp[0] = NaN"), "{err}");
+        let err = Profile::new(vec![1.0], vec![0.1], vec![f64::NAN]).expect_err("NaN phase");
+        assert!(
+            matches!(err, RoughnessError::NonFinitePhase { index: 0, .. }),
+            "{err:?}"
+        );
+    }
+
+    #[test]
+    fn new_phases_keep_the_harmonics() {
+        let (mut profile, opts) = paper_profile(2);
+        let (w, amp) = (profile.w().to_vec(), profile.amp().to_vec());
+        let phases = draw_phases(opts.n_harmonics, 99);
+        profile.set_phases(phases.clone()).expect("valid phases");
+        assert_eq!((profile.w(), profile.amp()), (&w[..], &amp[..]));
+        assert_eq!(profile.phase(), &phases[..]);
+        let err = profile.set_phases(vec![0.0; 3]).expect_err("short");
+        assert_eq!(
+            err,
+            RoughnessError::PhaseCount {
+                expected: 240,
+                got: 3
+            }
+        );
+        let mut bad = phases.clone();
+        bad[5] = f64::INFINITY;
+        let err = profile.set_phases(bad).expect_err("infinite phase");
+        assert!(
+            matches!(err, RoughnessError::NonFinitePhase { index: 5, .. }),
+            "{err:?}"
+        );
+        assert_eq!(
+            profile.phase(),
+            &phases[..],
+            "a rejected update changes nothing"
+        );
+        let moved = profile.shifted(0.5);
+        assert_eq!(moved.w(), profile.w());
+        for (a, b) in moved.phase().iter().zip(profile.phase()) {
+            assert_eq!(*a, b + 0.5);
+        }
+    }
+
+    #[test]
+    fn a_deserialized_profile_is_checked() {
+        let ok: Profile =
+            serde_json::from_str(r#"{"w": [1.0], "amp": [0.1], "phase": [0.2]}"#).expect("valid");
+        assert_eq!(ok.len(), 1);
+        let err =
+            serde_json::from_str::<Profile>(r#"{"w": [1.0, 2.0], "amp": [0.1], "phase": [0.2]}"#)
+                .expect_err("unequal lengths");
+        assert!(
+            err.to_string().contains("amp has length 1, expected 2"),
+            "{err}"
+        );
     }
 }
