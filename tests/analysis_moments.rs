@@ -156,7 +156,7 @@ fn moments_within_two_percent_of_monte_carlo_at_cov_002() {
 fn monte_carlo_is_reproducible_across_thread_counts() {
     let mut sc = Scenario::from_plan(MODEL.plan());
     for name in ["E", "m_s"] {
-        sc.set_dist(name, vbi_core::analysis::DistKind::Lognormal)
+        sc.set_dist(name, vbi_core::analysis::DistKind::LogNormal)
             .expect("known");
     }
     let grid = Grid {

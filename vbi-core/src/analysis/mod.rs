@@ -21,6 +21,7 @@ mod methods;
 pub mod random_road;
 mod scenario;
 
+pub use crate::stats::{DistKind, Spread};
 pub use error::AnalysisError;
 pub use methods::{
     finite_difference, first_order, monte_carlo, second_order, Estimate, Grid, McEstimate,
@@ -30,8 +31,8 @@ pub use random_road::{
     random_road_first_order, random_road_monte_carlo, RandomRoad, RoughEstimate, RoughOptions,
 };
 pub use scenario::{
-    suggest, Correlation, CorrelationSpec, DistKind, ParamSetting, ParamSpec, RoadSpec, RunSpec,
-    Scenario, ScenarioSpec, Spread, DEFAULT_COV,
+    suggest, Correlation, CorrelationSpec, ParamSetting, ParamSpec, RoadSpec, RunSpec, Scenario,
+    ScenarioSpec, DEFAULT_COV,
 };
 
 #[cfg(test)]

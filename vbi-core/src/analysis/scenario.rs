@@ -13,51 +13,12 @@ use std::collections::BTreeMap;
 use nalgebra::DMatrix;
 
 use super::error::AnalysisError;
-use crate::lower::plan::{Dist as ModelDist, Plan};
-use crate::stats::{self, Dist};
+use crate::lower::plan::Plan;
+use crate::stats::{self, Dist, DistKind, Spread};
 
 /// The COV a parameter gets when it is made random but has no spread of its own (the paper's
 /// value).
 pub const DEFAULT_COV: f64 = 0.05;
-
-/// The kind of a parameter's marginal distribution.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum DistKind {
-    /// Gaussian.
-    Normal,
-    /// Lognormal (the parameter's own mean and standard deviation are given).
-    #[serde(alias = "log-normal")]
-    Lognormal,
-}
-
-impl DistKind {
-    /// `"normal"` or `"lognormal"`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            DistKind::Normal => "normal",
-            DistKind::Lognormal => "lognormal",
-        }
-    }
-}
-
-impl From<ModelDist> for DistKind {
-    fn from(d: ModelDist) -> Self {
-        match d {
-            ModelDist::Normal => DistKind::Normal,
-            ModelDist::LogNormal => DistKind::Lognormal,
-        }
-    }
-}
-
-/// How a parameter's spread is given.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Spread {
-    /// Coefficient of variation: `sd = cov * |mean|`.
-    Cov(f64),
-    /// Standard deviation, in the parameter's unit.
-    Sd(f64),
-}
 
 /// One parameter of a scenario.
 #[derive(Clone, Debug, PartialEq)]
@@ -79,10 +40,7 @@ pub struct ParamSetting {
 impl ParamSetting {
     /// The standard deviation implied by the spread (whether or not the parameter is random).
     pub fn spread_sd(&self) -> f64 {
-        match self.spread {
-            Spread::Cov(c) => c * self.mean.abs(),
-            Spread::Sd(s) => s,
-        }
+        self.spread.sd(self.mean)
     }
 
     /// The standard deviation: [`ParamSetting::spread_sd`] if random, 0 otherwise.
@@ -104,11 +62,7 @@ impl ParamSetting {
 
     /// The marginal distribution (deterministic, `sd = 0`, if not random).
     pub fn distribution(&self) -> Dist {
-        let (mean, sd) = (self.mean, self.sd());
-        match self.dist {
-            DistKind::Normal => Dist::Normal { mean, sd },
-            DistKind::Lognormal => Dist::LogNormal { mean, sd },
-        }
+        Dist::new(self.dist, self.mean, self.sd())
     }
 }
 
@@ -397,7 +351,7 @@ impl Scenario {
                     unit: p.unit.to_string(),
                     mean: p.mean,
                     spread,
-                    dist: p.dist.into(),
+                    dist: p.dist,
                     random: p.sd > 0.0,
                 }
             })

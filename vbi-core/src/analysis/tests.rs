@@ -60,7 +60,7 @@ fn error_messages_name_parameter_and_value() {
     );
     let err = sc.set_cov_all(-0.05).expect_err("negative");
     assert!(err.to_string().contains("-0.05"));
-    sc.set_dist("m_s", DistKind::Lognormal).expect("ok");
+    sc.set_dist("m_s", DistKind::LogNormal).expect("ok");
     sc.set_mean("m_s", -5.0).expect("a mean can be set");
     let err = sc.validate().expect_err("lognormal with a negative mean");
     assert!(err.to_string().contains("m_s") && err.to_string().contains("-5"));
@@ -88,7 +88,7 @@ fn scenario_spec_applies_in_order() {
         "m_s".into(),
         ParamSpec {
             sd: Some(50.0),
-            dist: Some(DistKind::Lognormal),
+            dist: Some(DistKind::LogNormal),
             ..Default::default()
         },
     );

@@ -91,8 +91,8 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
             quote!(#mean)
         };
         let dist = match p.dist {
-            crate::syntax::ast::Dist::Normal => quote!(::vbi_core::lower::plan::Dist::Normal),
-            crate::syntax::ast::Dist::LogNormal => quote!(::vbi_core::lower::plan::Dist::LogNormal),
+            crate::stats::DistKind::Normal => quote!(::vbi_core::stats::DistKind::Normal),
+            crate::stats::DistKind::LogNormal => quote!(::vbi_core::stats::DistKind::LogNormal),
         };
         quote!(::vbi_core::lower::plan::ParamMeta {
             name: ::std::borrow::Cow::Borrowed(#name),
@@ -139,10 +139,16 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
     };
     let (ni, nc, nl) = (arr(plan.n_integrals), arr(plan.n_coefs), arr(plan.n_limits));
     let uses_road = plan.uses_road;
+    let constants = plan.constants.iter().map(|(n, v)| {
+        let sign = (*v < 0.0).then(|| quote!(-));
+        let (n, v) = (n.as_ref(), Literal::f64_unsuffixed(v.abs()));
+        quote!((::std::borrow::Cow::Borrowed(#n), #sign #v))
+    });
     quote!(::vbi_core::lower::plan::Plan {
         name: ::std::borrow::Cow::Borrowed(#name),
         params: ::std::borrow::Cow::Borrowed(&[#(#params),*]),
         file: ::std::borrow::Cow::Borrowed(#file),
+        constants: ::std::borrow::Cow::Borrowed(&[#(#constants),*]),
         requires: ::std::borrow::Cow::Borrowed(&[#(#requires),*]),
         integrals: ::std::borrow::Cow::Borrowed(&[#(#integrals),*]),
         n_integrals: #ni,

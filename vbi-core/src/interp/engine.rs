@@ -276,6 +276,12 @@ fn plan_of(ir: &ModelIr, lw: &Lowered) -> Plan {
             .collect::<Vec<_>>()
             .into(),
         file: ir.file.clone().into(),
+        constants: ir
+            .consts
+            .iter()
+            .map(|(n, v)| (n.clone().into(), *v))
+            .collect::<Vec<_>>()
+            .into(),
         requires: ir
             .requires
             .iter()

@@ -6,7 +6,7 @@
 use std::borrow::Cow;
 
 pub use crate::lower::OscKind;
-pub use crate::syntax::ast::Dist;
+pub use crate::stats::DistKind;
 
 /// A parameter's metadata, as stated in the model file.
 #[derive(Clone, Debug, PartialEq)]
@@ -15,7 +15,7 @@ pub struct ParamMeta {
     pub mean: f64,
     /// Standard deviation implied by the model file (COV times |mean|, or the given SD).
     pub sd: f64,
-    pub dist: Dist,
+    pub dist: DistKind,
     pub unit: Cow<'static, str>,
     pub doc: Cow<'static, str>,
 }
@@ -73,6 +73,8 @@ pub struct Plan {
     pub params: Cow<'static, [ParamMeta]>,
     /// The model file, as given to the engine (for messages).
     pub file: Cow<'static, str>,
+    /// The model file's `const` declarations, name and value, in file order (say `g = 9.81`).
+    pub constants: Cow<'static, [(Cow<'static, str>, f64)]>,
     pub requires: Cow<'static, [Requirement]>,
     pub integrals: Cow<'static, [IntegralPlan]>,
     /// Per derivative order 0, 1, 2: the prefix of integrals, coefficient and limit slots it uses.
@@ -96,6 +98,14 @@ impl Plan {
             1 => 1 + n,
             _ => 1 + n + n * (n + 1) / 2,
         }
+    }
+
+    /// The value of a `const` of the model file.
+    pub fn constant(&self, name: &str) -> Option<f64> {
+        self.constants
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|&(_, v)| v)
     }
 
     pub fn param_index(&self, name: &str) -> Option<usize> {

@@ -3,6 +3,49 @@
 use super::error::StatsError;
 use super::normal::std_normal_quantile;
 
+/// The kind of a parameter's marginal distribution: the one type used by the model file
+/// (`param ... lognormal`), the [`crate::Plan`], the scenario file (`dist = "lognormal"`) and,
+/// with a mean and standard deviation, [`Dist`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DistKind {
+    /// Gaussian.
+    Normal,
+    /// Lognormal (the parameter's own mean and standard deviation are given).
+    #[serde(alias = "log-normal")]
+    LogNormal,
+}
+
+impl DistKind {
+    /// `"normal"` or `"lognormal"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DistKind::Normal => "normal",
+            DistKind::LogNormal => "lognormal",
+        }
+    }
+}
+
+/// How a parameter's spread is given: the one type used by the model file (`cov X`, `sd X`) and
+/// the scenario. A COV follows the mean when the mean changes; a standard deviation stays fixed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Spread {
+    /// Coefficient of variation, `sd = cov * |mean|`.
+    Cov(f64),
+    /// Standard deviation, in the parameter's unit.
+    Sd(f64),
+}
+
+impl Spread {
+    /// The standard deviation of a parameter with this spread and `mean`.
+    pub fn sd(self, mean: f64) -> f64 {
+        match self {
+            Spread::Cov(c) => c * mean.abs(),
+            Spread::Sd(s) => s,
+        }
+    }
+}
+
 /// The marginal distribution of one random input, given by its own mean and standard deviation.
 ///
 /// A standard deviation of zero makes the input deterministic: every transformation returns the
@@ -28,6 +71,22 @@ pub enum Dist {
 }
 
 impl Dist {
+    /// The distribution of a kind with the given mean and standard deviation.
+    pub fn new(kind: DistKind, mean: f64, sd: f64) -> Self {
+        match kind {
+            DistKind::Normal => Dist::Normal { mean, sd },
+            DistKind::LogNormal => Dist::LogNormal { mean, sd },
+        }
+    }
+
+    /// Its kind.
+    pub fn kind(&self) -> DistKind {
+        match self {
+            Dist::Normal { .. } => DistKind::Normal,
+            Dist::LogNormal { .. } => DistKind::LogNormal,
+        }
+    }
+
     /// The mean of the distribution.
     pub fn mean(&self) -> f64 {
         match *self {

@@ -1,7 +1,7 @@
 //! Statistics: moment methods, sampling and Monte Carlo.
 //!
-//! * [`dist`] — the marginal distributions of the random inputs ([`Dist`]), normal or lognormal,
-//!   each given by its own mean and standard deviation.
+//! * [`dist`] — the marginal distributions of the random inputs ([`Dist`]), normal or lognormal
+//!   ([`DistKind`]), each given by its own mean and standard deviation (or a [`Spread`]).
 //! * [`moments`] — the first-order (RVFMM) and second-order moments of a response from its
 //!   gradient and Hessian at the mean ([`first_order`], [`second_order`]), and the covariance of
 //!   the inputs ([`covariance`]).
@@ -19,7 +19,7 @@ pub mod moments;
 pub mod normal;
 pub mod sampling;
 
-pub use dist::Dist;
+pub use dist::{Dist, DistKind, Spread};
 pub use error::StatsError;
 pub use mc::{run, run_with_init, Accumulator, McResult};
 pub use moments::{covariance, first_order, second_order, Moments};

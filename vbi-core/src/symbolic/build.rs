@@ -18,7 +18,7 @@ pub struct ParamInfo {
     pub mean: f64,
     pub unit: Option<String>,
     pub spread: ast::Spread,
-    pub dist: ast::Dist,
+    pub dist: ast::DistKind,
     pub doc: Option<String>,
     pub sym: SymId,
 }
@@ -26,10 +26,7 @@ pub struct ParamInfo {
 impl ParamInfo {
     /// The standard deviation implied by the model file's spread.
     pub fn sd(&self) -> f64 {
-        match self.spread {
-            ast::Spread::Cov(c) => c * self.mean.abs(),
-            ast::Spread::Sd(s) => s,
-        }
+        self.spread.sd(self.mean)
     }
 }
 
@@ -40,6 +37,8 @@ pub struct ModelIr {
     pub file: String,
     pub graph: Graph,
     pub params: Vec<ParamInfo>,
+    /// The `const` declarations: name and value, in file order.
+    pub consts: Vec<(String, f64)>,
     /// Position along the span.
     pub x: SymId,
     /// Time.
@@ -386,6 +385,11 @@ pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
         file: model.file.clone(),
         graph: b.g,
         params,
+        consts: model
+            .consts
+            .iter()
+            .map(|c| (c.name.name.clone(), c.value))
+            .collect(),
         x,
         t,
         j,

@@ -21,21 +21,9 @@ pub struct Ident {
     pub span: Span,
 }
 
-/// How a parameter's spread is given. The spread is always `>= 0`; 0 means deterministic.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Spread {
-    /// Coefficient of variation, `sd / |mean|`.
-    Cov(f64),
-    /// Standard deviation, in the parameter's unit.
-    Sd(f64),
-}
-
-/// A parameter's probability distribution (by mean and standard deviation).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Dist {
-    Normal,
-    LogNormal,
-}
+/// How a parameter's spread is given (`cov X` or `sd X`; always `>= 0`, 0 means deterministic)
+/// and its distribution: the types shared with the plan and the scenario.
+pub use crate::stats::{DistKind, Spread};
 
 /// `param NAME = MEAN [unit] (cov X | sd X)? (normal | lognormal)?   # doc`
 #[derive(Clone, Debug, PartialEq)]
@@ -44,7 +32,7 @@ pub struct Param {
     pub mean: f64,
     pub unit: Option<String>,
     pub spread: Spread,
-    pub dist: Dist,
+    pub dist: DistKind,
     /// The trailing `# comment` on the line, trimmed, if any.
     pub doc: Option<String>,
     pub span: Span,

@@ -6,7 +6,7 @@
 
 use std::collections::{BTreeSet, HashMap};
 
-use super::ast::{Diagnostic, Dist, Expr, Ident, Model, Span, Spread};
+use super::ast::{Diagnostic, DistKind, Expr, Ident, Model, Span, Spread};
 use super::parse::Broken;
 use super::suggest::closest;
 
@@ -266,7 +266,7 @@ impl<'m> Checker<'m> {
                         p.mean
                     ),
                 );
-            } else if p.dist == Dist::LogNormal && p.mean <= 0.0 {
+            } else if p.dist == DistKind::LogNormal && p.mean <= 0.0 {
                 self.error(
                     span,
                     format!(

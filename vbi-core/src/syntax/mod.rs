@@ -46,7 +46,7 @@ pub fn parse_expr(src: &str, file: &str, line_offset: u32) -> Result<ast::Expr, 
 
 #[cfg(test)]
 mod tests {
-    use super::ast::{BinOp, CmpOp, Dist, Expr, Span, Spread};
+    use super::ast::{BinOp, CmpOp, DistKind, Expr, Span, Spread};
     use super::*;
 
     const SMOOTH_ROAD: &str = "\
@@ -119,7 +119,7 @@ require m_s + m_u > 0
                 )
             })
             .collect();
-        let n = Dist::Normal;
+        let n = DistKind::Normal;
         assert_eq!(
             params,
             [
@@ -161,7 +161,7 @@ require m_s + m_u > 0
                     1600.0,
                     Some("kg"),
                     Spread::Cov(0.05),
-                    Dist::LogNormal,
+                    DistKind::LogNormal,
                     Some("sprung mass")
                 ),
                 (

@@ -14,7 +14,7 @@ use std::collections::{HashMap, HashSet};
 use std::mem::discriminant;
 
 use super::ast::{
-    BinOp, Const, Decl, Diagnostic, Dist, Expr, Ident, Let, Model, Param, Require, Span, Spread,
+    BinOp, Const, Decl, Diagnostic, DistKind, Expr, Ident, Let, Model, Param, Require, Span, Spread,
 };
 use super::lexer::{tokenize, Token, TokenKind};
 use super::suggest::did_you_mean;
@@ -600,7 +600,7 @@ impl<'t> Parser<'t> {
         let mean = self.number()?;
         let unit = self.unit();
         let mut spread: Option<Spread> = None;
-        let mut dist: Option<Dist> = None;
+        let mut dist: Option<DistKind> = None;
         while !self.at_end() {
             let opt = self.peek().clone();
             if opt.kind != TokenKind::Ident {
@@ -633,9 +633,9 @@ impl<'t> Parser<'t> {
                 "normal" | "lognormal" => {
                     self.bump();
                     let given = if text == "normal" {
-                        Dist::Normal
+                        DistKind::Normal
                     } else {
-                        Dist::LogNormal
+                        DistKind::LogNormal
                     };
                     match dist {
                         None => dist = Some(given),
@@ -667,7 +667,7 @@ impl<'t> Parser<'t> {
             mean,
             unit,
             spread: spread.unwrap_or(Spread::Cov(0.0)),
-            dist: dist.unwrap_or(Dist::Normal),
+            dist: dist.unwrap_or(DistKind::Normal),
             doc,
             span,
         })
@@ -1017,11 +1017,11 @@ mod tests {
         let p = &out.model.params;
         assert_eq!(
             (p[0].mean, p[0].spread, p[0].dist, &p[0].unit),
-            (1.0, Spread::Cov(0.0), Dist::Normal, &None)
+            (1.0, Spread::Cov(0.0), DistKind::Normal, &None)
         );
         assert_eq!(
             (p[1].mean, p[1].spread, p[1].dist),
-            (-2.0, Spread::Sd(0.5), Dist::LogNormal)
+            (-2.0, Spread::Sd(0.5), DistKind::LogNormal)
         );
         assert_eq!(
             (p[1].unit.as_deref(), p[1].doc.as_deref()),
