@@ -28,7 +28,7 @@ fn grid(dt: f64, modes: u32) -> Grid {
         x: 20.0,
         times: Grid::uniform_times(8.0, dt).expect("grid"),
         modes,
-        road: None,
+        road: vbi_core::analysis::Surface::Smooth,
     }
 }
 

@@ -12,8 +12,7 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use vbi::models::rough_road::{MODEL, PLAN};
 use vbi_core::analysis::{
-    first_order, random_road_first_order, random_road_monte_carlo, Grid, McOptions, RandomRoad,
-    RoughOptions, Scenario,
+    first_order, monte_carlo, Grid, McOptions, RandomRoad, Scenario, Surface,
 };
 use vbi_core::eval::{evaluate_into_on, Workspace};
 use vbi_core::road::{Psd, SynthesisOptions};
@@ -24,7 +23,18 @@ fn grid() -> Grid {
         x: 20.0,
         times: Grid::uniform_times(8.0, 0.01).expect("grid"),
         modes: 10,
-        road: None,
+        road: Surface::Smooth,
+    }
+}
+
+/// The grid over `r` with random phases.
+fn random(r: &RandomRoad, sensitivity: bool) -> Grid {
+    Grid {
+        road: Surface::RandomPhases {
+            road: r.clone(),
+            sensitivity,
+        },
+        ..grid()
     }
 }
 
@@ -67,14 +77,12 @@ fn paper_case(c: &mut Criterion) {
         b.iter(|| first_order(&MODEL, black_box(&sc), &g).expect("ok"))
     });
     group.bench_function("first_order_exact_phase_variance", |b| {
-        b.iter(|| {
-            random_road_first_order(&MODEL, black_box(&sc), &g, &r, RoughOptions::default())
-                .expect("ok")
-        })
+        let g = random(&r, false);
+        b.iter(|| first_order(&MODEL, black_box(&sc), &g).expect("ok"))
     });
     group.bench_function("first_order_with_sensitivity", |b| {
-        let o = RoughOptions { sensitivity: true };
-        b.iter(|| random_road_first_order(&MODEL, black_box(&sc), &g, &r, o).expect("ok"))
+        let g = random(&r, true);
+        b.iter(|| first_order(&MODEL, black_box(&sc), &g).expect("ok"))
     });
     // one sample: parameters at the means, one realisation of the 240 phases
     let mut one = one_sample(&r, &g);
@@ -86,7 +94,8 @@ fn paper_case(c: &mut Criterion) {
             seed: 1,
             design: Design::Plain,
         };
-        b.iter(|| random_road_monte_carlo(&MODEL, black_box(&sc), &g, &r, o, None).expect("ok"))
+        let g = random(&r, false);
+        b.iter(|| monte_carlo(&MODEL, black_box(&sc), &g, o, None).expect("ok"))
     });
     group.finish();
 }
@@ -102,10 +111,9 @@ fn harmonics(c: &mut Criterion) {
     group.measurement_time(Duration::from_secs(2));
     for n in [30usize, 60, 120, 240, 480] {
         let r = road(n);
+        let rg = random(&r, false);
         group.bench_with_input(BenchmarkId::new("first_order", n), &n, |b, _| {
-            b.iter(|| {
-                random_road_first_order(&MODEL, &sc, &g, &r, RoughOptions::default()).expect("ok")
-            })
+            b.iter(|| first_order(&MODEL, &sc, &rg).expect("ok"))
         });
         let mut one = one_sample(&r, &g);
         group.bench_with_input(BenchmarkId::new("one_sample", n), &n, |b, _| {

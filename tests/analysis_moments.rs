@@ -15,7 +15,7 @@ fn full_grid() -> Grid {
         x: 20.0,
         times: Grid::uniform_times(8.0, 0.01).expect("grid"),
         modes: 10,
-        road: None,
+        road: vbi_core::analysis::Surface::Smooth,
     }
 }
 
@@ -65,7 +65,7 @@ fn masses_only_second_order_adds_nothing() {
         x: 20.0,
         times: TABLE_TIMES.to_vec(),
         modes: 10,
-        road: None,
+        road: vbi_core::analysis::Surface::Smooth,
     };
     let f = first_order(&MODEL, &sc, &grid).expect("first");
     let s = second_order(&MODEL, &sc, &grid).expect("second");
@@ -82,7 +82,7 @@ fn table_grid() -> Grid {
         x: 20.0,
         times: TABLE_TIMES.to_vec(),
         modes: 10,
-        road: None,
+        road: vbi_core::analysis::Surface::Smooth,
     }
 }
 
@@ -163,7 +163,7 @@ fn monte_carlo_is_reproducible_across_thread_counts() {
         x: 15.0,
         times: vec![0.5, 2.0, 6.0],
         modes: 5,
-        road: None,
+        road: vbi_core::analysis::Surface::Smooth,
     };
     for design in [Design::Plain, Design::LatinHypercube] {
         let opts = McOptions {
@@ -201,7 +201,7 @@ fn rejected_samples_are_counted() {
         x: 20.0,
         times: vec![1.6, 3.6],
         modes: 3,
-        road: None,
+        road: vbi_core::analysis::Surface::Smooth,
     };
     let mc = monte_carlo(
         &engine,
@@ -249,7 +249,7 @@ fn scenario_errors_name_parameter_and_value() {
         x: 20.0,
         times: vec![1.0],
         modes: 2,
-        road: None,
+        road: vbi_core::analysis::Surface::Smooth,
     };
     let e = first_order(&MODEL, &sc, &grid)
         .expect_err("zeta >= 1")

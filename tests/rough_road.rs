@@ -392,8 +392,8 @@ mod combined {
     //! Monte Carlo over both.
     use super::*;
     use vbi_core::analysis::{
-        first_order, random_road_first_order, random_road_monte_carlo, AnalysisError, Grid,
-        McOptions, RandomRoad, RoughOptions, Scenario,
+        first_order, monte_carlo, second_order, AnalysisError, Grid, McOptions, RandomRoad,
+        Scenario, Surface,
     };
     use vbi_core::road::{Psd, SynthesisOptions};
     use vbi_core::stats::Design;
@@ -414,7 +414,18 @@ mod combined {
             x: 20.0,
             times: vec![1.6, 2.8, 3.6, 4.4, 6.0],
             modes: 4,
-            road: None,
+            road: Surface::Smooth,
+        }
+    }
+
+    /// The grid over the road with random phases.
+    fn random(sensitivity: bool) -> Grid {
+        Grid {
+            road: Surface::RandomPhases {
+                road: road(),
+                sensitivity,
+            },
+            ..grid()
         }
     }
 
@@ -422,17 +433,15 @@ mod combined {
     fn first_order_over_parameters_and_phases_matches_monte_carlo() {
         let sc = Scenario::from_plan(&rr::PLAN); // the seven at COV 0.05
         assert_eq!(sc.random_indices().len(), 7);
-        let (g, r) = (grid(), road());
-        let plain =
-            random_road_first_order(&rr::MODEL, &sc, &g, &r, RoughOptions::default()).unwrap();
-        let sens = RoughOptions { sensitivity: true };
-        let lin = random_road_first_order(&rr::MODEL, &sc, &g, &r, sens).unwrap();
+        let g = grid();
+        let plain = first_order(&rr::MODEL, &sc, &random(false)).unwrap();
+        let lin = first_order(&rr::MODEL, &sc, &random(true)).unwrap();
         let options = McOptions {
             samples: 4000,
             seed: 11,
             design: Design::Plain,
         };
-        let mc = random_road_monte_carlo(&rr::MODEL, &sc, &g, &r, options, None).unwrap();
+        let mc = monte_carlo(&rr::MODEL, &sc, &random(false), options, None).unwrap();
         assert_eq!(mc.accepted, 4000);
         // the smooth part alone, for the decomposition
         let smooth = first_order(&rr::MODEL, &sc, &g).unwrap();
@@ -440,28 +449,27 @@ mod combined {
         for k in 0..g.times.len() {
             let t = g.times[k];
             // mean: E_phi W = W_0, so the first-order mean is the smooth one
-            assert_eq!(plain.estimate.mean[k], smooth.mean[k]);
+            assert_eq!(plain.mean[k], smooth.mean[k]);
             assert!(
-                (mc.estimate.mean[k] - plain.estimate.mean[k]).abs() <= widen * mc.mean_ci95[k],
+                (mc.estimate.mean[k] - plain.mean[k]).abs() <= widen * mc.mean_ci95[k],
                 "t = {t}: mean {} vs MC {} +- {}",
-                plain.estimate.mean[k],
+                plain.mean[k],
                 mc.estimate.mean[k],
                 mc.mean_ci95[k]
             );
             // the parts add up in variance
-            let parts = plain.phase_sd[k].powi(2) + plain.param_sd[k].powi(2);
-            assert!((parts - plain.estimate.sd[k].powi(2)).abs() <= 1e-12 * parts);
-            assert!((plain.param_sd[k] - smooth.sd[k]).abs() <= 1e-12 * smooth.sd[k]);
-            let s = lin.sensitivity_sd.as_ref().unwrap()[k];
-            assert!(
-                s > 0.0 && s < plain.phase_sd[k],
-                "t = {t}: sensitivity SD {s:e}"
-            );
+            let (pp, lp) = (plain.parts.as_ref().unwrap(), lin.parts.as_ref().unwrap());
+            assert!(pp.sensitivity.is_none());
+            let parts = pp.phase[k].powi(2) + pp.parameters[k].powi(2);
+            assert!((parts - plain.sd[k].powi(2)).abs() <= 1e-12 * parts);
+            assert!((pp.parameters[k] - smooth.sd[k]).abs() <= 1e-12 * smooth.sd[k]);
+            let s = lp.sensitivity.as_ref().unwrap()[k];
+            assert!(s > 0.0 && s < pp.phase[k], "t = {t}: sensitivity SD {s:e}");
             // the SD against Monte Carlo's interval
             let (sd, (lo, hi)) = (mc.estimate.sd[k], mc.sd_ci95[k]);
             let (lo, hi) = (sd - widen * (sd - lo), sd + widen * (hi - sd));
             for (label, est) in [("first order", &plain), ("with sensitivity", &lin)] {
-                let v = est.estimate.sd[k];
+                let v = est.sd[k];
                 assert!(
                     lo <= v && v <= hi,
                     "t = {t}: {label} SD {v:e} outside MC [{lo:e}, {hi:e}]"
@@ -475,7 +483,7 @@ mod combined {
         let sc = Scenario::from_plan(&rr::PLAN);
         let r = road();
         let mut g = grid();
-        g.road = Some(r.realisation(5).unwrap());
+        g.road = Surface::Fixed(r.realisation(5).unwrap());
         let f = first_order(&rr::MODEL, &sc, &g).unwrap();
         let fd = vbi_core::analysis::finite_difference(
             &rr::MODEL,
@@ -484,7 +492,7 @@ mod combined {
             vbi_core::analysis::Order::First,
         )
         .unwrap();
-        let road = g.road.clone().unwrap();
+        let road = g.road.profile().unwrap().clone();
         let w = evaluate_on(
             &rr::MODEL,
             0,
@@ -506,30 +514,23 @@ mod combined {
                 g.times[k]
             );
         }
-        // and the fixed road must not be combined with random phases
-        let err =
-            random_road_first_order(&rr::MODEL, &sc, &g, &r, RoughOptions::default()).unwrap_err();
-        assert_eq!(err, AnalysisError::RoadFixedAndRandom);
+        // second order and finite differences need one profile, not random phases
+        let err = second_order(&rr::MODEL, &sc, &random(false)).unwrap_err();
+        assert!(matches!(err, AnalysisError::Unsupported { .. }), "{err}");
+        assert!(err.to_string().contains("random phases"), "{err}");
     }
 
     #[test]
     fn a_model_without_r_cannot_take_a_random_road() {
         let sc = Scenario::from_plan(&vbi::models::smooth_road::PLAN);
-        let err = random_road_first_order(
-            &vbi::models::smooth_road::MODEL,
-            &sc,
-            &grid(),
-            &road(),
-            RoughOptions::default(),
-        )
-        .unwrap_err();
+        let err = first_order(&vbi::models::smooth_road::MODEL, &sc, &random(false)).unwrap_err();
         assert!(
             err.to_string().contains("does not use the road profile"),
             "{err}"
         );
         // nor a fixed road, which it would silently ignore
         let mut g = grid();
-        g.road = Some(road().realisation(1).unwrap());
+        g.road = Surface::Fixed(road().realisation(1).unwrap());
         let err = first_order(&vbi::models::smooth_road::MODEL, &sc, &g).unwrap_err();
         assert!(
             matches!(err, AnalysisError::ModelIgnoresRoad { .. }),

@@ -8,34 +8,27 @@
 pub mod fmt;
 pub mod output;
 pub mod paper;
+pub mod paper_common;
 pub mod paper_rough;
 pub mod plot;
 pub mod progress;
 pub mod run;
 pub mod tools;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::parser::ValueSource;
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
-use vbi_core::analysis::{AnalysisError, Grid, McOptions, RandomRoad, Scenario, ScenarioSpec};
-use vbi_core::road::{IsoClass, Psd, SynthesisOptions};
+use vbi_core::analysis::{self, AnalysisError, Phases, RoadFlags, StudySpec};
 use vbi_core::stats::Design;
 use vbi_core::{Engine, Kernels};
 
 use crate::models::{rough_road, smooth_road};
 
-/// The default Monte Carlo seed.
-pub const DEFAULT_SEED: u64 = 20_240_501;
-/// The default number of Monte Carlo samples (the paper's).
-pub const DEFAULT_SAMPLES: usize = 10_000;
-/// The default time step of the output grid, in s.
-pub const DEFAULT_DT: f64 = 0.01;
-/// The default number of modes.
-pub const DEFAULT_MODES: u32 = 10;
-/// The paper's table times, in s.
-pub const TABLE_TIMES: [f64; 4] = [1.6, 2.8, 3.6, 4.4];
+pub use vbi_core::analysis::{
+    DEFAULT_DT, DEFAULT_MODES, DEFAULT_ROAD_SEED, DEFAULT_SAMPLES, DEFAULT_SEED, TABLE_TIMES,
+};
 
 /// Why a command failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -174,12 +167,20 @@ pub enum PhasesArg {
     Fixed,
 }
 
-impl PhasesArg {
-    /// `"random"` or `"fixed"`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            PhasesArg::Random => "random",
-            PhasesArg::Fixed => "fixed",
+impl From<PhasesArg> for Phases {
+    fn from(p: PhasesArg) -> Self {
+        match p {
+            PhasesArg::Random => Phases::Random,
+            PhasesArg::Fixed => Phases::Fixed,
+        }
+    }
+}
+
+impl From<RoadKind> for analysis::RoadKind {
+    fn from(k: RoadKind) -> Self {
+        match k {
+            RoadKind::Smooth => analysis::RoadKind::Smooth,
+            RoadKind::Rough => analysis::RoadKind::Rough,
         }
     }
 }
@@ -215,406 +216,18 @@ pub struct RoadArgs {
     pub road_given: bool,
 }
 
-/// Where the roughness spectrum came from.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Spectrum {
-    /// The paper's `A_r = 2e-6` m^3/rad (the default).
-    Paper,
-    /// `--a-r VALUE`.
-    Coefficient(f64),
-    /// `--class X`.
-    Class(IsoClass),
-}
-
-/// A resolved rough road.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RoughRoad {
-    /// Where the spectrum came from.
-    pub spectrum: Spectrum,
-    /// The spectrum and its harmonics.
-    pub road: RandomRoad,
-    /// Random phases or one realisation.
-    pub phases: PhasesArg,
-    /// The realisation's seed (`--phases fixed`).
-    pub seed: u64,
-    /// Whether the first order adds the roughness-sensitivity term (`--phases random`).
-    pub sensitivity: bool,
-}
-
-/// The default seed of a road realisation (`--road-seed`).
-pub const DEFAULT_ROAD_SEED: u64 = 1;
-
-/// One road setting and where it came from: the command line or the scenario file's `[road]`
-/// table.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Given<T> {
-    /// The value.
-    pub value: T,
-    /// As the user wrote it, for messages: `--a-r -1`, or `[road] a_r = -1` from the file.
-    pub label: String,
-    /// Whether it came from the scenario file.
-    pub from_file: bool,
-}
-
-impl<T> Given<T> {
-    fn flag(value: T, label: String) -> Self {
-        Given {
-            value,
-            label,
-            from_file: false,
+impl RoadArgs {
+    /// The road options given on the command line.
+    pub fn flags(&self) -> RoadFlags {
+        RoadFlags {
+            kind: (self.road_given || self.road == RoadKind::Rough).then(|| self.road.into()),
+            class: self.class.clone(),
+            a_r: self.a_r,
+            harmonics: self.harmonics,
+            phases: self.phases.map(Into::into),
+            seed: self.road_seed,
+            sensitivity: self.sensitivity,
         }
-    }
-
-    fn file(value: T, label: String) -> Self {
-        Given {
-            value,
-            label: format!("[road] {label}"),
-            from_file: true,
-        }
-    }
-}
-
-/// The road settings of `vbi run`, not yet checked: each command-line option, or else the key
-/// of the scenario file's `[road]` table (`--class` and `--a-r` are one setting, the spectrum:
-/// either option replaces the file's `class` or `a_r`). An explicit `--road smooth` makes the
-/// file's `[road]` table unused.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct RoadSettings {
-    /// `--road` / `kind`.
-    pub kind: Option<Given<RoadKind>>,
-    /// `--class` / `class`.
-    pub class: Option<Given<String>>,
-    /// `--a-r` / `a_r`.
-    pub a_r: Option<Given<f64>>,
-    /// `--harmonics` / `harmonics`.
-    pub harmonics: Option<Given<i64>>,
-    /// `--phases` / `phases`.
-    pub phases: Option<Given<PhasesArg>>,
-    /// `--road-seed` / `seed`.
-    pub seed: Option<Given<u64>>,
-    /// `--sensitivity` / `sensitivity`.
-    pub sensitivity: Option<Given<bool>>,
-    /// The scenario file, for messages about its keys.
-    pub file: Option<PathBuf>,
-}
-
-/// `"value"`, or `"value" (did you mean "x"?)` for a near miss among `choices`.
-fn quoted_with_hint(value: &str, choices: &[&str]) -> String {
-    match vbi_core::analysis::suggest(value, choices.iter().copied()) {
-        Some(c) => format!("\"{value}\" (did you mean \"{c}\"?)"),
-        None => format!("\"{value}\""),
-    }
-}
-
-impl RoadSettings {
-    /// The command-line options alone.
-    pub fn from_args(args: &RoadArgs) -> Self {
-        let kind = (args.road_given || args.road == RoadKind::Rough).then(|| {
-            let name = match args.road {
-                RoadKind::Smooth => "smooth",
-                RoadKind::Rough => "rough",
-            };
-            Given::flag(args.road, format!("--road {name}"))
-        });
-        RoadSettings {
-            kind,
-            class: args
-                .class
-                .clone()
-                .map(|c| Given::flag(c.clone(), format!("--class {c}"))),
-            a_r: args.a_r.map(|a| Given::flag(a, format!("--a-r {a}"))),
-            harmonics: args
-                .harmonics
-                .map(|n| Given::flag(n, format!("--harmonics {n}"))),
-            phases: args
-                .phases
-                .map(|p| Given::flag(p, format!("--phases {}", p.as_str()))),
-            seed: args
-                .road_seed
-                .map(|s| Given::flag(s, format!("--road-seed {s}"))),
-            sensitivity: args
-                .sensitivity
-                .then(|| Given::flag(true, "--sensitivity".to_string())),
-            file: None,
-        }
-    }
-
-    /// The command-line options over the `[road]` table of a scenario file (`path`, for
-    /// messages). Checks the file's `kind` and `phases` strings.
-    pub fn merge(
-        args: &RoadArgs,
-        spec: &ScenarioSpec,
-        path: Option<&Path>,
-    ) -> Result<Self, CliError> {
-        let mut s = Self::from_args(args);
-        s.file = path.map(Path::to_path_buf);
-        let Some(road) = &spec.road else {
-            return Ok(s);
-        };
-        if s.kind.as_ref().is_some_and(|k| k.value == RoadKind::Smooth) {
-            // `--road smooth`: the file's rough road is replaced, with all its settings
-            return Ok(s);
-        }
-        if s.kind.is_none() {
-            if let Some(k) = &road.kind {
-                let choices = [("smooth", RoadKind::Smooth), ("rough", RoadKind::Rough)];
-                let kind =
-                    s.file_choice("kind", k, &choices, "the road is \"smooth\" or \"rough\"")?;
-                s.kind = Some(Given::file(kind, format!("kind = \"{k}\"")));
-            }
-        }
-        if s.class.is_none() && s.a_r.is_none() {
-            s.class = road
-                .class
-                .clone()
-                .map(|c| Given::file(c.clone(), format!("class = \"{c}\"")));
-            s.a_r = road.a_r.map(|a| Given::file(a, format!("a_r = {a}")));
-        }
-        if s.harmonics.is_none() {
-            s.harmonics = road
-                .harmonics
-                .map(|n| Given::file(n, format!("harmonics = {n}")));
-        }
-        if s.phases.is_none() {
-            if let Some(p) = &road.phases {
-                let choices = [("random", PhasesArg::Random), ("fixed", PhasesArg::Fixed)];
-                let what = "the phases are \"random\" or \"fixed\"";
-                let phases = s.file_choice("phases", p, &choices, what)?;
-                s.phases = Some(Given::file(phases, format!("phases = \"{p}\"")));
-            }
-        }
-        if s.seed.is_none() {
-            s.seed = road.seed.map(|n| Given::file(n, format!("seed = {n}")));
-        }
-        if s.sensitivity.is_none() {
-            s.sensitivity = road
-                .sensitivity
-                .map(|b| Given::file(b, format!("sensitivity = {b}")));
-        }
-        Ok(s)
-    }
-
-    /// The road surface: smooth unless given.
-    pub fn kind(&self) -> RoadKind {
-        self.kind.as_ref().map_or(RoadKind::Smooth, |k| k.value)
-    }
-
-    /// A bad-input error, prefixed with the scenario file when a setting of it is named.
-    /// The value named `value` among `choices` for `[road] key`, or an error saying `what` the
-    /// choices are (with a did-you-mean).
-    fn file_choice<T: Copy>(
-        &self,
-        key: &str,
-        value: &str,
-        choices: &[(&str, T)],
-        what: &str,
-    ) -> Result<T, CliError> {
-        match choices.iter().find(|(name, _)| *name == value) {
-            Some(&(_, v)) => Ok(v),
-            None => {
-                let names: Vec<&str> = choices.iter().map(|(name, _)| *name).collect();
-                let shown = quoted_with_hint(value, &names);
-                Err(self.error(true, format!("[road] {key} = {shown}: {what}")))
-            }
-        }
-    }
-
-    fn error(&self, from_file: bool, message: String) -> CliError {
-        match (&self.file, from_file) {
-            (Some(path), true) => {
-                CliError::Input(format!("scenario file {}: {message}", path.display()))
-            }
-            _ => CliError::Input(message),
-        }
-    }
-
-    /// The settings checked and resolved; `l` is the span (the harmonics' default count and
-    /// their spacing, `2 pi / 2L`, follow from it). `None` for a smooth road.
-    pub fn resolve(&self, l: Option<f64>) -> Result<Option<RoughRoad>, CliError> {
-        if self.kind() == RoadKind::Smooth {
-            let first = [
-                self.class.as_ref().map(|g| (&g.label, g.from_file)),
-                self.a_r.as_ref().map(|g| (&g.label, g.from_file)),
-                self.harmonics.as_ref().map(|g| (&g.label, g.from_file)),
-                self.seed.as_ref().map(|g| (&g.label, g.from_file)),
-                self.phases.as_ref().map(|g| (&g.label, g.from_file)),
-                self.sensitivity.as_ref().map(|g| (&g.label, g.from_file)),
-            ]
-            .into_iter()
-            .flatten()
-            .next();
-            if let Some((label, from_file)) = first {
-                let message = match &self.kind {
-                    Some(k) => format!(
-                        "{label} describes a rough road, but the road is smooth ({})",
-                        k.label
-                    ),
-                    None if from_file => format!(
-                        "{label} describes a rough road: add kind = \"rough\" to [road] (the \
-                         road is smooth by default)"
-                    ),
-                    None => format!(
-                        "{label} describes a rough road: add --road rough (the road is smooth by \
-                         default)"
-                    ),
-                };
-                let file = from_file || self.kind.as_ref().is_some_and(|k| k.from_file);
-                return Err(self.error(file, message));
-            }
-            return Ok(None);
-        }
-        let spectrum = match (&self.class, &self.a_r) {
-            (Some(c), Some(a)) => {
-                return Err(self.error(
-                    c.from_file || a.from_file,
-                    format!(
-                        "{} and {} both set the roughness spectrum: give one of them",
-                        c.label, a.label
-                    ),
-                ))
-            }
-            (Some(c), None) => Spectrum::Class(
-                c.value
-                    .parse::<IsoClass>()
-                    .map_err(|e| self.error(c.from_file, format!("{}: {e}", c.label)))?,
-            ),
-            (None, Some(a)) => {
-                if !(a.value.is_finite() && a.value >= 0.0) {
-                    return Err(self.error(
-                        a.from_file,
-                        format!(
-                            "{}: the roughness coefficient A_r must be a finite number >= 0 \
-                             (m^3/rad)",
-                            a.label
-                        ),
-                    ));
-                }
-                Spectrum::Coefficient(a.value)
-            }
-            (None, None) => Spectrum::Paper,
-        };
-        let psd = match spectrum {
-            Spectrum::Paper => Psd::paper(),
-            Spectrum::Coefficient(a_r) => Psd {
-                a_r,
-                ..Psd::paper()
-            },
-            Spectrum::Class(c) => Psd::iso(c),
-        };
-        let phases = self
-            .phases
-            .as_ref()
-            .map_or(PhasesArg::default(), |p| p.value);
-        let sensitivity = self.sensitivity.as_ref().filter(|g| g.value);
-        if phases == PhasesArg::Random {
-            if let Some(s) = &self.seed {
-                let fix = match &self.phases {
-                    Some(p) => format!("it needs fixed phases, not {}", p.label),
-                    None if s.from_file => "add phases = \"fixed\" to [road]".to_string(),
-                    None => "add --phases fixed".to_string(),
-                };
-                let file = s.from_file || self.phases.as_ref().is_some_and(|p| p.from_file);
-                return Err(self.error(
-                    file,
-                    format!(
-                        "{} chooses one road realisation: {fix} (with random phases every Monte \
-                         Carlo sample draws its own, from --seed)",
-                        s.label
-                    ),
-                ));
-            }
-        } else if let (Some(g), Some(p)) = (sensitivity, &self.phases) {
-            let message = if g.from_file || p.from_file {
-                format!(
-                    "{} is a term of the random-phase first order: it needs random phases, not {}",
-                    g.label, p.label
-                )
-            } else {
-                "--sensitivity is a term of the random-phase first order: it needs --phases random"
-                    .to_string()
-            };
-            return Err(self.error(g.from_file || p.from_file, message));
-        }
-        let l = match l {
-            Some(l) if l.is_finite() && l > 0.0 => l,
-            Some(l) => {
-                return Err(CliError::Input(format!(
-                    "a rough road needs a positive span L, got L = {l}"
-                )))
-            }
-            None => {
-                return Err(CliError::Input(
-                    "the model has no parameter L, which sets the roughness harmonics".into(),
-                ))
-            }
-        };
-        let seed = self.seed.as_ref().map_or(DEFAULT_ROAD_SEED, |s| s.value);
-        let mut synthesis = SynthesisOptions::for_span(l, seed);
-        if let Some(n) = &self.harmonics {
-            if n.value < 1 {
-                return Err(self.error(
-                    n.from_file,
-                    format!(
-                        "{}: the number of roughness harmonics must be at least 1",
-                        n.label
-                    ),
-                ));
-            }
-            synthesis.n_harmonics = usize::try_from(n.value).unwrap_or(usize::MAX);
-        }
-        let road = RandomRoad { psd, synthesis };
-        road.harmonics()?;
-        Ok(Some(RoughRoad {
-            spectrum,
-            road,
-            phases,
-            seed,
-            sensitivity: sensitivity.is_some(),
-        }))
-    }
-}
-
-impl RoughRoad {
-    /// The road's command-line options checked and resolved (without a scenario file; see
-    /// [`RoadSettings`]); `l` is the span. `None` for a smooth road.
-    pub fn resolve(args: &RoadArgs, l: Option<f64>) -> Result<Option<Self>, CliError> {
-        RoadSettings::from_args(args).resolve(l)
-    }
-
-    /// `A_r` in m^3/rad.
-    pub fn a_r(&self) -> f64 {
-        self.road.psd.a_r
-    }
-
-    /// The ISO class, if the spectrum is one.
-    pub fn class(&self) -> Option<IsoClass> {
-        match self.spectrum {
-            Spectrum::Class(c) => Some(c),
-            _ => None,
-        }
-    }
-
-    /// One line describing the road, e.g. `rough road: A_r = 2e-6 m^3/rad (the paper's), 240
-    /// harmonics (to 3 cycle/m), random phases`.
-    pub fn describe(&self) -> String {
-        let spectrum = match self.spectrum {
-            Spectrum::Paper => format!("A_r = {} m^3/rad (the paper's)", fmt::num(self.a_r())),
-            Spectrum::Coefficient(a) => format!("A_r = {} m^3/rad", fmt::num(a)),
-            Spectrum::Class(c) => {
-                format!("ISO 8608 class {c}, A_r = {} m^3/rad", fmt::num(self.a_r()))
-            }
-        };
-        let s = &self.road.synthesis;
-        let phases = match self.phases {
-            PhasesArg::Random => "random phases".to_string(),
-            PhasesArg::Fixed => format!("one realisation (phases fixed, road seed {})", self.seed),
-        };
-        format!(
-            "rough road: {spectrum}, {} harmonics (wavelengths {} m down to {} m), {phases}",
-            s.n_harmonics,
-            fmt::sig(s.l_c),
-            fmt::sig(std::f64::consts::TAU / s.w_max())
-        )
     }
 }
 
@@ -677,6 +290,31 @@ pub struct RunArgs {
     pub format: Format,
     #[command(flatten)]
     pub road: RoadArgs,
+}
+
+impl RunArgs {
+    /// The study's settings: these options over the scenario file (read here).
+    pub fn study_spec(&self) -> Result<StudySpec, CliError> {
+        let spec = StudySpec {
+            x: self.x,
+            v: self.v,
+            modes: self.modes,
+            dt: self.dt,
+            t_end: self.t_end,
+            times: self.times.clone(),
+            random: self.random.clone(),
+            cov: self.cov,
+            samples: self.samples,
+            seed: self.seed,
+            design: self.design.map(Into::into),
+            road: self.road.flags(),
+            ..StudySpec::default()
+        };
+        Ok(match &self.scenario {
+            Some(path) => spec.with_scenario_file(path)?,
+            None => spec,
+        })
+    }
 }
 
 /// Options of `vbi paper`.
@@ -765,14 +403,14 @@ pub enum Model {
 impl Model {
     /// Loads `--model FILE`, or the built-in smooth-road model.
     pub fn load(args: &ModelArgs) -> Result<Self, CliError> {
-        Self::load_for(args, RoadKind::Smooth)
+        Self::load_for(args, analysis::RoadKind::Smooth)
     }
 
     /// Loads `--model FILE`, or the built-in model of the road: smooth or rough.
-    pub fn load_for(args: &ModelArgs, road: RoadKind) -> Result<Self, CliError> {
+    pub fn load_for(args: &ModelArgs, road: analysis::RoadKind) -> Result<Self, CliError> {
         match (&args.model, road) {
-            (None, RoadKind::Smooth) => Ok(Model::Generated),
-            (None, RoadKind::Rough) => Ok(Model::GeneratedRough),
+            (None, analysis::RoadKind::Smooth) => Ok(Model::Generated),
+            (None, analysis::RoadKind::Rough) => Ok(Model::GeneratedRough),
             (Some(path), _) => Engine::from_file(path)
                 .map(|e| Model::Runtime(Box::new(e)))
                 .map_err(|e| CliError::Input(e.to_string())),
@@ -801,191 +439,6 @@ impl Model {
     }
 }
 
-/// Reads a scenario file.
-pub fn read_scenario(path: &Path) -> Result<ScenarioSpec, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        CliError::Input(format!(
-            "cannot read the scenario file {}: {e}",
-            path.display()
-        ))
-    })?;
-    toml::from_str(&text).map_err(|e| {
-        CliError::Input(format!(
-            "scenario file {}: {}",
-            path.display(),
-            e.to_string().trim_end()
-        ))
-    })
-}
-
-/// The mean of a parameter, if the model has it.
-pub fn mean_of(sc: &Scenario, name: &str) -> Option<f64> {
-    sc.params.iter().find(|p| p.name == name).map(|p| p.mean)
-}
-
-/// Everything `vbi run` needs, resolved from the defaults, the scenario file and the options.
-pub struct Setup {
-    pub model: Model,
-    pub scenario: Scenario,
-    pub grid: Grid,
-    /// Indices into `grid.times` of the times the table reports.
-    pub table_idx: Vec<usize>,
-    /// Whether `--times` (or the scenario's `times`) gave the times.
-    pub explicit_times: bool,
-    /// Monte Carlo settings (`samples` may be 0: no Monte Carlo).
-    pub mc: McOptions,
-    /// The rough road, `None` for a smooth one. With fixed phases its realisation is also in
-    /// `grid.road`.
-    pub road: Option<RoughRoad>,
-}
-
-/// The union of the grid and the table times (sorted, equal within 1e-9 merged), and each
-/// table time's index.
-fn merge_times(grid: Vec<f64>, table: &[f64]) -> (Vec<f64>, Vec<usize>) {
-    let mut all = grid;
-    all.extend_from_slice(table);
-    all.sort_by(f64::total_cmp);
-    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
-    all.dedup_by(|b, a| close(*a, *b));
-    let idx: Vec<usize> = table
-        .iter()
-        .map(|&t| all.iter().position(|&g| close(g, t)).unwrap_or(0))
-        .collect();
-    // the table times exactly (a grid point k*dt may differ from them in the last bit)
-    for (&i, &t) in idx.iter().zip(table) {
-        all[i] = t;
-    }
-    (all, idx)
-}
-
-impl Setup {
-    /// Resolves the options: the model file's defaults, then the scenario file, then the
-    /// command-line options.
-    pub fn resolve(args: &RunArgs) -> Result<Self, CliError> {
-        let spec = match &args.scenario {
-            Some(path) => read_scenario(path)?,
-            None => ScenarioSpec::default(),
-        };
-        let road_settings = RoadSettings::merge(&args.road, &spec, args.scenario.as_deref())?;
-        let model = Model::load_for(&args.model, road_settings.kind())?;
-        // the road's own options first: they need no model evaluation
-        if road_settings.kind() == RoadKind::Smooth {
-            road_settings.resolve(None)?;
-        }
-        let mut scenario = Scenario::from_plan(model.kernels().plan());
-        scenario.apply(&spec)?;
-        let run = spec.run.clone().unwrap_or_default();
-        if let Some(v) = args.v {
-            scenario.set_mean("v", v)?;
-        }
-        if let Some(names) = &args.random {
-            let names: Vec<&str> = names
-                .iter()
-                .map(|s| s.trim())
-                .filter(|s| !s.is_empty() && *s != "none")
-                .collect();
-            scenario.set_random(&names)?;
-        }
-        if let Some(cov) = args.cov {
-            scenario.set_cov_all(cov)?;
-        }
-        scenario.validate()?;
-
-        let x = match args.x.or(run.x) {
-            Some(x) => x,
-            None => mean_of(&scenario, "L").map(|l| l / 2.0).ok_or_else(|| {
-                CliError::Input("the model has no parameter L: give the position with --x".into())
-            })?,
-        };
-        let modes = args.modes.or(run.modes).unwrap_or(DEFAULT_MODES);
-        let (times, table_idx, explicit_times) = match args.times.clone().or(run.times) {
-            Some(times) => {
-                if times.is_empty() {
-                    return Err(AnalysisError::NoTimes.into());
-                }
-                let idx = (0..times.len()).collect();
-                (times, idx, true)
-            }
-            None => {
-                let dt = args.dt.or(run.dt).unwrap_or(DEFAULT_DT);
-                let t_end = match args.t_end.or(run.t_end) {
-                    Some(t) => t,
-                    None => default_t_end(&scenario)?,
-                };
-                let grid = Grid::uniform_times(t_end, dt)?;
-                let mut table: Vec<f64> = TABLE_TIMES
-                    .iter()
-                    .copied()
-                    .filter(|&t| t <= t_end * (1.0 + 1e-12))
-                    .collect();
-                if table.is_empty() {
-                    table = (1..=4).map(|k| t_end * f64::from(k) / 4.0).collect();
-                }
-                let (all, idx) = merge_times(grid, &table);
-                (all, idx, false)
-            }
-        };
-        let road = road_settings.resolve(mean_of(&scenario, "L"))?;
-        if road.is_some() {
-            let plan = model.kernels().plan();
-            if !plan.uses_road {
-                return Err(AnalysisError::ModelIgnoresRoad {
-                    model: plan.name.to_string(),
-                }
-                .into());
-            }
-        }
-        let fixed = match &road {
-            Some(r) if r.phases == PhasesArg::Fixed => Some(r.road.realisation(r.seed)?),
-            _ => None,
-        };
-        let grid = Grid {
-            x,
-            times,
-            modes,
-            road: fixed,
-        };
-        grid.validate()?;
-        let design = match (args.design, run.design.as_deref()) {
-            (Some(d), _) => d.into(),
-            (None, None | Some("plain")) => Design::Plain,
-            (None, Some("lhs")) => Design::LatinHypercube,
-            (None, Some(other)) => {
-                return Err(CliError::Input(format!(
-                    "scenario file: design must be \"plain\" or \"lhs\", got \"{other}\""
-                )))
-            }
-        };
-        let mc = McOptions {
-            samples: args.samples.or(run.samples).unwrap_or(DEFAULT_SAMPLES),
-            seed: args.seed.or(run.seed).unwrap_or(DEFAULT_SEED),
-            design,
-        };
-        Ok(Setup {
-            model,
-            scenario,
-            grid,
-            table_idx,
-            explicit_times,
-            mc,
-            road,
-        })
-    }
-}
-
-/// `L / v` from the scenario's means.
-pub fn default_t_end(sc: &Scenario) -> Result<f64, CliError> {
-    match (mean_of(sc, "L"), mean_of(sc, "v")) {
-        (Some(l), Some(v)) if v > 0.0 && l > 0.0 => Ok(l / v),
-        (Some(_), Some(v)) => Err(CliError::Input(format!(
-            "the end time L/v needs positive L and v, got v = {v}; give --t-end or a positive --v"
-        ))),
-        _ => Err(CliError::Input(
-            "the model has no parameters L and v: give the end time with --t-end or the times with --times".into(),
-        )),
-    }
-}
-
 /// Parses the arguments and runs the command; prints errors on stderr.
 pub fn main() -> ExitCode {
     let matches = Cli::command().get_matches();
@@ -1008,21 +461,5 @@ pub fn main() -> ExitCode {
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn merged_times_keep_the_grid_and_index_the_table() {
-        let grid = Grid::uniform_times(8.0, 0.01).expect("grid");
-        let (all, idx) = merge_times(grid, &TABLE_TIMES);
-        assert_eq!(all.len(), 801);
-        assert_eq!(idx, vec![160, 280, 360, 440]);
-        let (all, idx) = merge_times(vec![0.0, 1.0, 2.0], &[0.5, 2.0]);
-        assert_eq!(all, vec![0.0, 0.5, 1.0, 2.0]);
-        assert_eq!(idx, vec![1, 3]);
     }
 }

@@ -12,16 +12,18 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use vbi_core::analysis::{
-    first_order, monte_carlo, second_order, Estimate, Grid, McEstimate, McOptions, Scenario,
+    first_order, midspan, monte_carlo, second_order, Estimate, Grid, McEstimate, McOptions,
+    Scenario, Surface,
 };
 use vbi_core::stats::Design;
 
 use super::fmt::{self, pct, rel, sci};
 use super::output::{create_dir, write_atomic};
+use super::paper_common::{md_row, time_grid};
 use super::paper_rough::{self, RoughPaperOptions, RoughSection};
 use super::plot::{Figure, Panel, Series, Style};
-use super::progress::Progress;
-use super::{default_t_end, mean_of, CliError, Model, PaperArgs, DEFAULT_DT, TABLE_TIMES};
+use super::progress::with_progress;
+use super::{CliError, Model, PaperArgs, TABLE_TIMES};
 
 /// Values as printed in the paper: four SDs and the run time, for RVFMM and MCSM.
 #[derive(Clone, Copy, Debug)]
@@ -212,29 +214,6 @@ pub struct PaperReport {
     pub rough: Option<RoughSection>,
 }
 
-/// The evaluation times of a case and the indices of the table times: with `figures` the grid
-/// `0, 0.01, ..., max(L/v, 4.4)`, else the table times alone.
-pub fn time_grid(sc: &Scenario, figures: bool) -> Result<(Vec<f64>, Vec<usize>), CliError> {
-    if !figures {
-        return Ok((TABLE_TIMES.to_vec(), (0..TABLE_TIMES.len()).collect()));
-    }
-    let t_end = default_t_end(sc)?.max(TABLE_TIMES[3]);
-    let mut grid = Grid::uniform_times(t_end, DEFAULT_DT)?;
-    let idx = TABLE_TIMES
-        .iter()
-        .map(|&t| {
-            grid.iter()
-                .position(|&g| (g - t).abs() < 1e-9)
-                .ok_or_else(|| CliError::Failure(format!("time {t} not on the grid")))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    // the table times exactly (the grid's k*dt may differ in the last bit)
-    for (&i, &t) in idx.iter().zip(&TABLE_TIMES) {
-        grid[i] = t;
-    }
-    Ok((grid, idx))
-}
-
 /// Recomputes every case.
 pub fn compute(
     model: &Model,
@@ -244,9 +223,7 @@ pub fn compute(
     let k = model.kernels();
     let plan = k.plan();
     let base = Scenario::from_plan(plan);
-    let x = mean_of(&base, "L")
-        .map(|l| l / 2.0)
-        .ok_or_else(|| CliError::Input("the model has no parameter L".into()))?;
+    let x = midspan(&base).ok_or_else(|| CliError::Input("the model has no parameter L".into()))?;
     for name in PAPER_RANDOM.iter().chain(["v"].iter()) {
         base.index(name)?;
     }
@@ -271,35 +248,19 @@ pub fn compute(
             x,
             times: times.clone(),
             modes: options.modes,
-            road: None,
+            road: Surface::Smooth,
         };
         let first = first_order(k, &sc, &grid)?;
         let second = second_order(k, &sc, &grid)?;
-        let bar = progress.then(|| {
-            Progress::new(
-                options.samples,
-                &format!("case {}/{} Monte Carlo", n + 1, all.len()),
-            )
-        });
-        let update = |d: usize| {
-            if let Some(b) = &bar {
-                b.update(d);
-            }
-        };
-        let mc = monte_carlo(
-            k,
-            &sc,
-            &grid,
-            McOptions {
+        let label = format!("case {}/{} Monte Carlo", n + 1, all.len());
+        let mc = with_progress(progress, options.samples, &label, |p| {
+            let o = McOptions {
                 samples: options.samples,
                 seed: options.seed,
                 design: Design::Plain,
-            },
-            Some(&update),
-        );
-        if let Some(b) = &bar {
-            b.finish();
-        }
+            };
+            monte_carlo(k, &sc, &grid, o, p)
+        });
         results.push(CaseResult {
             case: case.clone(),
             times,
@@ -327,10 +288,6 @@ pub fn compute(
         results,
         rough,
     })
-}
-
-fn md_row(cells: &[String]) -> String {
-    format!("| {} |\n", cells.join(" | "))
 }
 
 /// The SD table of one case in the paper's layout (markdown).

@@ -13,17 +13,17 @@
 use std::fmt::Write as _;
 
 use vbi_core::analysis::{
-    first_order, monte_carlo, random_road_first_order, random_road_monte_carlo, Estimate, Grid,
-    McEstimate, McOptions, RandomRoad, RoughEstimate, RoughOptions, Scenario,
+    first_order, mean_of, monte_carlo, Estimate, Grid, McEstimate, McOptions, RandomRoad, Scenario,
+    SdParts, Surface,
 };
 use vbi_core::road::{Profile, Psd, SynthesisOptions};
 use vbi_core::stats::Design;
 
 use super::fmt::{self, pct, rel, sci};
-use super::paper::time_grid;
+use super::paper_common::{md_row, time_grid};
 use super::plot::{Figure, Panel, Series, Style};
-use super::progress::Progress;
-use super::{mean_of, CliError, Model, TABLE_TIMES};
+use super::progress::with_progress;
+use super::{CliError, Model, TABLE_TIMES};
 
 /// The seven parameters the paper makes random on the rough road.
 pub const ROUGH_RANDOM: [&str; 7] = ["m_s", "m_u", "rho", "E", "I", "k_t", "C_t"];
@@ -33,9 +33,6 @@ pub const ROUGH_COV: f64 = 0.05;
 
 /// The speed of section 5.2, m/s.
 pub const ROUGH_V: f64 = 5.0;
-
-/// The gravitational acceleration of `model/rough_road.vbi`, m/s^2.
-const G: f64 = 9.81;
 
 /// Settings of section 5.2.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -100,8 +97,10 @@ pub struct RoughSection {
     /// Smooth road, Monte Carlo over the parameters.
     pub smooth_mc: McEstimate,
     /// Rough road, random phases, first order with the roughness-sensitivity term (the total
-    /// without it is `sqrt(phase^2 + param^2)`).
-    pub rough_first: RoughEstimate,
+    /// without it is `sqrt(phase^2 + param^2)`); its parts are [`RoughSection::parts`].
+    pub rough_first: Estimate,
+    /// The parts of `rough_first`'s SD.
+    pub rough_parts: SdParts,
     /// Rough road, Monte Carlo over parameters and phases.
     pub rough_mc: McEstimate,
     /// Figure 7's realisation, first order over the parameters.
@@ -109,12 +108,17 @@ pub struct RoughSection {
 }
 
 impl RoughSection {
+    /// The parts of the random-phase first-order SD.
+    pub fn parts(&self) -> &SdParts {
+        &self.rough_parts
+    }
+
     /// The random-phase first-order SD without the sensitivity term.
     pub fn first_sd_without_sensitivity(&self) -> Vec<f64> {
-        let r = &self.rough_first;
-        r.phase_sd
+        let r = self.parts();
+        r.phase
             .iter()
-            .zip(&r.param_sd)
+            .zip(&r.parameters)
             .map(|(a, b)| a.hypot(*b))
             .collect()
     }
@@ -164,8 +168,10 @@ pub fn compute(
         mean("C_t")?,
         mean("v")?,
     );
-    // the model file's `const g` (the plan does not carry constants)
-    let weight = (m_s + m_u) * G;
+    let g = plan
+        .constant("g")
+        .ok_or_else(|| CliError::Failure(format!("model {} has no constant g", plan.name)))?;
+    let weight = (m_s + m_u) * g;
     let force_t: Vec<f64> = times
         .iter()
         .copied()
@@ -182,40 +188,42 @@ pub fn compute(
         x,
         times: times.clone(),
         modes,
-        road: None,
+        road: Surface::Smooth,
     };
     let fixed = Grid {
-        road: Some(profile.clone()),
+        road: Surface::Fixed(profile.clone()),
+        ..smooth.clone()
+    };
+    let random = |sensitivity| Grid {
+        road: Surface::RandomPhases {
+            road: road.clone(),
+            sensitivity,
+        },
         ..smooth.clone()
     };
     let smooth_first = first_order(k, &sc, &smooth)?;
     let realisation_first = first_order(k, &sc, &fixed)?;
-    let rough_first =
-        random_road_first_order(k, &sc, &smooth, &road, RoughOptions { sensitivity: true })?;
-    let mc = |samples: usize, label: &str, rough: bool| {
-        let bar = progress.then(|| Progress::new(samples, label));
-        let update = |d: usize| {
-            if let Some(b) = &bar {
-                b.update(d);
-            }
-        };
-        let o = McOptions {
-            samples,
-            seed,
-            design: Design::Plain,
-        };
-        let r = if rough {
-            random_road_monte_carlo(k, &sc, &smooth, &road, o, Some(&update))
-        } else {
-            monte_carlo(k, &sc, &smooth, o, Some(&update))
-        };
-        if let Some(b) = &bar {
-            b.finish();
-        }
-        r
+    let rough_first = first_order(k, &sc, &random(true))?;
+    let rough_parts = rough_first
+        .parts
+        .clone()
+        .ok_or_else(|| CliError::Failure("the random-phase first order has no parts".into()))?;
+    let mc = |samples: usize, label: &str, grid: &Grid| {
+        with_progress(progress, samples, label, |p| {
+            let o = McOptions {
+                samples,
+                seed,
+                design: Design::Plain,
+            };
+            monte_carlo(k, &sc, grid, o, p)
+        })
     };
-    let smooth_mc = mc(smooth_samples, "5.2 smooth road Monte Carlo", false)?;
-    let rough_mc = mc(options.samples, "5.2 rough road Monte Carlo", true)?;
+    let smooth_mc = mc(smooth_samples, "5.2 smooth road Monte Carlo", &smooth)?;
+    let rough_mc = mc(
+        options.samples,
+        "5.2 rough road Monte Carlo",
+        &random(false),
+    )?;
     Ok(RoughSection {
         options,
         smooth_samples,
@@ -233,13 +241,10 @@ pub fn compute(
         smooth_first,
         smooth_mc,
         rough_first,
+        rough_parts,
         rough_mc,
         realisation_first,
     })
-}
-
-fn md_row(cells: &[String]) -> String {
-    format!("| {} |\n", cells.join(" | "))
 }
 
 /// The settings in one paragraph.
@@ -320,8 +325,8 @@ pub fn render_tables(sec: &RoughSection, timings: bool) -> String {
     ));
     s.push_str(&line(
         "rough road, first order (= smooth)",
-        &|i| sci(rf.estimate.mean[i]),
-        time(rf.estimate.wall),
+        &|i| sci(rf.mean[i]),
+        time(rf.wall),
     ));
     s.push_str(&line(
         &format!("rough road, Monte Carlo ({nr})"),
@@ -336,7 +341,7 @@ pub fn render_tables(sec: &RoughSection, timings: bool) -> String {
     s.push_str(&line(
         "rough road, first order - MC, in MC CIs",
         &|i| {
-            let d = rf.estimate.mean[i] - rm.estimate.mean[i];
+            let d = rf.mean[i] - rm.estimate.mean[i];
             if rm.mean_ci95[i] > 0.0 {
                 fmt::sig(d / rm.mean_ci95[i])
             } else {
@@ -368,7 +373,8 @@ pub fn render_tables(sec: &RoughSection, timings: bool) -> String {
         format!("{}{mark}", pct(rel(sd, m.estimate.sd[i])))
     };
     let without = sec.first_sd_without_sensitivity();
-    let sens = rf.sensitivity_sd.clone().unwrap_or_default();
+    let parts = sec.parts();
+    let sens = parts.sensitivity.clone().unwrap_or_default();
     s.push_str(&line(
         "smooth road, first order",
         &|i| sci(sf.sd[i]),
@@ -396,17 +402,17 @@ pub fn render_tables(sec: &RoughSection, timings: bool) -> String {
     ));
     s.push_str(&line(
         "- part: road phases",
-        &|i| sci(rf.phase_sd[i]),
+        &|i| sci(parts.phase[i]),
         String::new(),
     ));
     s.push_str(&line(
         "- part: parameters",
-        &|i| sci(rf.param_sd[i]),
+        &|i| sci(parts.parameters[i]),
         String::new(),
     ));
     s.push_str(&line(
         "rough road, first order + sensitivity",
-        &|i| sci(rf.estimate.sd[i]),
+        &|i| sci(rf.sd[i]),
         String::new(),
     ));
     s.push_str(&line(
@@ -431,7 +437,7 @@ pub fn render_tables(sec: &RoughSection, timings: bool) -> String {
     ));
     s.push_str(&line(
         "rough road, rel. error, first order + sensitivity",
-        &|i| vs(rf.estimate.sd[i], rm, i),
+        &|i| vs(rf.sd[i], rm, i),
         String::new(),
     ));
     s.push_str(&line(
@@ -535,7 +541,7 @@ pub fn figures(sec: &RoughSection) -> Vec<(String, Figure)> {
                     3,
                     Style::Dashed,
                     t,
-                    &sec.rough_first.estimate.mean,
+                    &sec.rough_first.mean,
                 ),
                 line(
                     "rough road, Monte Carlo",
@@ -580,7 +586,7 @@ pub fn figures(sec: &RoughSection) -> Vec<(String, Figure)> {
                         5,
                         Style::Dashed,
                         t,
-                        &sec.rough_first.estimate.sd,
+                        &sec.rough_first.sd,
                     ),
                     line(
                         "rough road, Monte Carlo",
@@ -648,8 +654,8 @@ pub fn render_report(sec: &RoughSection, images: &[(String, String)]) -> String 
          (the paper's Figure 8 shows one) differs by up to the phase SD.\n",
         fmt::sig(peak / sec.weight),
         sec.times[i],
-        sci(sec.rough_first.phase_sd[i]),
-        fmt::sig(sec.rough_first.phase_sd[i] / sec.smooth_first.sd[i]),
+        sci(sec.parts().phase[i]),
+        fmt::sig(sec.parts().phase[i] / sec.smooth_first.sd[i]),
         sci(sec.smooth_first.sd[i]),
     );
     for (title, file) in images {

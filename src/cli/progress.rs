@@ -53,3 +53,21 @@ impl Progress {
         self.bar.finish_and_clear();
     }
 }
+
+/// Runs `f` with a progress callback for `total` samples labelled `message` (a [`Progress`] bar,
+/// removed afterwards), or with none when `enabled` is false.
+pub fn with_progress<T>(
+    enabled: bool,
+    total: usize,
+    message: &str,
+    f: impl FnOnce(Option<&(dyn Fn(usize) + Sync)>) -> T,
+) -> T {
+    if !enabled {
+        return f(None);
+    }
+    let bar = Progress::new(total, message);
+    let update = |n: usize| bar.update(n);
+    let out = f(Some(&update));
+    bar.finish();
+    out
+}

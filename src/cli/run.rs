@@ -3,171 +3,57 @@
 
 use std::path::Path;
 
-use serde_json::{json, Value};
-use vbi_core::analysis::{
-    finite_difference, first_order, monte_carlo, random_road_first_order, random_road_monte_carlo,
-    second_order, Estimate, McEstimate, Order, ParamSetting, RoughOptions, FD_STEP,
-};
-use vbi_core::stats::Design;
+use vbi_core::analysis::{design_name, Estimate, McEstimate, Phases, RoughRoad, Spectrum, FD_STEP};
 
 use super::fmt::{self, pct, rel, sci, table};
 use super::output::{create_dir, write_atomic};
 use super::plot::{Figure, Panel, Series, Style};
-use super::progress::Progress;
-use super::{mean_of, CliError, Format, PhasesArg, RoughRoad, RunArgs, Setup};
+use super::progress::with_progress;
+use super::{CliError, Format, Model, RunArgs};
 
-/// The parts of the first-order SD over a rough road with random phases
-/// ([`vbi_core::analysis::RoughEstimate`]): the total variance is the sum of their squares.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SdParts {
-    /// The SD from the road's phases alone, at the mean parameters.
-    pub phase: Vec<f64>,
-    /// The SD from the parameters on a smooth road.
-    pub parameters: Vec<f64>,
-    /// The roughness-sensitivity SD, with `--sensitivity`.
-    pub sensitivity: Option<Vec<f64>>,
-}
+/// Everything `vbi run` computed: the study's report.
+pub type RunReport = vbi_core::analysis::StudyReport;
 
-/// Everything `vbi run` computed.
-#[derive(Clone, Debug)]
-pub struct RunReport {
-    /// The model's name.
-    pub model: String,
-    /// The model file.
-    pub model_file: String,
-    /// Position along the span.
-    pub x: f64,
-    /// Mean of the speed parameter `v`, if the model has one.
-    pub v: Option<f64>,
-    /// Number of modes.
-    pub modes: u32,
-    /// Evaluation times.
-    pub times: Vec<f64>,
-    /// Indices into `times` of the table's times.
-    pub table_idx: Vec<usize>,
-    /// Whether the times were given explicitly.
-    pub explicit_times: bool,
-    /// The random parameters.
-    pub random: Vec<ParamSetting>,
-    /// Correlations `(a, b, r)` by name.
-    pub correlations: Vec<(String, String, f64)>,
-    /// The rough road, `None` for a smooth one.
-    pub road: Option<RoughRoad>,
-    /// First order (generated gradient); over parameters and phases with random phases.
-    pub first: Estimate,
-    /// The parts of the first-order SD (random phases only).
-    pub parts: Option<SdParts>,
-    /// Second order (generated gradient and Hessian); not with random phases.
-    pub second: Option<Estimate>,
-    /// First order with finite differences; not with random phases.
-    pub fd_first: Option<Estimate>,
-    /// Second order with finite differences; not with random phases.
-    pub fd_second: Option<Estimate>,
-    /// Monte Carlo, unless `--samples 0` (over parameters and phases with random phases).
-    pub mc: Option<McEstimate>,
-}
-
-impl RunReport {
-    /// Whether the road is rough with random phases.
-    pub fn random_phases(&self) -> bool {
-        self.road
-            .as_ref()
-            .is_some_and(|r| r.phases == PhasesArg::Random)
-    }
-}
-
-/// Runs every method on the resolved setup. `progress` shows a bar for Monte Carlo (on a
-/// terminal, after a second).
-pub fn compute_setup(s: &Setup, progress: bool) -> Result<RunReport, CliError> {
-    let k = s.model.kernels();
-    let (sc, grid) = (&s.scenario, &s.grid);
-    let random_road = s.road.as_ref().filter(|r| r.phases == PhasesArg::Random);
-    let (first, parts, second, fd_first, fd_second) = match random_road {
-        Some(r) => {
-            let e = random_road_first_order(
-                k,
-                sc,
-                grid,
-                &r.road,
-                RoughOptions {
-                    sensitivity: r.sensitivity,
-                },
-            )?;
-            let parts = SdParts {
-                phase: e.phase_sd,
-                parameters: e.param_sd,
-                sensitivity: e.sensitivity_sd,
-            };
-            (e.estimate, Some(parts), None, None, None)
-        }
-        None => (
-            first_order(k, sc, grid)?,
-            None,
-            Some(second_order(k, sc, grid)?),
-            Some(finite_difference(k, sc, grid, Order::First)?),
-            Some(finite_difference(k, sc, grid, Order::Second)?),
-        ),
-    };
-    let mc = if s.mc.samples == 0 {
-        None
-    } else {
-        let bar = progress.then(|| Progress::new(s.mc.samples, "Monte Carlo"));
-        let update = |n: usize| {
-            if let Some(b) = &bar {
-                b.update(n);
-            }
-        };
-        let r = match random_road {
-            Some(road) => random_road_monte_carlo(k, sc, grid, &road.road, s.mc, Some(&update)),
-            None => monte_carlo(k, sc, grid, s.mc, Some(&update)),
-        };
-        if let Some(b) = &bar {
-            b.finish();
-        }
-        Some(r?)
-    };
-    let plan = k.plan();
-    Ok(RunReport {
-        model: plan.name.to_string(),
-        model_file: plan.file.to_string(),
-        x: grid.x,
-        v: mean_of(sc, "v"),
-        modes: grid.modes,
-        times: grid.times.clone(),
-        table_idx: s.table_idx.clone(),
-        explicit_times: s.explicit_times,
-        random: sc.params.iter().filter(|p| p.random).cloned().collect(),
-        correlations: sc
-            .correlations
-            .iter()
-            .map(|c| {
-                (
-                    sc.params[c.a].name.clone(),
-                    sc.params[c.b].name.clone(),
-                    c.r,
-                )
-            })
-            .collect(),
-        road: s.road.clone(),
-        first,
-        parts,
-        second,
-        fd_first,
-        fd_second,
-        mc,
-    })
-}
-
-/// Resolves the options and runs every method.
+/// Resolves the options into a study (the model chosen by `--model` or the road) and runs
+/// it. `progress` shows a bar for Monte Carlo (on a terminal, after a second).
 pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
-    compute_setup(&Setup::resolve(args)?, progress)
+    let spec = args.study_spec()?;
+    let model = Model::load_for(&args.model, spec.road_settings()?.kind())?;
+    let study = spec.resolve(model.kernels())?;
+    let total = if study.methods.monte_carlo {
+        study.mc.samples
+    } else {
+        0
+    };
+    Ok(with_progress(
+        progress && total > 0,
+        total,
+        "Monte Carlo",
+        |p| study.run(p),
+    )?)
 }
 
-fn design_name(d: Design) -> &'static str {
-    match d {
-        Design::Plain => "plain",
-        Design::LatinHypercube => "lhs",
-    }
+/// One line describing a rough road, e.g. `rough road: A_r = 2e-6 m^3/rad (the paper's), 240
+/// harmonics (wavelengths 80 m down to 0.333 m), random phases`.
+pub fn describe_road(road: &RoughRoad) -> String {
+    let spectrum = match road.spectrum {
+        Spectrum::Paper => format!("A_r = {} m^3/rad (the paper's)", fmt::num(road.a_r())),
+        Spectrum::Coefficient(a) => format!("A_r = {} m^3/rad", fmt::num(a)),
+        Spectrum::Class(c) => {
+            format!("ISO 8608 class {c}, A_r = {} m^3/rad", fmt::num(road.a_r()))
+        }
+    };
+    let s = &road.road.synthesis;
+    let phases = match road.phases {
+        Phases::Random => "random phases".to_string(),
+        Phases::Fixed => format!("one realisation (phases fixed, road seed {})", road.seed),
+    };
+    format!(
+        "rough road: {spectrum}, {} harmonics (wavelengths {} m down to {} m), {phases}",
+        s.n_harmonics,
+        fmt::sig(s.l_c),
+        fmt::sig(std::f64::consts::TAU / s.w_max())
+    )
 }
 
 /// The largest `|a - b|` over all times, relative to the largest `|scale|`.
@@ -203,7 +89,7 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         if n == 1 { "" } else { "s" }
     ));
     if let Some(road) = &r.road {
-        out.push_str(&road.describe());
+        out.push_str(&describe_road(road));
         out.push('\n');
     }
     let corr = if r.correlations.is_empty() {
@@ -212,7 +98,7 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         let c: Vec<String> = r
             .correlations
             .iter()
-            .map(|(a, b, x)| format!("r({a}, {b}) = {x}"))
+            .map(|c| format!("r({}, {}) = {}", c.between[0], c.between[1], c.r))
             .collect();
         c.join(", ")
     };
@@ -243,7 +129,10 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
             mc.accepted,
             mc.rejected
         )),
-        None => out.push_str("Monte Carlo: skipped (--samples 0)\n"),
+        None => out.push_str(&format!(
+            "Monte Carlo: skipped ({})\n",
+            r.mc_skipped.as_deref().unwrap_or("--samples 0")
+        )),
     }
     if let Some(mc) = &r.mc {
         for (i, reason) in mc.rejections.iter().take(3) {
@@ -308,7 +197,7 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     rows.push(vec![]);
     rows.push(head("SD of W [m]"));
     rows.push(row("first order", &|i| sci(r.first.sd[i])));
-    if let Some(parts) = &r.parts {
+    if let Some(parts) = r.parts() {
         rows.push(row("  part: road phases", &|i| sci(parts.phase[i])));
         rows.push(row("  part: parameters", &|i| sci(parts.parameters[i])));
         if let Some(s) = &parts.sensitivity {
@@ -340,7 +229,7 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     }
     if !r.random.is_empty() {
         rows.push(vec![]);
-        rows.push(head(if r.parts.is_some() {
+        rows.push(head(if r.parts().is_some() {
             "first-order SD by parameter, smooth-road part [m]"
         } else {
             "first-order SD by parameter [m]"
@@ -353,7 +242,7 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     if outside {
         out.push_str("* outside Monte Carlo's 95% confidence interval\n");
     }
-    if let Some(parts) = &r.parts {
+    if let Some(parts) = r.parts() {
         out.push_str(&format!(
             "first-order variance = (road phases)^2 + (parameters)^2{}\n\
              first-order mean = W at the mean parameters on a smooth road (the phases average out)\n",
@@ -406,105 +295,13 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     out
 }
 
-fn rel_all(a: &[f64], b: &[f64]) -> Vec<Option<f64>> {
-    a.iter().zip(b).map(|(&x, &y)| rel(x, y)).collect()
-}
-
-/// The JSON report (documented in `docs/cli.md`). NaN and infinities become `null`.
-pub fn to_json(r: &RunReport) -> Value {
-    let mc = r.mc.as_ref();
-    let by: serde_json::Map<String, Value> = r
-        .random
-        .iter()
-        .zip(&r.first.sd_by_parameter)
-        .map(|(p, s)| (p.name.clone(), json!(s)))
-        .collect();
-    fn opt(e: &Option<Estimate>, f: fn(&Estimate) -> &Vec<f64>) -> Option<&Vec<f64>> {
-        e.as_ref().map(f)
-    }
-    fn mean(e: &Estimate) -> &Vec<f64> {
-        &e.mean
-    }
-    fn sd(e: &Estimate) -> &Vec<f64> {
-        &e.sd
-    }
-    let road = match &r.road {
-        None => json!({ "kind": "smooth" }),
-        Some(road) => json!({
-            "kind": "rough",
-            "a_r": road.a_r(),
-            "class": road.class().map(|c| c.to_string()),
-            "harmonics": road.road.synthesis.n_harmonics,
-            "l_c": road.road.synthesis.l_c,
-            "phases": road.phases.as_str(),
-            "seed": (road.phases == PhasesArg::Fixed).then_some(road.seed),
-            "sensitivity": road.sensitivity,
-        }),
-    };
-    json!({
-        "model": r.model,
-        "model_file": r.model_file,
-        "x": r.x,
-        "v": r.v,
-        "modes": r.modes,
-        "road": road,
-        "t": r.times,
-        "table_times": r.table_idx.iter().map(|&i| r.times[i]).collect::<Vec<_>>(),
-        "random": r.random.iter().map(|p| json!({
-            "name": p.name, "unit": p.unit, "mean": p.mean, "sd": p.sd(), "cov": p.cov(),
-            "dist": p.dist.as_str(),
-        })).collect::<Vec<_>>(),
-        "correlations": r.correlations.iter().map(|(a, b, x)| json!({"between": [a, b], "r": x}))
-            .collect::<Vec<_>>(),
-        "mean": {
-            "first_order": r.first.mean,
-            "second_order": opt(&r.second, mean),
-            "fd_first_order": opt(&r.fd_first, mean),
-            "fd_second_order": opt(&r.fd_second, mean),
-            "mc": mc.map(|m| &m.estimate.mean),
-        },
-        "sd": {
-            "first_order": r.first.sd,
-            "second_order": opt(&r.second, sd),
-            "fd_first_order": opt(&r.fd_first, sd),
-            "fd_second_order": opt(&r.fd_second, sd),
-            "mc": mc.map(|m| &m.estimate.sd),
-        },
-        "sd_parts": r.parts.as_ref().map(|p| json!({
-            "phase": p.phase,
-            "parameters": p.parameters,
-            "sensitivity": p.sensitivity,
-        })),
-        "sd_by_parameter": by,
-        "mc": mc.map(|m| json!({
-            "samples": m.options.samples,
-            "seed": m.options.seed,
-            "design": design_name(m.options.design),
-            "accepted": m.accepted,
-            "rejected": m.rejected,
-            "rejections": m.rejections.iter().map(|(i, why)| json!({"sample": i, "reason": why}))
-                .collect::<Vec<_>>(),
-            "mean_ci95": m.mean_ci95,
-            "sd_ci95": m.sd_ci95.iter().map(|&(a, b)| [a, b]).collect::<Vec<_>>(),
-        })),
-        "rel_error_vs_mc": mc.map(|m| json!({
-            "mean": {
-                "first_order": rel_all(&r.first.mean, &m.estimate.mean),
-                "second_order": r.second.as_ref().map(|e| rel_all(&e.mean, &m.estimate.mean)),
-            },
-            "sd": {
-                "first_order": rel_all(&r.first.sd, &m.estimate.sd),
-                "second_order": r.second.as_ref().map(|e| rel_all(&e.sd, &m.estimate.sd)),
-            },
-        })),
-        "timing_ms": {
-            "first_order": fmt::ms(r.first.wall),
-            "second_order": r.second.as_ref().map(|e| fmt::ms(e.wall)),
-            "finite_difference": r.fd_first.as_ref().zip(r.fd_second.as_ref())
-                .map(|(a, b)| fmt::ms(a.wall) + fmt::ms(b.wall)),
-            "mc": mc.map(|m| fmt::ms(m.estimate.wall)),
-        },
-    })
+/// The JSON report (documented in `docs/cli.md`; the report's serialisation). NaN and
+/// infinities become `null`.
+pub fn to_json(r: &RunReport) -> Result<String, CliError> {
+    // through a `Value`, whose objects keep their keys sorted
+    serde_json::to_value(r)
+        .and_then(|v| serde_json::to_string_pretty(&v))
+        .map_err(|e| CliError::Failure(format!("cannot encode JSON: {e}")))
 }
 
 /// The time histories as CSV, one row per time (columns documented in `docs/cli.md`); Monte
@@ -531,7 +328,7 @@ pub fn to_csv(r: &RunReport) -> String {
             .iter()
             .map(|p| format!("sd_first_order_{}", p.name)),
     );
-    if let Some(parts) = &r.parts {
+    if let Some(parts) = r.parts() {
         head.extend(["sd_phase".to_string(), "sd_parameters".into()]);
         if parts.sensitivity.is_some() {
             head.push("sd_sensitivity".into());
@@ -582,7 +379,7 @@ pub fn to_csv(r: &RunReport) -> String {
             }
         }
         row.extend(r.first.sd_by_parameter.iter().map(|s| num(s[i])));
-        if let Some(parts) = &r.parts {
+        if let Some(parts) = r.parts() {
             row.extend([num(parts.phase[i]), num(parts.parameters[i])]);
             if let Some(s) = &parts.sensitivity {
                 row.push(num(s[i]));
@@ -657,7 +454,7 @@ pub fn figures(r: &RunReport) -> Vec<(String, Figure)> {
             },
         );
     }
-    if let Some(parts) = &r.parts {
+    if let Some(parts) = r.parts() {
         let mut extra = vec![
             ("first order: road phases", &parts.phase, 3),
             ("first order: parameters", &parts.parameters, 4),
@@ -723,9 +520,7 @@ pub fn write_files(r: &RunReport, dir: &Path) -> Result<Vec<String>, CliError> {
     let mut files = vec![];
     write_atomic(&dir.join("history.csv"), to_csv(r).as_bytes())?;
     files.push("history.csv".to_string());
-    let json = serde_json::to_string_pretty(&to_json(r))
-        .map_err(|e| CliError::Failure(format!("cannot encode JSON: {e}")))?;
-    write_atomic(&dir.join("summary.json"), json.as_bytes())?;
+    write_atomic(&dir.join("summary.json"), to_json(r)?.as_bytes())?;
     files.push("summary.json".into());
     write_atomic(&dir.join("table.txt"), render_table(r, true).as_bytes())?;
     files.push("table.txt".into());
@@ -738,17 +533,16 @@ pub fn write_files(r: &RunReport, dir: &Path) -> Result<Vec<String>, CliError> {
 /// `vbi run`.
 pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     let report = compute(args, true)?;
+    for w in &report.warnings {
+        eprintln!("warning: {}", w.message);
+    }
     let files = write_files(&report, &args.out)?;
     match args.format {
         Format::Table => {
             print!("{}", render_table(&report, true));
             println!("wrote {}: {}", args.out.display(), files.join(", "));
         }
-        Format::Json => {
-            let s = serde_json::to_string_pretty(&to_json(&report))
-                .map_err(|e| CliError::Failure(format!("cannot encode JSON: {e}")))?;
-            println!("{s}");
-        }
+        Format::Json => println!("{}", to_json(&report)?),
         Format::Csv => print!("{}", to_csv(&report)),
     }
     Ok(())

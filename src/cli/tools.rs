@@ -1,12 +1,12 @@
 //! `vbi derive` and `vbi check`.
 
-use vbi_core::analysis::{Grid, Scenario};
+use vbi_core::analysis::{midspan, Grid, Scenario, Surface};
 use vbi_core::codegen::module as expand;
 use vbi_core::eval;
 use vbi_core::symbolic::print;
 
 use super::fmt::{sci, table};
-use super::{mean_of, CheckArgs, CliError, DeriveArgs, Model};
+use super::{CheckArgs, CliError, DeriveArgs, Model};
 
 /// `vbi derive`: the response and its derivatives as formulas (text or LaTeX), or the generated
 /// Rust kernels.
@@ -48,8 +48,7 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
     }
     let x = match args.x {
         Some(x) => x,
-        None => mean_of(&sc, "L")
-            .map(|l| l / 2.0)
+        None => midspan(&sc)
             .ok_or_else(|| CliError::Input("the model has no parameter L: give --x".into()))?,
     };
     if !(args.step.is_finite() && args.step > 0.0) {
@@ -62,7 +61,7 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
         x,
         times: args.times.clone(),
         modes: args.modes,
-        road: None,
+        road: Surface::Smooth,
     };
     grid.validate()?;
     let p = sc.means();

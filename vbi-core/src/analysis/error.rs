@@ -63,9 +63,6 @@ pub enum AnalysisError {
     /// A bad roughness spectrum or synthesis setting.
     #[error(transparent)]
     Roughness(#[from] crate::road::RoughnessError),
-    /// A random-phase road analysis given a grid that already fixes a road realisation.
-    #[error("the grid fixes a road realisation; random-phase moments take the road's spectrum instead (set grid.road to None)")]
-    RoadFixedAndRandom,
     /// The model does not use the road profile `r`, so a rough road changes nothing.
     #[error("model '{model}' does not use the road profile r(...); a rough road needs a model that does (e.g. model/rough_road.vbi)")]
     ModelIgnoresRoad { model: String },
@@ -75,6 +72,10 @@ pub enum AnalysisError {
         method: &'static str,
         context: &'static str,
     },
+    /// A study setting that cannot be used; the message names the option or the scenario file's
+    /// key it came from ([`super::StudySpec`]).
+    #[error("{0}")]
+    Setting(String),
     /// From the statistics layer.
     #[error(transparent)]
     Stats(#[from] StatsError),

@@ -1,10 +1,12 @@
 //! The moment methods and Monte Carlo over a time grid.
 
+use std::sync::atomic::{AtomicUsize, Ordering as AtomicOrdering};
 use std::time::{Duration, Instant};
 
 use nalgebra::DMatrix;
 
 use super::error::AnalysisError;
+use super::random_road::{self, RandomRoad};
 use super::scenario::Scenario;
 use crate::eval::{self, check_requirements, evaluate_into_on, Workspace};
 use crate::lower::plan::Kernels;
@@ -20,10 +22,43 @@ pub struct Grid {
     pub times: Vec<f64>,
     /// Number of modes.
     pub modes: u32,
-    /// A fixed road profile for models that use `r` (`None`: a smooth road, `r = 0`). The
-    /// moments are then over the parameters alone, for this one realisation; see
-    /// [`super::rough`] for random phases.
-    pub road: Option<crate::road::Profile>,
+    /// The road surface: smooth (`r = 0`), one fixed profile, or random phases. Every method
+    /// takes it from here.
+    pub road: Surface,
+}
+
+/// The road surface of a [`Grid`], for models that use `r`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Surface {
+    /// No roughness, `r = 0`.
+    #[default]
+    Smooth,
+    /// One road realisation: the moments are over the parameters alone, for this road.
+    Fixed(crate::road::Profile),
+    /// A spectrum's harmonics with independent uniform phases: the moments are over the
+    /// parameters and the phases ([`super::random_road`]). Only first order and Monte Carlo.
+    RandomPhases {
+        /// The spectrum and its harmonics.
+        road: RandomRoad,
+        /// Whether the first order adds the roughness-sensitivity term (about one first-order
+        /// evaluation per harmonic).
+        sensitivity: bool,
+    },
+}
+
+impl Surface {
+    /// The fixed profile, if the road is one.
+    pub fn profile(&self) -> Option<&crate::road::Profile> {
+        match self {
+            Surface::Fixed(p) => Some(p),
+            _ => None,
+        }
+    }
+
+    /// Whether the road is rough (fixed or random).
+    pub fn is_rough(&self) -> bool {
+        !matches!(self, Surface::Smooth)
+    }
 }
 
 impl Grid {
@@ -121,6 +156,19 @@ impl Method {
     }
 }
 
+/// The parts of a first-order SD over a road with random phases: the total variance is the sum
+/// of their squares.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SdParts {
+    /// `sqrt(Var_phi)` at the mean parameters: the SD from the road's phases alone.
+    pub phase: Vec<f64>,
+    /// `sqrt(g_0' C g_0)`: the SD from the parameters on a smooth road.
+    pub parameters: Vec<f64>,
+    /// `sqrt(sum_k a_k^2/2 |grad Z_k|_C^2)`: the parameter SD of the roughness response, when
+    /// asked for ([`Surface::RandomPhases`]'s `sensitivity`).
+    pub sensitivity: Option<Vec<f64>>,
+}
+
 /// The mean and standard deviation of the response at every time of a grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Estimate {
@@ -137,7 +185,10 @@ pub struct Estimate {
     /// variance, and also the first-order SD with that parameter alone random (the shares add
     /// up to the first-order variance, not the SDs). With correlated inputs a share can be
     /// negative; it is reported as `-sqrt(|share|)`. Empty for Monte Carlo.
+    /// With random phases the shares are of the smooth part `Var_theta[W_0]`.
     pub sd_by_parameter: Vec<Vec<f64>>,
+    /// The parts of the SD: first order over a road with random phases only.
+    pub parts: Option<SdParts>,
     /// Wall time, evaluation included.
     pub wall: Duration,
 }
@@ -152,11 +203,15 @@ pub enum Order {
 }
 
 /// The parameters at their means, the indices of the random ones and their covariance.
-type Prepared = (Vec<f64>, Vec<usize>, DMatrix<f64>);
+pub(super) type Prepared = (Vec<f64>, Vec<usize>, DMatrix<f64>);
 
 /// Checks the scenario and grid, and the model's requirements at the mean.
-fn prepare(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Prepared, AnalysisError> {
-    if grid.road.is_some() && !k.plan().uses_road {
+pub(super) fn prepare(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+) -> Result<Prepared, AnalysisError> {
+    if grid.road.is_rough() && !k.plan().uses_road {
         return Err(AnalysisError::ModelIgnoresRoad {
             model: k.plan().name.to_string(),
         });
@@ -209,7 +264,20 @@ fn moments_over_time(
         mean,
         sd,
         sd_by_parameter: by,
+        parts: None,
         wall: start.elapsed(),
+    }
+}
+
+/// The error of a method that needs one road profile, given random phases.
+fn no_random_phases(grid: &Grid, method: &'static str) -> Result<(), AnalysisError> {
+    match grid.road {
+        Surface::RandomPhases { .. } => Err(AnalysisError::Unsupported {
+            method,
+            context:
+                "over a road with random phases (fixed phases give every method on one realisation)",
+        }),
+        _ => Ok(()),
     }
 }
 
@@ -233,7 +301,7 @@ fn kernel_moments(
         grid.x,
         &grid.times,
         grid.modes,
-        grid.road.as_ref(),
+        grid.road.profile(),
     )?;
     let n = p.len();
     let method = match order {
@@ -263,9 +331,15 @@ fn kernel_moments(
 
 /// First-order (RVFMM) moments: `mean = W(mu)`, `Var = g' C g` with `g` the generated gradient
 /// at the mean and `C` the covariance of the random parameters. Exact for a response linear in
-/// the random parameters, whatever their distribution.
+/// the random parameters, whatever their distribution. Over a road with random phases, the
+/// moments over parameters and phases with [`Estimate::parts`] ([`super::random_road`]).
 pub fn first_order(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Estimate, AnalysisError> {
-    kernel_moments(k, sc, grid, Order::First)
+    match &grid.road {
+        Surface::RandomPhases { road, sensitivity } => {
+            random_road::first_order(k, sc, grid, road, *sensitivity)
+        }
+        _ => kernel_moments(k, sc, grid, Order::First),
+    }
 }
 
 /// Second-order moments: `mean = W(mu) + tr(H C)/2`, `Var = g' C g + tr((H C)^2)/2`, with the
@@ -280,6 +354,7 @@ pub fn second_order(
     sc: &Scenario,
     grid: &Grid,
 ) -> Result<Estimate, AnalysisError> {
+    no_random_phases(grid, "second order")?;
     kernel_moments(k, sc, grid, Order::Second)
 }
 
@@ -305,6 +380,7 @@ pub fn finite_difference(
     order: Order,
 ) -> Result<Estimate, AnalysisError> {
     use rayon::prelude::*;
+    no_random_phases(grid, "finite differences")?;
     let start = Instant::now();
     let (p, rnd, cov) = prepare(k, sc, grid)?;
     let steps: Vec<f64> = rnd
@@ -344,7 +420,7 @@ pub fn finite_difference(
                 grid.x,
                 &grid.times,
                 grid.modes,
-                grid.road.as_ref(),
+                grid.road.profile(),
             )
             .map(|h| h.values())
         })
@@ -411,16 +487,22 @@ pub struct McEstimate {
     pub rejected: usize,
     /// The first few rejections: sample index and reason.
     pub rejections: Vec<(usize, String)>,
+    /// How many samples each `require` of the model rejected (its text as written), most often
+    /// first; the other rejections had a response that was not finite.
+    pub failed_requirements: Vec<(String, usize)>,
 }
 
 /// Monte Carlo: `options.samples` samples of the random parameters (the others at their
-/// means), the value history of each evaluated by [`evaluate_into`] with one [`Workspace`] and
-/// parameter buffer per worker, statistics streamed (no history is stored).
+/// means), the value history of each evaluated by [`evaluate_into_on`] with one [`Workspace`] and
+/// parameter buffer per worker, statistics streamed (no history is stored). Over a road with
+/// random phases every sample also draws its own phases, uniform on `[0, 2 pi)`, from the seed
+/// and the sample index.
 ///
 /// A sample that violates a `require` statement of the model (say a negative mass, `zeta >= 1`)
-/// or whose response is not finite is rejected and counted, never folded into the statistics.
-/// Parallel (rayon) and reproducible: see [`stats::run_with_init`]. `progress`, if given, is
-/// called with the number of samples done.
+/// or whose response is not finite is rejected and counted (by requirement:
+/// [`McEstimate::failed_requirements`]), never folded into the statistics. Parallel (rayon) and
+/// reproducible: see [`stats::run_with_init`]. `progress`, if given, is called with the number
+/// of samples done.
 pub fn monte_carlo(
     k: &dyn Kernels,
     sc: &Scenario,
@@ -430,6 +512,10 @@ pub fn monte_carlo(
 ) -> Result<McEstimate, AnalysisError> {
     let start = Instant::now();
     let (p, rnd, _) = prepare(k, sc, grid)?;
+    let harmonics = match &grid.road {
+        Surface::RandomPhases { road, .. } => Some(road.harmonics()?),
+        _ => None,
+    };
     let corr = sc.correlation_matrix()?;
     let sampler = Sampler::new(
         sc.random_dists(),
@@ -438,32 +524,47 @@ pub fn monte_carlo(
         options.samples,
         options.seed,
     )?;
-    let n_t = grid.times.len();
+    let plan = k.plan();
+    let failed: Vec<AtomicUsize> = plan.requires.iter().map(|_| AtomicUsize::new(0)).collect();
+    let fixed = grid.road.profile();
+    let (x, times, modes) = (grid.x, &grid.times, grid.modes);
     let r = stats::run_with_init(
         &sampler,
-        n_t,
-        || (Workspace::default(), p.clone()),
-        |(ws, q), _, theta, out| {
-            for (&i, &v) in rnd.iter().zip(theta) {
-                q[i] = v;
+        times.len(),
+        || (Workspace::default(), p.clone(), harmonics.clone()),
+        |(ws, q, phased), i, theta, out| {
+            for (&j, &v) in rnd.iter().zip(theta) {
+                q[j] = v;
             }
-            check_requirements(k, q, grid.x).map_err(|e| e.to_string())?;
-            evaluate_into_on(
-                k,
-                0,
-                q,
-                grid.x,
-                &grid.times,
-                grid.modes,
-                grid.road.as_ref(),
-                ws,
-                out,
-            )
-            .map_err(|e| e.to_string())
+            if let Some(profile) = phased.as_mut() {
+                profile.phase = crate::road::draw_phases(
+                    profile.len(),
+                    random_road::phase_seed(options.seed, i),
+                );
+            }
+            if let Err(e) = check_requirements(k, q, x) {
+                if let Some(f) = k.check(q, x).and_then(|i| failed.get(i)) {
+                    f.fetch_add(1, AtomicOrdering::Relaxed);
+                }
+                return Err(e.to_string());
+            }
+            let road = phased.as_ref().or(fixed);
+            evaluate_into_on(k, 0, q, x, times, modes, road, ws, out).map_err(|e| e.to_string())
         },
         progress,
     )?;
-    Ok(McEstimate::from_run(r, options, start))
+    let mut failed_requirements: Vec<(String, usize)> = plan
+        .requires
+        .iter()
+        .zip(&failed)
+        .map(|(req, n)| (req.text.to_string(), n.load(AtomicOrdering::Relaxed)))
+        .filter(|(_, n)| *n > 0)
+        .collect();
+    // most often first; a stable sort keeps the model file's order among equal counts
+    failed_requirements.sort_by(|a, b| b.1.cmp(&a.1));
+    let mut e = McEstimate::from_run(r, options, start);
+    e.failed_requirements = failed_requirements;
+    Ok(e)
 }
 
 impl McEstimate {
@@ -475,6 +576,7 @@ impl McEstimate {
                 mean: r.mean,
                 sd: r.sd,
                 sd_by_parameter: Vec::new(),
+                parts: None,
                 wall: start.elapsed(),
             },
             mean_ci95: r.mean_ci95,
@@ -483,6 +585,7 @@ impl McEstimate {
             accepted: r.accepted,
             rejected: r.rejected,
             rejections: r.rejections,
+            failed_requirements: Vec::new(),
         }
     }
 }

@@ -3,15 +3,21 @@
 //! * [`Scenario`] — every parameter's mean, spread and distribution, which ones are random and
 //!   their correlations; built from a model's [`crate::Plan`] and adjusted by a
 //!   [`ScenarioSpec`] (the scenario file) and setters. Errors name the parameter and the value.
-//! * [`Grid`] — the position `x`, the time points and the number of modes.
+//! * [`Grid`] — the position `x`, the time points, the number of modes and the road
+//!   ([`Surface`]: smooth, one fixed profile, or random phases); every method below takes the
+//!   road from the grid.
 //! * [`first_order`], [`second_order`] — moments from the generated gradient and Hessian at the
 //!   mean (the paper's RVFMM and its second-order extension).
 //! * [`finite_difference`] — the same moments with central-difference derivatives.
-//! * [`random_road_first_order`], [`random_road_monte_carlo`] — the same over a rough road with
-//!   random phases (the exact phase variance combined by the law of total variance); a fixed
-//!   road realisation is [`Grid::road`].
+//!   Over a road with random phases, [`first_order`] and [`monte_carlo`] are over the parameters
+//!   and the phases ([`random_road`]: the exact phase variance combined by the law of total
+//!   variance); second order and finite differences need one profile.
 //! * [`monte_carlo`] — the reference: seeded, parallel, streaming, with 95% confidence
 //!   intervals, rejecting (and counting) samples the model does not accept.
+//!
+//! * [`Study`] — all of the above on one model: resolved from a [`StudySpec`] (the model file's
+//!   defaults, then the scenario file, then the command-line options), run into a serialisable
+//!   [`StudyReport`] with [`Warning`]s.
 //!
 //! Every function takes the model as `&dyn Kernels`, so the generated kernels and the runtime
 //! [`crate::Engine`] are interchangeable.
@@ -19,20 +25,27 @@
 mod error;
 mod methods;
 pub mod random_road;
+pub mod report;
 mod scenario;
+pub mod study;
 
 pub use crate::stats::{DistKind, Spread};
 pub use error::AnalysisError;
 pub use methods::{
     finite_difference, first_order, monte_carlo, second_order, Estimate, Grid, McEstimate,
-    McOptions, Method, Order, FD_STEP,
+    McOptions, Method, Order, SdParts, Surface, FD_STEP,
 };
-pub use random_road::{
-    random_road_first_order, random_road_monte_carlo, RandomRoad, RoughEstimate, RoughOptions,
-};
+pub use random_road::RandomRoad;
+pub use report::{Correlated, StudyReport, Warning, REJECTION_WARNING_SHARE};
 pub use scenario::{
     suggest, Correlation, CorrelationSpec, ParamSetting, ParamSpec, RoadSpec, RunSpec, Scenario,
     ScenarioSpec, DEFAULT_COV,
+};
+pub use study::{
+    default_t_end, design_by_name, design_name, mean_of, merge_times, midspan, read_scenario,
+    Given, Methods, Phases, RoadFlags, RoadKind, RoadSettings, RoughRoad, Spectrum, Study,
+    StudySpec, DEFAULT_DT, DEFAULT_MODES, DEFAULT_ROAD_SEED, DEFAULT_SAMPLES, DEFAULT_SEED,
+    TABLE_TIMES,
 };
 
 #[cfg(test)]

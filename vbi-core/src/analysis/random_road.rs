@@ -16,7 +16,8 @@
 //! Var[W] = E_theta[ Var_phi[W] ] + Var_theta[ W_0(theta) ]
 //! ```
 //!
-//! [`random_road_first_order`] takes each term to first order in the parameters, as the
+//! The first order ([`super::first_order`] on a grid whose road is
+//! [`super::Surface::RandomPhases`]) takes each term to first order in the parameters, as the
 //! smooth-road first order does: `E_theta[Var_phi] ~ Var_phi(mu)` (the phase variance at the mean
 //! parameters) and `Var_theta[W_0] ~ g_0' C g_0` (the smooth response's gradient). Optionally it
 //! adds the *roughness-sensitivity* term `sum_k a_k^2/2 (grad C_k' C grad C_k + grad S_k' C grad
@@ -25,22 +26,20 @@
 //! parameters; without it that term (of the same order, `sd^2 Var_phi`, as the neglected
 //! curvature of `Var_phi`) is left out. The mean is `W_0(mu)` either way.
 //!
-//! [`random_road_monte_carlo`] is the reference: every sample draws the parameters and a fresh
+//! Monte Carlo ([`super::monte_carlo`] on such a grid) is the reference: every sample draws the parameters and a fresh
 //! set of phases (from the seed and the sample index, so runs are reproducible whatever the
 //! number of threads).
 
 use std::time::Instant;
 
-use nalgebra::DMatrix;
-
 use super::error::AnalysisError;
-use super::methods::{signed_sqrt, Estimate, Grid, McEstimate, McOptions, Method};
+use super::methods::{prepare, signed_sqrt, Estimate, Grid, Method, SdParts};
 use super::scenario::Scenario;
-use crate::eval::{self, check_requirements, evaluate_into_on, Workspace};
+use crate::eval;
 use crate::lower::plan::Kernels;
 use crate::road::phase;
 use crate::road::{Profile, Psd, SynthesisOptions};
-use crate::stats::{self, Sampler};
+use crate::stats;
 
 /// A road with random phases: the harmonics of a spectrum (`synthesis.seed` is not used).
 #[derive(Clone, Debug, PartialEq)]
@@ -68,72 +67,24 @@ impl RandomRoad {
     }
 }
 
-/// Moments over parameters and random phases, with the parts of the variance.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RoughEstimate {
-    /// Mean and total SD ([`Method::FirstOrder`]). `sd_by_parameter` holds each random
-    /// parameter's first-order share of the smooth part `Var_theta[W_0]` (as for a smooth road);
-    /// the phase part is [`RoughEstimate::phase_sd`].
-    pub estimate: Estimate,
-    /// `sqrt(Var_phi)` at the mean parameters: the SD from the road alone.
-    pub phase_sd: Vec<f64>,
-    /// `sqrt(g_0' C g_0)`: the SD from the parameters on a smooth road.
-    pub param_sd: Vec<f64>,
-    /// `sqrt(sum_k a_k^2/2 |grad Z_k|_C^2)`: the parameter SD of the roughness response, when
-    /// asked for ([`RoughOptions::sensitivity`]).
-    pub sensitivity_sd: Option<Vec<f64>>,
-}
-
-/// Options of [`random_road_first_order`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct RoughOptions {
-    /// Add the roughness-sensitivity term (the gradients of every harmonic's response: about
-    /// as costly as a first-order evaluation per harmonic).
-    pub sensitivity: bool,
-}
-
-/// The means, the random indices, their covariance and the road's harmonics.
-type Prepared = (Vec<f64>, Vec<usize>, DMatrix<f64>, Profile);
-
-/// Checks the common inputs of the random-road analyses.
-fn prepare(
+/// First-order moments over parameters and random phases (see the module documentation), with
+/// the parts of the SD in [`Estimate::parts`]; `sensitivity` adds the roughness-sensitivity
+/// term. Called by [`super::first_order`] for [`super::Surface::RandomPhases`].
+pub(super) fn first_order(
     k: &dyn Kernels,
     sc: &Scenario,
     grid: &Grid,
     road: &RandomRoad,
-) -> Result<Prepared, AnalysisError> {
-    if grid.road.is_some() {
-        return Err(AnalysisError::RoadFixedAndRandom);
-    }
-    if !k.plan().uses_road {
-        return Err(AnalysisError::ModelIgnoresRoad {
-            model: k.plan().name.to_string(),
-        });
-    }
-    grid.validate()?;
-    sc.validate()?;
-    let p = sc.means();
-    eval::validate(k.plan(), &p, &grid.times, grid.modes)?;
-    check_requirements(k, &p, grid.x)?;
-    let harmonics = road.harmonics()?;
-    Ok((p, sc.random_indices(), sc.covariance()?, harmonics))
-}
-
-/// First-order moments over parameters and random phases (see the module documentation).
-pub fn random_road_first_order(
-    k: &dyn Kernels,
-    sc: &Scenario,
-    grid: &Grid,
-    road: &RandomRoad,
-    options: RoughOptions,
-) -> Result<RoughEstimate, AnalysisError> {
+    sensitivity: bool,
+) -> Result<Estimate, AnalysisError> {
     let start = Instant::now();
-    let (p, rnd, cov, harmonics) = prepare(k, sc, grid, road)?;
+    let (p, rnd, cov) = prepare(k, sc, grid)?;
+    let harmonics = road.harmonics()?;
     let (x, times, modes) = (grid.x, &grid.times, grid.modes);
     let smooth = eval::evaluate(k, 1, &p, x, times, modes)?;
     // the smooth evaluation above gives the mean: only the variance over the phases here
     let phase_var = phase::phase_variance(k, &p, x, times, modes, &harmonics)?;
-    let sens = if options.sensitivity {
+    let sens = if sensitivity {
         Some(phase::sensitivity_variance(
             k, &p, x, times, modes, &harmonics, &rnd, &cov,
         )?)
@@ -158,64 +109,25 @@ pub fn random_road_first_order(
             b.push(signed_sqrt(*c));
         }
     }
-    Ok(RoughEstimate {
-        estimate: Estimate {
-            method: Method::FirstOrder,
-            mean,
-            sd,
-            sd_by_parameter: by,
-            wall: start.elapsed(),
-        },
-        phase_sd: phase_var.iter().map(|v| v.max(0.0).sqrt()).collect(),
-        param_sd,
-        sensitivity_sd: sens.map(|s| s.iter().map(|v| v.max(0.0).sqrt()).collect()),
+    Ok(Estimate {
+        method: Method::FirstOrder,
+        mean,
+        sd,
+        sd_by_parameter: by,
+        parts: Some(SdParts {
+            phase: phase_var.iter().map(|v| v.max(0.0).sqrt()).collect(),
+            parameters: param_sd,
+            sensitivity: sens.map(|s| s.iter().map(|v| v.max(0.0).sqrt()).collect()),
+        }),
+        wall: start.elapsed(),
     })
 }
 
 /// The seed of sample `i`'s phases: a SplitMix-style mix of the run's seed and the index, so
 /// that the phases do not repeat the parameter stream and runs are reproducible.
-fn phase_seed(seed: u64, i: usize) -> u64 {
+pub(super) fn phase_seed(seed: u64, i: usize) -> u64 {
     let mut z = seed ^ 0x5851_f42d_4c95_7f2d ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)
-}
-
-/// Monte Carlo over parameters and phases together: every sample draws the random parameters
-/// (as [`super::monte_carlo`]) and its own phases, uniform on `[0, 2 pi)`.
-pub fn random_road_monte_carlo(
-    k: &dyn Kernels,
-    sc: &Scenario,
-    grid: &Grid,
-    road: &RandomRoad,
-    options: McOptions,
-    progress: Option<&(dyn Fn(usize) + Sync)>,
-) -> Result<McEstimate, AnalysisError> {
-    let start = Instant::now();
-    let (p, rnd, _, harmonics) = prepare(k, sc, grid, road)?;
-    let sampler = Sampler::new(
-        sc.random_dists(),
-        sc.correlation_matrix()?,
-        options.design,
-        options.samples,
-        options.seed,
-    )?;
-    let n_t = grid.times.len();
-    let r = stats::run_with_init(
-        &sampler,
-        n_t,
-        || (Workspace::default(), p.clone(), harmonics.clone()),
-        |(ws, q, profile), i, theta, out| {
-            for (&j, &v) in rnd.iter().zip(theta) {
-                q[j] = v;
-            }
-            profile.phase = crate::road::draw_phases(profile.len(), phase_seed(options.seed, i));
-            check_requirements(k, q, grid.x).map_err(|e| e.to_string())?;
-            let (x, times, modes) = (grid.x, &grid.times, grid.modes);
-            evaluate_into_on(k, 0, q, x, times, modes, Some(profile), ws, out)
-                .map_err(|e| e.to_string())
-        },
-        progress,
-    )?;
-    Ok(McEstimate::from_run(r, options, start))
 }

@@ -125,7 +125,7 @@ fn methods_agree_on_a_short_grid() {
         x: 20.0,
         times: vec![1.6, 3.6],
         modes: 4,
-        road: None,
+        road: crate::analysis::Surface::Smooth,
     };
     let f = first_order(&e, &sc, &grid).expect("first");
     let s = second_order(&e, &sc, &grid).expect("second");
@@ -163,7 +163,7 @@ fn bad_grid_and_invalid_samples() {
         x: 20.0,
         times: vec![],
         modes: 4,
-        road: None,
+        road: crate::analysis::Surface::Smooth,
     };
     assert!(matches!(
         first_order(&e, &sc, &grid),
@@ -177,7 +177,7 @@ fn bad_grid_and_invalid_samples() {
         x: 20.0,
         times: vec![1.0, 2.0],
         modes: 2,
-        road: None,
+        road: crate::analysis::Surface::Smooth,
     };
     let mc = monte_carlo(
         &e,

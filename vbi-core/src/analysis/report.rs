@@ -1,0 +1,375 @@
+//! [`StudyReport`]: everything a [`super::Study`] computed, serialisable (the JSON of
+//! `vbi run --format json`, documented in `docs/cli.md`), and the [`Warning`]s about its inputs
+//! and results.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::methods::{Estimate, McEstimate, SdParts};
+use super::scenario::{ParamSetting, Scenario};
+use super::study::{design_name, Phases, RoughRoad};
+use crate::stats::DistKind;
+
+/// A correlation between two random parameters, by name.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Correlated {
+    /// The two parameters.
+    pub between: [String; 2],
+    /// The coefficient.
+    pub r: f64,
+}
+
+/// Something the user should know about a study's inputs or results, that does not stop it
+/// (printed on stderr by the command line, and in the JSON report's `warnings`).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+#[serde(transparent)]
+pub struct Warning {
+    /// One line.
+    pub message: String,
+}
+
+/// The share of rejected Monte Carlo samples above which a run warns.
+pub const REJECTION_WARNING_SHARE: f64 = 0.01;
+
+impl Warning {
+    /// A COV above 1 (`written` is how it was given, say `--cov 30`): probably a percentage.
+    pub fn large_cov(cov: f64, written: &str) -> Option<Self> {
+        if !(cov > 1.0 && cov.is_finite()) {
+            return None;
+        }
+        let fraction = cov / 100.0;
+        let meant = if cov.fract() == 0.0 {
+            format!("{fraction:.2}")
+        } else {
+            format!("{fraction}")
+        };
+        Some(Warning {
+            message: format!(
+                "{written} is a coefficient of variation of {}%; did you mean {meant}? (a COV is \
+                 sd / |mean|, a fraction)",
+                cov * 100.0
+            ),
+        })
+    }
+
+    /// A Monte Carlo run that rejected more than [`REJECTION_WARNING_SHARE`] of its samples:
+    /// the share, the requirement that failed most, and what to do about it.
+    pub fn rejections(mc: &McEstimate, sc: &Scenario) -> Option<Self> {
+        let n = mc.options.samples.max(1);
+        let share = mc.rejected as f64 / n as f64;
+        if share <= REJECTION_WARNING_SHARE {
+            return None;
+        }
+        let head = format!(
+            "Monte Carlo rejected {} of {} samples ({:.1}%)",
+            mc.rejected,
+            mc.options.samples,
+            100.0 * share
+        );
+        let Some((text, count)) = mc.failed_requirements.first() else {
+            return Some(Warning {
+                message: format!(
+                    "{head}: the response was not finite; the statistics are over the accepted \
+                     samples only"
+                ),
+            });
+        };
+        // the random parameters the requirement names
+        let named: Vec<&ParamSetting> = text
+            .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+            .filter_map(|w| sc.params.iter().find(|p| p.random && p.name == w))
+            .collect();
+        let normal: Vec<&str> = named
+            .iter()
+            .filter(|p| p.dist == DistKind::Normal)
+            .map(|p| p.name.as_str())
+            .collect();
+        let advice = if let Some(name) = normal.first() {
+            format!(
+                "{name} is normal, so it can be drawn out of `{text}`: make it lognormal \
+                 (`dist = \"lognormal\"` in [param.{name}] of a scenario file) or lower its spread"
+            )
+        } else if !named.is_empty() {
+            let names: Vec<&str> = named.iter().map(|p| p.name.as_str()).collect();
+            format!("lower the spread of {}", names.join(", "))
+        } else {
+            "check the means and spreads of the random parameters".to_string()
+        };
+        Some(Warning {
+            message: format!(
+                "{head}; the requirement that failed most is `{text}` ({count} samples): {advice}; \
+                 the statistics are over the accepted samples only"
+            ),
+        })
+    }
+}
+
+/// Everything a study computed.
+#[derive(Clone, Debug)]
+pub struct StudyReport {
+    /// The model's name.
+    pub model: String,
+    /// The model file.
+    pub model_file: String,
+    /// Position along the span.
+    pub x: f64,
+    /// Mean of the speed parameter `v`, if the model has one.
+    pub v: Option<f64>,
+    /// Number of modes.
+    pub modes: u32,
+    /// Evaluation times.
+    pub times: Vec<f64>,
+    /// Indices into `times` of the table's times.
+    pub table_idx: Vec<usize>,
+    /// Whether the times were given explicitly.
+    pub explicit_times: bool,
+    /// The random parameters.
+    pub random: Vec<ParamSetting>,
+    /// Correlations by name.
+    pub correlations: Vec<Correlated>,
+    /// The rough road, `None` for a smooth one.
+    pub road: Option<RoughRoad>,
+    /// First order (generated gradient); over parameters and phases with random phases, then
+    /// with [`Estimate::parts`].
+    pub first: Estimate,
+    /// Second order (generated gradient and Hessian); not with random phases.
+    pub second: Option<Estimate>,
+    /// First order with finite differences; not with random phases.
+    pub fd_first: Option<Estimate>,
+    /// Second order with finite differences; not with random phases.
+    pub fd_second: Option<Estimate>,
+    /// Monte Carlo, unless skipped (over parameters and phases with random phases).
+    pub mc: Option<McEstimate>,
+    /// Why Monte Carlo was skipped (`--samples 0`), if it was.
+    pub mc_skipped: Option<String>,
+    /// Warnings about the inputs and the results.
+    pub warnings: Vec<Warning>,
+}
+
+impl StudyReport {
+    /// Whether the road is rough with random phases.
+    pub fn random_phases(&self) -> bool {
+        self.road
+            .as_ref()
+            .is_some_and(|r| r.phases == Phases::Random)
+    }
+
+    /// The parts of the first-order SD (random phases only).
+    pub fn parts(&self) -> Option<&SdParts> {
+        self.first.parts.as_ref()
+    }
+}
+
+#[derive(Serialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+enum JsonRoad {
+    Smooth,
+    Rough {
+        a_r: f64,
+        class: Option<String>,
+        harmonics: usize,
+        l_c: f64,
+        phases: &'static str,
+        seed: Option<u64>,
+        sensitivity: bool,
+    },
+}
+
+#[derive(Serialize)]
+struct JsonParam<'a> {
+    name: &'a str,
+    unit: &'a str,
+    mean: f64,
+    sd: f64,
+    cov: f64,
+    dist: DistKind,
+}
+
+#[derive(Serialize)]
+struct ByMethod<'a> {
+    first_order: &'a [f64],
+    second_order: Option<&'a [f64]>,
+    fd_first_order: Option<&'a [f64]>,
+    fd_second_order: Option<&'a [f64]>,
+    mc: Option<&'a [f64]>,
+}
+
+#[derive(Serialize)]
+struct Rejection<'a> {
+    sample: usize,
+    reason: &'a str,
+}
+
+#[derive(Serialize)]
+struct JsonMc<'a> {
+    samples: usize,
+    seed: u64,
+    design: &'static str,
+    accepted: usize,
+    rejected: usize,
+    rejections: Vec<Rejection<'a>>,
+    mean_ci95: &'a [f64],
+    sd_ci95: Vec<[f64; 2]>,
+}
+
+#[derive(Serialize)]
+struct RelPair {
+    first_order: Vec<Option<f64>>,
+    second_order: Option<Vec<Option<f64>>>,
+}
+
+#[derive(Serialize)]
+struct RelErrors {
+    mean: RelPair,
+    sd: RelPair,
+}
+
+#[derive(Serialize)]
+struct Timing {
+    first_order: f64,
+    second_order: Option<f64>,
+    finite_difference: Option<f64>,
+    mc: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Json<'a> {
+    model: &'a str,
+    model_file: &'a str,
+    x: f64,
+    v: Option<f64>,
+    modes: u32,
+    road: JsonRoad,
+    t: &'a [f64],
+    table_times: Vec<f64>,
+    random: Vec<JsonParam<'a>>,
+    correlations: &'a [Correlated],
+    mean: ByMethod<'a>,
+    sd: ByMethod<'a>,
+    sd_parts: Option<&'a SdParts>,
+    sd_by_parameter: BTreeMap<&'a str, &'a [f64]>,
+    mc: Option<JsonMc<'a>>,
+    mc_skipped: Option<&'a str>,
+    rel_error_vs_mc: Option<RelErrors>,
+    timing_ms: Timing,
+    warnings: &'a [Warning],
+}
+
+/// `(a - b) / |b|` at every time, `None` where `b` is 0 or either is not finite.
+fn rel_all(a: &[f64], b: &[f64]) -> Vec<Option<f64>> {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| (y != 0.0 && x.is_finite() && y.is_finite()).then(|| (x - y) / y.abs()))
+        .collect()
+}
+
+fn ms(d: std::time::Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+impl<'a> Json<'a> {
+    fn of(r: &'a StudyReport) -> Self {
+        let mc = r.mc.as_ref();
+        let by = |f: fn(&Estimate) -> &[f64]| ByMethod {
+            first_order: f(&r.first),
+            second_order: r.second.as_ref().map(f),
+            fd_first_order: r.fd_first.as_ref().map(f),
+            fd_second_order: r.fd_second.as_ref().map(f),
+            mc: mc.map(|m| f(&m.estimate)),
+        };
+        let road = match &r.road {
+            None => JsonRoad::Smooth,
+            Some(road) => JsonRoad::Rough {
+                a_r: road.a_r(),
+                class: road.class().map(|c| c.to_string()),
+                harmonics: road.road.synthesis.n_harmonics,
+                l_c: road.road.synthesis.l_c,
+                phases: road.phases.as_str(),
+                seed: (road.phases == Phases::Fixed).then_some(road.seed),
+                sensitivity: road.sensitivity,
+            },
+        };
+        Json {
+            model: &r.model,
+            model_file: &r.model_file,
+            x: r.x,
+            v: r.v,
+            modes: r.modes,
+            road,
+            t: &r.times,
+            table_times: r.table_idx.iter().map(|&i| r.times[i]).collect(),
+            random: r
+                .random
+                .iter()
+                .map(|p| JsonParam {
+                    name: &p.name,
+                    unit: &p.unit,
+                    mean: p.mean,
+                    sd: p.sd(),
+                    cov: p.cov(),
+                    dist: p.dist,
+                })
+                .collect(),
+            correlations: &r.correlations,
+            mean: by(|e| &e.mean),
+            sd: by(|e| &e.sd),
+            sd_parts: r.first.parts.as_ref(),
+            sd_by_parameter: r
+                .random
+                .iter()
+                .zip(&r.first.sd_by_parameter)
+                .map(|(p, s)| (p.name.as_str(), s.as_slice()))
+                .collect(),
+            mc: mc.map(|m| JsonMc {
+                samples: m.options.samples,
+                seed: m.options.seed,
+                design: design_name(m.options.design),
+                accepted: m.accepted,
+                rejected: m.rejected,
+                rejections: m
+                    .rejections
+                    .iter()
+                    .map(|(i, why)| Rejection {
+                        sample: *i,
+                        reason: why,
+                    })
+                    .collect(),
+                mean_ci95: &m.mean_ci95,
+                sd_ci95: m.sd_ci95.iter().map(|&(a, b)| [a, b]).collect(),
+            }),
+            mc_skipped: r.mc_skipped.as_deref(),
+            rel_error_vs_mc: mc.map(|m| RelErrors {
+                mean: RelPair {
+                    first_order: rel_all(&r.first.mean, &m.estimate.mean),
+                    second_order: r
+                        .second
+                        .as_ref()
+                        .map(|e| rel_all(&e.mean, &m.estimate.mean)),
+                },
+                sd: RelPair {
+                    first_order: rel_all(&r.first.sd, &m.estimate.sd),
+                    second_order: r.second.as_ref().map(|e| rel_all(&e.sd, &m.estimate.sd)),
+                },
+            }),
+            timing_ms: Timing {
+                first_order: ms(r.first.wall),
+                second_order: r.second.as_ref().map(|e| ms(e.wall)),
+                finite_difference: r
+                    .fd_first
+                    .as_ref()
+                    .zip(r.fd_second.as_ref())
+                    .map(|(a, b)| ms(a.wall) + ms(b.wall)),
+                mc: mc.map(|m| ms(m.estimate.wall)),
+            },
+            warnings: &r.warnings,
+        }
+    }
+}
+
+/// The JSON report: the keys of `docs/cli.md` (non-finite numbers become `null` in JSON).
+impl Serialize for StudyReport {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        Json::of(self).serialize(s)
+    }
+}

@@ -1,0 +1,864 @@
+//! [`Study`]: one model, one scenario, one grid with its road, the methods to run; and
+//! [`StudySpec`], the settings it is resolved from.
+//!
+//! The settings come in three layers: the model file's defaults (every parameter's mean and
+//! spread), the scenario file ([`ScenarioSpec`]: parameters, `[run]`, `[road]`), and the
+//! command-line options, each overriding the one before. [`StudySpec`] holds the last two;
+//! [`StudySpec::resolve`] checks and combines them into a [`Study`]: the position (default
+//! midspan, `x = L/2`), the time grid (default `0, dt, ..., L/v` with the paper's table times
+//! merged in), the road (with messages that name the option or the file's key a bad setting
+//! came from), the Monte Carlo design. [`Study::run`] computes every method into a
+//! [`StudyReport`] ([`super::report`]).
+
+use std::path::{Path, PathBuf};
+
+use super::error::AnalysisError;
+use super::methods::{
+    finite_difference, first_order, monte_carlo, second_order, Grid, McOptions, Order, Surface,
+};
+use super::random_road::RandomRoad;
+use super::report::{Correlated, StudyReport, Warning};
+use super::scenario::{suggest, Scenario, ScenarioSpec};
+use crate::lower::plan::Kernels;
+use crate::road::{IsoClass, Psd, SynthesisOptions};
+use crate::stats::Design;
+
+/// The default Monte Carlo seed.
+pub const DEFAULT_SEED: u64 = 20_240_501;
+/// The default number of Monte Carlo samples (the paper's).
+pub const DEFAULT_SAMPLES: usize = 10_000;
+/// The default time step of the output grid, in s.
+pub const DEFAULT_DT: f64 = 0.01;
+/// The default number of modes.
+pub const DEFAULT_MODES: u32 = 10;
+/// The paper's table times, in s.
+pub const TABLE_TIMES: [f64; 4] = [1.6, 2.8, 3.6, 4.4];
+/// The default seed of a road realisation (`--road-seed`).
+pub const DEFAULT_ROAD_SEED: u64 = 1;
+
+/// The road surface asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum RoadKind {
+    /// No roughness (`r = 0`).
+    #[default]
+    Smooth,
+    /// ISO 8608 roughness.
+    Rough,
+}
+
+impl RoadKind {
+    /// `"smooth"` or `"rough"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RoadKind::Smooth => "smooth",
+            RoadKind::Rough => "rough",
+        }
+    }
+}
+
+/// How the phases of the roughness harmonics are treated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Phases {
+    /// Random phases: moments over the parameters and the phases.
+    #[default]
+    Random,
+    /// One realisation (from the road seed): moments over the parameters for that road.
+    Fixed,
+}
+
+impl Phases {
+    /// `"random"` or `"fixed"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Phases::Random => "random",
+            Phases::Fixed => "fixed",
+        }
+    }
+}
+
+/// Where the roughness spectrum came from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Spectrum {
+    /// The paper's `A_r = 2e-6` m^3/rad (the default).
+    Paper,
+    /// `--a-r VALUE` / `a_r`.
+    Coefficient(f64),
+    /// `--class X` / `class`.
+    Class(IsoClass),
+}
+
+/// A resolved rough road.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RoughRoad {
+    /// Where the spectrum came from.
+    pub spectrum: Spectrum,
+    /// The spectrum and its harmonics.
+    pub road: RandomRoad,
+    /// Random phases or one realisation.
+    pub phases: Phases,
+    /// The realisation's seed (fixed phases).
+    pub seed: u64,
+    /// Whether the first order adds the roughness-sensitivity term (random phases).
+    pub sensitivity: bool,
+}
+
+impl RoughRoad {
+    /// `A_r` in m^3/rad.
+    pub fn a_r(&self) -> f64 {
+        self.road.psd.a_r
+    }
+
+    /// The ISO class, if the spectrum is one.
+    pub fn class(&self) -> Option<IsoClass> {
+        match self.spectrum {
+            Spectrum::Class(c) => Some(c),
+            _ => None,
+        }
+    }
+
+    /// The grid's road: random phases, or the realisation of [`RoughRoad::seed`].
+    pub fn surface(&self) -> Result<Surface, AnalysisError> {
+        Ok(match self.phases {
+            Phases::Random => Surface::RandomPhases {
+                road: self.road.clone(),
+                sensitivity: self.sensitivity,
+            },
+            Phases::Fixed => Surface::Fixed(self.road.realisation(self.seed)?),
+        })
+    }
+}
+
+/// One setting and where it came from: the command line or the scenario file's `[road]` table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Given<T> {
+    /// The value.
+    pub value: T,
+    /// As the user wrote it, for messages: `--a-r -1`, or `[road] a_r = -1` from the file.
+    pub label: String,
+    /// Whether it came from the scenario file.
+    pub from_file: bool,
+}
+
+impl<T> Given<T> {
+    fn flag(value: T, label: String) -> Self {
+        Given {
+            value,
+            label,
+            from_file: false,
+        }
+    }
+
+    fn file(value: T, label: String) -> Self {
+        Given {
+            value,
+            label: format!("[road] {label}"),
+            from_file: true,
+        }
+    }
+}
+
+/// The road options given on the command line (`None`/`false`: not given).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RoadFlags {
+    /// `--road`, if given explicitly (an explicit `--road smooth` makes the scenario file's
+    /// `[road]` table unused).
+    pub kind: Option<RoadKind>,
+    /// `--class`.
+    pub class: Option<String>,
+    /// `--a-r`.
+    pub a_r: Option<f64>,
+    /// `--harmonics` (signed, so that a bad count can be named).
+    pub harmonics: Option<i64>,
+    /// `--phases`.
+    pub phases: Option<Phases>,
+    /// `--road-seed`.
+    pub seed: Option<u64>,
+    /// `--sensitivity`.
+    pub sensitivity: bool,
+}
+
+/// `"value"`, or `"value" (did you mean "x"?)` for a near miss among `choices`.
+fn quoted_with_hint(value: &str, choices: &[&str]) -> String {
+    match suggest(value, choices.iter().copied()) {
+        Some(c) => format!("\"{value}\" (did you mean \"{c}\"?)"),
+        None => format!("\"{value}\""),
+    }
+}
+
+/// The road settings, not yet checked: each command-line option, or else the key of the
+/// scenario file's `[road]` table (`--class` and `--a-r` are one setting, the spectrum: either
+/// option replaces the file's `class` or `a_r`). An explicit `--road smooth` makes the file's
+/// `[road]` table unused.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RoadSettings {
+    /// `--road` / `kind`.
+    pub kind: Option<Given<RoadKind>>,
+    /// `--class` / `class`.
+    pub class: Option<Given<String>>,
+    /// `--a-r` / `a_r`.
+    pub a_r: Option<Given<f64>>,
+    /// `--harmonics` / `harmonics`.
+    pub harmonics: Option<Given<i64>>,
+    /// `--phases` / `phases`.
+    pub phases: Option<Given<Phases>>,
+    /// `--road-seed` / `seed`.
+    pub seed: Option<Given<u64>>,
+    /// `--sensitivity` / `sensitivity`.
+    pub sensitivity: Option<Given<bool>>,
+    /// The scenario file, for messages about its keys.
+    pub file: Option<PathBuf>,
+}
+
+impl RoadSettings {
+    /// The command-line options alone.
+    pub fn from_flags(f: &RoadFlags) -> Self {
+        RoadSettings {
+            kind: f
+                .kind
+                .map(|k| Given::flag(k, format!("--road {}", k.as_str()))),
+            class: f
+                .class
+                .clone()
+                .map(|c| Given::flag(c.clone(), format!("--class {c}"))),
+            a_r: f.a_r.map(|a| Given::flag(a, format!("--a-r {a}"))),
+            harmonics: f
+                .harmonics
+                .map(|n| Given::flag(n, format!("--harmonics {n}"))),
+            phases: f
+                .phases
+                .map(|p| Given::flag(p, format!("--phases {}", p.as_str()))),
+            seed: f.seed.map(|s| Given::flag(s, format!("--road-seed {s}"))),
+            sensitivity: f
+                .sensitivity
+                .then(|| Given::flag(true, "--sensitivity".to_string())),
+            file: None,
+        }
+    }
+
+    /// The command-line options over the `[road]` table of a scenario file (`path`, for
+    /// messages). Checks the file's `kind` and `phases` strings.
+    pub fn merge(
+        flags: &RoadFlags,
+        spec: &ScenarioSpec,
+        path: Option<&Path>,
+    ) -> Result<Self, AnalysisError> {
+        let mut s = Self::from_flags(flags);
+        s.file = path.map(Path::to_path_buf);
+        let Some(road) = &spec.road else {
+            return Ok(s);
+        };
+        if s.kind.as_ref().is_some_and(|k| k.value == RoadKind::Smooth) {
+            // `--road smooth`: the file's rough road is replaced, with all its settings
+            return Ok(s);
+        }
+        if s.kind.is_none() {
+            if let Some(k) = &road.kind {
+                let choices = [("smooth", RoadKind::Smooth), ("rough", RoadKind::Rough)];
+                let kind =
+                    s.file_choice("kind", k, &choices, "the road is \"smooth\" or \"rough\"")?;
+                s.kind = Some(Given::file(kind, format!("kind = \"{k}\"")));
+            }
+        }
+        if s.class.is_none() && s.a_r.is_none() {
+            s.class = road
+                .class
+                .clone()
+                .map(|c| Given::file(c.clone(), format!("class = \"{c}\"")));
+            s.a_r = road.a_r.map(|a| Given::file(a, format!("a_r = {a}")));
+        }
+        if s.harmonics.is_none() {
+            s.harmonics = road
+                .harmonics
+                .map(|n| Given::file(n, format!("harmonics = {n}")));
+        }
+        if s.phases.is_none() {
+            if let Some(p) = &road.phases {
+                let choices = [("random", Phases::Random), ("fixed", Phases::Fixed)];
+                let what = "the phases are \"random\" or \"fixed\"";
+                let phases = s.file_choice("phases", p, &choices, what)?;
+                s.phases = Some(Given::file(phases, format!("phases = \"{p}\"")));
+            }
+        }
+        if s.seed.is_none() {
+            s.seed = road.seed.map(|n| Given::file(n, format!("seed = {n}")));
+        }
+        if s.sensitivity.is_none() {
+            s.sensitivity = road
+                .sensitivity
+                .map(|b| Given::file(b, format!("sensitivity = {b}")));
+        }
+        Ok(s)
+    }
+
+    /// The road surface: smooth unless given.
+    pub fn kind(&self) -> RoadKind {
+        self.kind.as_ref().map_or(RoadKind::Smooth, |k| k.value)
+    }
+
+    /// The value named `value` among `choices` for `[road] key`, or an error saying `what` the
+    /// choices are (with a did-you-mean).
+    fn file_choice<T: Copy>(
+        &self,
+        key: &str,
+        value: &str,
+        choices: &[(&str, T)],
+        what: &str,
+    ) -> Result<T, AnalysisError> {
+        match choices.iter().find(|(name, _)| *name == value) {
+            Some(&(_, v)) => Ok(v),
+            None => {
+                let names: Vec<&str> = choices.iter().map(|(name, _)| *name).collect();
+                let shown = quoted_with_hint(value, &names);
+                Err(self.error(true, format!("[road] {key} = {shown}: {what}")))
+            }
+        }
+    }
+
+    /// A bad-setting error, prefixed with the scenario file when a setting of it is named.
+    fn error(&self, from_file: bool, message: String) -> AnalysisError {
+        match (&self.file, from_file) {
+            (Some(path), true) => {
+                AnalysisError::Setting(format!("scenario file {}: {message}", path.display()))
+            }
+            _ => AnalysisError::Setting(message),
+        }
+    }
+
+    /// The settings checked and resolved; `l` is the span (the harmonics' default count and
+    /// their spacing, `2 pi / 2L`, follow from it). `None` for a smooth road.
+    pub fn resolve(&self, l: Option<f64>) -> Result<Option<RoughRoad>, AnalysisError> {
+        if self.kind() == RoadKind::Smooth {
+            let first = [
+                self.class.as_ref().map(|g| (&g.label, g.from_file)),
+                self.a_r.as_ref().map(|g| (&g.label, g.from_file)),
+                self.harmonics.as_ref().map(|g| (&g.label, g.from_file)),
+                self.seed.as_ref().map(|g| (&g.label, g.from_file)),
+                self.phases.as_ref().map(|g| (&g.label, g.from_file)),
+                self.sensitivity.as_ref().map(|g| (&g.label, g.from_file)),
+            ]
+            .into_iter()
+            .flatten()
+            .next();
+            if let Some((label, from_file)) = first {
+                let message = match &self.kind {
+                    Some(k) => format!(
+                        "{label} describes a rough road, but the road is smooth ({})",
+                        k.label
+                    ),
+                    None if from_file => format!(
+                        "{label} describes a rough road: add kind = \"rough\" to [road] (the \
+                         road is smooth by default)"
+                    ),
+                    None => format!(
+                        "{label} describes a rough road: add --road rough (the road is smooth by \
+                         default)"
+                    ),
+                };
+                let file = from_file || self.kind.as_ref().is_some_and(|k| k.from_file);
+                return Err(self.error(file, message));
+            }
+            return Ok(None);
+        }
+        let spectrum = match (&self.class, &self.a_r) {
+            (Some(c), Some(a)) => {
+                return Err(self.error(
+                    c.from_file || a.from_file,
+                    format!(
+                        "{} and {} both set the roughness spectrum: give one of them",
+                        c.label, a.label
+                    ),
+                ))
+            }
+            (Some(c), None) => Spectrum::Class(
+                c.value
+                    .parse::<IsoClass>()
+                    .map_err(|e| self.error(c.from_file, format!("{}: {e}", c.label)))?,
+            ),
+            (None, Some(a)) => {
+                if !(a.value.is_finite() && a.value >= 0.0) {
+                    return Err(self.error(
+                        a.from_file,
+                        format!(
+                            "{}: the roughness coefficient A_r must be a finite number >= 0 \
+                             (m^3/rad)",
+                            a.label
+                        ),
+                    ));
+                }
+                Spectrum::Coefficient(a.value)
+            }
+            (None, None) => Spectrum::Paper,
+        };
+        let psd = match spectrum {
+            Spectrum::Paper => Psd::paper(),
+            Spectrum::Coefficient(a_r) => Psd {
+                a_r,
+                ..Psd::paper()
+            },
+            Spectrum::Class(c) => Psd::iso(c),
+        };
+        let phases = self.phases.as_ref().map_or(Phases::default(), |p| p.value);
+        let sensitivity = self.sensitivity.as_ref().filter(|g| g.value);
+        if phases == Phases::Random {
+            if let Some(s) = &self.seed {
+                let fix = match &self.phases {
+                    Some(p) => format!("it needs fixed phases, not {}", p.label),
+                    None if s.from_file => "add phases = \"fixed\" to [road]".to_string(),
+                    None => "add --phases fixed".to_string(),
+                };
+                let file = s.from_file || self.phases.as_ref().is_some_and(|p| p.from_file);
+                return Err(self.error(
+                    file,
+                    format!(
+                        "{} chooses one road realisation: {fix} (with random phases every Monte \
+                         Carlo sample draws its own, from --seed)",
+                        s.label
+                    ),
+                ));
+            }
+        } else if let (Some(g), Some(p)) = (sensitivity, &self.phases) {
+            let message = if g.from_file || p.from_file {
+                format!(
+                    "{} is a term of the random-phase first order: it needs random phases, not {}",
+                    g.label, p.label
+                )
+            } else {
+                "--sensitivity is a term of the random-phase first order: it needs --phases random"
+                    .to_string()
+            };
+            return Err(self.error(g.from_file || p.from_file, message));
+        }
+        let l = match l {
+            Some(l) if l.is_finite() && l > 0.0 => l,
+            Some(l) => {
+                return Err(AnalysisError::Setting(format!(
+                    "a rough road needs a positive span L, got L = {l}"
+                )))
+            }
+            None => {
+                return Err(AnalysisError::Setting(
+                    "the model has no parameter L, which sets the roughness harmonics".into(),
+                ))
+            }
+        };
+        let seed = self.seed.as_ref().map_or(DEFAULT_ROAD_SEED, |s| s.value);
+        let mut synthesis = SynthesisOptions::for_span(l, seed);
+        if let Some(n) = &self.harmonics {
+            if n.value < 1 {
+                return Err(self.error(
+                    n.from_file,
+                    format!(
+                        "{}: the number of roughness harmonics must be at least 1",
+                        n.label
+                    ),
+                ));
+            }
+            synthesis.n_harmonics = usize::try_from(n.value).unwrap_or(usize::MAX);
+        }
+        let road = RandomRoad { psd, synthesis };
+        road.harmonics()?;
+        Ok(Some(RoughRoad {
+            spectrum,
+            road,
+            phases,
+            seed,
+            sensitivity: sensitivity.is_some(),
+        }))
+    }
+}
+
+/// Reads and parses a scenario file.
+pub fn read_scenario(path: &Path) -> Result<ScenarioSpec, AnalysisError> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        AnalysisError::Setting(format!(
+            "cannot read the scenario file {}: {e}",
+            path.display()
+        ))
+    })?;
+    toml::from_str(&text).map_err(|e| {
+        AnalysisError::Setting(format!(
+            "scenario file {}: {}",
+            path.display(),
+            e.to_string().trim_end()
+        ))
+    })
+}
+
+/// The mean of a parameter, if the model has it.
+pub fn mean_of(sc: &Scenario, name: &str) -> Option<f64> {
+    sc.params.iter().find(|p| p.name == name).map(|p| p.mean)
+}
+
+/// Midspan, `L / 2`, from the scenario's mean span (the default position); `None` if the model
+/// has no parameter `L`.
+pub fn midspan(sc: &Scenario) -> Option<f64> {
+    mean_of(sc, "L").map(|l| l / 2.0)
+}
+
+/// `L / v` (when the vehicle leaves the span) from the scenario's means.
+pub fn default_t_end(sc: &Scenario) -> Result<f64, AnalysisError> {
+    match (mean_of(sc, "L"), mean_of(sc, "v")) {
+        (Some(l), Some(v)) if v > 0.0 && l > 0.0 => Ok(l / v),
+        (Some(_), Some(v)) => Err(AnalysisError::Setting(format!(
+            "the end time L/v needs positive L and v, got v = {v}; give --t-end or a positive --v"
+        ))),
+        _ => Err(AnalysisError::Setting(
+            "the model has no parameters L and v: give the end time with --t-end or the times with --times".into(),
+        )),
+    }
+}
+
+/// The union of a grid and table times (sorted, equal within 1e-9 relative merged, the table
+/// times kept exactly), and each table time's index.
+pub fn merge_times(grid: Vec<f64>, table: &[f64]) -> (Vec<f64>, Vec<usize>) {
+    let mut all = grid;
+    all.extend_from_slice(table);
+    all.sort_by(f64::total_cmp);
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
+    all.dedup_by(|b, a| close(*a, *b));
+    let idx: Vec<usize> = table
+        .iter()
+        .map(|&t| all.iter().position(|&g| close(g, t)).unwrap_or(0))
+        .collect();
+    // the table times exactly (a grid point k*dt may differ from them in the last bit)
+    for (&i, &t) in idx.iter().zip(table) {
+        all[i] = t;
+    }
+    (all, idx)
+}
+
+/// The Monte Carlo design by name, `"plain"` or `"lhs"`.
+pub fn design_by_name(name: &str) -> Option<Design> {
+    match name {
+        "plain" => Some(Design::Plain),
+        "lhs" => Some(Design::LatinHypercube),
+        _ => None,
+    }
+}
+
+/// The name of a design, `"plain"` or `"lhs"`.
+pub fn design_name(d: Design) -> &'static str {
+    match d {
+        Design::Plain => "plain",
+        Design::LatinHypercube => "lhs",
+    }
+}
+
+/// The settings of a study above the model file's: the scenario file and the command-line
+/// options (`None`: not given). [`StudySpec::resolve`] combines them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StudySpec {
+    /// The scenario file's contents ([`ScenarioSpec::default`] without one).
+    pub scenario: ScenarioSpec,
+    /// The scenario file, for messages.
+    pub scenario_path: Option<PathBuf>,
+    /// `--x`: the position.
+    pub x: Option<f64>,
+    /// `--v`: the mean speed.
+    pub v: Option<f64>,
+    /// `--modes`.
+    pub modes: Option<u32>,
+    /// `--dt`: the time step of the output grid.
+    pub dt: Option<f64>,
+    /// `--t-end`: the end of the output grid.
+    pub t_end: Option<f64>,
+    /// `--times`: exactly these times.
+    pub times: Option<Vec<f64>>,
+    /// `--random`: exactly these parameters are random (`none` and empty names ignored).
+    pub random: Option<Vec<String>>,
+    /// `--cov`: the COV of every random parameter.
+    pub cov: Option<f64>,
+    /// `--samples` (0 skips Monte Carlo).
+    pub samples: Option<usize>,
+    /// `--seed`.
+    pub seed: Option<u64>,
+    /// `--design`.
+    pub design: Option<Design>,
+    /// The road options.
+    pub road: RoadFlags,
+}
+
+/// The methods a study runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Methods {
+    /// Second order (generated Hessian).
+    pub second_order: bool,
+    /// First and second order with finite differences.
+    pub finite_differences: bool,
+    /// Monte Carlo.
+    pub monte_carlo: bool,
+}
+
+impl Methods {
+    /// Every method the grid's road allows: second order and finite differences need one
+    /// road profile (not random phases).
+    pub fn all_for(road: &Surface) -> Self {
+        let one_profile = !matches!(road, Surface::RandomPhases { .. });
+        Methods {
+            second_order: one_profile,
+            finite_differences: one_profile,
+            monte_carlo: true,
+        }
+    }
+}
+
+/// A resolved study: ready to [`Study::run`].
+pub struct Study<'m> {
+    /// The model.
+    pub model: &'m dyn Kernels,
+    /// The parameters.
+    pub scenario: Scenario,
+    /// Where, when, and on which road.
+    pub grid: Grid,
+    /// Indices into `grid.times` of the times a table reports.
+    pub table_idx: Vec<usize>,
+    /// Whether the times were given explicitly (`--times` or `[run] times`).
+    pub explicit_times: bool,
+    /// The rough road as resolved (`None` for a smooth one); its surface is `grid.road`.
+    pub road: Option<RoughRoad>,
+    /// The methods (first order always).
+    pub methods: Methods,
+    /// Monte Carlo settings.
+    pub mc: McOptions,
+    /// Why Monte Carlo is skipped (`--samples 0` or `[run] samples = 0`), if it is.
+    pub mc_skipped: Option<String>,
+    /// Warnings found while resolving the settings (say a COV above 1).
+    pub warnings: Vec<Warning>,
+}
+
+impl StudySpec {
+    /// The scenario file read from `path` under these options.
+    pub fn with_scenario_file(mut self, path: &Path) -> Result<Self, AnalysisError> {
+        self.scenario = read_scenario(path)?;
+        self.scenario_path = Some(path.to_path_buf());
+        Ok(self)
+    }
+
+    /// The road settings, the options over the scenario file's `[road]` (checked when the study
+    /// is resolved). Their [`RoadSettings::kind`] chooses the model when none is given.
+    pub fn road_settings(&self) -> Result<RoadSettings, AnalysisError> {
+        RoadSettings::merge(&self.road, &self.scenario, self.scenario_path.as_deref())
+    }
+
+    /// The study on `model`: the model file's defaults, then the scenario file, then the
+    /// options; checked (every error names the option, the file's key or the parameter).
+    pub fn resolve<'m>(&self, model: &'m dyn Kernels) -> Result<Study<'m>, AnalysisError> {
+        let spec = &self.scenario;
+        let road_settings = self.road_settings()?;
+        // the road's own options first: they need no model evaluation
+        if road_settings.kind() == RoadKind::Smooth {
+            road_settings.resolve(None)?;
+        }
+        let mut warnings = Vec::new();
+        let mut scenario = Scenario::from_plan(model.plan());
+        scenario.apply(spec)?;
+        let file = self
+            .scenario_path
+            .as_ref()
+            .map_or("the scenario file".to_string(), |p| p.display().to_string());
+        if let Some(cov) = spec.cov {
+            warnings.extend(Warning::large_cov(cov, &format!("{file}: cov = {cov}")));
+        }
+        for (name, p) in &spec.param {
+            if let Some(cov) = p.cov {
+                let what = format!("{file}: [param.{name}] cov = {cov}");
+                warnings.extend(Warning::large_cov(cov, &what));
+            }
+        }
+        let run = spec.run.clone().unwrap_or_default();
+        if let Some(v) = self.v {
+            scenario.set_mean("v", v)?;
+        }
+        if let Some(names) = &self.random {
+            let names: Vec<&str> = names
+                .iter()
+                .map(|s| s.trim())
+                .filter(|s| !s.is_empty() && *s != "none")
+                .collect();
+            scenario.set_random(&names)?;
+        }
+        if let Some(cov) = self.cov {
+            scenario.set_cov_all(cov)?;
+            warnings.extend(Warning::large_cov(cov, &format!("--cov {cov}")));
+        }
+        scenario.validate()?;
+
+        let x = match self.x.or(run.x) {
+            Some(x) => x,
+            None => midspan(&scenario).ok_or_else(|| {
+                AnalysisError::Setting(
+                    "the model has no parameter L: give the position with --x".into(),
+                )
+            })?,
+        };
+        let modes = self.modes.or(run.modes).unwrap_or(DEFAULT_MODES);
+        let (times, table_idx, explicit_times) = match self.times.clone().or(run.times) {
+            Some(times) => {
+                if times.is_empty() {
+                    return Err(AnalysisError::NoTimes);
+                }
+                let idx = (0..times.len()).collect();
+                (times, idx, true)
+            }
+            None => {
+                let dt = self.dt.or(run.dt).unwrap_or(DEFAULT_DT);
+                let t_end = match self.t_end.or(run.t_end) {
+                    Some(t) => t,
+                    None => default_t_end(&scenario)?,
+                };
+                let grid = Grid::uniform_times(t_end, dt)?;
+                let mut table: Vec<f64> = TABLE_TIMES
+                    .iter()
+                    .copied()
+                    .filter(|&t| t <= t_end * (1.0 + 1e-12))
+                    .collect();
+                if table.is_empty() {
+                    table = (1..=4).map(|k| t_end * f64::from(k) / 4.0).collect();
+                }
+                let (all, idx) = merge_times(grid, &table);
+                (all, idx, false)
+            }
+        };
+        let road = road_settings.resolve(mean_of(&scenario, "L"))?;
+        if road.is_some() {
+            let plan = model.plan();
+            if !plan.uses_road {
+                return Err(AnalysisError::ModelIgnoresRoad {
+                    model: plan.name.to_string(),
+                });
+            }
+        }
+        let surface = match &road {
+            Some(r) => r.surface()?,
+            None => Surface::Smooth,
+        };
+        let grid = Grid {
+            x,
+            times,
+            modes,
+            road: surface,
+        };
+        grid.validate()?;
+        let design = match (self.design, run.design.as_deref()) {
+            (Some(d), _) => d,
+            (None, None) => Design::Plain,
+            (None, Some(name)) => design_by_name(name).ok_or_else(|| {
+                AnalysisError::Setting(format!(
+                    "scenario file: design must be \"plain\" or \"lhs\", got \"{name}\""
+                ))
+            })?,
+        };
+        let samples = self.samples.or(run.samples).unwrap_or(DEFAULT_SAMPLES);
+        let mc_skipped = (samples == 0).then(|| {
+            if self.samples.is_some() {
+                "--samples 0".to_string()
+            } else {
+                "[run] samples = 0".to_string()
+            }
+        });
+        let mut methods = Methods::all_for(&grid.road);
+        methods.monte_carlo = samples > 0;
+        let mc = McOptions {
+            samples,
+            seed: self.seed.or(run.seed).unwrap_or(DEFAULT_SEED),
+            design,
+        };
+        Ok(Study {
+            model,
+            scenario,
+            grid,
+            table_idx,
+            explicit_times,
+            road,
+            methods,
+            mc,
+            mc_skipped,
+            warnings,
+        })
+    }
+}
+
+impl Study<'_> {
+    /// Runs the methods. `progress`, if given, is called with the number of Monte Carlo samples
+    /// done. The report carries the resolution's warnings and those of the run (say a Monte
+    /// Carlo run that rejected more than 1% of its samples).
+    pub fn run(
+        &self,
+        progress: Option<&(dyn Fn(usize) + Sync)>,
+    ) -> Result<StudyReport, AnalysisError> {
+        let (k, sc, grid) = (self.model, &self.scenario, &self.grid);
+        let first = first_order(k, sc, grid)?;
+        let m = self.methods;
+        let second = m
+            .second_order
+            .then(|| second_order(k, sc, grid))
+            .transpose()?;
+        let fd_first = m
+            .finite_differences
+            .then(|| finite_difference(k, sc, grid, Order::First))
+            .transpose()?;
+        let fd_second = m
+            .finite_differences
+            .then(|| finite_difference(k, sc, grid, Order::Second))
+            .transpose()?;
+        let mc = (m.monte_carlo && self.mc.samples > 0)
+            .then(|| monte_carlo(k, sc, grid, self.mc, progress))
+            .transpose()?;
+        let mut warnings = self.warnings.clone();
+        if let Some(mc) = &mc {
+            warnings.extend(Warning::rejections(mc, sc));
+        }
+        let plan = k.plan();
+        Ok(StudyReport {
+            model: plan.name.to_string(),
+            model_file: plan.file.to_string(),
+            x: grid.x,
+            v: mean_of(sc, "v"),
+            modes: grid.modes,
+            times: grid.times.clone(),
+            table_idx: self.table_idx.clone(),
+            explicit_times: self.explicit_times,
+            random: sc.params.iter().filter(|p| p.random).cloned().collect(),
+            correlations: sc
+                .correlations
+                .iter()
+                .map(|c| Correlated {
+                    between: [sc.params[c.a].name.clone(), sc.params[c.b].name.clone()],
+                    r: c.r,
+                })
+                .collect(),
+            road: self.road.clone(),
+            first,
+            second,
+            fd_first,
+            fd_second,
+            mc,
+            mc_skipped: self.mc_skipped.clone(),
+            warnings,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merged_times_keep_the_grid_and_index_the_table() {
+        let grid = Grid::uniform_times(8.0, 0.01).expect("grid");
+        let (all, idx) = merge_times(grid, &TABLE_TIMES);
+        assert_eq!(all.len(), 801);
+        assert_eq!(idx, vec![160, 280, 360, 440]);
+        let (all, idx) = merge_times(vec![0.0, 1.0, 2.0], &[0.5, 2.0]);
+        assert_eq!(all, vec![0.0, 0.5, 1.0, 2.0]);
+        assert_eq!(idx, vec![1, 3]);
+    }
+
+    #[test]
+    fn designs_by_name() {
+        for d in [Design::Plain, Design::LatinHypercube] {
+            assert_eq!(design_by_name(design_name(d)), Some(d));
+        }
+        assert_eq!(design_by_name("sobol"), None);
+    }
+}
