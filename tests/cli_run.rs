@@ -149,7 +149,105 @@ fn samples_zero_skips_monte_carlo() {
     let json: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
     assert!(json["mc"].is_null());
     assert!(json["mean"]["mc"].is_null());
+    assert_eq!(json["mc_skipped"], "--samples 0");
     assert_eq!(json["t"].as_array().map(Vec::len), Some(17 + 4));
+    // the table says so too, and a scenario file's `samples = 0` is named as such
+    std::fs::write(dir.join("nomc.toml"), "[run]\nsamples = 0\n").expect("write");
+    let o = vbi(&["run", "--scenario", "nomc.toml", "--dt", "0.5"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("Monte Carlo: skipped ([run] samples = 0)"),
+        "{out}"
+    );
+}
+
+/// A COV above 1 is probably a percentage: a warning on stderr and in the JSON, not an error.
+#[test]
+fn a_cov_above_one_warns() {
+    let dir = scratch("bigcov");
+    let o = vbi(
+        &[
+            "run",
+            "--cov",
+            "30",
+            "--samples",
+            "0",
+            "--dt",
+            "0.5",
+            "--format",
+            "json",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let want = "--cov 30 is a coefficient of variation of 3000%; did you mean 0.30?";
+    assert!(
+        stderr(&o).contains(&format!("warning: {want}")),
+        "{}",
+        stderr(&o)
+    );
+    let json = json_of(&o);
+    let warnings = json["warnings"].as_array().expect("warnings");
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.as_str().is_some_and(|w| w.contains(want))),
+        "{warnings:?}"
+    );
+    // an ordinary COV gives none
+    let o = vbi(
+        &["run", "--cov", "0.3", "--samples", "0", "--dt", "0.5"],
+        &dir,
+    );
+    assert!(o.status.success() && o.stderr.is_empty(), "{}", stderr(&o));
+}
+
+/// A Monte Carlo run that rejects more than 1% of its samples says so on stderr (the share,
+/// the requirement that failed most, the advice) and in the JSON.
+#[test]
+fn many_rejected_samples_warn_with_advice() {
+    let dir = scratch("rejections");
+    // m_u normal at COV 0.5: about 2.3% of the draws are negative, against `require m_u >= 0`
+    let args = [
+        "run",
+        "--random",
+        "m_u",
+        "--cov",
+        "0.5",
+        "--samples",
+        "2000",
+        "--times",
+        "1.6",
+        "--format",
+        "json",
+    ];
+    let o = vbi(&args, &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    for needle in [
+        "warning: Monte Carlo rejected",
+        "of 2000 samples (",
+        "%)",
+        "the requirement that failed most is `m_u >= 0`",
+        "m_u is normal",
+        "make it lognormal",
+    ] {
+        assert!(err.contains(needle), "lacks {needle:?}: {err}");
+    }
+    let json = json_of(&o);
+    let rejected = json["mc"]["rejected"].as_u64().expect("rejected");
+    assert!(rejected > 20 && rejected < 100, "{rejected}");
+    assert!(json["warnings"][0]
+        .as_str()
+        .is_some_and(|w| w.contains("make it lognormal")));
+    // lognormal: nothing rejected, no warning
+    std::fs::write(dir.join("logn.toml"), "[param.m_u]\ndist = \"lognormal\"\n").expect("write");
+    let mut args = args.to_vec();
+    args.extend(["--scenario", "logn.toml"]);
+    let o = vbi(&args, &dir);
+    assert!(o.status.success() && o.stderr.is_empty(), "{}", stderr(&o));
+    assert_eq!(json_of(&o)["mc"]["rejected"], 0);
 }
 
 /// Bad input: exit code 2, a message naming the offending value, and no output folder.

@@ -15,6 +15,7 @@ use vbi_core::analysis::{
     first_order, midspan, monte_carlo, second_order, Estimate, Grid, McEstimate, McOptions,
     Scenario, Surface,
 };
+use vbi_core::audit::tables::TablesFile;
 use vbi_core::stats::Design;
 
 use super::fmt::{self, pct, rel, sci};
@@ -25,17 +26,47 @@ use super::plot::{Figure, Panel, Series, Style};
 use super::progress::with_progress;
 use super::{CliError, Model, PaperArgs, TABLE_TIMES};
 
-/// Values as printed in the paper: four SDs and the run time, for RVFMM and MCSM.
-#[derive(Clone, Copy, Debug)]
+/// The paper's printed tables, `model/paper_tables.toml` (also read by `vbi audit`).
+const PAPER_TABLES: &str = include_str!("../../model/paper_tables.toml");
+
+/// Values as printed in the paper: the SDs at the table times and the run time, for RVFMM and
+/// MCSM (from [`PAPER_TABLES`]).
+#[derive(Clone, Debug)]
 pub struct Printed {
     /// RVFMM SDs at the table times.
-    pub rvfmm: [&'static str; 4],
+    pub rvfmm: Vec<String>,
     /// RVFMM run time.
-    pub rvfmm_time: &'static str,
+    pub rvfmm_time: String,
     /// Monte Carlo SDs.
-    pub mcsm: [&'static str; 4],
+    pub mcsm: Vec<String>,
     /// Monte Carlo run time.
-    pub mcsm_time: &'static str,
+    pub mcsm_time: String,
+}
+
+/// The printed rows of table `number` of the tables file.
+fn printed(file: &TablesFile, number: u32) -> Result<Printed, CliError> {
+    let missing = |what: String| CliError::Failure(format!("model/paper_tables.toml: {what}"));
+    let table = file
+        .table(number)
+        .ok_or_else(|| missing(format!("no table {number}")))?;
+    let row = |method: &str| -> Result<(Vec<String>, String), CliError> {
+        let r = table
+            .row(method)
+            .ok_or_else(|| missing(format!("table {number} has no {method} row")))?;
+        let values =
+            r.sd.get_ref()
+                .iter()
+                .map(|&v| file.as_printed(table, v))
+                .collect();
+        Ok((values, r.time.clone().unwrap_or_else(|| "-".into())))
+    };
+    let ((rvfmm, rvfmm_time), (mcsm, mcsm_time)) = (row("RVFMM")?, row("MCSM")?);
+    Ok(Printed {
+        rvfmm,
+        rvfmm_time,
+        mcsm,
+        mcsm_time,
+    })
 }
 
 /// One example of section 5.1.
@@ -60,101 +91,41 @@ pub struct Case {
 /// The five parameters the paper makes random.
 pub const PAPER_RANDOM: [&str; 5] = ["m_s", "m_u", "E", "rho", "I"];
 
-/// The cases, in the paper's order (plus the `v = 20` one).
-pub fn cases() -> Vec<Case> {
-    let single = |id, table, name: &'static str, printed| Case {
-        id,
-        table: Some(table),
-        label: format!("COV({name}) = 0.05"),
-        random: vec![name],
-        cov: 0.05,
-        v: 5.0,
-        printed: Some(printed),
-    };
-    vec![
-        single(
-            "table3",
-            "Table 3",
-            "m_s",
-            Printed {
-                rvfmm: ["1.12E-05", "1.71E-05", "1.86E-05", "1.79E-05"],
-                rvfmm_time: "6.25 s",
-                mcsm: ["1.13E-05", "1.71E-05", "1.86E-05", "1.79E-05"],
-                mcsm_time: "7.53 h",
-            },
-        ),
-        single(
-            "table4",
-            "Table 4",
-            "m_u",
-            Printed {
-                rvfmm: ["1.72e-04", "1.07e-04", "2.54e-04", "2.81e-04"],
-                rvfmm_time: "6.38 s",
-                mcsm: ["1.72e-05", "1.07e-05", "2.55e-05", "2.82e-05"],
-                mcsm_time: "7.86 h",
-            },
-        ),
-        single(
-            "table5",
-            "Table 5",
-            "E",
-            Printed {
-                rvfmm: ["4.96e-05", "1.12e-03", "1.15e-03", "6.62e-04"],
-                rvfmm_time: "5.486 s",
-                mcsm: ["4.95e-04", "1.11e-03", "1.15e-03", "6.64e-04"],
-                mcsm_time: "6.29 h",
-            },
-        ),
-        single(
-            "table6",
-            "Table 6",
-            "rho",
-            Printed {
-                rvfmm: ["3.33e-04", "9.15e-04", "9.98e-04", "7.33e-04"],
-                rvfmm_time: "4.256 s",
-                mcsm: ["3.33e-04", "9.12e-04", "9.98e-04", "7.35e-04"],
-                mcsm_time: "5.29 h",
-            },
-        ),
-        single(
-            "table7",
-            "Table 7",
-            "I",
-            Printed {
-                rvfmm: ["4.96e-05", "1.11e-03", "1.16e-03", "6.62e-04"],
-                rvfmm_time: "4.569 s",
-                mcsm: ["4.96e-04", "1.11e-03", "1.15e-03", "6.63e-04"],
-                mcsm_time: "5.97 h",
-            },
-        ),
-        Case {
-            id: "table8",
-            table: Some("Table 8"),
-            label: "COV(all) = 0.05".into(),
-            random: PAPER_RANDOM.to_vec(),
+/// The cases, in the paper's order (plus the `v = 20` one), with the paper's printed values.
+pub fn cases() -> Result<Vec<Case>, CliError> {
+    let params: Vec<String> = PAPER_RANDOM.iter().map(|s| s.to_string()).collect();
+    let file = &vbi_core::audit::tables::parse(PAPER_TABLES, "model/paper_tables.toml", &params)
+        .map_err(|e| CliError::Failure(e.to_string()))?;
+    let single = |id, table, name: &'static str, number| -> Result<Case, CliError> {
+        Ok(Case {
+            id,
+            table: Some(table),
+            label: format!("COV({name}) = 0.05"),
+            random: vec![name],
             cov: 0.05,
             v: 5.0,
-            printed: Some(Printed {
-                rvfmm: ["7.70e-04", "1.81e-03", "2.15e-03", "1.32e-03"],
-                rvfmm_time: "12.138 s",
-                mcsm: ["7.66e-04", "1.81e-03", "2.16e-03", "1.32e-03"],
-                mcsm_time: "10.58 h",
-            }),
-        },
-        Case {
-            id: "table9",
-            table: Some("Table 9"),
-            label: "COV(all) = 0.1".into(),
+            printed: Some(printed(file, number)?),
+        })
+    };
+    let all = |id, table, cov, number| -> Result<Case, CliError> {
+        Ok(Case {
+            id,
+            table: Some(table),
+            label: format!("COV(all) = {cov}"),
             random: PAPER_RANDOM.to_vec(),
-            cov: 0.1,
+            cov,
             v: 5.0,
-            printed: Some(Printed {
-                rvfmm: ["1.35e-03", "3.96e-03", "3.33e-03", "1.79e-03"],
-                rvfmm_time: "13.486 s",
-                mcsm: ["1.33e-03", "3.94e-03", "3.30e-03", "1.77e-03"],
-                mcsm_time: "11.29 h",
-            }),
-        },
+            printed: Some(printed(file, number)?),
+        })
+    };
+    Ok(vec![
+        single("table3", "Table 3", "m_s", 3)?,
+        single("table4", "Table 4", "m_u", 4)?,
+        single("table5", "Table 5", "E", 5)?,
+        single("table6", "Table 6", "rho", 6)?,
+        single("table7", "Table 7", "I", 7)?,
+        all("table8", "Table 8", 0.05, 8)?,
+        all("table9", "Table 9", 0.1, 9)?,
         Case {
             id: "v20",
             table: None,
@@ -164,7 +135,7 @@ pub fn cases() -> Vec<Case> {
             v: 20.0,
             printed: None,
         },
-    ]
+    ])
 }
 
 /// One case computed.
@@ -237,7 +208,7 @@ pub fn compute(
         o.validate()?;
     }
     let mut results = vec![];
-    let all = cases();
+    let all = cases()?;
     for (n, case) in all.iter().enumerate() {
         let mut sc = base.clone();
         sc.set_mean("v", case.v)?;
@@ -391,14 +362,14 @@ fn case_table(r: &CaseResult, samples: usize, timings: bool) -> String {
         s.push_str(&row(
             "paper: RVFMM (as printed)",
             false,
-            p.rvfmm.iter().map(|v| v.to_string()).collect(),
-            p.rvfmm_time.into(),
+            p.rvfmm.clone(),
+            p.rvfmm_time.clone(),
         ));
         s.push_str(&row(
             "paper: MCSM (as printed)",
             false,
-            p.mcsm.iter().map(|v| v.to_string()).collect(),
-            p.mcsm_time.into(),
+            p.mcsm.clone(),
+            p.mcsm_time.clone(),
         ));
     }
     s.push('\n');

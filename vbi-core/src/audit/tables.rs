@@ -12,9 +12,10 @@
 //! cov = 0.05
 //! note = "the header says m_1, presumably m_s"
 //! rows = [
-//!   { method = "RVFMM", sd = [1.12e-05, 1.71e-05, 1.86e-05, 1.79e-05] },
-//!   { method = "MCSM",  sd = [1.13e-05, 1.71e-05, 1.86e-05, 1.79e-05] },
+//!   { method = "RVFMM", sd = [1.12e-05, 1.71e-05, 1.86e-05, 1.79e-05], time = "6.25 s" },
+//!   { method = "MCSM",  sd = [1.13e-05, 1.71e-05, 1.86e-05, 1.79e-05], time = "7.53 h" },
 //! ]
+//! exponent = "E"                               # printed as 1.12E-05
 //! relative_error = [0.17, 0.18, 0.22, 0.15]   # printed, in percent
 //! ```
 
@@ -58,6 +59,10 @@ pub struct Table {
     /// The printed relative errors between the rows, in percent.
     #[serde(default)]
     pub relative_error: Option<Spanned<Vec<f64>>>,
+    /// The letter of the printed exponent, `"e"` (the default) or `"E"` (`1.12E-05`), for
+    /// showing the values as printed.
+    #[serde(default)]
+    pub exponent: Option<String>,
 }
 
 /// One printed row: a method and its standard deviations at the file's times.
@@ -66,6 +71,41 @@ pub struct Table {
 pub struct Row {
     pub method: String,
     pub sd: Spanned<Vec<f64>>,
+    /// The printed run time, as printed (`"6.25 s"`, `"7.53 h"`).
+    #[serde(default)]
+    pub time: Option<String>,
+}
+
+impl TablesFile {
+    /// The table numbered `number`.
+    pub fn table(&self, number: u32) -> Option<&Table> {
+        self.tables.iter().find(|t| t.number == number)
+    }
+
+    /// `v` as printed: [`TablesFile::digits`] significant digits and a two-digit exponent with
+    /// the table's exponent letter (`1.12e-05`).
+    pub fn as_printed(&self, table: &Table, v: f64) -> String {
+        let digits = usize::try_from(self.digits.unwrap_or(3).max(1)).unwrap_or(3);
+        let s = format!("{v:.*e}", digits - 1);
+        let letter = table.exponent.as_deref().unwrap_or("e");
+        match s.split_once('e') {
+            Some((mantissa, exp)) => {
+                let (sign, digits) = match exp.strip_prefix('-') {
+                    Some(d) => ("-", d),
+                    None => ("+", exp),
+                };
+                format!("{mantissa}{letter}{sign}{digits:0>2}")
+            }
+            None => s,
+        }
+    }
+}
+
+impl Table {
+    /// The row of a method.
+    pub fn row(&self, method: &str) -> Option<&Row> {
+        self.rows.iter().find(|r| r.method == method)
+    }
 }
 
 /// Line and column (1-based, characters) of a byte offset.
@@ -137,6 +177,12 @@ pub fn parse(src: &str, file: &str, params: &[String]) -> Result<TablesFile, Dia
                     ),
                 ));
             }
+        }
+        if let Some(e) = t.exponent.as_deref().filter(|e| *e != "e" && *e != "E") {
+            diags.push(diag(
+                Span::default(),
+                format!("table {}: exponent \"{e}\" is not \"e\" or \"E\"", t.number),
+            ));
         }
         if !(t.cov.is_finite() && t.cov >= 0.0) {
             diags.push(diag(
