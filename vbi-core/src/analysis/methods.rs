@@ -561,7 +561,7 @@ pub fn monte_carlo(
         .filter(|(_, n)| *n > 0)
         .collect();
     // most often first; a stable sort keeps the model file's order among equal counts
-    failed_requirements.sort_by(|a, b| b.1.cmp(&a.1));
+    failed_requirements.sort_by_key(|r| std::cmp::Reverse(r.1));
     let mut e = McEstimate::from_run(r, options, start);
     e.failed_requirements = failed_requirements;
     Ok(e)
