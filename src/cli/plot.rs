@@ -1,7 +1,12 @@
 //! Figures: a small description ([`Figure`], [`Panel`], [`Series`]) rendered by plotters to PNG
 //! and SVG, both written atomically.
+//!
+//! Text is drawn with DejaVu Sans compiled into the binary (`assets/fonts/`, through plotters'
+//! `ab_glyph` feature), so a machine without system fonts, fontconfig or freetype draws the same
+//! figures.
 
 use std::path::Path;
+use std::sync::OnceLock;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -61,6 +66,29 @@ pub struct Figure {
     pub panel_size: (u32, u32),
 }
 
+/// The font of every caption, label and legend: DejaVu Sans (license in `assets/fonts/`).
+const FONT: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/assets/fonts/DejaVuSans.ttf"
+));
+
+/// The family name the panels ask for; plotters' own default labels use it too.
+const FAMILY: &str = "sans-serif";
+
+/// Registers [`FONT`] as [`FAMILY`] with plotters, once per process.
+fn register_font() -> Result<(), CliError> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED
+        .get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err(CliError::Failure(
+            "the embedded font assets/fonts/DejaVuSans.ttf cannot be read as a font".into(),
+        ))
+    }
+}
+
 const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -107,7 +135,7 @@ fn draw_panel<DB: DrawingBackend>(
         s.y.iter().chain(band).copied()
     }));
     let mut chart = ChartBuilder::on(area)
-        .caption(&p.title, ("sans-serif", 18))
+        .caption(&p.title, (FAMILY, 18))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(75)
@@ -206,6 +234,7 @@ impl Figure {
 
     /// Writes `BASE.png` and `BASE.svg` into `dir`; returns the two file names.
     pub fn write(&self, dir: &Path, base: &str) -> Result<Vec<String>, CliError> {
+        register_font()?;
         let size = self.size();
         let png = format!("{base}.png");
         write_with(&dir.join(&png), |tmp| {
