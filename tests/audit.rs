@@ -184,7 +184,49 @@ fn the_formulas_file_passes_its_hand_formulas() {
     }
     assert_eq!(json["tables"].as_array().map(Vec::len), Some(7 * 2 * 4));
 
+    // `vbi audit` without --formulas and --tables: the built-in copies, the built-in model
+    let builtin = audit::run_inputs(
+        &MODEL,
+        audit::Input::Text {
+            text: vbi::cli::tools::PAPER_FORMULAS,
+            name: "model/paper_formulas.vbf",
+        },
+        audit::Input::Text {
+            text: vbi::cli::tools::PAPER_TABLES,
+            name: "model/paper_tables.toml",
+        },
+        &AuditOptions {
+            model: Some(ModelSource {
+                text: SOURCE.to_string(),
+                file: "model/smooth_road.vbi".into(),
+            }),
+            ..options()
+        },
+    )
+    .expect("audit of the built-in inputs runs");
+    assert_eq!(builtin.to_markdown(), r.to_markdown());
+    assert_eq!(builtin.to_json(), r.to_json());
+
     insta::assert_snapshot!("paper_report", r.to_markdown());
+}
+
+#[test]
+fn a_formulas_text_naming_a_model_file_needs_the_model_text() {
+    let err = audit::run_inputs(
+        &MODEL,
+        audit::Input::Text {
+            text: "model \"smooth_road.vbi\"\nformula a hand W = W\n",
+            name: "built-in.vbf",
+        },
+        audit::Input::File(&tables_path()),
+        &options(),
+    )
+    .expect_err("no folder to find the model in");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("built-in.vbf names the model file \"smooth_road.vbi\""),
+        "{msg}"
+    );
 }
 
 fn errors(text: &str) -> String {

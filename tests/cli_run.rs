@@ -293,6 +293,34 @@ fn audit_reports_verdicts_as_json_and_markdown() {
     assert!(!dir.join("x.md").exists());
 }
 
+/// Without --formulas and --tables, `vbi audit` uses its built-in copies of the repository's
+/// files: the same report from a folder outside the repository as from the root with the files.
+#[test]
+fn audit_runs_outside_the_repository() {
+    let dir = scratch("audit_elsewhere");
+    let args = ["audit", "--times", "1.6,4.4", "--points", "1"];
+    let elsewhere = vbi(&args, &dir);
+    assert!(elsewhere.status.success(), "{}", stderr(&elsewhere));
+    let mut with_files = args.to_vec();
+    with_files.extend([
+        "--formulas",
+        "model/paper_formulas.vbf",
+        "--tables",
+        "model/paper_tables.toml",
+    ]);
+    let root = vbi(&with_files, Path::new(env!("CARGO_MANIFEST_DIR")));
+    assert!(root.status.success(), "{}", stderr(&root));
+    let text = String::from_utf8_lossy(&elsewhere.stdout);
+    assert!(
+        text.contains(
+            "Formulas from `model/paper_formulas.vbf`, tables from `model/paper_tables.toml`."
+        ),
+        "{text}"
+    );
+    assert!(text.contains("| eq25 |"), "{text}");
+    assert_eq!(text, String::from_utf8_lossy(&root.stdout));
+}
+
 fn json_of(o: &Output) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).expect("JSON on stdout")
 }

@@ -94,12 +94,12 @@ pub enum Command {
 /// Options of `vbi audit`.
 #[derive(Args, Debug, Clone)]
 pub struct AuditArgs {
-    /// The formulas file.
-    #[arg(long, value_name = "FILE", default_value = "model/paper_formulas.vbf")]
-    pub formulas: PathBuf,
-    /// The printed tables.
-    #[arg(long, value_name = "FILE", default_value = "model/paper_tables.toml")]
-    pub tables: PathBuf,
+    /// The formulas file (default: model/paper_formulas.vbf, built in).
+    #[arg(long, value_name = "FILE")]
+    pub formulas: Option<PathBuf>,
+    /// The printed tables (default: model/paper_tables.toml, built in).
+    #[arg(long, value_name = "FILE")]
+    pub tables: Option<PathBuf>,
     /// Report times, in s (default 0.1, 0.2, ..., 8).
     #[arg(long, value_delimiter = ',')]
     pub times: Option<Vec<f64>>,

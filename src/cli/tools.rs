@@ -1,4 +1,4 @@
-//! `vbi derive` and `vbi check`.
+//! `vbi derive`, `vbi check` and `vbi audit`.
 
 use vbi_core::analysis::{Grid, Scenario};
 use vbi_core::codegen::module as expand;
@@ -155,8 +155,26 @@ pub fn check(args: &CheckArgs) -> Result<(), CliError> {
     }
 }
 
+/// The formulas `vbi audit` checks without `--formulas`: the repository's
+/// `model/paper_formulas.vbf`, compiled in so that the command runs from any directory.
+pub const PAPER_FORMULAS: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/model/paper_formulas.vbf"
+));
+/// The printed tables `vbi audit` checks without `--tables`: `model/paper_tables.toml`, built in.
+pub const PAPER_TABLES: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/model/paper_tables.toml"
+));
+
 /// `vbi audit`: the paper's printed formulas and tables against the smooth-road kernels.
+///
+/// Without `--formulas` or `--tables` the built-in copies are used, named by their paths in the
+/// repository, and the built-in formulas' `model "smooth_road.vbi"` is the compiled-in
+/// smooth-road model; so the report is the same from any directory.
 pub fn audit(a: &super::AuditArgs) -> Result<(), CliError> {
+    use crate::models::smooth_road;
+    use vbi_core::audit::{Input, ModelSource};
     let mut opts = vbi_core::audit::AuditOptions {
         modes: a.modes,
         random_points: a.points,
@@ -165,13 +183,28 @@ pub fn audit(a: &super::AuditArgs) -> Result<(), CliError> {
     if let Some(t) = &a.times {
         opts.times = t.clone();
     }
-    let report = vbi_core::audit::run(
-        &crate::models::smooth_road::MODEL,
-        &a.formulas,
-        &a.tables,
-        &opts,
-    )
-    .map_err(|e| CliError::Input(e.to_string()))?;
+    let formulas = match &a.formulas {
+        Some(path) => Input::File(path),
+        None => {
+            opts.model = Some(ModelSource {
+                text: smooth_road::SOURCE.to_string(),
+                file: "model/smooth_road.vbi".into(),
+            });
+            Input::Text {
+                text: PAPER_FORMULAS,
+                name: "model/paper_formulas.vbf",
+            }
+        }
+    };
+    let tables = match &a.tables {
+        Some(path) => Input::File(path),
+        None => Input::Text {
+            text: PAPER_TABLES,
+            name: "model/paper_tables.toml",
+        },
+    };
+    let report = vbi_core::audit::run_inputs(&smooth_road::MODEL, formulas, tables, &opts)
+        .map_err(|e| CliError::Input(e.to_string()))?;
     let text = match a.format {
         super::AuditFormat::Markdown => report.to_markdown(),
         super::AuditFormat::Json => report.to_json(),

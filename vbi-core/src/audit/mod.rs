@@ -13,6 +13,10 @@
 //! A tables file ([`tables`]) holds the paper's printed standard deviations; each is listed next
 //! to the first-order standard deviation recomputed from the kernels' gradient.
 //!
+//! [`run`] reads both from files; [`run_inputs`] also takes either as text with the name it is
+//! known by (`vbi audit` compiles the repository's `model/paper_formulas.vbf` and
+//! `model/paper_tables.toml` in, so it runs from any directory).
+//!
 //! ```no_run
 //! # fn demo(kernels: &dyn vbi_core::Kernels) -> Result<(), vbi_core::audit::AuditError> {
 //! use std::path::Path;
@@ -46,7 +50,7 @@ use crate::syntax::ast::{Diagnostic, Diagnostics, Span};
 use compare::{Grid, Relation};
 use report::{Point, RelativeErrorCheck, Settings, TableNote};
 
-/// The model file text, when it is not named by the formulas file.
+/// The model file text, when it is not read from the file the formulas file names.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelSource {
     pub text: String,
@@ -75,7 +79,9 @@ pub struct AuditOptions {
     pub table_tolerance: f64,
     /// Quadrature panels (16-point Gauss–Legendre each) per second of integration interval.
     pub panels_per_second: f64,
-    /// The model text; `None` to read the file named by the formulas file's `model` line.
+    /// The model text; `None` to read the file named by the formulas file's `model` line
+    /// (relative to the formulas file; a formulas [`Input::Text`] has no folder, so it needs
+    /// this).
     pub model: Option<ModelSource>,
 }
 
@@ -130,26 +136,69 @@ fn read(path: &Path) -> Result<String, AuditError> {
     })
 }
 
+/// A formulas or tables input of [`run_inputs`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Input<'a> {
+    /// A file, read by the audit and named by its path in messages and in the report.
+    File(&'a Path),
+    /// A text (a built-in copy of a file), named `name` in messages and in the report.
+    Text { text: &'a str, name: &'a str },
+}
+
+impl Input<'_> {
+    /// The text and the name it is known by.
+    fn load(&self) -> Result<(String, String), AuditError> {
+        match self {
+            Input::File(path) => Ok((read(path)?, path.display().to_string())),
+            Input::Text { text, name } => Ok(((*text).to_string(), (*name).to_string())),
+        }
+    }
+}
+
 /// Runs the audit of the formulas in `formulas_path` and the tables in `tables_path` against
-/// `kernels` (the generated kernels of the model the formulas file names).
+/// `kernels` (the generated kernels of the model the formulas file names): [`run_inputs`] with
+/// two [`Input::File`]s.
 ///
 /// # Errors
 ///
-/// An unreadable file, any problem in the files (all of them, with `file:line:col`), a model
-/// that does not match the kernels, bad options, or kernels that cannot be evaluated at a point.
+/// As [`run_inputs`].
 pub fn run(
     kernels: &dyn Kernels,
     formulas_path: &Path,
     tables_path: &Path,
     options: &AuditOptions,
 ) -> Result<AuditReport, AuditError> {
+    run_inputs(
+        kernels,
+        Input::File(formulas_path),
+        Input::File(tables_path),
+        options,
+    )
+}
+
+/// Runs the audit of a formulas input and a tables input, each a file or a text, against
+/// `kernels` (the generated kernels of the model the formulas name). The model is
+/// [`AuditOptions::model`] if given, else the file the formulas' `model` line names, relative to
+/// the formulas file.
+///
+/// # Errors
+///
+/// An unreadable file, any problem in the inputs (all of them, with `file:line:col`), a formulas
+/// text that names a model file without [`AuditOptions::model`] (a text has no folder to find it
+/// in), a model that does not match the kernels, bad options, or kernels that cannot be
+/// evaluated at a point.
+pub fn run_inputs(
+    kernels: &dyn Kernels,
+    formulas_input: Input<'_>,
+    tables_input: Input<'_>,
+    options: &AuditOptions,
+) -> Result<AuditReport, AuditError> {
     check_options(options)?;
-    let ffile = formulas_path.display().to_string();
-    let fsrc = read(formulas_path)?;
+    let (fsrc, ffile) = formulas_input.load()?;
     let parsed = formulas::parse(&fsrc, &ffile)?;
-    let model = match (&options.model, &parsed.model) {
-        (Some(m), _) => m.clone(),
-        (None, Some((path, _))) => {
+    let model = match (&options.model, &parsed.model, formulas_input) {
+        (Some(m), _, _) => m.clone(),
+        (None, Some((path, _)), Input::File(formulas_path)) => {
             let full = formulas_path
                 .parent()
                 .unwrap_or_else(|| Path::new(""))
@@ -159,7 +208,13 @@ pub fn run(
                 file: full.display().to_string(),
             }
         }
-        (None, None) => {
+        (None, Some((path, _)), Input::Text { .. }) => {
+            return Err(AuditError::Options(format!(
+                "the formulas text {ffile} names the model file {path:?}, which a text has no \
+                 folder to find in: give the model's text (AuditOptions::model)"
+            )))
+        }
+        (None, None, _) => {
             return Err(Diagnostics(vec![Diagnostic {
                 file: ffile,
                 span: Span {
@@ -177,8 +232,7 @@ pub fn run(
     let ast = crate::syntax::parse_model(&model.text, &model.file)?;
     let mut ir = build::build(&ast)?;
     check_match(&ir, kernels, &model.file)?;
-    let tsrc = read(tables_path)?;
-    let tfile = tables_path.display().to_string();
+    let (tsrc, tfile) = tables_input.load()?;
     let params: Vec<String> = ir.params.iter().map(|p| p.name.clone()).collect();
     let tables = tables::parse(&tsrc, &tfile, &params)?;
     let scope = scope_of(&ir);
