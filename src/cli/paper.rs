@@ -5,7 +5,7 @@
 //! `t = 1.6, 2.8, 3.6, 4.4 s`, first order (the paper's RVFMM), second order and Monte Carlo.
 //! Two tables the paper does not have: the mean at COV 0.1 (its Figure 6) and all five at
 //! COV 0.05 with `v = 20 m/s`. Figures 2-6 as plots. The paper's printed values are shown
-//! beside ours for comparison only; they are not a reference (see `shared/CONTEXT.md`).
+//! beside ours for comparison only; they are not a reference (see `docs/model.md`).
 //! Section 5.2 (the rough road, Figures 7-9) is [`super::paper_rough`], unless skipped.
 
 use std::fmt::Write as _;

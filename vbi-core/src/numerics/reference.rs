@@ -2,7 +2,7 @@
 //! modally damped Euler–Bernoulli beam to a constant force moving at constant speed (Frýba's
 //! closed form), and the static deflection under a point load.
 //!
-//! Conventions are those of `shared/CONTEXT.md`: `rho` is the mass per unit length,
+//! Conventions are those of `docs/model.md`: `rho` is the mass per unit length,
 //! `ω_j = (jπ/L)² √(EI/ρ)`, `ω_dj = ω_j √(1 - ζ²)`, `Ω_j = jπv/L`, the force acts for
 //! `0 <= t <= L/v`, and a downward deflection is negative.
 //!
@@ -109,7 +109,7 @@ impl<D: DualNum<Primitive = f64> + Copy> ForcedMode<D> {
 /// constant force `P` moving at speed `v` (L. Frýba, *Vibration of Solids and Structures under
 /// Moving Loads*, 3rd ed., 1999, ch. 1, written here in terms of the modal frequencies).
 ///
-/// It is the Duhamel integral of CONTEXT.md done analytically:
+/// It is the Duhamel integral of `docs/model.md` done analytically:
 ///
 /// ```text
 /// q_j(t) = -(2P/(ρLω_d)) ∫_0^{min(t, L/v)} e^{-ζω(t-τ)} sin(ω_d (t-τ)) sin(Ωτ) dτ,
@@ -194,8 +194,8 @@ mod tests {
     use crate::numerics::quad::GaussLegendre;
     use num_dual::{Dual64, HyperDual64};
 
-    /// The Duhamel integral of CONTEXT.md by composite Gauss–Legendre quadrature, with about one
-    /// panel per radian of the fastest oscillation. Returns the value and the same integral of
+    /// The Duhamel integral of `docs/model.md` by composite Gauss–Legendre quadrature, with about
+    /// one panel per radian of the fastest oscillation. Returns the value and the same integral of
     /// the absolute value of the integrand (a scale for relative errors).
     fn duhamel_quadrature(b: &BeamParams<f64>, t: f64, j: u32) -> (f64, f64) {
         let wavenumber = f64::from(j) * PI / b.l;
