@@ -7,6 +7,7 @@ use vbi_core::analysis::{
 };
 use vbi_core::stats::Design;
 use vbi_core::{Engine, Kernels};
+use vbi_test_utils::close;
 
 const TABLE_TIMES: [f64; 4] = [1.6, 2.8, 3.6, 4.4];
 
@@ -17,10 +18,6 @@ fn full_grid() -> Grid {
         modes: 10,
         road: None,
     }
-}
-
-fn close(a: f64, b: f64, rel: f64) -> bool {
-    (a - b).abs() <= rel * a.abs().max(b.abs())
 }
 
 /// W is linear in m_s and m_u (through the weight P = (m_s + m_u) g), so with only one of them

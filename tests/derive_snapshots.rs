@@ -8,18 +8,12 @@
 
 use vbi_core::symbolic::graph::NodeId;
 use vbi_core::symbolic::print::listing;
-use vbi_core::Engine;
-
-const SMOOTH_ROAD: &str = include_str!("../model/smooth_road.vbi");
-
-fn engine() -> Engine {
-    Engine::from_source(SMOOTH_ROAD, "model/smooth_road.vbi").expect("the model compiles")
-}
+use vbi_test_utils::engine;
 
 /// Every derived expression (`W`, `dW/dp`, `d2W/dp dq`) with shared subexpressions bound once.
 #[test]
 fn derived_expressions_text() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let outputs = e.outputs();
     // 8 parameters: value, 8 gradient entries, 36 Hessian entries
     assert_eq!(outputs.len(), 1 + 8 + 36);
@@ -28,7 +22,7 @@ fn derived_expressions_text() {
 
 #[test]
 fn derived_expressions_latex() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let tex = listing(&e.ir.graph, &e.outputs(), true);
     assert!(tex.starts_with("\\begin{aligned}\n") && tex.ends_with("\\end{aligned}\n"));
     insta::assert_snapshot!("derived_latex", tex);
@@ -48,7 +42,7 @@ fn slots(prefix: &str, nodes: &[NodeId]) -> Vec<(String, NodeId)> {
 /// outer per-mode expressions.
 #[test]
 fn lowered_plan() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let lw = &e.lowered;
     let mut out = format!("{:#?}\n\n", e.plan);
     let mut named = slots("c", &lw.coefs);
@@ -64,7 +58,7 @@ fn lowered_plan() {
 /// file, whose absolute path differs between machines).
 #[test]
 fn generated_rust() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let code = vbi_core::codegen::module::pretty(&e).expect("code generation");
     assert!(code.starts_with("pub mod smooth_road {"));
     insta::assert_snapshot!("generated_rust", code);
@@ -74,7 +68,10 @@ fn generated_rust() {
 /// snapshots cannot depend on hashing.
 #[test]
 fn derivation_is_deterministic() {
-    let (a, b) = (engine(), engine());
+    let (a, b) = (
+        engine("model/smooth_road.vbi"),
+        engine("model/smooth_road.vbi"),
+    );
     assert_eq!(
         listing(&a.ir.graph, &a.outputs(), false),
         listing(&b.ir.graph, &b.outputs(), false)
@@ -86,14 +83,12 @@ fn derivation_is_deterministic() {
     assert_eq!(format!("{:?}", a.plan), format!("{:?}", b.plan));
 }
 
-const ROUGH_ROAD: &str = include_str!("../model/rough_road.vbi");
-
 /// The rough-road model's value and gradient (the derivatives with respect to `k_t` and `C_t`
 /// among them) as text, and its lowered plan: the road factors `r` and `r'` appear as
 /// oscillators whose harmonics are run-time data.
 #[test]
 fn rough_road_derived_gradient_and_plan() {
-    let e = Engine::from_source(ROUGH_ROAD, "model/rough_road.vbi").expect("the model compiles");
+    let e = engine("model/rough_road.vbi");
     let n = e.plan.n_params();
     assert_eq!(n, 10);
     let outputs = e.outputs();

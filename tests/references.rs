@@ -14,6 +14,7 @@ use vbi_core::lower::plan::Kernels;
 use vbi_core::numerics::reference::{fryba_response, static_deflection, BeamParams};
 use vbi_core::symbolic::build::hess_index;
 use vbi_core::Engine;
+use vbi_test_utils::{engine, norm_rel};
 
 mod leibniz_model {
     vbi_macros::model!("tests/models/leibniz.vbi");
@@ -40,26 +41,6 @@ fn perturbed(seed: u64, p: &[f64]) -> Vec<f64> {
             m * (1.0 + 0.3 * (u - 0.5))
         })
         .collect()
-}
-
-fn engine(path: &str) -> Engine {
-    let src = std::fs::read_to_string(path).expect("model file");
-    Engine::from_source(&src, path).unwrap_or_else(|e| panic!("{e}"))
-}
-
-/// max_k |a_k - b_k| / max_k |b_k|: error relative to the size of the whole history, so that
-/// zero crossings of a derivative do not blow the ratio up.
-fn norm_rel(a: &[f64], b: &[f64]) -> f64 {
-    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let err = a
-        .iter()
-        .zip(b)
-        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-    if scale == 0.0 {
-        err
-    } else {
-        err / scale
-    }
 }
 
 fn column(k: &dyn Kernels, order: usize, p: &[f64], x: f64, times: &[f64], m: usize) -> Vec<f64> {

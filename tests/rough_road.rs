@@ -10,14 +10,10 @@ use vbi_core::eval::{evaluate, evaluate_on};
 use vbi_core::interp::dual::{Env, Interp};
 use vbi_core::road::Profile;
 use vbi_core::Engine;
+use vbi_test_utils::{engine, norm_rel};
 
 const TIMES: [f64; 5] = [0.45, 1.6, 3.6, 6.1, 9.2];
 const MODES: u32 = 6;
-
-fn engine() -> Engine {
-    let src = std::fs::read_to_string("model/rough_road.vbi").unwrap();
-    Engine::from_source(&src, "model/rough_road.vbi").unwrap_or_else(|e| panic!("{e}"))
-}
 
 /// A few harmonics with amplitudes of a few millimetres, wavelengths 1 m to 40 m.
 fn profile(n: usize) -> Profile {
@@ -25,14 +21,6 @@ fn profile(n: usize) -> Profile {
     let amp: Vec<f64> = (0..n).map(|k| 3e-3 / (1.0 + k as f64)).collect();
     let phase: Vec<f64> = (0..n).map(|k| 0.7 + 2.1 * k as f64).collect();
     Profile { w, amp, phase }
-}
-
-fn norm_rel(a: &[f64], b: &[f64]) -> f64 {
-    let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    a.iter()
-        .zip(b)
-        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
-        / scale
 }
 
 /// The underived response by quadrature (the engine's interpreter), in f64 or dual numbers.
@@ -71,7 +59,7 @@ fn without_a_profile_the_rough_model_is_the_smooth_one() {
 
 #[test]
 fn single_harmonic_matches_brute_force_quadrature() {
-    let e = engine();
+    let e = engine("model/rough_road.vbi");
     let p = rr::PLAN.means();
     for road in [profile(1), profile(4)] {
         let h = evaluate_on(&rr::MODEL, 0, &p, 20.0, &TIMES, MODES, Some(&road)).unwrap();
@@ -107,7 +95,7 @@ fn single_harmonic_matches_brute_force_quadrature() {
 
 #[test]
 fn generated_kernels_agree_with_the_interpreter_on_a_road() {
-    let e = engine();
+    let e = engine("model/rough_road.vbi");
     let road = profile(3);
     let p = rr::PLAN.means();
     let a = evaluate_on(&rr::MODEL, 2, &p, 17.0, &TIMES, MODES, Some(&road)).unwrap();
@@ -119,7 +107,7 @@ fn generated_kernels_agree_with_the_interpreter_on_a_road() {
 
 #[test]
 fn derivatives_on_a_road_match_finite_differences_and_dual_numbers() {
-    let e = engine();
+    let e = engine("model/rough_road.vbi");
     let road = profile(3);
     let p = rr::PLAN.means();
     let n = p.len();

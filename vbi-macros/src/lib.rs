@@ -29,10 +29,12 @@ fn expand(lit: &LitStr) -> proc_macro2::TokenStream {
     let src = match std::fs::read_to_string(&path) {
         Ok(s) => s,
         Err(e) => {
+            // the directory by crate name, not as an absolute path, which differs per machine
+            let krate = std::env::var("CARGO_PKG_NAME").unwrap_or_else(|_| "?".into());
             return errors(vec![format!(
-                "cannot read model file {rel} (relative to {}): {e}",
-                std::path::Path::new(&root).display()
-            )])
+                "cannot read model file {rel} (relative to the directory of crate `{krate}`'s \
+                 Cargo.toml): {e}"
+            )]);
         }
     };
     let engine = match vbi_core::Engine::from_source(&src, &rel) {

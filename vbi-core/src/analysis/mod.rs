@@ -33,6 +33,3 @@ pub use scenario::{
     suggest, Correlation, CorrelationSpec, DistKind, ParamSetting, ParamSpec, RoadSpec, RunSpec,
     Scenario, ScenarioSpec, Spread, DEFAULT_COV,
 };
-
-#[cfg(test)]
-mod tests;

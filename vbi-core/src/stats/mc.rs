@@ -410,6 +410,7 @@ mod tests {
     use super::*;
     use crate::stats::dist::Dist;
     use crate::stats::sampling::Design;
+    use vbi_test_utils::close;
 
     /// Two-pass reference moments of a data set: mean, sum of squared, cubed, 4th-power deviations.
     fn two_pass(x: &[f64]) -> (f64, f64, f64, f64) {
@@ -429,10 +430,6 @@ mod tests {
                 x[0]
             })
             .collect()
-    }
-
-    fn close(a: f64, b: f64, rel: f64) -> bool {
-        (a - b).abs() <= rel * a.abs().max(b.abs())
     }
 
     #[test]

@@ -25,6 +25,3 @@ pub use mc::{run, run_with_init, Accumulator, McResult};
 pub use moments::{covariance, first_order, second_order, Moments};
 pub use normal::std_normal_quantile;
 pub use sampling::{Design, Sampler};
-
-#[cfg(test)]
-mod tests;

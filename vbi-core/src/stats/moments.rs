@@ -179,10 +179,7 @@ pub fn covariance(sd: &[f64], corr: Option<&DMatrix<f64>>) -> Result<DMatrix<f64
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn close(a: f64, b: f64, rel: f64) -> bool {
-        (a - b).abs() <= rel * a.abs().max(b.abs()).max(1e-300)
-    }
+    use vbi_test_utils::close;
 
     #[test]
     fn linear_function_is_exact() {

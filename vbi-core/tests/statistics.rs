@@ -3,7 +3,7 @@
 
 use nalgebra::DMatrix;
 
-use super::*;
+use vbi_core::stats::*;
 
 /// Runs `f` in a fresh rayon pool of `threads` threads.
 fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {

@@ -2,18 +2,23 @@
 //! `compile_error!` at the call site naming the file, line and column; a valid model compiles
 //! without warnings into a usable module.
 //!
+//! They live in `vbi-macros` so that trybuild's generated crate depends only on this crate's
+//! small set of dev-dependencies (vbi-core, which the pass case uses, and trybuild).
+//!
 //! `model!` resolves its path against `CARGO_MANIFEST_DIR`, and trybuild compiles the cases as a
-//! generated crate in `<target dir>/tests/trybuild/<crate name>/`, which then is the manifest
+//! generated crate in `<target dir>/tests/trybuild/vbi-macros/`, which then is the manifest
 //! dir. So the model files of the cases (`tests/ui/models/*.vbi`) are copied to the same
 //! relative place under that crate before trybuild runs, and the cases name them exactly as a
-//! crate of this workspace would: `model!("tests/ui/models/<case>.vbi")`.
+//! crate of this workspace would: `model!("tests/ui/models/<case>.vbi")`. No expected message
+//! contains an absolute path, so the cases pass whatever the target dir and wherever the clone.
 //!
-//! Regenerate the expected output with `TRYBUILD=overwrite cargo test --test macro_errors`.
+//! Regenerate the expected output with
+//! `TRYBUILD=overwrite cargo test -p vbi-macros --test macro_errors`.
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
-/// The directory trybuild builds its generated crate in: `<target dir>/tests/trybuild/vbi/`.
+/// The directory trybuild builds its generated crate in: `<target dir>/tests/trybuild/vbi-macros/`.
 /// Cargo sets `CARGO_TARGET_TMPDIR` to `<target dir>/tmp` for integration tests, and trybuild
 /// takes the target dir from `cargo metadata`, so the two agree.
 fn trybuild_crate_dir() -> PathBuf {

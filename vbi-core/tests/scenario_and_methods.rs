@@ -1,16 +1,14 @@
-use super::*;
-use crate::stats::Design;
-use crate::Engine;
+//! The analysis layer on the smooth-road model (interpreted): scenario defaults from the model
+//! file, setting means, spreads and the random set, error messages, scenario specs, time grids,
+//! and the moment methods and Monte Carlo against each other on a short grid.
 
-const SMOOTH: &str = include_str!("../../../model/smooth_road.vbi");
-
-fn engine() -> Engine {
-    Engine::from_source(SMOOTH, "model/smooth_road.vbi").expect("model compiles")
-}
+use vbi_core::analysis::*;
+use vbi_core::stats::Design;
+use vbi_test_utils::engine;
 
 #[test]
 fn defaults_from_the_model_file() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let sc = Scenario::from_plan(&e.plan);
     assert_eq!(sc.random_names(), ["I", "E", "rho", "m_s", "m_u"]);
     let ms = sc.param("m_s").expect("m_s");
@@ -22,7 +20,7 @@ fn defaults_from_the_model_file() {
 
 #[test]
 fn cov_follows_the_mean_and_sd_does_not() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let mut sc = Scenario::from_plan(&e.plan);
     sc.set_mean("m_s", 2000.0).expect("ok");
     assert!((sc.param("m_s").expect("m_s").sd() - 100.0).abs() < 1e-9);
@@ -35,7 +33,7 @@ fn cov_follows_the_mean_and_sd_does_not() {
 
 #[test]
 fn random_set_and_default_cov() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let mut sc = Scenario::from_plan(&e.plan);
     sc.set_random(&["m_s", "L"]).expect("ok");
     assert_eq!(sc.random_names(), ["L", "m_s"]);
@@ -45,7 +43,7 @@ fn random_set_and_default_cov() {
 
 #[test]
 fn error_messages_name_parameter_and_value() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let mut sc = Scenario::from_plan(&e.plan);
     let err = sc.set_random(&["m_x"]).expect_err("unknown");
     let msg = err.to_string();
@@ -77,7 +75,7 @@ fn error_messages_name_parameter_and_value() {
 
 #[test]
 fn scenario_spec_applies_in_order() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let mut sc = Scenario::from_plan(&e.plan);
     let mut spec = ScenarioSpec {
         random: Some(vec!["E".into(), "I".into(), "m_s".into()]),
@@ -119,7 +117,7 @@ fn uniform_grid() {
 
 #[test]
 fn methods_agree_on_a_short_grid() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let sc = Scenario::from_plan(&e.plan);
     let grid = Grid {
         x: 20.0,
@@ -157,7 +155,7 @@ fn methods_agree_on_a_short_grid() {
 
 #[test]
 fn bad_grid_and_invalid_samples() {
-    let e = engine();
+    let e = engine("model/smooth_road.vbi");
     let sc = Scenario::from_plan(&e.plan);
     let grid = Grid {
         x: 20.0,
