@@ -205,7 +205,7 @@ fn oracle(e: &Engine, p: &[f64], x: f64, t: f64, modes: u32) -> (Vec<f64>, Vec<f
     let g = &e.ir.graph;
     let w = e.derived.value;
     let mut grad = vec![0.0; n];
-    for i in 0..n {
+    for (i, gi) in grad.iter_mut().enumerate() {
         let ps: Vec<Dual64> = (0..n)
             .map(|k| {
                 if k == i {
@@ -223,7 +223,7 @@ fn oracle(e: &Engine, p: &[f64], x: f64, t: f64, modes: u32) -> (Vec<f64>, Vec<f
             modes,
             ints: &[],
         };
-        grad[i] = Interp::new(g, env).eval(w).eps;
+        *gi = Interp::new(g, env).eval(w).eps;
     }
     let mut hess = vec![0.0; n * (n + 1) / 2];
     for i in 0..n {

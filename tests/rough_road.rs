@@ -484,10 +484,11 @@ mod combined {
         )
         .unwrap()
         .values();
-        for k in 0..g.times.len() {
+        assert_eq!(w.len(), g.times.len());
+        for (k, &wk) in w.iter().enumerate() {
             // the value from the gradient evaluation and from the value-only one (a different
             // summation order)
-            assert!((f.mean[k] - w[k]).abs() <= 1e-13 * w[k].abs());
+            assert!((f.mean[k] - wk).abs() <= 1e-13 * wk.abs());
             assert!(
                 (f.sd[k] - fd.sd[k]).abs() <= 1e-6 * f.sd[k],
                 "t = {}",
