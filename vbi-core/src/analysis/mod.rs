@@ -47,6 +47,3 @@ pub use study::{
     StudySpec, DEFAULT_DT, DEFAULT_MODES, DEFAULT_ROAD_SEED, DEFAULT_SAMPLES, DEFAULT_SEED,
     TABLE_TIMES,
 };
-
-#[cfg(test)]
-mod tests;

@@ -1,17 +1,15 @@
-use super::*;
-use crate::stats::Design;
-use crate::Engine;
+//! The analysis layer on the smooth-road model (interpreted): scenario defaults from the model
+//! file, setting means, spreads and the random set, error messages, scenario specs, time grids,
+//! and the moment methods and Monte Carlo against each other on a short grid.
 
-const SMOOTH: &str = include_str!("../../../model/smooth_road.vbi");
-
-fn engine() -> Engine {
-    Engine::from_source(SMOOTH, "model/smooth_road.vbi").expect("model compiles")
-}
+use vbi_core::analysis::*;
+use vbi_core::stats::Design;
+use vbi_test_utils::engine;
 
 #[test]
 fn defaults_from_the_model_file() {
-    let e = engine();
-    let sc = Scenario::from_plan(&e.plan);
+    let e = engine("model/smooth_road.vbi");
+    let sc = Scenario::from_plan(e.plan());
     assert_eq!(sc.random_names(), ["I", "E", "rho", "m_s", "m_u"]);
     let ms = sc.param("m_s").expect("m_s");
     assert!((ms.sd() - 80.0).abs() < 1e-9);
@@ -22,8 +20,8 @@ fn defaults_from_the_model_file() {
 
 #[test]
 fn cov_follows_the_mean_and_sd_does_not() {
-    let e = engine();
-    let mut sc = Scenario::from_plan(&e.plan);
+    let e = engine("model/smooth_road.vbi");
+    let mut sc = Scenario::from_plan(e.plan());
     sc.set_mean("m_s", 2000.0).expect("ok");
     assert!((sc.param("m_s").expect("m_s").sd() - 100.0).abs() < 1e-9);
     sc.set_sd("m_u", 20.0).expect("ok");
@@ -35,8 +33,8 @@ fn cov_follows_the_mean_and_sd_does_not() {
 
 #[test]
 fn random_set_and_default_cov() {
-    let e = engine();
-    let mut sc = Scenario::from_plan(&e.plan);
+    let e = engine("model/smooth_road.vbi");
+    let mut sc = Scenario::from_plan(e.plan());
     sc.set_random(&["m_s", "L"]).expect("ok");
     assert_eq!(sc.random_names(), ["L", "m_s"]);
     assert!((sc.param("L").expect("L").sd() - 40.0 * DEFAULT_COV).abs() < 1e-12);
@@ -45,8 +43,8 @@ fn random_set_and_default_cov() {
 
 #[test]
 fn error_messages_name_parameter_and_value() {
-    let e = engine();
-    let mut sc = Scenario::from_plan(&e.plan);
+    let e = engine("model/smooth_road.vbi");
+    let mut sc = Scenario::from_plan(e.plan());
     let err = sc.set_random(&["m_x"]).expect_err("unknown");
     let msg = err.to_string();
     assert!(
@@ -64,7 +62,7 @@ fn error_messages_name_parameter_and_value() {
     sc.set_mean("m_s", -5.0).expect("a mean can be set");
     let err = sc.validate().expect_err("lognormal with a negative mean");
     assert!(err.to_string().contains("m_s") && err.to_string().contains("-5"));
-    let mut sc = Scenario::from_plan(&e.plan);
+    let mut sc = Scenario::from_plan(e.plan());
     assert!(matches!(
         sc.set_correlation("E", "E", 0.5),
         Err(AnalysisError::SelfCorrelation { .. })
@@ -77,8 +75,8 @@ fn error_messages_name_parameter_and_value() {
 
 #[test]
 fn scenario_spec_applies_in_order() {
-    let e = engine();
-    let mut sc = Scenario::from_plan(&e.plan);
+    let e = engine("model/smooth_road.vbi");
+    let mut sc = Scenario::from_plan(e.plan());
     let mut spec = ScenarioSpec {
         random: Some(vec!["E".into(), "I".into(), "m_s".into()]),
         cov: Some(0.1),
@@ -119,13 +117,13 @@ fn uniform_grid() {
 
 #[test]
 fn methods_agree_on_a_short_grid() {
-    let e = engine();
-    let sc = Scenario::from_plan(&e.plan);
+    let e = engine("model/smooth_road.vbi");
+    let sc = Scenario::from_plan(e.plan());
     let grid = Grid {
         x: 20.0,
         times: vec![1.6, 3.6],
         modes: 4,
-        road: crate::analysis::Surface::Smooth,
+        road: vbi_core::analysis::Surface::Smooth,
     };
     let f = first_order(&e, &sc, &grid).expect("first");
     let s = second_order(&e, &sc, &grid).expect("second");
@@ -157,27 +155,27 @@ fn methods_agree_on_a_short_grid() {
 
 #[test]
 fn bad_grid_and_invalid_samples() {
-    let e = engine();
-    let sc = Scenario::from_plan(&e.plan);
+    let e = engine("model/smooth_road.vbi");
+    let sc = Scenario::from_plan(e.plan());
     let grid = Grid {
         x: 20.0,
         times: vec![],
         modes: 4,
-        road: crate::analysis::Surface::Smooth,
+        road: vbi_core::analysis::Surface::Smooth,
     };
     assert!(matches!(
         first_order(&e, &sc, &grid),
         Err(AnalysisError::NoTimes)
     ));
     // a huge spread on rho: negative masses per length give a non-finite response, rejected
-    let mut sc = Scenario::from_plan(&e.plan);
+    let mut sc = Scenario::from_plan(e.plan());
     sc.set_random(&["rho"]).expect("ok");
     sc.set_cov("rho", 1.0).expect("ok");
     let grid = Grid {
         x: 20.0,
         times: vec![1.0, 2.0],
         modes: 2,
-        road: crate::analysis::Surface::Smooth,
+        road: vbi_core::analysis::Surface::Smooth,
     };
     let mc = monte_carlo(
         &e,
