@@ -46,10 +46,8 @@ fn expand(lit: &LitStr) -> proc_macro2::TokenStream {
     match vbi_core::codegen::module::items(&engine, Some(&path_str)) {
         Ok(items) => {
             let name = format_ident!("{}", engine.plan.name.as_ref());
-            quote! {
-                #[allow(non_snake_case, clippy::all, clippy::pedantic, unused_parens)]
-                pub mod #name { #items }
-            }
+            // the items allow only what the model file's names need (`E`, `C_t`, `g`)
+            quote!(pub mod #name { #items })
         }
         Err(e) => errors(vec![format!("{rel}: code generation failed: {e}")]),
     }

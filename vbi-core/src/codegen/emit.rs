@@ -8,12 +8,96 @@
 //! `x.recip()`, `if a <= b { .. } else { .. }` for piecewise expressions, literal `f64`s and
 //! fully qualified paths.
 
-use std::collections::HashMap;
+use std::collections::{BTreeSet, HashMap};
 
-use proc_macro2::{Literal, TokenStream};
+use proc_macro2::{Ident, Literal, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::symbolic::graph::{Func, Graph, Node, NodeId, SymKind};
+use crate::symbolic::graph::{Func, Graph, Node, NodeId, SymId, SymKind};
+
+/// How tightly an emitted expression binds, loosest first (Rust's operator precedence, for the
+/// operators the generator writes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Prec {
+    /// `if a <= b { x } else { y }`.
+    If,
+    /// `a <= b`.
+    Cmp,
+    /// `a + b`, `a - b`.
+    Sum,
+    /// `a * b`, `a / b`.
+    Product,
+    /// `-a`.
+    Unary,
+    /// Names, literals, indexing, calls and method calls.
+    Atom,
+}
+
+/// An emitted expression with its precedence, so that operands are parenthesized only where
+/// Rust's precedence needs it (the parse tree, hence the order of the floating-point
+/// operations, is the DAG's).
+#[derive(Clone, Debug)]
+pub struct Code {
+    tokens: TokenStream,
+    prec: Prec,
+    /// An unsuffixed float literal (a method receiver needs its type: `2.0_f64.sin()`).
+    literal: bool,
+}
+
+impl Code {
+    fn new(tokens: TokenStream, prec: Prec) -> Self {
+        Code {
+            tokens,
+            prec,
+            literal: false,
+        }
+    }
+
+    fn atom(tokens: TokenStream) -> Self {
+        Code::new(tokens, Prec::Atom)
+    }
+
+    /// The tokens where any expression may stand (the right-hand side of a `let` or `=`).
+    pub fn tokens(&self) -> &TokenStream {
+        &self.tokens
+    }
+
+    pub fn prec(&self) -> Prec {
+        self.prec
+    }
+
+    /// The tokens as an operand that must bind at least as tightly as `min`.
+    pub fn at(&self, min: Prec) -> TokenStream {
+        let t = &self.tokens;
+        if self.prec >= min {
+            t.clone()
+        } else {
+            quote!((#t))
+        }
+    }
+
+    /// The tokens as the receiver of a method call.
+    fn receiver(&self) -> TokenStream {
+        if self.literal {
+            let typed: TokenStream = format!("{}_f64", self.tokens)
+                .parse()
+                .unwrap_or_else(|_| self.tokens.clone());
+            return typed;
+        }
+        self.at(Prec::Atom)
+    }
+
+    /// `-self` (a double negation keeps its parentheses).
+    fn neg(&self) -> Code {
+        let t = if self.prec > Prec::Unary {
+            self.tokens.clone()
+        } else {
+            let t = &self.tokens;
+            quote!((#t))
+        };
+        Code::new(quote!(-#t), Prec::Unary)
+    }
+}
 
 /// How symbols and pre-computed nodes are referred to inside an emitted function.
 pub struct Scope<'a> {
@@ -24,28 +108,52 @@ pub struct Scope<'a> {
     pub split: Option<&'a HashMap<NodeId, (usize, Vec<NodeId>)>>,
     /// Name of the integration variable where it may appear (`tau`).
     pub tau: Option<&'a str>,
+    /// Parameters and constants referred to by a local name (bound by the caller at the top of
+    /// the function); the others are written `p[i]` and as literals.
+    pub names: &'a HashMap<SymId, Ident>,
 }
 
-fn lit(c: f64) -> TokenStream {
-    if c < 0.0 {
+/// What [`emit`] produces for a function body.
+pub struct Emitted {
+    /// `let` bindings of shared subexpressions, in evaluation order.
+    pub lets: Vec<(String, Code)>,
+    /// One expression per root.
+    pub outs: Vec<Code>,
+    /// The symbols the code reads (parameters, constants, inputs, ...).
+    pub symbols: BTreeSet<SymId>,
+}
+
+/// A number as a Rust expression: `9.81`, `-0.5`, `f64::NAN`.
+pub fn literal(c: f64) -> TokenStream {
+    lit(c).tokens
+}
+
+fn lit(c: f64) -> Code {
+    if c.is_nan() {
+        Code::atom(quote!(f64::NAN))
+    } else if c == f64::INFINITY {
+        Code::atom(quote!(f64::INFINITY))
+    } else if c == f64::NEG_INFINITY {
+        Code::atom(quote!(f64::NEG_INFINITY))
+    } else if c < 0.0 {
         let l = Literal::f64_unsuffixed(-c);
-        quote!((-#l))
-    } else if c.is_finite() {
-        let l = Literal::f64_unsuffixed(c);
-        quote!(#l)
-    } else if c.is_nan() {
-        quote!(::core::f64::NAN)
+        Code {
+            tokens: quote!(-#l),
+            prec: Prec::Unary,
+            literal: true,
+        }
     } else {
-        quote!(::core::f64::INFINITY)
+        let l = Literal::f64_unsuffixed(c);
+        Code {
+            tokens: quote!(#l),
+            prec: Prec::Atom,
+            literal: true,
+        }
     }
 }
 
-/// Emits `let` bindings and one expression per root; returns `(bindings, root expressions)`.
-pub fn emit(
-    g: &Graph,
-    roots: &[NodeId],
-    scope: &Scope<'_>,
-) -> Result<(Vec<(String, TokenStream)>, Vec<TokenStream>), String> {
+/// Emits `let` bindings and one expression per root.
+pub fn emit(g: &Graph, roots: &[NodeId], scope: &Scope<'_>) -> Result<Emitted, String> {
     // Count uses, stopping at preset nodes (their operands are not emitted).
     let mut order = Vec::new();
     let mut uses: HashMap<NodeId, usize> = HashMap::new();
@@ -83,10 +191,22 @@ pub fn emit(
             }
         }
     }
-    let mut names: HashMap<NodeId, TokenStream> = scope.preset.clone();
+    let symbols: BTreeSet<SymId> = order
+        .iter()
+        .filter(|n| !scope.preset.contains_key(n))
+        .filter_map(|&n| match g.node(n) {
+            Node::Sym(s) => Some(*s),
+            _ => None,
+        })
+        .collect();
+    let mut names: HashMap<NodeId, Code> = scope
+        .preset
+        .iter()
+        .map(|(&n, t)| (n, Code::atom(t.clone())))
+        .collect();
     let mut lets = Vec::new();
     let mut counter = 0usize;
-    let mut inline: HashMap<NodeId, TokenStream> = HashMap::new();
+    let mut inline: HashMap<NodeId, Code> = HashMap::new();
     // comparisons shared by several piecewise nodes are computed once, as `let cK = a <= b;`
     let mut cond_uses: HashMap<(NodeId, NodeId), usize> = HashMap::new();
     for &n in &order {
@@ -115,20 +235,21 @@ pub fn emit(
                 let cond = match conds.get(&(a, b)) {
                     Some(c) => c.clone(),
                     None => {
-                        let (at, bt) = (get(a)?, get(b)?);
+                        let (at, bt) = (get(a)?.at(Prec::Sum), get(b)?.at(Prec::Sum));
                         let id = format_ident!("c{}", conds.len() + 1);
-                        lets.push((id.to_string(), quote!(#at <= #bt)));
+                        lets.push((id.to_string(), Code::new(quote!(#at <= #bt), Prec::Cmp)));
                         conds.insert((a, b), quote!(#id));
                         quote!(#id)
                     }
                 };
                 let (x, y) = (get(then)?, get(other)?);
-                let e = quote!((if #cond { #x } else { #y }));
+                let (x, y) = (x.tokens(), y.tokens());
+                let e = Code::new(quote!(if #cond { #x } else { #y }), Prec::If);
                 if uses.get(&n).copied().unwrap_or(0) > 1 {
                     counter += 1;
                     let id = format_ident!("s{}", counter);
                     lets.push((id.to_string(), e));
-                    names.insert(n, quote!(#id));
+                    names.insert(n, Code::atom(quote!(#id)));
                 } else {
                     inline.insert(n, e);
                 }
@@ -145,7 +266,10 @@ pub fn emit(
                         .cloned()
                         .ok_or("internal: counterpart not emitted")?;
                     match g.node(n) {
-                        Node::Pow(..) => quote!(#ct.recip()),
+                        Node::Pow(..) => {
+                            let r = ct.receiver();
+                            Code::atom(quote!(#r.recip()))
+                        }
                         Node::Mul(xs) => {
                             let mut k = g.as_const(xs[0]).unwrap_or(1.0);
                             if let Node::Mul(cs) = g.node(c) {
@@ -153,10 +277,11 @@ pub fn emit(
                                 k /= g.as_const(cs[0]).unwrap_or(1.0);
                             }
                             if k == -1.0 {
-                                quote!((-#ct))
+                                ct.neg()
                             } else {
-                                let k = lit(k);
-                                quote!((#k * #ct))
+                                let k = lit(k).at(Prec::Product);
+                                let ct = ct.at(Prec::Unary);
+                                Code::new(quote!(#k * #ct), Prec::Product)
                             }
                         }
                         _ => expr(g, n, &names, &inline, scope)?,
@@ -170,7 +295,7 @@ pub fn emit(
             counter += 1;
             let id = format_ident!("s{}", counter);
             lets.push((id.to_string(), e));
-            names.insert(n, quote!(#id));
+            names.insert(n, Code::atom(quote!(#id)));
         } else {
             inline.insert(n, e);
         }
@@ -185,17 +310,21 @@ pub fn emit(
                 .ok_or_else(|| format!("internal: root {r:?} was not emitted"))
         })
         .collect::<Result<Vec<_>, _>>()?;
-    Ok((lets, outs))
+    Ok(Emitted {
+        lets,
+        outs,
+        symbols,
+    })
 }
 
 fn expr(
     g: &Graph,
     n: NodeId,
-    names: &HashMap<NodeId, TokenStream>,
-    inline: &HashMap<NodeId, TokenStream>,
+    names: &HashMap<NodeId, Code>,
+    inline: &HashMap<NodeId, Code>,
     scope: &Scope<'_>,
-) -> Result<TokenStream, String> {
-    let get = |k: NodeId| -> Result<TokenStream, String> {
+) -> Result<Code, String> {
+    let get = |k: NodeId| -> Result<Code, String> {
         names
             .get(&k)
             .or_else(|| inline.get(&k))
@@ -205,18 +334,23 @@ fn expr(
     Ok(match g.node(n) {
         Node::Const(b) => lit(f64::from_bits(*b)),
         Node::Sym(s) => {
+            if let Some(id) = scope.names.get(s) {
+                return Ok(Code::atom(quote!(#id)));
+            }
             let sym = g.symbol(*s);
             match &sym.kind {
                 SymKind::Param(i) => {
                     let i = Literal::usize_unsuffixed(*i);
-                    quote!(p[#i])
+                    Code::atom(quote!(p[#i]))
                 }
-                SymKind::Const(_) if sym.name == "pi" => quote!(::core::f64::consts::PI),
+                SymKind::Const(_) if sym.name == "pi" => {
+                    Code::atom(quote!(::core::f64::consts::PI))
+                }
                 SymKind::Const(c) => lit(*c),
-                SymKind::Input if sym.name == "x" => quote!(x),
-                SymKind::Input => quote!(t),
-                SymKind::Index => quote!(j),
-                SymKind::Bound if scope.tau.is_some() => quote!(tau),
+                SymKind::Input if sym.name == "x" => Code::atom(quote!(x)),
+                SymKind::Input => Code::atom(quote!(t)),
+                SymKind::Index => Code::atom(quote!(j)),
+                SymKind::Bound if scope.tau.is_some() => Code::atom(quote!(tau)),
                 SymKind::Bound => {
                     return Err(format!(
                         "integration variable '{}' outside its integral",
@@ -225,47 +359,44 @@ fn expr(
                 }
                 SymKind::IntegralValue(k) => {
                     let k = Literal::usize_unsuffixed(*k);
-                    quote!(ints[#k])
+                    Code::atom(quote!(ints[#k]))
                 }
             }
         }
         Node::Add(xs) => {
             let mut it = xs.iter();
             let first = it.next().copied().ok_or("empty sum")?;
-            let mut acc = get(first)?;
+            let mut acc = get(first)?.at(Prec::Sum);
             for &x in it {
                 let split = scope.split.is_some_and(|s| s.contains_key(&x));
                 match neg_multiple(g, x, names).filter(|_| !split) {
                     Some(pos) => {
-                        let p = mul_tokens(g, x, pos, names, inline, scope)?;
+                        let p = mul_tokens(g, x, pos, names, inline, scope)?.at(Prec::Product);
                         acc = quote!(#acc - #p);
                     }
                     None => {
-                        let e = get(x)?;
+                        let e = get(x)?.at(Prec::Product);
                         acc = quote!(#acc + #e);
                     }
                 }
             }
-            quote!((#acc))
+            Code::new(acc, Prec::Sum)
         }
         Node::Mul(_) => {
             let coef = match g.node(n) {
                 Node::Mul(xs) => g.as_const(xs[0]).unwrap_or(1.0),
                 _ => 1.0,
             };
-            let (neg, body) = (
-                coef < 0.0,
-                mul_tokens(g, n, coef.abs(), names, inline, scope)?,
-            );
-            if neg {
-                quote!((-#body))
+            let body = mul_tokens(g, n, coef.abs(), names, inline, scope)?;
+            if coef < 0.0 {
+                body.neg()
             } else {
                 body
             }
         }
         Node::Pow(b, e) => {
-            let base = get(*b)?;
-            match g.as_const(*e) {
+            let base = get(*b)?.receiver();
+            Code::atom(match g.as_const(*e) {
                 Some(c) if c == 0.5 => quote!(#base.sqrt()),
                 Some(c) if c == -0.5 => quote!(#base.sqrt().recip()),
                 Some(c) if c == -1.0 => quote!(#base.recip()),
@@ -275,30 +406,41 @@ fn expr(
                 }
                 Some(c) => {
                     let k = lit(c);
+                    let k = k.tokens();
                     quote!(#base.powf(#k))
                 }
                 None => {
                     let ex = get(*e)?;
+                    let ex = ex.tokens();
                     quote!(#base.powf(#ex))
                 }
-            }
+            })
         }
         Node::Func(f, a) => {
             let a = get(*a)?;
-            match f {
-                Func::Sin => quote!(#a.sin()),
-                Func::Cos => quote!(#a.cos()),
-                Func::Exp => quote!(#a.exp()),
-                Func::Ln => quote!(#a.ln()),
+            Code::atom(match f {
                 Func::Road(n) => {
                     let n = u32::from(*n);
+                    let a = a.tokens();
                     quote!(::vbi_core::road::derivative(road, #n, #a))
                 }
-            }
+                f => {
+                    let r = a.receiver();
+                    let m = match f {
+                        Func::Sin => quote!(sin),
+                        Func::Cos => quote!(cos),
+                        Func::Exp => quote!(exp),
+                        _ => quote!(ln),
+                    };
+                    quote!(#r.#m())
+                }
+            })
         }
         Node::IfLe { a, b, then, other } => {
-            let (a, b, x, y) = (get(*a)?, get(*b)?, get(*then)?, get(*other)?);
-            quote!((if #a <= #b { #x } else { #y }))
+            let (a, b) = (get(*a)?.at(Prec::Sum), get(*b)?.at(Prec::Sum));
+            let (x, y) = (get(*then)?, get(*other)?);
+            let (x, y) = (x.tokens(), y.tokens());
+            Code::new(quote!(if #a <= #b { #x } else { #y }), Prec::If)
         }
         Node::Sum { .. } | Node::Integral { .. } => {
             return Err("internal: a sum or integral reached code generation".into())
@@ -312,24 +454,31 @@ fn split_expr(
     n: NodeId,
     k: usize,
     var: &[NodeId],
-    names: &HashMap<NodeId, TokenStream>,
-    inline: &HashMap<NodeId, TokenStream>,
-) -> Result<TokenStream, String> {
+    names: &HashMap<NodeId, Code>,
+    inline: &HashMap<NodeId, Code>,
+) -> Result<Code, String> {
     let k = Literal::usize_unsuffixed(k);
     let mut acc = quote!(c[#k]);
+    let sum = matches!(g.node(n), Node::Add(_));
     for v in var {
         let e = names
             .get(v)
             .or_else(|| inline.get(v))
-            .cloned()
             .ok_or_else(|| format!("internal: operand {v:?} used before it was emitted"))?;
-        acc = if matches!(g.node(n), Node::Add(_)) {
+        acc = if sum {
+            let e = e.at(Prec::Product);
             quote!(#acc + #e)
         } else {
+            let e = e.at(Prec::Unary);
             quote!(#acc * #e)
         };
     }
-    Ok(quote!((#acc)))
+    let prec = match (var.is_empty(), sum) {
+        (true, _) => Prec::Atom,
+        (false, true) => Prec::Sum,
+        (false, false) => Prec::Product,
+    };
+    Ok(Code::new(acc, prec))
 }
 
 /// A node this one is emitted from when both are in the graph: `x^k` for `x^-k` (`k != 1`),
@@ -376,7 +525,7 @@ fn key(c: f64) -> u64 {
 }
 
 /// `Some(|c|)` when the node is a product with a negative numeric coefficient `c`.
-fn neg_multiple(g: &Graph, n: NodeId, names: &HashMap<NodeId, TokenStream>) -> Option<f64> {
+fn neg_multiple(g: &Graph, n: NodeId, names: &HashMap<NodeId, Code>) -> Option<f64> {
     if names.contains_key(&n) {
         return None;
     }
@@ -392,25 +541,25 @@ fn mul_tokens(
     g: &Graph,
     n: NodeId,
     coef: f64,
-    names: &HashMap<NodeId, TokenStream>,
-    inline: &HashMap<NodeId, TokenStream>,
+    names: &HashMap<NodeId, Code>,
+    inline: &HashMap<NodeId, Code>,
     scope: &Scope<'_>,
-) -> Result<TokenStream, String> {
+) -> Result<Code, String> {
     if let Some(t) = names.get(&n) {
         return Ok(t.clone());
     }
     let Node::Mul(xs) = g.node(n) else {
         return expr(g, n, names, inline, scope);
     };
-    let get = |k: NodeId| -> Result<TokenStream, String> {
+    let get = |k: NodeId| -> Result<Code, String> {
         names
             .get(&k)
             .or_else(|| inline.get(&k))
             .cloned()
             .ok_or_else(|| format!("internal: operand {k:?} used before it was emitted"))
     };
-    let mut num: Vec<TokenStream> = Vec::new();
-    let mut den: Vec<TokenStream> = Vec::new();
+    let mut num: Vec<Code> = Vec::new();
+    let mut den: Vec<Code> = Vec::new();
     let has_const = g.as_const(xs[0]).is_some();
     if coef != 1.0 || (has_const && xs.len() == 1) {
         num.push(lit(coef));
@@ -429,7 +578,8 @@ fn mul_tokens(
                             base
                         } else {
                             let k = Literal::i32_unsuffixed(-c as i32);
-                            quote!(#base.powi(#k))
+                            let base = base.receiver();
+                            Code::atom(quote!(#base.powi(#k)))
                         });
                         continue;
                     }
@@ -438,23 +588,34 @@ fn mul_tokens(
         }
         num.push(get(x)?);
     }
-    let top = if num.is_empty() {
-        quote!(1.0)
-    } else {
-        let first = &num[0];
-        let rest = &num[1..];
-        quote!(#first #(* #rest)*)
-    };
+    let top = chain(&num, Prec::Product).unwrap_or_else(|| lit(1.0));
     Ok(match den.len() {
-        0 => quote!((#top)),
-        1 => {
-            let d = &den[0];
-            quote!((#top / #d))
-        }
-        _ => {
-            let first = &den[0];
-            let rest = &den[1..];
-            quote!((#top / (#first #(* #rest)*)))
+        0 => top,
+        n => {
+            let top = top.at(Prec::Product);
+            let d = chain(&den, Prec::Product).ok_or("internal: empty denominator")?;
+            // a product of several denominators stays one operand: `a / (b * c)`
+            let d = if n == 1 {
+                d.at(Prec::Unary)
+            } else {
+                let d = d.tokens();
+                quote!((#d))
+            };
+            Code::new(quote!(#top / #d), Prec::Product)
         }
     })
+}
+
+/// `a * b * c` (left to right) for the factors, or the single factor itself.
+fn chain(factors: &[Code], prec: Prec) -> Option<Code> {
+    let (first, rest) = factors.split_first()?;
+    if rest.is_empty() {
+        return Some(first.clone());
+    }
+    let mut acc = first.at(prec);
+    for f in rest {
+        let f = f.at(Prec::Unary);
+        acc = quote!(#acc * #f);
+    }
+    Some(Code::new(acc, prec))
 }
