@@ -992,8 +992,9 @@ fn generated_functions() -> Vec<(String, Subexprs)> {
         v.visit_block(&f.block);
         out.push((f.sig.ident.to_string(), v));
     }
-    // value, gradient and Hessian integrands, check, and three orders of slot functions
-    assert!(out.len() >= 13, "{} functions", out.len());
+    // value, gradient and Hessian integrands, check, and the slot functions (one per order, or
+    // one for all orders where they have the same body: the smooth road's limits)
+    assert!(out.len() >= 11, "{} functions", out.len());
     out
 }
 

@@ -2,13 +2,15 @@
 //!
 //! The pipeline, one folder per stage:
 //! model file --[`syntax`]--> typed model --[`symbolic`]--> expression DAG, gradient and Hessian
-//! --[`lower`]--> closed-form integrals, slots and a [`Plan`] --[`codegen`]--> Rust kernels (the
-//! `model!` macro) or [`interp`] (the [`Engine`] evaluating its own DAG) --[`eval`]--> time
-//! histories --[`analysis`]--> moments and Monte Carlo ([`stats`], [`road`]); [`audit`] checks a
-//! paper's printed formulas against the derived ones.
+//! --[`lower`]--> closed-form integrals, slots and a [`Plan`] --`codegen`--> Rust kernels (the
+//! `model!` macro; the module is behind the `codegen` feature) or [`interp`] (the [`Engine`]
+//! evaluating its own DAG) --[`eval`]--> time histories --[`analysis`]--> moments and Monte
+//! Carlo ([`stats`], [`road`]); [`audit`] checks a paper's printed formulas against the derived
+//! ones.
 
 pub mod analysis;
 pub mod audit;
+#[cfg(feature = "codegen")]
 pub mod codegen;
 pub mod eval;
 pub mod interp;
