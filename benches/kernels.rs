@@ -11,6 +11,7 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use vbi::models::smooth_road as m;
+use vbi_core::lower::plan::Kernels;
 
 /// A point inside the span and inside the vehicle's crossing (`L/v` = 8 s): midspan, `t` =
 /// 4 s, `tau` = 2.5 s, first mode.
@@ -75,41 +76,44 @@ fn slots(c: &mut Criterion) {
     let ints: Vec<f64> = (0..plan.n_integrals[2].max(1))
         .map(|k| 1e-3 / (k as f64 + 1.0))
         .collect();
-    m::coefficients_2(&p, X, J, &mut coefs);
+    m::MODEL.coefficients(2, &p, X, J, None, &mut coefs);
     let mut g = c.benchmark_group("slots");
     g.warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2));
-    type Coef = fn(&[f64], f64, f64, &mut [f64]);
-    type Outer = fn(&[f64], f64, f64, f64, &[f64], &[f64], &mut [f64]);
-    type Limit = fn(&[f64], f64, f64, f64, &mut [f64]);
-    let kernels: [(Coef, Limit, Outer); 3] = [
-        (m::coefficients_0, m::limits_0, m::outer_0),
-        (m::coefficients_1, m::limits_1, m::outer_1),
-        (m::coefficients_2, m::limits_2, m::outer_2),
-    ];
-    for (order, (coef, limit, outer)) in kernels.into_iter().enumerate() {
+    // through `Kernels`, whose methods call the generated slot functions of each order (those
+    // take only the arguments they read, and equal bodies are one function)
+    for order in 0..3 {
         let mut scratch = coefs.clone();
         g.bench_function(format!("coefficients_{order}"), |b| {
             b.iter(|| {
-                coef(black_box(&p), black_box(X), J, &mut scratch);
+                m::MODEL.coefficients(order, black_box(&p), black_box(X), J, None, &mut scratch);
                 black_box(&scratch);
             })
         });
         g.bench_function(format!("limits_{order}"), |b| {
             b.iter(|| {
-                limit(black_box(&p), black_box(X), black_box(T), J, &mut lims);
+                m::MODEL.limits(
+                    order,
+                    black_box(&p),
+                    black_box(X),
+                    black_box(T),
+                    J,
+                    &mut lims,
+                );
                 black_box(&lims);
             })
         });
         g.bench_function(format!("outer_{order}"), |b| {
             b.iter(|| {
-                outer(
+                m::MODEL.outer(
+                    order,
                     black_box(&p),
                     black_box(X),
                     black_box(T),
                     J,
                     &coefs,
                     &ints,
+                    None,
                     &mut out,
                 );
                 black_box(&out);

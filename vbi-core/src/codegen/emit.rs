@@ -5,8 +5,10 @@
 //! once: common-subexpression elimination over all the roots of the function together, so the
 //! value, the gradient and the Hessian share their work), a node used once is inlined. The
 //! printing follows the usual conventions for floating-point code: `x.powi(3)`, `x.sqrt()`,
-//! `x.recip()`, `if a <= b { .. } else { .. }` for piecewise expressions, literal `f64`s and
-//! fully qualified paths.
+//! `x.recip()`, `if a <= b { .. } else { .. }` for piecewise expressions, parameters and
+//! constants by the names the caller binds ([`Scope::names`]), fully qualified paths otherwise,
+//! and parentheses only where Rust's precedence needs them ([`Code`]), so that the parse tree is
+//! the DAG's and the floating-point operations are the same, in the same order.
 
 use std::collections::{BTreeSet, HashMap};
 
@@ -420,7 +422,7 @@ fn expr(
             let a = get(*a)?;
             Code::atom(match f {
                 Func::Road(n) => {
-                    let n = u32::from(*n);
+                    let n = Literal::u32_unsuffixed(u32::from(*n));
                     let a = a.tokens();
                     quote!(::vbi_core::road::derivative(road, #n, #a))
                 }
