@@ -399,9 +399,9 @@ fn expr(
         Node::Pow(b, e) => {
             let base = get(*b)?.receiver();
             Code::atom(match g.as_const(*e) {
-                Some(c) if c == 0.5 => quote!(#base.sqrt()),
-                Some(c) if c == -0.5 => quote!(#base.sqrt().recip()),
-                Some(c) if c == -1.0 => quote!(#base.recip()),
+                Some(0.5) => quote!(#base.sqrt()),
+                Some(-0.5) => quote!(#base.sqrt().recip()),
+                Some(-1.0) => quote!(#base.recip()),
                 Some(c) if c.fract() == 0.0 && c.abs() <= 64.0 => {
                     let k = Literal::i32_unsuffixed(c as i32);
                     quote!(#base.powi(#k))
