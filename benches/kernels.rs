@@ -11,8 +11,8 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use vbi::models::smooth_road as m;
-use vbi_core::eval::{Order, Request};
-use vbi_core::lower::plan::{Kernels, ModeContext};
+use vbi_core::{Kernels, ModeContext};
+use vbi_core::{Order, Request};
 
 /// A point inside the span and inside the vehicle's crossing (`L/v` = 8 s): midspan, `t` =
 /// 4 s, `tau` = 2.5 s, first mode.
@@ -127,7 +127,7 @@ fn history(c: &mut Criterion) {
     let p = means();
     let times: Vec<f64> = (0..=800).map(|k| f64::from(k) * 0.01).collect();
     // sanity: the value is a deflection of millimetres downwards at midspan
-    let h = vbi_core::eval::evaluate(
+    let h = vbi_core::evaluate(
         &m::MODEL,
         &Request::new(&p, X, &times, 10).with_order(Order::Gradient),
     )
@@ -141,7 +141,7 @@ fn history(c: &mut Criterion) {
     for order in Order::ALL {
         g.bench_function(format!("order_{}", order.index()), |b| {
             b.iter(|| {
-                vbi_core::eval::evaluate(
+                vbi_core::evaluate(
                     &m::MODEL,
                     &Request::new(black_box(&p), X, &times, 10).with_order(order),
                 )

@@ -14,9 +14,9 @@ use vbi::models::rough_road::{MODEL, PLAN};
 use vbi_core::analysis::{
     first_order, monte_carlo, Grid, McOptions, RandomRoad, Scenario, Surface,
 };
-use vbi_core::eval::{evaluate_into, Request, Workspace};
 use vbi_core::road::{Psd, SynthesisOptions};
 use vbi_core::stats::Design;
+use vbi_core::{evaluate_into, Request, Workspace};
 
 fn grid() -> Grid {
     Grid {

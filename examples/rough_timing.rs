@@ -2,8 +2,9 @@
 //! `cargo run --release --example rough_timing`.
 use std::time::Instant;
 use vbi::models::rough_road as rr;
-use vbi_core::eval::{evaluate, evaluate_expanded, Order, Request};
+use vbi_core::oracle::evaluate_expanded;
 use vbi_core::road::{Profile, Psd, SynthesisOptions};
+use vbi_core::{evaluate, Order, Request};
 fn ms(t0: Instant, n: usize) -> f64 {
     t0.elapsed().as_secs_f64() * 1e3 / n as f64
 }
@@ -55,12 +56,12 @@ fn main() {
         }
     }
     if std::env::args().any(|a| a == "--sample") {
-        let mut ws = vbi_core::eval::Workspace::default();
+        let mut ws = vbi_core::Workspace::default();
         let mut out = vec![0.0; times.len()];
         let n = 40;
         let t0 = Instant::now();
         for _ in 0..n {
-            vbi_core::eval::evaluate_into(
+            vbi_core::evaluate_into(
                 &rr::MODEL,
                 &Request::new(&p, 20.0, &times, 10).with_road(Some(&road)),
                 &mut ws,

@@ -2,7 +2,7 @@
 //! `cargo run --release --example timing [order]`.
 use std::time::Instant;
 use vbi::models::smooth_road as sr;
-use vbi_core::eval::{Order, Request};
+use vbi_core::{Order, Request};
 fn main() {
     let only: Option<usize> = std::env::args().nth(1).and_then(|a| a.parse().ok());
     let p = sr::Params::default().to_array();
@@ -15,7 +15,7 @@ fn main() {
         let t0 = Instant::now();
         for _ in 0..n {
             std::hint::black_box(
-                vbi_core::eval::evaluate(
+                vbi_core::evaluate(
                     &sr::MODEL,
                     &Request::new(&p, 20.0, &times, 10).with_order(order),
                 )

@@ -8,12 +8,12 @@
 
 use num_dual::{Dual64, HyperDual64};
 use vbi::models::smooth_road as sr;
-use vbi_core::eval::{evaluate, Order, Request};
-use vbi_core::interp::dual::{Env, Interp};
-use vbi_core::lower::plan::Kernels;
-use vbi_core::numerics::reference::{fryba_response, static_deflection, BeamParams};
+use vbi_core::oracle::{fryba_response, static_deflection, BeamParams};
+use vbi_core::oracle::{Env, Interp};
 use vbi_core::symbolic::build::hess_index;
 use vbi_core::Engine;
+use vbi_core::Kernels;
+use vbi_core::{evaluate, Order, Request};
 use vbi_test_utils::{engine, norm_rel};
 
 mod leibniz_model {
@@ -302,7 +302,7 @@ fn check_oracle(k: &dyn Kernels, path: &str, x: f64, times: &[f64], modes: u32) 
         }
         for m in 0..an_h.len() {
             let err = norm_rel(&an_h[m], &or_h[m]);
-            let name = vbi_core::eval::output_name(k.plan(), 1 + n + m);
+            let name = vbi_core::output_name(k.plan(), 1 + n + m);
             assert!(err < 1e-10, "{path} {name} (point {seed}): {err:e}");
         }
     }

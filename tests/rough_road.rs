@@ -6,10 +6,10 @@
 use num_dual::Dual64;
 use vbi::models::rough_road as rr;
 use vbi::models::smooth_road as sr;
-use vbi_core::eval::{evaluate, Order, Request};
-use vbi_core::interp::dual::{Env, Interp};
+use vbi_core::oracle::{Env, Interp};
 use vbi_core::road::Profile;
 use vbi_core::Engine;
+use vbi_core::{evaluate, Order, Request};
 use vbi_test_utils::{engine, norm_rel};
 
 const TIMES: [f64; 5] = [0.45, 1.6, 3.6, 6.1, 9.2];
@@ -309,7 +309,7 @@ fn phase_derivative_variant_is_a_poor_approximation() {
 /// has left the span at t = 8 s).
 #[test]
 fn harmonic_bank_matches_the_expanded_evaluation() {
-    use vbi_core::eval::evaluate_expanded;
+    use vbi_core::oracle::evaluate_expanded;
     let p = rr::PLAN.means();
     let road = profile(6);
     let uniform: Vec<f64> = (0..=250).map(|k| k as f64 * 0.04).collect();
@@ -332,7 +332,7 @@ fn harmonic_bank_matches_the_expanded_evaluation() {
             // per output, relative to that output's largest value over time
             let n_out = a.n_out;
             for m in 0..n_out {
-                let col = |h: &vbi_core::eval::History| -> Vec<f64> {
+                let col = |h: &vbi_core::History| -> Vec<f64> {
                     (0..times.len()).map(|k| h.row(k)[m]).collect()
                 };
                 let (ca, cb) = (col(&a), col(&b));
@@ -356,8 +356,9 @@ fn harmonic_bank_matches_the_expanded_evaluation() {
 /// with the modes' driving frequencies) against the expanded evaluation.
 #[test]
 fn superposition_for_monte_carlo_matches_the_expanded_evaluation() {
-    use vbi_core::eval::{evaluate_expanded, evaluate_into, Workspace};
+    use vbi_core::oracle::evaluate_expanded;
     use vbi_core::road::{Psd, SynthesisOptions};
+    use vbi_core::{evaluate_into, Workspace};
     let p = rr::PLAN.means();
     let mut opts = SynthesisOptions::for_span(40.0, 9);
     opts.n_harmonics = 40;
@@ -390,7 +391,7 @@ fn superposition_for_monte_carlo_matches_the_expanded_evaluation() {
 /// `cos(w y)` and `sin(w y)` minus the smooth response.
 #[test]
 fn harmonic_responses_are_the_responses_to_unit_harmonics() {
-    use vbi_core::eval::evaluate_expanded;
+    use vbi_core::oracle::evaluate_expanded;
     let p = rr::PLAN.means();
     let road = profile(5);
     let hs = vbi_core::road::phase::harmonic_responses(&rr::MODEL, &p, 20.0, &TIMES, MODES, &road)

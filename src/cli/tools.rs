@@ -2,8 +2,8 @@
 
 use vbi_core::analysis::{midspan, Grid, Scenario, Surface};
 use vbi_core::codegen::module as expand;
-use vbi_core::eval::{self, Order, Request};
 use vbi_core::symbolic::print;
+use vbi_core::{evaluate, Order, Request};
 
 use super::fmt::{sci, table};
 use super::{CheckArgs, CliError, DeriveArgs, Model};
@@ -67,7 +67,7 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
     let p = sc.means();
     let eval = |order: Order, q: &[f64]| {
         let req = Request::new(q, x, &grid.times, grid.modes).with_order(order);
-        eval::evaluate(k, &req).map_err(|e| CliError::Input(e.to_string()))
+        evaluate(k, &req).map_err(|e| CliError::Input(e.to_string()))
     };
     let gen = eval(Order::Gradient, &p)?;
     let mut out = vec![];

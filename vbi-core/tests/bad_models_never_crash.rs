@@ -147,9 +147,9 @@ fn run_engine(src: &str) {
     let _ = vbi_core::codegen::module::items(&engine, None);
     let p = engine.plan().means();
     let x = engine.plan().param_index("L").map_or(1.0, |i| p[i] / 2.0);
-    let _ = vbi_core::eval::evaluate(
+    let _ = vbi_core::evaluate(
         &engine,
-        &vbi_core::eval::Request::new(&p, x, &[0.0, 0.5, 4.0, 9.0], 3)
+        &vbi_core::Request::new(&p, x, &[0.0, 0.5, 4.0, 9.0], 3)
             .with_order(vbi_core::Order::Hessian),
     );
 }
@@ -171,9 +171,9 @@ proptest! {
 fn the_smooth_road_model_goes_through_the_whole_engine() {
     let engine = Engine::from_source(SMOOTH_ROAD, "smooth_road.vbi").expect("the model compiles");
     let p = engine.plan().means();
-    let h = vbi_core::eval::evaluate(
+    let h = vbi_core::evaluate(
         &engine,
-        &vbi_core::eval::Request::new(&p, 20.0, &[0.0, 0.5, 4.0, 9.0], 3)
+        &vbi_core::Request::new(&p, 20.0, &[0.0, 0.5, 4.0, 9.0], 3)
             .with_order(vbi_core::Order::Hessian),
     )
     .expect("evaluates at the means");

@@ -6,7 +6,7 @@
 
 use num_dual::{Dual64, DualNum, HyperDual64};
 use proptest::prelude::*;
-use vbi_core::interp::dual::{Env, Interp};
+use vbi_core::oracle::{Env, Interp};
 use vbi_core::symbolic::diff::Differ;
 use vbi_core::symbolic::graph::{Graph, NodeId};
 use vbi_test_utils::close;

@@ -301,12 +301,12 @@ fn dispatch(names: &[Ident; 3], call: impl Fn(&Ident) -> TokenStream) -> (TokenS
     (quote!(match order { #(#arms)* _ => #last, }), true)
 }
 
-/// `::vbi_core::lower::plan::Order::Value` (0), `Gradient` (1) or `Hessian` (2).
+/// `::vbi_core::Order::Value` (0), `Gradient` (1) or `Hessian` (2).
 fn order_variant(o: usize) -> TokenStream {
     match o {
-        0 => quote!(::vbi_core::lower::plan::Order::Value),
-        1 => quote!(::vbi_core::lower::plan::Order::Gradient),
-        _ => quote!(::vbi_core::lower::plan::Order::Hessian),
+        0 => quote!(::vbi_core::Order::Value),
+        1 => quote!(::vbi_core::Order::Gradient),
+        _ => quote!(::vbi_core::Order::Hessian),
     }
 }
 
@@ -414,7 +414,7 @@ fn family(
     });
     Family {
         items: quote!(#(#items)*),
-        params: quote!(#order: ::vbi_core::lower::plan::Order, #(#params),*),
+        params: quote!(#order: ::vbi_core::Order, #(#params),*),
         call,
     }
 }
@@ -437,7 +437,7 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
             crate::stats::DistKind::Normal => quote!(::vbi_core::stats::DistKind::Normal),
             crate::stats::DistKind::LogNormal => quote!(::vbi_core::stats::DistKind::LogNormal),
         };
-        quote!(::vbi_core::lower::plan::ParamMeta {
+        quote!(::vbi_core::ParamMeta {
             name: ::std::borrow::Cow::Borrowed(#name),
             mean: #mean,
             sd: #sd,
@@ -450,22 +450,22 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
         let terms = i.terms.iter().map(|t| {
             let osc = t.osc.iter().map(|o| {
                 let kind = match o.kind {
-                    OscKind::Exp => quote!(::vbi_core::lower::plan::OscKind::Exp),
-                    OscKind::Cos => quote!(::vbi_core::lower::plan::OscKind::Cos),
-                    OscKind::Sin => quote!(::vbi_core::lower::plan::OscKind::Sin),
-                    OscKind::Road(n) => quote!(::vbi_core::lower::plan::OscKind::Road(#n)),
+                    OscKind::Exp => quote!(::vbi_core::OscKind::Exp),
+                    OscKind::Cos => quote!(::vbi_core::OscKind::Cos),
+                    OscKind::Sin => quote!(::vbi_core::OscKind::Sin),
+                    OscKind::Road(n) => quote!(::vbi_core::OscKind::Road(#n)),
                 };
                 let (a, b, c) = (o.rate_t, o.rate_tau, o.phase);
-                quote!(::vbi_core::lower::plan::OscPlan { kind: #kind, rate_t: #a, rate_tau: #b, phase: #c })
+                quote!(::vbi_core::OscPlan { kind: #kind, rate_t: #a, rate_tau: #b, phase: #c })
             });
             let (coef, tp, taup) = (t.coef, t.t_pow, t.tau_pow);
-            quote!(::vbi_core::lower::plan::TermPlan {
+            quote!(::vbi_core::TermPlan {
                 coef: #coef, t_pow: #tp, tau_pow: #taup,
                 osc: ::std::borrow::Cow::Borrowed(&[#(#osc),*]),
             })
         });
         let (lo, hi) = (i.lo, i.hi);
-        quote!(::vbi_core::lower::plan::IntegralPlan {
+        quote!(::vbi_core::IntegralPlan {
             lo: #lo, hi: #hi,
             terms: ::std::borrow::Cow::Borrowed(&[#(#terms),*]),
         })
@@ -474,7 +474,7 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
     let file = plan.file.as_ref();
     let requires = plan.requires.iter().map(|r| {
         let (text, line) = (r.text.as_ref(), r.line);
-        quote!(::vbi_core::lower::plan::Requirement { text: ::std::borrow::Cow::Borrowed(#text), line: #line })
+        quote!(::vbi_core::Requirement { text: ::std::borrow::Cow::Borrowed(#text), line: #line })
     });
     let arr = |a: [usize; 3]| {
         let [x, y, z] = a.map(Literal::usize_unsuffixed);
@@ -487,7 +487,7 @@ fn plan_tokens(plan: &Plan) -> TokenStream {
         let (n, v) = (n.as_ref(), Literal::f64_unsuffixed(v.abs()));
         quote!((::std::borrow::Cow::Borrowed(#n), #sign #v))
     });
-    quote!(::vbi_core::lower::plan::Plan {
+    quote!(::vbi_core::Plan {
         name: ::std::borrow::Cow::Borrowed(#name),
         params: ::std::borrow::Cow::Borrowed(&[#(#params),*]),
         file: ::std::borrow::Cow::Borrowed(#file),
@@ -566,7 +566,7 @@ fn items_with(
     let nh = np * (np + 1) / 2;
     let empty = HashMap::new();
     let labels = cx.output_labels();
-    let road_ty = quote!(::vbi_core::lower::plan::Road<'_>);
+    let road_ty = quote!(::vbi_core::Road<'_>);
     // models that use the road profile take it as an argument (`r = 0` when `None`)
     let f64_ = quote!(f64);
     let slice = quote!(&[f64]);
@@ -679,7 +679,7 @@ fn items_with(
             .map_err(|_| "internal: three derivative orders".to_string())
     };
     let arg = |n: &'static str, m: &'static str, ty: &TokenStream| (n, m, ty.clone());
-    let mode_ty = quote!(&::vbi_core::lower::plan::ModeContext<'_>);
+    let mode_ty = quote!(&::vbi_core::ModeContext<'_>);
     let coefs = family(
         cx,
         "coefficients",
@@ -831,7 +831,7 @@ fn items_with(
         pub const N_HESS: usize = #nh_lit;
         #(#const_items)*
         /// The lowered model's structure.
-        pub static PLAN: ::vbi_core::lower::plan::Plan = #plan;
+        pub static PLAN: ::vbi_core::Plan = #plan;
 
         /// The model's parameters, by name.
         #[derive(Clone, Copy, Debug, PartialEq)]
@@ -872,8 +872,8 @@ fn items_with(
         /// The generated kernels as a value.
         pub static MODEL: Model = Model;
 
-        impl ::vbi_core::lower::plan::Kernels for Model {
-            fn plan(&self) -> &::vbi_core::lower::plan::Plan { &PLAN }
+        impl ::vbi_core::Kernels for Model {
+            fn plan(&self) -> &::vbi_core::Plan { &PLAN }
             fn check(&self, p: &[f64], x: f64) -> ::core::option::Option<usize> { check(p, x) }
             fn coefficients(&self, #coef_params) { #coef_call }
             fn limits(&self, #limit_params) { #limit_call }

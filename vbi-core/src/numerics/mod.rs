@@ -5,5 +5,3 @@
 
 pub mod quad;
 pub mod reference;
-
-pub use quad::{gauss_legendre, GaussLegendre};

@@ -35,9 +35,9 @@ fn main() {
     assert!((h[0] - (t - tau).powi(2) * f).abs() < 1e-15);
 
     // the kernels drive the response evaluation
-    let req = vbi_core::eval::Request::new(&a, x, &[0.0, 1.0], 3)
+    let req = vbi_core::Request::new(&a, x, &[0.0, 1.0], 3)
         .with_order(vbi_core::Order::Gradient);
-    let hist = vbi_core::eval::evaluate(&tiny::MODEL, &req).unwrap();
+    let hist = vbi_core::evaluate(&tiny::MODEL, &req).unwrap();
     assert_eq!(hist.n_out, 2);
     assert_eq!(hist.row(0), [0.0, 0.0]);
     assert!(hist.row(1)[0].is_finite() && hist.row(1)[0] != 0.0);
