@@ -30,7 +30,7 @@ use super::{CliError, Model, PaperArgs, TABLE_TIMES};
 const PAPER_TABLES: &str = include_str!("../../model/paper_tables.toml");
 
 /// Values as printed in the paper: the SDs at the table times and the run time, for RVFMM and
-/// MCSM (from [`PAPER_TABLES`]).
+/// MCSM (from `model/paper_tables.toml`).
 #[derive(Clone, Debug)]
 pub struct Printed {
     /// RVFMM SDs at the table times.

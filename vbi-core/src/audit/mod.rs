@@ -63,9 +63,9 @@ pub struct ModelSource {
 pub struct AuditOptions {
     /// Number of modes of every sum (formulas and kernels).
     pub modes: u32,
-    /// Position along the span [m].
+    /// Position along the span (m).
     pub x: f64,
-    /// The time history [s].
+    /// The time history (s).
     pub times: Vec<f64>,
     /// Random parameter points besides the means.
     pub random_points: usize,

@@ -57,9 +57,9 @@ pub struct TableValue {
     /// `RVFMM`, `MCSM`, ...
     pub method: String,
     pub time: f64,
-    /// Printed standard deviation [m].
+    /// Printed standard deviation (m).
     pub printed: f64,
-    /// First-order standard deviation from the kernels' gradient [m].
+    /// First-order standard deviation from the kernels' gradient (m).
     pub recomputed: f64,
     /// `|printed - recomputed| / recomputed`.
     pub rel_diff: f64,

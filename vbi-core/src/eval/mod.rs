@@ -192,7 +192,8 @@ fn uniform_step(times: &[f64]) -> Option<f64> {
         return None;
     }
     let h = (times[n - 1] - times[0]) / (n - 1) as f64;
-    if !(h > 0.0) {
+    // also rejects a NaN step (from non-finite times)
+    if h.is_nan() || h <= 0.0 {
         return None;
     }
     let ok = times

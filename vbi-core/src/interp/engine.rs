@@ -244,9 +244,10 @@ fn integrand(ir: &mut ModelIr, lw: &Lowered) -> (Vec<NodeId>, SymId) {
         .map(|&s| d.diff(&mut ir.graph, body, s))
         .collect();
     out.extend_from_slice(&grad);
-    for a in 0..syms.len() {
-        for b in 0..=a {
-            out.push(d.diff(&mut ir.graph, grad[a], syms[b]));
+    // the lower triangle of the Hessian, row by row: d(grad[a])/d(syms[b]) for b <= a
+    for (a, &ga) in grad.iter().enumerate() {
+        for &sb in &syms[..=a] {
+            out.push(d.diff(&mut ir.graph, ga, sb));
         }
     }
     (out, tau)
