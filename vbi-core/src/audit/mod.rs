@@ -3,7 +3,7 @@
 //! A formulas file ([`formulas`]) holds the paper's printed mean and sensitivity formulas,
 //! transcribed in the model language's expression syntax, and formulas written by hand. Each
 //! evaluable formula is evaluated by quadrature with the engine's interpreter
-//! ([`crate::interp::dual`]) at the model's means and at a few random parameter points, over a
+//! (the interpreter, `interp::dual`) at the model's means and at a few random parameter points, over a
 //! time history, and compared with the generated kernel ([`crate::lower::plan::Kernels`]) for the
 //! quantity it claims to compute: the verdict is `agrees` when the largest difference is below
 //! the tolerance relative to the largest |kernel value| over the history, and a diagnosis says
