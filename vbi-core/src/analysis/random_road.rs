@@ -44,7 +44,9 @@ use crate::stats;
 /// A road with random phases: the harmonics of a spectrum (`synthesis.seed` is not used).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RandomRoad {
+    /// The roughness spectrum the harmonics' amplitudes come from.
     pub psd: Psd,
+    /// The harmonics' frequencies (period and number); the seed is ignored.
     pub synthesis: SynthesisOptions,
 }
 

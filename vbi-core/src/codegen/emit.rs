@@ -64,6 +64,7 @@ impl Code {
         &self.tokens
     }
 
+    /// How tightly the expression binds.
     pub fn prec(&self) -> Prec {
         self.prec
     }

@@ -20,31 +20,58 @@ pub mod expint;
 /// Why a response could not be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ResponseError {
+    /// A parameter vector whose length is not the model's number of parameters.
     #[error("parameter vector has {got} entries, the model '{model}' has {expected}")]
     ParamCount {
+        /// The model's name.
         model: String,
+        /// The model's number of parameters.
         expected: usize,
+        /// The parameter vector's length.
         got: usize,
     },
+    /// A NaN or infinite parameter value.
     #[error("parameter '{name}' is {value}: not a finite number")]
-    NotFinite { name: String, value: f64 },
+    NotFinite {
+        /// The parameter's name.
+        name: String,
+        /// The value given.
+        value: f64,
+    },
+    /// A `require` statement of the model file that fails at the parameters and position.
     #[error("{file}:{line}: requirement '{text}' does not hold at {values}")]
     Requirement {
+        /// The model file.
         file: String,
+        /// The statement's line in the model file.
         line: u32,
+        /// The condition as written.
         text: String,
+        /// The position and every parameter value, `x = ..., name = value, ...`.
         values: String,
     },
+    /// A rough-road evaluation of a model that is not linear in the road profile `r`.
     #[error("model '{model}' is not linear in the road profile r ({detail}); the road's harmonics cannot be superposed")]
-    NotLinearInRoad { model: String, detail: String },
+    NotLinearInRoad {
+        /// The model's name.
+        model: String,
+        /// Where the model is not linear in `r`.
+        detail: String,
+    },
+    /// Zero modes asked for.
     #[error("the number of modes must be at least 1")]
     NoModes,
+    /// A NaN or infinite time point (the time given).
     #[error("time {0} is not a finite number")]
     BadTime(f64),
+    /// A NaN or infinite output at some time point (say from an overflow at extreme parameters).
     #[error("the response is not finite (output {output}, t = {t}) at these parameters: {params}")]
     NotFiniteResult {
+        /// The output's name, `value`, `d/dNAME` or `d2/dA dB`.
         output: String,
+        /// The time point.
         t: f64,
+        /// Every parameter value, `name = value, ...`.
         params: String,
     },
 }
@@ -394,13 +421,18 @@ fn horner(q: &[Complex64; MAX_FAST_POW + 1], p: usize, tau: f64) -> Complex64 {
 /// entries, Hessian lower-triangle entries) at `times[k]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct History {
+    /// The time points.
     pub times: Vec<f64>,
+    /// The derivatives evaluated.
     pub order: Order,
+    /// The number of outputs per time point ([`Plan::n_outputs`] of `order`).
     pub n_out: usize,
+    /// The outputs, row by time point (`times.len() * n_out` entries).
     pub data: Vec<f64>,
 }
 
 impl History {
+    /// The outputs at `times[k]`: value, gradient, Hessian lower triangle.
     pub fn row(&self, k: usize) -> &[f64] {
         &self.data[k * self.n_out..(k + 1) * self.n_out]
     }
@@ -494,11 +526,17 @@ pub fn validate(plan: &Plan, p: &[f64], times: &[f64], modes: u32) -> Result<(),
 /// `r = 0`). Build it with [`Request::new`] and the `with_` methods, or as a struct literal.
 #[derive(Clone, Copy, Debug)]
 pub struct Request<'a> {
+    /// The derivatives to take.
     pub order: Order,
+    /// The parameter values, every one, in plan order.
     pub params: &'a [f64],
+    /// The position along the span (the model's `input x`).
     pub x: f64,
+    /// The time points.
     pub times: &'a [f64],
+    /// The number of modes summed (modes `1..=modes`).
     pub modes: u32,
+    /// The road profile, `None` for a smooth road.
     pub road: Road<'a>,
 }
 

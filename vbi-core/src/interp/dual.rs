@@ -15,8 +15,11 @@ use crate::symbolic::graph::{Func, Graph, Node, NodeId, SymKind};
 /// integration interval (at least `min_panels`), each with a Gauss–Legendre rule.
 #[derive(Clone, Debug)]
 pub struct Quadrature {
+    /// The Gauss–Legendre rule applied on each panel.
     pub rule: GaussLegendre,
+    /// Panels per unit length of the integration interval (rounded up).
     pub panels_per_unit: f64,
+    /// The fewest panels an integral is split into.
     pub min_panels: usize,
 }
 
@@ -36,7 +39,9 @@ impl Default for Quadrature {
 pub struct Env<'a, D> {
     /// By parameter position.
     pub params: &'a [D],
+    /// The position along the span (`x`).
     pub x: D,
+    /// The time (`t`).
     pub t: D,
     /// The mode index where it is not bound by a `sum` (per-mode bodies).
     pub j: D,
@@ -59,6 +64,7 @@ pub struct Interp<'g, 'e, D> {
 }
 
 impl<'g, 'e, D: DualNum<Primitive = f64> + Copy> Interp<'g, 'e, D> {
+    /// An interpreter of `g` under `env` with the default [`Quadrature`] on a smooth road.
     pub fn new(g: &'g Graph, env: Env<'e, D>) -> Self {
         Self::with_quadrature(g, env, Quadrature::default())
     }
@@ -68,6 +74,7 @@ impl<'g, 'e, D: DualNum<Primitive = f64> + Copy> Interp<'g, 'e, D> {
         self.cache[n.0 as usize] = Some(v);
     }
 
+    /// An interpreter of `g` under `env` with the quadrature `quad` on a smooth road.
     pub fn with_quadrature(g: &'g Graph, env: Env<'e, D>, quad: Quadrature) -> Self {
         Interp {
             g,

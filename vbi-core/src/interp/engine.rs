@@ -18,14 +18,19 @@ use crate::syntax::ast::Diagnostics;
 /// Why a model file could not be compiled.
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
+    /// The model file does not parse or does not check (every problem found).
     #[error("{0}")]
     Model(#[from] Diagnostics),
+    /// The model's response or one of its derivatives cannot be lowered.
     #[error("{file}:{line}:{col}: {source}")]
     Lower {
+        /// The model file, as given to [`Engine::from_source`].
         file: String,
         /// Where the response is defined (the lowering works on the whole response).
         line: u32,
+        /// The column of that place, counted from 1.
         col: u32,
+        /// Why the lowering failed.
         #[source]
         source: LowerError,
     },

@@ -27,8 +27,11 @@ use crate::symbolic::graph::{Func, Graph, Node, NodeId, SymId, SymKind};
 /// The kind of an oscillating factor of an integrand term.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum OscKind {
+    /// `exp(arg)`.
     Exp,
+    /// `cos(arg)`.
     Cos,
+    /// `sin(arg)`.
     Sin,
     /// The n-th derivative of the road profile, a bank of cosines given at run time.
     Road(u8),
@@ -66,25 +69,51 @@ pub struct LoweredIntegral {
 /// What cannot be lowered, with the offending subexpression printed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum LowerError {
+    /// An output (the response or a derivative) that is not a sum of mode sums `sum(j, ...)`
+    /// times factors free of the mode index.
     #[error("the response must be a sum over modes, sum({index}, ...): cannot lower `{expr}`")]
-    NotAModeSum { index: String, expr: String },
+    NotAModeSum {
+        /// The mode index's name.
+        index: String,
+        /// The subexpression that is not a mode sum.
+        expr: String,
+    },
+    /// An integrand that is not a sum of terms `coef * t^k * tau^p` times exponentials, cosines,
+    /// sines and road-profile factors whose arguments are linear in `t` and `tau`.
     #[error(
         "the integrand is not an exponential-trigonometric polynomial in (t, {var}), so it has no \
          closed form here: `{expr}`"
     )]
-    NotClosedForm { var: String, expr: String },
+    NotClosedForm {
+        /// The integration variable's name.
+        var: String,
+        /// The integrand.
+        expr: String,
+    },
+    /// An integral whose integrand or limits contain another integral or a mode sum.
     #[error("an integral may not be nested inside another one or inside its limits: `{expr}`")]
-    Nested { expr: String },
+    Nested {
+        /// The outer integral.
+        expr: String,
+    },
+    /// An integrand whose expansion exceeds `MAX_TERMS` terms.
     #[error(
         "the integrand expands into more than {max} terms of closed-form shape; simplify it: `{expr}`"
     )]
-    TooManyTerms { max: usize, expr: String },
+    TooManyTerms {
+        /// The limit, `MAX_TERMS`.
+        max: usize,
+        /// The integrand.
+        expr: String,
+    },
 }
 
 /// The lowered model: integrals, slots and outer expressions for orders 0 (value), 1 (value and
 /// gradient) and 2 (value, gradient and Hessian).
 #[derive(Clone, Debug)]
 pub struct Lowered {
+    /// The integrals of the per-mode bodies, those the value uses first, then the gradient's,
+    /// then the Hessian's.
     pub integrals: Vec<LoweredIntegral>,
     /// The symbol standing for each integral's value in the outer expressions.
     pub int_syms: Vec<SymId>,
@@ -97,8 +126,11 @@ pub struct Lowered {
     /// For each order 0, 1, 2: how many integrals, coefficient slots, limit slots and outer
     /// expressions it needs (prefixes of the lists above).
     pub n_integrals: [usize; 3],
+    /// For each order 0, 1, 2: how many coefficient slots it needs (a prefix of `coefs`).
     pub n_coefs: [usize; 3],
+    /// For each order 0, 1, 2: how many limit slots it needs (a prefix of `limits`).
     pub n_limits: [usize; 3],
+    /// For each order 0, 1, 2: how many outer expressions it needs (a prefix of `outer`).
     pub n_outer: [usize; 3],
     /// Coefficient slot of each hoisted (loop-invariant) node of the outer expressions.
     pub hoisted: HashMap<NodeId, usize>,

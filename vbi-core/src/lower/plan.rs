@@ -11,21 +11,30 @@ pub use crate::stats::DistKind;
 /// A parameter's metadata, as stated in the model file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamMeta {
+    /// The parameter's name.
     pub name: Cow<'static, str>,
+    /// The mean given in the model file, in the parameter's unit.
     pub mean: f64,
     /// Standard deviation implied by the model file (COV times |mean|, or the given SD).
     pub sd: f64,
+    /// The distribution (normal unless the model file says `lognormal`).
     pub dist: DistKind,
+    /// The unit written in brackets, e.g. `m^4`; empty if none was given.
     pub unit: Cow<'static, str>,
+    /// The `#` comment after the declaration; empty if none was given.
     pub doc: Cow<'static, str>,
 }
 
 /// `kind(c[rate_t] * t + c[rate_tau] * tau + c[phase])`, indices into the coefficient slots.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct OscPlan {
+    /// Which oscillator it is.
     pub kind: OscKind,
+    /// The coefficient slot of the argument's rate in `t`.
     pub rate_t: u32,
+    /// The coefficient slot of the argument's rate in `tau`.
     pub rate_tau: u32,
+    /// The coefficient slot of the argument's constant part.
     pub phase: u32,
 }
 
@@ -43,17 +52,24 @@ impl OscPlan {
 /// `c[coef] * t^t_pow * tau^tau_pow * prod(osc)`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TermPlan {
+    /// The coefficient slot of the term's factor.
     pub coef: u32,
+    /// The power of `t`.
     pub t_pow: u32,
+    /// The power of the integration variable `tau`.
     pub tau_pow: u32,
+    /// The oscillating factors, multiplied together (empty: none).
     pub osc: Cow<'static, [OscPlan]>,
 }
 
 /// `integral(tau, l[lo], l[hi], sum(terms))`, indices into the limit slots.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IntegralPlan {
+    /// The limit slot of the lower limit.
     pub lo: u32,
+    /// The limit slot of the upper limit.
     pub hi: u32,
+    /// The integrand's terms, summed.
     pub terms: Cow<'static, [TermPlan]>,
 }
 
@@ -69,24 +85,31 @@ pub struct Requirement {
 /// The static structure of a lowered model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
+    /// The model's name (its `model NAME` line, `model` if it has none).
     pub name: Cow<'static, str>,
+    /// The parameters, in file order (the order of every parameter vector).
     pub params: Cow<'static, [ParamMeta]>,
     /// The model file, as given to the engine (for messages).
     pub file: Cow<'static, str>,
     /// The model file's `const` declarations, name and value, in file order (say `g = 9.81`).
     pub constants: Cow<'static, [(Cow<'static, str>, f64)]>,
+    /// The model file's `require` statements, in file order.
     pub requires: Cow<'static, [Requirement]>,
+    /// Every integral of the per-mode bodies, those of lower orders first.
     pub integrals: Cow<'static, [IntegralPlan]>,
     /// Per derivative order (indexed by [`Order::index`]): the prefix of integrals,
     /// coefficient and limit slots it uses.
     pub n_integrals: [usize; 3],
+    /// Per derivative order (indexed by [`Order::index`]): the number of coefficient slots it uses.
     pub n_coefs: [usize; 3],
+    /// Per derivative order (indexed by [`Order::index`]): the number of limit slots it uses.
     pub n_limits: [usize; 3],
     /// Whether the model uses the road profile `r` (then evaluations take one).
     pub uses_road: bool,
 }
 
 impl Plan {
+    /// The number of parameters.
     pub fn n_params(&self) -> usize {
         self.params.len()
     }
@@ -109,10 +132,12 @@ impl Plan {
             .map(|&(_, v)| v)
     }
 
+    /// The position of the parameter `name` in [`Plan::params`], if the model has it.
     pub fn param_index(&self, name: &str) -> Option<usize> {
         self.params.iter().position(|p| p.name == name)
     }
 
+    /// Every parameter's model-file mean, in plan order.
     pub fn means(&self) -> Vec<f64> {
         self.params.iter().map(|p| p.mean).collect()
     }
@@ -155,8 +180,11 @@ impl Order {
 /// every time point of an evaluation.
 #[derive(Clone, Copy, Debug)]
 pub struct ModeContext<'a> {
+    /// The parameter values, every one, in plan order.
     pub p: &'a [f64],
+    /// The position along the span (the model's `input x`).
     pub x: f64,
+    /// The mode number, 1 for the first mode, as `f64`.
     pub j: f64,
     /// Read by models that use `r` (see [`Plan::uses_road`]); ignored by the others.
     pub road: Road<'a>,
@@ -165,6 +193,7 @@ pub struct ModeContext<'a> {
 /// The per-mode kernels of a lowered model. Each slot function fills the prefix its
 /// [`Order`] uses; `m` is the mode and `t` the time.
 pub trait Kernels: Sync {
+    /// The static structure these kernels evaluate.
     fn plan(&self) -> &Plan;
     /// The index of the first `require` statement that fails at `(p, x)`, if any (a NaN
     /// comparison fails).

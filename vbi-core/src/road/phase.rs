@@ -24,15 +24,20 @@ use crate::road::Profile;
 /// The unit responses of one harmonic: `C_k` and `S_k` at every time.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HarmonicResponse {
+    /// The harmonic's angular spatial frequency `w_k` (rad/m).
     pub w: f64,
+    /// `C_k`, the response to the unit profile `cos(w_k y)`, at every time.
     pub cos: Vec<f64>,
+    /// `S_k`, the response to the unit profile `sin(w_k y)`, at every time.
     pub sin: Vec<f64>,
 }
 
 /// Mean and variance over the phases, at every time.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PhaseMoments {
+    /// The mean `E[W] = W_0` (the smooth-road response) at every time.
     pub mean: Vec<f64>,
+    /// The variance `Var[W]` over the phases at every time.
     pub var: Vec<f64>,
 }
 
@@ -119,7 +124,9 @@ pub fn phase_variance(
 /// vector and their covariance (`indices.len()` square).
 #[derive(Clone, Copy, Debug)]
 pub struct RandomParams<'a> {
+    /// The random parameters' positions in the parameter vector.
     pub indices: &'a [usize],
+    /// Their covariance matrix, in the order of `indices`.
     pub cov: &'a DMatrix<f64>,
 }
 
