@@ -580,7 +580,7 @@ impl<'a> Request<'a> {
 }
 
 /// The response (and the derivatives `req.order` asks for) over `req.times`, as a [`History`].
-/// The inputs are validated ([`validate`], then the model's `require` statements at the
+/// The inputs are validated (`validate`, then the model's `require` statements at the
 /// parameters). On a rough road the road's part is superposed harmonic by harmonic from the
 /// bank of unit-harmonic responses, the harmonics spread over threads; the model must be linear
 /// in `r` ([`ResponseError::NotLinearInRoad`] otherwise).
@@ -610,7 +610,7 @@ fn history(
 
 /// [`evaluate`] into a caller's buffer (`req.times.len() * n_outputs(req.order)` entries),
 /// reusing `ws`: repeated evaluations (Monte Carlo) do not allocate. The inputs are not
-/// validated here (see [`validate`] and [`check_requirements`]); non-finite results are
+/// validated here (see `validate` and `check_requirements`); non-finite results are
 /// reported. Sequential, the road's harmonics included (Monte Carlo runs its samples in
 /// parallel).
 pub fn evaluate_into(

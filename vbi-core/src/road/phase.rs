@@ -12,7 +12,8 @@
 //! `cos(w_k y)` and `sin(w_k y)`. With independent phases uniform on `[0, 2 pi)`,
 //! `E[W] = W_0` and `Var[W] = sum_k a_k^2 / 2 (C_k^2 + S_k^2)`, exactly (no Taylor expansion).
 //! `C_k + i S_k` is the response to `exp(i w_k y)`, computed for every harmonic by the bank of
-//! [`crate::eval`]. Combined with parameter uncertainty in [`crate::analysis::random_road`].
+//! unit-harmonic responses of `crate::eval`. Combined with parameter uncertainty in
+//! [`crate::analysis::random_road`].
 
 use nalgebra::DMatrix;
 
