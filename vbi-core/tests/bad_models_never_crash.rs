@@ -134,7 +134,7 @@ fn apply(src: &str, m: &Mutation) -> String {
 }
 
 /// Everything the engine does with a model file: parse and check, build, differentiate, lower,
-/// generate code, print, and evaluate the response and its derivatives from the interpreted
+/// generate code (with the `codegen` feature), print, and evaluate the response and its derivatives from the interpreted
 /// kernels. Any panic fails the property.
 fn run_engine(src: &str) {
     let _ = vbi_core::syntax::parse_model(src, "m.vbi");
@@ -144,6 +144,7 @@ fn run_engine(src: &str) {
     let outputs = engine.outputs();
     let _ = vbi_core::symbolic::print::listing(&engine.ir().graph, &outputs, false);
     let _ = vbi_core::symbolic::print::listing(&engine.ir().graph, &outputs, true);
+    #[cfg(feature = "codegen")]
     let _ = vbi_core::codegen::module::items(&engine, None);
     let p = engine.plan().means();
     let x = engine.plan().param_index("L").map_or(1.0, |i| p[i] / 2.0);
