@@ -14,12 +14,19 @@ pub const MAX_DEPTH: u32 = 400;
 /// A parameter of the model with its metadata from the model file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamInfo {
+    /// The parameter's name.
     pub name: String,
+    /// The mean value, in the parameter's unit.
     pub mean: f64,
+    /// The unit from the model file, if any.
     pub unit: Option<String>,
+    /// The spread (`cov` or `sd`) from the model file.
     pub spread: ast::Spread,
+    /// The distribution (normal or lognormal) from the model file.
     pub dist: ast::DistKind,
+    /// The parameter's trailing `# comment` in the model file, if any.
     pub doc: Option<String>,
+    /// The parameter's symbol in the model's graph.
     pub sym: SymId,
 }
 
@@ -33,9 +40,14 @@ impl ParamInfo {
 /// A model as an expression DAG.
 #[derive(Clone, Debug)]
 pub struct ModelIr {
+    /// The name from `model NAME`, or `model` if the file does not name it.
     pub name: String,
+    /// The model file's name as given to the parser.
     pub file: String,
+    /// The DAG holding the response, the `let`s, the `require`s and (after
+    /// [`derive`](ModelIr::derive)) the derivatives.
     pub graph: Graph,
+    /// The parameters, in file order (the order of gradient and Hessian entries).
     pub params: Vec<ParamInfo>,
     /// The `const` declarations: name and value, in file order.
     pub consts: Vec<(String, f64)>,
@@ -45,7 +57,9 @@ pub struct ModelIr {
     pub t: SymId,
     /// The mode index.
     pub j: SymId,
+    /// The name from `response NAME = ...`.
     pub response_name: String,
+    /// The response's node in [`graph`](ModelIr::graph).
     pub response: NodeId,
     /// Named intermediate quantities, in file order, for printing.
     pub lets: Vec<(String, NodeId)>,
@@ -56,17 +70,24 @@ pub struct ModelIr {
 /// A `require lhs op rhs` statement as DAG nodes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RequireIr {
+    /// The left side of the comparison.
     pub lhs: NodeId,
+    /// The comparison.
     pub op: ast::CmpOp,
+    /// The right side of the comparison.
     pub rhs: NodeId,
+    /// The condition as written in the model file, without the comment.
     pub text: String,
+    /// The 1-based line of the `require` statement in the model file.
     pub line: u32,
 }
 
 /// The response and its derivatives with respect to every parameter, in parameter order.
 #[derive(Clone, Debug)]
 pub struct Derived {
+    /// The response itself.
     pub value: NodeId,
+    /// `dW/dp` for each parameter `p`, in parameter order.
     pub grad: Vec<NodeId>,
     /// Lower triangle, row by row: `(0,0), (1,0), (1,1), (2,0), ...`; see [`hess_index`].
     pub hess: Vec<NodeId>,
@@ -420,6 +441,7 @@ impl ModelIr {
         }
     }
 
+    /// The position of the parameter named `name` in [`params`](ModelIr::params), if any.
     pub fn param_index(&self, name: &str) -> Option<usize> {
         self.params.iter().position(|p| p.name == name)
     }

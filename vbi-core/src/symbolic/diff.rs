@@ -22,6 +22,7 @@ pub struct Differ {
 }
 
 impl Differ {
+    /// A differentiator with empty memo tables.
     pub fn new() -> Self {
         Self::default()
     }

@@ -38,18 +38,25 @@ pub enum SymKind {
     IntegralValue(usize),
 }
 
+/// An entry of a graph's symbol table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Symbol {
+    /// The name as written in the model (not necessarily unique).
     pub name: String,
+    /// What the symbol stands for.
     pub kind: SymKind,
 }
 
 /// Elementary functions of one argument. `sqrt` is `x^(1/2)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Func {
+    /// `sin(x)`.
     Sin,
+    /// `cos(x)`.
     Cos,
+    /// `exp(x)`.
     Exp,
+    /// `ln(x)`, the natural logarithm.
     Ln,
     /// The n-th derivative of the road profile `r(y)` (run-time data, see
     /// [`crate::road::Profile`]); `Road(0)` is the elevation.
@@ -57,6 +64,7 @@ pub enum Func {
 }
 
 impl Func {
+    /// The function's name as printed (`sin`, `cos`, `exp`, `ln`, `r`, `r'`, `r''`, `r^(n)`).
     pub fn name(self) -> &'static str {
         match self {
             Func::Sin => "sin",
@@ -76,30 +84,43 @@ impl Func {
 pub enum Node {
     /// A numeric constant, stored by its bits (`-0.0` is normalised to `0.0`).
     Const(u64),
+    /// A symbol: parameter, constant, input, index, bound variable or integral value.
     Sym(SymId),
     /// At least two terms, sorted, none of them a sum, at most one constant (the first).
     Add(Box<[NodeId]>),
     /// At least two factors, sorted, none of them a product, at most one constant (the first).
     Mul(Box<[NodeId]>),
+    /// `base ^ exponent`; division `a / b` is `a * b^-1` and `sqrt(x)` is `x^(1/2)`.
     Pow(NodeId, NodeId),
+    /// An elementary function applied to its argument, `f(x)`.
     Func(Func, NodeId),
     /// `if a <= b { then } else { other }`; `min(a, b)` is `IfLe(a, b, a, b)`.
     IfLe {
+        /// The left side of the comparison `a <= b`.
         a: NodeId,
+        /// The right side of the comparison `a <= b`.
         b: NodeId,
+        /// The value when `a <= b`.
         then: NodeId,
+        /// The value when `a > b` (or the comparison is false, as with NaN).
         other: NodeId,
     },
     /// `sum(index, body)` over modes `1..=N`, `N` chosen at run time.
     Sum {
+        /// The mode index symbol bound by the sum.
         index: SymId,
+        /// The summand, in terms of `index`.
         body: NodeId,
     },
     /// `integral(var, lo, hi, body)`.
     Integral {
+        /// The integration variable bound by the integral.
         var: SymId,
+        /// The lower limit.
         lo: NodeId,
+        /// The upper limit.
         hi: NodeId,
+        /// The integrand, in terms of `var`.
         body: NodeId,
     },
 }
@@ -144,26 +165,32 @@ fn key(c: f64) -> u64 {
 }
 
 impl Graph {
+    /// An empty graph, without nodes or symbols.
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// The number of nodes in the graph.
     pub fn len(&self) -> usize {
         self.nodes.len()
     }
 
+    /// Whether the graph has no nodes.
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
     }
 
+    /// The node with id `id` (panics if `id` is not of this graph).
     pub fn node(&self, id: NodeId) -> &Node {
         &self.nodes[id.0 as usize]
     }
 
+    /// The symbol with id `s` (panics if `s` is not of this graph).
     pub fn symbol(&self, s: SymId) -> &Symbol {
         &self.symbols[s.0 as usize]
     }
 
+    /// The symbol table, indexed by [`SymId`].
     pub fn symbols(&self) -> &[Symbol] {
         &self.symbols
     }
@@ -179,11 +206,14 @@ impl Graph {
         self.depth[id.0 as usize]
     }
 
-    /// Free symbols of a node, sorted.
+    /// Free symbols of a node, sorted (without bound variables and without symbols of kind
+    /// [`SymKind::Const`]).
     pub fn free(&self, id: NodeId) -> &[SymId] {
         &self.free[id.0 as usize]
     }
 
+    /// Whether `s` is among the node's free symbols (symbols of kind [`SymKind::Const`] never
+    /// are).
     pub fn depends_on(&self, id: NodeId, s: SymId) -> bool {
         self.free(id).binary_search(&s).is_ok()
     }
@@ -269,18 +299,22 @@ impl Graph {
 
     // ----- leaves -----
 
+    /// The numeric constant `c` (`-0.0` becomes `0.0`).
     pub fn constant(&mut self, c: f64) -> NodeId {
         self.intern(Node::Const(key(c)))
     }
 
+    /// The constant `0`.
     pub fn zero(&mut self) -> NodeId {
         self.constant(0.0)
     }
 
+    /// The constant `1`.
     pub fn one(&mut self) -> NodeId {
         self.constant(1.0)
     }
 
+    /// The node standing for symbol `s`.
     pub fn sym(&mut self, s: SymId) -> NodeId {
         self.intern(Node::Sym(s))
     }
@@ -409,15 +443,18 @@ impl Graph {
         self.mul(&[k, x])
     }
 
+    /// `a + b` in canonical form.
     pub fn add2(&mut self, a: NodeId, b: NodeId) -> NodeId {
         self.add(&[a, b])
     }
 
+    /// `a - b`, as `a + (-1)*b`.
     pub fn sub(&mut self, a: NodeId, b: NodeId) -> NodeId {
         let nb = self.neg(b);
         self.add(&[a, nb])
     }
 
+    /// `-a`, as `(-1)*a`.
     pub fn neg(&mut self, a: NodeId) -> NodeId {
         self.scale(-1.0, a)
     }
@@ -530,16 +567,19 @@ impl Graph {
         self.intern(Node::Mul(out.into_boxed_slice()))
     }
 
+    /// `a * b` in canonical form.
     pub fn mul2(&mut self, a: NodeId, b: NodeId) -> NodeId {
         self.mul(&[a, b])
     }
 
+    /// `a / b`, as `a * b^-1`.
     pub fn div(&mut self, a: NodeId, b: NodeId) -> NodeId {
         let m1 = self.constant(-1.0);
         let rb = self.pow(b, m1);
         self.mul(&[a, rb])
     }
 
+    /// `1 / a`, as `a^-1`.
     pub fn recip(&mut self, a: NodeId) -> NodeId {
         let one = self.one();
         self.div(one, a)
@@ -602,11 +642,13 @@ impl Graph {
         self.intern(Node::Pow(base, exp))
     }
 
+    /// `base ^ n` for an integer `n`.
     pub fn powi(&mut self, base: NodeId, n: i32) -> NodeId {
         let e = self.constant(n as f64);
         self.pow(base, e)
     }
 
+    /// `sqrt(a)`, as `a^(1/2)`.
     pub fn sqrt(&mut self, a: NodeId) -> NodeId {
         let h = self.constant(0.5);
         self.pow(a, h)
@@ -614,6 +656,7 @@ impl Graph {
 
     // ----- functions, piecewise, binders -----
 
+    /// `f(a)`, folded for `sin(0)`, `cos(0)`, `exp(0)`, `ln(1)` and `ln(exp(x))`.
     pub fn func(&mut self, f: Func, a: NodeId) -> NodeId {
         if let Some(c) = self.as_const(a) {
             let folded = match f {
@@ -646,10 +689,12 @@ impl Graph {
         self.intern(Node::IfLe { a, b, then, other })
     }
 
+    /// `min(a, b)`, as `if a <= b { a } else { b }`.
     pub fn min(&mut self, a: NodeId, b: NodeId) -> NodeId {
         self.if_le(a, b, a, b)
     }
 
+    /// `max(a, b)`, as `if a <= b { b } else { a }`.
     pub fn max(&mut self, a: NodeId, b: NodeId) -> NodeId {
         self.if_le(a, b, b, a)
     }

@@ -9,15 +9,21 @@ use std::fmt;
 /// characters (at least 1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub struct Span {
+    /// The 1-based line of the first character.
     pub line: u32,
+    /// The 1-based column of the first character, counted in characters.
     pub col: u32,
+    /// The length in characters (at least 1; a span that runs onto later lines ends at the end of
+    /// its first line).
     pub len: u32,
 }
 
 /// A name as written in the file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Ident {
+    /// The name's text.
     pub name: String,
+    /// Where the name is written.
     pub span: Span,
 }
 
@@ -28,50 +34,75 @@ pub use crate::stats::{DistKind, Spread};
 /// `param NAME = MEAN [unit] (cov X | sd X)? (normal | lognormal)?   # doc`
 #[derive(Clone, Debug, PartialEq)]
 pub struct Param {
+    /// The parameter's name.
     pub name: Ident,
+    /// The mean value, in the parameter's unit.
     pub mean: f64,
+    /// The unit written in `[...]` after the mean (trimmed), if any and not empty.
     pub unit: Option<String>,
+    /// The spread from `cov X` or `sd X`; `cov 0` (deterministic) when neither is given.
     pub spread: Spread,
+    /// The distribution from `normal` or `lognormal`; normal when neither is given.
     pub dist: DistKind,
     /// The trailing `# comment` on the line, trimmed, if any.
     pub doc: Option<String>,
+    /// Where the statement's `param` keyword is written.
     pub span: Span,
 }
 
 /// `const NAME = VALUE [unit]   # doc`
 #[derive(Clone, Debug, PartialEq)]
 pub struct Const {
+    /// The constant's name.
     pub name: Ident,
+    /// The value, in the constant's unit.
     pub value: f64,
+    /// The unit written in `[...]` after the value (trimmed), if any and not empty.
     pub unit: Option<String>,
+    /// The trailing `# comment` on the line, trimmed, if any.
     pub doc: Option<String>,
+    /// Where the statement's `const` keyword is written.
     pub span: Span,
 }
 
 /// `input NAME [unit]` (evaluation inputs such as `x`, `t`) and `index NAME` (the mode index `j`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Decl {
+    /// The declared name.
     pub name: Ident,
+    /// The unit written in `[...]` after the name (trimmed), if any and not empty.
     pub unit: Option<String>,
+    /// The trailing `# comment` on the line, trimmed, if any.
     pub doc: Option<String>,
+    /// Where the statement's `input` or `index` keyword is written.
     pub span: Span,
 }
 
 /// `let NAME = EXPR   # doc` (named intermediate quantity), and `response NAME = EXPR`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Let {
+    /// The defined name.
     pub name: Ident,
+    /// The defining expression, right of the `=`.
     pub value: Expr,
+    /// The trailing `# comment` of the statement, trimmed, if any.
     pub doc: Option<String>,
+    /// Where the statement's `let` or `response` keyword is written.
     pub span: Span,
 }
 
+/// A binary operator of an expression.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BinOp {
+    /// `a + b`.
     Add,
+    /// `a - b`.
     Sub,
+    /// `a * b`.
     Mul,
+    /// `a / b`.
     Div,
+    /// `a ^ b` (right-associative).
     Pow,
 }
 
@@ -80,23 +111,36 @@ pub enum BinOp {
 /// argument is a [`Expr::Var`] naming the bound variable.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Expr {
+    /// A number literal, with where it is written.
     Num(f64, Span),
+    /// A use of a name (parameter, constant, input, index, `let`, or bound variable).
     Var(Ident),
+    /// A prefix minus `-operand`, with the span from the `-` to the end of the operand.
     Neg(Box<Expr>, Span),
+    /// A binary operation `lhs op rhs`.
     Binary {
+        /// The operator.
         op: BinOp,
+        /// The left operand.
         lhs: Box<Expr>,
+        /// The right operand.
         rhs: Box<Expr>,
+        /// From the start of `lhs` to the end of `rhs`.
         span: Span,
     },
+    /// A function call `func(args, ...)`.
     Call {
+        /// The function's name.
         func: Ident,
+        /// The arguments, in order (possibly none).
         args: Vec<Expr>,
+        /// From the function's name to the closing `)`.
         span: Span,
     },
 }
 
 impl Expr {
+    /// Where the whole expression is written.
     pub fn span(&self) -> Span {
         match self {
             Expr::Num(_, s) | Expr::Neg(_, s) => *s,
@@ -109,13 +153,18 @@ impl Expr {
 /// A comparison operator of a `require` statement.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum CmpOp {
+    /// `<`.
     Lt,
+    /// `<=`.
     Le,
+    /// `>`.
     Gt,
+    /// `>=`.
     Ge,
 }
 
 impl CmpOp {
+    /// The operator as written in a model file (`<`, `<=`, `>`, `>=`).
     pub fn symbol(self) -> &'static str {
         match self {
             CmpOp::Lt => "<",
@@ -131,12 +180,17 @@ impl CmpOp {
 /// evaluation; a violation is an error naming the statement and the values.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Require {
+    /// The expression left of the comparison.
     pub lhs: Expr,
+    /// The comparison.
     pub op: CmpOp,
+    /// The expression right of the comparison.
     pub rhs: Expr,
     /// The condition as written in the file (trimmed, without the comment).
     pub text: String,
+    /// The trailing `# comment` of the statement, trimmed, if any.
     pub doc: Option<String>,
+    /// Where the statement's `require` keyword is written.
     pub span: Span,
 }
 
@@ -147,13 +201,17 @@ pub struct Model {
     pub file: String,
     /// `model NAME`, if present.
     pub name: Option<Ident>,
+    /// The `param` statements, in file order.
     pub params: Vec<Param>,
+    /// The `const` statements, in file order.
     pub consts: Vec<Const>,
+    /// The `input` statements, in file order.
     pub inputs: Vec<Decl>,
+    /// The `index` statements, in file order.
     pub indices: Vec<Decl>,
     /// In file order; a `let` may only use names defined above it.
     pub lets: Vec<Let>,
-    /// Exactly one after a successful check.
+    /// The `response` statements; exactly one after a successful check.
     pub responses: Vec<Let>,
     /// Validity conditions, in file order.
     pub requires: Vec<Require>,
@@ -162,8 +220,11 @@ pub struct Model {
 /// One problem found in a model file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Diagnostic {
+    /// The file name as given to the parser.
     pub file: String,
+    /// Where the problem is.
     pub span: Span,
+    /// What is wrong, without location or `error:` prefix.
     pub message: String,
 }
 

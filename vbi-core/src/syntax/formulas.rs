@@ -31,6 +31,7 @@ pub enum Source {
 }
 
 impl Source {
+    /// The source as written in a formulas file and in reports (`paper` or `hand`).
     pub fn as_str(self) -> &'static str {
         match self {
             Source::Paper => "paper",
@@ -69,14 +70,18 @@ impl Quantity {
 /// `needs NAME, NAME...: REASON`: names a formula may use that the engine cannot evaluate yet.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Need {
+    /// The listed names, in order.
     pub names: Vec<Ident>,
+    /// The text after the `:`, trimmed (never empty).
     pub reason: String,
 }
 
 /// `let NAME = EXPR`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Helper {
+    /// The helper's name.
     pub name: Ident,
+    /// The expression it stands for, right of the `=`.
     pub value: Expr,
 }
 
@@ -85,21 +90,26 @@ pub struct Helper {
 pub struct Formula {
     /// The paper's equation number (`eq23`) or a label for a hand-written formula.
     pub label: Ident,
+    /// Whether the formula is transcribed from the paper or written by hand.
     pub source: Source,
+    /// What the formula claims to compute (`W` or `dW/dp`).
     pub quantity: Quantity,
     /// Where the quantity is written (for diagnostics about it).
     pub quantity_span: Span,
     /// Transcribed but not evaluated.
     pub deferred: bool,
+    /// The formula's expression, right of the `=`, with helpers not yet expanded.
     pub value: Expr,
 }
 
 /// A parsed (not yet resolved) formulas file.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct FormulaFile {
+    /// The file name as given to the parser (used in messages).
     pub file: String,
     /// `model "path"`: the model file audited, relative to the formulas file.
     pub model: Option<(String, Span)>,
+    /// The `needs` statements, in file order.
     pub needs: Vec<Need>,
     /// In file order.
     pub helpers: Vec<Helper>,
@@ -581,6 +591,7 @@ pub struct Scope {
 /// A formula with its helpers expanded and its names checked.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Resolved {
+    /// The formula as parsed.
     pub formula: Formula,
     /// The expression with every helper expanded.
     pub expanded: Expr,

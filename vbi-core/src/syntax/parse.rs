@@ -50,9 +50,11 @@ pub struct Broken {
 /// The result of parsing a model file: the statements that parsed, and the syntax errors.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ParsedFile {
+    /// The statements that parsed, unchecked.
     pub model: Model,
     /// Syntax errors, in file order.
     pub diagnostics: Vec<Diagnostic>,
+    /// What the statements with syntax errors would have defined.
     pub broken: Broken,
 }
 
