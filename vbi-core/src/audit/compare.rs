@@ -196,9 +196,23 @@ pub enum Relation {
     /// The same constant ratio everywhere.
     Constant(f64),
     /// `ratio = c * p^k` for one parameter `p` (by index) and integer `k`.
-    Power { c: f64, param: usize, k: i32 },
+    Power {
+        /// The constant factor `c`.
+        c: f64,
+        /// The index of the parameter `p` in the model's parameter list.
+        param: usize,
+        /// The integer exponent `k`.
+        k: i32,
+    },
     /// `ratio = a + b * p` for one parameter `p` (by index).
-    Affine { a: f64, b: f64, param: usize },
+    Affine {
+        /// The constant term `a`.
+        a: f64,
+        /// The slope `b`.
+        b: f64,
+        /// The index of the parameter `p` in the model's parameter list.
+        param: usize,
+    },
     /// Constant over time at each point, but not a simple function of the parameters; the
     /// ratio at each point.
     PerPoint(Vec<f64>),
@@ -399,6 +413,7 @@ pub fn describe_relation(r: &Relation, reference: &str, params: &[String], tol: 
 pub struct SplitMix64(pub u64);
 
 impl SplitMix64 {
+    /// Advances the state and returns the next 64 uniformly distributed bits.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;

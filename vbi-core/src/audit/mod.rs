@@ -3,7 +3,7 @@
 //! A formulas file ([`formulas`]) holds the paper's printed mean and sensitivity formulas,
 //! transcribed in the model language's expression syntax, and formulas written by hand. Each
 //! evaluable formula is evaluated by quadrature with the engine's interpreter
-//! ([`crate::interp::dual`]) at the model's means and at a few random parameter points, over a
+//! (`crate::interp::dual`) at the model's means and at a few random parameter points, over a
 //! time history, and compared with the generated kernel ([`crate::lower::plan::Kernels`]) for the
 //! quantity it claims to compute: the verdict is `agrees` when the largest difference is below
 //! the tolerance relative to the largest |kernel value| over the history, and a diagnosis says
@@ -53,6 +53,7 @@ use report::{Point, RelativeErrorCheck, Settings, TableNote};
 /// The model file text, when it is not read from the file the formulas file names.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelSource {
+    /// The model file's contents.
     pub text: String,
     /// The file name used in messages.
     pub file: String,
@@ -63,9 +64,9 @@ pub struct ModelSource {
 pub struct AuditOptions {
     /// Number of modes of every sum (formulas and kernels).
     pub modes: u32,
-    /// Position along the span [m].
+    /// Position along the span \[m\].
     pub x: f64,
-    /// The time history [s].
+    /// The time history \[s\].
     pub times: Vec<f64>,
     /// Random parameter points besides the means.
     pub random_points: usize,
@@ -107,9 +108,12 @@ impl Default for AuditOptions {
 /// Why an audit could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum AuditError {
+    /// A formulas, tables or model file could not be read.
     #[error("cannot read {}: {source}", path.display())]
     Io {
+        /// The file that could not be read.
         path: PathBuf,
+        /// The error reading it.
         #[source]
         source: std::io::Error,
     },
@@ -117,13 +121,24 @@ pub enum AuditError {
     /// `file:line:col`.
     #[error("{0}")]
     Input(#[from] Diagnostics),
+    /// An [`AuditOptions`] value out of range, or a formulas text that names a model file
+    /// without [`AuditOptions::model`]; the message says which.
     #[error("{0}")]
     Options(String),
+    /// The model file's parameters differ from the kernels' (names or order).
     #[error("the model file {model} does not match the kernels: {detail}")]
-    Mismatch { model: String, detail: String },
+    Mismatch {
+        /// The model file's name.
+        model: String,
+        /// Both parameter lists.
+        detail: String,
+    },
+    /// The kernels failed at one of the audit's parameter points.
     #[error("evaluating the kernels at {point}: {source}")]
     Kernels {
+        /// The point: `means` or `random K`.
         point: String,
+        /// The kernels' error.
         #[source]
         source: ResponseError,
     },
@@ -142,7 +157,12 @@ pub enum Input<'a> {
     /// A file, read by the audit and named by its path in messages and in the report.
     File(&'a Path),
     /// A text (a built-in copy of a file), named `name` in messages and in the report.
-    Text { text: &'a str, name: &'a str },
+    Text {
+        /// The contents.
+        text: &'a str,
+        /// The name the text is known by (e.g. the path of the file it is a copy of).
+        name: &'a str,
+    },
 }
 
 impl Input<'_> {

@@ -17,6 +17,7 @@ pub enum Verdict {
 }
 
 impl Verdict {
+    /// The verdict as shown in the markdown report (`agrees`, `differs`, `not evaluated`).
     pub fn as_str(self) -> &'static str {
         match self {
             Verdict::Agrees => "agrees",
@@ -37,6 +38,7 @@ pub struct FormulaResult {
     pub quantity: String,
     /// The parameter of a derivative; `null` for the mean.
     pub with_respect_to: Option<String>,
+    /// Whether the formula agrees with the kernel, differs, or was not evaluated.
     pub verdict: Verdict,
     /// Largest difference from the kernel, relative to the largest |kernel value| over the
     /// history, over every parameter point; `null` when not evaluated (or not finite).
@@ -50,16 +52,19 @@ pub struct FormulaResult {
 /// One printed table value next to the recomputed one.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TableValue {
+    /// The table's number in the paper.
     pub table: u32,
     /// The parameters random in the table.
     pub random: Vec<String>,
+    /// The coefficient of variation of the random parameters (dimensionless).
     pub cov: f64,
     /// `RVFMM`, `MCSM`, ...
     pub method: String,
+    /// The table column's time \[s\].
     pub time: f64,
-    /// Printed standard deviation [m].
+    /// Printed standard deviation \[m\].
     pub printed: f64,
-    /// First-order standard deviation from the kernels' gradient [m].
+    /// First-order standard deviation from the kernels' gradient \[m\].
     pub recomputed: f64,
     /// `|printed - recomputed| / recomputed`.
     pub rel_diff: f64,
@@ -71,7 +76,9 @@ pub struct TableValue {
 /// A printed relative error checked against the printed rows it is computed from.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RelativeErrorCheck {
+    /// The table's number in the paper.
     pub table: u32,
+    /// The table column's time \[s\].
     pub time: f64,
     /// As printed [%].
     pub printed_percent: f64,
@@ -79,16 +86,23 @@ pub struct RelativeErrorCheck {
     pub from_rows_percent: f64,
     /// The range of that value allowed by the rounding of the printed rows [%].
     pub from_rows_range: [f64; 2],
+    /// Whether the printed value, give or take half a unit of its last printed digit (at least
+    /// 0.005 %), lies in [`from_rows_range`](RelativeErrorCheck::from_rows_range).
     pub consistent: bool,
 }
 
 /// A table's reading, as the data file states it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TableNote {
+    /// The table's number in the paper.
     pub table: u32,
+    /// The table's header as printed (empty if the data file gives none).
     pub header: String,
+    /// The parameters random in the table (model parameter names).
     pub random: Vec<String>,
+    /// The coefficient of variation of the random parameters (dimensionless).
     pub cov: f64,
+    /// The data file's remarks on reading the table, if any.
     pub note: Option<String>,
 }
 
@@ -104,27 +118,44 @@ pub struct Point {
 /// The settings the audit ran with.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Settings {
+    /// Number of modes of every sum.
     pub modes: u32,
+    /// Position along the span at which the formulas are compared \[m\].
     pub x: f64,
+    /// The time history of the comparison \[s\].
     pub times: Vec<f64>,
+    /// Verdict tolerance on the relative difference.
     pub tolerance: f64,
+    /// Relative difference beyond which a printed table value is flagged.
     pub table_tolerance: f64,
+    /// Half-width of the random points' box, relative to each mean.
     pub spread: f64,
+    /// Seed of the random points.
     pub seed: u64,
+    /// Quadrature panels (16-point Gauss–Legendre each) per second of integration interval.
     pub panels_per_second: f64,
 }
 
 /// The whole audit.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct AuditReport {
+    /// The audited model's name (from its `model NAME` line; `model` if it has none).
     pub model: String,
+    /// The formulas file's name as known to the audit (its path, or a text's name).
     pub formulas_file: String,
+    /// The tables file's name as known to the audit (its path, or a text's name).
     pub tables_file: String,
+    /// The settings the audit ran with.
     pub settings: Settings,
+    /// The parameter points the formulas were compared at: the means first.
     pub points: Vec<Point>,
+    /// One result per formula, in file order.
     pub formulas: Vec<FormulaResult>,
+    /// Every printed table value with its recomputed value, table by table, row by row.
     pub tables: Vec<TableValue>,
+    /// The printed relative errors checked against the printed rows.
     pub relative_errors: Vec<RelativeErrorCheck>,
+    /// Each table's reading, in file order.
     pub table_notes: Vec<TableNote>,
 }
 

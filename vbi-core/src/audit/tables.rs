@@ -36,6 +36,7 @@ pub struct TablesFile {
     /// checking printed relative errors against the printed rows.
     #[serde(default)]
     pub digits: Option<i32>,
+    /// The `[[table]]` entries, in file order.
     #[serde(rename = "table", default)]
     pub tables: Vec<Table>,
 }
@@ -44,6 +45,7 @@ pub struct TablesFile {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Table {
+    /// The table's number in the paper.
     pub number: u32,
     /// The header as printed, e.g. `COV(m_1) = 0.05`.
     #[serde(default)]
@@ -55,6 +57,7 @@ pub struct Table {
     /// Remarks on the reading of the printed table.
     #[serde(default)]
     pub note: Option<String>,
+    /// The printed rows, one per method, in file order.
     pub rows: Vec<Row>,
     /// The printed relative errors between the rows, in percent.
     #[serde(default)]
@@ -69,7 +72,9 @@ pub struct Table {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Row {
+    /// The method's name as printed (`RVFMM`, `MCSM`, ...).
     pub method: String,
+    /// The printed standard deviations \[m\], one per entry of [`TablesFile::times`].
     pub sd: Spanned<Vec<f64>>,
     /// The printed run time, as printed (`"6.25 s"`, `"7.53 h"`).
     #[serde(default)]

@@ -34,7 +34,7 @@ pub enum SymKind {
     Index,
     /// The variable of an `integral`.
     Bound,
-    /// The value of the k-th lowered integral (see [`crate::lower`]).
+    /// The value of the k-th lowered integral (see `crate::lower`).
     IntegralValue(usize),
 }
 
