@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! `vbi-core`: the model language, the symbolic engine and the numerics of `vbi`, the
 //! probabilistic analysis of a vehicle crossing a bridge.
 //!
