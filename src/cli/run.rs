@@ -8,29 +8,20 @@ use vbi_core::analysis::{design_name, Estimate, McEstimate, Phases, RoughRoad, S
 use super::fmt::{self, pct, rel, sci, table};
 use super::output::{create_dir, write_atomic};
 use super::plot::{Figure, Panel, Series, Style};
-use super::progress::with_progress;
+use super::progress::with_stages;
 use super::{CliError, Format, Model, RunArgs};
 
 /// Everything `vbi run` computed: the study's report.
 pub type RunReport = vbi_core::analysis::StudyReport;
 
 /// Resolves the options into a study (the model chosen by `--model` or the road) and runs
-/// it. `progress` shows a bar for Monte Carlo (on a terminal, after a second).
+/// it. `progress` shows a bar for the running method, its modes or Monte Carlo samples (on a
+/// terminal, after a second).
 pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
     let spec = args.study_spec()?;
     let model = Model::load_for(&args.model, spec.road_settings()?.kind())?;
     let study = spec.resolve(model.kernels())?;
-    let total = if study.methods.monte_carlo {
-        study.mc.samples
-    } else {
-        0
-    };
-    Ok(with_progress(
-        progress && total > 0,
-        total,
-        "Monte Carlo",
-        |p| study.run(p),
-    )?)
+    Ok(with_stages(progress, |p| study.run(p))?)
 }
 
 /// One line describing a rough road, e.g. `rough road: A_r = 2e-6 m^3/rad (the paper's), 240

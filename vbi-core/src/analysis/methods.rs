@@ -8,7 +8,7 @@ use nalgebra::DMatrix;
 use super::error::AnalysisError;
 use super::random_road::{self, RandomRoad};
 use super::scenario::Scenario;
-use crate::eval::{self, check_requirements, evaluate_into, Request, Workspace};
+use crate::eval::{self, check_requirements, evaluate_into, ModeProgress, Request, Workspace};
 use crate::lower::plan::Kernels;
 pub use crate::lower::plan::Order;
 use crate::stats::{self, Design, Sampler};
@@ -273,20 +273,25 @@ fn no_random_phases(grid: &Grid, method: &'static str) -> Result<(), AnalysisErr
     }
 }
 
-/// Moments from the generated (or interpreted) derivative kernels.
+/// Moments from the generated (or interpreted) derivative kernels; `progress` reports the
+/// modes done.
 fn kernel_moments(
     k: &dyn Kernels,
     sc: &Scenario,
     grid: &Grid,
     order: Order,
+    progress: ModeProgress<'_>,
 ) -> Result<Estimate, AnalysisError> {
     // the first-order estimate needs the gradient even if asked for less
     let order = order.max(Order::Gradient);
     let start = Instant::now();
     let (p, rnd, cov) = prepare(k, sc, grid)?;
-    let req = Request::new(&p, grid.x, &grid.times, grid.modes)
-        .with_order(order)
-        .with_road(grid.road.profile());
+    let req = Request {
+        progress,
+        ..Request::new(&p, grid.x, &grid.times, grid.modes)
+            .with_order(order)
+            .with_road(grid.road.profile())
+    };
     let hist = eval::evaluate(k, &req)?;
     let n = p.len();
     let method = match order {
@@ -319,11 +324,21 @@ fn kernel_moments(
 /// the random parameters, whatever their distribution. Over a road with random phases, the
 /// moments over parameters and phases with [`Estimate::parts`] ([`super::random_road`]).
 pub fn first_order(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Estimate, AnalysisError> {
+    first_order_reporting(k, sc, grid, None)
+}
+
+/// [`first_order`], `progress` reporting the modes done.
+pub(super) fn first_order_reporting(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+    progress: ModeProgress<'_>,
+) -> Result<Estimate, AnalysisError> {
     match &grid.road {
         Surface::RandomPhases { road, sensitivity } => {
-            random_road::first_order(k, sc, grid, road, *sensitivity)
+            random_road::first_order(k, sc, grid, road, *sensitivity, progress)
         }
-        _ => kernel_moments(k, sc, grid, Order::Gradient),
+        _ => kernel_moments(k, sc, grid, Order::Gradient, progress),
     }
 }
 
@@ -339,8 +354,18 @@ pub fn second_order(
     sc: &Scenario,
     grid: &Grid,
 ) -> Result<Estimate, AnalysisError> {
+    second_order_reporting(k, sc, grid, None)
+}
+
+/// [`second_order`], `progress` reporting the modes done.
+pub(super) fn second_order_reporting(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+    progress: ModeProgress<'_>,
+) -> Result<Estimate, AnalysisError> {
     no_random_phases(grid, "second order")?;
-    kernel_moments(k, sc, grid, Order::Hessian)
+    kernel_moments(k, sc, grid, Order::Hessian, progress)
 }
 
 /// Relative step of [`finite_difference`]: `h_i = FD_STEP * |mean_i|` (or `FD_STEP * sd_i` for
@@ -365,6 +390,18 @@ pub fn finite_difference(
     sc: &Scenario,
     grid: &Grid,
     order: Order,
+) -> Result<Estimate, AnalysisError> {
+    finite_difference_reporting(k, sc, grid, order, None)
+}
+
+/// [`finite_difference`], `progress` reporting the modes done over all its evaluations (each
+/// evaluation's modes counted once, in increasing order).
+pub(super) fn finite_difference_reporting(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+    order: Order,
+    progress: ModeProgress<'_>,
 ) -> Result<Estimate, AnalysisError> {
     use rayon::prelude::*;
     if order == Order::Value {
@@ -399,6 +436,10 @@ pub fn finite_difference(
             }
         }
     }
+    // the modes done over all the evaluations, reported under a lock so that the counts
+    // arrive in increasing order
+    let total = shifts.len() * grid.modes as usize;
+    let done = std::sync::Mutex::new(0usize);
     let values: Vec<Vec<f64>> = shifts
         .par_iter()
         .map(|s| {
@@ -406,8 +447,22 @@ pub fn finite_difference(
             for &(a, sign) in s {
                 q[rnd[a]] += sign * steps[a];
             }
+            let last = AtomicUsize::new(0);
+            let add = |d: usize, _: usize| {
+                if let Some(report) = progress {
+                    let new = d - last.swap(d, AtomicOrdering::Relaxed);
+                    if let Ok(mut n) = done.lock() {
+                        *n += new;
+                        report(*n, total);
+                    }
+                }
+            };
             let req =
                 Request::new(&q, grid.x, &grid.times, grid.modes).with_road(grid.road.profile());
+            let req = match progress {
+                Some(_) => req.with_progress(&add),
+                None => req,
+            };
             eval::evaluate(k, &req).map(|h| h.values())
         })
         .collect::<Result<_, _>>()?;

@@ -69,22 +69,25 @@ impl RandomRoad {
 
 /// First-order moments over parameters and random phases (see the module documentation), with
 /// the parts of the SD in [`Estimate::parts`]; `sensitivity` adds the roughness-sensitivity
-/// term. Called by [`super::first_order`] for [`super::Surface::RandomPhases`].
+/// term. Called by [`super::first_order`] for [`super::Surface::RandomPhases`]. `progress`
+/// reports the modes of the smooth evaluation; the phase variance (and sensitivity) follow.
 pub(super) fn first_order(
     k: &dyn Kernels,
     sc: &Scenario,
     grid: &Grid,
     road: &RandomRoad,
     sensitivity: bool,
+    progress: eval::ModeProgress<'_>,
 ) -> Result<Estimate, AnalysisError> {
     let start = Instant::now();
     let (p, rnd, cov) = prepare(k, sc, grid)?;
     let harmonics = road.harmonics()?;
     let (x, times, modes) = (grid.x, &grid.times, grid.modes);
-    let smooth = eval::evaluate(
-        k,
-        &Request::new(&p, x, times, modes).with_order(Order::Gradient),
-    )?;
+    let req = Request {
+        progress,
+        ..Request::new(&p, x, times, modes).with_order(Order::Gradient)
+    };
+    let smooth = eval::evaluate(k, &req)?;
     // the smooth evaluation above gives the mean: only the variance over the phases here
     let phase_var = phase::phase_variance(k, &p, x, times, modes, &harmonics)?;
     let sens = if sensitivity {

@@ -14,7 +14,8 @@ use std::path::{Path, PathBuf};
 
 use super::error::AnalysisError;
 use super::methods::{
-    finite_difference, first_order, monte_carlo, second_order, Grid, McOptions, Order, Surface,
+    finite_difference_reporting, first_order_reporting, monte_carlo, second_order_reporting, Grid,
+    McOptions, Method, Order, Surface,
 };
 use super::random_road::RandomRoad;
 use super::report::{Correlated, StudyReport, Warning};
@@ -779,30 +780,57 @@ impl StudySpec {
 }
 
 impl Study<'_> {
-    /// Runs the methods. `progress`, if given, is called with the number of Monte Carlo samples
-    /// done. The report carries the resolution's warnings and those of the run (say a Monte
-    /// Carlo run that rejected more than 1% of its samples).
+    /// Runs the methods, one after the other. `progress`, if given, is called as
+    /// `progress(method, done, total)`: for the moment methods with the modes done out of the
+    /// modes of all their evaluations (every [`crate::eval::PROGRESS_EVERY`] modes), for Monte
+    /// Carlo with the samples done out of the samples. The report carries the resolution's
+    /// warnings and those of the run (say a Monte Carlo run that rejected more than 1% of its
+    /// samples).
     pub fn run(
         &self,
-        progress: Option<&(dyn Fn(usize) + Sync)>,
+        progress: Option<&(dyn Fn(Method, usize, usize) + Sync)>,
     ) -> Result<StudyReport, AnalysisError> {
         let (k, sc, grid) = (self.model, &self.scenario, &self.grid);
-        let first = first_order(k, sc, grid)?;
+        // each moment method's reports of modes, labelled with the method
+        let labelled = |method: Method| {
+            move |done: usize, total: usize| {
+                if let Some(report) = progress {
+                    report(method, done, total);
+                }
+            }
+        };
+        let [r1, r2, r3, r4] = [
+            Method::FirstOrder,
+            Method::SecondOrder,
+            Method::FdFirstOrder,
+            Method::FdSecondOrder,
+        ]
+        .map(labelled);
+        let on = progress.is_some();
+        let first = first_order_reporting(k, sc, grid, on.then_some(&r1))?;
         let m = self.methods;
         let second = m
             .second_order
-            .then(|| second_order(k, sc, grid))
+            .then(|| second_order_reporting(k, sc, grid, on.then_some(&r2)))
             .transpose()?;
         let fd_first = m
             .finite_differences
-            .then(|| finite_difference(k, sc, grid, Order::Gradient))
+            .then(|| finite_difference_reporting(k, sc, grid, Order::Gradient, on.then_some(&r3)))
             .transpose()?;
         let fd_second = m
             .finite_differences
-            .then(|| finite_difference(k, sc, grid, Order::Hessian))
+            .then(|| finite_difference_reporting(k, sc, grid, Order::Hessian, on.then_some(&r4)))
             .transpose()?;
+        let samples = |done: usize| {
+            if let Some(report) = progress {
+                report(Method::MonteCarlo, done, self.mc.samples);
+            }
+        };
         let mc = (m.monte_carlo && self.mc.samples > 0)
-            .then(|| monte_carlo(k, sc, grid, self.mc, progress))
+            .then(|| {
+                let p: Option<&(dyn Fn(usize) + Sync)> = on.then_some(&samples);
+                monte_carlo(k, sc, grid, self.mc, p)
+            })
             .transpose()?;
         let mut warnings = self.warnings.clone();
         if let Some(mc) = &mc {

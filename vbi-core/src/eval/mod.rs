@@ -39,6 +39,13 @@ pub enum ResponseError {
     NotLinearInRoad { model: String, detail: String },
     #[error("the number of modes must be at least 1")]
     NoModes,
+    #[error("{modes} modes at {times} time points need about {need_mib} MiB for the road's bank of harmonic responses, more than the {budget_mib} MiB allowed: use fewer modes (--modes) or fewer time points")]
+    TooManyModes {
+        modes: u32,
+        times: usize,
+        need_mib: usize,
+        budget_mib: usize,
+    },
     #[error("time {0} is not a finite number")]
     BadTime(f64),
     #[error("the response is not finite (output {output}, t = {t}) at these parameters: {params}")]
@@ -492,7 +499,7 @@ pub fn validate(plan: &Plan, p: &[f64], times: &[f64], modes: u32) -> Result<(),
 /// (every one, in plan order) and position `x`, at every one of `times`, summed over `modes`
 /// modes, on the road profile `road` (`None`: a smooth road; a model that uses `r` sees
 /// `r = 0`). Build it with [`Request::new`] and the `with_` methods, or as a struct literal.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub struct Request<'a> {
     pub order: Order,
     pub params: &'a [f64],
@@ -500,6 +507,30 @@ pub struct Request<'a> {
     pub times: &'a [f64],
     pub modes: u32,
     pub road: Road<'a>,
+    /// Called as `progress(done, total)` with the modes done out of `modes` (see
+    /// [`Request::with_progress`]); `None` for no reports.
+    pub progress: ModeProgress<'a>,
+}
+
+/// A report of the modes done out of the total: `progress(done, total)`, from the evaluating
+/// thread.
+pub type ModeProgress<'a> = Option<&'a (dyn Fn(usize, usize) + Sync)>;
+
+/// Modes between two progress reports of an evaluation (the last mode is always reported).
+pub const PROGRESS_EVERY: u32 = 64;
+
+impl std::fmt::Debug for Request<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Request")
+            .field("order", &self.order)
+            .field("params", &self.params)
+            .field("x", &self.x)
+            .field("times", &self.times)
+            .field("modes", &self.modes)
+            .field("road", &self.road)
+            .field("progress", &self.progress.map(|_| "Fn(done, total)"))
+            .finish()
+    }
 }
 
 impl<'a> Request<'a> {
@@ -512,6 +543,7 @@ impl<'a> Request<'a> {
             times,
             modes,
             road: None,
+            progress: None,
         }
     }
 
@@ -528,6 +560,17 @@ impl<'a> Request<'a> {
     /// The same request at other parameters.
     pub fn with_params(self, params: &'a [f64]) -> Self {
         Request { params, ..self }
+    }
+
+    /// The same request reporting its progress: `progress(done, total)` is called with the
+    /// number of modes of the closed-form expansion done, every [`PROGRESS_EVERY`] modes and at
+    /// the last (`done == total == modes`), in increasing order. On a rough road the road's part
+    /// (the bank of harmonic responses) follows the last report.
+    pub fn with_progress(self, progress: &'a (dyn Fn(usize, usize) + Sync)) -> Self {
+        Request {
+            progress: Some(progress),
+            ..self
+        }
     }
 
     /// The kernels' context of mode `j` on the road `road`.
@@ -686,6 +729,11 @@ fn expanded_into(
             let row = &mut data[ti * n_out..(ti + 1) * n_out];
             for (r, o) in row.iter_mut().zip(&ws.out) {
                 *r += o;
+            }
+        }
+        if let Some(report) = req.progress {
+            if mode % PROGRESS_EVERY == 0 || mode == req.modes {
+                report(mode as usize, req.modes as usize);
             }
         }
     }

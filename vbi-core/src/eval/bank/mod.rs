@@ -168,6 +168,38 @@ pub(crate) struct BankWs {
     roads: matrix::RoadCache,
 }
 
+impl ModeSetup {
+    /// The bytes it holds (its vectors' contents), for [`BANK_BYTES`].
+    fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        let tcomp = |c: &TComp| size_of::<TComp>() + c.coefs.len() * size_of::<Complex64>();
+        size_of::<ModeSetup>()
+            + (self.c.len() + self.lims.len() + self.a.len() + self.b0.len()) * size_of::<f64>()
+            + self.outer_road.len()
+            + self.shared.len()
+            + self
+                .codes
+                .iter()
+                .map(|c| c.len() * size_of::<Step>())
+                .sum::<usize>()
+            + self
+                .templates
+                .iter()
+                .map(|tp| size_of::<Template>() + tp.comps.iter().map(tcomp).sum::<usize>())
+                .sum::<usize>()
+            + self
+                .f
+                .iter()
+                .map(|[a, b]| (a.len() + b.len()) * size_of::<Complex64>())
+                .sum::<usize>()
+    }
+}
+
+/// The most memory one bank's per-mode setup may take: the modes times the first mode's size
+/// (the modes of a model have the same terms, and so about the same size). Above it
+/// [`Bank::new`] refuses ([`ResponseError::TooManyModes`]) instead of exhausting the memory.
+pub(crate) const BANK_BYTES: usize = 4 << 30;
+
 /// A road part of [`BankWs::g`]: `(owner, slot, [a_r, b_r, c_r], values, all ones)`.
 type RoadPart = (usize, usize, [f64; 3], Vec<Complex64>, bool);
 
@@ -243,7 +275,7 @@ impl<'a> Bank<'a> {
         let n_ri = road_ints.len();
         let probe = probe_profile(1.0);
         let probe2 = probe_profile(2.0);
-        let mut mode_setups = Vec::with_capacity(modes as usize);
+        let mut mode_setups: Vec<ModeSetup> = Vec::new();
         let mut ints = vec![0.0; n_int.max(1)];
         let mut out0 = vec![0.0; n_out];
         let mut out = vec![0.0; n_out];
@@ -352,6 +384,19 @@ impl<'a> Bank<'a> {
                 .iter()
                 .map(|tp| [tp.hi, tp.lo].map(|slot| along(&t, step, n_lim, &md, slot, tp.m)))
                 .collect();
+            if mode == 1 {
+                // the setups of all the modes, estimated from the first one's
+                let need = md.bytes().saturating_mul(modes as usize);
+                if need > BANK_BYTES {
+                    return Err(ResponseError::TooManyModes {
+                        modes,
+                        times: n_t,
+                        need_mib: need / (1 << 20),
+                        budget_mib: BANK_BYTES / (1 << 20),
+                    });
+                }
+                mode_setups.reserve_exact(modes as usize);
+            }
             mode_setups.push(md);
         }
         let mut bank = Bank {
