@@ -70,7 +70,8 @@ impl RandomRoad {
 /// First-order moments over parameters and random phases (see the module documentation), with
 /// the parts of the SD in [`Estimate::parts`]; `sensitivity` adds the roughness-sensitivity
 /// term. Called by [`super::first_order`] for [`super::Surface::RandomPhases`]. `progress`
-/// reports the modes of the smooth evaluation; the phase variance (and sensitivity) follow.
+/// reports the modes of the smooth evaluation, which follows the phase variance (and the
+/// sensitivity).
 pub(super) fn first_order(
     k: &dyn Kernels,
     sc: &Scenario,
@@ -83,12 +84,7 @@ pub(super) fn first_order(
     let (p, rnd, cov) = prepare(k, sc, grid)?;
     let harmonics = road.harmonics()?;
     let (x, times, modes) = (grid.x, &grid.times, grid.modes);
-    let req = Request {
-        progress,
-        ..Request::new(&p, x, times, modes).with_order(Order::Gradient)
-    };
-    let smooth = eval::evaluate(k, &req)?;
-    // the smooth evaluation above gives the mean: only the variance over the phases here
+    // the phase parts first: their banks refuse too many modes before the smooth part runs
     let phase_var = phase::phase_variance(k, &p, x, times, modes, &harmonics)?;
     let sens = if sensitivity {
         let random = phase::RandomParams {
@@ -101,6 +97,12 @@ pub(super) fn first_order(
     } else {
         None
     };
+    // the mean and the parameters' part; the phase variance above needs no mean
+    let req = Request {
+        progress,
+        ..Request::new(&p, x, times, modes).with_order(Order::Gradient)
+    };
+    let smooth = eval::evaluate(k, &req)?;
     let nr = rnd.len();
     let mut g = vec![0.0; nr];
     let (mut mean, mut sd, mut param_sd) = (vec![], vec![], vec![]);

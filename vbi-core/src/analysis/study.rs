@@ -883,6 +883,58 @@ mod tests {
     }
 
     #[test]
+    fn a_run_reports_each_method_with_increasing_counts_ending_at_its_total() {
+        let src = include_str!("../../../model/smooth_road.vbi");
+        let e = crate::Engine::from_source(src, "model/smooth_road.vbi").expect("model compiles");
+        let spec = StudySpec {
+            modes: Some(70),
+            times: Some(vec![0.5, 1.6]),
+            samples: Some(20),
+            random: Some(vec!["m_s".into(), "E".into()]),
+            ..StudySpec::default()
+        };
+        let study = spec.resolve(&e).expect("resolves");
+        let seen = std::sync::Mutex::new(Vec::new());
+        let report = |m: Method, done: usize, total: usize| {
+            seen.lock().expect("not poisoned").push((m, done, total));
+        };
+        let reported = study.run(Some(&report)).expect("runs");
+        let quiet = study.run(None).expect("runs");
+        assert_eq!(
+            reported.first.sd, quiet.first.sd,
+            "reporting changes no number"
+        );
+        let seen = seen.into_inner().expect("not poisoned");
+        // the methods one after the other; 2 random parameters: 1 + 2n and 1 + 2n + 2n(n - 1)
+        // evaluations for finite differences
+        let order = [
+            (Method::FirstOrder, 70),
+            (Method::SecondOrder, 70),
+            (Method::FdFirstOrder, 5 * 70),
+            (Method::FdSecondOrder, 9 * 70),
+            (Method::MonteCarlo, 20),
+        ];
+        let mut methods: Vec<Method> = seen.iter().map(|r| r.0).collect();
+        methods.dedup();
+        assert_eq!(methods, order.map(|o| o.0).to_vec());
+        for (method, total) in order {
+            let counts: Vec<usize> = seen.iter().filter(|r| r.0 == method).map(|r| r.1).collect();
+            assert!(
+                seen.iter().all(|r| r.0 != method || r.2 == total),
+                "{method:?}"
+            );
+            assert_eq!(counts.last(), Some(&total), "{method:?}: {counts:?}");
+            if method != Method::MonteCarlo {
+                // Monte Carlo's workers report in any order
+                assert!(
+                    counts.windows(2).all(|w| w[0] < w[1]),
+                    "{method:?}: {counts:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn designs_by_name() {
         for d in [Design::Plain, Design::LatinHypercube] {
             assert_eq!(design_by_name(design_name(d)), Some(d));

@@ -564,8 +564,9 @@ impl<'a> Request<'a> {
 
     /// The same request reporting its progress: `progress(done, total)` is called with the
     /// number of modes of the closed-form expansion done, every [`PROGRESS_EVERY`] modes and at
-    /// the last (`done == total == modes`), in increasing order. On a rough road the road's part
-    /// (the bank of harmonic responses) follows the last report.
+    /// the last (`done == total == modes`), in increasing order. On a rough road the setup of
+    /// the road's part (the bank of harmonic responses) comes before the first report and its
+    /// superposition after the last.
     pub fn with_progress(self, progress: &'a (dyn Fn(usize, usize) + Sync)) -> Self {
         Request {
             progress: Some(progress),
@@ -638,8 +639,9 @@ fn superposed_into(
     let Some(r) = req.road.filter(|r| k.plan().uses_road && !r.is_empty()) else {
         return expanded_into(k, req, ws, data);
     };
-    expanded_into(k, &req.with_road(None), ws, data)?;
+    // the bank first: it refuses too many modes before the smooth part runs over them
     let b = bank::Bank::new(k, req)?;
+    expanded_into(k, &req.with_road(None), ws, data)?;
     let weights: Vec<Complex64> = r
         .harmonics()
         .map(|(_, amp, phase)| Complex64::from_polar(amp, -phase))
@@ -922,6 +924,60 @@ mod tests {
         let smooth = evaluate(&e, &base).expect("evaluates");
         let rough = evaluate(&e, &base.with_road(Some(&road))).expect("evaluates");
         assert_ne!(smooth.data, rough.data);
+    }
+
+    #[test]
+    fn progress_reports_increasing_modes_ending_at_the_total() {
+        let e = rough();
+        let p = e.plan().means();
+        let times = [0.5, 1.0, 2.5];
+        let road = Profile::new(vec![0.3, 1.7], vec![2e-3, 1e-3], vec![0.4, 2.0]).expect("valid");
+        for road in [None, Some(&road)] {
+            let seen = std::sync::Mutex::new(Vec::new());
+            let report = |done: usize, total: usize| {
+                seen.lock().expect("not poisoned").push((done, total));
+            };
+            let req = Request::new(&p, 20.0, &times, 150)
+                .with_order(Order::Gradient)
+                .with_road(road);
+            let quiet = evaluate(&e, &req).expect("evaluates");
+            let reported = evaluate(&e, &req.with_progress(&report)).expect("evaluates");
+            assert_eq!(quiet.data, reported.data, "reporting changes no number");
+            let seen = seen.into_inner().expect("not poisoned");
+            assert_eq!(seen, vec![(64, 150), (128, 150), (150, 150)], "{road:?}");
+        }
+    }
+
+    #[test]
+    fn too_many_modes_for_the_bank_is_refused_before_any_work() {
+        let e = rough();
+        let p = e.plan().means();
+        let road = Profile::new(vec![0.3, 1.7], vec![2e-3, 1e-3], vec![0.4, 2.0]).expect("valid");
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let report = |_: usize, _: usize| {
+            calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        };
+        let req = Request::new(&p, 20.0, &[0.5, 1.0, 2.5], u32::MAX)
+            .with_road(Some(&road))
+            .with_progress(&report);
+        let err = evaluate(&e, &req).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                ResponseError::TooManyModes {
+                    modes: u32::MAX,
+                    times: 3,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let msg = err.to_string();
+        assert!(
+            msg.contains("4294967295 modes") && msg.contains("--modes"),
+            "{msg}"
+        );
+        assert_eq!(calls.into_inner(), 0, "the smooth part ran");
     }
 
     #[test]
