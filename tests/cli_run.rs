@@ -969,3 +969,65 @@ fn bad_road_table_exits_2_and_writes_nothing() {
     assert!(stderr(&o).contains("--class A describes a rough road: add --road rough"));
     assert!(!dir.join("out").exists());
 }
+
+/// More modes than the road's bank can hold is refused, naming `--modes` and the value, before
+/// any long work (random phases and one fixed profile alike).
+#[test]
+fn absurd_modes_on_a_rough_road_are_refused() {
+    let dir = scratch("absurd_modes");
+    expect_bad_input(
+        &dir,
+        &[
+            (
+                &["--road", "rough", "--modes", "4294967295"],
+                &["4294967295 modes", "--modes"],
+            ),
+            (
+                &["--road", "rough", "--phases", "fixed", "--modes", "4294967295"],
+                &["4294967295 modes", "--modes"],
+            ),
+        ],
+    );
+}
+
+/// Ctrl-C (SIGINT, sent with `kill`) stops a long run of the moment methods within a few
+/// seconds and leaves no output folder (the files are written only at the end).
+#[cfg(unix)]
+#[test]
+fn an_interrupted_long_run_stops_promptly_and_writes_nothing() {
+    use std::time::{Duration, Instant};
+    let dir = scratch("interrupt");
+    // about 2 s per 1000 modes for the first order on the 801-point grid: minutes in all
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vbi"))
+        .args(["run", "--modes", "100000", "--samples", "0", "--out", "out"])
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("the vbi binary runs");
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(
+        child.try_wait().expect("waits").is_none(),
+        "the run ended before the interrupt"
+    );
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(kill.success());
+    let sent = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("waits") {
+            break s;
+        }
+        if sent.elapsed() > Duration::from_secs(10) {
+            let _ = child.kill();
+            panic!("still running 10 s after SIGINT");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    assert!(!dir.join("out").exists(), "an output folder was left");
+    let left: Vec<_> = std::fs::read_dir(&dir).expect("lists").collect();
+    assert!(left.is_empty(), "files left: {left:?}");
+}

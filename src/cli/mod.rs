@@ -441,6 +441,7 @@ impl Model {
 
 /// Parses the arguments and runs the command; prints errors on stderr.
 pub fn main() -> ExitCode {
+    output::handle_interrupts();
     let matches = Cli::command().get_matches();
     let mut cli = Cli::from_arg_matches(&matches)
         .map_err(|e| e.format(&mut Cli::command()))

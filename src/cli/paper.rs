@@ -19,7 +19,7 @@ use vbi_core::audit::tables::TablesFile;
 use vbi_core::stats::Design;
 
 use super::fmt::{self, pct, rel, sci};
-use super::output::{create_dir, write_atomic};
+use super::output::{create_dir, uninterrupted, write_atomic};
 use super::paper_common::{md_row, time_grid};
 use super::paper_rough::{self, RoughPaperOptions, RoughSection};
 use super::plot::{Figure, Panel, Series, Style};
@@ -769,7 +769,7 @@ pub fn execute(args: &PaperArgs) -> Result<(), CliError> {
         },
         true,
     )?;
-    let files = write_report(&rep, &args.out)?;
+    let files = uninterrupted(|| write_report(&rep, &args.out))?;
     print!("{}", render_tables(&rep, true));
     println!("wrote {}: {}", args.out.display(), files.join(", "));
     Ok(())

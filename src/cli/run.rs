@@ -6,7 +6,7 @@ use std::path::Path;
 use vbi_core::analysis::{design_name, Estimate, McEstimate, Phases, RoughRoad, Spectrum, FD_STEP};
 
 use super::fmt::{self, pct, rel, sci, table};
-use super::output::{create_dir, write_atomic};
+use super::output::{create_dir, uninterrupted, write_atomic};
 use super::plot::{Figure, Panel, Series, Style};
 use super::progress::with_stages;
 use super::{CliError, Format, Model, RunArgs};
@@ -527,7 +527,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     for w in &report.warnings {
         eprintln!("warning: {}", w.message);
     }
-    let files = write_files(&report, &args.out)?;
+    let files = uninterrupted(|| write_files(&report, &args.out))?;
     match args.format {
         Format::Table => {
             print!("{}", render_table(&report, true));
