@@ -1,16 +1,19 @@
 //! Moment methods and Monte Carlo on the paper's smooth-road case: the 801-point midspan history
 //! (t = 0..8 s, step 0.01 s, 10 modes, the 5 random parameters at COV 0.05), then how each
-//! method's time grows with the number of time points, modes and random parameters.
+//! method's time grows with the number of time points, modes and random parameters, and how the
+//! evaluation itself grows with the modes (group `modes`, 10 to 10000 modes: linear).
 //!
 //! `cargo bench --bench moments`; the Monte Carlo scaling groups use 1000 samples (the time is
 //! linear in the number of samples) to keep the whole run to a couple of minutes.
 
 use std::hint::black_box;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use vbi::models::smooth_road::MODEL;
 use vbi_core::analysis::{first_order, monte_carlo, second_order, Grid, McOptions, Scenario};
+use vbi_core::eval::{evaluate, Order, Request};
 use vbi_core::stats::Design;
 use vbi_core::Kernels;
 
@@ -95,9 +98,45 @@ fn scaling_time_points(c: &mut Criterion) {
 }
 
 fn scaling_modes(c: &mut Criterion) {
-    scaling(c, "modes", &[5u32, 10, 20], |m| {
+    scaling(c, "methods_by_modes", &[5u32, 10, 20], |m| {
         (scenario(&PAPER_RANDOM), grid(0.01, m))
     });
+}
+
+/// The evaluation itself (`eval::evaluate`, the value and the first order's value and gradient)
+/// over 10 to 10000 modes on an 81-point grid (t = 0..8 s, step 0.1 s): the time per mode stays
+/// flat. `first_order_progress` is the same with a progress callback, which costs nothing
+/// measurable. `cargo bench --bench moments -- '^modes/'`.
+fn evaluation_by_modes(c: &mut Criterion) {
+    let p = MODEL.plan().means();
+    let times = Grid::uniform_times(8.0, 0.1).expect("grid");
+    assert_eq!(times.len(), 81);
+    let mut group = c.benchmark_group("modes");
+    group.sample_size(10);
+    group.warm_up_time(Duration::from_millis(300));
+    group.measurement_time(Duration::from_secs(1));
+    let calls = AtomicUsize::new(0);
+    let report = |_: usize, _: usize| {
+        calls.fetch_add(1, Ordering::Relaxed);
+    };
+    for modes in [10u32, 100, 1000, 10_000] {
+        let req = Request::new(&p, 20.0, &times, modes);
+        group.bench_with_input(BenchmarkId::new("value", modes), &modes, |b, _| {
+            b.iter(|| evaluate(&MODEL, black_box(&req)).expect("ok"))
+        });
+        let first = req.with_order(Order::Gradient);
+        group.bench_with_input(BenchmarkId::new("first_order", modes), &modes, |b, _| {
+            b.iter(|| evaluate(&MODEL, black_box(&first)).expect("ok"))
+        });
+        let reporting = first.with_progress(&report);
+        group.bench_with_input(
+            BenchmarkId::new("first_order_progress", modes),
+            &modes,
+            |b, _| b.iter(|| evaluate(&MODEL, black_box(&reporting)).expect("ok")),
+        );
+    }
+    group.finish();
+    assert!(calls.into_inner() > 0);
 }
 
 fn scaling_random_parameters(c: &mut Criterion) {
@@ -121,6 +160,7 @@ criterion_group!(
     paper_case,
     scaling_time_points,
     scaling_modes,
+    evaluation_by_modes,
     scaling_random_parameters
 );
 criterion_main!(benches);

@@ -983,7 +983,14 @@ fn absurd_modes_on_a_rough_road_are_refused() {
                 &["4294967295 modes", "--modes"],
             ),
             (
-                &["--road", "rough", "--phases", "fixed", "--modes", "4294967295"],
+                &[
+                    "--road",
+                    "rough",
+                    "--phases",
+                    "fixed",
+                    "--modes",
+                    "4294967295",
+                ],
                 &["4294967295 modes", "--modes"],
             ),
         ],
