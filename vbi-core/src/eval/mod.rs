@@ -61,6 +61,19 @@ pub enum ResponseError {
     /// Zero modes asked for.
     #[error("the number of modes must be at least 1")]
     NoModes,
+    /// The road's bank of harmonic responses for this many modes would need more memory than
+    /// the budget allows (checked before any work).
+    #[error("{modes} modes at {times} time points need about {need_mib} MiB for the road's bank of harmonic responses, more than the {budget_mib} MiB allowed: use fewer modes (--modes) or fewer time points")]
+    TooManyModes {
+        /// The number of modes asked for.
+        modes: u32,
+        /// The number of time points.
+        times: usize,
+        /// The estimated memory, in MiB.
+        need_mib: usize,
+        /// The budget, in MiB.
+        budget_mib: usize,
+    },
     /// A NaN or infinite time point (the time given).
     #[error("time {0} is not a finite number")]
     BadTime(f64),
@@ -525,7 +538,7 @@ pub fn validate(plan: &Plan, p: &[f64], times: &[f64], modes: u32) -> Result<(),
 /// (every one, in plan order) and position `x`, at every one of `times`, summed over `modes`
 /// modes, on the road profile `road` (`None`: a smooth road; a model that uses `r` sees
 /// `r = 0`). Build it with [`Request::new`] and the `with_` methods, or as a struct literal.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub struct Request<'a> {
     /// The derivatives to take.
     pub order: Order,
@@ -539,6 +552,30 @@ pub struct Request<'a> {
     pub modes: u32,
     /// The road profile, `None` for a smooth road.
     pub road: Road<'a>,
+    /// Called as `progress(done, total)` with the modes done out of `modes` (see
+    /// [`Request::with_progress`]); `None` for no reports.
+    pub progress: ModeProgress<'a>,
+}
+
+/// A report of the modes done out of the total: `progress(done, total)`, from the evaluating
+/// thread.
+pub type ModeProgress<'a> = Option<&'a (dyn Fn(usize, usize) + Sync)>;
+
+/// Modes between two progress reports of an evaluation (the last mode is always reported).
+pub const PROGRESS_EVERY: u32 = 64;
+
+impl std::fmt::Debug for Request<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Request")
+            .field("order", &self.order)
+            .field("params", &self.params)
+            .field("x", &self.x)
+            .field("times", &self.times)
+            .field("modes", &self.modes)
+            .field("road", &self.road)
+            .field("progress", &self.progress.map(|_| "Fn(done, total)"))
+            .finish()
+    }
 }
 
 impl<'a> Request<'a> {
@@ -551,6 +588,7 @@ impl<'a> Request<'a> {
             times,
             modes,
             road: None,
+            progress: None,
         }
     }
 
@@ -567,6 +605,18 @@ impl<'a> Request<'a> {
     /// The same request at other parameters.
     pub fn with_params(self, params: &'a [f64]) -> Self {
         Request { params, ..self }
+    }
+
+    /// The same request reporting its progress: `progress(done, total)` is called with the
+    /// number of modes of the closed-form expansion done, every [`PROGRESS_EVERY`] modes and at
+    /// the last (`done == total == modes`), in increasing order. On a rough road the setup of
+    /// the road's part (the bank of harmonic responses) comes before the first report and its
+    /// superposition after the last.
+    pub fn with_progress(self, progress: &'a (dyn Fn(usize, usize) + Sync)) -> Self {
+        Request {
+            progress: Some(progress),
+            ..self
+        }
     }
 
     /// The kernels' context of mode `j` on the road `road`.
@@ -634,8 +684,9 @@ fn superposed_into(
     let Some(r) = req.road.filter(|r| k.plan().uses_road && !r.is_empty()) else {
         return expanded_into(k, req, ws, data);
     };
-    expanded_into(k, &req.with_road(None), ws, data)?;
+    // the bank first: it refuses too many modes before the smooth part runs over them
     let b = bank::Bank::new(k, req)?;
+    expanded_into(k, &req.with_road(None), ws, data)?;
     let weights: Vec<Complex64> = r
         .harmonics()
         .map(|(_, amp, phase)| Complex64::from_polar(amp, -phase))
@@ -725,6 +776,11 @@ fn expanded_into(
             let row = &mut data[ti * n_out..(ti + 1) * n_out];
             for (r, o) in row.iter_mut().zip(&ws.out) {
                 *r += o;
+            }
+        }
+        if let Some(report) = req.progress {
+            if mode % PROGRESS_EVERY == 0 || mode == req.modes {
+                report(mode as usize, req.modes as usize);
             }
         }
     }
@@ -913,6 +969,60 @@ mod tests {
         let smooth = evaluate(&e, &base).expect("evaluates");
         let rough = evaluate(&e, &base.with_road(Some(&road))).expect("evaluates");
         assert_ne!(smooth.data, rough.data);
+    }
+
+    #[test]
+    fn progress_reports_increasing_modes_ending_at_the_total() {
+        let e = rough();
+        let p = e.plan().means();
+        let times = [0.5, 1.0, 2.5];
+        let road = Profile::new(vec![0.3, 1.7], vec![2e-3, 1e-3], vec![0.4, 2.0]).expect("valid");
+        for road in [None, Some(&road)] {
+            let seen = std::sync::Mutex::new(Vec::new());
+            let report = |done: usize, total: usize| {
+                seen.lock().expect("not poisoned").push((done, total));
+            };
+            let req = Request::new(&p, 20.0, &times, 150)
+                .with_order(Order::Gradient)
+                .with_road(road);
+            let quiet = evaluate(&e, &req).expect("evaluates");
+            let reported = evaluate(&e, &req.with_progress(&report)).expect("evaluates");
+            assert_eq!(quiet.data, reported.data, "reporting changes no number");
+            let seen = seen.into_inner().expect("not poisoned");
+            assert_eq!(seen, vec![(64, 150), (128, 150), (150, 150)], "{road:?}");
+        }
+    }
+
+    #[test]
+    fn too_many_modes_for_the_bank_is_refused_before_any_work() {
+        let e = rough();
+        let p = e.plan().means();
+        let road = Profile::new(vec![0.3, 1.7], vec![2e-3, 1e-3], vec![0.4, 2.0]).expect("valid");
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let report = |_: usize, _: usize| {
+            calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        };
+        let req = Request::new(&p, 20.0, &[0.5, 1.0, 2.5], u32::MAX)
+            .with_road(Some(&road))
+            .with_progress(&report);
+        let err = evaluate(&e, &req).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                ResponseError::TooManyModes {
+                    modes: u32::MAX,
+                    times: 3,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let msg = err.to_string();
+        assert!(
+            msg.contains("4294967295 modes") && msg.contains("--modes"),
+            "{msg}"
+        );
+        assert_eq!(calls.into_inner(), 0, "the smooth part ran");
     }
 
     #[test]
