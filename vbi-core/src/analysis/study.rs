@@ -782,7 +782,7 @@ impl StudySpec {
 impl Study<'_> {
     /// Runs the methods, one after the other. `progress`, if given, is called as
     /// `progress(method, done, total)`: for the moment methods with the modes done out of the
-    /// modes of all their evaluations (every [`crate::eval::PROGRESS_EVERY`] modes), for Monte
+    /// modes of all their evaluations (every 64 modes), for Monte
     /// Carlo with the samples done out of the samples. The report carries the resolution's
     /// warnings and those of the run (say a Monte Carlo run that rejected more than 1% of its
     /// samples).

@@ -608,7 +608,7 @@ impl<'a> Request<'a> {
     }
 
     /// The same request reporting its progress: `progress(done, total)` is called with the
-    /// number of modes of the closed-form expansion done, every [`PROGRESS_EVERY`] modes and at
+    /// number of modes of the closed-form expansion done, every `PROGRESS_EVERY` (64) modes and at
     /// the last (`done == total == modes`), in increasing order. On a rough road the setup of
     /// the road's part (the bank of harmonic responses) comes before the first report and its
     /// superposition after the last.
