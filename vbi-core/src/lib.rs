@@ -64,7 +64,7 @@ pub use analysis::{
     Surface,
 };
 pub use eval::{evaluate, evaluate_into, output_name, History, Request, ResponseError, Workspace};
-pub use interp::{Engine, EngineError};
+pub use interp::{Engine, EngineError, Interpreted};
 pub use lower::coupled::{LoweredSystem, RowError, SystemFn};
 pub use lower::plan::{
     IntegralPlan, Kernels, ModeContext, Order, OscKind, OscPlan, ParamMeta, Plan, Requirement,

@@ -1,10 +1,14 @@
 //! [`Engine`]: a model file taken through the whole pipeline at run time. It implements
-//! [`Kernels`] by interpreting the lowered DAG, which is what the generated kernels are tested
-//! against, and it is what `vbi derive` prints from.
+//! [`Kernels`] (and [`Coupled`]) by running its slot functions compiled at run time into a
+//! register bytecode ([`crate::interp::program`]: the generated kernels' operations, in their
+//! order), and it is what `vbi derive` prints from. [`Interpreted`] evaluates the same slot
+//! functions by walking the lowered DAG node by node: the slow, independent oracle the
+//! compiled programs are tested against.
 
 use std::collections::HashMap;
 
 use crate::interp::dual::{Env, Interp};
+use crate::interp::program::{Inputs, Program, Scope, Uncompiled};
 use crate::lower::coupled::{self, LoweredSystem, SystemFn};
 use crate::lower::plan::{
     IntegralPlan, Kernels, ModeContext, Order, OscPlan, ParamMeta, Plan, Requirement, TermPlan,
@@ -53,6 +57,78 @@ pub struct Engine {
     pub(crate) tau: SymId,
     /// A coupled model's rows (then `derived`, `lowered` and `integrand` are empty).
     pub(crate) system: Option<LoweredSystem>,
+    /// The slot functions compiled to register bytecode; `None` if some function could not be
+    /// compiled (then every one is interpreted).
+    pub(crate) compiled: Option<Box<Compiled>>,
+}
+
+/// The slot functions of an [`Engine`] as [`Program`]s, per derivative order.
+#[derive(Clone, Debug)]
+pub(crate) struct Compiled {
+    /// Both sides of every `require`, in file order.
+    check: Program,
+    coefs: [Program; 3],
+    limits: [Program; 3],
+    outer: [Program; 3],
+    /// A coupled model's functions, `[SystemFn as usize][order]` (empty otherwise).
+    system: Vec<[Program; 3]>,
+}
+
+impl Compiled {
+    fn new(ir: &ModelIr, lw: &Lowered, sys: Option<&LoweredSystem>) -> Result<Self, Uncompiled> {
+        let g = &ir.graph;
+        let plain = Scope::default();
+        let sides: Vec<NodeId> = ir.requires.iter().flat_map(|r| [r.lhs, r.rhs]).collect();
+        let check = Program::compile(g, &sides, plain)?;
+        let per_order =
+            |f: &dyn Fn(usize) -> Result<Program, Uncompiled>| -> Result<[Program; 3], Uncompiled> {
+                Ok([f(0)?, f(1)?, f(2)?])
+            };
+        let coefs = per_order(&|o| Program::compile(g, &lw.coefs[..lw.n_coefs[o]], plain))?;
+        let limits = per_order(&|o| Program::compile(g, &lw.limits[..lw.n_limits[o]], plain))?;
+        let outer = per_order(&|o| {
+            let preset: HashMap<NodeId, usize> = lw
+                .hoisted
+                .iter()
+                .filter(|(_, &k)| k < lw.n_coefs[o])
+                .map(|(&n, &k)| (n, k))
+                .collect();
+            let split: HashMap<NodeId, (usize, Vec<NodeId>)> = lw
+                .split
+                .iter()
+                .filter(|(_, (k, _))| *k < lw.n_coefs[o])
+                .map(|(&n, v)| (n, v.clone()))
+                .collect();
+            let scope = Scope {
+                preset: Some(&preset),
+                split: Some(&split),
+                zero_fill: false,
+            };
+            Program::compile(g, &lw.outer[..lw.n_outer[o]], scope)
+        })?;
+        let system = match sys {
+            None => Vec::new(),
+            Some(sys) => {
+                let rows = Scope {
+                    zero_fill: true,
+                    ..Scope::default()
+                };
+                SystemFn::ALL
+                    .iter()
+                    .map(|&f| {
+                        per_order(&|o| Program::compile(g, sys.roots(f, Order::ALL[o]), rows))
+                    })
+                    .collect::<Result<_, _>>()?
+            }
+        };
+        Ok(Compiled {
+            check,
+            coefs,
+            limits,
+            outer,
+            system,
+        })
+    }
 }
 
 impl Engine {
@@ -73,6 +149,7 @@ impl Engine {
         })?;
         let (integrand, tau) = integrand(&mut ir, &lowered);
         let plan = plan_of(&ir, &lowered);
+        let compiled = Compiled::new(&ir, &lowered, None).ok().map(Box::new);
         Ok(Engine {
             ir,
             derived,
@@ -81,6 +158,7 @@ impl Engine {
             integrand,
             tau,
             system: None,
+            compiled,
         })
     }
 
@@ -109,7 +187,11 @@ impl Engine {
         let mut plan = plan_of(&ir, &lowered);
         plan.uses_road = !system.plan.roads.is_empty();
         let tau = ir.graph.add_symbol("tau", SymKind::Bound);
+        let compiled = Compiled::new(&ir, &lowered, Some(&system))
+            .ok()
+            .map(Box::new);
         Ok(Engine {
+            compiled,
             derived: Derived {
                 value: ir.response,
                 grad: Vec::new(),
@@ -209,10 +291,6 @@ impl Engine {
         }
         out
     }
-
-    fn interp<'e>(&'e self, env: Env<'e, f64>) -> Interp<'e, 'e, f64> {
-        Interp::new(&self.ir.graph, env)
-    }
 }
 
 fn env<'a>(p: &'a [f64], x: f64, t: f64, j: f64, ints: &'a [f64]) -> Env<'a, f64> {
@@ -226,37 +304,249 @@ fn env<'a>(p: &'a [f64], x: f64, t: f64, j: f64, ints: &'a [f64]) -> Env<'a, f64
     }
 }
 
+/// An [`Engine`]'s slot functions evaluated by walking the lowered DAG node by node (a fresh
+/// evaluation cache per call): slow, but it shares nothing with the compiled [`Program`]s, so it
+/// is their oracle. Get one with [`Engine::interpreted`].
+#[derive(Clone, Copy, Debug)]
+pub struct Interpreted<'e>(&'e Engine);
+
+impl Engine {
+    /// The same model evaluated by walking its DAG ([`Interpreted`]), the oracle of the
+    /// compiled slot functions the engine runs.
+    pub fn interpreted(&self) -> Interpreted<'_> {
+        Interpreted(self)
+    }
+
+    /// Whether every slot function was compiled to register bytecode (otherwise the engine
+    /// interprets them all, as [`Interpreted`]).
+    pub fn is_compiled(&self) -> bool {
+        self.compiled.is_some()
+    }
+
+    /// The size of each compiled function, by name (`outer_2`, `member_rows_0`, ...): its
+    /// instructions and its registers; empty when not compiled.
+    pub fn program_sizes(&self) -> Vec<(String, usize, usize)> {
+        let Some(c) = &self.compiled else {
+            return Vec::new();
+        };
+        let size = |name: String, p: &Program| (name, p.len(), p.n_regs());
+        let mut v = vec![size("check".into(), &c.check)];
+        for (name, ps) in [
+            ("coefficients", &c.coefs),
+            ("limits", &c.limits),
+            ("outer", &c.outer),
+        ] {
+            v.extend(
+                ps.iter()
+                    .enumerate()
+                    .map(|(o, p)| size(format!("{name}_{o}"), p)),
+            );
+        }
+        for (f, ps) in ["global_rows", "member_rows", "road_args"]
+            .iter()
+            .zip(&c.system)
+        {
+            v.extend(
+                ps.iter()
+                    .enumerate()
+                    .map(|(o, p)| size(format!("{f}_{o}"), p)),
+            );
+        }
+        v
+    }
+}
+
+/// The inputs of a compiled function of mode `m` at time `t`.
+fn inputs<'a>(m: &ModeContext<'a>, t: f64, c: &'a [f64], ints: &'a [f64]) -> Inputs<'a> {
+    Inputs {
+        p: m.p,
+        x: m.x,
+        t,
+        j: m.j,
+        c,
+        ints,
+        road: m.road,
+    }
+}
+
 impl Kernels for Engine {
     fn plan(&self) -> &Plan {
         &self.plan
     }
 
     fn check(&self, p: &[f64], x: f64) -> Option<usize> {
+        let Some(c) = &self.compiled else {
+            return self.interpreted().check(p, x);
+        };
+        let n = 2 * self.ir.requires.len();
+        if n == 0 {
+            return None;
+        }
+        let io = Inputs {
+            p,
+            x,
+            t: f64::NAN,
+            j: f64::NAN,
+            c: &[],
+            ints: &[],
+            road: None,
+        };
+        let mut small = [0.0; 32];
+        let mut large = Vec::new();
+        let sides: &mut [f64] = if n <= small.len() {
+            &mut small[..n]
+        } else {
+            large.resize(n, 0.0);
+            &mut large
+        };
+        c.check.run(&io, sides);
+        self.ir
+            .requires
+            .iter()
+            .zip(sides.chunks_exact(2))
+            .position(|(r, ab)| !holds(ab[0], r.op, ab[1]))
+    }
+
+    fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]) {
+        match &self.compiled {
+            Some(k) => k.coefs[order.index()].run(&inputs(m, f64::NAN, &[], &[]), c),
+            None => self.interpreted().coefficients(order, m, c),
+        }
+    }
+
+    fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]) {
+        match &self.compiled {
+            // limits do not read the road
+            Some(k) => {
+                let io = Inputs {
+                    road: None,
+                    ..inputs(m, t, &[], &[])
+                };
+                k.limits[order.index()].run(&io, l)
+            }
+            None => self.interpreted().limits(order, m, t, l),
+        }
+    }
+
+    fn outer(
+        &self,
+        order: Order,
+        m: &ModeContext<'_>,
+        t: f64,
+        c: &[f64],
+        ints: &[f64],
+        out: &mut [f64],
+    ) {
+        match &self.compiled {
+            Some(k) => k.outer[order.index()].run(&inputs(m, t, c, ints), out),
+            None => self.interpreted().outer(order, m, t, c, ints, out),
+        }
+    }
+
+    fn coupled(&self) -> Option<&dyn Coupled> {
+        self.system.as_ref().map(|_| self as &dyn Coupled)
+    }
+}
+
+impl Engine {
+    /// Runs one compiled function of a coupled model (or interprets it).
+    fn system_fn(&self, f: SystemFn, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+        match self
+            .compiled
+            .as_ref()
+            .and_then(|k| k.system.get(f as usize))
+        {
+            Some(ps) => {
+                // coupled models' rows read neither the road (a column) nor the slots
+                let io = Inputs {
+                    road: None,
+                    ..inputs(m, t, &[], &[])
+                };
+                ps[order.index()].run(&io, out)
+            }
+            None => self.interpreted().system_fn(f, order, m, t, out),
+        }
+    }
+}
+
+/// An empty system plan (a closed-form model's [`Coupled::system`], never asked for).
+static EMPTY_SYSTEM: SystemPlan = SystemPlan {
+    globals: std::borrow::Cow::Borrowed(&[]),
+    global_rates: std::borrow::Cow::Borrowed(&[]),
+    members: std::borrow::Cow::Borrowed(&[]),
+    member_rates: std::borrow::Cow::Borrowed(&[]),
+    n_global_eqs: 0,
+    n_member_eqs: 0,
+    n_sums: 0,
+    roads: std::borrow::Cow::Borrowed(&[]),
+    n_road_args: 0,
+    switch_params: std::borrow::Cow::Borrowed(&[]),
+    responses: std::borrow::Cow::Borrowed(&[]),
+};
+
+impl Coupled for Engine {
+    fn system(&self) -> &SystemPlan {
+        self.system.as_ref().map_or(&EMPTY_SYSTEM, |s| &s.plan)
+    }
+
+    fn global_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+        self.system_fn(SystemFn::GlobalRows, order, m, t, out);
+    }
+
+    fn member_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+        self.system_fn(SystemFn::MemberRows, order, m, t, out);
+    }
+
+    fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+        self.system_fn(SystemFn::RoadArgs, order, m, t, out);
+    }
+}
+
+impl<'e> Interpreted<'e> {
+    fn interp(&self, env: Env<'e, f64>) -> Interp<'e, 'e, f64> {
+        Interp::new(&self.0.ir.graph, env)
+    }
+
+    /// Evaluates one function's roots for `order` into `out` (the output layout of
+    /// [`crate::lower::system`]).
+    fn system_fn(&self, f: SystemFn, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+        let Some(sys) = &self.0.system else {
+            return;
+        };
+        let mut it = self.interp(env(m.p, m.x, t, m.j, &[]));
+        for (o, &n) in out.iter_mut().zip(sys.roots(f, order)) {
+            *o = it.eval(n);
+        }
+    }
+}
+
+impl Kernels for Interpreted<'_> {
+    fn plan(&self) -> &Plan {
+        &self.0.plan
+    }
+
+    fn check(&self, p: &[f64], x: f64) -> Option<usize> {
         let mut it = self.interp(env(p, x, f64::NAN, f64::NAN, &[]));
-        self.ir.requires.iter().position(|r| {
+        self.0.ir.requires.iter().position(|r| {
             let (a, b) = (it.eval(r.lhs), it.eval(r.rhs));
             !holds(a, r.op, b)
         })
     }
 
     fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]) {
+        let lw = &self.0.lowered;
         let mut it = self
             .interp(env(m.p, m.x, f64::NAN, m.j, &[]))
             .with_road(m.road);
-        for (k, &n) in self.lowered.coefs[..self.lowered.n_coefs[order.index()]]
-            .iter()
-            .enumerate()
-        {
+        for (k, &n) in lw.coefs[..lw.n_coefs[order.index()]].iter().enumerate() {
             c[k] = it.eval(n);
         }
     }
 
     fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]) {
+        let lw = &self.0.lowered;
         let mut it = self.interp(env(m.p, m.x, t, m.j, &[]));
-        for (k, &n) in self.lowered.limits[..self.lowered.n_limits[order.index()]]
-            .iter()
-            .enumerate()
-        {
+        for (k, &n) in lw.limits[..lw.n_limits[order.index()]].iter().enumerate() {
             l[k] = it.eval(n);
         }
     }
@@ -270,56 +560,27 @@ impl Kernels for Engine {
         ints: &[f64],
         out: &mut [f64],
     ) {
+        let lw = &self.0.lowered;
         let mut it = self.interp(env(m.p, m.x, t, m.j, ints)).with_road(m.road);
         let o = order.index();
-        for (&n, &k) in &self.lowered.hoisted {
-            if k < self.lowered.n_coefs[o] {
+        for (&n, &k) in &lw.hoisted {
+            if k < lw.n_coefs[o] {
                 it.preset(n, c[k]);
             }
         }
-        for (k, &n) in self.lowered.outer[..self.lowered.n_outer[o]]
-            .iter()
-            .enumerate()
-        {
+        for (k, &n) in lw.outer[..lw.n_outer[o]].iter().enumerate() {
             out[k] = it.eval(n);
         }
     }
 
     fn coupled(&self) -> Option<&dyn Coupled> {
-        self.system.as_ref().map(|_| self as &dyn Coupled)
+        self.0.system.as_ref().map(|_| self as &dyn Coupled)
     }
 }
 
-impl Engine {
-    /// Evaluates one function's roots for `order` into `out` (the output layout of
-    /// [`crate::lower::system`]).
-    fn system_fn(&self, f: SystemFn, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-        let Some(sys) = &self.system else {
-            return;
-        };
-        let mut it = self.interp(env(m.p, m.x, t, m.j, &[]));
-        for (o, &n) in out.iter_mut().zip(sys.roots(f, order)) {
-            *o = it.eval(n);
-        }
-    }
-}
-
-impl Coupled for Engine {
+impl Coupled for Interpreted<'_> {
     fn system(&self) -> &SystemPlan {
-        static EMPTY: SystemPlan = SystemPlan {
-            globals: std::borrow::Cow::Borrowed(&[]),
-            global_rates: std::borrow::Cow::Borrowed(&[]),
-            members: std::borrow::Cow::Borrowed(&[]),
-            member_rates: std::borrow::Cow::Borrowed(&[]),
-            n_global_eqs: 0,
-            n_member_eqs: 0,
-            n_sums: 0,
-            roads: std::borrow::Cow::Borrowed(&[]),
-            n_road_args: 0,
-            switch_params: std::borrow::Cow::Borrowed(&[]),
-            responses: std::borrow::Cow::Borrowed(&[]),
-        };
-        self.system.as_ref().map_or(&EMPTY, |s| &s.plan)
+        self.0.system()
     }
 
     fn global_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {

@@ -1,0 +1,428 @@
+//! `vbi run --model FILE`'s path: the run-time [`Engine`] runs its slot functions compiled to
+//! register bytecode. Here they are held against the generated kernels (`vbi::models`, the
+//! compiled path) for the smooth road, the rough road and the coupled quarter car: every output
+//! of value, gradient and Hessian histories and of Monte Carlo within 1e-12; and, function by
+//! function at random points, against the engine's node-by-node walk of the same DAG
+//! ([`Engine::interpreted`], which shares no code with the bytecode).
+
+use vbi::models::{quarter_car, rough_road, smooth_road};
+use vbi_core::analysis::{monte_carlo, Grid, McOptions, RandomRoad, Scenario, Surface};
+use vbi_core::road::{Profile, Psd, SynthesisOptions};
+use vbi_core::stats::Design;
+use vbi_core::{
+    evaluate, Coupled, Engine, History, Kernels, ModeContext, Order, Request, SystemFn,
+};
+
+/// The agreement asked of the run-time path.
+const TOL: f64 = 1e-12;
+
+fn engine(src: &str, file: &str) -> Engine {
+    let e = Engine::from_source(src, file).unwrap_or_else(|e| panic!("{e}"));
+    assert!(e.is_compiled(), "{file}: every slot function compiles");
+    e
+}
+
+fn smooth() -> Engine {
+    engine(smooth_road::SOURCE, "model/smooth_road.vbi")
+}
+
+fn rough() -> Engine {
+    engine(rough_road::SOURCE, "model/rough_road.vbi")
+}
+
+fn car() -> Engine {
+    engine(quarter_car::SOURCE, "model/quarter_car.vbi")
+}
+
+fn profile(seed: u64) -> Profile {
+    Profile::synthesize(&Psd::paper(), &SynthesisOptions::for_span(40.0, seed)).expect("road")
+}
+
+/// The largest difference of two histories, output by output, relative to the largest |value|
+/// of that output over the times (so that zero crossings do not blow it up).
+fn worst_by_output(a: &History, b: &History) -> f64 {
+    assert_eq!((a.n_out, a.times.len()), (b.n_out, b.times.len()));
+    let n = a.n_out;
+    (0..n)
+        .map(|m| {
+            let col =
+                |h: &History| -> Vec<f64> { h.data.iter().skip(m).step_by(n).copied().collect() };
+            let (x, y) = (col(a), col(b));
+            let scale = y.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            let err = x.iter().zip(&y).fold(0.0f64, |e, (p, q)| {
+                assert!(p.is_finite() && q.is_finite(), "output {m}: {p} vs {q}");
+                e.max((p - q).abs())
+            });
+            if scale == 0.0 {
+                err
+            } else {
+                err / scale
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Every order's history of `runtime` against `compiled` for one request.
+fn histories_agree(compiled: &dyn Kernels, runtime: &Engine, req: Request<'_>, what: &str) {
+    for order in Order::ALL {
+        let req = req.with_order(order);
+        let a = evaluate(runtime, &req).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let b = evaluate(compiled, &req).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let w = worst_by_output(&a, &b);
+        eprintln!("{what}, {order:?}: worst difference {w:.2e}");
+        assert!(w <= TOL, "{what}, {order:?}: {w:e}");
+        assert!(
+            b.data.iter().any(|v| *v != 0.0),
+            "{what}: not trivially zero"
+        );
+    }
+}
+
+fn midspan_times() -> Vec<f64> {
+    (0..=800).map(|k| f64::from(k) * 0.01).collect()
+}
+
+#[test]
+fn smooth_road_histories_equal_the_generated_ones() {
+    let e = smooth();
+    assert_eq!(e.plan(), smooth_road::MODEL.plan());
+    let times = midspan_times();
+    let p = smooth_road::Params::default().to_array();
+    histories_agree(
+        &smooth_road::MODEL,
+        &e,
+        Request::new(&p, 20.0, &times, 10),
+        "smooth road, midspan",
+    );
+    // elsewhere on the span, other parameters, more modes
+    let q: Vec<f64> = p.iter().map(|v| v * 1.07).collect();
+    histories_agree(
+        &smooth_road::MODEL,
+        &e,
+        Request::new(&q, 7.5, &times[..400], 25),
+        "smooth road, x = 7.5",
+    );
+}
+
+#[test]
+fn rough_road_histories_equal_the_generated_ones() {
+    let e = rough();
+    assert_eq!(e.plan(), rough_road::MODEL.plan());
+    let times = midspan_times();
+    let p = rough_road::MODEL.plan().means();
+    let road = profile(3);
+    histories_agree(
+        &rough_road::MODEL,
+        &e,
+        Request::new(&p, 20.0, &times, 10).with_road(Some(&road)),
+        "rough road, one profile",
+    );
+    histories_agree(
+        &rough_road::MODEL,
+        &e,
+        Request::new(&p, 20.0, &times, 10),
+        "rough-road model, smooth road",
+    );
+}
+
+#[test]
+fn quarter_car_histories_equal_the_generated_ones() {
+    let e = car();
+    assert_eq!(e.plan(), quarter_car::MODEL.plan());
+    let (a, b) = (
+        e.coupled().expect("coupled").system(),
+        quarter_car::MODEL.coupled().expect("coupled").system(),
+    );
+    assert_eq!(a, b);
+    let times: Vec<f64> = (0..=90).map(|k| f64::from(k) * 0.1).collect();
+    let p = quarter_car::MODEL.plan().means();
+    histories_agree(
+        &quarter_car::MODEL,
+        &e,
+        Request::new(&p, 20.0, &times, 4),
+        "quarter car, smooth road",
+    );
+    let road = profile(5);
+    histories_agree(
+        &quarter_car::MODEL,
+        &e,
+        Request::new(&p, 12.0, &times, 4).with_road(Some(&road)),
+        "quarter car, one profile",
+    );
+}
+
+/// Monte Carlo's mean and SD at every time, the run-time path against the compiled one (the same
+/// samples: the same seed).
+fn monte_carlo_agrees(
+    compiled: &dyn Kernels,
+    runtime: &Engine,
+    random: &[&str],
+    grid: &Grid,
+    n: usize,
+) {
+    let mut sc = Scenario::from_plan(compiled.plan());
+    sc.set_random(random).expect("known parameters");
+    sc.set_cov_all(0.05).expect("valid COV");
+    let opts = McOptions {
+        samples: n,
+        seed: 11,
+        design: Design::Plain,
+    };
+    let a = monte_carlo(runtime, &sc, grid, opts, None).expect("runtime");
+    let b = monte_carlo(compiled, &sc, grid, opts, None).expect("compiled");
+    assert_eq!((a.accepted, a.rejected), (b.accepted, b.rejected));
+    assert_eq!(b.accepted, n);
+    for (what, x, y) in [
+        ("mean", &a.estimate.mean, &b.estimate.mean),
+        ("sd", &a.estimate.sd, &b.estimate.sd),
+    ] {
+        let scale = y.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        assert!(scale > 0.0);
+        let w = x
+            .iter()
+            .zip(y)
+            .fold(0.0f64, |e, (p, q)| e.max((p - q).abs()))
+            / scale;
+        eprintln!(
+            "{}: Monte Carlo {what}, worst difference {w:.2e}",
+            compiled.plan().name
+        );
+        assert!(w <= TOL, "{what}: {w:e}");
+    }
+}
+
+fn grid(times: Vec<f64>, modes: u32, road: Surface) -> Grid {
+    Grid {
+        x: 20.0,
+        times,
+        modes,
+        road,
+        response: 0,
+        step: None,
+    }
+}
+
+#[test]
+fn monte_carlo_equals_the_generated_kernels() {
+    let random = ["I", "E", "rho", "m_s", "m_u"];
+    monte_carlo_agrees(
+        &smooth_road::MODEL,
+        &smooth(),
+        &random,
+        &grid(midspan_times(), 10, Surface::Smooth),
+        200,
+    );
+    let phases = Surface::RandomPhases {
+        road: RandomRoad {
+            psd: Psd::paper(),
+            synthesis: SynthesisOptions::for_span(40.0, 0),
+        },
+        sensitivity: false,
+    };
+    let rough_random = ["m_s", "m_u", "rho", "E", "I", "k_t", "C_t"];
+    monte_carlo_agrees(
+        &rough_road::MODEL,
+        &rough(),
+        &rough_random,
+        &grid(midspan_times(), 10, phases.clone()),
+        16,
+    );
+    let times: Vec<f64> = (0..=80).map(|k| f64::from(k) * 0.1).collect();
+    monte_carlo_agrees(
+        &quarter_car::MODEL,
+        &car(),
+        &rough_random,
+        &grid(times.clone(), 4, Surface::Smooth),
+        16,
+    );
+    monte_carlo_agrees(
+        &quarter_car::MODEL,
+        &car(),
+        &rough_random,
+        &grid(times, 4, phases),
+        8,
+    );
+}
+
+/// A deterministic pseudo-random number in [0, 1) (xorshift).
+fn uniform(state: &mut u64) -> f64 {
+    *state ^= *state << 13;
+    *state ^= *state >> 7;
+    *state ^= *state << 17;
+    (*state >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// The worst entry-by-entry difference of `a` against the reference `b`, relative to the entry,
+/// with a floor of 1e-9 of the largest entry for entries that vanish to rounding.
+fn worst(a: &[f64], b: &[f64], what: &str) -> f64 {
+    let scale = b.iter().fold(0.0f64, |s, x| s.max(x.abs()));
+    a.iter().zip(b).fold(0.0, |w: f64, (x, y)| {
+        assert!(x.is_finite() && y.is_finite(), "{what}: {x} vs {y}");
+        w.max((x - y).abs() / y.abs().max(1e-9 * scale).max(1e-300))
+    })
+}
+
+/// The closed-form slot functions of three kernels (generated, compiled at run time,
+/// interpreted) at random parameters, positions, times and modes; returns the worst difference
+/// of the run-time programs from the generated code and from the interpreter.
+fn slots_agree(
+    generated: &dyn Kernels,
+    e: &Engine,
+    road: Option<&Profile>,
+    seed: u64,
+) -> (f64, f64) {
+    let walk = e.interpreted();
+    let plan = generated.plan();
+    let means = plan.means();
+    let (il, iv) = (
+        plan.param_index("L").expect("L"),
+        plan.param_index("v").expect("v"),
+    );
+    let mut state = seed;
+    let (mut w_gen, mut w_walk) = (0.0f64, 0.0f64);
+    for _ in 0..6 {
+        let p: Vec<f64> = means
+            .iter()
+            .map(|m| m * (0.8 + 0.4 * uniform(&mut state)))
+            .collect();
+        let t = (0.05 + 1.3 * uniform(&mut state)) * p[il] / p[iv];
+        let m = ModeContext {
+            p: &p,
+            x: p[il] * uniform(&mut state),
+            j: (1.0 + 12.0 * uniform(&mut state)).floor(),
+            road,
+        };
+        for order in Order::ALL {
+            let o = order.index();
+            let run = |k: &dyn Kernels| {
+                let mut c = vec![f64::NAN; plan.n_coefs[o]];
+                let mut l = vec![f64::NAN; plan.n_limits[o]];
+                k.coefficients(order, &m, &mut c);
+                k.limits(order, &m, t, &mut l);
+                // integral values of the right size (the outer expressions are linear in them)
+                let ints: Vec<f64> = (0..plan.n_integrals[o])
+                    .map(|i| 1e-3 / (i as f64 + 1.0))
+                    .collect();
+                let mut out = vec![f64::NAN; plan.n_outputs(order)];
+                // the same coefficient slots for all three, so that only `outer` is compared
+                let mut c_gen = vec![f64::NAN; plan.n_coefs[o]];
+                generated.coefficients(order, &m, &mut c_gen);
+                k.outer(order, &m, t, &c_gen, &ints, &mut out);
+                [c, l, out]
+            };
+            let (a, b, w) = (run(e), run(generated), run(&walk));
+            for (k, what) in ["coefficients", "limits", "outer"].iter().enumerate() {
+                let what = format!("{} {what} {order:?}", plan.name);
+                w_gen = w_gen.max(worst(&a[k], &b[k], &what));
+                w_walk = w_walk.max(worst(&a[k], &w[k], &what));
+            }
+        }
+        assert_eq!(e.check(&p, m.x), generated.check(&p, m.x));
+        assert_eq!(e.check(&p, m.x), walk.check(&p, m.x));
+    }
+    (w_gen, w_walk)
+}
+
+#[test]
+fn closed_form_slot_functions_equal_the_generated_and_the_interpreted_ones() {
+    let road = profile(9);
+    for (generated, e, road) in [
+        (&smooth_road::MODEL as &dyn Kernels, smooth(), None),
+        (&rough_road::MODEL, rough(), Some(&road)),
+        (&rough_road::MODEL, rough(), None),
+    ] {
+        let (g, w) = slots_agree(generated, &e, road, 0x9e37_79b9);
+        eprintln!(
+            "{}: from the generated code {g:.2e}, from the DAG walk {w:.2e}",
+            e.plan().name
+        );
+        assert!(g <= TOL, "{}: {g:e} from the generated code", e.plan().name);
+        assert!(w <= 1e-10, "{}: {w:e} from the DAG walk", e.plan().name);
+    }
+}
+
+#[test]
+fn coupled_rows_equal_the_generated_and_the_interpreted_ones() {
+    let e = car();
+    let walk = e.interpreted();
+    let kinds: [&dyn Coupled; 3] = [
+        e.coupled().expect("coupled"),
+        quarter_car::MODEL.coupled().expect("coupled"),
+        walk.coupled().expect("coupled"),
+    ];
+    let sys = e.lowered_system().expect("coupled");
+    let means = e.plan().means();
+    let (il, iv) = (
+        e.plan().param_index("L").expect("L"),
+        e.plan().param_index("v").expect("v"),
+    );
+    let mut state = 0x51_7cc1_b727_220a;
+    let (mut w_gen, mut w_walk) = (0.0f64, 0.0f64);
+    for _ in 0..6 {
+        let p: Vec<f64> = means
+            .iter()
+            .map(|m| m * (0.8 + 0.4 * uniform(&mut state)))
+            .collect();
+        let t = (0.05 + 1.3 * uniform(&mut state)) * p[il] / p[iv];
+        let m = ModeContext {
+            p: &p,
+            x: p[il] * uniform(&mut state),
+            j: (1.0 + 12.0 * uniform(&mut state)).floor(),
+            road: None,
+        };
+        for order in Order::ALL {
+            for f in SystemFn::ALL {
+                let n = order.n_outputs(p.len()) * sys.n_slots(f);
+                let rows: Vec<Vec<f64>> = kinds
+                    .iter()
+                    .map(|k| {
+                        // NaN first: every entry must be written (zeros included)
+                        let mut out = vec![f64::NAN; n];
+                        match f {
+                            SystemFn::GlobalRows => k.global_rows(order, &m, t, &mut out),
+                            SystemFn::MemberRows => k.member_rows(order, &m, t, &mut out),
+                            SystemFn::RoadArgs => k.road_args(order, &m, t, &mut out),
+                        }
+                        out
+                    })
+                    .collect();
+                let what = format!("{f:?} {order:?}");
+                w_gen = w_gen.max(worst(&rows[0], &rows[1], &what));
+                w_walk = w_walk.max(worst(&rows[0], &rows[2], &what));
+            }
+        }
+        assert_eq!(e.check(&p, m.x), quarter_car::MODEL.check(&p, m.x));
+    }
+    eprintln!(
+        "quarter car rows: from the generated code {w_gen:.2e}, from the DAG walk {w_walk:.2e}"
+    );
+    assert!(w_gen <= TOL, "{w_gen:e} from the generated code");
+    assert!(w_walk <= 1e-10, "{w_walk:e} from the DAG walk");
+}
+
+#[test]
+fn requirements_fail_at_the_same_statement() {
+    let e = smooth();
+    let plan = e.plan();
+    let mut p = plan.means();
+    assert_eq!(e.check(&p, 20.0), None);
+    let cases: [(&str, f64, f64); 4] = [
+        ("zeta", 1.0, 20.0),
+        ("L", -40.0, 20.0),
+        ("v", 0.0, 20.0),
+        ("E", f64::NAN, 20.0),
+    ];
+    for (name, value, x) in cases {
+        let i = plan.param_index(name).expect("known");
+        let keep = p[i];
+        p[i] = value;
+        let got = e.check(&p, x);
+        assert!(got.is_some(), "{name} = {value} passes");
+        assert_eq!(got, smooth_road::MODEL.check(&p, x), "{name} = {value}");
+        assert_eq!(got, e.interpreted().check(&p, x), "{name} = {value}");
+        p[i] = keep;
+    }
+    // a point off the span
+    assert_eq!(e.check(&p, -1.0), smooth_road::MODEL.check(&p, -1.0));
+    assert!(e.check(&p, -1.0).is_some());
+}
