@@ -323,6 +323,11 @@ impl Engine {
         self.compiled.is_some()
     }
 
+    #[doc(hidden)]
+    pub fn debug_outer2(&self) -> String {
+        format!("{:#?}", self.compiled.as_ref().map(|c| &c.outer[2]))
+    }
+
     /// The size of each compiled function, by name (`outer_2`, `member_rows_0`, ...): its
     /// instructions and its registers; empty when not compiled.
     pub fn program_sizes(&self) -> Vec<(String, usize, usize)> {

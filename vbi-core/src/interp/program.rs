@@ -60,6 +60,12 @@ enum Ins<R> {
     Mul(R, R, R),
     /// `d = a / b`.
     Div(R, R, R),
+    /// `d = a + b * c` (the product rounded, then the sum: a fused `Mul` and `Add`).
+    AddMul(R, R, R, R),
+    /// `d = a - b * c` (a fused `Mul` and `Sub`).
+    SubMul(R, R, R, R),
+    /// `d = (a * b) * c` (two fused `Mul`s).
+    Mul3(R, R, R, R),
     /// `d = -a`.
     Neg(R, R),
     /// `d = 1 / a`.
@@ -98,6 +104,7 @@ impl<R: Copy> Ins<R> {
             Neg(d, _) | Recip(d, _) | Sqrt(d, _) | Powi(d, ..) => Some(d),
             Sin(d, _) | Cos(d, _) | Exp(d, _) | Ln(d, _) | Road(d, ..) => Some(d),
             Select(d, ..) | Within(d, ..) => Some(d),
+            AddMul(d, ..) | SubMul(d, ..) | Mul3(d, ..) => Some(d),
             Store(..) => None,
         }
     }
@@ -119,91 +126,57 @@ impl<R: Copy> Ins<R> {
                 f(x);
                 f(y)
             }
-            Within(_, u, lo, hi) => {
+            Within(_, u, lo, hi) | AddMul(_, u, lo, hi) | SubMul(_, u, lo, hi) => {
                 f(u);
                 f(lo);
                 f(hi)
+            }
+            Mul3(_, a, b, c) => {
+                f(a);
+                f(b);
+                f(c)
             }
             Store(_, a) => f(a),
         }
     }
 
-    /// The same instruction with every register renamed by `f` (the destination last).
-    fn map<S>(self, mut f: impl FnMut(R, bool) -> S) -> Ins<S> {
+    /// The same instruction with every register renamed by `f`.
+    fn map<S>(self, mut f: impl FnMut(R) -> S) -> Ins<S> {
         use Ins::*;
         match self {
-            Param(d, i) => Param(f(d, true), i),
-            X(d) => X(f(d, true)),
-            T(d) => T(f(d, true)),
-            J(d) => J(f(d, true)),
-            Coef(d, k) => Coef(f(d, true), k),
-            Int(d, k) => Int(f(d, true), k),
-            Add(d, a, b) => {
-                let (a, b) = (f(a, false), f(b, false));
-                Add(f(d, true), a, b)
-            }
-            Sub(d, a, b) => {
-                let (a, b) = (f(a, false), f(b, false));
-                Sub(f(d, true), a, b)
-            }
-            Mul(d, a, b) => {
-                let (a, b) = (f(a, false), f(b, false));
-                Mul(f(d, true), a, b)
-            }
-            Div(d, a, b) => {
-                let (a, b) = (f(a, false), f(b, false));
-                Div(f(d, true), a, b)
-            }
-            Powf(d, a, b) => {
-                let (a, b) = (f(a, false), f(b, false));
-                Powf(f(d, true), a, b)
-            }
-            Neg(d, a) => {
-                let a = f(a, false);
-                Neg(f(d, true), a)
-            }
-            Recip(d, a) => {
-                let a = f(a, false);
-                Recip(f(d, true), a)
-            }
-            Sqrt(d, a) => {
-                let a = f(a, false);
-                Sqrt(f(d, true), a)
-            }
-            Powi(d, a, n) => {
-                let a = f(a, false);
-                Powi(f(d, true), a, n)
-            }
-            Sin(d, a) => {
-                let a = f(a, false);
-                Sin(f(d, true), a)
-            }
-            Cos(d, a) => {
-                let a = f(a, false);
-                Cos(f(d, true), a)
-            }
-            Exp(d, a) => {
-                let a = f(a, false);
-                Exp(f(d, true), a)
-            }
-            Ln(d, a) => {
-                let a = f(a, false);
-                Ln(f(d, true), a)
-            }
-            Road(d, n, a) => {
-                let a = f(a, false);
-                Road(f(d, true), n, a)
-            }
-            Select(d, a, b, x, y) => {
-                let (a, b, x, y) = (f(a, false), f(b, false), f(x, false), f(y, false));
-                Select(f(d, true), a, b, x, y)
-            }
-            Within(d, u, lo, hi) => {
-                let (u, lo, hi) = (f(u, false), f(lo, false), f(hi, false));
-                Within(f(d, true), u, lo, hi)
-            }
-            Store(k, a) => Store(k, f(a, false)),
+            Param(d, i) => Param(f(d), i),
+            X(d) => X(f(d)),
+            T(d) => T(f(d)),
+            J(d) => J(f(d)),
+            Coef(d, k) => Coef(f(d), k),
+            Int(d, k) => Int(f(d), k),
+            Add(d, a, b) => Add(f(d), f(a), f(b)),
+            Sub(d, a, b) => Sub(f(d), f(a), f(b)),
+            Mul(d, a, b) => Mul(f(d), f(a), f(b)),
+            Div(d, a, b) => Div(f(d), f(a), f(b)),
+            AddMul(d, a, b, c) => AddMul(f(d), f(a), f(b), f(c)),
+            SubMul(d, a, b, c) => SubMul(f(d), f(a), f(b), f(c)),
+            Mul3(d, a, b, c) => Mul3(f(d), f(a), f(b), f(c)),
+            Powf(d, a, b) => Powf(f(d), f(a), f(b)),
+            Neg(d, a) => Neg(f(d), f(a)),
+            Recip(d, a) => Recip(f(d), f(a)),
+            Sqrt(d, a) => Sqrt(f(d), f(a)),
+            Powi(d, a, n) => Powi(f(d), f(a), n),
+            Sin(d, a) => Sin(f(d), f(a)),
+            Cos(d, a) => Cos(f(d), f(a)),
+            Exp(d, a) => Exp(f(d), f(a)),
+            Ln(d, a) => Ln(f(d), f(a)),
+            Road(d, n, a) => Road(f(d), n, f(a)),
+            Select(d, a, b, x, y) => Select(f(d), f(a), f(b), f(x), f(y)),
+            Within(d, u, lo, hi) => Within(f(d), f(u), f(lo), f(hi)),
+            Store(k, a) => Store(k, f(a)),
         }
+    }
+
+    /// Whether it reads a call's input (and nothing else).
+    fn is_load(&self) -> bool {
+        use Ins::*;
+        matches!(self, Param(..) | X(_) | T(_) | J(_) | Coef(..) | Int(..))
     }
 }
 
@@ -230,8 +203,17 @@ pub struct Inputs<'a> {
 /// constants; it writes its roots to `out` (after zeroing `out[..n_out]` if `zero_fill`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Program {
+    /// The arithmetic, in order (no loads or stores).
     code: Vec<Ins<u16>>,
     consts: Vec<f64>,
+    /// Loads before the code: `r[d] = p[i]`, `c[k]`, `ints[k]`.
+    params: Vec<(u16, u32)>,
+    coefs: Vec<(u16, u32)>,
+    ints: Vec<(u16, u32)>,
+    /// `r[d] = x`, `t`, `j`.
+    xtj: Vec<(u16, Scalar)>,
+    /// Stores after the code: `out[k] = r[a]`.
+    stores: Vec<(u32, u16)>,
     /// The number of roots (the prefix of `out` the program is responsible for).
     n_out: usize,
     /// Whether some roots are identically zero and left to a fill rather than stored.
@@ -251,6 +233,14 @@ pub struct Scope<'a> {
     pub split: Option<&'a HashMap<NodeId, (usize, Vec<NodeId>)>>,
     /// Zero `out[..roots.len()]` once and store only the roots that are not the constant 0.
     pub zero_fill: bool,
+}
+
+/// An input scalar of a call.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Scalar {
+    X,
+    T,
+    J,
 }
 
 /// Why a function could not be compiled (the engine interprets it instead).
@@ -275,9 +265,14 @@ impl Program {
         Gen::new(g, scope).program(roots)
     }
 
-    /// The number of instructions (stores included).
+    /// The number of instructions (loads and stores included).
     pub fn len(&self) -> usize {
         self.code.len()
+            + self.params.len()
+            + self.coefs.len()
+            + self.ints.len()
+            + self.xtj.len()
+            + self.stores.len()
     }
 
     /// The registers it uses (constants included).
@@ -291,7 +286,7 @@ impl Program {
             let n = self.n_out.min(out.len());
             out[..n].fill(0.0);
         }
-        if self.code.is_empty() {
+        if self.stores.is_empty() {
             return;
         }
         REGS.with(|cell| match cell.try_borrow_mut() {
@@ -306,14 +301,36 @@ impl Program {
 
     fn exec(&self, io: &Inputs<'_>, r: &mut Regs, out: &mut [f64]) {
         r[..self.consts.len()].copy_from_slice(&self.consts);
+        for &(d, i) in &self.params {
+            r[usize::from(d)] = io.p[i as usize];
+        }
+        for &(d, k) in &self.coefs {
+            r[usize::from(d)] = io.c[k as usize];
+        }
+        for &(d, k) in &self.ints {
+            r[usize::from(d)] = io.ints[k as usize];
+        }
+        for &(d, s) in &self.xtj {
+            r[usize::from(d)] = match s {
+                Scalar::X => io.x,
+                Scalar::T => io.t,
+                Scalar::J => io.j,
+            };
+        }
         for ins in &self.code {
             match *ins {
-                Ins::Param(d, i) => r[usize::from(d)] = io.p[i as usize],
-                Ins::X(d) => r[usize::from(d)] = io.x,
-                Ins::T(d) => r[usize::from(d)] = io.t,
-                Ins::J(d) => r[usize::from(d)] = io.j,
-                Ins::Coef(d, k) => r[usize::from(d)] = io.c[k as usize],
-                Ins::Int(d, k) => r[usize::from(d)] = io.ints[k as usize],
+                // loads and stores are taken out of the code
+                Ins::Param(..) | Ins::X(_) | Ins::T(_) | Ins::J(_) | Ins::Coef(..) => {}
+                Ins::Int(..) | Ins::Store(..) => {}
+                Ins::AddMul(d, a, b, c) => {
+                    r[usize::from(d)] = r[usize::from(a)] + r[usize::from(b)] * r[usize::from(c)]
+                }
+                Ins::SubMul(d, a, b, c) => {
+                    r[usize::from(d)] = r[usize::from(a)] - r[usize::from(b)] * r[usize::from(c)]
+                }
+                Ins::Mul3(d, a, b, c) => {
+                    r[usize::from(d)] = r[usize::from(a)] * r[usize::from(b)] * r[usize::from(c)]
+                }
                 Ins::Add(d, a, b) => r[usize::from(d)] = r[usize::from(a)] + r[usize::from(b)],
                 Ins::Sub(d, a, b) => r[usize::from(d)] = r[usize::from(a)] - r[usize::from(b)],
                 Ins::Mul(d, a, b) => r[usize::from(d)] = r[usize::from(a)] * r[usize::from(b)],
@@ -345,11 +362,11 @@ impl Program {
                         0.0
                     }
                 }
-                Ins::Store(k, a) => {
-                    if let Some(o) = out.get_mut(k as usize) {
-                        *o = r[usize::from(a)];
-                    }
-                }
+            }
+        }
+        for &(k, a) in &self.stores {
+            if let Some(o) = out.get_mut(k as usize) {
+                *o = r[usize::from(a)];
             }
         }
     }
@@ -365,6 +382,69 @@ fn powi(x: f64, n: i32) -> f64 {
         3 => x * (x * x),
         _ => x.powi(n),
     }
+}
+
+/// Fuses each product read once into its reader: `a + b * c` (`AddMul`), `a - b * c`
+/// (`SubMul`), `(a * b) * c` (`Mul3`), the same operations in the same order. The code is in
+/// single assignment (every register written once), so a product's operands still hold their
+/// values where its reader stands.
+fn fuse(code: Vec<Ins<u32>>) -> Vec<Ins<u32>> {
+    let mut reads: HashMap<u32, usize> = HashMap::new();
+    for ins in &code {
+        ins.reads(&mut |r| *reads.entry(r).or_default() += 1);
+    }
+    // the products read once, by their destination
+    let mut product: HashMap<u32, (usize, u32, u32)> = HashMap::new();
+    for (i, ins) in code.iter().enumerate() {
+        if let Ins::Mul(d, a, b) = *ins {
+            if reads.get(&d) == Some(&1) {
+                product.insert(d, (i, a, b));
+            }
+        }
+    }
+    let mut gone = vec![false; code.len()];
+    let mut out = code.clone();
+    for (i, ins) in code.iter().enumerate() {
+        let take = |r: u32, gone: &mut Vec<bool>| -> Option<(u32, u32)> {
+            let &(k, a, b) = product.get(&r)?;
+            if gone[k] || k >= i {
+                return None;
+            }
+            gone[k] = true;
+            Some((a, b))
+        };
+        out[i] = match *ins {
+            Ins::Add(d, x, y) => match take(y, &mut gone) {
+                Some((a, b)) => Ins::AddMul(d, x, a, b),
+                // addition commutes exactly
+                None => match take(x, &mut gone) {
+                    Some((a, b)) => Ins::AddMul(d, y, a, b),
+                    None => *ins,
+                },
+            },
+            Ins::Sub(d, x, y) => match take(y, &mut gone) {
+                Some((a, b)) => Ins::SubMul(d, x, a, b),
+                None => *ins,
+            },
+            // multiplication commutes exactly: x * (a * b) = (a * b) * x
+            Ins::Mul(d, x, y) => match take(x, &mut gone) {
+                Some((a, b)) => Ins::Mul3(d, a, b, y),
+                None => match take(y, &mut gone) {
+                    Some((a, b)) => Ins::Mul3(d, a, b, x),
+                    None => *ins,
+                },
+            },
+            _ => *ins,
+        };
+        // a product that became `Mul3` is no longer a plain product to fuse
+        if let Ins::Mul3(d, ..) = out[i] {
+            product.remove(&d);
+        }
+    }
+    out.into_iter()
+        .zip(gone)
+        .filter_map(|(ins, g)| (!g).then_some(ins))
+        .collect()
 }
 
 /// The constant `c`'s key (`-0.0` as `0.0`, one NaN).
@@ -422,6 +502,8 @@ struct Gen<'g, 's> {
     const_of: HashMap<u64, u32>,
     next: u32,
     val: HashMap<NodeId, u32>,
+    /// The register of each input loaded, by kind and index (each is loaded once).
+    loads: HashMap<(u8, u32), u32>,
     /// Nodes the generator binds to a name (used more than once, or preset): never absorbed
     /// into their user's expression.
     named: HashSet<NodeId>,
@@ -437,6 +519,7 @@ impl<'g, 's> Gen<'g, 's> {
             const_of: HashMap::new(),
             next: 0,
             val: HashMap::new(),
+            loads: HashMap::new(),
             named: HashSet::new(),
         }
     }
@@ -464,6 +547,25 @@ impl<'g, 's> Gen<'g, 's> {
         r
     }
 
+    /// The register holding an input (`Param`, `X`, `T`, `J`, `Coef`, `Int`), loaded once.
+    fn load(&mut self, f: impl Fn(u32) -> Ins<u32>) -> u32 {
+        let key = match f(0) {
+            Ins::Param(_, i) => (0, i),
+            Ins::X(_) => (1, 0),
+            Ins::T(_) => (2, 0),
+            Ins::J(_) => (3, 0),
+            Ins::Coef(_, k) => (4, k),
+            Ins::Int(_, k) => (5, k),
+            _ => return self.push(f),
+        };
+        if let Some(&r) = self.loads.get(&key) {
+            return r;
+        }
+        let r = self.push(f);
+        self.loads.insert(key, r);
+        r
+    }
+
     /// `d = op(d)`: a new register written by `f`, or the constant it folds to.
     fn push(&mut self, f: impl FnOnce(u32) -> Ins<u32>) -> u32 {
         let d = self.next;
@@ -485,6 +587,9 @@ impl<'g, 's> Gen<'g, 's> {
             Ins::Sub(_, a, b) => k(a)? - k(b)?,
             Ins::Mul(_, a, b) => k(a)? * k(b)?,
             Ins::Div(_, a, b) => k(a)? / k(b)?,
+            Ins::AddMul(_, a, b, c) => k(a)? + k(b)? * k(c)?,
+            Ins::SubMul(_, a, b, c) => k(a)? - k(b)? * k(c)?,
+            Ins::Mul3(_, a, b, c) => k(a)? * k(b)? * k(c)?,
             Ins::Neg(_, a) => -k(a)?,
             Ins::Recip(_, a) => k(a)?.recip(),
             Ins::Sqrt(_, a) => k(a)?.sqrt(),
@@ -588,33 +693,21 @@ impl<'g, 's> Gen<'g, 's> {
             let r = self.node(n)?;
             self.val.insert(n, r);
         }
-        // constants first (stored at the start), then each root stored after its definition
-        let mut stores: HashMap<u32, Vec<u32>> = HashMap::new();
+        // the loads first, the arithmetic, then every root's store
+        let (loads, arith): (Vec<Ins<u32>>, Vec<Ins<u32>>) = std::mem::take(&mut self.code)
+            .into_iter()
+            .partition(Ins::is_load);
+        let mut code = loads;
+        code.extend(arith);
         for &(k, n) in &live {
-            let r = self.get(n)?;
-            stores.entry(r).or_default().push(k as u32);
-        }
-        let mut code = Vec::with_capacity(self.code.len() + live.len());
-        let mut const_stores: Vec<(u32, u32)> = stores
-            .iter()
-            .filter(|(r, _)| self.consts.contains_key(r))
-            .flat_map(|(&r, ks)| ks.iter().map(move |&k| (k, r)))
-            .collect();
-        const_stores.sort_unstable();
-        code.extend(const_stores.iter().map(|&(k, r)| Ins::Store(k, r)));
-        for ins in std::mem::take(&mut self.code) {
-            code.push(ins);
-            if let Some(d) = ins.dest() {
-                if let Some(ks) = stores.get(&d) {
-                    code.extend(ks.iter().map(|&k| Ins::Store(k, d)));
-                }
-            }
+            code.push(Ins::Store(k as u32, self.get(n)?));
         }
         self.assemble(code, roots.len())
     }
 
-    /// Dead-code elimination and register allocation (constants in the first registers, the
-    /// others reused after their last read).
+    /// Dead-code elimination, the fusion of products into their single user, and register
+    /// allocation (constants in the first registers, the others reused after their last read);
+    /// the loads and stores are taken out into the program's lists.
     fn assemble(self, code: Vec<Ins<u32>>, n_out: usize) -> Result<Program, Uncompiled> {
         // backwards: keep stores and whatever they need
         let mut needed: HashSet<u32> = HashSet::new();
@@ -636,22 +729,29 @@ impl<'g, 's> Gen<'g, 's> {
             .zip(keep)
             .filter_map(|(ins, k)| k.then_some(ins))
             .collect();
+        let code = fuse(code);
         // constants actually read, in increasing register order
+        let mut read: HashSet<u32> = HashSet::new();
+        for ins in &code {
+            ins.reads(&mut |r| {
+                read.insert(r);
+            });
+        }
         let mut const_regs: Vec<u32> = self
             .consts
             .keys()
             .copied()
-            .filter(|r| needed.contains(r))
+            .filter(|r| read.contains(r))
             .collect();
         const_regs.sort_unstable();
+        if const_regs.len() >= N_REGS {
+            return Err(Uncompiled(format!("{} constants", const_regs.len())));
+        }
         let mut phys: HashMap<u32, u16> = HashMap::new();
         let mut consts = Vec::with_capacity(const_regs.len());
         for (i, &r) in const_regs.iter().enumerate() {
             phys.insert(r, i as u16);
             consts.push(self.consts[&r]);
-        }
-        if consts.len() >= N_REGS {
-            return Err(Uncompiled(format!("{} constants", consts.len())));
         }
         let mut last: HashMap<u32, usize> = HashMap::new();
         for (i, ins) in code.iter().enumerate() {
@@ -661,7 +761,18 @@ impl<'g, 's> Gen<'g, 's> {
         }
         let mut free: Vec<u16> = Vec::new();
         let mut top = consts.len();
-        let mut out = Vec::with_capacity(code.len());
+        let mut prog = Program {
+            code: Vec::with_capacity(code.len()),
+            consts,
+            params: Vec::new(),
+            coefs: Vec::new(),
+            ints: Vec::new(),
+            xtj: Vec::new(),
+            stores: Vec::new(),
+            n_out,
+            zero_fill: self.scope.zero_fill,
+            n_regs: 0,
+        };
         for (i, ins) in code.iter().enumerate() {
             // operands read for the last time free their registers before the destination is
             // allocated (the machine reads every operand before it writes)
@@ -686,27 +797,31 @@ impl<'g, 's> Gen<'g, 's> {
                 };
                 phys.insert(d, p);
             }
-            out.push(ins.map(|r, _| phys.get(&r).copied().unwrap_or(0)));
+            match ins.map(|r| phys.get(&r).copied().unwrap_or(0)) {
+                Ins::Param(d, i) => prog.params.push((d, i)),
+                Ins::Coef(d, k) => prog.coefs.push((d, k)),
+                Ins::Int(d, k) => prog.ints.push((d, k)),
+                Ins::X(d) => prog.xtj.push((d, Scalar::X)),
+                Ins::T(d) => prog.xtj.push((d, Scalar::T)),
+                Ins::J(d) => prog.xtj.push((d, Scalar::J)),
+                Ins::Store(k, a) => prog.stores.push((k, a)),
+                other => prog.code.push(other),
+            }
         }
-        Ok(Program {
-            code: out,
-            consts,
-            n_out,
-            zero_fill: self.scope.zero_fill,
-            n_regs: top,
-        })
+        prog.n_regs = top;
+        Ok(prog)
     }
 
     /// The register holding node `n`'s value, with the instructions computing it.
     fn node(&mut self, n: NodeId) -> Result<u32, Uncompiled> {
         let g = self.g;
         if let Some(k) = self.preset(n) {
-            return Ok(self.push(|d| Ins::Coef(d, k as u32)));
+            return Ok(self.load(|d| Ins::Coef(d, k as u32)));
         }
         if let Some((k, var)) = self.split(n) {
             let sum = matches!(g.node(n), Node::Add(_));
             let k = *k as u32;
-            let mut acc = self.push(|d| Ins::Coef(d, k));
+            let mut acc = self.load(|d| Ins::Coef(d, k));
             for &v in var {
                 let v = self.get(v)?;
                 acc = self.push(|d| {
@@ -746,12 +861,12 @@ impl<'g, 's> Gen<'g, 's> {
             Node::Sym(s) => {
                 let sym = g.symbol(*s);
                 Ok(match sym.kind {
-                    SymKind::Param(i) => self.push(|d| Ins::Param(d, i as u32)),
+                    SymKind::Param(i) => self.load(|d| Ins::Param(d, i as u32)),
                     SymKind::Const(c) => self.constant(c),
-                    SymKind::Input if sym.name == "x" => self.push(Ins::X),
-                    SymKind::Input => self.push(Ins::T),
-                    SymKind::Index => self.push(Ins::J),
-                    SymKind::IntegralValue(k) => self.push(|d| Ins::Int(d, k as u32)),
+                    SymKind::Input if sym.name == "x" => self.load(Ins::X),
+                    SymKind::Input => self.load(Ins::T),
+                    SymKind::Index => self.load(Ins::J),
+                    SymKind::IntegralValue(k) => self.load(|d| Ins::Int(d, k as u32)),
                     // as the interpreter: no value outside their integrals or systems
                     SymKind::Bound | SymKind::State { .. } | SymKind::Column(_) => {
                         self.constant(f64::NAN)
