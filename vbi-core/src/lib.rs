@@ -37,7 +37,7 @@
 //! One module per stage: model file --[`syntax`]--> typed model --[`symbolic`]--> expression DAG,
 //! gradient and Hessian --(lowering)--> closed-form integrals, slots and a [`Plan`]
 //! --[`codegen`] (feature `codegen`)--> Rust kernels (the `vbi-macros` crate's `model!`), or the
-//! [`Engine`] interpreting its own DAG --([`evaluate`])--> time histories
+//! [`Engine`] compiling its slot functions at run time --([`evaluate`])--> time histories
 //! --[`analysis`]--> moments and Monte Carlo ([`stats`], [`road`]). [`audit`] checks a paper's
 //! printed formulas against the derived ones.
 //!

@@ -305,7 +305,7 @@ fn env<'a>(p: &'a [f64], x: f64, t: f64, j: f64, ints: &'a [f64]) -> Env<'a, f64
 }
 
 /// An [`Engine`]'s slot functions evaluated by walking the lowered DAG node by node (a fresh
-/// evaluation cache per call): slow, but it shares nothing with the compiled [`Program`]s, so it
+/// evaluation cache per call): slow, but it shares nothing with the compiled programs, so it
 /// is their oracle. Get one with [`Engine::interpreted`].
 #[derive(Clone, Copy, Debug)]
 pub struct Interpreted<'e>(&'e Engine);
@@ -321,11 +321,6 @@ impl Engine {
     /// interprets them all, as [`Interpreted`]).
     pub fn is_compiled(&self) -> bool {
         self.compiled.is_some()
-    }
-
-    #[doc(hidden)]
-    pub fn debug_outer2(&self) -> String {
-        format!("{:#?}", self.compiled.as_ref().map(|c| &c.outer[2]))
     }
 
     /// The size of each compiled function, by name (`outer_2`, `member_rows_0`, ...): its
