@@ -426,3 +426,33 @@ fn requirements_fail_at_the_same_statement() {
     assert_eq!(e.check(&p, -1.0), smooth_road::MODEL.check(&p, -1.0));
     assert!(e.check(&p, -1.0).is_some());
 }
+
+/// Every model file of the repository compiles to bytecode (none is left to the DAG walk), and
+/// the sprung mass, the other coupled vehicle, gives the generated kernels' histories too.
+#[test]
+fn every_model_file_compiles_and_the_sprung_mass_agrees() {
+    for file in [
+        "model/smooth_road.vbi",
+        "model/rough_road.vbi",
+        "model/sprung_mass.vbi",
+        "model/quarter_car.vbi",
+        "tests/models/leibniz.vbi",
+        "tests/models/parked_quarter_car.vbi",
+    ] {
+        let e = vbi_test_utils::engine(file);
+        assert!(e.is_compiled(), "{file}");
+        assert!(e
+            .program_sizes()
+            .iter()
+            .all(|(_, n, regs)| *n == 0 || *regs > 0));
+    }
+    let e = engine(vbi::models::sprung_mass::SOURCE, "model/sprung_mass.vbi");
+    let times: Vec<f64> = (0..=90).map(|k| f64::from(k) * 0.1).collect();
+    let p = vbi::models::sprung_mass::MODEL.plan().means();
+    histories_agree(
+        &vbi::models::sprung_mass::MODEL,
+        &e,
+        Request::new(&p, 20.0, &times, 4),
+        "sprung mass",
+    );
+}

@@ -132,7 +132,9 @@ fn methods_agree_on_a_short_grid() {
     let fdf = finite_difference(&e, &sc, &grid, Order::Gradient).expect("fd first");
     let fds = finite_difference(&e, &sc, &grid, Order::Hessian).expect("fd second");
     for ti in 0..2 {
-        assert_eq!(f.mean[ti], fdf.mean[ti]);
+        // the value from the gradient's kernels and from the value's: equal to rounding (the
+        // engine computes as the generated kernels, whose orders share subexpressions differently)
+        assert!((f.mean[ti] - fdf.mean[ti]).abs() <= 1e-14 * f.mean[ti].abs());
         assert!((f.sd[ti] - fdf.sd[ti]).abs() < 1e-6 * f.sd[ti]);
         assert!((s.sd[ti] - fds.sd[ti]).abs() < 1e-4 * s.sd[ti]);
         assert!((s.mean[ti] - fds.mean[ti]).abs() < 1e-4 * s.sd[ti]);

@@ -777,12 +777,16 @@ impl<'g, 's> Gen<'g, 's> {
             // operands read for the last time free their registers before the destination is
             // allocated (the machine reads every operand before it writes)
             let mut reads: Vec<u32> = Vec::new();
-            ins.reads(&mut |r| reads.push(r));
+            ins.reads(&mut |r| {
+                if !reads.contains(&r) {
+                    reads.push(r)
+                }
+            });
             for r in reads {
                 let p = *phys
                     .get(&r)
                     .ok_or_else(|| Uncompiled(format!("register {r} read before written")))?;
-                if last.get(&r) == Some(&i) && !self.consts.contains_key(&r) && !free.contains(&p) {
+                if last.get(&r) == Some(&i) && !self.consts.contains_key(&r) {
                     free.push(p);
                 }
             }
