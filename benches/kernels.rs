@@ -14,6 +14,9 @@ use vbi::models::smooth_road as m;
 use vbi_core::{Kernels, ModeContext};
 use vbi_core::{Order, Request};
 
+#[path = "yardstick/mod.rs"]
+mod yardstick;
+
 /// A point inside the span and inside the vehicle's crossing (`L/v` = 8 s): midspan, `t` =
 /// 4 s, `tau` = 2.5 s, first mode.
 const X: f64 = 20.0;
@@ -122,7 +125,9 @@ fn slots(c: &mut Criterion) {
 }
 
 /// Time histories at midspan, `t = 0..8 s` step 0.01 s (801 points), 10 modes, at the means
-/// (`v` = 5 m/s): value only, value and gradient (the goal: under 5 ms), and with the Hessian.
+/// (`v` = 5 m/s): value only, value and gradient (the goal: under 5 ms), and with the Hessian;
+/// beside them the hand-written yardstick's value (`yardstick_value`) and value and gradient in
+/// the five random parameters (`yardstick_grad`), the denominators of the speed ratios.
 fn history(c: &mut Criterion) {
     let p = means();
     let times: Vec<f64> = (0..=800).map(|k| f64::from(k) * 0.01).collect();
@@ -149,6 +154,16 @@ fn history(c: &mut Criterion) {
             })
         });
     }
+    let ys = yardstick::Params::from_slice(&p);
+    let mut w = vec![0.0; times.len()];
+    g.bench_function("yardstick_value", |b| {
+        b.iter(|| yardstick::history(black_box(&ys), X, 0.01, 10, &mut w))
+    });
+    let mut out = vec![0.0; times.len() * yardstick::N_GRAD];
+    let mut scratch = Vec::new();
+    g.bench_function("yardstick_grad", |b| {
+        b.iter(|| yardstick::history_grad(black_box(&ys), X, 0.01, 10, &mut scratch, &mut out))
+    });
     g.finish();
 }
 

@@ -5,6 +5,10 @@
 //!
 //! `cargo bench --bench moments`; the Monte Carlo scaling groups use 1000 samples (the time is
 //! linear in the number of samples) to keep the whole run to a couple of minutes.
+//!
+//! Group `midspan_801` runs the hand-written yardstick (`benches/yardstick/mod.rs`, the same
+//! model in closed form, checked by `tests/yardstick.rs`) beside the generated path: its
+//! `yardstick_*` entries are the denominators of the speed ratios (issue 11).
 
 use std::hint::black_box;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -13,9 +17,12 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use vbi::models::smooth_road::MODEL;
 use vbi_core::analysis::{first_order, monte_carlo, second_order, Grid, McOptions, Scenario};
-use vbi_core::stats::Design;
+use vbi_core::stats::{Design, Sampler};
 use vbi_core::Kernels;
 use vbi_core::{evaluate, Order, Request};
+
+#[path = "yardstick/mod.rs"]
+mod yardstick;
 
 fn scenario(random: &[&str]) -> Scenario {
     let mut sc = Scenario::from_plan(MODEL.plan());
@@ -58,10 +65,26 @@ fn paper_case(c: &mut Criterion) {
     group.bench_function("second_order", |b| {
         b.iter(|| second_order(&MODEL, black_box(&sc), &g).expect("ok"))
     });
+    // the yardstick's first order: its value and gradient history and the SD from it
+    let base = yardstick::Params::from_slice(&sc.means());
+    let sds: Vec<f64> = sc.random_dists().iter().map(|d| d.sd()).collect();
+    let sds: [f64; 5] = sds.try_into().expect("five random parameters");
+    group.bench_function("yardstick_first_order", |b| {
+        b.iter(|| yardstick::first_order(black_box(&base), &sds, g.x, 0.01, 801, 10))
+    });
     group.measurement_time(Duration::from_secs(20));
     group.warm_up_time(Duration::from_millis(500));
     group.bench_function("monte_carlo_10000", |b| {
         b.iter(|| monte_carlo(&MODEL, black_box(&sc), &g, mc(10_000), None).expect("ok"))
+    });
+    // the yardstick's Monte Carlo on the same samples, on as many threads as rayon's pool
+    let threads = rayon::current_num_threads();
+    group.bench_function("yardstick_monte_carlo_10000", |b| {
+        b.iter(|| {
+            let s = Sampler::new(sc.random_dists(), None, Design::Plain, 10_000, 1).expect("ok");
+            let draw = |i: usize, out: &mut [f64]| s.sample(i, out);
+            yardstick::monte_carlo(black_box(&base), &draw, 10_000, g.x, 0.01, 801, 10, threads)
+        })
     });
     group.finish();
 }

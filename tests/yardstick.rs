@@ -1,0 +1,122 @@
+//! The benches' hand-written yardstick (`benches/yardstick/mod.rs`) against the generated
+//! smooth-road kernels: value and gradient histories to 1e-12 (relative to each history's
+//! largest magnitude), on and after the span, on grids whose exit time is and is not a grid
+//! point, and its Monte Carlo against the library's on the same samples.
+
+#[path = "../benches/yardstick/mod.rs"]
+mod yardstick;
+
+use vbi::models::smooth_road::MODEL;
+use vbi_core::analysis::{monte_carlo, Grid, McOptions, Scenario, Surface};
+use vbi_core::stats::{Design, Sampler};
+use vbi_core::{evaluate, Kernels, Order, Request};
+use vbi_test_utils::norm_rel;
+
+/// The paper's five random parameters, by their place in the model's parameter list.
+const RANDOM: [usize; 5] = [1, 3, 4, 5, 6];
+
+fn times(dt: f64, n: usize) -> Vec<f64> {
+    (0..n).map(|k| k as f64 * dt).collect()
+}
+
+/// Parameter points: the means and two others (different span, speed, damping and masses).
+fn points() -> Vec<Vec<f64>> {
+    let means = MODEL.plan().means();
+    let mut a = means.clone();
+    a[0] = 31.0; // L
+    a[2] = 0.02; // zeta
+    a[7] = 7.5; // v
+    a[5] = 2100.0;
+    let mut b = means.clone();
+    b[1] = 0.11;
+    b[3] = 3.9e10;
+    b[4] = 4700.0;
+    b[6] = 0.0;
+    vec![means, a, b]
+}
+
+/// (x, dt, time points, modes): midspan on the paper's grid (the exit at a grid point), a
+/// quarter point on a grid whose exit falls between points and that runs past it, many modes.
+const CASES: [(f64, f64, usize, u32); 3] = [
+    (20.0, 0.01, 801, 10),
+    (9.3, 0.013, 900, 7),
+    (13.0, 0.02, 500, 60),
+];
+
+#[test]
+fn the_yardstick_value_history_matches_the_generated_kernels() {
+    for p in points() {
+        for (x, dt, n, modes) in CASES {
+            let x = x.min(p[0]);
+            let t = times(dt, n);
+            let generated = evaluate(&MODEL, &Request::new(&p, x, &t, modes)).expect("evaluates");
+            let mut w = vec![0.0; n];
+            yardstick::history(&yardstick::Params::from_slice(&p), x, dt, modes, &mut w);
+            let err = norm_rel(&w, &generated.values());
+            assert!(err <= 1e-12, "value at {p:?}, x = {x}, dt = {dt}: {err:e}");
+            // the history leaves the span within the grid and is not trivially small
+            assert!(generated.values().iter().any(|v| v.abs() > 1e-5));
+        }
+    }
+}
+
+#[test]
+fn the_yardstick_gradient_matches_the_generated_kernels() {
+    for p in points() {
+        for (x, dt, n, modes) in CASES {
+            let x = x.min(p[0]);
+            let t = times(dt, n);
+            let req = Request::new(&p, x, &t, modes).with_order(Order::Gradient);
+            let generated = evaluate(&MODEL, &req).expect("evaluates");
+            let mut out = vec![0.0; n * yardstick::N_GRAD];
+            let mut scratch = Vec::new();
+            let ys = yardstick::Params::from_slice(&p);
+            yardstick::history_grad(&ys, x, dt, modes, &mut scratch, &mut out);
+            // the value, then each derivative's history
+            for (k, column) in std::iter::once(0).chain(RANDOM.map(|i| 1 + i)).enumerate() {
+                let theirs: Vec<f64> = (0..n).map(|ti| generated.row(ti)[column]).collect();
+                let ours: Vec<f64> = out.chunks_exact(yardstick::N_GRAD).map(|r| r[k]).collect();
+                let err = norm_rel(&ours, &theirs);
+                assert!(
+                    err <= 1e-12,
+                    "output {column} at {p:?}, x = {x}, dt = {dt}: {err:e}"
+                );
+                assert!(theirs.iter().any(|v| *v != 0.0), "output {column} is zero");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_yardstick_monte_carlo_matches_the_library_on_the_same_samples() {
+    let mut sc = Scenario::from_plan(MODEL.plan());
+    sc.set_random(&["I", "E", "rho", "m_s", "m_u"])
+        .expect("known");
+    sc.set_cov_all(0.05).expect("valid");
+    let grid = Grid {
+        x: 20.0,
+        times: Grid::uniform_times(8.0, 0.01).expect("grid"),
+        modes: 10,
+        road: Surface::Smooth,
+        response: 0,
+        step: None,
+    };
+    let samples = 300;
+    let options = McOptions {
+        samples,
+        seed: 7,
+        design: Design::Plain,
+    };
+    let lib = monte_carlo(&MODEL, &sc, &grid, options, None).expect("runs");
+    let sampler = Sampler::new(sc.random_dists(), None, Design::Plain, samples, 7).expect("valid");
+    let draw = |i: usize, out: &mut [f64]| sampler.sample(i, out);
+    let base = yardstick::Params::from_slice(&MODEL.plan().means());
+    let n_t = grid.times.len();
+    let ys = yardstick::monte_carlo(&base, &draw, samples, 20.0, 0.01, n_t, 10, 2);
+    assert_eq!(ys.count as usize, lib.accepted);
+    assert!(norm_rel(&ys.mean, &lib.estimate.mean) <= 1e-12);
+    // the SD from a different order of summation: to 1e-9 of its largest value
+    let sd = ys.sd();
+    assert!(norm_rel(&sd, &lib.estimate.sd) <= 1e-9);
+    assert!(lib.estimate.sd.iter().any(|s| *s > 1e-5));
+}
