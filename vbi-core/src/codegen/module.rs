@@ -677,6 +677,21 @@ fn items_with(
         limit_bodies.push(track(l));
         outer_bodies.push(track(o));
     }
+    // limits that do not read the mode number are computed once for all modes
+    let limits_read_j = limit_bodies.iter().any(|b| {
+        let mut ids = HashSet::new();
+        idents(b, &mut ids);
+        ids.contains("j")
+    });
+    let mode_free = if limits_read_j {
+        quote!()
+    } else {
+        quote!(
+            fn limits_mode_free(&self) -> bool {
+                true
+            }
+        )
+    };
     let three = |v: Vec<TokenStream>| -> Result<[TokenStream; 3], String> {
         v.try_into()
             .map_err(|_| "internal: three derivative orders".to_string())
@@ -777,6 +792,7 @@ fn items_with(
             fn check(&self, p: &[f64], x: f64) -> ::core::option::Option<usize> { check(p, x) }
             fn coefficients(&self, #coef_params) { #coef_call }
             fn limits(&self, #limit_params) { #limit_call }
+            #mode_free
             fn outer(&self, #outer_params) { #outer_call }
         }
     };

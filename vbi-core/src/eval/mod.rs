@@ -496,19 +496,15 @@ impl History {
 #[derive(Default, Clone, Debug)]
 pub struct Workspace {
     c: Vec<f64>,
-    l: Vec<f64>,
     out: Vec<f64>,
     comps: Vec<Vec<Component>>,
     groups: Vec<Group>,
     /// The times evaluated (the exact progression on a uniform grid).
     t: Vec<f64>,
-    /// Limit slots at every time, `[time][slot]`.
+    /// Limit slots at every time, `[time][slot]` (stride: the Hessian order's slot count).
     lims: Vec<f64>,
     /// Integral values at every time, `[time][integral]`.
     ints_t: Vec<f64>,
-    /// For the current group at every time: `exp` at both limits, or `None` where the
-    /// antiderivative would cancel and the series is used.
-    e: Vec<Option<(Complex64, Complex64)>>,
     /// The previous group's `exp` at the lower limit at every time (NaN where not computed).
     prev_lo: Vec<Complex64>,
     /// The road part's buffers.
@@ -799,7 +795,6 @@ fn expanded_into(
     let n_out = plan.n_outputs(order);
     data.iter_mut().for_each(|d| *d = 0.0);
     ws.c.resize(plan.n_coefs[2].max(1), 0.0);
-    ws.l.resize(plan.n_limits[2].max(1), 0.0);
     ws.out.resize(n_out, 0.0);
     let n_int = plan.n_integrals[order.index()];
     let n_lim = plan.n_limits[order.index()];
@@ -810,39 +805,48 @@ fn expanded_into(
         Some(h) => times[0] + ti as f64 * h,
         None => t,
     }));
-    ws.lims.resize(n_t * n_lim.max(1), 0.0);
+    // the limit slots at every time, with the stride of the longest order's (so that `limits`
+    // writes in place); computed once for all modes where the kernels say they do not depend
+    // on the mode
+    let stride = plan.n_limits[2].max(n_lim).max(1);
+    ws.lims.resize(n_t * stride, 0.0);
     ws.ints_t.resize(n_t * n_int.max(1), 0.0);
-    ws.e.resize(n_t, None);
+    let mode_free = k.limits_mode_free();
     for mode in 1..=req.modes {
         let m = req.mode(f64::from(mode), road);
         k.coefficients(order, &m, &mut ws.c);
         components(plan, order, &ws.c, road, &mut ws.comps, &mut ws.groups);
-        for (ti, &t) in ws.t.iter().enumerate() {
-            k.limits(order, &m, t, &mut ws.l);
-            ws.lims[ti * n_lim..(ti + 1) * n_lim].copy_from_slice(&ws.l[..n_lim]);
+        if mode == 1 || !mode_free {
+            for (ti, &t) in ws.t.iter().enumerate() {
+                k.limits(order, &m, t, &mut ws.lims[ti * stride..(ti + 1) * stride]);
+            }
         }
         ws.ints_t.iter_mut().for_each(|v| *v = 0.0);
         let mut prev_key: Option<(Complex64, Complex64, usize)> = None;
         ws.prev_lo.resize(n_t, Complex64::new(f64::NAN, 0.0));
+        let lims = Limits {
+            values: &ws.lims,
+            n: stride,
+        };
         for (g, comps) in ws.groups.iter_mut().zip(&ws.comps) {
             let share = shares_lower(&mut prev_key, g);
-            let lims = Limits {
-                t: &ws.t,
-                values: &ws.lims,
-                n: n_lim,
-                step,
-            };
-            group_exponentials(g, &lims, share, &mut ws.e, &mut ws.prev_lo);
-            // its components, accumulated into their integrals
-            for comp in comps {
-                for (ti, &t) in ws.t.iter().enumerate() {
-                    let (lo, hi) = lims.at(ti, g);
-                    let v = comp_integral(g, comp, t, lo, hi, ws.e[ti]);
+            if let Some(h) = step {
+                let s = [(g.rate_t * h).exp(), ((g.rate_t + g.rate_tau) * h).exp()];
+                g.steps = Some((h, s));
+            }
+            // the group's exponentials at each time, then its components, accumulated into
+            // their integrals (in component order at each time)
+            for (ti, &t) in ws.t.iter().enumerate() {
+                let (lo, hi) = lims.at(ti, g);
+                let e = group_exponential(g, t, (lo, hi), share, &mut ws.prev_lo[ti]);
+                let ints = &mut ws.ints_t[ti * n_int..(ti + 1) * n_int];
+                for comp in comps {
+                    let v = comp_integral(g, comp, t, lo, hi, e);
                     let mut re = comp.coef.re * v.re - comp.coef.im * v.im;
                     for _ in 0..comp.t_pow {
                         re *= t;
                     }
-                    ws.ints_t[ti * n_int + comp.integral] += re;
+                    ints[comp.integral] += re;
                 }
             }
         }
@@ -884,14 +888,11 @@ fn check_finite(
     Ok(())
 }
 
-/// The time points of an evaluation and the limit slots at each.
+/// The limit slots at each time point of an evaluation.
 pub(crate) struct Limits<'a> {
-    t: &'a [f64],
     /// `values[ti * n + slot]`.
     values: &'a [f64],
     n: usize,
-    /// The step of a uniform grid.
-    step: Option<f64>,
 }
 
 impl Limits<'_> {
@@ -915,48 +916,42 @@ fn shares_lower(prev_key: &mut Option<(Complex64, Complex64, usize)>, g: &Group)
     share
 }
 
-/// The exponentials of group `g` at both limits at every time, into `e` (`None` where the
-/// antiderivative would cancel and the series is used); `prev_lo` carries the lower-limit
-/// exponentials from one group to the next (see [`shares_lower`]).
-fn group_exponentials(
+/// The exponentials of group `g` at both limits at time `t` (`None` where the antiderivative
+/// would cancel and the series is used), from the group's caches; called at every time of the
+/// grid in order. `prev_lo` carries the lower-limit exponential at this time from one group to
+/// the next (see [`shares_lower`]).
+#[inline]
+fn group_exponential(
     g: &mut Group,
-    lims: &Limits<'_>,
+    t: f64,
+    (lo, hi): (f64, f64),
     share: bool,
-    e: &mut [Option<(Complex64, Complex64)>],
-    prev_lo: &mut [Complex64],
-) {
-    if let Some(h) = lims.step {
-        let s = [(g.rate_t * h).exp(), ((g.rate_t + g.rate_tau) * h).exp()];
-        g.steps = Some((h, s));
+    prev_lo: &mut Complex64,
+) -> Option<(Complex64, Complex64)> {
+    if (g.rate_tau * (hi - lo)).norm_sqr() < g.small * g.small {
+        g.at_lo = ExpCache::NEW;
+        g.at_hi = ExpCache::NEW;
+        if !share {
+            *prev_lo = Complex64::new(f64::NAN, 0.0);
+        }
+        return None;
     }
-    for (ti, &t) in lims.t.iter().enumerate() {
-        let (lo, hi) = lims.at(ti, g);
-        e[ti] = if (g.rate_tau * (hi - lo)).norm_sqr() < g.small * g.small {
+    let (ph, rt, ra) = (g.phase, g.rate_t, g.rate_tau);
+    // exp(phase + rate_t t + rate_tau lo) is free of rate_tau only where lo = 0
+    let e_lo = if share && lo == 0.0 && !prev_lo.re.is_nan() {
+        *prev_lo
+    } else {
+        if share {
+            // this group's own cache missed the shared steps: start afresh
             g.at_lo = ExpCache::NEW;
-            g.at_hi = ExpCache::NEW;
-            if !share {
-                prev_lo[ti] = Complex64::new(f64::NAN, 0.0);
-            }
-            None
-        } else {
-            let (ph, rt, ra) = (g.phase, g.rate_t, g.rate_tau);
-            // exp(phase + rate_t t + rate_tau lo) is free of rate_tau only where lo = 0
-            let e_lo = if share && lo == 0.0 && !prev_lo[ti].re.is_nan() {
-                prev_lo[ti]
-            } else {
-                if share {
-                    // this group's own cache missed the shared steps: start afresh
-                    g.at_lo = ExpCache::NEW;
-                }
-                let v = g.at_lo.exp(|| ph + rt * t + ra * lo, lo, g.steps);
-                if !share {
-                    prev_lo[ti] = v;
-                }
-                v
-            };
-            Some((e_lo, g.at_hi.exp(|| ph + rt * t + ra * hi, hi, g.steps)))
-        };
-    }
+        }
+        let v = g.at_lo.exp(|| ph + rt * t + ra * lo, lo, g.steps);
+        if !share {
+            *prev_lo = v;
+        }
+        v
+    };
+    Some((e_lo, g.at_hi.exp(|| ph + rt * t + ra * hi, hi, g.steps)))
 }
 
 /// `int_lo^hi tau^p exp(phase + rate_t t + rate_tau tau) dtau` of a component of group `g`

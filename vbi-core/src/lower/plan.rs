@@ -204,6 +204,12 @@ pub trait Kernels: Sync {
     /// Fills the first `plan().n_limits[order.index()]` limit slots at time `t` (limits do not
     /// read the road).
     fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]);
+    /// Whether the limit slots are the same for every mode (they do not read `j`), so that an
+    /// evaluation computes them once per time for all its modes. The default, `false`, is
+    /// always correct; generated kernels say `true` where their limit functions do not read `j`.
+    fn limits_mode_free(&self) -> bool {
+        false
+    }
     /// Writes this mode's contribution to `[value, grad..., hess (lower triangle)...]`, the
     /// first `plan().n_outputs(order)` entries of `out`, at time `t`, given the coefficient
     /// slots `c` and the integral values `ints`.
