@@ -834,21 +834,16 @@ fn expanded_into(
                 let s = [(g.rate_t * h).exp(), ((g.rate_t + g.rate_tau) * h).exp()];
                 g.steps = Some((h, s));
             }
-            // the group's exponentials at each time, then its components, accumulated into
-            // their integrals (in component order at each time)
-            for (ti, &t) in ws.t.iter().enumerate() {
-                let (lo, hi) = lims.at(ti, g);
-                let e = group_exponential(g, t, (lo, hi), share, &mut ws.prev_lo[ti]);
-                let ints = &mut ws.ints_t[ti * n_int..(ti + 1) * n_int];
-                for comp in comps {
-                    let v = comp_integral(g, comp, t, lo, hi, e);
-                    let mut re = comp.coef.re * v.re - comp.coef.im * v.im;
-                    for _ in 0..comp.t_pow {
-                        re *= t;
-                    }
-                    ints[comp.integral] += re;
-                }
-            }
+            group_pass(
+                g,
+                comps,
+                &ws.t,
+                &lims,
+                share,
+                &mut ws.prev_lo,
+                &mut ws.ints_t,
+                n_int,
+            );
         }
         for (ti, &t) in ws.t.iter().enumerate() {
             let ints = &ws.ints_t[ti * n_int..(ti + 1) * n_int];
@@ -914,6 +909,47 @@ fn shares_lower(prev_key: &mut Option<(Complex64, Complex64, usize)>, g: &Group)
     let share = *prev_key == Some(key);
     *prev_key = Some(key);
     share
+}
+
+/// Group `g`'s exponentials at each time, then its components, accumulated into their
+/// integrals `ints_t[ti * n_int + integral]` (in component order at each time). The group is
+/// worked on as a local copy (its caches stay in registers) and written back.
+#[allow(clippy::too_many_arguments)]
+fn group_pass(
+    g: &mut Group,
+    comps: &[Component],
+    t: &[f64],
+    lims: &Limits<'_>,
+    share: bool,
+    prev_lo: &mut [Complex64],
+    ints_t: &mut [f64],
+    n_int: usize,
+) {
+    let mut gl = *g;
+    // the common shape: one component without powers of t and tau
+    let single = match comps {
+        [c] if c.tau_pow == 0 && c.t_pow == 0 => Some((c.coef, c.q[0], c.integral)),
+        _ => None,
+    };
+    for (ti, &tt) in t.iter().enumerate() {
+        let (lo, hi) = lims.at(ti, &gl);
+        let e = group_exponential(&mut gl, tt, (lo, hi), share, &mut prev_lo[ti]);
+        let ints = &mut ints_t[ti * n_int..(ti + 1) * n_int];
+        if let (Some((coef, q0, integral)), Some((e_lo, e_hi))) = (single, e) {
+            let v = (e_hi - e_lo) * q0;
+            ints[integral] += coef.re * v.re - coef.im * v.im;
+            continue;
+        }
+        for comp in comps {
+            let v = comp_integral(&gl, comp, tt, lo, hi, e);
+            let mut re = comp.coef.re * v.re - comp.coef.im * v.im;
+            for _ in 0..comp.t_pow {
+                re *= tt;
+            }
+            ints[comp.integral] += re;
+        }
+    }
+    *g = gl;
 }
 
 /// The exponentials of group `g` at both limits at time `t` (`None` where the antiderivative
