@@ -339,10 +339,11 @@ impl Welford {
         if nb == 0.0 {
             return;
         }
-        for k in 0..self.mean.len() {
-            let d = o.mean[k] - self.mean[k];
-            self.mean[k] += d * nb / n;
-            self.m2[k] += o.m2[k] + d * d * na * nb / n;
+        let mine = self.mean.iter_mut().zip(&mut self.m2);
+        for ((m, s), (om, os)) in mine.zip(o.mean.iter().zip(&o.m2)) {
+            let d = om - *m;
+            *m += d * nb / n;
+            *s += os + d * d * na * nb / n;
         }
         self.count += o.count;
     }
