@@ -3,6 +3,23 @@
 use crate::eval::ResponseError;
 use crate::stats::StatsError;
 
+/// A number for messages: as Rust prints it while that is short, in scientific notation for
+/// the very large and very small (`1e308`, not 309 digits; `1e-308`, not 308 zeros).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        let a = v.abs();
+        if !v.is_finite() || v == 0.0 || (1e-6..1e15).contains(&a) {
+            write!(f, "{v}")
+        } else {
+            write!(f, "{v:e}")
+        }
+    }
+}
+
 /// Why an analysis could not be set up or run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AnalysisError {
@@ -19,7 +36,7 @@ pub enum AnalysisError {
         known: String,
     },
     /// A negative COV or standard deviation.
-    #[error("parameter '{name}': {what} must not be negative, got {value}")]
+    #[error("parameter '{name}': {what} must not be negative, got {}", Num(*value))]
     NegativeSpread {
         /// The parameter's name.
         name: String,
@@ -29,13 +46,13 @@ pub enum AnalysisError {
         value: f64,
     },
     /// A negative or non-finite COV for all random parameters.
-    #[error("the COV of the random parameters must be a non-negative number, got {value}")]
+    #[error("the COV of the random parameters must be a non-negative number, got {}", Num(*value))]
     BadCovAll {
         /// The value given.
         value: f64,
     },
     /// A NaN or infinite mean or spread.
-    #[error("parameter '{name}': {what} must be a finite number, got {value}")]
+    #[error("parameter '{name}': {what} must be a finite number, got {}", Num(*value))]
     NotFinite {
         /// The parameter's name.
         name: String,
@@ -63,7 +80,7 @@ pub enum AnalysisError {
         name: String,
     },
     /// A correlation coefficient outside `[-1, 1]` or not finite.
-    #[error("correlation between '{a}' and '{b}' must be in [-1, 1], got {r}")]
+    #[error("correlation between '{a}' and '{b}' must be in [-1, 1], got {}", Num(*r))]
     BadCorrelation {
         /// The first parameter's name.
         a: String,
@@ -89,7 +106,7 @@ pub enum AnalysisError {
         names: String,
     },
     /// A bad time grid or position.
-    #[error("{what} must be {expected}, got {value}")]
+    #[error("{what} must be {expected}, got {}", Num(*value))]
     BadSetting {
         /// What the setting is (e.g. `"the time step dt"`).
         what: &'static str,
@@ -122,6 +139,14 @@ pub enum AnalysisError {
     /// key it came from ([`super::StudySpec`]).
     #[error("{0}")]
     Setting(String),
+    /// An error of a scenario file's setting, placed at its `file:line:col`.
+    #[error("{at}: {source}")]
+    InFile {
+        /// `file:line:col` of the key.
+        at: String,
+        /// What is wrong with it.
+        source: Box<AnalysisError>,
+    },
     /// From the statistics layer.
     #[error(transparent)]
     Stats(#[from] StatsError),

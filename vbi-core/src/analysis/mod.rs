@@ -19,6 +19,9 @@
 //!   defaults, then the scenario file, then the command-line options), run into a serialisable
 //!   [`StudyReport`] with [`Warning`]s.
 //!
+//! * [`limits`] — the sizes a run may have (memory and a time estimate), checked before the
+//!   work, and the reading of text files (size, binary, UTF-8).
+//!
 //! * [`step_study`] — a coupled vehicle's integration error against the largest step.
 //!
 //! Every function takes the model as `&dyn Kernels`, so the generated kernels and the runtime
@@ -27,6 +30,7 @@
 
 mod convergence;
 mod error;
+pub mod limits;
 mod methods;
 pub mod random_road;
 pub mod report;
@@ -35,7 +39,7 @@ pub mod study;
 
 pub use crate::stats::{DistKind, Spread};
 pub use convergence::{step_study, StepError};
-pub use error::AnalysisError;
+pub use error::{AnalysisError, Num};
 pub use methods::{
     finite_difference, first_order, monte_carlo, second_order, Estimate, Grid, McEstimate,
     McOptions, Method, Order, SdParts, Surface, FD_STEP,

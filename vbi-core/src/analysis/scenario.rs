@@ -110,10 +110,75 @@ pub struct ParamSpec {
 #[derive(Clone, Debug, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CorrelationSpec {
-    /// The two parameters.
+    /// The two parameters (exactly two: more or fewer names are an error naming the line).
+    #[serde(deserialize_with = "two_names")]
     pub between: [String; 2],
     /// The correlation coefficient.
     pub r: f64,
+}
+
+/// Exactly two names (a list of another length is refused, not cut to two).
+fn two_names<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[String; 2], D::Error> {
+    use serde::Deserialize;
+    let names = Vec::<String>::deserialize(d)?;
+    match <[String; 2]>::try_from(names) {
+        Ok(pair) => Ok(pair),
+        Err(names) => Err(serde::de::Error::custom(format!(
+            "a correlation is between exactly two parameters, got {} names ({})",
+            names.len(),
+            names.join(", ")
+        ))),
+    }
+}
+
+/// Where a key of a scenario file's text is, `(line, column)` from 1: `key` in the table
+/// `table` (`""` the top level, `"param.m_s"`, `"run"`, `"correlation"` with its
+/// `occurrence`, counted from 0, for an array of tables), or the table's header without a
+/// key. Tables and keys written as plain `[table]` headers and `key = value` lines are found;
+/// `None` for other spellings (inline tables, dotted keys).
+pub fn locate_key(
+    text: &str,
+    table: &str,
+    occurrence: usize,
+    key: Option<&str>,
+) -> Option<(usize, usize)> {
+    let norm = |h: &str| -> String {
+        h.chars()
+            .filter(|c| !c.is_whitespace() && *c != '"')
+            .collect()
+    };
+    let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+    let mut inside = table.is_empty();
+    let mut header = None;
+    for (n, line) in text.lines().enumerate() {
+        let trimmed = line.trim_start();
+        let col = line.len() - trimmed.len() + 1;
+        if let Some(rest) = trimmed.strip_prefix('[') {
+            let body = rest.split(']').next().unwrap_or("");
+            let name = norm(body.trim_start_matches('['));
+            let k = seen.entry(name.clone()).or_insert(0);
+            let index = *k;
+            *k += 1;
+            inside = name == table && index == occurrence;
+            if inside {
+                header = Some((n + 1, col));
+                if key.is_none() {
+                    return header;
+                }
+            }
+            continue;
+        }
+        if !inside {
+            continue;
+        }
+        if let Some(key) = key {
+            let name = trimmed.split('=').next().unwrap_or("");
+            if trimmed.contains('=') && norm(name) == key {
+                return Some((n + 1, col));
+            }
+        }
+    }
+    header
 }
 
 /// The `[run]` table of a scenario file: settings of the analysis rather than of the
@@ -492,32 +557,66 @@ impl Scenario {
     /// spread, random flag), then `cov` for the random parameters without a spread of their own
     /// in the file, then the correlations. The `[run]` and `[road]` tables are left to the caller.
     pub fn apply(&mut self, spec: &ScenarioSpec) -> Result<(), AnalysisError> {
+        self.apply_located(spec, &|_, _, _| None)
+    }
+
+    /// [`Scenario::apply`], each error placed by `at(table, occurrence, key)` (the
+    /// `file:line:col` of the key that caused it, see [`locate_key`]; `None`: unplaced).
+    pub fn apply_located(
+        &mut self,
+        spec: &ScenarioSpec,
+        at: &dyn Fn(&str, usize, Option<&str>) -> Option<String>,
+    ) -> Result<(), AnalysisError> {
+        let place = |table: &str, k: usize, key: Option<&str>| {
+            let loc = at(table, k, key);
+            move |e: AnalysisError| match loc {
+                Some(at) => AnalysisError::InFile {
+                    at,
+                    source: Box::new(e),
+                },
+                None => e,
+            }
+        };
         if let Some(names) = &spec.random {
-            self.set_random(names)?;
+            self.set_random(names)
+                .map_err(place("", 0, Some("random")))?;
         }
         for (name, p) in &spec.param {
-            self.index(name)?;
+            let table = format!("param.{name}");
+            self.index(name).map_err(place(&table, 0, None))?;
             if let Some(m) = p.mean {
-                self.set_mean(name, m)?;
+                self.set_mean(name, m)
+                    .map_err(place(&table, 0, Some("mean")))?;
             }
             if let Some(d) = p.dist {
-                self.set_dist(name, d)?;
+                self.set_dist(name, d)
+                    .map_err(place(&table, 0, Some("dist")))?;
             }
             match (p.sd, p.cov) {
                 (Some(_), Some(_)) => {
-                    return Err(AnalysisError::SdAndCov { name: name.clone() });
+                    return Err(place(&table, 0, Some("cov"))(AnalysisError::SdAndCov {
+                        name: name.clone(),
+                    }));
                 }
-                (Some(sd), None) => self.set_sd(name, sd)?,
-                (None, Some(cov)) => self.set_cov(name, cov)?,
+                (Some(sd), None) => self
+                    .set_sd(name, sd)
+                    .map_err(place(&table, 0, Some("sd")))?,
+                (None, Some(cov)) => {
+                    self.set_cov(name, cov)
+                        .map_err(place(&table, 0, Some("cov")))?
+                }
                 (None, None) => {}
             }
             if let Some(r) = p.random {
-                self.set_random_flag(name, r)?;
+                self.set_random_flag(name, r)
+                    .map_err(place(&table, 0, Some("random")))?;
             }
         }
         if let Some(cov) = spec.cov {
             if !cov.is_finite() || cov < 0.0 {
-                return Err(AnalysisError::BadCovAll { value: cov });
+                return Err(place("", 0, Some("cov"))(AnalysisError::BadCovAll {
+                    value: cov,
+                }));
             }
             for i in 0..self.params.len() {
                 let own = spec
@@ -529,8 +628,34 @@ impl Scenario {
                 }
             }
         }
-        for c in &spec.correlation {
-            self.set_correlation(&c.between[0], &c.between[1], c.r)?;
+        for (k, c) in spec.correlation.iter().enumerate() {
+            let (a, b) = (&c.between[0], &c.between[1]);
+            let earlier = spec.correlation[..k].iter().position(|d| {
+                (&d.between[0] == a && &d.between[1] == b)
+                    || (&d.between[0] == b && &d.between[1] == a)
+            });
+            if let Some(first) = earlier {
+                let r0 = spec.correlation[first].r;
+                if r0 != c.r {
+                    let before = at("correlation", first, Some("r"))
+                        .map_or(String::new(), |p| format!(" (at {p})"));
+                    return Err(place("correlation", k, Some("r"))(AnalysisError::Setting(
+                        format!(
+                            "the correlation between '{a}' and '{b}' is given twice, r = {} and \
+                             r = {}{before}: give it once",
+                            super::error::Num(r0),
+                            super::error::Num(c.r)
+                        ),
+                    )));
+                }
+            }
+            self.set_correlation(a, b, c.r).map_err(|e| {
+                let key = match e {
+                    AnalysisError::BadCorrelation { .. } => "r",
+                    _ => "between",
+                };
+                place("correlation", k, Some(key))(e)
+            })?;
         }
         Ok(())
     }

@@ -12,14 +12,16 @@
 
 use std::path::{Path, PathBuf};
 
-use super::error::AnalysisError;
+use super::error::{AnalysisError, Num};
+use super::limits::{self, Size, Workload};
 use super::methods::{
     finite_difference_reporting, first_order_reporting, monte_carlo, second_order_reporting, Grid,
-    McOptions, Method, Order, Surface,
+    McOptions, Method, Order, Surface, FD_STEP,
 };
 use super::random_road::RandomRoad;
 use super::report::{Correlated, CoupledRun, StudyReport, Warning};
 use super::scenario::{suggest, Scenario, ScenarioSpec};
+use crate::eval::ResponseError;
 use crate::lower::plan::Kernels;
 use crate::road::{IsoClass, Psd, SynthesisOptions};
 use crate::stats::Design;
@@ -221,7 +223,7 @@ impl RoadSettings {
                 .class
                 .clone()
                 .map(|c| Given::flag(c.clone(), format!("--class {c}"))),
-            a_r: f.a_r.map(|a| Given::flag(a, format!("--a-r {a}"))),
+            a_r: f.a_r.map(|a| Given::flag(a, format!("--a-r {}", Num(a)))),
             harmonics: f
                 .harmonics
                 .map(|n| Given::flag(n, format!("--harmonics {n}"))),
@@ -265,7 +267,9 @@ impl RoadSettings {
                 .class
                 .clone()
                 .map(|c| Given::file(c.clone(), format!("class = \"{c}\"")));
-            s.a_r = road.a_r.map(|a| Given::file(a, format!("a_r = {a}")));
+            s.a_r = road
+                .a_r
+                .map(|a| Given::file(a, format!("a_r = {}", Num(a))));
         }
         if s.harmonics.is_none() {
             s.harmonics = road
@@ -386,6 +390,19 @@ impl RoadSettings {
                         ),
                     ));
                 }
+                let most = MAX_A_R_OVER_CLASS_H * Psd::iso(IsoClass::H).a_r;
+                if a.value > most {
+                    return Err(self.error(
+                        a.from_file,
+                        format!(
+                            "{}: the roughness coefficient A_r must be at most {} m^3/rad \
+                             ({MAX_A_R_OVER_CLASS_H} times ISO 8608 class H, the roughest \
+                             class: --class H)",
+                            a.label,
+                            Num(most)
+                        ),
+                    ));
+                }
                 Spectrum::Coefficient(a.value)
             }
             (None, None) => Spectrum::Paper,
@@ -454,6 +471,17 @@ impl RoadSettings {
                     ),
                 ));
             }
+            if n.value > MAX_HARMONICS {
+                return Err(self.error(
+                    n.from_file,
+                    format!(
+                        "{}: at most {MAX_HARMONICS} roughness harmonics (each needs its own \
+                         response at every time point; the default is 3 per metre of 2L, {} \
+                         for this span): use fewer harmonics (--harmonics)",
+                        n.label, synthesis.n_harmonics
+                    ),
+                ));
+            }
             synthesis.n_harmonics = usize::try_from(n.value).unwrap_or(usize::MAX);
         }
         let road = RandomRoad { psd, synthesis };
@@ -468,15 +496,22 @@ impl RoadSettings {
     }
 }
 
+/// The most roughness harmonics a road may have (the memory and time checks of the study bound
+/// them further with the other sizes).
+pub const MAX_HARMONICS: i64 = 1_000_000;
+
+/// `A_r` may be at most this many times ISO 8608 class H's.
+pub const MAX_A_R_OVER_CLASS_H: f64 = 100.0;
+
 /// Reads and parses a scenario file.
 pub fn read_scenario(path: &Path) -> Result<ScenarioSpec, AnalysisError> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        AnalysisError::Setting(format!(
-            "cannot read the scenario file {}: {e}",
-            path.display()
-        ))
-    })?;
-    toml::from_str(&text).map_err(|e| {
+    let text = limits::read_text_file(path, "the scenario file")?;
+    parse_scenario(&text, path)
+}
+
+/// Parses the text of the scenario file `path` (named in messages).
+pub fn parse_scenario(text: &str, path: &Path) -> Result<ScenarioSpec, AnalysisError> {
+    toml::from_str(text).map_err(|e| {
         AnalysisError::Setting(format!(
             "scenario file {}: {}",
             path.display(),
@@ -501,7 +536,8 @@ pub fn default_t_end(sc: &Scenario) -> Result<f64, AnalysisError> {
     match (mean_of(sc, "L"), mean_of(sc, "v")) {
         (Some(l), Some(v)) if v > 0.0 && l > 0.0 => Ok(l / v),
         (Some(_), Some(v)) => Err(AnalysisError::Setting(format!(
-            "the end time L/v needs positive L and v, got v = {v}; give --t-end or a positive --v"
+            "the end time L/v needs positive L and v, got v = {}; give --t-end or a positive --v",
+            Num(v)
         ))),
         _ => Err(AnalysisError::Setting(
             "the model has no parameters L and v: give the end time with --t-end or the times with --times".into(),
@@ -553,6 +589,8 @@ pub struct StudySpec {
     pub scenario: ScenarioSpec,
     /// The scenario file, for messages.
     pub scenario_path: Option<PathBuf>,
+    /// The scenario file's text, to place its settings' errors at their lines.
+    pub scenario_text: Option<String>,
     /// `--x`: the position.
     pub x: Option<f64>,
     /// `--v`: the mean speed.
@@ -673,8 +711,10 @@ pub struct Study<'m> {
 impl StudySpec {
     /// The scenario file read from `path` under these options.
     pub fn with_scenario_file(mut self, path: &Path) -> Result<Self, AnalysisError> {
-        self.scenario = read_scenario(path)?;
+        let text = limits::read_text_file(path, "the scenario file")?;
+        self.scenario = parse_scenario(&text, path)?;
         self.scenario_path = Some(path.to_path_buf());
+        self.scenario_text = Some(text);
         Ok(self)
     }
 
@@ -720,7 +760,12 @@ impl StudySpec {
         }
         let mut warnings = Vec::new();
         let mut scenario = Scenario::from_plan(model.plan());
-        scenario.apply(spec)?;
+        let at = |table: &str, k: usize, key: Option<&str>| {
+            let (path, text) = (self.scenario_path.as_ref()?, self.scenario_text.as_ref()?);
+            let (line, col) = super::scenario::locate_key(text, table, k, key)?;
+            Some(format!("{}:{line}:{col}", path.display()))
+        };
+        scenario.apply_located(spec, &at)?;
         let file = self
             .scenario_path
             .as_ref()
@@ -761,20 +806,86 @@ impl StudySpec {
             })?,
         };
         let modes = self.modes.or(run.modes).unwrap_or(DEFAULT_MODES);
+        // where each size came from, for the messages of the checks
+        let label = |flag: &str, key: &str, v: String| match self.scenario_path.as_ref() {
+            Some(_) if !key.is_empty() => format!("{file}: [run] {key} = {v}"),
+            _ => format!("{flag} {v}"),
+        };
+        let modes_label = if self.modes.is_some() || run.modes.is_none() {
+            format!("--modes {modes}")
+        } else {
+            label("--modes", "modes", modes.to_string())
+        };
+        let times_label;
+        let times_fix;
         let (times, table_idx, explicit_times) = match self.times.clone().or(run.times) {
             Some(times) => {
+                times_label = if self.times.is_some() {
+                    format!("--times ({} times)", times.len())
+                } else {
+                    format!("{file}: [run] times ({} times)", times.len())
+                };
+                times_fix = "give fewer times".to_string();
                 if times.is_empty() {
                     return Err(AnalysisError::NoTimes);
                 }
+                check_times(&times, &times_label)?;
                 let idx = (0..times.len()).collect();
                 (times, idx, true)
             }
             None => {
                 let dt = self.dt.or(run.dt).unwrap_or(DEFAULT_DT);
-                let t_end = match self.t_end.or(run.t_end) {
-                    Some(t) => t,
-                    None => default_t_end(&scenario)?,
+                let dt_label = match (self.dt, run.dt) {
+                    (Some(d), _) => format!("--dt {}", Num(d)),
+                    (None, Some(d)) => label("--dt", "dt", Num(d).to_string()),
+                    (None, None) => format!("the default --dt {DEFAULT_DT}"),
                 };
+                if !(dt.is_finite() && dt > 0.0) {
+                    return Err(AnalysisError::Setting(format!(
+                        "{dt_label}: the time step of the output grid must be a positive number \
+                         of seconds"
+                    )));
+                }
+                let (t_end, t_end_label) = match (self.t_end, run.t_end) {
+                    (Some(t), _) => (t, format!("--t-end {}", Num(t))),
+                    (None, Some(t)) => (t, label("--t-end", "t-end", Num(t).to_string())),
+                    (None, None) => {
+                        let t = default_t_end(&scenario)?;
+                        let v = match self.v {
+                            Some(v) => format!(" from --v {}", Num(v)),
+                            None => String::new(),
+                        };
+                        (t, format!("the default end time L/v = {} s{v}", Num(t)))
+                    }
+                };
+                if !(t_end.is_finite() && t_end >= 0.0) {
+                    return Err(AnalysisError::Setting(format!(
+                        "{t_end_label}: the end time must be a finite number of seconds >= 0 \
+                         (t = 0 is when the vehicle enters the span){}",
+                        if self.t_end.is_none() && run.t_end.is_none() {
+                            "; give --t-end or --times"
+                        } else {
+                            ""
+                        }
+                    )));
+                }
+                let points = (t_end / dt).floor() + 1.0;
+                times_fix = if self.t_end.is_none() && run.t_end.is_none() {
+                    "give a shorter --t-end, a larger --dt or the times with --times".to_string()
+                } else {
+                    "give a shorter end time, a larger --dt or the times with --times".to_string()
+                };
+                times_label = format!(
+                    "{t_end_label} with {dt_label} ({} time points)",
+                    Num(points)
+                );
+                if points > MAX_POINTS {
+                    return Err(AnalysisError::Setting(format!(
+                        "{times_label}: at most {} time points (the history of every method is \
+                         kept at each); {times_fix}",
+                        Num(MAX_POINTS)
+                    )));
+                }
                 let grid = Grid::uniform_times(t_end, dt)?;
                 let mut table: Vec<f64> = TABLE_TIMES
                     .iter()
@@ -847,6 +958,30 @@ impl StudySpec {
             seed: self.seed.or(run.seed).unwrap_or(DEFAULT_SEED),
             design,
         };
+        let samples_label = if self.samples.is_some() || run.samples.is_none() {
+            format!("--samples {samples}")
+        } else {
+            label("--samples", "samples", samples.to_string())
+        };
+        let work = workload(
+            model,
+            &scenario,
+            &grid,
+            road.as_ref(),
+            methods,
+            mc,
+            Labels {
+                modes: modes_label,
+                samples: samples_label,
+                times: (times_label, times_fix),
+                harmonics: road_settings.harmonics.as_ref().map(|g| g.label.clone()),
+                step: self
+                    .step
+                    .map(|h| format!("--step {}", Num(h)))
+                    .or_else(|| run.step.map(|h| format!("{file}: [run] step = {}", Num(h)))),
+            },
+        )?;
+        work.check()?;
         Ok(Study {
             model,
             scenario,
@@ -860,6 +995,118 @@ impl StudySpec {
             warnings,
         })
     }
+}
+
+/// Where the sizes of a study came from, for [`workload`]'s messages.
+struct Labels {
+    modes: String,
+    samples: String,
+    /// The time points and the way to fewer.
+    times: (String, String),
+    harmonics: Option<String>,
+    step: Option<String>,
+}
+
+/// The study's cost in the terms of [`limits::Workload`].
+fn workload(
+    model: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+    road: Option<&RoughRoad>,
+    methods: Methods,
+    mc: McOptions,
+    labels: Labels,
+) -> Result<Workload, AnalysisError> {
+    let n = sc.params.iter().filter(|p| p.random).count() as f64;
+    let points = grid.times.len() as f64;
+    let harmonics = road.map_or(0.0, |r| r.road.synthesis.n_harmonics as f64);
+    let sensitivity = road.is_some_and(|r| r.sensitivity && r.phases == Phases::Random);
+    let mut derivative = 1.0 + n;
+    if sensitivity {
+        derivative += harmonics * (1.0 + n);
+    }
+    let mut value = 0.0;
+    if methods.second_order {
+        derivative += 1.0 + n + n * (n + 1.0) / 2.0;
+    }
+    if methods.finite_differences {
+        value += (1.0 + 2.0 * n) + (1.0 + 2.0 * n + 2.0 * n * (n - 1.0).max(0.0));
+    }
+    if methods.monte_carlo {
+        value += mc.samples as f64;
+    }
+    let mut sizes = vec![
+        Size {
+            label: labels.modes,
+            value: f64::from(grid.modes),
+            default: f64::from(DEFAULT_MODES),
+            fix: "use fewer modes (--modes)".into(),
+        },
+        Size {
+            label: labels.samples,
+            value: if methods.monte_carlo {
+                mc.samples as f64
+            } else {
+                0.0
+            },
+            default: DEFAULT_SAMPLES as f64,
+            fix: "use fewer samples (--samples)".into(),
+        },
+        Size {
+            label: labels.times.0,
+            value: points,
+            default: 801.0,
+            fix: labels.times.1,
+        },
+    ];
+    if let (Some(label), Some(r)) = (labels.harmonics, road) {
+        let l = r.road.synthesis.l_c;
+        sizes.push(Size {
+            label,
+            value: harmonics,
+            default: SynthesisOptions::for_span(l / 2.0, 1).n_harmonics as f64,
+            fix: "use fewer harmonics (--harmonics)".into(),
+        });
+    }
+    let mut steps = 0.0;
+    if let Some(sys) = model.coupled() {
+        let t_max = grid.times.iter().fold(0.0f64, |m, &t| m.max(t));
+        let harmonics = match &grid.road {
+            Surface::RandomPhases { road, .. } => Some(road.harmonics()?),
+            _ => None,
+        };
+        let p = sc.means();
+        let req = grid
+            .request(&p)
+            .with_road(grid.road.profile().or(harmonics.as_ref()));
+        let h = crate::ode::step_of(sys, &req);
+        if h > 0.0 {
+            // the extrapolated scheme's two runs: steps h and h/2
+            steps = 3.0 * (t_max / h).ceil() + points;
+        }
+        if let Some(label) = labels.step {
+            sizes.push(Size {
+                label,
+                value: steps,
+                default: 1e5,
+                fix: "use a larger --step".into(),
+            });
+        }
+    }
+    Ok(Workload {
+        points,
+        modes: f64::from(grid.modes),
+        steps,
+        harmonics,
+        random: n,
+        value_evaluations: value,
+        derivative_evaluations: derivative,
+        stored_samples: match (methods.monte_carlo, mc.design) {
+            (true, Design::LatinHypercube) => mc.samples as f64,
+            _ => 0.0,
+        },
+        sizes,
+    })
 }
 
 /// Whether the response `req.response` of a coupled model reads the vehicle's states (its
@@ -919,13 +1166,34 @@ fn resolve_response(model: &dyn Kernels, name: Option<&str>) -> Result<usize, An
     }
 }
 
+/// The most points an output grid may have.
+pub const MAX_POINTS: f64 = 1e7;
+
+/// Finite, non-negative times, or an error naming `what` (the option) and the time.
+fn check_times(times: &[f64], what: &str) -> Result<(), AnalysisError> {
+    match times.iter().find(|t| !(t.is_finite() && **t >= 0.0)) {
+        None => Ok(()),
+        Some(&t) => Err(AnalysisError::Setting(format!(
+            "{what}: the time {} s is {}: times are finite and >= 0 (t = 0 is when the vehicle \
+             enters the span)",
+            Num(t),
+            if t.is_finite() {
+                "negative"
+            } else {
+                "not a finite number"
+            }
+        ))),
+    }
+}
+
 /// A positive finite integration step, or an error naming `what`.
 fn check_step(h: f64, what: &str) -> Result<f64, AnalysisError> {
     if h.is_finite() && h > 0.0 {
         Ok(h)
     } else {
         Err(AnalysisError::Setting(format!(
-            "{what} = {h}: the integration step must be a positive number of seconds"
+            "{what} = {}: the integration step must be a positive number of seconds",
+            Num(h)
         )))
     }
 }
@@ -964,14 +1232,39 @@ impl Study<'_> {
             .second_order
             .then(|| second_order_reporting(k, sc, grid, on.then_some(&r2)))
             .transpose()?;
-        let fd_first = m
-            .finite_differences
-            .then(|| finite_difference_reporting(k, sc, grid, Order::Gradient, on.then_some(&r3)))
-            .transpose()?;
-        let fd_second = m
-            .finite_differences
-            .then(|| finite_difference_reporting(k, sc, grid, Order::Hessian, on.then_some(&r4)))
-            .transpose()?;
+        let mut warnings = self.warnings.clone();
+        // finite differences check the generated derivatives: a perturbed point that the
+        // model's `require` refuses (a mean at a bound, say x = L with L random) skips them
+        // with a warning naming the point, instead of stopping the run
+        let (fd_first, fd_second) = if m.finite_differences {
+            let both = finite_difference_reporting(k, sc, grid, Order::Gradient, on.then_some(&r3))
+                .and_then(|a| {
+                    let b = finite_difference_reporting(
+                        k,
+                        sc,
+                        grid,
+                        Order::Hessian,
+                        on.then_some(&r4),
+                    )?;
+                    Ok((a, b))
+                });
+            match both {
+                Ok((a, b)) => (Some(a), Some(b)),
+                Err(AnalysisError::Response(e @ ResponseError::Requirement { .. })) => {
+                    warnings.push(Warning {
+                        message: format!(
+                            "finite differences skipped: a finite-difference point (the means \
+                             moved by the relative step {FD_STEP}) is outside the model's \
+                             domain: {e}; the other methods are unaffected"
+                        ),
+                    });
+                    (None, None)
+                }
+                Err(e) => return Err(e),
+            }
+        } else {
+            (None, None)
+        };
         let samples = |done: usize| {
             if let Some(report) = progress {
                 report(Method::MonteCarlo, done, self.mc.samples);
@@ -983,7 +1276,6 @@ impl Study<'_> {
                 monte_carlo(k, sc, grid, self.mc, p)
             })
             .transpose()?;
-        let mut warnings = self.warnings.clone();
         if let Some(sys) = k.coupled() {
             let moving: Vec<&str> = sys
                 .system()
@@ -997,6 +1289,17 @@ impl Study<'_> {
         }
         if let Some(mc) = &mc {
             warnings.extend(Warning::rejections(mc, sc));
+            if mc.accepted < 2 {
+                warnings.push(Warning {
+                    message: format!(
+                        "Monte Carlo accepted {} sample{}: its SD and confidence intervals are \
+                         undefined (shown as - in the table, null in JSON); use more samples \
+                         (--samples)",
+                        mc.accepted,
+                        if mc.accepted == 1 { "" } else { "s" }
+                    ),
+                });
+            }
         }
         let plan = k.plan();
         let coupled = match k.coupled() {

@@ -134,10 +134,11 @@ impl Accumulator {
         &self.mean
     }
 
-    /// The sample variances, divisor `n - 1` (0 with fewer than two observations).
+    /// The sample variances, divisor `n - 1` (NaN, undefined, with fewer than two
+    /// observations: one sample says nothing about the spread).
     pub fn variance(&self) -> Vec<f64> {
         if self.count < 2 {
-            return vec![0.0; self.n_out()];
+            return vec![f64::NAN; self.n_out()];
         }
         let d = (self.count - 1) as f64;
         self.m2.iter().map(|m2| (m2 / d).max(0.0)).collect()
@@ -195,22 +196,22 @@ impl Accumulator {
             .collect()
     }
 
-    /// Half-widths of the 95% confidence intervals of the means, `1.96 s / sqrt(n)` (infinite
-    /// with fewer than two observations).
+    /// Half-widths of the 95% confidence intervals of the means, `1.96 s / sqrt(n)` (NaN,
+    /// undefined, with fewer than two observations).
     pub fn mean_ci95(&self) -> Vec<f64> {
         if self.count < 2 {
-            return vec![f64::INFINITY; self.n_out()];
+            return vec![f64::NAN; self.n_out()];
         }
         let sqrt_n = (self.count as f64).sqrt();
         self.sd().into_iter().map(|s| Z95 * s / sqrt_n).collect()
     }
 
     /// 95% confidence intervals `(lower, upper)` of the standard deviations, from the
-    /// large-sample variance of the sample variance (see the [module docs](self)); `(0, inf)`
-    /// with fewer than two observations.
+    /// large-sample variance of the sample variance (see the [module docs](self)); NaN,
+    /// undefined, with fewer than two observations.
     pub fn sd_ci95(&self) -> Vec<(f64, f64)> {
         if self.count < 2 {
-            return vec![(0.0, f64::INFINITY); self.n_out()];
+            return vec![(f64::NAN, f64::NAN); self.n_out()];
         }
         let n = self.count as f64;
         self.variance()
@@ -487,12 +488,15 @@ mod tests {
     fn empty_and_single_observation() {
         let mut acc = Accumulator::new(1);
         assert_eq!(acc.mean(), &[0.0]);
-        assert_eq!(acc.sd(), vec![0.0]);
+        assert!(acc.sd()[0].is_nan(), "no sample: SD undefined");
         acc.push(&[4.0]);
         assert_eq!(acc.mean(), &[4.0]);
-        assert_eq!(acc.sd(), vec![0.0]);
-        assert_eq!(acc.mean_ci95(), vec![f64::INFINITY]);
-        assert_eq!(acc.sd_ci95(), vec![(0.0, f64::INFINITY)]);
+        // one sample: the SD and both intervals are undefined, not 0 or infinite
+        assert!(acc.sd()[0].is_nan());
+        assert!(acc.mean_ci95()[0].is_nan());
+        assert!(acc.sd_ci95()[0].0.is_nan() && acc.sd_ci95()[0].1.is_nan());
+        acc.push(&[6.0]);
+        assert_eq!(acc.sd(), vec![2f64.sqrt()]);
     }
 
     #[test]

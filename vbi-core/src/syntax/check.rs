@@ -9,7 +9,7 @@
 
 use std::collections::{BTreeSet, HashMap};
 
-use super::ast::{Diagnostic, DistKind, Equation, Expr, Ident, Model, Span, Spread, State};
+use super::ast::{BinOp, Diagnostic, DistKind, Equation, Expr, Ident, Model, Span, Spread, State};
 use super::parse::Broken;
 use super::suggest::closest;
 
@@ -36,6 +36,10 @@ pub const FUNCTIONS: [(&str, usize); 12] = [
 
 /// How many unknown names get a "did you mean" suggestion.
 const MAX_SUGGESTIONS: usize = 100;
+
+/// The end of the message for a definition nothing uses ([`super::parse_model`] drops these
+/// when the file has other errors, which often cause them).
+pub const UNUSED: &str = "is defined but never used";
 
 /// The only input a `require` may use.
 const POSITION: &str = "x";
@@ -350,6 +354,15 @@ impl<'m> Checker<'m> {
                 self.error(
                     span,
                     format!("parameter '{name}' has a negative spread: {option} {value}"),
+                );
+            } else if value > 0.0 && option == "cov" && p.mean == 0.0 {
+                self.error(
+                    span,
+                    format!(
+                        "parameter '{name}' has mean 0 and cov {value}: a COV of a zero mean is \
+                         no spread (the parameter would silently be deterministic); give its \
+                         spread as sd"
+                    ),
                 );
             }
         }
@@ -904,10 +917,7 @@ impl<'m> Checker<'m> {
             let def = self.globals[self.order[i]];
             let reported = !matches!(def.kind, Kind::Response | Kind::State(_));
             if reported && !used.contains(def.ident.name.as_str()) {
-                self.error(
-                    def.ident.span,
-                    format!("'{}' is defined but never used", def.ident.name),
-                );
+                self.error(def.ident.span, format!("'{}' {UNUSED}", def.ident.name));
             }
         }
     }
@@ -922,9 +932,12 @@ impl<'m> Checker<'m> {
             Expr::Var(id) => self.var(id, scope, usage),
             Expr::Neg(x, _) => self.expr(x, scope, usage),
             Expr::Index { .. } | Expr::Prime(..) => self.state_ref(e, scope, usage),
-            Expr::Binary { lhs, rhs, .. } => {
+            Expr::Binary { op, lhs, rhs, .. } => {
                 self.expr(lhs, scope, usage);
                 self.expr(rhs, scope, usage);
+                if *op == BinOp::Div && matches!(**rhs, Expr::Num(v, _) if v == 0.0) {
+                    self.error(rhs.span(), "division by zero");
+                }
             }
             Expr::Call { func, args, .. } => self.call(func, args, scope, usage),
         }

@@ -18,15 +18,26 @@ pub mod suggest;
 ///
 /// On error, returns every problem found, in file order, each naming `file`, line and column. A
 /// syntax error stops the parse of its statement, and parsing resumes with the next statement;
-/// all check errors are collected.
+/// all check errors are collected, except that "defined but never used" is reported only when
+/// nothing else is wrong (other errors often cause it). A leading UTF-8 byte-order mark is
+/// ignored.
 ///
 /// # Errors
 ///
 /// Every syntax and check error, in file order (never an empty list).
 pub fn parse_model(src: &str, file: &str) -> Result<ast::Model, ast::Diagnostics> {
+    let src = src.strip_prefix('\u{feff}').unwrap_or(src);
     let parsed = parse::parse_file(src, file);
     let mut diagnostics = parsed.diagnostics;
     diagnostics.extend(check::check_parsed(&parsed.model, &parsed.broken));
+    // a definition "never used" is often the consequence of another error (a broken argument
+    // drops the uses inside it): reported only when nothing else is wrong
+    if diagnostics
+        .iter()
+        .any(|d| !d.message.ends_with(check::UNUSED))
+    {
+        diagnostics.retain(|d| !d.message.ends_with(check::UNUSED));
+    }
     diagnostics.sort_by_key(|d| (d.span.line, d.span.col));
     if diagnostics.is_empty() {
         Ok(parsed.model)
@@ -456,6 +467,43 @@ require m_s + m_u > 0
             ")".repeat(limit)
         );
         assert_eq!(errors(&ok), Vec::<String>::new());
+    }
+
+    #[test]
+    fn long_flat_chains_are_not_nesting() {
+        let terms = |n: usize, op: &str| vec!["x"; n].join(op);
+        for op in [" + ", " - ", " * ", " / "] {
+            let src = format!("input x\nresponse W = {}", terms(300, op));
+            assert_eq!(errors(&src), Vec::<String>::new(), "{op}");
+        }
+        let src = format!("input x\nresponse W = {}", terms(3000, " + "));
+        let e = errors(&src);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(e[0].contains("expression too long"), "{e:?}");
+        assert!(e[0].contains("split it into 'let's"), "{e:?}");
+    }
+
+    #[test]
+    fn messages_that_used_to_mislead() {
+        // a byte-order mark is ignored
+        assert_eq!(
+            errors("\u{feff}input x\nresponse W = x"),
+            Vec::<String>::new()
+        );
+        // a division by a literal zero is reported where it is, not at the response
+        let e = errors("input x\nlet a = x / 0\nresponse W = a");
+        assert_eq!(e, ["m.vbi:2:13: error: division by zero"]);
+        // one real error, no follow-on "never used" lines
+        let e = errors("param a = 1\nparam b = 2\nindex j\nresponse W = sum(j, a + b +)");
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(!e[0].contains("never used"), "{e:?}");
+        // a zero mean with a COV is refused, not silently deterministic
+        let e = errors("param a = 0 cov 0.1\nresponse W = a");
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(
+            e[0].starts_with("m.vbi:1:7: error: parameter 'a' has mean 0 and cov 0.1"),
+            "{e:?}"
+        );
     }
 
     mod random_input {

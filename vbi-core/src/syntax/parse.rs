@@ -25,6 +25,11 @@ use super::suggest::did_you_mean;
 /// the later stages that walk the tree recursively.
 pub const MAX_DEPTH: u32 = 256;
 
+/// The deepest an expression's tree may be, counting each operation of a chain such as
+/// `a + b + c` (which does not nest: a flat sum of 300 terms is fine) as one level. Longer chains
+/// are rejected with a message asking to split them into `let`s.
+pub const MAX_TREE_DEPTH: u32 = 2048;
+
 /// The statement keywords, in the order they are listed in messages.
 const KEYWORDS: [&str; 10] = [
     "model", "param", "const", "input", "index", "state", "let", "equation", "response", "require",
@@ -274,12 +279,14 @@ enum Statement {
 }
 
 /// A parsed expression with its extent in tokens (which, unlike the expression's span, includes
-/// enclosing parentheses) and its nesting depth.
+/// enclosing parentheses), its tree depth and its nesting depth (the tree depth without the
+/// links of a chain of operators of one associativity).
 struct Node {
     expr: Expr,
     first: Span,
     last: Span,
     depth: u32,
+    nest: u32,
 }
 
 /// A recursive-descent parser over the tokens of one statement (or one formula).
@@ -764,12 +771,24 @@ impl<'t> Parser<'t> {
         let operand = self.expr_bp(NEG_BP)?;
         let span = self.span_between(minus, operand.last);
         let expr = Expr::Neg(Box::new(operand.expr), span);
-        node(expr, minus, operand.last, operand.depth + 1)
+        node(
+            expr,
+            minus,
+            operand.last,
+            operand.depth + 1,
+            operand.nest + 1,
+        )
     }
 
     fn binary(&self, op: BinOp, lhs: Node, rhs: Node) -> PResult<Node> {
         let span = self.span_between(lhs.first, rhs.last);
         let depth = lhs.depth.max(rhs.depth) + 1;
+        // a chain continues on the left (`a + b + c`) or, for `^`, on the right
+        let nest = if op == BinOp::Pow {
+            (lhs.nest + 1).max(rhs.nest)
+        } else {
+            lhs.nest.max(rhs.nest + 1)
+        };
         let (first, last) = (lhs.first, rhs.last);
         let expr = Expr::Binary {
             op,
@@ -777,7 +796,7 @@ impl<'t> Parser<'t> {
             rhs: Box::new(rhs.expr),
             span,
         };
-        node(expr, first, last, depth)
+        node(expr, first, last, depth, nest)
     }
 
     /// A primary followed by any number of postfix primes (`ys''`, `q[j]'`): a prime binds
@@ -788,7 +807,7 @@ impl<'t> Parser<'t> {
         while let Some(prime) = self.eat(&TokenKind::Prime) {
             let span = self.span_between(atom.first, prime.span);
             let expr = Expr::Prime(Box::new(atom.expr), span);
-            atom = node(expr, atom.first, prime.span, atom.depth + 1)?;
+            atom = node(expr, atom.first, prime.span, atom.depth + 1, atom.nest + 1)?;
         }
         Ok(atom)
     }
@@ -800,7 +819,7 @@ impl<'t> Parser<'t> {
         match self.peek().kind {
             TokenKind::Num(v) => {
                 self.bump();
-                node(Expr::Num(v, span), span, span, 1)
+                node(Expr::Num(v, span), span, span, 1, 1)
             }
             TokenKind::Ident => {
                 let name = self.bump().text;
@@ -816,16 +835,16 @@ impl<'t> Parser<'t> {
                             index,
                             span,
                         };
-                        node(expr, span, bracket.span, 1)
+                        node(expr, span, bracket.span, 1, 1)
                     }
-                    _ => node(Expr::Var(id), span, span, 1),
+                    _ => node(Expr::Var(id), span, span, 1, 1),
                 }
             }
             TokenKind::LParen => {
                 self.bump();
                 let inner = self.expr()?;
                 let close = self.expect(&TokenKind::RParen, "')'")?;
-                node(inner.expr, span, close.span, inner.depth)
+                node(inner.expr, span, close.span, inner.depth, inner.nest)
             }
             _ => Err(self.unexpected("an expression")),
         }
@@ -835,12 +854,13 @@ impl<'t> Parser<'t> {
     fn call(&mut self, func: Ident) -> PResult<Node> {
         self.bump();
         let mut args = Vec::new();
-        let mut depth = 0;
+        let (mut depth, mut nest) = (0, 0);
         let close = match self.eat(&TokenKind::RParen) {
             Some(close) => close,
             None => loop {
                 let arg = self.expr()?;
                 depth = depth.max(arg.depth);
+                nest = nest.max(arg.nest);
                 args.push(arg.expr);
                 if self.eat(&TokenKind::Comma).is_none() {
                     break self.expect(&TokenKind::RParen, "',' or ')'")?;
@@ -854,6 +874,7 @@ impl<'t> Parser<'t> {
             first,
             close.span,
             depth + 1,
+            nest + 1,
         )
     }
 }
@@ -901,16 +922,26 @@ fn index_name(bracket: &Token, family: &str) -> PResult<Ident> {
     })
 }
 
-/// Builds a node of depth `depth`, failing if that is too deep.
-fn node(expr: Expr, first: Span, last: Span, depth: u32) -> PResult<Node> {
-    if depth > MAX_DEPTH {
+/// Builds a node of tree depth `depth` and nesting `nest`, failing if either is too deep.
+fn node(expr: Expr, first: Span, last: Span, depth: u32, nest: u32) -> PResult<Node> {
+    if nest > MAX_DEPTH {
         return Err(SyntaxError::new(first, "expression nested too deeply"));
+    }
+    if depth > MAX_TREE_DEPTH {
+        return Err(SyntaxError::new(
+            first,
+            format!(
+                "expression too long: more than {MAX_TREE_DEPTH} operations in a row; split it \
+                 into 'let's"
+            ),
+        ));
     }
     Ok(Node {
         expr,
         first,
         last,
         depth,
+        nest,
     })
 }
 
@@ -1057,7 +1088,6 @@ mod tests {
         for src in [
             "(".repeat(10_000) + "x" + &")".repeat(10_000),
             "-".repeat(10_000) + "x",
-            vec!["x"; 10_000].join("+"),
             vec!["x"; 10_000].join("^"),
             "f(".repeat(10_000) + "x" + &")".repeat(10_000),
         ] {
@@ -1065,6 +1095,9 @@ mod tests {
         }
         let ok = "(".repeat(200) + "x" + &")".repeat(200);
         expr(&ok);
+        // a flat chain is not nesting; a very long one is refused as too long
+        expr(&vec!["x"; 300].join("+"));
+        assert!(expr_err(&vec!["x"; 10_000].join("+")).contains("expression too long"));
     }
 
     #[test]
