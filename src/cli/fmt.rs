@@ -21,6 +21,10 @@ pub fn sig(v: f64) -> String {
     if v == 0.0 {
         return "0".into();
     }
+    if v.abs() >= 1e15 {
+        // positional notation would print every digit of a huge number
+        return sci(v);
+    }
     let d = v.abs().log10().floor() as i32;
     let decimals = (3 - d).max(0) as usize;
     let s = format!("{v:.decimals$}");
@@ -128,6 +132,7 @@ mod tests {
         assert_eq!(sig(9.99996), "10.00");
         assert_eq!(sig(-0.00012344), "-0.0001234");
         assert_eq!(sig(123456.0), "123456");
+        assert_eq!(sig(1e308), "1.000e308");
         assert_eq!(pct(Some(0.0017)), "0.1700%");
         assert_eq!(pct(None), "-");
         assert_eq!(pct(Some(3.527e-16)), "3.527e-14%");

@@ -16,6 +16,7 @@ pub mod progress;
 pub mod run;
 pub mod tools;
 
+use std::ffi::OsString;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -98,10 +99,10 @@ pub struct AuditArgs {
     #[arg(long, value_delimiter = ',')]
     pub times: Option<Vec<f64>>,
     /// Number of modes.
-    #[arg(long, default_value_t = DEFAULT_MODES)]
+    #[arg(long, default_value_t = DEFAULT_MODES, allow_hyphen_values = true)]
     pub modes: u32,
-    /// Random parameter points besides the means.
-    #[arg(long, default_value_t = 3)]
+    /// Random parameter points besides the means (at most 1000).
+    #[arg(long, default_value_t = 3, allow_hyphen_values = true)]
     pub points: usize,
     /// Output format on stdout.
     #[arg(long, value_enum, default_value_t = AuditFormat::Markdown)]
@@ -196,10 +197,10 @@ pub struct RoadArgs {
     #[arg(long, value_name = "A..H")]
     pub class: Option<String>,
     /// Roughness coefficient A_r in m^3/rad (rough road; default the paper's 2e-6).
-    #[arg(long = "a-r", value_name = "A_R", allow_negative_numbers = true)]
+    #[arg(long = "a-r", value_name = "A_R", allow_hyphen_values = true)]
     pub a_r: Option<f64>,
     /// Number of roughness harmonics (rough road; default 3 per metre of 2L: 240 for L = 40).
-    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    #[arg(long, value_name = "N", allow_hyphen_values = true)]
     pub harmonics: Option<i64>,
     /// Seed of the road realisation's phases (rough road with --phases fixed).
     #[arg(long = "road-seed", value_name = "S")]
@@ -272,34 +273,34 @@ pub struct RunArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     /// Position along the span in m (default: midspan, L/2).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub x: Option<f64>,
     /// Vehicle speed in m/s: the mean of parameter v (default: the model file's, 5).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub v: Option<f64>,
     /// Number of modes (default 10).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub modes: Option<u32>,
     /// Time step of the output grid in s (default 0.01).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<f64>,
     /// End of the output grid in s (default L/v, when the vehicle leaves the span).
-    #[arg(long = "t-end", allow_negative_numbers = true)]
+    #[arg(long = "t-end", allow_hyphen_values = true)]
     pub t_end: Option<f64>,
     /// Evaluate and report at exactly these times in s, e.g. 1.6,2.8.
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub times: Option<Vec<f64>>,
     /// The random parameters, e.g. m_s,E,L (default: those with a spread in the model file).
     #[arg(long, value_delimiter = ',')]
     pub random: Option<Vec<String>>,
     /// Coefficient of variation of every random parameter (default: each one's own).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub cov: Option<f64>,
     /// Monte Carlo samples; 0 skips Monte Carlo (default 10000).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub samples: Option<usize>,
     /// Monte Carlo seed.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub seed: Option<u64>,
     /// Monte Carlo design.
     #[arg(long, value_enum)]
@@ -317,12 +318,16 @@ pub struct RunArgs {
     #[command(flatten)]
     pub road: RoadArgs,
     /// Largest integration step in s of a coupled vehicle (default: see docs/vehicles.md).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub step: Option<f64>,
     /// Which response of the model file to report, by name (a coupled vehicle's `W` or `F_c`,
     /// the contact force; default the first, `W`).
     #[arg(long)]
     pub response: Option<String>,
+    /// Leave the timings out of the table and of summary.json (`timing_ms` is null), so that
+    /// two identical runs write identical files.
+    #[arg(long = "no-timings")]
+    pub no_timings: bool,
 }
 
 impl RunArgs {
@@ -362,13 +367,13 @@ pub struct PaperArgs {
     #[arg(long, value_name = "DIR", default_value = "vbi-paper")]
     pub out: PathBuf,
     /// Monte Carlo samples per case.
-    #[arg(long, default_value_t = DEFAULT_SAMPLES)]
+    #[arg(long, default_value_t = DEFAULT_SAMPLES, allow_hyphen_values = true)]
     pub samples: usize,
     /// Monte Carlo seed.
     #[arg(long, default_value_t = DEFAULT_SEED)]
     pub seed: u64,
     /// Number of modes.
-    #[arg(long, default_value_t = DEFAULT_MODES)]
+    #[arg(long, default_value_t = DEFAULT_MODES, allow_hyphen_values = true)]
     pub modes: u32,
     /// Monte Carlo samples of section 5.2 (rough road, random phases): each costs about 3.5 ms of
     /// CPU with 240 harmonics (10000 samples: about 18 s on 2 cores).
@@ -378,7 +383,7 @@ pub struct PaperArgs {
     #[arg(long = "road-seed", default_value_t = DEFAULT_ROAD_SEED)]
     pub road_seed: u64,
     /// Number of roughness harmonics in section 5.2 (default 240 for L = 40).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub harmonics: Option<usize>,
     /// Leave out section 5.2 (the rough road).
     #[arg(long = "skip-rough")]
@@ -410,13 +415,13 @@ pub struct CheckArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     /// Position along the span in m (default L/2).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub x: Option<f64>,
     /// Vehicle speed in m/s (the mean of parameter v).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub v: Option<f64>,
     /// Number of modes.
-    #[arg(long, default_value_t = DEFAULT_MODES)]
+    #[arg(long, default_value_t = DEFAULT_MODES, allow_hyphen_values = true)]
     pub modes: u32,
     /// Times, in s.
     #[arg(long, value_delimiter = ',', default_values_t = TABLE_TIMES.to_vec())]
@@ -486,9 +491,12 @@ impl Model {
     ) -> Result<Self, CliError> {
         match &args.model {
             None => Ok(Model::Builtin(Builtin::of(vehicle, road))),
-            Some(path) => Engine::from_file(path)
-                .map(|e| Model::Runtime(Box::new(e)))
-                .map_err(|e| CliError::Input(e.to_string())),
+            Some(path) => {
+                let src = read_input(path, "the model file", "--model")?;
+                Engine::from_source(&src, &path.display().to_string())
+                    .map(|e| Model::Runtime(Box::new(e)))
+                    .map_err(|e| CliError::Input(engine_message(&e)))
+            }
         }
     }
 
@@ -510,24 +518,116 @@ impl Model {
     }
 }
 
-/// Parses the arguments and runs the command; prints errors on stderr.
-pub fn main() -> ExitCode {
-    output::handle_interrupts();
-    let matches = Cli::command().get_matches();
-    let mut cli = Cli::from_arg_matches(&matches)
-        .map_err(|e| e.format(&mut Cli::command()))
-        .unwrap_or_else(|e| e.exit());
+/// The most model-file errors printed; the rest are counted.
+pub const MAX_ERRORS_SHOWN: usize = 20;
+
+/// A text file given as an option (`--model`, `--formulas`, `--tables`), read with the limits
+/// of [`analysis::limits::read_text_file`]; the message names the option.
+pub fn read_input(path: &std::path::Path, what: &str, option: &str) -> Result<String, CliError> {
+    analysis::limits::read_text_file(path, what).map_err(|e| {
+        let m = e.to_string();
+        CliError::Input(
+            if m.starts_with("cannot read") || m.contains(" is larger than ") {
+                format!("{option} {}: {m}", path.display())
+            } else {
+                m
+            },
+        )
+    })
+}
+
+/// The message of a model file that does not compile: one `file:line:col: message` per line,
+/// each after the `error: ` that [`main`] puts before the first (no doubled prefix), at most
+/// [`MAX_ERRORS_SHOWN`] of them and a count of the rest.
+pub fn engine_message(e: &vbi_core::EngineError) -> String {
+    match e {
+        vbi_core::EngineError::Model(d) => {
+            let mut lines: Vec<String> =
+                d.0.iter()
+                    .take(MAX_ERRORS_SHOWN)
+                    .map(|d| d.located())
+                    .collect();
+            if d.0.len() > MAX_ERRORS_SHOWN {
+                lines.push(format!(
+                    "... and {} more errors in {} (the first ones often cause the others)",
+                    d.0.len() - MAX_ERRORS_SHOWN,
+                    d.0[0].file
+                ));
+            }
+            lines.join("\nerror: ")
+        }
+        other => other.to_string(),
+    }
+}
+
+/// The command line `args` (the program's name first) parsed, as [`main`] does.
+///
+/// # Errors
+///
+/// clap's error (say an unknown option, or `--help`, which clap reports as an error to print).
+pub fn parse<I, T>(args: I) -> Result<Cli, clap::Error>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let matches = Cli::command().try_get_matches_from(args)?;
+    let mut cli = Cli::from_arg_matches(&matches).map_err(|e| e.format(&mut Cli::command()))?;
     if let (Command::Run(a), Some(("run", m))) = (&mut cli.command, matches.subcommand()) {
         a.road.road_given = m.value_source("road") == Some(ValueSource::CommandLine);
     }
-    let result = match &cli.command {
+    Ok(cli)
+}
+
+/// Runs a parsed command.
+pub fn dispatch(cli: &Cli) -> Result<(), CliError> {
+    match &cli.command {
         Command::Run(a) => run::execute(a),
         Command::Paper(a) => paper::execute(a),
         Command::Derive(a) => tools::derive(a),
         Command::Check(a) => tools::check(a),
         Command::Audit(a) => tools::audit(a),
-    };
-    match result {
+    }
+}
+
+/// What a command line did: its exit code and the error text [`main`] prints on stderr.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Outcome {
+    /// The process exit code.
+    pub code: u8,
+    /// The error message as printed (empty on success; warnings are not included).
+    pub stderr: String,
+}
+
+/// Runs the command line `args` (the program's name first) in this process, as the binary
+/// would (the tests of hostile input use it to stay fast); the output on stdout is printed.
+pub fn run_in_process<I, T>(args: I) -> Outcome
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    match parse(args) {
+        Err(e) => Outcome {
+            code: u8::try_from(e.exit_code()).unwrap_or(2),
+            stderr: e.render().to_string(),
+        },
+        Ok(cli) => match dispatch(&cli) {
+            Ok(()) => Outcome {
+                code: 0,
+                stderr: String::new(),
+            },
+            Err(e) => Outcome {
+                code: e.exit_code(),
+                stderr: format!("error: {e}\n"),
+            },
+        },
+    }
+}
+
+/// Parses the arguments and runs the command; prints errors on stderr.
+pub fn main() -> ExitCode {
+    output::handle_interrupts();
+    let cli = parse(std::env::args_os()).unwrap_or_else(|e| e.exit());
+    match dispatch(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

@@ -5,6 +5,11 @@
 //! writes no file, so an interrupted run leaves none); during [`uninterrupted`] writes, and so
 //! during every [`write_with`], it waits for their end and then exits (status 130), so that no
 //! temporary file and no partly updated output folder is left behind.
+//!
+//! Two runs into one output folder never mix their files: a run writes its files while it holds
+//! an exclusive lock on the folder ([`lock_dir`], `flock` on Unix), so a second run waits and
+//! then replaces all of them; under the lock, temporary files that a killed run left behind
+//! (their process is gone) are removed.
 
 use std::fs;
 use std::io::Write;
@@ -38,6 +43,7 @@ pub fn handle_interrupts() {
         // SAFETY: the handler only touches atomics and calls _exit
         unsafe {
             libc::signal(libc::SIGINT, handler as libc::sighandler_t);
+            libc::signal(libc::SIGTERM, handler as libc::sighandler_t);
         }
     }
 }
@@ -102,6 +108,82 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
     })
 }
 
+/// An exclusive lock on an output folder, held until dropped.
+pub struct DirLock {
+    #[cfg(unix)]
+    _dir: fs::File,
+}
+
+/// Locks the folder `dir` (which exists) against other runs writing into it, waiting for
+/// theirs to finish, and removes the temporary files of dead runs from it.
+pub fn lock_dir(dir: &Path) -> Result<DirLock, CliError> {
+    #[cfg(unix)]
+    let lock = {
+        use std::os::unix::io::AsRawFd;
+        let f = fs::File::open(dir).map_err(|e| {
+            CliError::Failure(format!(
+                "cannot lock the output folder {}: {e}",
+                dir.display()
+            ))
+        })?;
+        // SAFETY: flock on a valid descriptor owned by `f`; released when `f` is closed
+        let r = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX) };
+        if r != 0 {
+            return Err(CliError::Failure(format!(
+                "cannot lock the output folder {}: {}",
+                dir.display(),
+                std::io::Error::last_os_error()
+            )));
+        }
+        DirLock { _dir: f }
+    };
+    #[cfg(not(unix))]
+    let lock = DirLock {};
+    remove_dead_temporaries(dir);
+    Ok(lock)
+}
+
+/// The process id in a temporary file's name `.NAME.tmp-PID[.EXT]`, if it is one.
+fn temp_owner(name: &str) -> Option<u32> {
+    let rest = name.strip_prefix('.')?;
+    let (_, after) = rest.rsplit_once(".tmp-")?;
+    after.split('.').next()?.parse().ok()
+}
+
+/// Removes the temporary files in `dir` whose process no longer runs (best effort).
+fn remove_dead_temporaries(dir: &Path) {
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(pid) = temp_owner(&name) else {
+            continue;
+        };
+        if pid != std::process::id() && !alive(pid) {
+            let _ = fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// Whether process `pid` runs (on other systems: assumed to).
+fn alive(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        let Ok(pid) = libc::pid_t::try_from(pid) else {
+            return true;
+        };
+        // SAFETY: signal 0 only checks that the process exists
+        let r = unsafe { libc::kill(pid, 0) };
+        r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
 /// Creates the output folder (and its parents).
 pub fn create_dir(dir: &Path) -> Result<(), CliError> {
     fs::create_dir_all(dir).map_err(|e| {
@@ -110,4 +192,44 @@ pub fn create_dir(dir: &Path) -> Result<(), CliError> {
             dir.display()
         ))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn temporary_names_and_their_owners() {
+        assert_eq!(temp_owner(".summary.tmp-123.json"), Some(123));
+        assert_eq!(temp_owner(".history.tmp-7"), Some(7));
+        assert_eq!(temp_owner("summary.json"), None);
+        assert_eq!(temp_owner(".hidden"), None);
+        let p = temp_path(Path::new("out/moments.png"));
+        let name = p.file_name().and_then(|n| n.to_str()).expect("name");
+        assert_eq!(temp_owner(name), Some(std::process::id()));
+    }
+
+    #[test]
+    fn a_dead_run_s_temporaries_are_removed_under_the_lock() {
+        let dir = std::env::temp_dir().join(format!("vbi_lock_{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).expect("folder");
+        // no process has the largest pid
+        let dead = dir.join(format!(".summary.tmp-{}.json", libc_max_pid()));
+        let mine = temp_path(&dir.join("table.txt"));
+        fs::write(&dead, "x").expect("write");
+        fs::write(&mine, "x").expect("write");
+        fs::write(dir.join("keep.txt"), "x").expect("write");
+        let lock = lock_dir(&dir).expect("lock");
+        assert!(!dead.exists(), "a dead run's temporary is removed");
+        assert!(mine.exists(), "a live run's temporary is kept");
+        assert!(dir.join("keep.txt").exists());
+        drop(lock);
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    fn libc_max_pid() -> u32 {
+        // above Linux's pid_max (4194304 at most)
+        4_194_305
+    }
 }

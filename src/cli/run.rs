@@ -6,7 +6,7 @@ use std::path::Path;
 use vbi_core::analysis::{design_name, Estimate, McEstimate, Phases, RoughRoad, Spectrum, FD_STEP};
 
 use super::fmt::{self, pct, rel, sci, table};
-use super::output::{create_dir, uninterrupted, write_atomic};
+use super::output::{create_dir, lock_dir, uninterrupted, write_atomic};
 use super::plot::{Figure, Panel, Series, Style};
 use super::progress::with_stages;
 use super::{CliError, Format, Model, RunArgs};
@@ -267,6 +267,10 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
             sci(max_rel_diff(&fd_second.mean, &second.mean, &second.sd)),
             sci(max_rel_diff(&fd_second.sd, &second.sd, &second.sd)),
         )),
+        (Some(_), _, _) => out.push_str(
+            "\nfinite differences: skipped (a finite-difference point is outside the model's \
+             domain; see the warning)\n",
+        ),
         _ => out.push_str(
             "\nsecond order and finite differences: not available with random phases (--phases fixed \
              gives every method on one road realisation)\n",
@@ -301,8 +305,20 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
 /// The JSON report (documented in `docs/cli.md`; the report's serialisation). NaN and
 /// infinities become `null`.
 pub fn to_json(r: &RunReport) -> Result<String, CliError> {
+    to_json_with(r, true)
+}
+
+/// [`to_json`], with `timing_ms` null unless `timings` (so that two identical runs give the same
+/// bytes).
+pub fn to_json_with(r: &RunReport, timings: bool) -> Result<String, CliError> {
     // through a `Value`, whose objects keep their keys sorted
     serde_json::to_value(r)
+        .map(|mut v| {
+            if !timings {
+                v["timing_ms"] = serde_json::Value::Null;
+            }
+            v
+        })
         .and_then(|v| serde_json::to_string_pretty(&v))
         .map_err(|e| CliError::Failure(format!("cannot encode JSON: {e}")))
 }
@@ -519,13 +535,24 @@ pub fn figures(r: &RunReport) -> Vec<(String, Figure)> {
 /// Writes `history.csv`, `summary.json`, `table.txt` and the figures into `dir`; returns the
 /// file names.
 pub fn write_files(r: &RunReport, dir: &Path) -> Result<Vec<String>, CliError> {
+    write_files_with(r, dir, true)
+}
+
+/// [`write_files`], with the timings in `summary.json` and `table.txt` unless `timings` is
+/// false. The folder is locked while the files are written ([`lock_dir`]): two runs into one
+/// folder leave the files of one of them.
+pub fn write_files_with(r: &RunReport, dir: &Path, timings: bool) -> Result<Vec<String>, CliError> {
     create_dir(dir)?;
+    let _lock = lock_dir(dir)?;
     let mut files = vec![];
     write_atomic(&dir.join("history.csv"), to_csv(r).as_bytes())?;
     files.push("history.csv".to_string());
-    write_atomic(&dir.join("summary.json"), to_json(r)?.as_bytes())?;
+    write_atomic(
+        &dir.join("summary.json"),
+        to_json_with(r, timings)?.as_bytes(),
+    )?;
     files.push("summary.json".into());
-    write_atomic(&dir.join("table.txt"), render_table(r, true).as_bytes())?;
+    write_atomic(&dir.join("table.txt"), render_table(r, timings).as_bytes())?;
     files.push("table.txt".into());
     for (name, fig) in figures(r) {
         files.extend(fig.write(dir, &name)?);
@@ -539,13 +566,14 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     for w in &report.warnings {
         eprintln!("warning: {}", w.message);
     }
-    let files = uninterrupted(|| write_files(&report, &args.out))?;
+    let timings = !args.no_timings;
+    let files = uninterrupted(|| write_files_with(&report, &args.out, timings))?;
     match args.format {
         Format::Table => {
-            print!("{}", render_table(&report, true));
+            print!("{}", render_table(&report, timings));
             println!("wrote {}: {}", args.out.display(), files.join(", "));
         }
-        Format::Json => println!("{}", to_json(&report)?),
+        Format::Json => println!("{}", to_json_with(&report, timings)?),
         Format::Csv => print!("{}", to_csv(&report)),
     }
     Ok(())

@@ -5,6 +5,9 @@ use vbi_core::codegen::module as expand;
 use vbi_core::symbolic::print;
 use vbi_core::{evaluate, Order, Request};
 
+use vbi_core::analysis::limits::{Size, Workload};
+use vbi_core::analysis::Num;
+
 use super::fmt::{sci, table};
 use super::{CheckArgs, CliError, DeriveArgs, Model};
 
@@ -23,6 +26,15 @@ pub fn derive(args: &DeriveArgs) -> Result<(), CliError> {
     }
     Ok(())
 }
+
+/// The largest relative step of `vbi check --step`.
+pub const MAX_CHECK_STEP: f64 = 0.1;
+
+/// The most random points of `vbi audit --points`.
+pub const MAX_AUDIT_POINTS: usize = 1000;
+
+/// The most modes of `vbi audit --modes`.
+pub const MAX_AUDIT_MODES: u32 = 1000;
 
 /// One parameter's comparison: rows of `(t, generated, finite difference)` and the largest
 /// difference relative to the largest |derivative|.
@@ -52,12 +64,53 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
         None => midspan(&sc)
             .ok_or_else(|| CliError::Input("the model has no parameter L: give --x".into()))?,
     };
-    if !(args.step.is_finite() && args.step > 0.0) {
+    if !(args.step.is_finite() && args.step > 0.0 && args.step <= MAX_CHECK_STEP) {
         return Err(CliError::Input(format!(
-            "--step must be a positive number, got {}",
-            args.step
+            "--step {}: the relative step of the central differences must be a positive number \
+             of at most {MAX_CHECK_STEP} (default 1e-6; each parameter p is moved by step * |p|, \
+             so a step of 1 moves it to 0)",
+            Num(args.step)
         )));
     }
+    if !(args.tol.is_finite() && args.tol > 0.0) {
+        return Err(CliError::Input(format!(
+            "--tol {}: the tolerance must be a positive finite number (default 1e-5)",
+            Num(args.tol)
+        )));
+    }
+    if let Some(&t) = args.times.iter().find(|t| !(t.is_finite() && **t >= 0.0)) {
+        return Err(CliError::Input(format!(
+            "--times: the time {} s is not a finite number >= 0 (t = 0 is when the vehicle enters \
+             the span)",
+            Num(t)
+        )));
+    }
+    let n = sc.params.len() as f64;
+    Workload {
+        points: args.times.len() as f64,
+        modes: f64::from(args.modes),
+        steps: 0.0,
+        harmonics: 0.0,
+        random: n,
+        value_evaluations: 2.0 * n,
+        derivative_evaluations: 1.0 + n,
+        stored_samples: 0.0,
+        sizes: vec![
+            Size {
+                label: format!("--modes {}", args.modes),
+                value: f64::from(args.modes),
+                default: f64::from(vbi_core::analysis::DEFAULT_MODES),
+                fix: "use fewer modes (--modes)".into(),
+            },
+            Size {
+                label: format!("--times ({} times)", args.times.len()),
+                value: args.times.len() as f64,
+                default: 4.0,
+                fix: "give fewer times".into(),
+            },
+        ],
+    }
+    .check()?;
     let grid = Grid {
         x,
         times: args.times.clone(),
@@ -66,6 +119,12 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
         response: 0,
         step: None,
     };
+    if !x.is_finite() {
+        return Err(CliError::Input(format!(
+            "--x {}: the position must be a finite number of metres",
+            Num(x)
+        )));
+    }
     grid.validate()?;
     let p = sc.means();
     let eval = |order: Order, q: &[f64]| {
@@ -92,10 +151,21 @@ pub fn compute_check(args: &CheckArgs) -> Result<(Vec<CheckResult>, Grid), CliEr
         let (mut up, mut down) = (p.clone(), p.clone());
         up[i] += h;
         down[i] -= h;
-        let (wu, wd) = (
-            eval(Order::Value, &up)?.values(),
-            eval(Order::Value, &down)?.values(),
-        );
+        // a point the model refuses is one the user never gave: say where it comes from
+        let at_point = |q: &[f64], sign: &str| {
+            eval(Order::Value, q).map_err(|e| {
+                CliError::Input(format!(
+                    "the finite-difference point {} = {} (the mean {} {sign} --step {} times \
+                     |{}|) is outside the model's domain: {e}; give a smaller --step",
+                    meta.name,
+                    Num(q[i]),
+                    Num(p[i]),
+                    Num(args.step),
+                    meta.name
+                ))
+            })
+        };
+        let (wu, wd) = (at_point(&up, "+")?.values(), at_point(&down, "-")?.values());
         let rows: Vec<(f64, f64, f64)> = grid
             .times
             .iter()
@@ -199,11 +269,37 @@ pub fn audit(a: &super::AuditArgs) -> Result<(), CliError> {
         random_points: a.points,
         ..Default::default()
     };
+    if a.points > MAX_AUDIT_POINTS {
+        return Err(CliError::Input(format!(
+            "--points {}: at most {MAX_AUDIT_POINTS} random points (each evaluates every formula \
+             over the time history by the interpreter, about a second for the paper's formulas); \
+             use fewer points",
+            a.points
+        )));
+    }
+    if a.modes == 0 || a.modes > MAX_AUDIT_MODES {
+        return Err(CliError::Input(format!(
+            "--modes {}: the audit takes 1 to {MAX_AUDIT_MODES} modes (it interprets every formula \
+             per mode); use fewer modes",
+            a.modes
+        )));
+    }
     if let Some(t) = &a.times {
+        if let Some(&bad) = t.iter().find(|t| !(t.is_finite() && **t >= 0.0)) {
+            return Err(CliError::Input(format!(
+                "--times: the time {} s is not a finite number >= 0",
+                Num(bad)
+            )));
+        }
         opts.times = t.clone();
     }
     let formulas = match &a.formulas {
-        Some(path) => Input::File(path),
+        Some(path) => {
+            // the limits and checks of a text file first (the audit then reads it, and the model
+            // file it names, from its folder)
+            super::read_input(path, "the formulas file", "--formulas")?;
+            Input::File(path)
+        }
         None => {
             opts.model = Some(ModelSource {
                 text: smooth_road::SOURCE.to_string(),
@@ -216,7 +312,10 @@ pub fn audit(a: &super::AuditArgs) -> Result<(), CliError> {
         }
     };
     let tables = match &a.tables {
-        Some(path) => Input::File(path),
+        Some(path) => {
+            super::read_input(path, "the tables file", "--tables")?;
+            Input::File(path)
+        }
         None => Input::Text {
             text: PAPER_TABLES,
             name: "model/paper_tables.toml",

@@ -1,24 +1,8 @@
 //! Errors of the analysis layer. Every message names the offending parameter and value.
 
 use crate::eval::ResponseError;
+pub use crate::stats::Num;
 use crate::stats::StatsError;
-
-/// A number for messages: as Rust prints it while that is short, in scientific notation for
-/// the very large and very small (`1e308`, not 309 digits; `1e-308`, not 308 zeros).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Num(pub f64);
-
-impl std::fmt::Display for Num {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let v = self.0;
-        let a = v.abs();
-        if !v.is_finite() || v == 0.0 || (1e-6..1e15).contains(&a) {
-            write!(f, "{v}")
-        } else {
-            write!(f, "{v:e}")
-        }
-    }
-}
 
 /// Why an analysis could not be set up or run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -144,6 +128,14 @@ pub enum AnalysisError {
     InFile {
         /// `file:line:col` of the key.
         at: String,
+        /// What is wrong with it.
+        source: Box<AnalysisError>,
+    },
+    /// A bad value of an option, named as given (`--v NaN`).
+    #[error("{given}: {source}")]
+    Given {
+        /// The option and its value.
+        given: String,
         /// What is wrong with it.
         source: Box<AnalysisError>,
     },

@@ -15,9 +15,10 @@ use super::error::AnalysisError;
 
 /// The memory a run may plan to use, in bytes (the road bank's budget too).
 pub const MEMORY_BUDGET: f64 = (4u64 << 30) as f64;
-/// The CPU time a run may be estimated to take, in s (a day; longer work is refused with the
-/// estimate, shorter work shows progress and can be interrupted).
-pub const TIME_BUDGET_S: f64 = 24.0 * 3600.0;
+/// The CPU time a run may be estimated to take, in s (two hours, about an hour of wall time on 2
+/// cores; longer work is refused with the estimate, shorter work shows progress and can be
+/// interrupted).
+pub const TIME_BUDGET_S: f64 = 2.0 * 3600.0;
 /// The largest model, formulas or scenario file read, in bytes (the shipped ones are a few kB).
 pub const MAX_FILE_BYTES: u64 = 1 << 20;
 
@@ -113,12 +114,13 @@ impl Workload {
     }
 
     /// The estimated memory, in bytes: the Hessian history (one value, gradient and Hessian
-    /// entry per time point, held by a few buffers), the road's responses per harmonic and time
-    /// point with their gradients, and a Latin hypercube's stored samples.
+    /// entry per time point, held by several buffers, the reports and the plots: about 1.8 kB
+    /// per time point measured with 5 random parameters), the road's responses per harmonic and
+    /// time point with their gradients, and a Latin hypercube's stored samples.
     pub fn memory_bytes(&self) -> f64 {
         let n = self.random;
         let outputs = 1.0 + n + n * n;
-        let history = 4.0 * 8.0 * self.points * outputs;
+        let history = 8.0 * 8.0 * self.points * outputs;
         let road = 16.0 * self.harmonics * self.points * (1.0 + n);
         let design = 8.0 * self.stored_samples * n.max(1.0);
         history + road + design

@@ -390,16 +390,15 @@ impl RoadSettings {
                         ),
                     ));
                 }
-                let most = MAX_A_R_OVER_CLASS_H * Psd::iso(IsoClass::H).a_r;
-                if a.value > most {
+                if a.value > MAX_A_R {
                     return Err(self.error(
                         a.from_file,
                         format!(
-                            "{}: the roughness coefficient A_r must be at most {} m^3/rad \
-                             ({MAX_A_R_OVER_CLASS_H} times ISO 8608 class H, the roughest \
-                             class: --class H)",
+                            "{}: the roughness coefficient A_r must be at most {MAX_A_R} m^3/rad \
+                             (ISO 8608 class H, the roughest class, has {:.3}; the paper's road \
+                             2e-6)",
                             a.label,
-                            Num(most)
+                            Psd::iso(IsoClass::H).a_r
                         ),
                     ));
                 }
@@ -500,8 +499,9 @@ impl RoadSettings {
 /// them further with the other sizes).
 pub const MAX_HARMONICS: i64 = 1_000_000;
 
-/// `A_r` may be at most this many times ISO 8608 class H's.
-pub const MAX_A_R_OVER_CLASS_H: f64 = 100.0;
+/// The largest roughness coefficient `A_r`, in m^3/rad (about 60 times ISO 8608 class H's, the
+/// roughest class; a larger one is no road, and its samples would all be rejected).
+pub const MAX_A_R: f64 = 1.0;
 
 /// Reads and parses a scenario file.
 pub fn read_scenario(path: &Path) -> Result<ScenarioSpec, AnalysisError> {
@@ -511,9 +511,19 @@ pub fn read_scenario(path: &Path) -> Result<ScenarioSpec, AnalysisError> {
 
 /// Parses the text of the scenario file `path` (named in messages).
 pub fn parse_scenario(text: &str, path: &Path) -> Result<ScenarioSpec, AnalysisError> {
-    toml::from_str(text).map_err(|e| {
+    toml::from_str(text).map_err(|e: toml::de::Error| {
+        let at = e.span().map_or(String::new(), |span| {
+            let before = &text.as_bytes()[..span.start.min(text.len())];
+            let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+            let start = before
+                .iter()
+                .rposition(|&b| b == b'\n')
+                .map_or(0, |i| i + 1);
+            let col = String::from_utf8_lossy(&before[start..]).chars().count() + 1;
+            format!(":{line}:{col}")
+        });
         AnalysisError::Setting(format!(
-            "scenario file {}: {}",
+            "scenario file {}{at}: {}",
             path.display(),
             e.to_string().trim_end()
         ))
@@ -781,7 +791,9 @@ impl StudySpec {
         }
         let run = spec.run.clone().unwrap_or_default();
         if let Some(v) = self.v {
-            scenario.set_mean("v", v)?;
+            scenario
+                .set_mean("v", v)
+                .map_err(given(format!("--v {}", Num(v))))?;
         }
         if let Some(names) = &self.random {
             let names: Vec<&str> = names
@@ -792,10 +804,44 @@ impl StudySpec {
             scenario.set_random(&names)?;
         }
         if let Some(cov) = self.cov {
-            scenario.set_cov_all(cov)?;
+            scenario
+                .set_cov_all(cov)
+                .map_err(given(format!("--cov {}", Num(cov))))?;
+            if let Some(p) = scenario
+                .params
+                .iter()
+                .find(|p| p.random && !p.spread_sd().is_finite())
+            {
+                return Err(AnalysisError::Setting(format!(
+                    "--cov {}: the standard deviation of '{}' (mean {}) would not be a finite \
+                     number; a COV is a fraction of the mean, e.g. 0.05",
+                    Num(cov),
+                    p.name,
+                    Num(p.mean)
+                )));
+            }
             warnings.extend(Warning::large_cov(cov, &format!("--cov {cov}")));
         }
-        scenario.validate()?;
+        scenario
+            .validate()
+            .map_err(|e| match (&e, &self.scenario_path) {
+                (
+                    AnalysisError::CorrelationNotRandom { .. }
+                    | AnalysisError::NotPositiveDefinite { .. },
+                    Some(path),
+                ) if !spec.correlation.is_empty() => {
+                    let at = self
+                        .scenario_text
+                        .as_deref()
+                        .and_then(|t| super::scenario::locate_key(t, "correlation", 0, None))
+                        .map_or(String::new(), |(l, c)| format!(":{l}:{c}"));
+                    AnalysisError::InFile {
+                        at: format!("{}{at}", path.display()),
+                        source: Box::new(e),
+                    }
+                }
+                _ => e,
+            })?;
 
         let x = match self.x.or(run.x) {
             Some(x) => x,
@@ -805,6 +851,30 @@ impl StudySpec {
                 )
             })?,
         };
+        let x_label = match (self.x, run.x) {
+            (Some(x), _) => format!("--x {}", Num(x)),
+            (None, Some(x)) => format!("{file}: [run] x = {}", Num(x)),
+            (None, None) => format!("the default position x = L/2 = {}", Num(x)),
+        };
+        if !x.is_finite() {
+            return Err(AnalysisError::Setting(format!(
+                "{x_label}: the position must be a finite number of metres"
+            )));
+        }
+        if let Err(e) = crate::eval::check_requirements(model, &scenario.means(), x) {
+            let mut options = vec![];
+            if self.x.is_some() || run.x.is_some() {
+                options.push(x_label.clone());
+            }
+            if let Some(v) = self.v {
+                options.push(format!("--v {}", Num(v)));
+            }
+            return Err(if options.is_empty() {
+                e.into()
+            } else {
+                given(options.join(", "))(e.into())
+            });
+        }
         let modes = self.modes.or(run.modes).unwrap_or(DEFAULT_MODES);
         // where each size came from, for the messages of the checks
         let label = |flag: &str, key: &str, v: String| match self.scenario_path.as_ref() {
@@ -816,6 +886,11 @@ impl StudySpec {
         } else {
             label("--modes", "modes", modes.to_string())
         };
+        if modes == 0 {
+            return Err(AnalysisError::Setting(format!(
+                "{modes_label}: the number of modes must be at least 1"
+            )));
+        }
         let times_label;
         let times_fix;
         let (times, table_idx, explicit_times) = match self.times.clone().or(run.times) {
@@ -921,7 +996,12 @@ impl StudySpec {
         };
         if step.is_some() && model.coupled().is_none() {
             return Err(AnalysisError::Setting(format!(
-                "the integration step (--step) applies to coupled vehicles only; model '{}' is a closed-form moving-force model",
+                "the integration step ({}) applies to coupled vehicles only; model '{}' is a closed-form moving-force model",
+                if self.step.is_some() {
+                    "--step".to_string()
+                } else {
+                    format!("{file}: [run] step")
+                },
                 model.plan().name
             )));
         }
@@ -939,7 +1019,7 @@ impl StudySpec {
             (None, None) => Design::Plain,
             (None, Some(name)) => design_by_name(name).ok_or_else(|| {
                 AnalysisError::Setting(format!(
-                    "scenario file: design must be \"plain\" or \"lhs\", got \"{name}\""
+                    "{file}: [run] design must be \"plain\" or \"lhs\", got \"{name}\""
                 ))
             })?,
         };
@@ -1163,6 +1243,14 @@ fn resolve_response(model: &dyn Kernels, name: Option<&str>) -> Result<usize, An
             "--response '{name}': model '{}' has one response (choosing one is for coupled vehicles)",
             model.plan().name
         ))),
+    }
+}
+
+/// Wraps an error with the option (and value) it came from.
+fn given(label: String) -> impl FnOnce(AnalysisError) -> AnalysisError {
+    move |e| AnalysisError::Given {
+        given: label,
+        source: Box::new(e),
     }
 }
 

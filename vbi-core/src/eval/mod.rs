@@ -83,11 +83,11 @@ pub enum ResponseError {
         what: &'static str,
     },
     /// A NaN or infinite time point (the time given).
-    #[error("time {0} is not a finite number")]
+    #[error("time {} is not a finite number", crate::stats::Num(*.0))]
     BadTime(f64),
     /// A negative time point asked of a coupled model, which is integrated forward from
     /// `t = 0`, when the vehicle enters the span.
-    #[error("time {0} s is negative: a coupled model is integrated from t = 0 s, when the vehicle enters the span")]
+    #[error("time {} s is negative: a coupled model is integrated from t = 0 s, when the vehicle enters the span", crate::stats::Num(*.0))]
     NegativeTime(f64),
     /// A coupled model's largest integration step that is not a positive finite number.
     #[error("integration step {0} s is not a positive finite number of seconds")]
@@ -112,7 +112,7 @@ pub enum ResponseError {
         params: String,
     },
     /// A NaN or infinite output at some time point (say from an overflow at extreme parameters).
-    #[error("the response is not finite (output {output}, t = {t}) at these parameters: {params}")]
+    #[error("the response is not finite (output {output}, t = {}) at these parameters: {params}", crate::stats::Num(*t))]
     NotFiniteResult {
         /// The output's name, `value`, `d/dNAME` or `d2/dA dB`.
         output: String,
@@ -528,7 +528,7 @@ pub fn check_requirements(k: &dyn Kernels, p: &[f64], x: f64) -> Result<(), Resp
                 file: plan.file.to_string(),
                 line: r.line,
                 text: r.text.to_string(),
-                values: format!("x = {x}, {}", describe(plan, p)),
+                values: format!("x = {}, {}", crate::stats::Num(x), describe(plan, p)),
             })
         }
     }
@@ -539,7 +539,7 @@ pub fn describe(plan: &Plan, p: &[f64]) -> String {
     plan.params
         .iter()
         .zip(p)
-        .map(|(q, v)| format!("{} = {v}", q.name))
+        .map(|(q, v)| format!("{} = {}", q.name, crate::stats::Num(*v)))
         .collect::<Vec<_>>()
         .join(", ")
 }

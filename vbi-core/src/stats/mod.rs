@@ -25,3 +25,20 @@ pub use mc::{run, run_with_init, Accumulator, McResult};
 pub use moments::{covariance, first_order, second_order, Moments};
 pub use normal::std_normal_quantile;
 pub use sampling::{Design, Sampler};
+
+/// A number for messages: as Rust prints it while that is short, in scientific notation for
+/// the very large and very small (`1e308`, not 309 digits; `1e-308`, not 308 zeros).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        let a = v.abs();
+        if !v.is_finite() || v == 0.0 || (1e-6..1e15).contains(&a) {
+            write!(f, "{v}")
+        } else {
+            write!(f, "{v:e}")
+        }
+    }
+}
