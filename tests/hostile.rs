@@ -497,7 +497,7 @@ fn model_cases() -> Vec<Case> {
         "omega", "omega_d", "Omega", "P", "zeta", "rho", "m_s", "m_u", "pi", "tau", "* g",
     ] {
         for n in 1..4 {
-            if let Some(t) = mutate(&format!("{name}"), n, &format!("{name}q")) {
+            if let Some(t) = mutate(name, n, &format!("{name}q")) {
                 texts.push((format!("{name} misspelt ({n})"), t));
             }
         }
@@ -750,7 +750,7 @@ fn scenario_cases() -> Vec<Case> {
         ("correlation not random", format!("{base}\n[[correlation]]\nbetween = [\"E\", \"I\"]\nr = 0.5\n"), "not random", false),
         (
             "not positive definite",
-            format!("random = [\"E\", \"m_s\", \"I\"]\n[run]\nsamples = 4\nmodes = 2\ntimes = [1.6]\n\n[[correlation]]\nbetween = [\"E\", \"m_s\"]\nr = 0.9\n\n[[correlation]]\nbetween = [\"E\", \"I\"]\nr = 0.9\n\n[[correlation]]\nbetween = [\"m_s\", \"I\"]\nr = -0.9\n"),
+            "random = [\"E\", \"m_s\", \"I\"]\n[run]\nsamples = 4\nmodes = 2\ntimes = [1.6]\n\n[[correlation]]\nbetween = [\"E\", \"m_s\"]\nr = 0.9\n\n[[correlation]]\nbetween = [\"E\", \"I\"]\nr = 0.9\n\n[[correlation]]\nbetween = [\"m_s\", \"I\"]\nr = -0.9\n".to_string(),
             "positive definite",
             false,
         ),

@@ -160,9 +160,9 @@ impl Workload {
                 self.random,
                 bytes(MEMORY_BUDGET)
             )));
-        } else if !(memory <= MEMORY_BUDGET) {
+        } else if memory.is_nan() || memory > MEMORY_BUDGET {
             ("need about", bytes(memory), bytes(MEMORY_BUDGET))
-        } else if !(cpu <= TIME_BUDGET_S) {
+        } else if cpu.is_nan() || cpu > TIME_BUDGET_S {
             (
                 "take about",
                 format!("{} of CPU", duration(cpu)),

@@ -181,6 +181,10 @@ pub fn locate_key(
     header
 }
 
+/// Places a scenario file's key: `(table, occurrence, key)` to `file:line:col` (see
+/// [`Scenario::apply_located`]).
+pub type Locator<'a> = dyn Fn(&str, usize, Option<&str>) -> Option<String> + 'a;
+
 /// The `[run]` table of a scenario file: settings of the analysis rather than of the
 /// parameters (each is overridden by the command-line option of the same name).
 #[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
@@ -565,7 +569,7 @@ impl Scenario {
     pub fn apply_located(
         &mut self,
         spec: &ScenarioSpec,
-        at: &dyn Fn(&str, usize, Option<&str>) -> Option<String>,
+        at: &Locator<'_>,
     ) -> Result<(), AnalysisError> {
         let place = |table: &str, k: usize, key: Option<&str>| {
             let loc = at(table, k, key);
