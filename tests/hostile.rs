@@ -1085,3 +1085,87 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn two_identical_runs_without_timings_write_identical_files() {
+    let dir = scratch("identical");
+    let out = dir.join("out").display().to_string();
+    let args = [
+        "vbi",
+        "run",
+        "--out",
+        &out,
+        "--samples",
+        "1",
+        "--times",
+        "1.6",
+        "--modes",
+        "2",
+        "--no-timings",
+    ];
+    let read = |name: &str| std::fs::read(dir.join("out").join(name)).expect(name);
+    assert_eq!(vbi::cli::run_in_process(args).code, 0);
+    let first: Vec<Vec<u8>> = ["summary.json", "table.txt", "history.csv"]
+        .map(read)
+        .to_vec();
+    assert_eq!(vbi::cli::run_in_process(args).code, 0);
+    let second: Vec<Vec<u8>> = ["summary.json", "table.txt", "history.csv"]
+        .map(read)
+        .to_vec();
+    assert_eq!(first, second, "identical runs, identical files");
+    let table = String::from_utf8(first[1].clone()).expect("utf-8");
+    // one Monte Carlo sample: the SD and the intervals are undefined, never 0 or "inf"
+    assert!(!table.contains("inf"), "{table}");
+    assert!(!table.contains("timing"), "{table}");
+    let json: serde_json::Value = serde_json::from_slice(&first[0]).expect("json");
+    assert!(json["timing_ms"].is_null());
+    assert!(json["sd"]["mc"][0].is_null(), "{}", json["sd"]["mc"]);
+    assert!(json["mc"]["mean_ci95"][0].is_null());
+    // no temporary file is left
+    let names: Vec<String> = std::fs::read_dir(dir.join("out"))
+        .expect("folder")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.starts_with('.')), "{names:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn finite_differences_at_a_bound_are_skipped_not_fatal() {
+    let dir = scratch("bound");
+    let out = dir.join("out").display().to_string();
+    let args = [
+        "vbi",
+        "run",
+        "--out",
+        &out,
+        "--samples",
+        "0",
+        "--times",
+        "1.6",
+        "--modes",
+        "2",
+        "--x",
+        "40",
+        "--random",
+        "L",
+        "--format",
+        "json",
+        "--no-timings",
+    ];
+    assert_eq!(vbi::cli::run_in_process(args).code, 0);
+    let json: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(dir.join("out").join("summary.json")).expect("summary"),
+    )
+    .expect("json");
+    assert!(json["mean"]["fd_first_order"].is_null());
+    assert!(json["sd"]["second_order"].is_array());
+    let warnings = json["warnings"].to_string();
+    assert!(
+        warnings.contains("finite differences skipped"),
+        "{warnings}"
+    );
+    assert!(warnings.contains("L = 39.996"), "{warnings}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
