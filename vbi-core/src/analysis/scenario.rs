@@ -565,7 +565,7 @@ impl Scenario {
     }
 
     /// [`Scenario::apply`], each error placed by `at(table, occurrence, key)` (the
-    /// `file:line:col` of the key that caused it, see [`locate_key`]; `None`: unplaced).
+    /// `file:line:col` of the key that caused it, found by `locate_key`; `None`: unplaced).
     pub fn apply_located(
         &mut self,
         spec: &ScenarioSpec,
