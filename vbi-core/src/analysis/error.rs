@@ -1,6 +1,7 @@
 //! Errors of the analysis layer. Every message names the offending parameter and value.
 
 use crate::eval::ResponseError;
+pub use crate::stats::Num;
 use crate::stats::StatsError;
 
 /// Why an analysis could not be set up or run.
@@ -19,7 +20,7 @@ pub enum AnalysisError {
         known: String,
     },
     /// A negative COV or standard deviation.
-    #[error("parameter '{name}': {what} must not be negative, got {value}")]
+    #[error("parameter '{name}': {what} must not be negative, got {}", Num(*value))]
     NegativeSpread {
         /// The parameter's name.
         name: String,
@@ -29,13 +30,13 @@ pub enum AnalysisError {
         value: f64,
     },
     /// A negative or non-finite COV for all random parameters.
-    #[error("the COV of the random parameters must be a non-negative number, got {value}")]
+    #[error("the COV of the random parameters must be a non-negative number, got {}", Num(*value))]
     BadCovAll {
         /// The value given.
         value: f64,
     },
     /// A NaN or infinite mean or spread.
-    #[error("parameter '{name}': {what} must be a finite number, got {value}")]
+    #[error("parameter '{name}': {what} must be a finite number, got {}", Num(*value))]
     NotFinite {
         /// The parameter's name.
         name: String,
@@ -63,7 +64,7 @@ pub enum AnalysisError {
         name: String,
     },
     /// A correlation coefficient outside `[-1, 1]` or not finite.
-    #[error("correlation between '{a}' and '{b}' must be in [-1, 1], got {r}")]
+    #[error("correlation between '{a}' and '{b}' must be in [-1, 1], got {}", Num(*r))]
     BadCorrelation {
         /// The first parameter's name.
         a: String,
@@ -89,7 +90,7 @@ pub enum AnalysisError {
         names: String,
     },
     /// A bad time grid or position.
-    #[error("{what} must be {expected}, got {value}")]
+    #[error("{what} must be {expected}, got {}", Num(*value))]
     BadSetting {
         /// What the setting is (e.g. `"the time step dt"`).
         what: &'static str,
@@ -122,6 +123,22 @@ pub enum AnalysisError {
     /// key it came from ([`super::StudySpec`]).
     #[error("{0}")]
     Setting(String),
+    /// An error of a scenario file's setting, placed at its `file:line:col`.
+    #[error("{at}: {source}")]
+    InFile {
+        /// `file:line:col` of the key.
+        at: String,
+        /// What is wrong with it.
+        source: Box<AnalysisError>,
+    },
+    /// A bad value of an option, named as given (`--v NaN`).
+    #[error("{given}: {source}")]
+    Given {
+        /// The option and its value.
+        given: String,
+        /// What is wrong with it.
+        source: Box<AnalysisError>,
+    },
     /// From the statistics layer.
     #[error(transparent)]
     Stats(#[from] StatsError),
