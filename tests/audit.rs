@@ -152,23 +152,10 @@ fn the_formulas_file_passes_its_hand_formulas() {
         assert_eq!(f.verdict, Verdict::Agrees, "{f:?}");
         assert!(f.max_rel_diff.unwrap() < 1e-6, "{f:?}");
     }
-    // every rough-road formula is listed, not evaluated
-    for eq in [
-        "eq29", "eq31", "eq33", "eq34", "eq35", "eq36", "eq37", "eq38", "eq39",
-    ] {
-        let f = find(&r, eq);
-        assert_eq!(f.verdict, Verdict::NotEvaluated, "{f:?}");
-        assert!(f
-            .diagnosis
-            .starts_with("not evaluated: needs rough-road support"));
-    }
     // eq 28 repeats eq 27
     assert!(find(&r, "eq28")
         .diagnosis
         .contains("prints the same right-hand side as eq27"));
-    assert!(find(&r, "eq36")
-        .diagnosis
-        .contains("prints the same right-hand side as eq35"));
 
     let json: serde_json::Value = serde_json::from_str(&r.to_json()).expect("valid json");
     let first = &json["formulas"][0];
@@ -207,7 +194,85 @@ fn the_formulas_file_passes_its_hand_formulas() {
     assert_eq!(builtin.to_markdown(), r.to_markdown());
     assert_eq!(builtin.to_json(), r.to_json());
 
+    // the rough-road formulas, against the rough-road model on the audit's road
+    let rough = rough_audit();
+    assert_eq!(rough.model, "rough_road");
+    assert!(rough.road.as_ref().is_some_and(|road| road.rms > 1e-3));
+    let hand: Vec<_> = rough
+        .formulas
+        .iter()
+        .filter(|f| f.source == audit::Source::Hand)
+        .collect();
+    assert!(hand.len() >= 4);
+    for f in hand {
+        assert_eq!(f.verdict, Verdict::Agrees, "{f:?}");
+    }
+    for eq in [
+        "eq29", "eq31", "eq32", "eq33", "eq34", "eq35", "eq36", "eq37", "eq38", "eq39",
+    ] {
+        let f = rough
+            .formulas
+            .iter()
+            .find(|f| f.equation == eq)
+            .unwrap_or_else(|| panic!("no formula {eq}"));
+        assert_eq!(f.verdict, Verdict::Differs, "{f:?}");
+    }
+    let eq36 = rough.formulas.iter().find(|f| f.equation == "eq36");
+    assert!(eq36.is_some_and(|f| f
+        .diagnosis
+        .contains("prints the same right-hand side as eq35")));
+
+    let mut r = r;
+    r.other_models.push(rough);
+    let json: serde_json::Value = serde_json::from_str(&r.to_json()).expect("valid json");
+    assert_eq!(json["other_models"][0]["model"], "rough_road");
     insta::assert_snapshot!("paper_report", r.to_markdown());
+}
+
+/// The rough-road formulas as `vbi audit` runs them (the built-in file and model).
+fn rough_audit() -> audit::ModelAudit {
+    audit::run_formulas(
+        &vbi::models::rough_road::MODEL,
+        audit::Input::Text {
+            text: vbi::cli::tools::PAPER_FORMULAS_ROUGH,
+            name: "model/paper_formulas_rough.vbf",
+        },
+        &AuditOptions {
+            model: Some(ModelSource {
+                text: vbi::models::rough_road::SOURCE.to_string(),
+                file: "model/rough_road.vbi".into(),
+            }),
+            ..options()
+        },
+    )
+    .expect("audit of the rough-road formulas runs")
+}
+
+/// The reference of `dW/dphi` is the derivative by a common phase shift: against central
+/// differences of the kernels on the profile shifted by +-h.
+#[test]
+fn the_phase_reference_is_the_derivative_by_a_common_phase_shift() {
+    use vbi::models::rough_road;
+    use vbi_core::{evaluate, Kernels, Request};
+    let road = audit::audit_road(40.0, 2011).expect("road");
+    let p = rough_road::MODEL.plan().means();
+    let times = [0.8, 2.4, 4.0, 6.0];
+    let req = Request::new(&p, 20.0, &times, 10);
+    let reference = audit::phase_reference(&rough_road::MODEL, &req, &road).expect("reference");
+    let h = 1e-4;
+    let at = |s: f64| {
+        let moved = road.shifted(s);
+        evaluate(&rough_road::MODEL, &req.with_road(Some(&moved)))
+            .expect("evaluate")
+            .values()
+    };
+    let (plus, minus) = (at(h), at(-h));
+    let scale = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 1e-6, "the roughness moves the response: {scale}");
+    for ((r, a), b) in reference.iter().zip(&plus).zip(&minus) {
+        let fd = (a - b) / (2.0 * h);
+        assert!((r - fd).abs() <= 1e-6 * scale, "{r} vs {fd}");
+    }
 }
 
 #[test]

@@ -91,6 +91,10 @@ pub struct AuditArgs {
     /// The formulas file (default: model/paper_formulas.vbf, built in).
     #[arg(long, value_name = "FILE")]
     pub formulas: Option<PathBuf>,
+    /// The rough-road formulas, audited against the rough-road model (default:
+    /// model/paper_formulas_rough.vbf, built in).
+    #[arg(long, value_name = "FILE")]
+    pub rough_formulas: Option<PathBuf>,
     /// The printed tables (default: model/paper_tables.toml, built in).
     #[arg(long, value_name = "FILE")]
     pub tables: Option<PathBuf>,

@@ -180,19 +180,26 @@ pub const PAPER_FORMULAS: &str = include_str!(concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/model/paper_formulas.vbf"
 ));
+/// The rough-road formulas `vbi audit` checks without `--rough-formulas`: the repository's
+/// `model/paper_formulas_rough.vbf`, built in.
+pub const PAPER_FORMULAS_ROUGH: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/model/paper_formulas_rough.vbf"
+));
 /// The printed tables `vbi audit` checks without `--tables`: `model/paper_tables.toml`, built in.
 pub const PAPER_TABLES: &str = include_str!(concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/model/paper_tables.toml"
 ));
 
-/// `vbi audit`: the paper's printed formulas and tables against the smooth-road kernels.
+/// `vbi audit`: the paper's printed formulas and tables against the smooth-road kernels, and its
+/// rough-road formulas against the rough-road kernels.
 ///
-/// Without `--formulas` or `--tables` the built-in copies are used, named by their paths in the
-/// repository, and the built-in formulas' `model "smooth_road.vbi"` is the compiled-in
-/// smooth-road model; so the report is the same from any directory.
+/// Without `--formulas`, `--rough-formulas` or `--tables` the built-in copies are used, named by
+/// their paths in the repository, and the built-in formulas' `model` lines are the compiled-in
+/// models; so the report is the same from any directory.
 pub fn audit(a: &super::AuditArgs) -> Result<(), CliError> {
-    use crate::models::smooth_road;
+    use crate::models::{rough_road, smooth_road};
     use vbi_core::audit::{Input, ModelSource};
     let mut opts = vbi_core::audit::AuditOptions {
         modes: a.modes,
@@ -222,8 +229,29 @@ pub fn audit(a: &super::AuditArgs) -> Result<(), CliError> {
             name: "model/paper_tables.toml",
         },
     };
-    let report = vbi_core::audit::run_inputs(&smooth_road::MODEL, formulas, tables, &opts)
+    let mut report = vbi_core::audit::run_inputs(&smooth_road::MODEL, formulas, tables, &opts)
         .map_err(|e| CliError::Input(e.to_string()))?;
+    let mut rough_opts = vbi_core::audit::AuditOptions {
+        model: None,
+        ..opts
+    };
+    let rough = match &a.rough_formulas {
+        Some(path) => Input::File(path),
+        None => {
+            rough_opts.model = Some(ModelSource {
+                text: rough_road::SOURCE.to_string(),
+                file: "model/rough_road.vbi".into(),
+            });
+            Input::Text {
+                text: PAPER_FORMULAS_ROUGH,
+                name: "model/paper_formulas_rough.vbf",
+            }
+        }
+    };
+    report.other_models.push(
+        vbi_core::audit::run_formulas(&rough_road::MODEL, rough, &rough_opts)
+            .map_err(|e| CliError::Input(e.to_string()))?,
+    );
     let text = match a.format {
         super::AuditFormat::Markdown => report.to_markdown(),
         super::AuditFormat::Json => report.to_json(),

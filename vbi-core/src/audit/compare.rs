@@ -12,21 +12,36 @@ use crate::symbolic::graph::{Graph, Node, NodeId, SymId, SymKind};
 /// Values on the grid: `[point][time]`.
 pub type Grid = Vec<Vec<f64>>;
 
-/// Evaluates `roots` at every parameter point and time by quadrature ([`Interp`]).
+/// Where and how [`evaluate`] evaluates: the position, the times, the modes, the quadrature and
+/// the road profile (`None`: a smooth road, `r = 0`).
+#[derive(Clone, Copy)]
+pub struct Setting<'a> {
+    /// Position along the span.
+    pub x: f64,
+    /// The time history.
+    pub times: &'a [f64],
+    /// Modes of every sum.
+    pub modes: u32,
+    /// The quadrature of every integral.
+    pub quad: &'a Quadrature,
+    /// The road profile of `r(...)`.
+    pub road: Option<&'a crate::road::Profile>,
+}
+
+/// Evaluates `roots` at every parameter point and time of `at` by quadrature ([`Interp`]).
 ///
 /// Every mode sum whose value depends only on the parameters and inputs is evaluated mode by
 /// mode, with one interpreter per mode shared by all roots, so that subexpressions common to
 /// several formulas (and everything inside an integrand that does not depend on `tau`) are
 /// computed once per mode; its value is then preset in the interpreter of the roots.
-pub fn evaluate(
-    g: &Graph,
-    roots: &[NodeId],
-    points: &[Vec<f64>],
-    x: f64,
-    times: &[f64],
-    modes: u32,
-    quad: &Quadrature,
-) -> Vec<Grid> {
+pub fn evaluate(g: &Graph, roots: &[NodeId], points: &[Vec<f64>], at: Setting<'_>) -> Vec<Grid> {
+    let Setting {
+        x,
+        times,
+        modes,
+        quad,
+        road,
+    } = at;
     let sums = top_sums(g, roots);
     let cells: Vec<(usize, usize)> = (0..points.len())
         .flat_map(|p| (0..times.len()).map(move |k| (p, k)))
@@ -44,14 +59,15 @@ pub fn evaluate(
             };
             let mut sum_values = vec![0.0; sums.len()];
             for mode in 1..=modes {
-                let mut it = Interp::with_quadrature(g, env(f64::from(mode)), quad.clone());
+                let mut it =
+                    Interp::with_quadrature(g, env(f64::from(mode)), quad.clone()).with_road(road);
                 for (s, &n) in sums.iter().enumerate() {
                     if let Node::Sum { body, .. } = g.node(n) {
                         sum_values[s] += it.eval(*body);
                     }
                 }
             }
-            let mut it = Interp::with_quadrature(g, env(f64::NAN), quad.clone());
+            let mut it = Interp::with_quadrature(g, env(f64::NAN), quad.clone()).with_road(road);
             for (&n, &v) in sums.iter().zip(&sum_values) {
                 it.preset(n, v);
             }

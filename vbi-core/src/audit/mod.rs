@@ -38,14 +38,15 @@ pub mod tables;
 use std::path::{Path, PathBuf};
 
 pub use crate::syntax::formulas::{self, Quantity, Source};
-pub use report::{AuditReport, FormulaResult, TableValue, Verdict};
+pub use report::{AuditReport, FormulaResult, ModelAudit, RoadNote, TableValue, Verdict};
 
 use crate::eval::{self, Order, Request, ResponseError};
 use crate::interp::dual::Quadrature;
 use crate::lower::plan::Kernels;
 use crate::numerics::quad::GaussLegendre;
+use crate::road::{Profile, Psd, SynthesisOptions};
 use crate::symbolic::build::{self, ModelIr};
-use crate::symbolic::graph::SymKind;
+use crate::symbolic::graph::{Func, Node, SymKind};
 use crate::syntax::ast::{Diagnostic, Diagnostics, Span};
 use compare::{Grid, Relation};
 use report::{Point, RelativeErrorCheck, Settings, TableNote};
@@ -213,6 +214,118 @@ pub fn run_inputs(
     tables_input: Input<'_>,
     options: &AuditOptions,
 ) -> Result<AuditReport, AuditError> {
+    let (audit, ir) = audit_formulas(kernels, formulas_input, options)?;
+    let (tsrc, tfile) = tables_input.load()?;
+    let params: Vec<String> = ir.params.iter().map(|p| p.name.clone()).collect();
+    let tables = tables::parse(&tsrc, &tfile, &params)?;
+    let (table_values, relative_errors, table_notes) = recompute_tables(kernels, &tables, options)?;
+    Ok(AuditReport {
+        model: audit.model,
+        formulas_file: audit.formulas_file,
+        tables_file: tfile,
+        settings: Settings {
+            modes: options.modes,
+            x: options.x,
+            times: options.times.clone(),
+            tolerance: options.tolerance,
+            table_tolerance: options.table_tolerance,
+            spread: options.spread,
+            seed: options.seed,
+            panels_per_second: options.panels_per_second,
+        },
+        points: audit.points,
+        formulas: audit.formulas,
+        tables: table_values,
+        relative_errors,
+        table_notes,
+        other_models: Vec::new(),
+    })
+}
+
+/// Audits the formulas of `formulas_input` alone against `kernels` (the model the formulas
+/// name, as in [`run_inputs`]), without tables: the formula part of a report, to add to one with
+/// [`AuditReport::other_models`] (`vbi audit` adds the rough-road formulas this way).
+///
+/// A model that uses the road profile `r(u)` is audited on one fixed profile (see
+/// [`audit_road`]), the same for the formulas and the kernels; its formulas may also claim the
+/// derivative `dW/dphi` by a common phase shift `phi` of every harmonic (`phi_k -> phi_k + phi`),
+/// the paper's eq 39: its reference is the response to the profile with every phase moved by
+/// `pi/2`, less the response on a smooth road (the response is affine in the profile).
+///
+/// # Errors
+///
+/// As [`run_inputs`].
+pub fn run_formulas(
+    kernels: &dyn Kernels,
+    formulas_input: Input<'_>,
+    options: &AuditOptions,
+) -> Result<ModelAudit, AuditError> {
+    audit_formulas(kernels, formulas_input, options).map(|(a, _)| a)
+}
+
+/// The name of the road's phase shift a formula may differentiate by (eq 39).
+pub const PHASE: &str = "phi";
+
+/// Harmonics of the road profile a rough-road model's formulas are audited on: few, so that the
+/// quadrature of every formula stays cheap, and enough for the roughness terms to vary along
+/// the span.
+pub const AUDIT_ROAD_HARMONICS: usize = 8;
+
+/// The road profile a rough-road model's formulas are audited on, for a mean span `l` and the
+/// audit's seed: the paper's spectrum (`A_r = 2e-6` m^3/rad, section 5.2), period `2 l`, the
+/// first [`AUDIT_ROAD_HARMONICS`] harmonics, phases from `seed`. Its wavelengths (the shortest
+/// `l / 4`) keep the integrands smooth; what the audit compares does not need a realistic road,
+/// only one on which `r` and `rdot` are far from zero (the elevation SD is a few mm, so
+/// `k_t r` is of the order of the weight).
+///
+/// # Errors
+///
+/// A span that is not a positive finite number (the options the synthesis rejects).
+pub fn audit_road(l: f64, seed: u64) -> Result<Profile, AuditError> {
+    let psd = Psd::paper();
+    let opts = SynthesisOptions {
+        n_harmonics: AUDIT_ROAD_HARMONICS,
+        ..SynthesisOptions::for_span(l, seed)
+    };
+    Profile::synthesize(&psd, &opts)
+        .map_err(|e| AuditError::Options(format!("the audit's road profile for L = {l}: {e}")))
+}
+
+/// The derivative of the response by a common shift `phi` of every phase of `road`
+/// (`phi_k -> phi_k + phi`, at `phi = 0`), at `req`'s point and times (its road and order are
+/// ignored): the reference of a formula for `dW/dphi` (the paper's eq 39 reads so). The
+/// response is affine in the profile and `d/dphi a_k cos(w_k y - phi_k - phi)` is the harmonic
+/// with its phase moved by `pi/2`, so this is the response on the moved profile less the
+/// response on a smooth road.
+///
+/// # Errors
+///
+/// The kernels' error.
+pub fn phase_reference(
+    kernels: &dyn Kernels,
+    req: &Request<'_>,
+    road: &Profile,
+) -> Result<Vec<f64>, ResponseError> {
+    let value = Request::new(req.params, req.x, req.times, req.modes);
+    let smooth = eval::evaluate(kernels, &value)?.values();
+    let moved = road.shifted(std::f64::consts::FRAC_PI_2);
+    let h = eval::evaluate(kernels, &value.with_road(Some(&moved)))?.values();
+    Ok(h.iter().zip(&smooth).map(|(a, b)| a - b).collect())
+}
+
+fn uses_road(ir: &ModelIr) -> bool {
+    let g = &ir.graph;
+    let roots: Vec<_> = ir.responses.iter().map(|r| r.node).collect();
+    g.topo(&roots)
+        .into_iter()
+        .any(|n| matches!(g.node(n), Node::Func(Func::Road(_), _)))
+}
+
+fn audit_formulas(
+    kernels: &dyn Kernels,
+    formulas_input: Input<'_>,
+    options: &AuditOptions,
+) -> Result<(ModelAudit, ModelIr), AuditError> {
     check_options(options)?;
     let (fsrc, ffile) = formulas_input.load()?;
     let parsed = formulas::parse(&fsrc, &ffile)?;
@@ -252,10 +365,18 @@ pub fn run_inputs(
     let ast = crate::syntax::parse_model(&model.text, &model.file)?;
     let mut ir = build::build(&ast)?;
     check_match(&ir, kernels, &model.file)?;
-    let (tsrc, tfile) = tables_input.load()?;
     let params: Vec<String> = ir.params.iter().map(|p| p.name.clone()).collect();
-    let tables = tables::parse(&tsrc, &tfile, &params)?;
-    let scope = scope_of(&ir);
+    let means = kernels.plan().means();
+    let road = if uses_road(&ir) {
+        let l = kernels.plan().param_index("L").map_or(1.0, |i| means[i]);
+        Some(audit_road(l, options.seed)?)
+    } else {
+        None
+    };
+    let mut scope = scope_of(&ir);
+    if road.is_some() {
+        scope.params.push(PHASE.into());
+    }
     let resolved = formulas::resolve(&parsed, &scope)?;
 
     // the formulas into the model's DAG
@@ -275,7 +396,6 @@ pub fn run_inputs(
     let nodes = compare::share_integrals(&mut ir.graph, &nodes);
 
     // the grid
-    let means = kernels.plan().means();
     let mut points = vec![means.clone()];
     let mut rng = compare::SplitMix64(options.seed);
     for _ in 0..options.random_points {
@@ -287,17 +407,24 @@ pub fn run_inputs(
         );
     }
     let n_out = kernels.plan().n_outputs(Order::Gradient);
-    // refs[q][point][time]: q = 0 the value, 1 + i the derivative by parameter i
-    let mut refs: Vec<Grid> = vec![Vec::new(); n_out];
+    // refs[q][point][time]: q = 0 the value, 1 + i the derivative by parameter i, then (on a
+    // road) the derivative by the phase shift
+    let mut refs: Vec<Grid> = vec![Vec::new(); n_out + usize::from(road.is_some())];
     for (k, p) in points.iter().enumerate() {
-        let req =
-            Request::new(p, options.x, &options.times, options.modes).with_order(Order::Gradient);
-        let h = eval::evaluate(kernels, &req).map_err(|source| AuditError::Kernels {
+        let failed = |source| AuditError::Kernels {
             point: point_label(k),
             source,
-        })?;
-        for (q, r) in refs.iter_mut().enumerate() {
+        };
+        let req = Request::new(p, options.x, &options.times, options.modes)
+            .with_order(Order::Gradient)
+            .with_road(road.as_ref());
+        let h = eval::evaluate(kernels, &req).map_err(failed)?;
+        for (q, r) in refs.iter_mut().take(n_out).enumerate() {
             r.push((0..h.times.len()).map(|t| h.row(t)[q]).collect());
+        }
+        if let Some(road) = &road {
+            let value = Request::new(p, options.x, &options.times, options.modes);
+            refs[n_out].push(phase_reference(kernels, &value, road).map_err(failed)?);
         }
     }
     let quad = Quadrature {
@@ -309,38 +436,47 @@ pub fn run_inputs(
         &ir.graph,
         &nodes,
         &points,
-        options.x,
-        &options.times,
-        options.modes,
-        &quad,
+        compare::Setting {
+            x: options.x,
+            times: &options.times,
+            modes: options.modes,
+            quad: &quad,
+            road: road.as_ref(),
+        },
     );
 
+    let mut ref_names: Vec<String> = params.clone();
+    if road.is_some() {
+        ref_names.push(PHASE.into());
+    }
     let ctx = Context {
         ir: &ir,
         options,
         points: &points,
         refs: &refs,
         params: &params,
+        ref_names: &ref_names,
         resolved: &resolved,
         evaluable: &evaluable,
         values: &values,
     };
     let formulas = (0..resolved.len()).map(|i| ctx.formula(i)).collect();
-    let (table_values, relative_errors, table_notes) = recompute_tables(kernels, &tables, options)?;
-    Ok(AuditReport {
+    let road_note = road.as_ref().map(|r| RoadNote {
+        a_r: Psd::paper().a_r,
+        harmonics: r.len(),
+        l_c: 2.0 * r.w().first().map_or(0.0, |w| std::f64::consts::PI / w),
+        seed: options.seed,
+        rms: r.variance().sqrt(),
+        phase: format!(
+            "dW/d{PHASE} is the derivative by a common shift {PHASE} of every harmonic's phase \
+             (phi_k -> phi_k + {PHASE}): the response to the profile with every phase moved by \
+             pi/2, less the smooth-road response."
+        ),
+    });
+    let audit = ModelAudit {
         model: ir.name.clone(),
         formulas_file: ffile,
-        tables_file: tfile,
-        settings: Settings {
-            modes: options.modes,
-            x: options.x,
-            times: options.times.clone(),
-            tolerance: options.tolerance,
-            table_tolerance: options.table_tolerance,
-            spread: options.spread,
-            seed: options.seed,
-            panels_per_second: options.panels_per_second,
-        },
+        road: road_note,
         points: points
             .iter()
             .enumerate()
@@ -350,10 +486,8 @@ pub fn run_inputs(
             })
             .collect(),
         formulas,
-        tables: table_values,
-        relative_errors,
-        table_notes,
-    })
+    };
+    Ok((audit, ir))
 }
 
 fn point_label(k: usize) -> String {
@@ -444,6 +578,9 @@ struct Context<'a> {
     points: &'a [Vec<f64>],
     refs: &'a [Grid],
     params: &'a [String],
+    /// The derivatives' names in the order of `refs[1..]`: the parameters, then (on a road)
+    /// the phase.
+    ref_names: &'a [String],
     resolved: &'a [formulas::Resolved],
     /// Indices into `resolved` of the evaluated formulas, in the order of `values`.
     evaluable: &'a [usize],
@@ -454,7 +591,7 @@ impl Context<'_> {
     fn reference_index(&self, q: &Quantity) -> usize {
         match q {
             Quantity::Value => 0,
-            Quantity::Derivative(p) => 1 + self.params.iter().position(|x| x == p).unwrap_or(0),
+            Quantity::Derivative(p) => 1 + self.ref_names.iter().position(|x| x == p).unwrap_or(0),
         }
     }
 
@@ -463,7 +600,7 @@ impl Context<'_> {
         if q == 0 {
             w.clone()
         } else {
-            format!("d{w}/d{}", self.params[q - 1])
+            format!("d{w}/d{}", self.ref_names[q - 1])
         }
     }
 

@@ -136,6 +136,39 @@ pub struct Settings {
     pub panels_per_second: f64,
 }
 
+/// The fixed road profile the formulas of a rough-road model are compared on.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RoadNote {
+    /// Roughness coefficient `A_r` of the ISO 8608 spectrum (m^3/rad).
+    pub a_r: f64,
+    /// Number of harmonics `w_k = k 2 pi / l_c`.
+    pub harmonics: usize,
+    /// Period of the profile (m), twice the mean span.
+    pub l_c: f64,
+    /// Seed of the phases.
+    pub seed: u64,
+    /// Standard deviation of the elevation, `sqrt(sum a_k^2 / 2)` (m).
+    pub rms: f64,
+    /// How `dW/dphi` (the paper's eq 39) is read.
+    pub phase: String,
+}
+
+/// The formulas of one more formulas file, audited against another model's kernels (the
+/// rough-road formulas against the rough-road model): the formula part of an [`AuditReport`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ModelAudit {
+    /// The audited model's name.
+    pub model: String,
+    /// The formulas file's name as known to the audit.
+    pub formulas_file: String,
+    /// The road profile the formulas and kernels are evaluated on; `null` for a smooth road.
+    pub road: Option<RoadNote>,
+    /// The parameter points the formulas were compared at: the means first.
+    pub points: Vec<Point>,
+    /// One result per formula, in file order.
+    pub formulas: Vec<FormulaResult>,
+}
+
 /// The whole audit.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct AuditReport {
@@ -157,6 +190,8 @@ pub struct AuditReport {
     pub relative_errors: Vec<RelativeErrorCheck>,
     /// Each table's reading, in file order.
     pub table_notes: Vec<TableNote>,
+    /// The formulas of further formulas files, each against its own model (same settings).
+    pub other_models: Vec<ModelAudit>,
 }
 
 /// `x` to 4 significant digits, without trailing zeros: `1601`, `0.04545`, `-2`, `1.12e-05`
@@ -237,6 +272,47 @@ fn times_text(times: &[f64]) -> String {
     format!("t = {} s", list.join(", "))
 }
 
+fn points_table(s: &mut String, points: &[Point]) {
+    let names: Vec<&str> = points
+        .first()
+        .map(|p| p.values.iter().map(|(n, _)| n.as_str()).collect())
+        .unwrap_or_default();
+    let _ = writeln!(s, "| point | {} |", names.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(names.len()));
+    for p in points {
+        let vals: Vec<String> = p.values.iter().map(|(_, v)| sig4(*v)).collect();
+        let _ = writeln!(s, "| {} | {} |", p.label, vals.join(" | "));
+    }
+}
+
+fn formulas_table(s: &mut String, formulas: &[FormulaResult]) {
+    let count = |v: Verdict| formulas.iter().filter(|f| f.verdict == v).count();
+    let _ = writeln!(
+        s,
+        "{} agree, {} differ, {} not evaluated.\n",
+        count(Verdict::Agrees),
+        count(Verdict::Differs),
+        count(Verdict::NotEvaluated)
+    );
+    let _ = writeln!(
+        s,
+        "| equation | source | quantity | verdict | max rel. diff | diagnosis |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for f in formulas {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} |",
+            f.equation,
+            f.source.as_str(),
+            f.quantity,
+            f.verdict.as_str(),
+            rel_diff_text(f.max_rel_diff),
+            cell(&f.diagnosis)
+        );
+    }
+}
+
 fn cell(s: &str) -> String {
     s.replace('|', "\\|")
 }
@@ -269,42 +345,33 @@ impl AuditReport {
             st.modes,
             sig4(st.tolerance)
         );
-        let names: Vec<&str> = self
-            .points
-            .first()
-            .map(|p| p.values.iter().map(|(n, _)| n.as_str()).collect())
-            .unwrap_or_default();
-        let _ = writeln!(s, "| point | {} |", names.join(" | "));
-        let _ = writeln!(s, "|---|{}", "---|".repeat(names.len()));
-        for p in &self.points {
-            let vals: Vec<String> = p.values.iter().map(|(_, v)| sig4(*v)).collect();
-            let _ = writeln!(s, "| {} | {} |", p.label, vals.join(" | "));
-        }
+        points_table(&mut s, &self.points);
         let _ = writeln!(s, "\n## Formulas\n");
-        let count = |v: Verdict| self.formulas.iter().filter(|f| f.verdict == v).count();
-        let _ = writeln!(
-            s,
-            "{} agree, {} differ, {} not evaluated.\n",
-            count(Verdict::Agrees),
-            count(Verdict::Differs),
-            count(Verdict::NotEvaluated)
-        );
-        let _ = writeln!(
-            s,
-            "| equation | source | quantity | verdict | max rel. diff | diagnosis |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---|");
-        for f in &self.formulas {
+        formulas_table(&mut s, &self.formulas);
+        for m in &self.other_models {
+            let _ = writeln!(s, "\n## Formulas against model `{}`\n", m.model);
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {} |",
-                f.equation,
-                f.source.as_str(),
-                f.quantity,
-                f.verdict.as_str(),
-                rel_diff_text(f.max_rel_diff),
-                cell(&f.diagnosis)
+                "Formulas from `{}`, with the same settings, at these points:\n",
+                m.formulas_file
             );
+            points_table(&mut s, &m.points);
+            if let Some(r) = &m.road {
+                let _ = writeln!(
+                    s,
+                    "\nOn one fixed road profile: the ISO 8608 spectrum with A_r = {} m^3/rad, {} \
+                     harmonics of period {} m (phases from seed {}; elevation SD {} m), the same \
+                     for the formulas and the kernels. {}",
+                    sig4(r.a_r),
+                    r.harmonics,
+                    sig4(r.l_c),
+                    r.seed,
+                    sig4(r.rms),
+                    r.phase
+                );
+            }
+            let _ = writeln!(s);
+            formulas_table(&mut s, &m.formulas);
         }
         let _ = writeln!(s, "\n## Tables\n");
         let _ = writeln!(
