@@ -195,12 +195,20 @@ fn a_cov_above_one_warns() {
             .any(|w| w.as_str().is_some_and(|w| w.contains(want))),
         "{warnings:?}"
     );
-    // an ordinary COV gives none
+    // an ordinary COV gives none (at COV 0.3 first order is flagged as unreliable at some of
+    // the table's times: that is the only warning)
     let o = vbi(
         &["run", "--cov", "0.3", "--samples", "0", "--dt", "0.5"],
         &dir,
     );
-    assert!(o.status.success() && o.stderr.is_empty(), "{}", stderr(&o));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o)
+            .lines()
+            .all(|l| l.starts_with("warning: first order is flagged as unreliable")),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// A Monte Carlo run that rejects more than 1% of its samples says so on stderr (the share,
@@ -538,7 +546,7 @@ fn rough_road_random_phases_end_to_end() {
     let csv = std::fs::read_to_string(out.join("history.csv")).expect("history.csv");
     let head = csv.lines().next().expect("header");
     assert!(
-        head.ends_with(",sd_phase,sd_parameters,sd_sensitivity"),
+        head.contains(",sd_phase,sd_parameters,sd_sensitivity,sd_check,"),
         "{head}"
     );
 

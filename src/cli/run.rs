@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use vbi_core::analysis::reliability::{Reliability, Verdicts};
 use vbi_core::analysis::{design_name, Estimate, McEstimate, Phases, RoughRoad, Spectrum, FD_STEP};
 
 use super::fmt::{self, pct, rel, sci, table};
@@ -58,6 +59,36 @@ fn max_rel_diff(a: &[f64], b: &[f64], scale: &[f64]) -> f64 {
         d / s
     } else {
         d
+    }
+}
+
+/// The table's lines on the reliability check: the legend of the `!` marker, or that nothing is
+/// flagged at the table's times, or why there is no check.
+fn reliability_legend(rel: &Reliability, idx: &[usize]) -> String {
+    let Some(check) = &rel.check else {
+        return format!(
+            "reliability check: not available ({})\n",
+            rel.unavailable.as_deref().unwrap_or("no check")
+        );
+    };
+    let what = format!(
+        "its SD differs by more than {:.0}% from a dimension-reduction check ({} evaluations, no \
+         Monte Carlo; docs/reliability.md)",
+        rel.threshold * 100.0,
+        check.evaluations
+    );
+    let flagged: Vec<&str> = [
+        ("first order", rel.first_order.as_ref()),
+        ("second order", rel.second_order.as_ref()),
+    ]
+    .into_iter()
+    .filter(|(_, v)| v.is_some_and(|v| v.any_at(idx)))
+    .map(|(name, _)| name)
+    .collect();
+    if flagged.is_empty() {
+        format!("reliability: no Taylor SD flagged at these times (a flag '!' means {what})\n")
+    } else {
+        format!("! flagged as unreliable ({}): {what}\n", flagged.join(", "))
     }
 }
 
@@ -199,7 +230,20 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     }
     rows.push(vec![]);
     rows.push(head(&format!("SD of {}{}", r.quantity(), r.unit_suffix())));
-    rows.push(row("first order", &|i| sci(r.first.sd[i])));
+    // the reliability marker: '!' where a Taylor SD is flagged (docs/reliability.md)
+    let verdicts = r.reliability.as_ref();
+    let flag = |v: Option<&Verdicts>, i: usize| {
+        if v.is_some_and(|v| v.flagged[i]) {
+            "!"
+        } else {
+            " "
+        }
+    };
+    let first_flags = verdicts.and_then(|x| x.first_order.as_ref());
+    let second_flags = verdicts.and_then(|x| x.second_order.as_ref());
+    rows.push(row("first order", &|i| {
+        format!("{}{}", sci(r.first.sd[i]), flag(first_flags, i))
+    }));
     if let Some(parts) = r.parts() {
         rows.push(row("  part: road phases", &|i| sci(parts.phase[i])));
         rows.push(row("  part: parameters", &|i| sci(parts.parameters[i])));
@@ -208,7 +252,9 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         }
     }
     if let Some(second) = &r.second {
-        rows.push(row("second order", &|i| sci(second.sd[i])));
+        rows.push(row("second order", &|i| {
+            format!("{}{}", sci(second.sd[i]), flag(second_flags, i))
+        }));
     }
     if let Some(mc) = &r.mc {
         let m = &mc.estimate;
@@ -244,6 +290,9 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     out.push_str(&table(&rows));
     if outside {
         out.push_str("* outside Monte Carlo's 95% confidence interval\n");
+    }
+    if let Some(v) = verdicts {
+        out.push_str(&reliability_legend(v, idx));
     }
     if let Some(parts) = r.parts() {
         out.push_str(&format!(
@@ -337,6 +386,19 @@ pub fn to_csv(r: &RunReport) -> String {
             head.push("sd_sensitivity".into());
         }
     }
+    let rel = r.reliability.as_ref().filter(|x| x.check.is_some());
+    if rel.is_some() {
+        head.extend(
+            [
+                "sd_check",
+                "indicator_first_order",
+                "flag_first_order",
+                "indicator_second_order",
+                "flag_second_order",
+            ]
+            .map(String::from),
+        );
+    }
     let mut out = head.join(",");
     out.push('\n');
     let num = |v: f64| {
@@ -386,6 +448,22 @@ pub fn to_csv(r: &RunReport) -> String {
             row.extend([num(parts.phase[i]), num(parts.parameters[i])]);
             if let Some(s) = &parts.sensitivity {
                 row.push(num(s[i]));
+            }
+        }
+        if let Some(rel) = rel {
+            row.push(
+                rel.check
+                    .as_ref()
+                    .map_or_else(String::new, |c| num(c.sd[i])),
+            );
+            for v in [rel.first_order.as_ref(), rel.second_order.as_ref()] {
+                match v {
+                    Some(v) => {
+                        row.push(num(v.indicator[i]));
+                        row.push(if v.flagged[i] { "1" } else { "0" }.into());
+                    }
+                    None => row.extend([String::new(), String::new()]),
+                }
             }
         }
         out.push_str(&row.join(","));

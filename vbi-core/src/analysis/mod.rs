@@ -19,6 +19,9 @@
 //!   defaults, then the scenario file, then the command-line options), run into a serialisable
 //!   [`StudyReport`] with [`Warning`]s.
 //!
+//! * [`reliability`] — a verdict on every Taylor moment: its SD against a cheap
+//!   dimension-reduction check (no Monte Carlo), flagged where they disagree.
+//!
 //! * [`step_study`] — a coupled vehicle's integration error against the largest step.
 //!
 //! Every function takes the model as `&dyn Kernels`, so the generated kernels and the runtime
@@ -29,6 +32,7 @@ mod convergence;
 mod error;
 mod methods;
 pub mod random_road;
+pub mod reliability;
 pub mod report;
 mod scenario;
 pub mod study;

@@ -186,6 +186,8 @@ pub struct StudyReport {
     /// A coupled vehicle's time integration: the response reported and the step used (`None`
     /// for a closed-form moving-force model).
     pub coupled: Option<CoupledRun>,
+    /// The reliability verdicts of the Taylor moments (`None` with no random parameter).
+    pub reliability: Option<super::reliability::Reliability>,
 }
 
 /// How a coupled vehicle's response was computed.
@@ -323,6 +325,7 @@ struct Json<'a> {
     warnings: &'a [Warning],
     #[serde(skip_serializing_if = "Option::is_none")]
     coupled: Option<&'a CoupledRun>,
+    reliability: Option<&'a super::reliability::Reliability>,
 }
 
 /// `(a - b) / |b|` at every time, `None` where `b` is 0 or either is not finite.
@@ -433,6 +436,7 @@ impl<'a> Json<'a> {
             },
             warnings: &r.warnings,
             coupled: r.coupled.as_ref(),
+            reliability: r.reliability.as_ref(),
         }
     }
 }

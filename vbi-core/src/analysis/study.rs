@@ -998,6 +998,19 @@ impl Study<'_> {
         if let Some(mc) = &mc {
             warnings.extend(Warning::rejections(mc, sc));
         }
+        // the verdicts on the Taylor moments (docs/reliability.md)
+        let reliability = (!sc.random_indices().is_empty()).then(|| {
+            super::reliability::Reliability::new(
+                super::reliability::check(k, sc, grid),
+                &first,
+                second.as_ref(),
+                fd_first.as_ref(),
+                fd_second.as_ref(),
+            )
+        });
+        if let Some(r) = &reliability {
+            warnings.extend(r.warning(&grid.times, &self.table_idx));
+        }
         let plan = k.plan();
         let coupled = match k.coupled() {
             Some(sys) => {
@@ -1051,6 +1064,7 @@ impl Study<'_> {
             mc_skipped: self.mc_skipped.clone(),
             warnings,
             coupled,
+            reliability,
         })
     }
 }
