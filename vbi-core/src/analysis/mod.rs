@@ -22,6 +22,9 @@
 //! * [`limits`] — the sizes a run may have (memory and a time estimate), checked before the
 //!   work, and the reading of text files (size, binary, UTF-8).
 //!
+//! * [`reliability`] — a verdict on every Taylor moment: its SD against a cheap
+//!   dimension-reduction check (no Monte Carlo), flagged where they disagree.
+//!
 //! * [`step_study`] — a coupled vehicle's integration error against the largest step.
 //!
 //! Every function takes the model as `&dyn Kernels`, so the generated kernels and the runtime
@@ -33,6 +36,7 @@ mod error;
 pub mod limits;
 mod methods;
 pub mod random_road;
+pub mod reliability;
 pub mod report;
 mod scenario;
 pub mod study;

@@ -1389,6 +1389,19 @@ impl Study<'_> {
                 });
             }
         }
+        // the verdicts on the Taylor moments (docs/reliability.md)
+        let reliability = (!sc.random_indices().is_empty()).then(|| {
+            super::reliability::Reliability::new(
+                super::reliability::check(k, sc, grid),
+                &first,
+                second.as_ref(),
+                fd_first.as_ref(),
+                fd_second.as_ref(),
+            )
+        });
+        if let Some(r) = &reliability {
+            warnings.extend(r.warning(&grid.times, &self.table_idx));
+        }
         let plan = k.plan();
         let coupled = match k.coupled() {
             Some(sys) => {
@@ -1442,6 +1455,7 @@ impl Study<'_> {
             mc_skipped: self.mc_skipped.clone(),
             warnings,
             coupled,
+            reliability,
         })
     }
 }
