@@ -10,7 +10,11 @@
 //! - `monte_carlo_1000`: 1000 samples on both cores (the time is linear in the samples: ten
 //!   times this is the 10000-sample run, kept out of the bench for its length);
 //! - `rough_first_order_240`: the rough road, random phases (240 harmonics): first order with
-//!   the exact phase variance.
+//!   the exact phase variance;
+//! - `kernels_801/quarter_car`: the generated coefficient kernels alone (value order), the
+//!   global rows, 10 modes' member rows and the road arguments at each of the 801 output
+//!   times: the part of a value-only evaluation no integrator can avoid (one evaluation per
+//!   output time at least).
 //!
 //! `cargo bench --bench coupled`.
 
@@ -24,7 +28,7 @@ use vbi_core::analysis::{
 };
 use vbi_core::road::{Psd, SynthesisOptions};
 use vbi_core::stats::Design;
-use vbi_core::{evaluate, Kernels, Request};
+use vbi_core::{evaluate, Kernels, ModeContext, Order, Request};
 
 const CAR_RANDOM: [&str; 7] = ["m_s", "m_u", "rho", "E", "I", "k_t", "C_t"];
 const FORCE_RANDOM: [&str; 5] = ["m_s", "m_u", "rho", "E", "I"];
@@ -131,5 +135,46 @@ fn rough_first_order(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, smooth, monte_carlo_1000, rough_first_order);
+/// The generated kernels alone, value order, at the 801 output times.
+fn kernels(c: &mut Criterion) {
+    let car = quarter_car::MODEL.coupled().expect("a coupled model");
+    let plan = car.system();
+    let p = quarter_car::MODEL.plan().means();
+    let g = grid(Surface::Smooth);
+    let mut glob = vec![0.0; plan.n_global_rows() * plan.n_cols()];
+    let mut mem = vec![0.0; g.modes as usize * plan.n_member_rows() * plan.n_cols()];
+    let mut args = vec![0.0; 2 * plan.n_road_args];
+    let mut group = c.benchmark_group("coupled_vs_moving_force");
+    group.sample_size(10);
+    group.warm_up_time(Duration::from_millis(500));
+    group.measurement_time(Duration::from_secs(2));
+    group.bench_function("kernels_801/quarter_car", |b| {
+        b.iter(|| {
+            for &t in &g.times {
+                let ctx = |j: usize| ModeContext {
+                    p: &p,
+                    x: g.x,
+                    j: j as f64,
+                    road: None,
+                };
+                car.global_rows(Order::Value, &ctx(1), t, &mut glob);
+                let n = plan.n_member_rows() * plan.n_cols();
+                for (j, rows) in mem.chunks_mut(n).enumerate() {
+                    car.member_rows(Order::Value, &ctx(j + 1), t, rows);
+                }
+                car.road_args(Order::Value, &ctx(1), t, &mut args);
+                black_box((&glob, &mem, &args));
+            }
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    smooth,
+    monte_carlo_1000,
+    rough_first_order,
+    kernels
+);
 criterion_main!(benches);

@@ -211,6 +211,19 @@ pub(crate) fn evaluate_scheme_into(
             req.progress.map(|p| p as &dyn Fn(usize, usize)),
             Reuse::Off,
         ),
+        Scheme::Extrapolated if req.order == crate::lower::plan::Order::Value => {
+            step::integrate_extrapolated_value(
+                sys,
+                req,
+                req.road,
+                h,
+                work,
+                Reporting {
+                    sink: &mut |i, out| data[i * n_out..(i + 1) * n_out].copy_from_slice(out),
+                    progress: req.progress.map(|p| p as &dyn Fn(usize, usize)),
+                },
+            )
+        }
         Scheme::Extrapolated => {
             coarse.resize(need, 0.0);
             // the coarse run is a third of the steps: report both as one count

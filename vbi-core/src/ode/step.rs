@@ -221,6 +221,12 @@ struct Factor {
     /// [`step_value_fused`]).
     p: Vec<f64>,
     ppiv: Vec<usize>,
+    /// [`step_value_fused`]: the sums that are unknowns of the dense system at this step (an
+    /// equation reads them), each sum's unknown (`usize::MAX`: none), and the solution in the
+    /// coupling columns' order (`nb`).
+    act: Vec<usize>,
+    slot: Vec<usize>,
+    zf: Vec<f64>,
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -382,6 +388,8 @@ pub(super) struct Work {
     sorted: Vec<usize>,
     /// The rows kept by a [`Reuse::Record`] run (not reset by [`Work::setup`]).
     cache: RowCache,
+    /// The coarse run's current and next state in [`integrate_extrapolated_value`].
+    coarse: [State; 2],
 }
 
 /// `name = value, ...` of the parameters by index (the coupled kernels do not name them).
@@ -492,6 +500,10 @@ impl Work {
         resize(&mut self.fac.p, d.w * d.w + 2 * d.w);
         self.fac.ppiv.clear();
         self.fac.ppiv.resize(d.w, 0);
+        self.fac.act.clear();
+        self.fac.slot.clear();
+        self.fac.slot.resize(d.k, usize::MAX);
+        resize(&mut self.fac.zf, nb);
         resize(&mut self.cols, d.ncol * d.nc);
         resize(&mut self.e, d.ns * d.nc);
         resize(&mut self.esum, d.k * d.nc);
@@ -1185,6 +1197,11 @@ fn step_value_sized(ws: &mut Work, hh: f64, w: usize) {
 /// second pass adds `hh P_j^-1 (row_q[B C] . z)` to each member and forms the new rates,
 /// `e + row_q[own] . m_j + row_q[B C] . z` for an equation state, the next state for
 /// [`Rate::Next`]; `P_j^-1` is the only per-mode storage between the passes.
+///
+/// Only the sums some equation row reads at the step (*active*) are unknowns of the dense
+/// system, and only the coupling columns a member's equations read (not zero at the step)
+/// enter its part; a sum no equation reads (the displacement's `sum sin(j pi x / L) q_j`) is
+/// summed in the second pass from the members' new states.
 fn step_value_fused(ws: &mut Work, hh: f64) -> Result<(), String> {
     match ws.d.w {
         1 => step_value_fused_sized(ws, hh, 1),
@@ -1214,15 +1231,42 @@ fn step_value_fused_sized(ws: &mut Work, hh: f64, w: usize) -> Result<(), String
         }
         v
     };
-    // the dense system's vehicle rows and the vehicle's right-hand sides; the sums' rows
-    // start at zero and get their identity after the modes' parts (every entry is written in
-    // one pass: a narrow store read back by a wide load would stall the pipeline)
     let g = &next.glob[..d.sg()];
-    let m_mat = &mut fac.m[..nb * nb];
-    m_mat[nv * nb..].fill(0.0);
+    let (sm, mstride) = (d.sm(), d.ndr * d.sm());
+    let mem = &next.mem[..d.modes * mstride];
+    // the sums some equation row reads at this time ("active": unknowns of the dense system);
+    // the others only feed the responses and are summed once the members are known
+    let cs = w + nv;
+    let (act, slot) = (&mut fac.act, &mut fac.slot);
+    act.clear();
+    for m in 0..k {
+        let read = ws
+            .glob_eq
+            .iter()
+            .flatten()
+            .any(|&q| g[q * ncol + cs + m] != 0.0)
+            || mem.chunks_exact(mstride).any(|rows| {
+                ws.mem_eqs
+                    .iter()
+                    .any(|&(_, q)| rows[q * ncol + cs + m] != 0.0)
+            });
+        // the dense system's unknown of sum m (`usize::MAX`: not one)
+        slot[m] = if read { nv + act.len() } else { usize::MAX };
+        if read {
+            act.push(m);
+        }
+    }
+    // the dense system in `[g; active sums]`: its vehicle rows and right-hand sides; the sums'
+    // rows start at zero and get their identity after the modes' parts (every entry is
+    // written in one pass: a narrow store read back by a wide load would stall the pipeline)
+    let na = nv + act.len();
+    // the coupling column (`0..nb`, after the own columns) of each unknown
+    let col = |u: usize| if u < nv { u } else { nv + act[u - nv] };
+    let m_mat = &mut fac.m[..na * na];
+    m_mat[nv * na..].fill(0.0);
     let unit = |a: usize, b: usize| if a == b { 1.0 } else { 0.0 };
     for (i, eq) in ws.glob_eq.iter().enumerate() {
-        let mrow = &mut m_mat[i * nb..(i + 1) * nb];
+        let mrow = &mut m_mat[i * na..(i + 1) * na];
         e[i] = match eq {
             None => {
                 for (c, mc) in mrow.iter_mut().enumerate() {
@@ -1232,19 +1276,18 @@ fn step_value_fused_sized(ws: &mut Work, hh: f64, w: usize) -> Result<(), String
             }
             Some(q) => {
                 let row = &g[q * ncol..(q + 1) * ncol];
-                for (c, (mc, rc)) in mrow.iter_mut().zip(&row[w..w + nb]).enumerate() {
-                    *mc = unit(c, i) - hh * rc;
+                for (u, mc) in mrow.iter_mut().enumerate() {
+                    *mc = unit(u, i) - hh * row[w + col(u)];
                 }
                 forcing(row)
             }
         };
         z[i] = cur.x[i] + hh * (cur.f[i] + e[i]);
     }
-    z[nv..nb].fill(0.0);
+    z[nv..na].fill(0.0);
     // first pass: each member's block eliminated
-    let (sm, mstride) = (d.sm(), d.ndr * d.sm());
     for j in 0..d.modes {
-        let rows = &next.mem[j * mstride..j * mstride + sm];
+        let rows = &mem[j * mstride..j * mstride + sm];
         let base = nv + j * w;
         // P_j = I - hh A_j, inverted; a small block on the stack (in registers once `w` is
         // a constant), a larger one in the scratch
@@ -1287,43 +1330,72 @@ fn step_value_fused_sized(ws: &mut Work, hh: f64, w: usize) -> Result<(), String
             y[r] = (0..w).map(|q| pinv[r * w + q] * rhs[q]).sum();
             next.x[base + r] = y[r];
         }
-        // the sums' rows: -b_mj, -hh (a_mj P_j^-1)_q row_q[B C]; right-hand side e_m + a_mj y_j
-        for m in 0..k {
+        // the coupling columns the member's equations read (the others of `Q_j` are zero)
+        let nz = &mut fac.nz[j * nb..(j + 1) * nb];
+        let mut n_nz = 0;
+        for c in 0..nb {
+            if ws
+                .mem_eqs
+                .iter()
+                .any(|&(_, q)| rows[q * ncol + w + c] != 0.0)
+            {
+                nz[n_nz] = c;
+                n_nz += 1;
+            }
+        }
+        fac.n_nz[j] = n_nz;
+        let nz = &nz[..n_nz];
+        // the active sums' rows: -b_mj, -hh (a_mj P_j^-1)_q row_q[B C]; right-hand side
+        // e_m + a_mj y_j
+        for (ia, &m) in act.iter().enumerate() {
             let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
             let a = &srow[..w];
-            z[nv + m] += forcing(srow) + (0..w).map(|r| a[r] * y[r]).sum::<f64>();
+            z[nv + ia] += forcing(srow) + (0..w).map(|r| a[r] * y[r]).sum::<f64>();
             // `hh (a_mj P_j^-1)_q` of each member state `q` with an equation
             for &(q, _) in &ws.mem_eqs {
                 alpha[q] = hh * (0..w).map(|r| a[r] * pinv[r * w + q]).sum::<f64>();
             }
-            // one pass over the row (each entry loaded and stored once per mode)
-            let mrow = &mut m_mat[(nv + m) * nb..(nv + m + 1) * nb];
-            for (c, mc) in mrow.iter_mut().enumerate() {
-                let mut v = if c < nv { srow[w + c] } else { 0.0 };
-                for &(q, eq) in &ws.mem_eqs {
-                    v += alpha[q] * rows[eq * ncol + w + c];
-                }
-                *mc -= v;
+            let mrow = &mut m_mat[(nv + ia) * na..(nv + ia + 1) * na];
+            for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[w..w + nv]) {
+                *mc -= b;
+            }
+            for &c in nz {
+                let v: f64 = ws
+                    .mem_eqs
+                    .iter()
+                    .map(|&(q, eq)| alpha[q] * rows[eq * ncol + w + c])
+                    .sum();
+                mrow[if c < nv { c } else { slot[c - nv] }] -= v;
             }
         }
     }
-    for m in 0..k {
-        m_mat[(nv + m) * nb + nv + m] += 1.0;
+    for u in nv..na {
+        m_mat[u * na + u] += 1.0;
     }
-    if !gauss_solve(m_mat, nb, z) {
+    if !gauss_solve(m_mat, na, z) {
         return Err("step matrix of the vehicle and the mode sums".into());
     }
-    let z = &z[..nb];
-    next.x[..nv].copy_from_slice(&z[..nv]);
-    next.s[..k].copy_from_slice(&z[nv..]);
-    // second pass: m_j = y_j + hh P_j^-1 [B_j C_j] z, and the new rates
+    // `[g; S]` in the coupling columns' order, the inactive sums zero for now (no equation
+    // reads them)
+    let zf = &mut fac.zf[..nb];
+    zf.fill(0.0);
+    for u in 0..na {
+        zf[col(u)] = z[u];
+    }
+    let zf = &fac.zf[..nb];
+    next.x[..nv].copy_from_slice(&zf[..nv]);
+    next.s[..k].copy_from_slice(&zf[nv..]);
+    let passive = act.len() < k;
+    // second pass: m_j = y_j + hh P_j^-1 [B_j C_j] z, the new rates, and the inactive sums
     let dot = |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(a, b)| a * b).sum() };
     for j in 0..d.modes {
-        let rows = &next.mem[j * mstride..j * mstride + sm];
+        let rows = &mem[j * mstride..j * mstride + sm];
         let base = nv + j * w;
         let pinv = &fac.pinv[j * w * w..(j + 1) * w * w];
+        let nz = &fac.nz[j * nb..j * nb + fac.n_nz[j]];
         for &(q, eq) in &ws.mem_eqs {
-            gq[q] = dot(&rows[eq * ncol + w..eq * ncol + w + nb], z);
+            let r = &rows[eq * ncol + w..eq * ncol + w + nb];
+            gq[q] = nz.iter().map(|&c| r[c] * zf[c]).sum();
         }
         // the member's new state, kept at hand for its rates (a small one on the stack)
         let mut small = [0.0f64; 4];
@@ -1348,10 +1420,16 @@ fn step_value_fused_sized(ws: &mut Work, hh: f64, w: usize) -> Result<(), String
                 None => x[r + 1],
             };
         }
+        if passive {
+            for m in (0..k).filter(|&m| slot[m] == usize::MAX) {
+                let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
+                next.s[m] += forcing(srow) + dot(&srow[..w], x) + dot(&srow[w..w + nv], &zf[..nv]);
+            }
+        }
     }
     for (i, eq) in ws.glob_eq.iter().enumerate() {
         next.f[i] = match eq {
-            Some(q) => e[i] + dot(&g[q * ncol + w..q * ncol + w + nb], z),
+            Some(q) => e[i] + dot(&g[q * ncol + w..q * ncol + w + nb], zf),
             None => next.x[i + 1],
         };
     }
@@ -1693,6 +1771,146 @@ pub(super) fn integrate(
         }
         response(ws, req.response);
         check_finite(plan, &d, &columns, ws, u, req.params)?;
+        while i < ws.sorted.len() && times[ws.sorted[i]] == u {
+            (rep.sink)(ws.sorted[i], &ws.out);
+            i += 1;
+        }
+    }
+    Ok(())
+}
+
+/// One run's state at one time (`x`, `s`, `f` of a [`Point`], without its rows).
+#[derive(Clone, Debug, Default)]
+pub(super) struct State {
+    x: Vec<f64>,
+    s: Vec<f64>,
+    f: Vec<f64>,
+}
+
+impl State {
+    /// Exchanges this state with `pt`'s (the vectors, not their entries).
+    fn swap_with(&mut self, pt: &mut Point) {
+        std::mem::swap(&mut self.x, &mut pt.x);
+        std::mem::swap(&mut self.s, &mut pt.s);
+        std::mem::swap(&mut self.f, &mut pt.f);
+    }
+}
+
+/// The value-only run of [`Scheme::Extrapolated`](super::Scheme) (a smooth road or a
+/// profile, value only): the trapezoidal runs at `h` and `h/2` in one pass over the union of
+/// their step points, each point's rows evaluated once for both runs (the coarse run's state
+/// kept in [`Work::coarse`]); `(4 y_{h/2} - y_h) / 3` at each request time into the sink.
+/// The same arithmetic as the two runs one after the other, bit for bit; the caller
+/// validated the request as for [`integrate`].
+pub(super) fn integrate_extrapolated_value(
+    sys: &dyn Coupled,
+    req: &Request<'_>,
+    road: Option<&Profile>,
+    h: f64,
+    ws: &mut Work,
+    rep: Reporting<'_>,
+) -> Result<(), ResponseError> {
+    let plan = sys.system();
+    let columns = Columns::Derivatives {
+        order: Order::Value,
+        road,
+    };
+    ws.setup(plan, req.modes as usize, req.params.len(), &columns);
+    let d = ws.d;
+    debug_assert_eq!(d.nc, 1);
+    let singular = |what: String, t: f64| ResponseError::Singular {
+        what,
+        t,
+        params: describe(req.params),
+    };
+    let times = req.times;
+    ws.sorted.clear();
+    ws.sorted.extend(0..times.len());
+    ws.sorted
+        .sort_unstable_by(|&a, &b| times[a].total_cmp(&times[b]).then(a.cmp(&b)));
+    let total = count_steps(times, &ws.sorted, h) + count_steps(times, &ws.sorted, h / 2.0);
+    eval_rows(sys, req, Order::Value, &d, 0.0, &mut ws.pts[0]);
+    road_inputs(plan, ws, &columns, false, true);
+    equilibrium(ws).map_err(|w| singular(w, 0.0))?;
+    road_inputs(plan, ws, &columns, false, false);
+    sums(ws, false, (0, d.nc));
+    rates(ws, false);
+    // both runs start from the same state; `coarse[0]` is the coarse run's current state,
+    // `coarse[1]` its next
+    for c in &mut ws.coarse {
+        c.x.clone_from(&ws.pts[0].x);
+        c.s.clone_from(&ws.pts[0].s);
+        c.f.clone_from(&ws.pts[0].f);
+    }
+    let mut done = 0;
+    let mut reported = 0;
+    let mut t0 = 0.0;
+    let mut i = 0;
+    while i < ws.sorted.len() {
+        let u = times[ws.sorted[i]];
+        if u > t0 {
+            let (nc, nf) = (substeps(t0, u, h), substeps(t0, u, h / 2.0));
+            // the step ends of each run, as `integrate` computes them
+            let end = |s: usize, n: usize| {
+                if s == n {
+                    u
+                } else {
+                    t0 + (u - t0) * (s as f64 / n as f64)
+                }
+            };
+            let (mut sc, mut sf) = (1, 1);
+            let (mut tc, mut tf) = (t0, t0);
+            while sc <= nc || sf <= nf {
+                let (ec, ef) = (
+                    if sc <= nc { end(sc, nc) } else { f64::INFINITY },
+                    if sf <= nf { end(sf, nf) } else { f64::INFINITY },
+                );
+                let tb = ec.min(ef);
+                eval_rows(sys, req, Order::Value, &d, tb, &mut ws.pts[1]);
+                road_inputs(plan, ws, &columns, true, false);
+                if ef == tb {
+                    step_value_fused(ws, 0.5 * (tb - tf)).map_err(|w| singular(w, tb))?;
+                }
+                if ec == tb {
+                    // the coarse run's states in the points, the step, and back
+                    let [c0, c1] = &mut ws.coarse;
+                    c0.swap_with(&mut ws.pts[0]);
+                    c1.swap_with(&mut ws.pts[1]);
+                    let stepped = step_value_fused(ws, 0.5 * (tb - tc));
+                    let [c0, c1] = &mut ws.coarse;
+                    c0.swap_with(&mut ws.pts[0]);
+                    c1.swap_with(&mut ws.pts[1]);
+                    stepped.map_err(|w| singular(w, tb))?;
+                    ws.coarse.swap(0, 1);
+                    tc = tb;
+                    sc += 1;
+                    done += 1;
+                }
+                if ef == tb {
+                    ws.pts.swap(0, 1);
+                    tf = tb;
+                    sf += 1;
+                    done += 1;
+                }
+                if let Some(p) = rep.progress {
+                    if done * 100 / total > reported * 100 / total || done == total {
+                        reported = done;
+                        p(done, total);
+                    }
+                }
+            }
+            t0 = u;
+        }
+        // both runs are at `u`, the fine one's point holding the rows at `u`
+        response(ws, req.response);
+        check_finite(plan, &d, &columns, ws, u, req.params)?;
+        let fine = ws.out[0];
+        ws.coarse[0].swap_with(&mut ws.pts[0]);
+        response(ws, req.response);
+        let checked = check_finite(plan, &d, &columns, ws, u, req.params);
+        ws.coarse[0].swap_with(&mut ws.pts[0]);
+        checked?;
+        ws.out[0] = (4.0 * fine - ws.out[0]) / 3.0;
         while i < ws.sorted.len() && times[ws.sorted[i]] == u {
             (rep.sink)(ws.sorted[i], &ws.out);
             i += 1;

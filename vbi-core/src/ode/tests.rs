@@ -254,6 +254,29 @@ fn the_value_only_path_equals_the_value_column_of_a_gradient_run() {
     }
 }
 
+#[test]
+fn the_one_pass_extrapolation_is_the_two_runs_combined_bit_for_bit() {
+    // the value-only extrapolation steps both runs in one pass, sharing each point's rows;
+    // uneven times give intervals where the fine run's steps are not the coarse run's halved
+    // (0.37 at h = 0.03: 13 and 25 steps), where the runs share no point inside
+    let times = [0.0, 0.37, 0.5, 1.123, 2.0, 2.9, 3.0, 4.41];
+    let road = test_road();
+    for road in [None, Some(&road)] {
+        let req = Request::new(&PAPER, 13.0, &times, 7)
+            .with_road(road)
+            .with_step(0.03);
+        let coarse = run_scheme(&req, Scheme::Trapezoid);
+        let fine = run_scheme(&req.with_step(0.015), Scheme::Trapezoid);
+        let want: Vec<f64> = fine
+            .iter()
+            .zip(&coarse)
+            .map(|(f, c)| (4.0 * f - c) / 3.0)
+            .collect();
+        assert_eq!(run(&req), want);
+        assert!(max_abs(&want) > 1e-6, "a response that is not zero");
+    }
+}
+
 /// `d/dp_i` of `f` (a run's entries) by central differences with Richardson's extrapolation:
 /// `(4 D(d/2) - D(d)) / 3`, `D` the central difference of step `d = rel_step |p_i|`, error
 /// `O(d^4)` (so a step large enough for the rounding of the runs to stay negligible).
