@@ -227,6 +227,11 @@ struct Factor {
     act: Vec<usize>,
     slot: Vec<usize>,
     zf: Vec<f64>,
+    /// [`step_value_fused`]: the dense system without its kinematic rows, its right-hand
+    /// side and the unknowns it keeps.
+    red: Vec<f64>,
+    zr: Vec<f64>,
+    rest: Vec<usize>,
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -356,6 +361,10 @@ pub(super) struct Work {
     mem_eqs: Vec<(usize, usize)>,
     /// The global states that are no other state's derivative (the static unknowns).
     heads: Vec<usize>,
+    /// The globals whose rate is the next global ([`Rate::Next`]), increasing, and for each
+    /// global whether it is one of them (then `false` once more, for the sums).
+    kin: Vec<usize>,
+    is_kin: Vec<bool>,
     /// Product-rule splits `(row entry, column, factor)` of every column, column `d`'s at
     /// `splits[split_at[d]..split_at[d + 1]]`.
     splits: Vec<(usize, usize, f64)>,
@@ -504,6 +513,17 @@ impl Work {
         self.fac.slot.clear();
         self.fac.slot.resize(d.k, usize::MAX);
         resize(&mut self.fac.zf, nb);
+        resize(&mut self.fac.red, nb * nb);
+        resize(&mut self.fac.zr, nb);
+        self.fac.rest.clear();
+        // the globals whose rate is the next global (the dense system's kinematic rows);
+        // `is_kin[nv]` false for the sums
+        self.is_kin.clear();
+        self.is_kin
+            .extend((0..d.nv).map(|i| self.glob_eq[i].is_none() && i + 1 < d.nv));
+        self.is_kin.push(false);
+        self.kin.clear();
+        self.kin.extend((0..d.nv).filter(|&i| self.is_kin[i]));
         resize(&mut self.cols, d.ncol * d.nc);
         resize(&mut self.e, d.ns * d.nc);
         resize(&mut self.esum, d.k * d.nc);
@@ -1372,8 +1392,37 @@ fn step_value_fused_sized(ws: &mut Work, hh: f64, w: usize) -> Result<(), String
     for u in nv..na {
         m_mat[u * na + u] += 1.0;
     }
-    if !gauss_solve(m_mat, na, z) {
+    // the kinematic rows `x_i - hh x_{i+1} = z_i` (Rate::Next) eliminated first, without
+    // pivoting (their pivot is 1: Newmark's effective-stiffness form), then the rest by
+    // Gaussian elimination with partial pivoting
+    let kin = &ws.kin;
+    let (red, zr, rest) = (&mut fac.red, &mut fac.zr, &mut fac.rest);
+    for &i in kin {
+        for r in 0..na {
+            let l = m_mat[r * na + i];
+            if l != 0.0 && !ws.is_kin[r.min(nv)] {
+                m_mat[r * na + i + 1] += hh * l;
+                z[r] -= l * z[i];
+            }
+        }
+    }
+    rest.clear();
+    rest.extend((0..na).filter(|&u| !ws.is_kin[u.min(nv)]));
+    let nr = rest.len();
+    for (a, &ra) in rest.iter().enumerate() {
+        for (b, &rb) in rest.iter().enumerate() {
+            red[a * nr + b] = m_mat[ra * na + rb];
+        }
+        zr[a] = z[ra];
+    }
+    if !gauss_solve(&mut red[..nr * nr], nr, &mut zr[..nr]) {
         return Err("step matrix of the vehicle and the mode sums".into());
+    }
+    for (a, &ra) in rest.iter().enumerate() {
+        z[ra] = zr[a];
+    }
+    for &i in kin.iter().rev() {
+        z[i] += hh * z[i + 1];
     }
     // `[g; S]` in the coupling columns' order, the inactive sums zero for now (no equation
     // reads them)
