@@ -42,8 +42,8 @@ use step::{Columns, Reporting, Reuse, Work};
 
 /// The default largest integration step (s) on a smooth road: the extrapolated trapezoidal
 /// rule ([`INTEGRATOR`]) at this step computes the quarter car's midspan displacement at the
-/// paper's parameters to a relative error of about `1e-7` (docs/vehicles.md, "The integration
-/// step"). On a rough road the default is [`ROUGH_STEP_FACTOR`]` / (w_max |du/dt|)` if smaller:
+/// paper's parameters to a relative error of about `1e-5` (9.5e-6 of its peak, 10 modes over
+/// 0-8 s; docs/vehicles.md, "The integration step"). On a rough road the default is [`ROUGH_STEP_FACTOR`]` / (w_max |du/dt|)` if smaller:
 /// a fixed share of the period of the fastest road harmonic the wheel meets.
 pub const DEFAULT_STEP: f64 = 1e-2;
 
