@@ -42,8 +42,8 @@ use step::{Columns, Reporting, Reuse, Work};
 
 /// The default largest integration step (s) on a smooth road: the extrapolated trapezoidal
 /// rule ([`INTEGRATOR`]) at this step computes the quarter car's midspan displacement at the
-/// paper's parameters to a relative error of about `1e-7` (docs/vehicles.md, "The integration
-/// step"). On a rough road the default is [`ROUGH_STEP_FACTOR`]` / (w_max |du/dt|)` if smaller:
+/// paper's parameters to a relative error of about `1e-5` (9.5e-6 of its peak, 10 modes over
+/// 0-8 s; docs/vehicles.md, "The integration step"). On a rough road the default is [`ROUGH_STEP_FACTOR`]` / (w_max |du/dt|)` if smaller:
 /// a fixed share of the period of the fastest road harmonic the wheel meets.
 pub const DEFAULT_STEP: f64 = 1e-2;
 
@@ -211,6 +211,19 @@ pub(crate) fn evaluate_scheme_into(
             req.progress.map(|p| p as &dyn Fn(usize, usize)),
             Reuse::Off,
         ),
+        Scheme::Extrapolated if req.order == crate::lower::plan::Order::Value => {
+            step::integrate_extrapolated_value(
+                sys,
+                req,
+                req.road,
+                h,
+                work,
+                Reporting {
+                    sink: &mut |i, out| data[i * n_out..(i + 1) * n_out].copy_from_slice(out),
+                    progress: req.progress.map(|p| p as &dyn Fn(usize, usize)),
+                },
+            )
+        }
         Scheme::Extrapolated => {
             coarse.resize(need, 0.0);
             // the coarse run is a third of the steps: report both as one count
