@@ -356,6 +356,19 @@ fn flag_cases() -> Vec<Case> {
             &[flag],
         ));
     }
+    // vbi paper: sizes bounded by the same estimate as vbi run's, before any section runs
+    for (flag, value) in [
+        ("--samples", "100000000000"),
+        ("--modes", "4294967295"),
+        ("--rough-samples", "1000000000"),
+        ("--harmonics", "1000000"),
+    ] {
+        v.push(case(
+            &format!("paper {flag} {value}"),
+            &["paper", "--out", "{dir}/out", flag, value],
+            &[flag],
+        ));
+    }
     v.push(case(
         "derive --latex --rust",
         &["derive", "--latex", "--rust"],

@@ -11,6 +11,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use vbi_core::analysis::limits::{Size, Workload};
 use vbi_core::analysis::{
     first_order, midspan, monte_carlo, second_order, Estimate, Grid, McEstimate, McOptions,
     Scenario, Surface,
@@ -212,8 +213,35 @@ pub fn compute(
     if let Some(o) = &options.rough {
         o.validate()?;
     }
-    let mut results = vec![];
     let all = cases()?;
+    // section 5.1's Monte Carlo (every case, 801 times), checked before the work like `vbi run`
+    Workload {
+        points: 801.0,
+        modes: f64::from(options.modes),
+        steps: 0.0,
+        harmonics: 0.0,
+        random: PAPER_RANDOM.len() as f64,
+        value_evaluations: options.samples as f64 * all.len() as f64,
+        derivative_evaluations: 0.0,
+        stored_samples: 0.0,
+        sizes: vec![
+            Size {
+                label: format!("--samples {}", options.samples),
+                value: options.samples as f64,
+                default: super::DEFAULT_SAMPLES as f64,
+                fix: "use fewer samples (--samples)".into(),
+            },
+            Size {
+                label: format!("--modes {}", options.modes),
+                value: f64::from(options.modes),
+                default: f64::from(super::DEFAULT_MODES),
+                fix: "use fewer modes (--modes)".into(),
+            },
+        ],
+    }
+    .check()
+    .map_err(|e| CliError::Input(e.to_string()))?;
+    let mut results = vec![];
     for (n, case) in all.iter().enumerate() {
         let mut sc = base.clone();
         sc.set_mean("v", case.v)?;

@@ -12,6 +12,7 @@
 
 use std::fmt::Write as _;
 
+use vbi_core::analysis::limits::{Size, Workload};
 use vbi_core::analysis::{
     first_order, mean_of, monte_carlo, Estimate, Grid, McEstimate, McOptions, RandomRoad, RoadKind,
     Scenario, SdParts, Surface, Vehicle,
@@ -59,7 +60,42 @@ impl RoughPaperOptions {
                 "--harmonics 0: the number of roughness harmonics must be at least 1".into(),
             ));
         }
-        Ok(())
+        // the cost of the section's Monte Carlo (801 times, 10 modes, 7 random parameters),
+        // checked before the work like `vbi run`'s
+        let default_harmonics = SynthesisOptions::for_span(40.0, 0).n_harmonics;
+        let harmonics = self.harmonics.unwrap_or(default_harmonics);
+        let size = |label: String, value: usize, default: usize, fix: &str| Size {
+            label,
+            value: value as f64,
+            default: default as f64,
+            fix: fix.into(),
+        };
+        Workload {
+            points: 801.0,
+            modes: 10.0,
+            steps: 0.0,
+            harmonics: harmonics as f64,
+            random: 7.0,
+            value_evaluations: self.samples as f64,
+            derivative_evaluations: 0.0,
+            stored_samples: 0.0,
+            sizes: vec![
+                size(
+                    format!("--rough-samples {}", self.samples),
+                    self.samples,
+                    super::DEFAULT_ROUGH_SAMPLES,
+                    "use fewer samples (--rough-samples) or --skip-rough",
+                ),
+                size(
+                    format!("--harmonics {harmonics}"),
+                    harmonics,
+                    default_harmonics,
+                    "use fewer harmonics (--harmonics)",
+                ),
+            ],
+        }
+        .check()
+        .map_err(|e| CliError::Input(e.to_string()))
     }
 }
 

@@ -357,14 +357,17 @@ pub fn to_json(r: &RunReport) -> Result<String, CliError> {
     to_json_with(r, true)
 }
 
-/// [`to_json`], with `timing_ms` null unless `timings` (so that two identical runs give the same
-/// bytes).
+/// [`to_json`], with `timing_ms` (and the reliability check's `wall_ms`) null unless `timings`
+/// (so that two identical runs give the same bytes).
 pub fn to_json_with(r: &RunReport, timings: bool) -> Result<String, CliError> {
     // through a `Value`, whose objects keep their keys sorted
     serde_json::to_value(r)
         .map(|mut v| {
             if !timings {
                 v["timing_ms"] = serde_json::Value::Null;
+                if let Some(check) = v.pointer_mut("/reliability/check/wall_ms") {
+                    *check = serde_json::Value::Null;
+                }
             }
             v
         })

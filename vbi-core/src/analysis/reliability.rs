@@ -72,9 +72,9 @@ pub struct Check {
     /// `sqrt(1 + V2/V1) - 1`, the second-order variance term's relative effect on the
     /// first-order SD, from gradients at ±1 sd ([`check`]); `null` on a road with random phases.
     pub curvature: Option<Vec<f64>>,
-    /// Model evaluations it took (`2n + 1`).
+    /// Model evaluations it took (`6n + 1` values, and `2n` gradients on one road profile).
     pub evaluations: usize,
-    /// Wall time in ms.
+    /// Wall time in ms (`null` in the CLI's JSON with `--no-timings`).
     pub wall_ms: f64,
 }
 

@@ -179,7 +179,7 @@ pub fn emit(g: &Graph, roots: &[NodeId], scope: &Scope<'_>) -> Result<Emitted, S
         }
         let kids = match scope.split.and_then(|s| s.get(&n)) {
             Some((_, var)) => var.clone(),
-            None => match (g.as_within(n), counterpart(g, n)) {
+            None => match (g.as_within(n), g.counterpart(n)) {
                 (Some((u, lo, hi)), _) => vec![u, lo, hi],
                 // computed from its counterpart: `x^-k = 1/x^k`, `c*X = c*(X)`
                 (None, Some(c)) => vec![c],
@@ -262,7 +262,7 @@ pub fn emit(g: &Graph, roots: &[NodeId], scope: &Scope<'_>) -> Result<Emitted, S
         }
         let e = match scope.split.and_then(|s| s.get(&n)) {
             Some((k, var)) => split_expr(g, n, *k, var, &names, &inline)?,
-            None => match counterpart(g, n) {
+            None => match g.counterpart(n) {
                 Some(c) => {
                     let ct = names
                         .get(&c)
@@ -502,49 +502,6 @@ fn split_expr(
     Ok(Code::new(acc, prec))
 }
 
-/// A node this one is emitted from when both are in the graph: `x^k` for `x^-k` (`k != 1`),
-/// and the product `X` for a numeric multiple `c*X`, so that neither is computed twice.
-fn counterpart(g: &Graph, n: NodeId) -> Option<NodeId> {
-    match g.node(n) {
-        Node::Pow(b, e) => {
-            let k = g.as_const(*e)?;
-            if k >= 0.0 || k == -1.0 {
-                return None;
-            }
-            let pos = g.find(&Node::Const(key(-k)))?;
-            g.find(&Node::Pow(*b, pos))
-        }
-        Node::Mul(xs) if g.as_const(xs[0]).is_some() => {
-            let rest = &xs[1..];
-            let plain = if rest.len() == 1 {
-                Some(rest[0])
-            } else {
-                g.find(&Node::Mul(rest.to_vec().into_boxed_slice()))
-            };
-            // -c*X from c*X when X alone is not in the graph
-            let c = g.as_const(xs[0])?;
-            plain.or_else(|| {
-                if c >= 0.0 {
-                    return None;
-                }
-                let pos = g.find(&Node::Const(key(-c)))?;
-                let mut v = vec![pos];
-                v.extend_from_slice(rest);
-                g.find(&Node::Mul(v.into_boxed_slice()))
-            })
-        }
-        _ => None,
-    }
-}
-
-fn key(c: f64) -> u64 {
-    if c == 0.0 {
-        0.0f64.to_bits()
-    } else {
-        c.to_bits()
-    }
-}
-
 /// `Some(|c|)` when the node is a product with a negative numeric coefficient `c`.
 fn neg_multiple(g: &Graph, n: NodeId, names: &HashMap<NodeId, Code>) -> Option<f64> {
     if names.contains_key(&n) {
@@ -591,7 +548,8 @@ fn mul_tokens(
                 if let Some(c) = g.as_const(*e) {
                     if c < 0.0 && c.fract() == 0.0 && c >= -64.0 {
                         let base = get(*b)?;
-                        let shared = counterpart(g, x)
+                        let shared = g
+                            .counterpart(x)
                             .and_then(|p| names.get(&p).or_else(|| inline.get(&p)).cloned());
                         den.push(if let Some(pos) = shared {
                             pos

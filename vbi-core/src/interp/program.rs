@@ -28,7 +28,7 @@ use std::cell::RefCell;
 use std::collections::{HashMap, HashSet};
 
 use crate::lower::plan::Road;
-use crate::symbolic::graph::{Func, Graph, Node, NodeId, SymKind};
+use crate::symbolic::graph::{key, Func, Graph, Node, NodeId, SymKind};
 
 /// The size of the register file (the registers are `u16`).
 pub const N_REGS: usize = 1 << 16;
@@ -447,51 +447,6 @@ fn fuse(code: Vec<Ins<u32>>) -> Vec<Ins<u32>> {
         .collect()
 }
 
-/// The constant `c`'s key (`-0.0` as `0.0`, one NaN).
-fn key(c: f64) -> u64 {
-    if c.is_nan() {
-        f64::NAN.to_bits()
-    } else if c == 0.0 {
-        0.0f64.to_bits()
-    } else {
-        c.to_bits()
-    }
-}
-
-/// A node this one is computed from when both are in the graph: `x^k` for `x^-k` (`k != 1`),
-/// and the product `X` for a numeric multiple `c*X` (the generator's rule).
-fn counterpart(g: &Graph, n: NodeId) -> Option<NodeId> {
-    match g.node(n) {
-        Node::Pow(b, e) => {
-            let k = g.as_const(*e)?;
-            if k >= 0.0 || k == -1.0 {
-                return None;
-            }
-            let pos = g.find(&Node::Const(key(-k)))?;
-            g.find(&Node::Pow(*b, pos))
-        }
-        Node::Mul(xs) if g.as_const(xs[0]).is_some() => {
-            let rest = &xs[1..];
-            let plain = if rest.len() == 1 {
-                Some(rest[0])
-            } else {
-                g.find(&Node::Mul(rest.to_vec().into_boxed_slice()))
-            };
-            let c = g.as_const(xs[0])?;
-            plain.or_else(|| {
-                if c >= 0.0 {
-                    return None;
-                }
-                let pos = g.find(&Node::Const(key(-c)))?;
-                let mut v = vec![pos];
-                v.extend_from_slice(rest);
-                g.find(&Node::Mul(v.into_boxed_slice()))
-            })
-        }
-        _ => None,
-    }
-}
-
 /// The code generator: virtual registers, one per value.
 struct Gen<'g, 's> {
     g: &'g Graph,
@@ -641,7 +596,7 @@ impl<'g, 's> Gen<'g, 's> {
         if let Some((_, var)) = self.split(n) {
             return var.clone();
         }
-        match (self.g.as_within(n), counterpart(self.g, n)) {
+        match (self.g.as_within(n), self.g.counterpart(n)) {
             (Some((u, lo, hi)), _) => vec![u, lo, hi],
             (None, Some(c)) => vec![c],
             (None, None) => self.g.children(n),
@@ -842,7 +797,7 @@ impl<'g, 's> Gen<'g, 's> {
             let (u, lo, hi) = (self.get(u)?, self.get(lo)?, self.get(hi)?);
             return Ok(self.push(|d| Ins::Within(d, u, lo, hi)));
         }
-        if let Some(c) = counterpart(g, n) {
+        if let Some(c) = g.counterpart(n) {
             let ct = self.get(c)?;
             match g.node(n) {
                 Node::Pow(..) => return Ok(self.push(|d| Ins::Recip(d, ct))),
@@ -982,7 +937,7 @@ impl<'g, 's> Gen<'g, 's> {
                     if let Some(c) = g.as_const(*e) {
                         if c < 0.0 && c.fract() == 0.0 && c >= -64.0 {
                             let base = self.get(*b)?;
-                            let shared = counterpart(g, x).and_then(|p| self.val.get(&p).copied());
+                            let shared = g.counterpart(x).and_then(|p| self.val.get(&p).copied());
                             den.push(match shared {
                                 Some(pos) => pos,
                                 None if c == -1.0 => base,

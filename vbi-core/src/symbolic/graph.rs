@@ -166,7 +166,8 @@ fn sorted_sum(xs: &mut [f64]) -> f64 {
     xs.iter().sum()
 }
 
-fn key(c: f64) -> u64 {
+/// The key a constant is interned under: one NaN, one zero (`-0.0` is `0.0`).
+pub(crate) fn key(c: f64) -> u64 {
     if c.is_nan() {
         f64::NAN.to_bits()
     } else if c == 0.0 {
@@ -210,6 +211,42 @@ impl Graph {
     /// The id of a node if it is in the graph (without adding it).
     pub fn find(&self, node: &Node) -> Option<NodeId> {
         self.index.get(node).copied()
+    }
+
+    /// A node `n` is computed from when both are in the graph: `x^k` for `x^-k` (`k != 1`), and
+    /// the product `X` for a numeric multiple `c*X` (or `-c*X` when `X` alone is not in the
+    /// graph), so that neither is computed twice. Code generation and the run-time compiler
+    /// (`interp`) both follow this rule, which is why they compute alike to the last bit.
+    pub(crate) fn counterpart(&self, n: NodeId) -> Option<NodeId> {
+        match self.node(n) {
+            Node::Pow(b, e) => {
+                let k = self.as_const(*e)?;
+                if k >= 0.0 || k == -1.0 {
+                    return None;
+                }
+                let pos = self.find(&Node::Const(key(-k)))?;
+                self.find(&Node::Pow(*b, pos))
+            }
+            Node::Mul(xs) if self.as_const(xs[0]).is_some() => {
+                let rest = &xs[1..];
+                let plain = if rest.len() == 1 {
+                    Some(rest[0])
+                } else {
+                    self.find(&Node::Mul(rest.to_vec().into_boxed_slice()))
+                };
+                let c = self.as_const(xs[0])?;
+                plain.or_else(|| {
+                    if c >= 0.0 {
+                        return None;
+                    }
+                    let pos = self.find(&Node::Const(key(-c)))?;
+                    let mut v = vec![pos];
+                    v.extend_from_slice(rest);
+                    self.find(&Node::Mul(v.into_boxed_slice()))
+                })
+            }
+            _ => None,
+        }
     }
 
     /// Longest path from the node to a leaf (a leaf has depth 1). The recursive stages
