@@ -1130,3 +1130,65 @@ fn coupled_vehicles_end_to_end() {
         ],
     );
 }
+
+/// Every file of an output folder, by name (hidden temporaries included).
+fn folder(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .expect("output folder")
+        .map(|e| {
+            let e = e.expect("entry");
+            let name = e.file_name().to_string_lossy().into_owned();
+            (name, std::fs::read(e.path()).expect("file"))
+        })
+        .collect()
+}
+
+/// Two runs started at once into one folder: the folder ends up holding one run's files, all of
+/// them, and nothing of the other's (the folder is locked while a run writes; without the lock
+/// the issue saw mixed folders in 1 of 8 trials).
+#[test]
+fn two_runs_into_one_folder_never_mix() {
+    let dir = scratch("two_runs");
+    let args = |seed: &'static str, out: &'static str| {
+        [
+            "run",
+            "--out",
+            out,
+            "--samples",
+            "200",
+            "--modes",
+            "4",
+            "--seed",
+            seed,
+            "--no-timings",
+        ]
+    };
+    for (seed, out) in [("1", "a"), ("2", "b")] {
+        let o = vbi(&args(seed, out), &dir);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let (a, b) = (folder(&dir.join("a")), folder(&dir.join("b")));
+    assert_ne!(a, b, "two seeds, two results");
+    for trial in 0..6 {
+        let spawn = |seed| {
+            Command::new(env!("CARGO_BIN_EXE_vbi"))
+                .args(args(seed, "same"))
+                .current_dir(&dir)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .expect("the vbi binary runs")
+        };
+        let (first, second) = (spawn("1"), spawn("2"));
+        for child in [first, second] {
+            let o = child.wait_with_output().expect("wait");
+            assert!(o.status.success(), "trial {trial}: {}", stderr(&o));
+        }
+        let same = folder(&dir.join("same"));
+        assert!(
+            same == a || same == b,
+            "trial {trial}: the folder mixes the two runs: {:?}",
+            same.keys().collect::<Vec<_>>()
+        );
+    }
+}
