@@ -1151,15 +1151,7 @@ fn workload(
     let mut steps = 0.0;
     if let Some(sys) = model.coupled() {
         let t_max = grid.times.iter().fold(0.0f64, |m, &t| m.max(t));
-        let harmonics = match &grid.road {
-            Surface::RandomPhases { road, .. } => Some(road.harmonics()?),
-            _ => None,
-        };
-        let p = sc.means();
-        let req = grid
-            .request(&p)
-            .with_road(grid.road.profile().or(harmonics.as_ref()));
-        let h = crate::ode::step_of(sys, &req);
+        let h = at_means(grid, sc, |req| crate::ode::step_of(sys, req))?;
         if h > 0.0 {
             // the extrapolated scheme's two runs: steps h and h/2
             steps = 3.0 * (t_max / h).ceil() + points;
@@ -1191,6 +1183,24 @@ fn workload(
 
 /// Whether the response `req.response` of a coupled model reads the vehicle's states (its
 /// row's global columns, at the mean parameters on the span, are not all zero).
+/// `f` of the evaluation request at the parameters' means (with the road's harmonics on a road
+/// with random phases): what a coupled model's default step and warnings are decided on.
+fn at_means<T>(
+    grid: &Grid,
+    sc: &Scenario,
+    f: impl FnOnce(&crate::eval::Request<'_>) -> T,
+) -> Result<T, AnalysisError> {
+    let harmonics = match &grid.road {
+        Surface::RandomPhases { road, .. } => Some(road.harmonics()?),
+        _ => None,
+    };
+    let p = sc.means();
+    let req = grid
+        .request(&p)
+        .with_road(grid.road.profile().or(harmonics.as_ref()));
+    Ok(f(&req))
+}
+
 fn reads_vehicle(sys: &dyn crate::lower::system::Coupled, req: &crate::eval::Request<'_>) -> bool {
     let plan = sys.system();
     let cols = plan.n_cols();
@@ -1405,20 +1415,15 @@ impl Study<'_> {
         let plan = k.plan();
         let coupled = match k.coupled() {
             Some(sys) => {
-                let harmonics = match &grid.road {
-                    Surface::RandomPhases { road, .. } => Some(road.harmonics()?),
-                    _ => None,
-                };
-                let p = sc.means();
-                let req = grid
-                    .request(&p)
-                    .with_road(grid.road.profile().or(harmonics.as_ref()));
+                let (step, reads) = at_means(grid, sc, |req| {
+                    (crate::ode::step_of(sys, req), reads_vehicle(sys, req))
+                })?;
                 let run = CoupledRun {
                     response: sys.system().responses[grid.response].to_string(),
-                    step: crate::ode::step_of(sys, &req),
+                    step,
                     integrator: crate::ode::INTEGRATOR,
                 };
-                if grid.road.is_rough() && grid.step.is_none() && reads_vehicle(sys, &req) {
+                if grid.road.is_rough() && grid.step.is_none() && reads {
                     warnings.push(Warning::vehicle_response_on_a_rough_road(
                         &run.response,
                         run.step,

@@ -1694,6 +1694,19 @@ pub(super) struct Reporting<'a> {
     pub progress: Option<&'a dyn Fn(usize, usize)>,
 }
 
+impl Reporting<'_> {
+    /// Reports `done` of `total` steps when it passes a whole percent since `reported` (the
+    /// last count reported), and at the end.
+    fn step_done(&self, done: usize, total: usize, reported: &mut usize) {
+        if let Some(p) = self.progress {
+            if done * 100 / total > *reported * 100 / total || done == total {
+                *reported = done;
+                p(done, total);
+            }
+        }
+    }
+}
+
 /// The substeps of `(t0, t1]` for a largest step `h`: `ceil((t1 - t0) / h)` (a ratio within
 /// `1e-9` above an integer rounds down), at least 1.
 fn substeps(t0: f64, t1: f64, h: f64) -> usize {
@@ -1809,12 +1822,7 @@ pub(super) fn integrate(
                 ws.pts.swap(0, 1);
                 ta = tb;
                 done += 1;
-                if let Some(p) = rep.progress {
-                    if done * 100 / total > reported * 100 / total || done == total {
-                        reported = done;
-                        p(done, total);
-                    }
-                }
+                rep.step_done(done, total, &mut reported);
             }
             t0 = u;
         }
@@ -1941,12 +1949,7 @@ pub(super) fn integrate_extrapolated_value(
                     sf += 1;
                     done += 1;
                 }
-                if let Some(p) = rep.progress {
-                    if done * 100 / total > reported * 100 / total || done == total {
-                        reported = done;
-                        p(done, total);
-                    }
-                }
+                rep.step_done(done, total, &mut reported);
             }
             t0 = u;
         }
