@@ -22,6 +22,10 @@
 //! * [`limits`] — the sizes a run may have (memory and a time estimate), checked before the
 //!   work, and the reading of text files (size, binary, UTF-8).
 //!
+//! * [`peak`] — the peak of `|W|` over a history (with its gradient by the envelope theorem and
+//!   its nearest rival), the static peak of a crawling crossing, and the dynamic amplification
+//!   factor.
+//!
 //! * [`reliability`] — a verdict on every Taylor moment: its SD against a cheap
 //!   dimension-reduction check (no Monte Carlo), flagged where they disagree.
 //!
@@ -35,6 +39,7 @@ mod convergence;
 mod error;
 pub mod limits;
 mod methods;
+pub mod peak;
 pub mod random_road;
 pub mod reliability;
 pub mod report;
