@@ -1,5 +1,6 @@
 //! The parser and the whole engine never panic on damaged models (proptest: random mutations of
-//! the smooth-road model and of the quarter car, bounded case counts), and pathological models (a 10 000-deep `let`
+//! the smooth-road model and of the quarter car; 128 and 64 cases a run, fresh ones each run,
+//! `VBI_FUZZ_CASES=N` for N of each in a longer session), and pathological models (a 10 000-deep `let`
 //! chain, a high power of a long sum) neither crash the process nor hang it (each run in a child
 //! process with a time limit).
 
@@ -169,8 +170,18 @@ fn run_engine(src: &str) {
     );
 }
 
+/// The number of cases of a fuzz property: `VBI_FUZZ_CASES` if set, else `default` (each case
+/// takes the model through the whole engine, code generation and a Hessian evaluation, so the
+/// default keeps the test suite's run short; every run draws new cases).
+fn fuzz_cases(default: u32) -> u32 {
+    std::env::var("VBI_FUZZ_CASES")
+        .ok()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(default)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: fuzz_cases(128), ..ProptestConfig::default() })]
 
     /// (c) random damage to the smooth-road model never makes the parser or the engine panic.
     #[test]
@@ -181,7 +192,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: fuzz_cases(64), ..ProptestConfig::default() })]
 
     /// Random damage to a coupled model (the quarter car) never makes the parser or the engine
     /// panic.

@@ -484,22 +484,30 @@ static EMPTY_SYSTEM: SystemPlan = SystemPlan {
     responses: std::borrow::Cow::Borrowed(&[]),
 };
 
+/// The three row functions of [`Coupled`], each one call of `self.system_fn` (the compiled
+/// programs' for [`Engine`], the DAG walk's for [`Interpreted`]).
+macro_rules! rows_by_system_fn {
+    () => {
+        fn global_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+            self.system_fn(SystemFn::GlobalRows, order, m, t, out);
+        }
+
+        fn member_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+            self.system_fn(SystemFn::MemberRows, order, m, t, out);
+        }
+
+        fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+            self.system_fn(SystemFn::RoadArgs, order, m, t, out);
+        }
+    };
+}
+
 impl Coupled for Engine {
     fn system(&self) -> &SystemPlan {
         self.system.as_ref().map_or(&EMPTY_SYSTEM, |s| &s.plan)
     }
 
-    fn global_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-        self.system_fn(SystemFn::GlobalRows, order, m, t, out);
-    }
-
-    fn member_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-        self.system_fn(SystemFn::MemberRows, order, m, t, out);
-    }
-
-    fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-        self.system_fn(SystemFn::RoadArgs, order, m, t, out);
-    }
+    rows_by_system_fn!();
 }
 
 impl<'e> Interpreted<'e> {
@@ -583,17 +591,7 @@ impl Coupled for Interpreted<'_> {
         self.0.system()
     }
 
-    fn global_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-        self.system_fn(SystemFn::GlobalRows, order, m, t, out);
-    }
-
-    fn member_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-        self.system_fn(SystemFn::MemberRows, order, m, t, out);
-    }
-
-    fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-        self.system_fn(SystemFn::RoadArgs, order, m, t, out);
-    }
+    rows_by_system_fn!();
 }
 
 /// Whether `a op b` (false when either is NaN).

@@ -1727,6 +1727,36 @@ pub(super) fn count_steps(times: &[f64], sorted: &[usize], h: f64) -> usize {
     n
 }
 
+/// The start of a run (after [`Work::setup`]): the request's times sorted into `ws.sorted` (by
+/// time, then index), and the state at `t = 0`: the rows there, the static equilibrium (rate
+/// inputs zero), then the true road inputs, the sums and the rates.
+fn start(
+    sys: &dyn Coupled,
+    req: &Request<'_>,
+    columns: &Columns<'_>,
+    order: Order,
+    ws: &mut Work,
+) -> Result<(), ResponseError> {
+    let plan = sys.system();
+    let d = ws.d;
+    let times = req.times;
+    ws.sorted.clear();
+    ws.sorted.extend(0..times.len());
+    ws.sorted
+        .sort_unstable_by(|&a, &b| times[a].total_cmp(&times[b]).then(a.cmp(&b)));
+    eval_rows(sys, req, order, &d, 0.0, &mut ws.pts[0]);
+    road_inputs(plan, ws, columns, false, true);
+    equilibrium(ws).map_err(|what| ResponseError::Singular {
+        what,
+        t: 0.0,
+        params: describe(req.params),
+    })?;
+    road_inputs(plan, ws, columns, false, false);
+    sums(ws, false, (0, d.nc));
+    rates(ws, false);
+    Ok(())
+}
+
 /// Integrates `sys` from `t = 0` over the request's sorted unique times (validated by the
 /// caller: finite, non-negative; `h > 0` finite; the response exists), reporting the
 /// response's columns at each request time.
@@ -1759,18 +1789,8 @@ pub(super) fn integrate(
         params: describe(req.params),
     };
     let times = req.times;
-    ws.sorted.clear();
-    ws.sorted.extend(0..times.len());
-    ws.sorted
-        .sort_unstable_by(|&a, &b| times[a].total_cmp(&times[b]).then(a.cmp(&b)));
+    start(sys, req, &columns, order, ws)?;
     let total = count_steps(times, &ws.sorted, h);
-    // the start: rows at 0, the equilibrium (rate inputs zero), then the true road inputs
-    eval_rows(sys, req, order, &d, 0.0, &mut ws.pts[0]);
-    road_inputs(plan, ws, &columns, false, true);
-    equilibrium(ws).map_err(|w| singular(w, 0.0))?;
-    road_inputs(plan, ws, &columns, false, false);
-    sums(ws, false, (0, d.nc));
-    rates(ws, false);
     let mut done = 0;
     let mut reported = 0;
     let mut t0 = 0.0;
@@ -1881,17 +1901,8 @@ pub(super) fn integrate_extrapolated_value(
         params: describe(req.params),
     };
     let times = req.times;
-    ws.sorted.clear();
-    ws.sorted.extend(0..times.len());
-    ws.sorted
-        .sort_unstable_by(|&a, &b| times[a].total_cmp(&times[b]).then(a.cmp(&b)));
+    start(sys, req, &columns, Order::Value, ws)?;
     let total = count_steps(times, &ws.sorted, h) + count_steps(times, &ws.sorted, h / 2.0);
-    eval_rows(sys, req, Order::Value, &d, 0.0, &mut ws.pts[0]);
-    road_inputs(plan, ws, &columns, false, true);
-    equilibrium(ws).map_err(|w| singular(w, 0.0))?;
-    road_inputs(plan, ws, &columns, false, false);
-    sums(ws, false, (0, d.nc));
-    rates(ws, false);
     // both runs start from the same state; `coarse[0]` is the coarse run's current state,
     // `coarse[1]` its next
     for c in &mut ws.coarse {

@@ -1,10 +1,12 @@
 //! A valid model compiles, without warnings, into a module whose `Params`, `PLAN` and kernels
-//! can be used from ordinary code.
+//! can be used from ordinary code (the macro's error cases are trybuild's:
+//! `vbi-macros/ui/tests/macro_errors.rs`, whose model files this one shares).
 #![deny(warnings)]
 
-vbi_macros::model!("tests/ui/models/tiny.vbi");
+vbi_macros::model!("vbi-macros/ui/tests/ui/models/tiny.vbi");
 
-fn main() {
+#[test]
+fn a_tiny_model_expands_into_a_usable_module() {
     let p = tiny::Params::default();
     assert_eq!(p.k, 2.0);
     assert_eq!(tiny::Params::from_array(&p.to_array()), p);
@@ -35,8 +37,7 @@ fn main() {
     assert!((h[0] - (t - tau).powi(2) * f).abs() < 1e-15);
 
     // the kernels drive the response evaluation
-    let req = vbi_core::Request::new(&a, x, &[0.0, 1.0], 3)
-        .with_order(vbi_core::Order::Gradient);
+    let req = vbi_core::Request::new(&a, x, &[0.0, 1.0], 3).with_order(vbi_core::Order::Gradient);
     let hist = vbi_core::evaluate(&tiny::MODEL, &req).unwrap();
     assert_eq!(hist.n_out, 2);
     assert_eq!(hist.row(0), [0.0, 0.0]);

@@ -1,24 +1,26 @@
 //! UI tests of the `model!` macro (trybuild): every kind of mistake in a model file becomes a
-//! `compile_error!` at the call site naming the file, line and column; a valid model compiles
-//! without warnings into a usable module.
+//! `compile_error!` at the call site naming the file, line and column. (A valid model's
+//! expansion, compiled without warnings and used, is the root package's `tests/macro_pass.rs`.)
 //!
-//! They live in `vbi-macros` so that trybuild's generated crate depends only on this crate's
-//! small set of dev-dependencies (vbi-core, which the pass case uses, and trybuild).
+//! They live in the crate `vbi-macros-ui` (`vbi-macros/ui/`), whose only dependency is the
+//! macro: trybuild's generated crate gets the dependencies of the crate under test, so here it
+//! builds the engine once, for the macro, and nothing else (in `vbi-macros` it also built the
+//! macro's own dependencies and vbi-core a second time, for the target).
 //!
 //! `model!` resolves its path against `CARGO_MANIFEST_DIR`, and trybuild compiles the cases as a
-//! generated crate in `<target dir>/tests/trybuild/vbi-macros/`, which then is the manifest
+//! generated crate in `<target dir>/tests/trybuild/vbi-macros-ui/`, which then is the manifest
 //! dir. So the model files of the cases (`tests/ui/models/*.vbi`) are copied to the same
 //! relative place under that crate before trybuild runs, and the cases name them exactly as a
 //! crate of this workspace would: `model!("tests/ui/models/<case>.vbi")`. No expected message
 //! contains an absolute path, so the cases pass whatever the target dir and wherever the clone.
 //!
 //! Regenerate the expected output with
-//! `TRYBUILD=overwrite cargo test -p vbi-macros --test macro_errors`.
+//! `TRYBUILD=overwrite cargo test -p vbi-macros-ui --test macro_errors`.
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
-/// The directory trybuild builds its generated crate in: `<target dir>/tests/trybuild/vbi-macros/`.
+/// The directory trybuild builds its generated crate in: `<target dir>/tests/trybuild/vbi-macros-ui/`.
 /// Cargo sets `CARGO_TARGET_TMPDIR` to `<target dir>/tmp` for integration tests, and trybuild
 /// takes the target dir from `cargo metadata`, so the two agree.
 fn trybuild_crate_dir() -> PathBuf {
@@ -53,7 +55,6 @@ fn stage_models() -> usize {
 fn model_macro_ui() {
     assert!(stage_models() >= 8, "the model files of the UI cases");
     let t = trybuild::TestCases::new();
-    t.pass("tests/ui/pass_*.rs");
     for case in [
         "unknown_name",
         "defined_twice",
