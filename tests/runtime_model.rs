@@ -456,3 +456,21 @@ fn every_model_file_compiles_and_the_sprung_mass_agrees() {
         "sprung mass",
     );
 }
+
+/// `Engine::from_file` reads a model file as the CLI reads every input file: a file over the
+/// size limit (or not text) is refused with its name, not read whole into memory.
+#[test]
+fn a_model_file_too_large_or_binary_is_refused_by_name() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("runtime_model_files");
+    std::fs::create_dir_all(&dir).unwrap();
+    let big = dir.join("big.vbi");
+    std::fs::write(&big, "# padding\n".repeat(120_000)).unwrap();
+    let e = Engine::from_file(&big).unwrap_err().to_string();
+    assert!(e.contains("big.vbi") && e.contains("larger than"), "{e}");
+    let binary = dir.join("binary.vbi");
+    std::fs::write(&binary, b"model m\n\0\0\0").unwrap();
+    let e = Engine::from_file(&binary).unwrap_err().to_string();
+    assert!(e.contains("binary.vbi"), "{e}");
+    let ok = Engine::from_file(&vbi_test_utils::workspace_path("model/smooth_road.vbi"));
+    assert!(ok.is_ok());
+}

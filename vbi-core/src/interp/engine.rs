@@ -217,14 +217,15 @@ impl Engine {
         self.system.as_ref()
     }
 
-    /// Reads and compiles a model file.
+    /// Reads and compiles a model file. The file is read as every input file is
+    /// ([`crate::analysis::limits::read_text_file`]: at most 1 MiB, text, UTF-8).
     pub fn from_file(path: &std::path::Path) -> Result<Self, EngineError> {
         let file = path.display().to_string();
-        let src = std::fs::read_to_string(path).map_err(|e| {
+        let src = crate::analysis::limits::read_text_file(path, "the model file").map_err(|e| {
             EngineError::Model(Diagnostics(vec![crate::syntax::ast::Diagnostic {
                 file: file.clone(),
                 span: Default::default(),
-                message: format!("cannot read the model file: {e}"),
+                message: e.to_string(),
             }]))
         })?;
         Self::from_source(&src, &file)
