@@ -1,4 +1,4 @@
-//! The `vbi` command line: `run`, `paper`, `derive`, `check` (see `docs/cli.md`).
+//! The `vbi` command line: `run`, `paper`, `sweep`, `derive`, `check` (see `docs/cli.md`).
 //!
 //! Lives in the library so that tests can call the same code as the binary
 //! ([`run::compute`], [`run::render_table`], [`paper::compute`], ...). Exit codes: 0 success,
@@ -14,6 +14,7 @@ pub mod paper_rough;
 pub mod plot;
 pub mod progress;
 pub mod run;
+pub mod sweep;
 pub mod tools;
 
 use std::ffi::OsString;
@@ -78,6 +79,9 @@ pub enum Command {
     /// Recompute the paper's sections 5.1 (Tables 3-9, Figures 2-6) and 5.2 (rough road,
     /// Figures 7-9) into a report folder.
     Paper(PaperArgs),
+    /// The peak of |W| and the dynamic amplification factor against the speed, with
+    /// first-order bands and the bridge's critical speeds (docs/sweep.md).
+    Sweep(sweep::SweepArgs),
     /// Print the derived derivative formulas.
     Derive(DeriveArgs),
     /// Compare the generated gradient with central finite differences, parameter by parameter.
@@ -579,6 +583,9 @@ where
     if let (Command::Run(a), Some(("run", m))) = (&mut cli.command, matches.subcommand()) {
         a.road.road_given = m.value_source("road") == Some(ValueSource::CommandLine);
     }
+    if let (Command::Sweep(a), Some(("sweep", m))) = (&mut cli.command, matches.subcommand()) {
+        a.road.road_given = m.value_source("road") == Some(ValueSource::CommandLine);
+    }
     Ok(cli)
 }
 
@@ -587,6 +594,7 @@ pub fn dispatch(cli: &Cli) -> Result<(), CliError> {
     match &cli.command {
         Command::Run(a) => run::execute(a),
         Command::Paper(a) => paper::execute(a),
+        Command::Sweep(a) => sweep::execute(a),
         Command::Derive(a) => tools::derive(a),
         Command::Check(a) => tools::check(a),
         Command::Audit(a) => tools::audit(a),

@@ -26,6 +26,9 @@
 //!   its nearest rival), the static peak of a crawling crossing, and the dynamic amplification
 //!   factor.
 //!
+//! * [`sweep`] — the peak and the DAF against the speed, with first-order bands, and the
+//!   bridge's critical speeds (resonance, cancellation).
+//!
 //! * [`reliability`] — a verdict on every Taylor moment: its SD against a cheap
 //!   dimension-reduction check (no Monte Carlo), flagged where they disagree.
 //!
@@ -45,6 +48,7 @@ pub mod reliability;
 pub mod report;
 mod scenario;
 pub mod study;
+pub mod sweep;
 
 pub use crate::stats::{DistKind, Spread};
 pub use convergence::{step_study, StepError};
