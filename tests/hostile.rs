@@ -66,6 +66,22 @@ fn run(name: &str, extra: &[&str], needles: &[&str]) -> Case {
     case(name, &args, needles)
 }
 
+/// `vbi sweep` with a small, fast base (2 modes, 3 speeds from 1 to 2 m/s unless given).
+fn sweep(name: &str, extra: &[&str], needles: &[&str]) -> Case {
+    let mut args = vec!["sweep", "--out", "{dir}/out"];
+    if !extra.iter().any(|a| a.starts_with("--modes")) {
+        args.extend(["--modes", "2"]);
+    }
+    if !extra.iter().any(|a| a.starts_with("--steps")) {
+        args.extend(["--steps", "3"]);
+    }
+    if !extra.iter().any(|a| a.starts_with("--v")) {
+        args.extend(["--v", "1..2"]);
+    }
+    args.extend_from_slice(extra);
+    case(name, &args, needles)
+}
+
 /// Values that are not numbers, or not finite.
 const NOT_NUMBERS: [&str; 6] = ["nan", "inf", "-inf", "abc", "", "1e999"];
 
@@ -369,6 +385,57 @@ fn flag_cases() -> Vec<Case> {
             &[flag],
         ));
     }
+    // vbi sweep: the speed range, the steps, the window, and the study's options
+    for (extra, needles) in [
+        (&["--v", "40..1"][..], &["--v 40..1", "empty range"][..]),
+        (
+            &["--v", "5..5", "--steps", "4"],
+            &["--v 5..5", "empty range"],
+        ),
+        (&["--v", "0..10"], &["--v 0..10", "not positive"]),
+        (&["--v", "-1..10"], &["--v -1..10", "not positive"]),
+        (&["--v", "nan..10"], &["--v NaN..10", "not a finite"]),
+        (&["--v", "1..inf"], &["--v 1..inf", "not a finite"]),
+        (&["--v", "1..1e999"], &["--v 1..inf", "not a finite"]),
+        (&["--v", "1..abc"], &["--v", "'abc'"]),
+        (&["--v", ".."], &["--v"]),
+        (&["--v", ""], &["--v"]),
+        (&["--v", "1e-9..1"], &["--v 1e-9..1", "time points"]),
+        (&["--steps", "0"], &["--steps 0"]),
+        (&["--steps", "1"], &["--steps 1"]),
+        (&["--steps", "-1"], &["--steps"]),
+        (&["--steps", "1.5"], &["--steps"]),
+        (&["--steps", "100000000"], &["--steps 100000000", "at most"]),
+        (
+            &["--steps", "100000", "--v", "0.1..40", "--modes", "2000"],
+            &["--steps 100000", "CPU"],
+        ),
+        (&["--after", "-1"], &["--after -1"]),
+        (&["--after", "nan"], &["--after NaN"]),
+        (&["--after", "1e999"], &["--after inf"]),
+        (&["--dt", "0"], &["--dt 0"]),
+        (&["--dt", "-0.01"], &["--dt -0.01"]),
+        (&["--x", "41"], &["--x 41"]),
+        (&["--x", "nan"], &["--x"]),
+        (&["--modes", "0"], &["--modes 0"]),
+        (&["--cov", "-1"], &["--cov -1"]),
+        (&["--random", "m_z"], &["m_z", "m_s"]),
+        (&["--road", "rough"], &["random phases", "--phases fixed"]),
+        (
+            &["--road", "rough", "--phases", "fixed", "--harmonics", "0"],
+            &["--harmonics 0"],
+        ),
+        (&["--vehicle", "quarter-car", "--step", "-1"], &["--step"]),
+        (&["--step", "0.001"], &["--step", "coupled"]),
+        (&["--format", "pdf"], &["--format"]),
+    ] {
+        v.push(sweep(&format!("sweep {}", extra.join(" ")), extra, needles));
+    }
+    v.push(case(
+        "sweep without --v",
+        &["sweep", "--out", "{dir}/out"],
+        &["--v"],
+    ));
     v.push(case(
         "derive --latex --rust",
         &["derive", "--latex", "--rust"],

@@ -111,7 +111,11 @@ fn the_critical_speeds_are_the_formulas_and_cancellation_cancels() {
         assert!((c.v - v).abs() < 1e-12 * v, "{c:?}");
         assert_eq!(c.in_range, c.v <= 80.0);
     }
-    assert!((res[0].v - 75.46).abs() < 0.01, "the paper's bridge: {}", res[0].v);
+    assert!(
+        (res[0].v - 75.46).abs() < 0.01,
+        "the paper's bridge: {}",
+        res[0].v
+    );
     let can: Vec<_> = r
         .critical_speeds
         .iter()
@@ -119,8 +123,8 @@ fn the_critical_speeds_are_the_formulas_and_cancellation_cancels() {
         .collect();
     let orders: Vec<u32> = can.iter().rev().map(|c| c.order).collect();
     assert_eq!(orders, vec![2, 3, 4, 5, 6, 7]); // 25.2, 15.1, 10.8, 8.38, 6.86, 5.80 m/s
-    // one undamped mode: the free vibration after the exit, at the cancellation speeds and
-    // halfway between them (in the crossing time)
+                                                // one undamped mode: the free vibration after the exit, at the cancellation speeds and
+                                                // halfway between them (in the crossing time)
     let mut q = p.clone();
     q[plan.param_index("zeta").unwrap()] = 0.0;
     let free = |v: f64| {
@@ -154,7 +158,12 @@ fn the_daf_rises_near_the_first_critical_speed() {
     assert!(daf[0] < 1.15, "{daf:?}");
     let top = r.max_daf().expect("points");
     assert!(top.daf.mean > 1.5, "{daf:?}");
-    assert!((0.5..=1.0).contains(&top.alpha), "{} at {}", top.daf.mean, top.alpha);
+    assert!(
+        (0.5..=1.0).contains(&top.alpha),
+        "{} at {}",
+        top.daf.mean,
+        top.alpha
+    );
     // rising from alpha 0.3 to 0.6
     let rising: Vec<f64> = r
         .points
@@ -162,13 +171,18 @@ fn the_daf_rises_near_the_first_critical_speed() {
         .filter(|p| (0.3..=0.6).contains(&p.alpha))
         .map(|p| p.daf.mean)
         .collect();
-    assert!(rising.len() >= 3 && rising.windows(2).all(|w| w[1] > w[0]), "{rising:?}");
+    assert!(
+        rising.len() >= 3 && rising.windows(2).all(|w| w[1] > w[0]),
+        "{rising:?}"
+    );
 }
 
 /// The first-order mean and SD of the peak and the DAF against Monte Carlo (600 samples of the
-/// paper's five random parameters at COV 0.05) at three speeds where no rival peak is near:
-/// the SDs agree to 10% (the peak is nearly linear in the parameters there; Monte Carlo's own
-/// 95% interval is about +-6%), the means to 1%.
+/// paper's five random parameters at COV 0.05) at three speeds where no rival peak is near.
+/// Measured: the peak's SD within 0.5%, the DAF's within 10% (its SD is small, 1 to 3% of the
+/// DAF, so the curvature matters more), the means within 0.8% (first order misses the
+/// second-order term of the mean; Monte Carlo's standard error is 0.4%, the 95% interval of an
+/// SD about +-6%). Asserted: 5%, 15% and 1.5%.
 #[test]
 fn the_first_order_band_agrees_with_a_small_monte_carlo() {
     let sw = spec(&["--v", "20..36", "--steps", "3", "--cov", "0.05"]);
@@ -222,11 +236,10 @@ fn the_first_order_band_agrees_with_a_small_monte_carlo() {
             pt.daf.sd,
             100.0 * (pt.daf.sd / ds - 1.0)
         );
-        assert!((pt.peak.mean / pm - 1.0).abs() < 0.01, "v = {}", pt.v);
-        assert!((pt.peak.sd / ps - 1.0).abs() < 0.10, "v = {}", pt.v);
-        assert!((pt.daf.mean / dm - 1.0).abs() < 0.01, "v = {}", pt.v);
-        // the DAF's SD is small (the weight and the stiffness scale both peaks): 25%
-        assert!((pt.daf.sd / ds - 1.0).abs() < 0.25, "v = {}", pt.v);
+        assert!((pt.peak.mean / pm - 1.0).abs() < 0.015, "v = {}", pt.v);
+        assert!((pt.peak.sd / ps - 1.0).abs() < 0.05, "v = {}", pt.v);
+        assert!((pt.daf.mean / dm - 1.0).abs() < 0.015, "v = {}", pt.v);
+        assert!((pt.daf.sd / ds - 1.0).abs() < 0.15, "v = {}", pt.v);
     }
 }
 
@@ -256,7 +269,12 @@ fn a_coupled_vehicle_s_static_response_is_the_moving_force_of_its_weight() {
     let rel = (r.static_peak.mean / s.at.magnitude - 1.0).abs();
     assert!(rel < 1e-12, "{} vs {}", r.static_peak.mean, s.at.magnitude);
     for p in &r.points {
-        assert!((p.daf.mean - 1.0).abs() < 0.03, "v = {}: {}", p.v, p.daf.mean);
+        assert!(
+            (p.daf.mean - 1.0).abs() < 0.03,
+            "v = {}: {}",
+            p.v,
+            p.daf.mean
+        );
     }
 }
 
@@ -265,7 +283,9 @@ fn a_coupled_vehicle_s_static_response_is_the_moving_force_of_its_weight() {
 fn the_command_writes_its_files() {
     let dir = scratch("files");
     let out = dir.join("out").display().to_string();
-    let o = cli::run_in_process(["vbi", "sweep", "--v", "10..30", "--steps", "3", "--out", &out]);
+    let o = cli::run_in_process([
+        "vbi", "sweep", "--v", "10..30", "--steps", "3", "--out", &out,
+    ]);
     assert_eq!(o.code, 0, "{}", o.stderr);
     let csv = std::fs::read_to_string(dir.join("out/sweep.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();

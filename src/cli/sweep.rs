@@ -158,7 +158,15 @@ pub fn to_csv(r: &SweepReport) -> String {
     );
     for p in &r.points {
         let m = |x: &vbi_core::analysis::sweep::Moments| {
-            [x.mean, x.sd, x.minus_2sd, x.minus_1sd, x.plus_1sd, x.plus_2sd].map(num)
+            [
+                x.mean,
+                x.sd,
+                x.minus_2sd,
+                x.minus_1sd,
+                x.plus_1sd,
+                x.plus_2sd,
+            ]
+            .map(num)
         };
         let mut row = vec![
             format!("{}", p.v),
@@ -288,7 +296,11 @@ pub fn render_table(r: &SweepReport) -> String {
             "  {:>8}  alpha {:<6}  {what}{}\n",
             sig(c.v),
             sig(c.alpha),
-            if c.in_range { "" } else { " (outside the range)" }
+            if c.in_range {
+                ""
+            } else {
+                " (outside the range)"
+            }
         ));
     }
     if let Some(m) = r.max_daf() {
@@ -434,8 +446,16 @@ pub fn figure(r: &SweepReport) -> Figure {
         &|p| p.peak,
         (r.static_peak.mean, "static peak"),
     );
+    let first = r
+        .critical_speeds
+        .iter()
+        .find(|c| c.kind == CriticalKind::Resonance && c.mode == 1);
+    let beyond = match first {
+        Some(c) if !c.in_range => format!(" (first resonance v_cr = {} m/s)", sig(c.v)),
+        _ => String::new(),
+    };
     let daf = panel(
-        "dynamic amplification factor (peak / static peak)".into(),
+        format!("dynamic amplification factor (peak / static peak){beyond}"),
         "DAF [-]",
         &|p| p.daf,
         (1.0, "DAF = 1"),

@@ -415,9 +415,7 @@ impl SweepSpec {
         let frequencies = beam_frequencies(&sc, CRITICAL_MODES)?;
         let span = mean_of(&sc, "L").unwrap_or(f64::NAN);
         let after_default = self.after.is_none();
-        let after = self
-            .after
-            .unwrap_or(std::f64::consts::TAU / frequencies[0]);
+        let after = self.after.unwrap_or(std::f64::consts::TAU / frequencies[0]);
         let window = |v: f64| span / v + after;
         let points = |v: f64| (window(v) / dt).floor() + 1.0;
         if points(v0) > MAX_POINTS {
@@ -494,11 +492,7 @@ impl SweepSpec {
         points: &dyn Fn(f64) -> f64,
     ) -> Result<(), AnalysisError> {
         let total_points: f64 = speeds.iter().map(|&v| points(v)).sum();
-        let harmonics = base
-            .grid
-            .road
-            .profile()
-            .map_or(0.0, |p| p.len() as f64);
+        let harmonics = base.grid.road.profile().map_or(0.0, |p| p.len() as f64);
         let steps = match model.coupled() {
             Some(sys) => {
                 let mut p = base.scenario.means();
@@ -572,11 +566,7 @@ fn static_of(
     };
     let (mp, sp) = (model.plan(), s.plan());
     // the static model's parameters from the vehicle's by name; one the vehicle lacks is 0
-    let from: Vec<Option<usize>> = sp
-        .params
-        .iter()
-        .map(|q| mp.param_index(&q.name))
-        .collect();
+    let from: Vec<Option<usize>> = sp.params.iter().map(|q| mp.param_index(&q.name)).collect();
     let q: Vec<f64> = from.iter().map(|i| i.map_or(0.0, |i| p[i])).collect();
     let peak: Peak = static_peak(s, &q, x, modes, Order::Gradient)?;
     let mut at = peak.at;
@@ -654,13 +644,15 @@ pub struct SweepRoad {
 impl SweepReport {
     /// The speed of the largest mean DAF and that point.
     pub fn max_daf(&self) -> Option<&SweepPoint> {
-        self.points.iter().fold(None, |best: Option<&SweepPoint>, p| {
-            if best.is_none_or(|b| p.daf.mean > b.daf.mean) {
-                Some(p)
-            } else {
-                best
-            }
-        })
+        self.points
+            .iter()
+            .fold(None, |best: Option<&SweepPoint>, p| {
+                if best.is_none_or(|b| p.daf.mean > b.daf.mean) {
+                    Some(p)
+                } else {
+                    best
+                }
+            })
     }
 }
 
@@ -791,8 +783,8 @@ impl Sweep<'_> {
             }),
             frequencies: self.frequencies.clone(),
             static_peak: Moments::first_order(self.statik.magnitude, &g, &cov),
-            static_position: self.statik.time * self.base.scenario.means()
-                [self.base.scenario.index("v")?]
+            static_position: self.statik.time
+                * self.base.scenario.means()[self.base.scenario.index("v")?]
                 * super::peak::CRAWL,
             static_model: self.static_model.clone(),
             critical_speeds: self.critical.clone(),
