@@ -149,8 +149,7 @@ fn the_critical_speeds_are_the_formulas_and_cancellation_cancels() {
 
 /// The DAF grows from about 1 at a crawl to well above 1.5 as the speed approaches the first
 /// critical speed `v = omega_1 L / pi` (alpha = 1), with its largest value between alpha 0.5
-/// and 1 (the undamped beam's classical maximum, about 1.7, lies at alpha about 0.6; the
-/// paper's bridge has 5% damping).
+/// and 1 (docs/sweep.md: 1.613 at alpha 0.6 with the paper's 5% damping, 1.731 without).
 #[test]
 fn the_daf_rises_near_the_first_critical_speed() {
     let r = report(&["--v", "7.5..75", "--steps", "10", "--modes", "6"]);

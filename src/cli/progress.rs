@@ -24,8 +24,13 @@ pub struct Progress {
 impl Progress {
     /// A bar for `total` samples labelled `message`.
     pub fn new(total: usize, message: &str) -> Self {
+        Self::counting(total, "samples", message)
+    }
+
+    /// A bar for `total` of `unit` (`"speeds"`) labelled `message`.
+    pub fn counting(total: usize, unit: &str, message: &str) -> Self {
         let bar = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::hidden());
-        set_style(&bar, "samples");
+        set_style(&bar, unit);
         bar.set_message(message.to_string());
         Progress {
             bar,
@@ -124,10 +129,21 @@ pub fn with_progress<T>(
     message: &str,
     f: impl FnOnce(Option<&(dyn Fn(usize) + Sync)>) -> T,
 ) -> T {
+    with_progress_of(enabled, total, "samples", message, f)
+}
+
+/// [`with_progress`] counting `unit` (`"speeds"`) instead of samples.
+pub fn with_progress_of<T>(
+    enabled: bool,
+    total: usize,
+    unit: &str,
+    message: &str,
+    f: impl FnOnce(Option<&(dyn Fn(usize) + Sync)>) -> T,
+) -> T {
     if !enabled {
         return f(None);
     }
-    let bar = Progress::new(total, message);
+    let bar = Progress::counting(total, unit, message);
     let update = |n: usize| bar.update(n);
     let out = f(Some(&update));
     bar.finish();

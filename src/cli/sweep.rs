@@ -11,7 +11,7 @@ use vbi_core::analysis::{RoadKind, Vehicle};
 use super::fmt::{self, sci, sig, table};
 use super::output::{create_dir, lock_dir, uninterrupted, write_atomic};
 use super::plot::{Figure, Panel, Series, Style};
-use super::progress::with_progress;
+use super::progress::with_progress_of;
 use super::{Builtin, CliError, Format, Model, ModelArgs, RoadArgs, RunArgs};
 
 /// The default number of speeds.
@@ -129,7 +129,7 @@ pub fn compute(args: &SweepArgs, progress: bool) -> Result<SweepReport, CliError
         .map(|_| Builtin::of(Vehicle::MovingForce, RoadKind::Smooth).kernels);
     let sweep = spec.resolve(k, statik)?;
     let total = sweep.speeds.len();
-    Ok(with_progress(progress, total, "speeds", |p| {
+    Ok(with_progress_of(progress, total, "speeds", "sweep", |p| {
         let report = |done: usize, _: usize| {
             if let Some(p) = p {
                 p(done);
