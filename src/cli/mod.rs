@@ -11,6 +11,7 @@ pub mod paper;
 pub mod paper_common;
 pub mod paper_coupled;
 pub mod paper_rough;
+pub mod peak;
 pub mod plot;
 pub mod progress;
 pub mod run;
@@ -332,6 +333,11 @@ pub struct RunArgs {
     /// two identical runs write identical files.
     #[arg(long = "no-timings")]
     pub no_timings: bool,
+    /// Also the peak of |response| over the run's times, its static counterpart and the DAF:
+    /// at the means, first order (envelope theorem, checked), Monte Carlo with quantiles and a
+    /// histogram (docs/peak.md).
+    #[arg(long)]
+    pub peak: bool,
 }
 
 impl RunArgs {
@@ -353,6 +359,7 @@ impl RunArgs {
             vehicle: self.model.vehicle.map(Into::into),
             step: self.step,
             response: self.response.clone(),
+            peak: self.peak.then_some(true),
             ..StudySpec::default()
         };
         Ok(match &self.scenario {

@@ -22,6 +22,12 @@ pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
     let spec = args.study_spec()?;
     let model = Model::load_for(&args.model, spec.vehicle()?, spec.road_settings()?.kind())?;
     let study = spec.resolve(model.kernels())?;
+    let study = match model.kernels().coupled() {
+        Some(_) if study.peak => study.with_static_model(super::peak::moving_force_of(
+            model.kernels(),
+        )),
+        _ => study,
+    };
     Ok(with_stages(progress, |p| study.run(p))?)
 }
 
@@ -324,6 +330,9 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
             "\nsecond order and finite differences: not available with random phases (--phases fixed \
              gives every method on one road realisation)\n",
         ),
+    }
+    if let Some(peak) = &r.peak {
+        out.push_str(&super::peak::render(peak, r));
     }
     if timings {
         let mut t = format!("\ntiming: first order {}", fmt::duration(r.first.wall));
@@ -637,6 +646,9 @@ pub fn write_files_with(r: &RunReport, dir: &Path, timings: bool) -> Result<Vec<
     files.push("table.txt".into());
     for (name, fig) in figures(r) {
         files.extend(fig.write(dir, &name)?);
+    }
+    if let Some(peak) = &r.peak {
+        files.extend(super::peak::write_files(peak, r, dir)?);
     }
     Ok(files)
 }

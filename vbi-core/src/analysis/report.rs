@@ -188,6 +188,8 @@ pub struct StudyReport {
     pub coupled: Option<CoupledRun>,
     /// The reliability verdicts of the Taylor moments (`None` with no random parameter).
     pub reliability: Option<super::reliability::Reliability>,
+    /// The peak block (`vbi run --peak`; `None` without it).
+    pub peak: Option<super::peak::PeakReport>,
 }
 
 /// How a coupled vehicle's response was computed.
@@ -326,6 +328,8 @@ struct Json<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     coupled: Option<&'a CoupledRun>,
     reliability: Option<&'a super::reliability::Reliability>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    peak: Option<&'a super::peak::PeakReport>,
 }
 
 /// `(a - b) / |b|` at every time, `None` where `b` is 0 or either is not finite.
@@ -437,6 +441,7 @@ impl<'a> Json<'a> {
             warnings: &r.warnings,
             coupled: r.coupled.as_ref(),
             reliability: r.reliability.as_ref(),
+            peak: r.peak.as_ref(),
         }
     }
 }

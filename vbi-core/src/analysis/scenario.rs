@@ -212,6 +212,9 @@ pub struct RunSpec {
     pub step: Option<f64>,
     /// Which `response` of the model file to report, by name (say `"F_c"`).
     pub response: Option<String>,
+    /// The peak block: the peak of |response|, its static counterpart and the DAF
+    /// (`vbi run --peak`).
+    pub peak: Option<bool>,
 }
 
 /// The `[road]` table of a scenario file: the road surface, the settings of the command-line

@@ -20,6 +20,7 @@ use super::methods::{
 };
 use super::random_road::RandomRoad;
 use super::report::{Correlated, CoupledRun, StudyReport, Warning};
+use super::peak::{StaticModel, CRAWL};
 use super::scenario::{suggest, Scenario, ScenarioSpec};
 use crate::eval::ResponseError;
 use crate::lower::plan::Kernels;
@@ -631,6 +632,8 @@ pub struct StudySpec {
     pub step: Option<f64>,
     /// `--response`: which `response` of the model file, by name.
     pub response: Option<String>,
+    /// `--peak`: the peak block ([`super::peak::analyse`]).
+    pub peak: Option<bool>,
 }
 
 /// The vehicle model of a study: the paper's moving force, or a vehicle coupled to the bridge
@@ -716,6 +719,12 @@ pub struct Study<'m> {
     pub mc_skipped: Option<String>,
     /// Warnings found while resolving the settings (say a COV above 1).
     pub warnings: Vec<Warning>,
+    /// Whether the run computes the peak block ([`super::peak`]).
+    pub peak: bool,
+    /// The model of the static response of a coupled vehicle (the moving force of the same
+    /// weight), set by the caller ([`Study::with_static_model`]); a closed-form model crawls
+    /// itself.
+    pub static_model: Option<StaticModel<'m>>,
 }
 
 impl StudySpec {
@@ -1061,6 +1070,12 @@ impl StudySpec {
                     .or_else(|| run.step.map(|h| format!("{file}: [run] step = {}", Num(h)))),
             },
         )?;
+        let peak = self.peak.or(run.peak).unwrap_or(false);
+        let mut work = work;
+        if peak && methods.monte_carlo {
+            // the peak block's Monte Carlo: every sample's history again, and its static peak
+            work.value_evaluations += mc.samples as f64;
+        }
         work.check()?;
         Ok(Study {
             model,
@@ -1073,6 +1088,8 @@ impl StudySpec {
             mc,
             mc_skipped,
             warnings,
+            peak,
+            static_model: None,
         })
     }
 }
@@ -1296,6 +1313,42 @@ fn check_step(h: f64, what: &str) -> Result<f64, AnalysisError> {
     }
 }
 
+impl<'m> Study<'m> {
+    /// The study with `model` as the static model of the peak block (a coupled vehicle's
+    /// moving force of the same weight).
+    pub fn with_static_model(mut self, model: StaticModel<'m>) -> Self {
+        self.static_model = Some(model);
+        self
+    }
+
+    /// The static model of the peak block, or why there is none.
+    fn static_for_peak(&self) -> Result<StaticModel<'m>, String> {
+        if let Some(sys) = self.model.coupled() {
+            let name = sys.system().responses[self.grid.response].to_string();
+            if name != "W" {
+                return Err(format!(
+                    "the static counterpart of {name} is not computed (the DAF is of the \
+                     displacement W)"
+                ));
+            }
+        }
+        match (&self.static_model, self.model.coupled()) {
+            (Some(s), _) => Ok(s.clone()),
+            (None, None) => Ok(StaticModel {
+                kernels: self.model,
+                fixed: Vec::new(),
+                label: format!(
+                    "model '{}' crawling at {CRAWL} times the speed (smooth road)",
+                    self.model.plan().name
+                ),
+            }),
+            (None, Some(_)) => Err("a coupled vehicle's static response is the moving force's of \
+                                    the same weight, and no moving-force model was given"
+                .to_string()),
+        }
+    }
+}
+
 impl Study<'_> {
     /// Runs the methods, one after the other. `progress`, if given, is called as
     /// `progress(method, done, total)`: for the moment methods with the modes done out of the
@@ -1399,6 +1452,15 @@ impl Study<'_> {
                 });
             }
         }
+        // the peak block (docs/peak.md)
+        let peak = if self.peak {
+            let mc = (m.monte_carlo && self.mc.samples > 0).then_some(self.mc);
+            let r = super::peak::analyse(k, self.static_for_peak(), sc, grid, mc)?;
+            warnings.extend(r.warnings().into_iter().map(|message| Warning { message }));
+            Some(r)
+        } else {
+            None
+        };
         // the verdicts on the Taylor moments (docs/reliability.md)
         let reliability = (!sc.random_indices().is_empty()).then(|| {
             super::reliability::Reliability::new(
@@ -1461,6 +1523,7 @@ impl Study<'_> {
             warnings,
             coupled,
             reliability,
+            peak,
         })
     }
 }

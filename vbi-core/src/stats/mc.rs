@@ -253,6 +253,8 @@ struct Tally {
     acc: Accumulator,
     rejected: usize,
     rejections: Vec<(usize, String)>,
+    /// The accepted samples' outputs, with their indices, in index order (only when kept).
+    kept: Vec<(usize, Vec<f64>)>,
 }
 
 impl Tally {
@@ -261,6 +263,7 @@ impl Tally {
             acc: Accumulator::new(n_out),
             rejected: 0,
             rejections: Vec::new(),
+            kept: Vec::new(),
         }
     }
 
@@ -278,6 +281,7 @@ impl Tally {
         let room = MAX_REJECTIONS.saturating_sub(self.rejections.len());
         self.rejections
             .extend(block.rejections.into_iter().take(room));
+        self.kept.extend(block.kept);
     }
 }
 
@@ -335,6 +339,39 @@ where
     I: Fn() -> S + Sync,
     F: Fn(&mut S, usize, &[f64], &mut [f64]) -> Result<(), String> + Sync,
 {
+    drive(sampler, n_out, false, init, f, progress).map(|(r, _)| r)
+}
+
+/// [`run_with_init`], also returning every accepted sample's outputs with its index, in index
+/// order (for statistics a stream cannot give: quantiles, histograms). The moments are
+/// the same as [`run_with_init`]'s, bit for bit.
+pub fn run_keeping<S, I, F>(
+    sampler: &Sampler,
+    n_out: usize,
+    init: I,
+    f: F,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<(McResult, Vec<(usize, Vec<f64>)>), StatsError>
+where
+    I: Fn() -> S + Sync,
+    F: Fn(&mut S, usize, &[f64], &mut [f64]) -> Result<(), String> + Sync,
+{
+    drive(sampler, n_out, true, init, f, progress)
+}
+
+/// The driver of [`run_with_init`] and [`run_keeping`] (`keep`: store the accepted outputs).
+fn drive<S, I, F>(
+    sampler: &Sampler,
+    n_out: usize,
+    keep: bool,
+    init: I,
+    f: F,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<(McResult, Vec<(usize, Vec<f64>)>), StatsError>
+where
+    I: Fn() -> S + Sync,
+    F: Fn(&mut S, usize, &[f64], &mut [f64]) -> Result<(), String> + Sync,
+{
     let n = sampler.n_samples();
     let dim = sampler.dim();
     let n_blocks = n.div_ceil(BLOCK);
@@ -353,7 +390,12 @@ where
                 Err(reason) => tally.reject(i, reason),
                 Ok(()) => match out.iter().position(|y| !y.is_finite()) {
                     Some(k) => tally.reject(i, format!("output {k} is not finite: {}", out[k])),
-                    None => tally.acc.push(out),
+                    None => {
+                        tally.acc.push(out);
+                        if keep {
+                            tally.kept.push((i, out.clone()));
+                        }
+                    }
                 },
             }
         }
@@ -394,7 +436,7 @@ where
             reason,
         });
     }
-    Ok(McResult {
+    let result = McResult {
         samples: n,
         accepted,
         rejected: total.rejected,
@@ -403,7 +445,8 @@ where
         sd: total.acc.sd(),
         mean_ci95: total.acc.mean_ci95(),
         sd_ci95: total.acc.sd_ci95(),
-    })
+    };
+    Ok((result, total.kept))
 }
 
 #[cfg(test)]
