@@ -27,33 +27,35 @@ const MODES: u32 = 50;
 /// `C_j (sin(omega t) - omega t cos(omega t)) / 2` (`alpha = j`, `C_j = 96 / (pi^4 j^4)`); after
 /// the exit each mode vibrates freely from its state at `tau = 1`.
 fn fryba(alpha: f64, tau: f64, modes: u32) -> f64 {
+    // a mode's q and q'/omega at omega t = theta, a = Omega/omega, c = 96/(pi^4 j^4)
+    let modal = |a: f64, c: f64, th: f64| {
+        if (1.0 - a).abs() < 1e-12 {
+            (
+                c / 2.0 * (th.sin() - th * th.cos()),
+                c / 2.0 * th * th.sin(),
+            )
+        } else {
+            let cj = c / (1.0 - a * a);
+            (
+                cj * ((a * th).sin() - a * th.sin()),
+                cj * (a * (a * th).cos() - a * th.cos()),
+            )
+        }
+    };
     let mut w = 0.0;
     for j in (1..=modes).step_by(2) {
         let jf = f64::from(j);
         let shape = (jf * PI / 2.0).sin();
         let a = alpha / jf;
         let c = 96.0 / (PI.powi(4) * jf.powi(4));
-        // q(theta) and q'(theta)/omega at omega t = theta
-        let (q, qd): (Box<dyn Fn(f64) -> f64>, Box<dyn Fn(f64) -> f64>) =
-            if (1.0 - a).abs() < 1e-12 {
-                (
-                    Box::new(move |th: f64| c / 2.0 * (th.sin() - th * th.cos())),
-                    Box::new(move |th: f64| c / 2.0 * th * th.sin()),
-                )
-            } else {
-                let cj = c / (1.0 - a * a);
-                (
-                    Box::new(move |th: f64| cj * ((a * th).sin() - a * th.sin())),
-                    Box::new(move |th: f64| cj * (a * (a * th).cos() - a * th.cos())),
-                )
-            };
         let theta = jf * jf * PI * tau / alpha;
         let exit = jf * jf * PI / alpha;
         w += shape
             * if tau <= 1.0 {
-                q(theta)
+                modal(a, c, theta).0
             } else {
-                q(exit) * (theta - exit).cos() + qd(exit) * (theta - exit).sin()
+                let (q, qd) = modal(a, c, exit);
+                q * (theta - exit).cos() + qd * (theta - exit).sin()
             };
     }
     w
@@ -89,8 +91,8 @@ fn fryba_daf(alpha: f64, modes: u32) -> (f64, f64) {
 /// The peak block of the smooth-road model with `zeta = 0` at the speed parameter `alpha`, 50
 /// modes, over the crossing and 1.1 periods of the first mode after it, 400 points per period.
 fn model_daf(alpha: f64) -> PeakReport {
-    let spec = parse_scenario("[param.zeta]\nmean = 0.0\n", Path::new("undamped.toml"))
-        .expect("scenario");
+    let spec =
+        parse_scenario("[param.zeta]\nmean = 0.0\n", Path::new("undamped.toml")).expect("scenario");
     let plan = MODEL.plan();
     let p = plan.means();
     let val = |n: &str| p[plan.param_index(n).expect("parameter")];
@@ -136,6 +138,23 @@ fn the_daf_of_a_constant_moving_force_is_the_classical_series_to_half_a_percent(
         let (reference, tau) = fryba_daf(alpha, MODES);
         let err = (ours - reference) / reference;
         table.push((alpha, ours, reference, tau, err));
+        // the dynamic peak alone, over the exact static deflection P L^3 / (48 E I): the output
+        // grid and its refinement, without the crawl's error
+        let plan = MODEL.plan();
+        let p = plan.means();
+        let val = |n: &str| p[plan.param_index(n).expect("parameter")];
+        let weight = (val("m_s") + val("m_u")) * plan.constant("g").expect("g");
+        let w0 = weight * val("L").powi(3) / (48.0 * val("E") * val("I"));
+        let dynamic = (r.at_means.peak / w0 - reference) / reference;
+        let statik = r.at_means.static_peak.expect("static") / w0 - 1.0;
+        eprintln!(
+            "alpha {alpha}: dynamic peak / w0 {dynamic:.1e} off, static / w0 - 1 = {statik:.1e}"
+        );
+        assert!(dynamic.abs() < 2e-4, "alpha {alpha}: {dynamic:e}");
+        assert!(
+            statik.abs() < 1.1e-3 * alpha.max(0.1),
+            "alpha {alpha}: {statik:e}"
+        );
         assert!(
             err.abs() < 5e-3,
             "alpha {alpha}: ours {ours}, reference {reference} ({err:e})"
@@ -146,17 +165,26 @@ fn the_daf_of_a_constant_moving_force_is_the_classical_series_to_half_a_percent(
     }
     // in fact far closer than the 0.5% asked: the refinement and the crawl (1e-3 alpha)
     for &(alpha, ours, reference, tau, err) in &table {
-        eprintln!("alpha {alpha}: ours {ours:.5}, reference {reference:.5} at tau {tau:.4} ({err:.1e})");
+        eprintln!(
+            "alpha {alpha}: ours {ours:.5}, reference {reference:.5} at tau {tau:.4} ({err:.1e})"
+        );
         assert!(err.abs() < 1.5e-3, "alpha {alpha}: {err:e}");
     }
     // alpha = 1: the largest value is in the free vibration, where the first mode alone gives
     // 48/pi^3; the higher modes add less than 1e-4
     let (_, ours1, _, tau1, _) = table[3];
     assert!(tau1 > 1.0, "alpha = 1 peaks after the exit (tau {tau1})");
-    assert!((ours1 - ONE_TERM_ALPHA_1).abs() < 2e-3 * ONE_TERM_ALPHA_1, "{ours1}");
+    assert!(
+        (ours1 - ONE_TERM_ALPHA_1).abs() < 2e-3 * ONE_TERM_ALPHA_1,
+        "{ours1}"
+    );
     // alpha = 0.5: the first term's sqrt(3) 96/pi^4, less the higher modes' 0.1%
     let one_term = 3f64.sqrt() * 96.0 / PI.powi(4);
-    assert!((table[2].1 - one_term).abs() < 3e-3 * one_term, "{}", table[2].1);
+    assert!(
+        (table[2].1 - one_term).abs() < 3e-3 * one_term,
+        "{}",
+        table[2].1
+    );
 }
 
 #[test]
@@ -176,7 +204,10 @@ fn the_largest_daf_of_the_series_is_near_alpha_0_6_and_the_quoted_1_743_is_its_f
     assert!((0.58..=0.66).contains(&a50), "{a50}");
     assert!((d50 - 1.74).abs() < 0.015, "{d50}");
     // the first term alone: 1.743 at alpha about 0.62 (the commonly quoted value)
-    assert!((d1 - 1.743).abs() < 1e-3 && (0.6..=0.64).contains(&a1), "{a1} {d1}");
+    assert!(
+        (d1 - 1.743).abs() < 1e-3 && (0.6..=0.64).contains(&a1),
+        "{a1} {d1}"
+    );
 }
 
 /// The paper's case (5 random parameters at COV 0.05, x = L/2, v = 5 m/s, 0..8 s) or another
@@ -197,7 +228,14 @@ fn run_peak(study: &Study<'_>) -> PeakReport {
         fixed: vec![],
         label: "crawl".into(),
     };
-    peak::analyse(&MODEL, Ok(statik), &study.scenario, &study.grid, Some(study.mc)).expect("peak")
+    peak::analyse(
+        &MODEL,
+        Ok(statik),
+        &study.scenario,
+        &study.grid,
+        Some(study.mc),
+    )
+    .expect("peak")
 }
 
 #[test]
@@ -211,10 +249,7 @@ fn first_order_moments_of_the_peak_agree_with_monte_carlo_in_the_papers_case() {
     let rel = |a: f64, b: f64| (a - b) / b;
     // the peak: mean within 0.5% (first order misses the second-order bias of 1/(E I), about
     // +0.3%), SD within 3% (Monte Carlo's 95% CI on the SD is about +-2.2% here)
-    let (m, sd) = (
-        rel(fo.peak.mean, mc.peak.mean),
-        rel(fo.peak.sd, mc.peak.sd),
-    );
+    let (m, sd) = (rel(fo.peak.mean, mc.peak.mean), rel(fo.peak.sd, mc.peak.sd));
     assert!(m.abs() < 5e-3, "mean {m:e}");
     assert!(sd.abs() < 3e-2, "SD {sd:e}");
     // the static peak and the DAF's mean
@@ -224,7 +259,12 @@ fn first_order_moments_of_the_peak_agree_with_monte_carlo_in_the_papers_case() {
     assert!(rel(st.sd, mst.sd).abs() < 3e-2);
     let daf = fo.daf.expect("DAF");
     let mdaf = mc.daf.as_ref().expect("DAF MC");
-    assert!(rel(daf.mean, mdaf.mean).abs() < 3e-3, "{} {}", daf.mean, mdaf.mean);
+    assert!(
+        rel(daf.mean, mdaf.mean).abs() < 3e-3,
+        "{} {}",
+        daf.mean,
+        mdaf.mean
+    );
     // no flag: the next separate peak is several SDs of the gap below
     let e = &r.envelope;
     assert!(e.first_order_reliable && !e.two_near_equal_peaks && !e.at_window_edge);
@@ -237,10 +277,7 @@ fn first_order_moments_of_the_peak_agree_with_monte_carlo_in_the_papers_case() {
         let [lo, hi] = x.ci95;
         assert!(lo.expect("bounded") <= x.value && x.value <= hi.expect("bounded"));
     }
-    assert_eq!(
-        mc.peak.histogram.counts.iter().sum::<usize>(),
-        mc.accepted
-    );
+    assert_eq!(mc.peak.histogram.counts.iter().sum::<usize>(), mc.accepted);
 }
 
 #[test]
@@ -284,6 +321,9 @@ fn a_peak_at_the_end_of_the_window_is_flagged() {
     let s = study(None, Some(2.0), 0).resolve(&MODEL).expect("resolves");
     let r = run_peak(&s);
     assert!(r.envelope.at_window_edge && !r.envelope.first_order_reliable);
-    assert!(r.warnings().iter().any(|w| w.contains("last time of the window")));
+    assert!(r
+        .warnings()
+        .iter()
+        .any(|w| w.contains("last time of the window")));
     assert!(!r.free_vibration);
 }

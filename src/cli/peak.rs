@@ -34,6 +34,9 @@ pub fn moving_force_of(k: &dyn Kernels) -> StaticModel<'static> {
     }
 }
 
+/// A table cell of a Monte Carlo statistic, given the column's formatter of values.
+type Cell<'a> = dyn Fn(&McStat, fn(f64) -> String) -> String + 'a;
+
 /// The window's description: from when to when, and whether it includes free vibration.
 fn window(p: &PeakReport) -> String {
     let [a, b] = p.window;
@@ -61,21 +64,28 @@ pub fn render(p: &PeakReport, r: &RunReport) -> String {
     out.push_str(&format!("  between grid points: {}\n", p.refinement));
     match (&p.static_model, &p.static_unavailable) {
         (Some(m), _) => out.push_str(&format!("  static peak: {m}\n")),
-        (None, Some(why)) => out.push_str(&format!("  static peak and DAF: not available ({why})\n")),
+        (None, Some(why)) => {
+            out.push_str(&format!("  static peak and DAF: not available ({why})\n"))
+        }
         _ => {}
     }
     let has_static = p.at_means.static_peak.is_some();
-    let mut head = vec![String::new(), format!("peak |{q}|{unit}"), "time [s]".into()];
+    let mut head = vec![
+        String::new(),
+        format!("peak |{q}|{unit}"),
+        "time [s]".into(),
+    ];
     if has_static {
         head.extend([format!("static{unit}"), "DAF".into()]);
     }
     let mut rows = vec![head];
     let a = &p.at_means;
-    let mut row = vec![
-        "  at the means".to_string(),
-        sci(a.peak),
-        sig(a.time),
-    ];
+    let label = if p.first_order_unavailable.is_some() {
+        "  at the means, r = 0"
+    } else {
+        "  at the means"
+    };
+    let mut row = vec![label.to_string(), sci(a.peak), sig(a.time)];
     if has_static {
         row.extend([
             a.static_peak.map_or("-".into(), sci),
@@ -90,13 +100,27 @@ pub fn render(p: &PeakReport, r: &RunReport) -> String {
         } else {
             "!"
         };
-        let mut m = vec!["  first order mean".to_string(), format!("{}{mark}", sci(fo.peak.mean)), String::new()];
-        let mut s = vec!["  first order SD".to_string(), format!("{}{mark}", sci(fo.peak.sd)), String::new()];
+        let mut m = vec![
+            "  first order mean".to_string(),
+            format!("{}{mark}", sci(fo.peak.mean)),
+            String::new(),
+        ];
+        let mut s = vec![
+            "  first order SD".to_string(),
+            format!("{}{mark}", sci(fo.peak.sd)),
+            String::new(),
+        ];
         if has_static {
             m.push(fo.static_peak.map_or("-".into(), |x| sci(x.mean)));
-            m.push(fo.daf.map_or("-".into(), |x| format!("{}{mark}", sig(x.mean))));
+            m.push(
+                fo.daf
+                    .map_or("-".into(), |x| format!("{}{mark}", sig(x.mean))),
+            );
             s.push(fo.static_peak.map_or("-".into(), |x| sci(x.sd)));
-            s.push(fo.daf.map_or("-".into(), |x| format!("{}{mark}", sci(x.sd))));
+            s.push(
+                fo.daf
+                    .map_or("-".into(), |x| format!("{}{mark}", sci(x.sd))),
+            );
         }
         rows.push(m);
         rows.push(s);
@@ -111,7 +135,7 @@ pub fn render(p: &PeakReport, r: &RunReport) -> String {
         };
         // values of the time and the DAF positional, the others scientific
         let value: [fn(f64) -> String; 4] = [sci, sig, sci, sig];
-        let valued = |label: &str, f: &dyn Fn(&McStat, fn(f64) -> String) -> String| {
+        let valued = |label: &str, f: &Cell<'_>| {
             let mut v = vec![format!("  {label}")];
             v.extend(
                 stats
@@ -131,10 +155,7 @@ pub fn render(p: &PeakReport, r: &RunReport) -> String {
         if let Some(fo) = fo {
             let fo_cols = |pick: &dyn Fn(&vbi_core::analysis::peak::MeanSd) -> f64,
                            mcv: &dyn Fn(&McStat) -> f64| {
-                let mut v = vec![
-                    pct(rel(pick(&fo.peak), mcv(&mc.peak))),
-                    String::new(),
-                ];
+                let mut v = vec![pct(rel(pick(&fo.peak), mcv(&mc.peak))), String::new()];
                 if has_static {
                     v.push(match (fo.static_peak, &mc.static_peak) {
                         (Some(a), Some(b)) => pct(rel(pick(&a), mcv(b))),
@@ -197,7 +218,9 @@ pub fn render(p: &PeakReport, r: &RunReport) -> String {
         ),
         _ => "no other separate peak in the window".into(),
     };
-    let verdict = if e.first_order_reliable {
+    let verdict = if p.first_order.is_none() {
+        "no first order to check".to_string()
+    } else if e.first_order_reliable {
         "first-order peak moments reliable".to_string()
     } else {
         let mut why = vec![];
@@ -304,7 +327,12 @@ pub fn samples_csv(p: &PeakReport) -> Option<String> {
 
 /// A histogram as a stepped band and the vertical lines of the mean at the means, the first
 /// order mean and the Monte Carlo quantiles.
-fn histogram_panel(title: String, x_label: String, s: &McStat, marks: &[(String, f64, usize)]) -> Panel {
+fn histogram_panel(
+    title: String,
+    x_label: String,
+    s: &McStat,
+    marks: &[(String, f64, usize)],
+) -> Panel {
     let h = &s.histogram;
     let (mut x, mut y) = (vec![], vec![]);
     for (k, &c) in h.counts.iter().enumerate() {
@@ -363,7 +391,11 @@ pub fn figure(p: &PeakReport, r: &RunReport) -> Option<Figure> {
     };
     let fo = p.first_order.as_ref();
     let mut panels = vec![histogram_panel(
-        format!("peak of |{q}| over {} to {} s, Monte Carlo", sig(p.window[0]), sig(p.window[1])),
+        format!(
+            "peak of |{q}| over {} to {} s, Monte Carlo",
+            sig(p.window[0]),
+            sig(p.window[1])
+        ),
         format!("peak |{q}|{}", r.unit_suffix()),
         &mc.peak,
         &marks(&mc.peak, fo.map(|f| f.peak.mean)),

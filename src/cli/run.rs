@@ -23,9 +23,9 @@ pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
     let model = Model::load_for(&args.model, spec.vehicle()?, spec.road_settings()?.kind())?;
     let study = spec.resolve(model.kernels())?;
     let study = match model.kernels().coupled() {
-        Some(_) if study.peak => study.with_static_model(super::peak::moving_force_of(
-            model.kernels(),
-        )),
+        Some(_) if study.peak => {
+            study.with_static_model(super::peak::moving_force_of(model.kernels()))
+        }
         _ => study,
     };
     Ok(with_stages(progress, |p| study.run(p))?)

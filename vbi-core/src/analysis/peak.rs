@@ -219,7 +219,6 @@ impl Daf {
     }
 }
 
-
 /// The vertex of the parabola through `(t[i], y[i])` (any spacing) and the Lagrange weights of
 /// the three points there: `None` unless the parabola is strictly concave with its vertex in
 /// `[t[0], t[2]]`.
@@ -232,14 +231,15 @@ fn vertex(t: [f64; 3], y: [f64; 3]) -> Option<(f64, [f64; 3])> {
     let d0 = (y[1] - y[0]) / h0;
     let d1 = (y[2] - y[1]) / h1;
     let a = (d1 - d0) / (h0 + h1);
-    if !(a < 0.0) {
+    if a.is_nan() || a >= 0.0 {
         return None;
     }
     let ts = 0.5 * (t[0] + t[1]) - d0 / (2.0 * a);
     if !(ts >= t[0] && ts <= t[2]) {
         return None;
     }
-    let l = |i: usize, j: usize, k: usize| (ts - t[j]) * (ts - t[k]) / ((t[i] - t[j]) * (t[i] - t[k]));
+    let l =
+        |i: usize, j: usize, k: usize| (ts - t[j]) * (ts - t[k]) / ((t[i] - t[j]) * (t[i] - t[k]));
     Some((ts, [l(0, 1, 2), l(1, 0, 2), l(2, 0, 1)]))
 }
 
@@ -417,7 +417,10 @@ struct StaticBuf {
 
 /// The index of the largest `|v|` (the first of equal ones).
 fn argmax_abs(v: &[f64]) -> usize {
-    (0..v.len()).fold(0, |best, k| if v[k].abs() > v[best].abs() { k } else { best })
+    (0..v.len()).fold(
+        0,
+        |best, k| if v[k].abs() > v[best].abs() { k } else { best },
+    )
 }
 
 /// A mean and a standard deviation.
@@ -481,7 +484,8 @@ pub struct Envelope {
     pub two_near_equal_peaks: bool,
     /// The peak is at the first or the last time of the window (not an interior maximum).
     pub at_window_edge: bool,
-    /// Whether the first-order moments of the peak are to be trusted (neither of the above).
+    /// Whether the first-order moments of the peak are to be trusted (neither of the above, and
+    /// a first order exists: not over random phases).
     pub first_order_reliable: bool,
 }
 
@@ -577,8 +581,9 @@ pub struct PeakReport {
 }
 
 /// The refinement's description in the output.
-pub const REFINEMENT: &str = "parabola through |W| at the largest grid value and its two \
-                              neighbours (error of order (omega dt)^4 instead of (omega dt)^2)";
+pub const REFINEMENT: &str = "the vertex of the parabola through |response| at the largest grid \
+                              value and its two neighbours (error of order (omega dt)^4 instead \
+                              of (omega dt)^2)";
 
 impl PeakReport {
     /// The warning lines of the envelope check (empty when first order is to be trusted).
@@ -665,7 +670,11 @@ pub fn histogram(x: &[f64], bins: usize) -> Histogram {
         };
     };
     let bins = bins.max(1);
-    let width = if hi > lo { (hi - lo) / bins as f64 } else { 1.0 };
+    let width = if hi > lo {
+        (hi - lo) / bins as f64
+    } else {
+        1.0
+    };
     let edges = (0..=bins).map(|i| lo + width * i as f64).collect();
     let mut counts = vec![0; bins];
     for &v in x {
@@ -854,10 +863,9 @@ pub fn analyse(
         }
     }
     if let Some((s, _, _)) = &static_at {
-        if !(s.magnitude > 0.0) {
+        if s.magnitude.is_nan() || s.magnitude <= 0.0 {
             static_unavailable = Some(
-                "the static response is 0 at this point (a support?): the DAF is undefined"
-                    .into(),
+                "the static response is 0 at this point (a support?): the DAF is undefined".into(),
             );
             static_at = None;
             static_label = None;
@@ -888,7 +896,10 @@ pub fn analyse(
                 .zip(&r.gradient)
                 .map(|(a, b)| a - b)
                 .collect();
-            (Some(at.magnitude - r.magnitude), Some(sd_of(&d, &rnd, &cov)))
+            (
+                Some(at.magnitude - r.magnitude),
+                Some(sd_of(&d, &rnd, &cov)),
+            )
         }
         Some(r) => (Some(at.magnitude - r.magnitude), None),
         None => (None, None),
@@ -907,7 +918,7 @@ pub fn analyse(
         threshold: GAP_SDS,
         two_near_equal_peaks,
         at_window_edge,
-        first_order_reliable: !(two_near_equal_peaks || at_window_edge),
+        first_order_reliable: !(two_near_equal_peaks || at_window_edge || random_phases),
     };
     let (first_order, first_order_unavailable) = if random_phases {
         (
@@ -1050,6 +1061,55 @@ mod tests {
         let d = Daf::new(&s.at, &s.at).unwrap();
         assert_eq!(d.value, 1.0);
         assert!(d.gradient.iter().all(|g| g.abs() < 1e-12 * 1e3));
+    }
+
+    #[test]
+    fn the_refined_peak_of_a_parabola_is_its_vertex_with_the_vertex_gradient() {
+        // W = a (3 - (t - 0.37)^2) at a = 1, with dW/da: the grid's largest value is at 0.25
+        let times = [0.0, 0.25, 0.5, 0.75];
+        let w = |t: f64| 3.0 - (t - 0.37) * (t - 0.37);
+        let hist = History {
+            times: times.to_vec(),
+            order: Order::Gradient,
+            n_out: 2,
+            data: times.iter().flat_map(|&t| [-w(t), -w(t)]).collect(),
+        };
+        let raw = peak_of(&hist).unwrap();
+        assert_eq!(raw.at.index, 1);
+        let r = refined(&hist, &raw.at);
+        assert!(
+            (r.time - 0.37).abs() < 1e-12 && (r.magnitude - 3.0).abs() < 1e-12,
+            "{r:?}"
+        );
+        assert_eq!(r.value, -r.magnitude);
+        // d max|W| / da = 3 (the gradient of |W| = -W is -dW/da)
+        assert!((r.gradient[0] - 3.0).abs() < 1e-12, "{:?}", r.gradient);
+        // at the end of the window the grid point stays
+        let end = History {
+            times: vec![0.0, 1.0],
+            order: Order::Value,
+            n_out: 1,
+            data: vec![1.0, 2.0],
+        };
+        let p = peak_of(&end).unwrap();
+        assert_eq!(refined(&end, &p.at), p.at);
+    }
+
+    #[test]
+    fn quantiles_are_order_statistics_with_binomial_intervals() {
+        let x: Vec<f64> = (1..=1000).map(f64::from).collect();
+        let q = quantile(&x, 0.5);
+        // n p = 500 +- 1.96 sqrt(250) = 30.99: ranks 469 and 532
+        assert_eq!((q.value, q.ci95), (500.0, [Some(469.0), Some(532.0)]));
+        // the 99% quantile of 100 samples: no sample bounds it from above
+        let q = quantile(&x[..100], 0.99);
+        assert_eq!(q.value, 99.0);
+        assert_eq!(q.ci95[1], None);
+        assert!(q.ci95[0].is_some());
+        let h = histogram(&x, 7);
+        assert_eq!(h.counts.iter().sum::<usize>(), 1000);
+        assert_eq!(h.edges.len(), 8);
+        assert_eq!((h.edges[0], h.edges[7]), (1.0, 1000.0));
     }
 
     #[test]

@@ -18,9 +18,9 @@ use super::methods::{
     finite_difference_reporting, first_order_reporting, monte_carlo, second_order_reporting, Grid,
     McOptions, Method, Order, Surface, FD_STEP,
 };
+use super::peak::{StaticModel, CRAWL};
 use super::random_road::RandomRoad;
 use super::report::{Correlated, CoupledRun, StudyReport, Warning};
-use super::peak::{StaticModel, CRAWL};
 use super::scenario::{suggest, Scenario, ScenarioSpec};
 use crate::eval::ResponseError;
 use crate::lower::plan::Kernels;
@@ -1342,9 +1342,11 @@ impl<'m> Study<'m> {
                     self.model.plan().name
                 ),
             }),
-            (None, Some(_)) => Err("a coupled vehicle's static response is the moving force's of \
+            (None, Some(_)) => Err(
+                "a coupled vehicle's static response is the moving force's of \
                                     the same weight, and no moving-force model was given"
-                .to_string()),
+                    .to_string(),
+            ),
         }
     }
 }

@@ -248,13 +248,16 @@ pub struct McResult {
     pub sd_ci95: Vec<(f64, f64)>,
 }
 
+/// The accepted samples' outputs with their indices, in index order ([`run_keeping`]).
+pub type Kept = Vec<(usize, Vec<f64>)>;
+
 /// The statistics of one block (or of the blocks merged so far).
 struct Tally {
     acc: Accumulator,
     rejected: usize,
     rejections: Vec<(usize, String)>,
     /// The accepted samples' outputs, with their indices, in index order (only when kept).
-    kept: Vec<(usize, Vec<f64>)>,
+    kept: Kept,
 }
 
 impl Tally {
@@ -351,7 +354,7 @@ pub fn run_keeping<S, I, F>(
     init: I,
     f: F,
     progress: Option<&(dyn Fn(usize) + Sync)>,
-) -> Result<(McResult, Vec<(usize, Vec<f64>)>), StatsError>
+) -> Result<(McResult, Kept), StatsError>
 where
     I: Fn() -> S + Sync,
     F: Fn(&mut S, usize, &[f64], &mut [f64]) -> Result<(), String> + Sync,
@@ -367,7 +370,7 @@ fn drive<S, I, F>(
     init: I,
     f: F,
     progress: Option<&(dyn Fn(usize) + Sync)>,
-) -> Result<(McResult, Vec<(usize, Vec<f64>)>), StatsError>
+) -> Result<(McResult, Kept), StatsError>
 where
     I: Fn() -> S + Sync,
     F: Fn(&mut S, usize, &[f64], &mut [f64]) -> Result<(), String> + Sync,
@@ -703,6 +706,36 @@ mod tests {
             calls.len()
         );
         assert_eq!(calls.iter().max(), Some(&100_000));
+    }
+
+    #[test]
+    fn keeping_gives_the_same_moments_and_every_accepted_output_in_index_order() {
+        let s = Sampler::new(
+            vec![Dist::Normal { mean: 0.0, sd: 1.0 }],
+            None,
+            Design::Plain,
+            1000,
+            3,
+        )
+        .expect("valid");
+        let f = |_: &mut (), _: usize, t: &[f64], y: &mut [f64]| {
+            if t[0] > 1.5 {
+                return Err("too large".into());
+            }
+            y[0] = t[0];
+            y[1] = 2.0 * t[0];
+            Ok(())
+        };
+        let plain = run_with_init(&s, 2, || (), f, None).expect("run");
+        let (kept_run, kept) = run_keeping(&s, 2, || (), f, None).expect("run");
+        assert_eq!(plain, kept_run);
+        assert_eq!(kept.len(), plain.accepted);
+        assert!(kept.windows(2).all(|w| w[0].0 < w[1].0));
+        let mut x = [0.0];
+        for (i, y) in &kept {
+            s.sample(*i, &mut x);
+            assert_eq!(y, &vec![x[0], 2.0 * x[0]]);
+        }
     }
 
     #[test]
