@@ -327,3 +327,26 @@ fn a_peak_at_the_end_of_the_window_is_flagged() {
         .any(|w| w.contains("last time of the window")));
     assert!(!r.free_vibration);
 }
+
+#[test]
+fn at_a_support_there_is_no_daf_and_one_time_is_no_interior_maximum() {
+    let at = |x: f64| StudySpec {
+        x: Some(x),
+        samples: Some(0),
+        times: Some(vec![1.6, 4.0]),
+        peak: Some(true),
+        ..StudySpec::default()
+    };
+    // x = L: rounding noise of sin(j pi), not a response; no DAF of it
+    let s = at(40.0).resolve(&MODEL).expect("resolves");
+    let r = run_peak(&s);
+    assert!(r.at_means.daf.is_none() && r.at_means.static_peak.is_none());
+    assert!(r.static_unavailable.expect("why").contains("support"));
+    // a single time is the window's first and last: flagged
+    let one = StudySpec {
+        times: Some(vec![1.6]),
+        ..at(20.0)
+    };
+    let r = run_peak(&one.resolve(&MODEL).expect("resolves"));
+    assert!(r.envelope.at_window_edge && !r.envelope.first_order_reliable);
+}

@@ -833,8 +833,17 @@ pub fn analyse(
     let mut static_unavailable = None;
     let mut static_label = None;
     let mut static_at: Option<(PeakPoint, Vec<Source>, f64)> = None;
+    let on_support = plan
+        .param_index("L")
+        .is_some_and(|il| grid.x <= 1e-9 * p[il] || grid.x >= p[il] * (1.0 - 1e-9));
     match &statik {
         Err(why) => static_unavailable = Some(why.clone()),
+        Ok(_) if on_support => {
+            static_unavailable = Some(format!(
+                "x = {} m is a support: the static response is 0 there and the DAF undefined",
+                grid.x
+            ))
+        }
         Ok(sm) => {
             let found = sm.sources(k).and_then(|src| {
                 let mut q = Vec::new();
@@ -887,7 +896,7 @@ pub fn analyse(
     };
     // the envelope check
     let n = hist.times.len();
-    let at_window_edge = n > 1 && (raw.at.index == 0 || raw.at.index + 1 == n);
+    let at_window_edge = raw.at.index == 0 || raw.at.index + 1 == n;
     let (gap, gap_sd) = match &rival {
         Some(r) if !random_phases => {
             let d: Vec<f64> = at
