@@ -248,11 +248,16 @@ pub struct McResult {
     pub sd_ci95: Vec<(f64, f64)>,
 }
 
+/// The accepted samples' outputs with their indices, in index order ([`run_keeping`]).
+pub type Kept = Vec<(usize, Vec<f64>)>;
+
 /// The statistics of one block (or of the blocks merged so far).
 struct Tally {
     acc: Accumulator,
     rejected: usize,
     rejections: Vec<(usize, String)>,
+    /// The accepted samples' outputs, with their indices, in index order (only when kept).
+    kept: Kept,
 }
 
 impl Tally {
@@ -261,6 +266,7 @@ impl Tally {
             acc: Accumulator::new(n_out),
             rejected: 0,
             rejections: Vec::new(),
+            kept: Vec::new(),
         }
     }
 
@@ -278,6 +284,7 @@ impl Tally {
         let room = MAX_REJECTIONS.saturating_sub(self.rejections.len());
         self.rejections
             .extend(block.rejections.into_iter().take(room));
+        self.kept.extend(block.kept);
     }
 }
 
@@ -335,6 +342,39 @@ where
     I: Fn() -> S + Sync,
     F: Fn(&mut S, usize, &[f64], &mut [f64]) -> Result<(), String> + Sync,
 {
+    drive(sampler, n_out, false, init, f, progress).map(|(r, _)| r)
+}
+
+/// [`run_with_init`], also returning every accepted sample's outputs with its index, in index
+/// order (for statistics a stream cannot give: quantiles, histograms). The moments are
+/// the same as [`run_with_init`]'s, bit for bit.
+pub fn run_keeping<S, I, F>(
+    sampler: &Sampler,
+    n_out: usize,
+    init: I,
+    f: F,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<(McResult, Kept), StatsError>
+where
+    I: Fn() -> S + Sync,
+    F: Fn(&mut S, usize, &[f64], &mut [f64]) -> Result<(), String> + Sync,
+{
+    drive(sampler, n_out, true, init, f, progress)
+}
+
+/// The driver of [`run_with_init`] and [`run_keeping`] (`keep`: store the accepted outputs).
+fn drive<S, I, F>(
+    sampler: &Sampler,
+    n_out: usize,
+    keep: bool,
+    init: I,
+    f: F,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<(McResult, Kept), StatsError>
+where
+    I: Fn() -> S + Sync,
+    F: Fn(&mut S, usize, &[f64], &mut [f64]) -> Result<(), String> + Sync,
+{
     let n = sampler.n_samples();
     let dim = sampler.dim();
     let n_blocks = n.div_ceil(BLOCK);
@@ -353,7 +393,12 @@ where
                 Err(reason) => tally.reject(i, reason),
                 Ok(()) => match out.iter().position(|y| !y.is_finite()) {
                     Some(k) => tally.reject(i, format!("output {k} is not finite: {}", out[k])),
-                    None => tally.acc.push(out),
+                    None => {
+                        tally.acc.push(out);
+                        if keep {
+                            tally.kept.push((i, out.clone()));
+                        }
+                    }
                 },
             }
         }
@@ -394,7 +439,7 @@ where
             reason,
         });
     }
-    Ok(McResult {
+    let result = McResult {
         samples: n,
         accepted,
         rejected: total.rejected,
@@ -403,7 +448,8 @@ where
         sd: total.acc.sd(),
         mean_ci95: total.acc.mean_ci95(),
         sd_ci95: total.acc.sd_ci95(),
-    })
+    };
+    Ok((result, total.kept))
 }
 
 #[cfg(test)]
@@ -660,6 +706,36 @@ mod tests {
             calls.len()
         );
         assert_eq!(calls.iter().max(), Some(&100_000));
+    }
+
+    #[test]
+    fn keeping_gives_the_same_moments_and_every_accepted_output_in_index_order() {
+        let s = Sampler::new(
+            vec![Dist::Normal { mean: 0.0, sd: 1.0 }],
+            None,
+            Design::Plain,
+            1000,
+            3,
+        )
+        .expect("valid");
+        let f = |_: &mut (), _: usize, t: &[f64], y: &mut [f64]| {
+            if t[0] > 1.5 {
+                return Err("too large".into());
+            }
+            y[0] = t[0];
+            y[1] = 2.0 * t[0];
+            Ok(())
+        };
+        let plain = run_with_init(&s, 2, || (), f, None).expect("run");
+        let (kept_run, kept) = run_keeping(&s, 2, || (), f, None).expect("run");
+        assert_eq!(plain, kept_run);
+        assert_eq!(kept.len(), plain.accepted);
+        assert!(kept.windows(2).all(|w| w[0].0 < w[1].0));
+        let mut x = [0.0];
+        for (i, y) in &kept {
+            s.sample(*i, &mut x);
+            assert_eq!(y, &vec![x[0], 2.0 * x[0]]);
+        }
     }
 
     #[test]
