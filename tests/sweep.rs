@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use vbi::cli::sweep::{self, SweepArgs};
 use vbi::cli::{self, Command, RunArgs};
 use vbi::models::{smooth_road, sprung_mass};
-use vbi_core::analysis::peak::{peak_of, static_peak, Daf};
+use vbi_core::analysis::peak::{peak_of, refined, static_peak, Daf};
 use vbi_core::analysis::sweep::{CriticalKind, SweepReport, SweepSpec};
 use vbi_core::stats::{Design, Sampler};
 use vbi_core::{evaluate, Kernels, Order, Request};
@@ -44,8 +44,8 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// At every speed the sweep's peak is `peak_of` on the history `vbi run --v V --t-end T`
-/// evaluates (the same grid, the table times merged in), to the bit; its DAF is that peak over
+/// At every speed the sweep's peak is `peak_of` (refined between the grid points) on the
+/// history `vbi run --v V --t-end T` evaluates (the same grid, the table times merged in), to the bit; its DAF is that peak over
 /// the static peak of a crawl at that speed (the sweep's static peak is the slowest speed's: the
 /// crawls differ by about 1e-3 alpha).
 #[test]
@@ -64,12 +64,12 @@ fn the_sweep_s_peak_at_a_speed_is_vbi_run_s_peak_there() {
         let req = study.grid.request(&p).with_order(Order::Gradient);
         let hist = evaluate(k, &req).expect("evaluates");
         assert_eq!(hist.times.len(), pt.points, "v = {v}");
-        let peak = peak_of(&hist).expect("a peak");
-        assert_eq!(peak.at.magnitude, pt.peak.mean, "v = {v}");
-        assert_eq!(peak.at.time, pt.peak_time, "v = {v}");
-        assert_eq!(peak.at.value, pt.peak_value, "v = {v}");
+        let at = refined(&hist, &peak_of(&hist).expect("a peak").at);
+        assert_eq!(at.magnitude, pt.peak.mean, "v = {v}");
+        assert_eq!(at.time, pt.peak_time, "v = {v}");
+        assert_eq!(at.value, pt.peak_value, "v = {v}");
         let s = static_peak(k, &p, study.grid.x, study.grid.modes, Order::Gradient).unwrap();
-        let daf = Daf::new(&peak.at, &s.at).unwrap();
+        let daf = Daf::new(&at, &s.at).unwrap();
         assert!(
             (daf.value - pt.daf.mean).abs() < 2e-3 * pt.alpha * daf.value,
             "v = {v}: {} vs {}",
@@ -212,7 +212,7 @@ fn the_first_order_band_agrees_with_a_small_monte_carlo() {
                 q[i] = t;
             }
             let h = evaluate(k, &study.grid.request(&q)).unwrap();
-            let peak = peak_of(&h).unwrap().at.magnitude;
+            let peak = refined(&h, &peak_of(&h).unwrap().at).magnitude;
             let st = static_peak(k, &q, study.grid.x, study.grid.modes, Order::Value).unwrap();
             peaks.push(peak);
             dafs.push(peak / st.at.magnitude);

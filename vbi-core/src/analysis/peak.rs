@@ -802,6 +802,20 @@ fn sd_of(gradient: &[f64], rnd: &[usize], cov: &DMatrix<f64>) -> f64 {
     stats::first_order(0.0, &g, cov).sd()
 }
 
+/// The first-order SD of the gap `|W|_a - |W|_b` between two peaks of one history,
+/// `sqrt((g_a - g_b)' C (g_a - g_b))` over the random parameters `rnd` (indices into the
+/// gradients) with covariance `cov`: the yardstick of the two-near-equal-peaks check
+/// ([`GAP_SDS`]).
+pub fn gap_sd(a: &PeakPoint, b: &PeakPoint, rnd: &[usize], cov: &DMatrix<f64>) -> f64 {
+    let d: Vec<f64> = a
+        .gradient
+        .iter()
+        .zip(&b.gradient)
+        .map(|(x, y)| x - y)
+        .collect();
+    sd_of(&d, rnd, cov)
+}
+
 /// The peak block of a study of `k` over `grid` (see [`PeakReport`]): the peak at the means with
 /// its gradient (refined), the static peak of `statik` (`None`: no DAF; `unavailable` says why),
 /// first order, the envelope check, and Monte Carlo with `mc` (the study's options; `None`
@@ -898,18 +912,10 @@ pub fn analyse(
     let n = hist.times.len();
     let at_window_edge = raw.at.index == 0 || raw.at.index + 1 == n;
     let (gap, gap_sd) = match &rival {
-        Some(r) if !random_phases => {
-            let d: Vec<f64> = at
-                .gradient
-                .iter()
-                .zip(&r.gradient)
-                .map(|(a, b)| a - b)
-                .collect();
-            (
-                Some(at.magnitude - r.magnitude),
-                Some(sd_of(&d, &rnd, &cov)),
-            )
-        }
+        Some(r) if !random_phases => (
+            Some(at.magnitude - r.magnitude),
+            Some(gap_sd(&at, r, &rnd, &cov)),
+        ),
         Some(r) => (Some(at.magnitude - r.magnitude), None),
         None => (None, None),
     };

@@ -14,10 +14,11 @@
 //!   `after` one natural period of the first mode, `2 pi / omega_1`, by default: the free
 //!   vibration's largest value comes within half a period of the exit (a damped one's first
 //!   swing is its largest).
-//! * **The peak** is [`peak_of`] on the gradient history at the means: its magnitude is the
+//! * **The peak** is [`peak_of`] on the gradient history at the means, [`refined`] between the
+//!   grid points as `vbi run --peak` refines it: its magnitude is the
 //!   first-order mean, and `d|W|/dθ` at the peak time (the envelope theorem) gives the
 //!   first-order SD `sqrt(g' C g)` with `C` the covariance of the study's random parameters.
-//!   Where the nearest separate peak (the rival) lies within [`ENVELOPE_MARGIN`] SDs of their
+//!   Where the nearest separate peak (the rival) lies within [`GAP_SDS`] SDs of their
 //!   difference, a small change of the parameters can swap them: the point's `envelope` is
 //!   false and the report warns.
 //! * **The DAF** is the peak over the static peak ([`static_peak`], computed once: the static
@@ -42,7 +43,7 @@ use serde::Serialize;
 use super::error::{AnalysisError, Num};
 use super::limits::{self, Size, Workload};
 use super::methods::Surface;
-use super::peak::{peak_of, static_peak, Daf, Peak, PeakPoint};
+use super::peak::{gap_sd, peak_of, refined, static_peak, Daf, Peak, PeakPoint, GAP_SDS};
 use super::report::Warning;
 use super::scenario::Scenario;
 use super::study::{mean_of, Study, StudySpec, DEFAULT_DT, MAX_POINTS};
@@ -58,10 +59,6 @@ pub const CRITICAL_MODES: u32 = 3;
 
 /// The most cancellation speeds listed (the fastest ones in the range: they accumulate at 0).
 pub const MAX_CANCELLATIONS: u32 = 8;
-
-/// The rival peak is a risk to the envelope argument when the gap to it is below this many SDs
-/// of the gap.
-pub const ENVELOPE_MARGIN: f64 = 2.0;
 
 /// A speed sweep's settings: the study's (everything `vbi run` takes) and the speeds.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -147,7 +144,7 @@ pub struct SweepPoint {
     pub daf: Moments,
     /// The nearest separate peak, if any.
     pub rival: Option<Rival>,
-    /// Whether the envelope argument holds: no rival within [`ENVELOPE_MARGIN`] SDs.
+    /// Whether the envelope argument holds: no rival within [`GAP_SDS`] SDs.
     pub envelope: bool,
 }
 
@@ -680,16 +677,10 @@ impl Sweep<'_> {
         let rnd = sc.random_indices();
         let cov = sc.covariance()?;
         let pick = |g: &[f64]| -> Vec<f64> { rnd.iter().map(|&i| g[i]).collect() };
-        let at = &peak.at;
+        let at = &refined(&hist, &peak.at);
         let daf = Daf::new(at, &self.statik)?;
         let rival = peak.rival.as_ref().map(|r| {
-            let dg: Vec<f64> = at
-                .gradient
-                .iter()
-                .zip(&r.gradient)
-                .map(|(a, b)| a - b)
-                .collect();
-            let sd = stats::first_order(0.0, &pick(&dg), &cov).sd();
+            let sd = gap_sd(at, r, &rnd, &cov);
             let gap = at.magnitude - r.magnitude;
             Rival {
                 time: r.time,
@@ -709,7 +700,7 @@ impl Sweep<'_> {
             after_exit: at.time > l / v,
             daf: Moments::first_order(daf.value, &pick(&daf.gradient), &cov),
             rival,
-            envelope: rival.is_none_or(|r| r.gap_in_sd >= ENVELOPE_MARGIN),
+            envelope: rival.is_none_or(|r| r.gap_in_sd >= GAP_SDS),
         })
     }
 
@@ -749,7 +740,7 @@ impl Sweep<'_> {
             let shown = loose.iter().take(8).cloned().collect::<Vec<_>>().join(", ");
             warnings.push(Warning {
                 message: format!(
-                    "at {} speed{} ({}{} m/s) a second peak of |W| lies within {ENVELOPE_MARGIN} \
+                    "at {} speed{} ({}{} m/s) a second peak of |W| lies within {GAP_SDS} \
                      SDs of the peak: the first-order moments of the peak and the DAF (the \
                      envelope theorem) are unreliable there (`envelope` false in the JSON and CSV)",
                     loose.len(),
