@@ -25,6 +25,10 @@
 //! * [`reliability`] — a verdict on every Taylor moment: its SD against a cheap
 //!   dimension-reduction check (no Monte Carlo), flagged where they disagree.
 //!
+//! * [`sobol`] — first-order and total Sobol indices over time by Monte Carlo (Saltelli's
+//!   design, Saltelli 2010 and Jansen estimators, bootstrap intervals), beside the first-order
+//!   importance factors.
+//!
 //! * [`step_study`] — a coupled vehicle's integration error against the largest step.
 //!
 //! Every function takes the model as `&dyn Kernels`, so the generated kernels and the runtime
@@ -39,6 +43,7 @@ pub mod random_road;
 pub mod reliability;
 pub mod report;
 mod scenario;
+pub mod sobol;
 pub mod study;
 
 pub use crate::stats::{DistKind, Spread};
