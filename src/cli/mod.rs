@@ -309,6 +309,10 @@ pub struct RunArgs {
     /// Monte Carlo design.
     #[arg(long, value_enum)]
     pub design: Option<DesignArg>,
+    /// Sobol indices by Monte Carlo with N base samples (N (k + 2) evaluations, k random
+    /// inputs; seeded by --seed): in the table, the JSON, sobol.csv and a plot (docs/sobol.md).
+    #[arg(long, value_name = "N", allow_hyphen_values = true)]
+    pub sobol: Option<usize>,
     /// Output folder.
     #[arg(long, value_name = "DIR", default_value = "vbi-out")]
     pub out: PathBuf,
@@ -353,6 +357,7 @@ impl RunArgs {
             vehicle: self.model.vehicle.map(Into::into),
             step: self.step,
             response: self.response.clone(),
+            sobol: self.sobol,
             ..StudySpec::default()
         };
         Ok(match &self.scenario {

@@ -88,6 +88,7 @@ impl Stages {
                 *current = Some(method);
                 let unit = match method {
                     Method::MonteCarlo => "samples",
+                    Method::Sobol => "rows",
                     _ => "modes",
                 };
                 self.bar.restart(total, unit, method.label());

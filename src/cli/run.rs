@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use vbi_core::analysis::reliability::{Reliability, Verdicts};
+use vbi_core::analysis::sobol::{SobolIndices, INTERACTION_TOLERANCE, NONLINEARITY_TOLERANCE};
 use vbi_core::analysis::{design_name, Estimate, McEstimate, Phases, RoughRoad, Spectrum, FD_STEP};
 
 use super::fmt::{self, pct, rel, sci, table};
@@ -306,6 +307,9 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
             }
         ));
     }
+    if let Some(s) = &r.sobol {
+        out.push_str(&sobol_block(r, s));
+    }
     match (&r.second, &r.fd_first, &r.fd_second) {
         (Some(second), Some(fd_first), Some(fd_second)) => out.push_str(&format!(
             "\nfinite differences (relative step {}) vs generated derivatives, largest difference over \
@@ -345,10 +349,304 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
                 fmt::sig(ratio)
             ));
         }
+        if let Some(s) = &r.sobol {
+            t.push_str(&format!(", Sobol indices {}", fmt::duration(s.wall)));
+        }
         out.push_str(&t);
         out.push('\n');
     }
     out
+}
+
+/// An index with 3 decimals, `-` where undefined.
+fn index(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.3}")
+    } else {
+        "-".into()
+    }
+}
+
+/// `0.412 [0.398, 0.425]`, the index and its interval (if the time has one).
+fn with_ci(v: f64, ci: Option<(f64, f64)>) -> String {
+    match ci {
+        Some((lo, hi)) if lo.is_finite() && hi.is_finite() => {
+            format!("{} [{}, {}]", index(v), index(lo), index(hi))
+        }
+        _ => index(v),
+    }
+}
+
+/// The table's block of Sobol indices at the table's times: per input the first-order
+/// importance factor, the Sobol first-order and total indices with their intervals; the sum of
+/// the first-order indices; the markers where they disagree and their legend.
+fn sobol_block(r: &RunReport, s: &SobolIndices) -> String {
+    let idx = &r.table_idx;
+    let mut out = format!(
+        "\nSobol indices by Monte Carlo: N = {} base samples, {} evaluations ({} rows accepted, \
+         {} rejected; seed {}), 95% bootstrap intervals ({} replicates)\n",
+        s.options.base_samples,
+        s.evaluations,
+        s.accepted,
+        s.rejected,
+        s.options.seed,
+        s.options.bootstrap
+    );
+    let time = |i: usize| {
+        let t = fmt::sig(r.times[i]);
+        let t = if t.contains('.') {
+            t.trim_end_matches('0').trim_end_matches('.')
+        } else {
+            t.as_str()
+        };
+        t.to_string()
+    };
+    let mut head = vec!["".to_string(), "".to_string()];
+    for (k, &i) in idx.iter().enumerate() {
+        let t = time(i);
+        head.push(if k == 0 {
+            format!("t = {t} s")
+        } else {
+            format!("{t} s")
+        });
+    }
+    let mut rows = vec![head];
+    let cmp = s.comparison.as_ref();
+    let (mut any_nonlinear, mut any_interactions) = (false, false);
+    let mut notes: Vec<String> = vec![];
+    for (a, name) in s.inputs.iter().enumerate() {
+        if let Some(c) = cmp {
+            let mut row = vec![format!("  {name}"), "first-order importance".to_string()];
+            for &i in idx {
+                let flagged = s
+                    .ci_at(i)
+                    .is_some_and(|k| c.nonlinear.get(k).is_some_and(|v| v[a]));
+                any_nonlinear |= flagged;
+                if flagged {
+                    notes.push(format!(
+                        "{name} at {} s: importance {} outside [{}, {}]",
+                        time(i),
+                        index(c.importance[i][a]),
+                        index(s.first_ci95[s.ci_at(i).unwrap_or(0)][a].0),
+                        index(s.first_ci95[s.ci_at(i).unwrap_or(0)][a].1)
+                    ));
+                }
+                row.push(format!(
+                    "{}{}",
+                    index(c.importance[i][a]),
+                    if flagged { "~" } else { " " }
+                ));
+            }
+            rows.push(row);
+        }
+        for (what, values, cis) in [
+            ("Sobol first", &s.first, &s.first_ci95),
+            ("Sobol total", &s.total, &s.total_ci95),
+        ] {
+            let label = if cmp.is_none() && what == "Sobol first" {
+                format!("  {name}")
+            } else {
+                String::new()
+            };
+            let mut row = vec![label, what.to_string()];
+            for &i in idx {
+                let ci = s.ci_at(i).map(|k| cis[k][a]);
+                row.push(format!("{} ", with_ci(values[i][a], ci)));
+            }
+            rows.push(row);
+        }
+    }
+    let mut row = vec!["  sum of Sobol first".to_string(), String::new()];
+    for &i in idx {
+        let k = s.ci_at(i);
+        let flagged = k.is_some_and(|k| cmp.is_some_and(|c| c.interactions[k]));
+        any_interactions |= flagged;
+        if flagged {
+            notes.push(format!(
+                "interactions at {} s: sum of first-order indices {}",
+                time(i),
+                with_ci(s.sum_first[i], k.map(|k| s.sum_first_ci95[k]))
+            ));
+        }
+        row.push(format!(
+            "{}{}",
+            with_ci(s.sum_first[i], k.map(|k| s.sum_first_ci95[k])),
+            if flagged { "&" } else { " " }
+        ));
+    }
+    rows.push(row);
+    out.push_str(&table(&rows));
+    if s.inputs.iter().any(|n| n == vbi_core::analysis::sobol::ROAD_GROUP) {
+        out.push_str(
+            "road: the road's random phases, all harmonics as one input (its importance is the \
+             first-order phase share, Var_phi / Var)\n",
+        );
+    }
+    if s.correlated {
+        out.push_str(
+            "correlated inputs: each index is of the parameter's part independent of the \
+             parameters listed before it (Cholesky order); not compared with the first-order \
+             importance factors (docs/sobol.md)\n",
+        );
+    }
+    if any_nonlinear {
+        out.push_str(&format!(
+            "~ first-order importance more than {NONLINEARITY_TOLERANCE} outside the Sobol \
+             first-order interval: the response is not linear in that input over its spread\n"
+        ));
+    }
+    if any_interactions {
+        out.push_str(&format!(
+            "& the interval of the sum of first-order indices lies more than \
+             {INTERACTION_TOLERANCE} below 1: inputs interact, which no first-order analysis sees\n"
+        ));
+    }
+    if cmp.is_some() {
+        if notes.is_empty() {
+            out.push_str(
+                "first-order importance and Sobol indices agree at these times (within the \
+                 intervals)\n",
+            );
+        } else {
+            out.push_str(&format!("disagreements: {}\n", notes.join("; ")));
+        }
+    }
+    out
+}
+
+/// `sobol.csv`: per time, for each input its first-order importance factor (if compared), the
+/// Sobol first-order and total indices with their intervals (empty at times without), and the
+/// sum of the first-order indices (columns in `docs/cli.md`).
+pub fn sobol_csv(r: &RunReport, s: &SobolIndices) -> String {
+    let mut head = vec!["t".to_string()];
+    for name in &s.inputs {
+        if s.comparison.is_some() {
+            head.push(format!("importance_{name}"));
+        }
+        for what in ["first", "total"] {
+            head.extend([
+                format!("{what}_{name}"),
+                format!("{what}_{name}_ci95_low"),
+                format!("{what}_{name}_ci95_high"),
+            ]);
+        }
+        if s.comparison.is_some() {
+            head.push(format!("nonlinear_{name}"));
+        }
+    }
+    head.extend(["sum_first", "sum_first_ci95_low", "sum_first_ci95_high"].map(String::from));
+    if s.comparison.is_some() {
+        head.push("interactions".into());
+    }
+    let num = |v: f64| {
+        if v.is_finite() {
+            format!("{v:e}")
+        } else {
+            String::new()
+        }
+    };
+    let pair = |ci: Option<(f64, f64)>| match ci {
+        Some((lo, hi)) => [num(lo), num(hi)],
+        None => [String::new(), String::new()],
+    };
+    let flag = |f: Option<bool>| match f {
+        Some(true) => "1".to_string(),
+        Some(false) => "0".to_string(),
+        None => String::new(),
+    };
+    let mut out = head.join(",");
+    out.push('\n');
+    for (i, t) in r.times.iter().enumerate() {
+        let k = s.ci_at(i);
+        let mut row = vec![format!("{t}")];
+        for a in 0..s.inputs.len() {
+            if let Some(c) = &s.comparison {
+                row.push(num(c.importance[i][a]));
+            }
+            row.push(num(s.first[i][a]));
+            row.extend(pair(k.map(|k| s.first_ci95[k][a])));
+            row.push(num(s.total[i][a]));
+            row.extend(pair(k.map(|k| s.total_ci95[k][a])));
+            if let Some(c) = &s.comparison {
+                row.push(flag(k.map(|k| c.nonlinear[k][a])));
+            }
+        }
+        row.push(num(s.sum_first[i]));
+        row.extend(pair(k.map(|k| s.sum_first_ci95[k])));
+        if let Some(c) = &s.comparison {
+            row.push(flag(k.map(|k| c.interactions[k])));
+        }
+        out.push_str(&row.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// The figure of Sobol indices over time: one panel of first-order indices (with their
+/// intervals as bands and the first-order importance factors dashed), one of total indices.
+pub fn sobol_figure(r: &RunReport, s: &SobolIndices) -> Figure {
+    let t = &r.times;
+    let t_ci: Vec<f64> = s.ci_idx.iter().map(|&i| t[i]).collect();
+    let panel = |title: &str, values: &[Vec<f64>], cis: &[Vec<(f64, f64)>], importance: bool| {
+        let mut p = Panel {
+            title: title.to_string(),
+            x_label: "t [s]".into(),
+            y_label: "index".into(),
+            series: vec![],
+        };
+        for (a, name) in s.inputs.iter().enumerate() {
+            if !cis.is_empty() {
+                p.series.push(Series {
+                    label: String::new(),
+                    color: a,
+                    style: Style::Band(cis.iter().map(|c| c[a].1).collect()),
+                    x: t_ci.clone(),
+                    y: cis.iter().map(|c| c[a].0).collect(),
+                });
+            }
+            p.series.push(Series {
+                label: name.clone(),
+                color: a,
+                style: Style::Line,
+                x: t.clone(),
+                y: values.iter().map(|v| v[a]).collect(),
+            });
+            if let (true, Some(c)) = (importance, &s.comparison) {
+                p.series.push(Series {
+                    label: format!("{name}: first-order importance"),
+                    color: a,
+                    style: Style::Dashed,
+                    x: t.clone(),
+                    y: c.importance.iter().map(|v| v[a]).collect(),
+                });
+            }
+        }
+        p
+    };
+    let mut first = panel(
+        "Sobol first-order indices (95% bootstrap bands) and first-order importance (dashed)",
+        &s.first,
+        &s.first_ci95,
+        true,
+    );
+    first.series.push(Series {
+        label: "sum of first-order indices".into(),
+        color: 7,
+        style: Style::Dashed,
+        x: t.clone(),
+        y: s.sum_first.clone(),
+    });
+    let total = panel(
+        "Sobol total indices (95% bootstrap bands)",
+        &s.total,
+        &s.total_ci95,
+        false,
+    );
+    Figure {
+        panels: vec![first, total],
+        cols: 1,
+        panel_size: (1000, 450),
+    }
 }
 
 /// The JSON report (documented in `docs/cli.md`; the report's serialisation). NaN and
@@ -637,6 +935,11 @@ pub fn write_files_with(r: &RunReport, dir: &Path, timings: bool) -> Result<Vec<
     files.push("table.txt".into());
     for (name, fig) in figures(r) {
         files.extend(fig.write(dir, &name)?);
+    }
+    if let Some(s) = &r.sobol {
+        write_atomic(&dir.join("sobol.csv"), sobol_csv(r, s).as_bytes())?;
+        files.push("sobol.csv".into());
+        files.extend(sobol_figure(r, s).write(dir, "sobol")?);
     }
     Ok(files)
 }

@@ -71,6 +71,27 @@ impl Warning {
         })
     }
 
+    /// A Sobol run that rejected more than [`REJECTION_WARNING_SHARE`] of its rows.
+    pub fn sobol_rejections(s: &super::sobol::SobolIndices) -> Option<Self> {
+        let n = s.options.base_samples.max(1);
+        let share = s.rejected as f64 / n as f64;
+        if share <= REJECTION_WARNING_SHARE {
+            return None;
+        }
+        let first = s
+            .rejections
+            .first()
+            .map_or(String::new(), |(j, why)| format!(" (row {j}: {why})"));
+        Some(Warning {
+            message: format!(
+                "Sobol indices rejected {} of {n} rows ({:.1}%){first}: a row is rejected when \
+                 any of its evaluations is; the indices are over the accepted rows only",
+                s.rejected,
+                100.0 * share
+            ),
+        })
+    }
+
     /// A COV above 1 (`written` is how it was given, say `--cov 30`): probably a percentage.
     pub fn large_cov(cov: f64, written: &str) -> Option<Self> {
         if !(cov > 1.0 && cov.is_finite()) {
@@ -188,6 +209,8 @@ pub struct StudyReport {
     pub coupled: Option<CoupledRun>,
     /// The reliability verdicts of the Taylor moments (`None` with no random parameter).
     pub reliability: Option<super::reliability::Reliability>,
+    /// Sobol indices by Monte Carlo, if asked for (`--sobol N`).
+    pub sobol: Option<super::sobol::SobolIndices>,
 }
 
 /// How a coupled vehicle's response was computed.
@@ -326,6 +349,8 @@ struct Json<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     coupled: Option<&'a CoupledRun>,
     reliability: Option<&'a super::reliability::Reliability>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sobol: Option<&'a super::sobol::SobolIndices>,
 }
 
 /// `(a - b) / |b|` at every time, `None` where `b` is 0 or either is not finite.
@@ -437,6 +462,7 @@ impl<'a> Json<'a> {
             warnings: &r.warnings,
             coupled: r.coupled.as_ref(),
             reliability: r.reliability.as_ref(),
+            sobol: r.sobol.as_ref(),
         }
     }
 }

@@ -212,6 +212,8 @@ pub struct RunSpec {
     pub step: Option<f64>,
     /// Which `response` of the model file to report, by name (say `"F_c"`).
     pub response: Option<String>,
+    /// Sobol indices by Monte Carlo with this many base samples (`--sobol N`; 0: none).
+    pub sobol: Option<usize>,
 }
 
 /// The `[road]` table of a scenario file: the road surface, the settings of the command-line

@@ -21,6 +21,7 @@ use super::methods::{
 use super::random_road::RandomRoad;
 use super::report::{Correlated, CoupledRun, StudyReport, Warning};
 use super::scenario::{suggest, Scenario, ScenarioSpec};
+use super::sobol::{interval_times, SobolOptions, DEFAULT_BOOTSTRAP};
 use crate::eval::ResponseError;
 use crate::lower::plan::Kernels;
 use crate::road::{IsoClass, Psd, SynthesisOptions};
@@ -631,6 +632,8 @@ pub struct StudySpec {
     pub step: Option<f64>,
     /// `--response`: which `response` of the model file, by name.
     pub response: Option<String>,
+    /// `--sobol N`: Sobol indices by Monte Carlo with `N` base samples (0: none).
+    pub sobol: Option<usize>,
 }
 
 /// The vehicle model of a study: the paper's moving force, or a vehicle coupled to the bridge
@@ -716,6 +719,9 @@ pub struct Study<'m> {
     pub mc_skipped: Option<String>,
     /// Warnings found while resolving the settings (say a COV above 1).
     pub warnings: Vec<Warning>,
+    /// Sobol indices by Monte Carlo ([`super::sobol`]), if asked for (its seed is Monte
+    /// Carlo's).
+    pub sobol: Option<SobolOptions>,
 }
 
 impl StudySpec {
@@ -1038,6 +1044,33 @@ impl StudySpec {
             seed: self.seed.or(run.seed).unwrap_or(DEFAULT_SEED),
             design,
         };
+        let sobol = match (self.sobol, run.sobol) {
+            (Some(n), _) => Some((n, format!("--sobol {n}"))),
+            (None, Some(n)) => Some((n, format!("{file}: [run] sobol = {n}"))),
+            (None, None) => None,
+        };
+        let sobol = match sobol {
+            None | Some((0, _)) => None,
+            Some((1, label)) => {
+                return Err(AnalysisError::Setting(format!(
+                    "{label}: Sobol indices need at least 2 base samples (rows of the matrices A \
+                     and B); a few thousand give intervals of a few hundredths"
+                )))
+            }
+            Some((_, label)) if scenario.random_indices().is_empty() => {
+                return Err(AnalysisError::Setting(format!(
+                    "{label}: Sobol indices need at least one random parameter (--random)"
+                )))
+            }
+            Some((n, label)) => Some((
+                SobolOptions {
+                    base_samples: n,
+                    seed: mc.seed,
+                    bootstrap: DEFAULT_BOOTSTRAP,
+                },
+                label,
+            )),
+        };
         let samples_label = if self.samples.is_some() || run.samples.is_none() {
             format!("--samples {samples}")
         } else {
@@ -1050,6 +1083,7 @@ impl StudySpec {
             road.as_ref(),
             methods,
             mc,
+            sobol.as_ref().map(|(o, label)| (o.base_samples, label.clone(), table_idx.as_slice())),
             Labels {
                 modes: modes_label,
                 samples: samples_label,
@@ -1073,6 +1107,7 @@ impl StudySpec {
             mc,
             mc_skipped,
             warnings,
+            sobol: sobol.map(|(o, _)| o),
         })
     }
 }
@@ -1095,6 +1130,7 @@ fn workload(
     road: Option<&RoughRoad>,
     methods: Methods,
     mc: McOptions,
+    sobol: Option<(usize, String, &[usize])>,
     labels: Labels,
 ) -> Result<Workload, AnalysisError> {
     let n = sc.params.iter().filter(|p| p.random).count() as f64;
@@ -1114,6 +1150,24 @@ fn workload(
     }
     if methods.monte_carlo {
         value += mc.samples as f64;
+    }
+    // Sobol: N (k + 2) + 1 value evaluations (the road's phases one more input), and the rows
+    // kept for the bootstrap, N (k + 2) values at each interval time, counted as stored samples
+    // of n values each
+    let mut sobol_rows = 0.0;
+    let mut sobol_size = None;
+    if let Some((base, label, table_idx)) = sobol {
+        let phases = matches!(grid.road, Surface::RandomPhases { .. });
+        let k = n + if phases { 1.0 } else { 0.0 };
+        value += base as f64 * (k + 2.0) + 1.0;
+        let kept = interval_times(grid.times.len(), table_idx).len() as f64;
+        sobol_rows = base as f64 * (k + 2.0) * kept / n.max(1.0);
+        sobol_size = Some(Size {
+            label,
+            value: base as f64,
+            default: 2000.0,
+            fix: "use fewer base samples (--sobol)".into(),
+        });
     }
     let mut sizes = vec![
         Size {
@@ -1148,6 +1202,7 @@ fn workload(
             fix: "use fewer harmonics (--harmonics)".into(),
         });
     }
+    sizes.extend(sobol_size);
     let mut steps = 0.0;
     if let Some(sys) = model.coupled() {
         let t_max = grid.times.iter().fold(0.0f64, |m, &t| m.max(t));
@@ -1173,10 +1228,11 @@ fn workload(
         random: n,
         value_evaluations: value,
         derivative_evaluations: derivative,
-        stored_samples: match (methods.monte_carlo, mc.design) {
-            (true, Design::LatinHypercube) => mc.samples as f64,
-            _ => 0.0,
-        },
+        stored_samples: sobol_rows
+            + match (methods.monte_carlo, mc.design) {
+                (true, Design::LatinHypercube) => mc.samples as f64,
+                _ => 0.0,
+            },
         sizes,
     })
 }
@@ -1374,6 +1430,23 @@ impl Study<'_> {
                 monte_carlo(k, sc, grid, self.mc, p)
             })
             .transpose()?;
+        // Sobol indices by Monte Carlo, compared with the first-order importance factors
+        let sobol = match self.sobol {
+            Some(options) => {
+                let rows = |done: usize| {
+                    if let Some(report) = progress {
+                        report(Method::Sobol, done, options.base_samples);
+                    }
+                };
+                let p: Option<&(dyn Fn(usize) + Sync)> = on.then_some(&rows);
+                let ci = interval_times(grid.times.len(), &self.table_idx);
+                let mut s = super::sobol::sobol(k, sc, grid, options, &ci, p)?;
+                s.comparison = s.compare(&first);
+                warnings.extend(Warning::sobol_rejections(&s));
+                Some(s)
+            }
+            None => None,
+        };
         if let Some(sys) = k.coupled() {
             let moving: Vec<&str> = sys
                 .system()
@@ -1461,6 +1534,7 @@ impl Study<'_> {
             warnings,
             coupled,
             reliability,
+            sobol,
         })
     }
 }
