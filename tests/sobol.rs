@@ -283,3 +283,104 @@ fn the_road_phases_are_one_group() {
         assert!(s.total[t][2] > 0.5, "{:?}", s.total[t]);
     }
 }
+
+/// `vbi run ARGS` in `dir`.
+fn vbi(args: &[&str], dir: &std::path::Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_vbi"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("vbi runs")
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("vbi-sobol-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+#[test]
+fn vbi_run_sobol_writes_the_block_the_json_key_the_csv_and_the_plot() {
+    let dir = temp_dir("cli");
+    let args = [
+        "run",
+        "--random",
+        "v,L",
+        "--times",
+        "1.6,8.5",
+        "--samples",
+        "0",
+        "--sobol",
+        "300",
+        "--no-timings",
+    ];
+    let out = vbi(&args, &dir);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("Sobol indices by Monte Carlo: N = 300 base samples, 1201 evaluations"));
+    assert!(table.contains("sum of Sobol first"));
+    assert!(table.contains("interactions at 8.5 s"), "{table}");
+    let files = std::fs::read_dir(dir.join("vbi-out"))
+        .expect("output folder")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().to_string())
+        .collect::<Vec<_>>();
+    for f in ["sobol.csv", "sobol.png", "sobol.svg"] {
+        assert!(files.iter().any(|g| g == f), "{f} in {files:?}");
+    }
+    let csv = std::fs::read_to_string(dir.join("vbi-out/sobol.csv")).expect("sobol.csv");
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().expect("header").split(',').collect();
+    assert_eq!(head[..4], ["t", "importance_L", "first_L", "first_L_ci95_low"]);
+    assert_eq!(head.last(), Some(&"interactions"));
+    let last: Vec<&str> = lines.last().expect("a row").split(',').collect();
+    assert_eq!(last.len(), head.len());
+    assert_eq!(last[0], "8.5");
+    assert_eq!(last.last(), Some(&"1"), "interactions at 8.5 s");
+
+    let json = vbi(&[&args[..], &["--format", "json"]].concat(), &dir);
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).expect("JSON");
+    assert_eq!(v["sobol"]["inputs"], serde_json::json!(["L", "v"]));
+    assert_eq!(v["sobol"]["evaluations"], 1201);
+    assert_eq!(v["sobol"]["comparison"]["interactions"][1], true);
+    // the same seed, the same numbers; without --sobol no key
+    let again = vbi(&[&args[..], &["--format", "json"]].concat(), &dir);
+    assert_eq!(json.stdout, again.stdout);
+    let plain = vbi(&[&args[..7], &["--no-timings"]].concat(), &dir);
+    assert!(!String::from_utf8_lossy(&plain.stdout).contains("Sobol"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_scenario_file_selects_sobol_and_bad_settings_are_named() {
+    let dir = temp_dir("scenario");
+    std::fs::write(
+        dir.join("s.toml"),
+        "random = [\"m_s\"]\n[run]\ntimes = [1.6]\nsamples = 0\nsobol = 100\n",
+    )
+    .expect("write");
+    let out = vbi(&["run", "--scenario", "s.toml", "--format", "json"], &dir);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["sobol"]["options"]["base_samples"], 100);
+    // the option overrides the file; 0 turns it off
+    let out = vbi(
+        &["run", "--scenario", "s.toml", "--sobol", "0", "--format", "json"],
+        &dir,
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert!(v.get("sobol").is_none());
+    let bad = vbi(&["run", "--scenario", "s.toml", "--sobol", "1"], &dir);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("--sobol 1: Sobol indices need at least 2 base samples"), "{err}");
+    let none = vbi(&["run", "--random", "none", "--times", "1", "--sobol", "10"], &dir);
+    assert_eq!(none.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&none.stderr).contains("at least one random parameter"));
+    std::fs::write(dir.join("t.toml"), "[run]\nsobol = 1\n").expect("write");
+    let file = vbi(&["run", "--scenario", "t.toml"], &dir);
+    assert!(String::from_utf8_lossy(&file.stderr).contains("[run] sobol = 1"));
+    let neg = vbi(&["run", "--sobol", "-5"], &dir);
+    assert_eq!(neg.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}
