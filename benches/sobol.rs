@@ -22,10 +22,8 @@ fn bench(c: &mut Criterion) {
     sc.set_random(&["I", "E", "rho", "m_s", "m_u"])
         .expect("known parameters");
     sc.set_cov_all(0.05).expect("valid COV");
-    let (times, table_idx) = merge_times(
-        Grid::uniform_times(8.0, 0.01).expect("grid"),
-        &TABLE_TIMES,
-    );
+    let (times, table_idx) =
+        merge_times(Grid::uniform_times(8.0, 0.01).expect("grid"), &TABLE_TIMES);
     let grid = Grid {
         x: 20.0,
         times,

@@ -95,7 +95,10 @@ fn the_bootstrap_intervals_cover_the_ishigami_indices_at_about_the_nominal_rate(
     // 360 intervals: at a true rate of 95% the share has an SD of 1.1%
     let rate = covered as f64 / total as f64;
     eprintln!("bootstrap coverage on Ishigami: {rate} ({covered} of {total})");
-    assert!((0.90..=0.99).contains(&rate), "coverage {rate} ({covered} of {total})");
+    assert!(
+        (0.90..=0.99).contains(&rate),
+        "coverage {rate} ({covered} of {total})"
+    );
 }
 
 /// A response linear in three normal parameters.
@@ -136,14 +139,13 @@ fn on_a_linear_model_the_indices_are_the_normalised_squared_importance_factors()
     let truth = [0.09 / 1.45, 1.0 / 1.45, 0.36 / 1.45];
     for t in 0..2 {
         let k = s.ci_at(t).expect("table times have intervals");
-        for i in 0..3 {
-            assert!((c.importance[t][i] - truth[i]).abs() < 1e-12);
+        for (i, &truth) in truth.iter().enumerate() {
+            assert!((c.importance[t][i] - truth).abs() < 1e-12);
             let (lo, hi) = s.first_ci95[k][i];
-            assert!(lo <= truth[i] && truth[i] <= hi, "S_{i} [{lo}, {hi}]");
-            assert!((s.first[t][i] - truth[i]).abs() < 0.02, "{:?}", s.first[t]);
-            // the total index of an additive model: Jansen's estimator is exact for it
-            // except for sampling noise of a few 1e-3
-            assert!((s.total[t][i] - truth[i]).abs() < 0.01, "{:?}", s.total[t]);
+            assert!(lo <= truth && truth <= hi, "S_{i} [{lo}, {hi}]");
+            assert!((s.first[t][i] - truth).abs() < 0.02, "{:?}", s.first[t]);
+            // an additive model's total index is its first-order one
+            assert!((s.total[t][i] - truth).abs() < 0.01, "{:?}", s.total[t]);
             assert!(!c.nonlinear[k][i]);
         }
         assert!(!c.interactions[k]);
@@ -162,9 +164,9 @@ fn correlated_inputs_give_the_ordered_indices() {
         sobol: Some(20_000),
         ..StudySpec::default()
     };
-    spec.scenario.correlation.push(
-        toml::from_str("between = [\"a\", \"b\"]\nr = 0.6").expect("a correlation entry"),
-    );
+    spec.scenario
+        .correlation
+        .push(toml::from_str("between = [\"a\", \"b\"]\nr = 0.6").expect("a correlation entry"));
     let r = study(&e, spec);
     let s = r.sobol.as_ref().expect("Sobol indices");
     assert!(s.correlated && s.comparison.is_none());
@@ -204,7 +206,10 @@ fn on_the_paper_case_the_indices_are_consistent_with_monte_carlo_and_first_order
         // S_i <= S_Ti (within their intervals), and nearly additive: the sum of the
         // first-order indices near 1, the totals add up to at least about 1
         for i in 0..5 {
-            assert!(s.first_ci95[k][i].0 <= s.total_ci95[k][i].1, "t {t} input {i}");
+            assert!(
+                s.first_ci95[k][i].0 <= s.total_ci95[k][i].1,
+                "t {t} input {i}"
+            );
         }
         let (lo, hi) = s.sum_first_ci95[k];
         assert!(lo < 1.0 && hi > 0.97, "t {t}: sum of S_i in [{lo}, {hi}]");
@@ -244,7 +249,10 @@ fn after_the_exit_a_random_speed_and_span_interact_and_first_order_misses_it() {
     assert!(c.interactions[k], "{:?}", s.sum_first_ci95[k]);
     assert!(s.sum_first_ci95[k].1 < 0.8, "{:?}", s.sum_first_ci95[k]);
     for i in [v, l] {
-        assert!(s.total_ci95[k][i].0 > s.first_ci95[k][i].1 + 0.2, "input {i}");
+        assert!(
+            s.total_ci95[k][i].0 > s.first_ci95[k][i].1 + 0.2,
+            "input {i}"
+        );
         assert!(c.nonlinear[k][i], "input {i}");
     }
     // damping does not matter at either time
@@ -316,7 +324,11 @@ fn vbi_run_sobol_writes_the_block_the_json_key_the_csv_and_the_plot() {
         "--no-timings",
     ];
     let out = vbi(&args, &dir);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("Sobol indices by Monte Carlo: N = 300 base samples, 1201 evaluations"));
     assert!(table.contains("sum of Sobol first"));
@@ -331,7 +343,10 @@ fn vbi_run_sobol_writes_the_block_the_json_key_the_csv_and_the_plot() {
     let csv = std::fs::read_to_string(dir.join("vbi-out/sobol.csv")).expect("sobol.csv");
     let mut lines = csv.lines();
     let head: Vec<&str> = lines.next().expect("header").split(',').collect();
-    assert_eq!(head[..4], ["t", "importance_L", "first_L", "first_L_ci95_low"]);
+    assert_eq!(
+        head[..4],
+        ["t", "importance_L", "first_L", "first_L_ci95_low"]
+    );
     assert_eq!(head.last(), Some(&"interactions"));
     let last: Vec<&str> = lines.last().expect("a row").split(',').collect();
     assert_eq!(last.len(), head.len());
@@ -360,12 +375,24 @@ fn the_scenario_file_selects_sobol_and_bad_settings_are_named() {
     )
     .expect("write");
     let out = vbi(&["run", "--scenario", "s.toml", "--format", "json"], &dir);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     assert_eq!(v["sobol"]["options"]["base_samples"], 100);
     // the option overrides the file; 0 turns it off
     let out = vbi(
-        &["run", "--scenario", "s.toml", "--sobol", "0", "--format", "json"],
+        &[
+            "run",
+            "--scenario",
+            "s.toml",
+            "--sobol",
+            "0",
+            "--format",
+            "json",
+        ],
         &dir,
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
@@ -373,8 +400,14 @@ fn the_scenario_file_selects_sobol_and_bad_settings_are_named() {
     let bad = vbi(&["run", "--scenario", "s.toml", "--sobol", "1"], &dir);
     assert_eq!(bad.status.code(), Some(2));
     let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(err.contains("--sobol 1: Sobol indices need at least 2 base samples"), "{err}");
-    let none = vbi(&["run", "--random", "none", "--times", "1", "--sobol", "10"], &dir);
+    assert!(
+        err.contains("--sobol 1: Sobol indices need at least 2 base samples"),
+        "{err}"
+    );
+    let none = vbi(
+        &["run", "--random", "none", "--times", "1", "--sobol", "10"],
+        &dir,
+    );
     assert_eq!(none.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&none.stderr).contains("at least one random parameter"));
     std::fs::write(dir.join("t.toml"), "[run]\nsobol = 1\n").expect("write");

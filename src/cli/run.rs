@@ -476,7 +476,10 @@ fn sobol_block(r: &RunReport, s: &SobolIndices) -> String {
     }
     rows.push(row);
     out.push_str(&table(&rows));
-    if s.inputs.iter().any(|n| n == vbi_core::analysis::sobol::ROAD_GROUP) {
+    if s.inputs
+        .iter()
+        .any(|n| n == vbi_core::analysis::sobol::ROAD_GROUP)
+    {
         out.push_str(
             "road: the road's random phases, all harmonics as one input (its importance is the \
              first-order phase share, Var_phi / Var)\n",

@@ -377,7 +377,10 @@ where
         if f(&mut state, &mid, &mut shift).is_err() {
             shift.fill(0.0);
         }
-        shift.iter_mut().filter(|s| !s.is_finite()).for_each(|s| *s = 0.0);
+        shift
+            .iter_mut()
+            .filter(|s| !s.is_finite())
+            .for_each(|s| *s = 0.0);
     }
 
     let n_blocks = n.div_ceil(BLOCK);
@@ -421,14 +424,14 @@ where
             if result.is_ok() {
                 result = run(&w.ub, &mut w.yb, &|| "B".into());
             }
-            for i in 0..dim {
+            for (i, name) in inputs.iter().enumerate() {
                 if result.is_err() {
                     break;
                 }
                 w.mix.copy_from_slice(&w.ua);
                 w.mix[i] = w.ub[i];
                 let out = &mut w.yab[i * n_out..(i + 1) * n_out];
-                result = run(&w.mix, out, &|| format!("A_B^({})", inputs[i]));
+                result = run(&w.mix, out, &|| format!("A_B^({name})"));
             }
             match result {
                 Err(reason) => {
@@ -526,7 +529,9 @@ where
     let (mut first_ci95, mut total_ci95, mut sum_first_ci95) = (vec![], vec![], vec![]);
     if n_ci > 0 {
         let width = (2 + dim) * n_ci;
-        let replicates: Vec<(Vec<f64>, Vec<f64>)> = (0..options.bootstrap)
+        // each replicate's S_i and S_Ti, `[c * dim + i]`
+        type Replicate = (Vec<f64>, Vec<f64>);
+        let replicates: Vec<Replicate> = (0..options.bootstrap)
             .into_par_iter()
             .map(|r| {
                 let mut rng = stream(options.seed, DOMAIN_BOOT, r as u64);
@@ -549,7 +554,7 @@ where
             })
             .collect();
         for c in 0..n_ci {
-            let of = |pick: &dyn Fn(&(Vec<f64>, Vec<f64>)) -> f64| {
+            let of = |pick: &dyn Fn(&Replicate) -> f64| {
                 percentile_ci(replicates.iter().map(pick).collect())
             };
             first_ci95.push((0..dim).map(|i| of(&|r| r.0[c * dim + i])).collect());
@@ -623,7 +628,14 @@ pub fn sobol(
         grid.times.len(),
         options,
         ci_idx,
-        || (Workspace::default(), p.clone(), vec![0.0; nr], harmonics.clone()),
+        || {
+            (
+                Workspace::default(),
+                p.clone(),
+                vec![0.0; nr],
+                harmonics.clone(),
+            )
+        },
         |(ws, q, z, phased), u, out| {
             for (zi, &ui) in z.iter_mut().zip(u) {
                 *zi = std_normal_quantile(ui);
@@ -765,7 +777,10 @@ mod tests {
             assert!((s.total[0][i] - truth).abs() < 0.02, "{:?}", s.total[0]);
         }
         assert_eq!(s.evaluations, 20_000 * 5 + 1);
-        assert!(s.first[1].iter().all(|v| v.is_nan()), "a constant has no index");
+        assert!(
+            s.first[1].iter().all(|v| v.is_nan()),
+            "a constant has no index"
+        );
         assert_eq!(s.variance[1], 0.0);
         assert_eq!(s.mean[1], 7.0);
         assert!(s.sum_first_ci95[1].0.is_nan());
@@ -825,8 +840,8 @@ mod tests {
             base_samples: 1,
             ..opts
         };
-        let e = saltelli(names(2), 1, bad, &[], || (), linear(&[1.0, 1.0]), None)
-            .expect_err("one row");
+        let e =
+            saltelli(names(2), 1, bad, &[], || (), linear(&[1.0, 1.0]), None).expect_err("one row");
         assert!(e.to_string().contains("at least 2 base samples"), "{e}");
         let e = saltelli(names(2), 1, opts, &[3], || (), linear(&[1.0, 1.0]), None)
             .expect_err("bad index");

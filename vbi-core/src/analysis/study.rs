@@ -1083,8 +1083,10 @@ impl StudySpec {
             road.as_ref(),
             methods,
             mc,
-            sobol.as_ref().map(|(o, label)| (o.base_samples, label.clone(), table_idx.as_slice())),
             Labels {
+                sobol: sobol
+                    .as_ref()
+                    .map(|(o, label)| (o.base_samples, label.clone(), table_idx.clone())),
                 modes: modes_label,
                 samples: samples_label,
                 times: (times_label, times_fix),
@@ -1120,6 +1122,9 @@ struct Labels {
     times: (String, String),
     harmonics: Option<String>,
     step: Option<String>,
+    /// Sobol's base samples, their label and the table's times (the rows kept for the
+    /// bootstrap are at those and a coarse grid).
+    sobol: Option<(usize, String, Vec<usize>)>,
 }
 
 /// The study's cost in the terms of [`limits::Workload`].
@@ -1130,7 +1135,6 @@ fn workload(
     road: Option<&RoughRoad>,
     methods: Methods,
     mc: McOptions,
-    sobol: Option<(usize, String, &[usize])>,
     labels: Labels,
 ) -> Result<Workload, AnalysisError> {
     let n = sc.params.iter().filter(|p| p.random).count() as f64;
@@ -1156,11 +1160,11 @@ fn workload(
     // of n values each
     let mut sobol_rows = 0.0;
     let mut sobol_size = None;
-    if let Some((base, label, table_idx)) = sobol {
+    if let Some((base, label, table_idx)) = labels.sobol {
         let phases = matches!(grid.road, Surface::RandomPhases { .. });
         let k = n + if phases { 1.0 } else { 0.0 };
         value += base as f64 * (k + 2.0) + 1.0;
-        let kept = interval_times(grid.times.len(), table_idx).len() as f64;
+        let kept = interval_times(grid.times.len(), &table_idx).len() as f64;
         sobol_rows = base as f64 * (k + 2.0) * kept / n.max(1.0);
         sobol_size = Some(Size {
             label,
