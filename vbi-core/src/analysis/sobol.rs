@@ -16,7 +16,7 @@
 //!
 //! Saltelli 2010 write the first-order numerator as `mean(y_B d_i)`; `E[d_i] = 0`, so centring
 //! `y_B` changes nothing in expectation but removes the variance that a large mean adds (the
-//! bridge's mean displacement is some thirty standard deviations from zero). Every output is
+//! bridge's mean displacement is 11 to 15 standard deviations from zero). Every output is
 //! also shifted by its value at the inputs' medians before the sums, so the sums of squares do
 //! not cancel. An output that does not vary (`V = 0`, the bridge at rest at `t = 0`) has no
 //! indices: NaN in [`SobolIndices`], `-` in the table, `null` in JSON.
