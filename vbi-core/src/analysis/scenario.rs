@@ -215,6 +215,8 @@ pub struct RunSpec {
     /// The peak block: the peak of |response|, its static counterpart and the DAF
     /// (`vbi run --peak`).
     pub peak: Option<bool>,
+    /// Sobol indices by Monte Carlo with this many base samples (`--sobol N`; 0: none).
+    pub sobol: Option<usize>,
 }
 
 /// The `[road]` table of a scenario file: the road surface, the settings of the command-line
