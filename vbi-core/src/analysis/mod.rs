@@ -26,6 +26,10 @@
 //!   its nearest rival), the static peak of a crawling crossing, and the dynamic amplification
 //!   factor.
 //!
+//! * [`form`] — the probability that `|W|` at a time, its peak or the DAF exceeds a limit:
+//!   FORM (improved HL-RF on the generated gradient) with the reliability index, the design
+//!   point and the importance factors, checked by crude Monte Carlo and importance sampling.
+//!
 //! * [`reliability`] — a verdict on every Taylor moment: its SD against a cheap
 //!   dimension-reduction check (no Monte Carlo), flagged where they disagree.
 //!
@@ -37,6 +41,7 @@
 
 mod convergence;
 mod error;
+pub mod form;
 pub mod limits;
 mod methods;
 pub mod peak;

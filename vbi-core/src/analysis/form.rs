@@ -1,0 +1,903 @@
+//! The probability that a response exceeds a limit: the first-order reliability method (FORM)
+//! with the generated gradient, checked by crude Monte Carlo and by importance sampling at the
+//! design point.
+//!
+//! * [`Quantity`], [`Response`] — what is limited: `|W|` at one time, the peak of `|W|` over the
+//!   grid's times ([`super::peak::peak_of`], its gradient by the envelope theorem) or the
+//!   dynamic amplification factor ([`super::peak::Daf`]); each with its gradient from one
+//!   [`Order::Gradient`] evaluation of the kernels.
+//! * [`LimitState`] — `g = limit - q(θ)`: failure is `g <= 0`. Anything implementing
+//!   [`Performance`] (a closure `|p, gradient| ...` too) can take its place.
+//! * [`Transform`] — the map from independent standard normals `u` to the parameters, the
+//!   project's Gaussian copula ([`crate::stats::Sampler`]): `z = L u` (`L` the Cholesky factor
+//!   of the correlation of the underlying normals), `θ_k = F_k^-1(Φ(z_k))` (normal:
+//!   `μ + σ z`, lognormal: `exp(λ + ζ z)`); the gradient in `u` is
+//!   `∇_u G = Lᵀ diag(dθ_k/dz_k) ∇_θ g`.
+//! * [`form`] — the design point `u*` (the point of `g = 0` nearest the origin) by the improved
+//!   HL-RF iteration (Zhang and Der Kiureghian 1997): the HL-RF direction, a step length from
+//!   an Armijo line search on the merit function `m(u) = |u|²/2 + c |G(u)|` with
+//!   `c = 2 max(|u|, |u_HL|) / |∇G|` (so that the direction descends); a trial point outside the
+//!   model's domain halves the step. Stops when `|u_k - u_{k-1}| <= tol_u` and
+//!   `|G(u_k)| <= tol_g |G(0)|`; a cap on the iterations and on the halvings reports
+//!   non-convergence as an error naming the last iterate. The result: `β = α·u*` with
+//!   `α = -∇G/|∇G|` at `u*`, `P_f = Φ(-β)`, the design point in physical space, the importance
+//!   factors `α_i²` and the number of model evaluations.
+//! * [`monte_carlo`] — crude Monte Carlo (seeded, parallel, reproducible whatever the number of
+//!   threads), `P` with a Wilson 95% interval.
+//! * [`importance_sampling`] — samples `u ~ N(u*, I)` weighted by `φ(u)/φ(u - u*)`, `P` with a
+//!   95% interval from the sample SD of the weighted indicator.
+//!
+//! FORM is exact for a limit state linear in normal inputs; otherwise it is the probability of
+//! the half-space tangent to the limit surface at the design point, and the sampling methods say
+//! how far off that is (`docs/form.md`).
+
+use nalgebra::DMatrix;
+
+use super::error::{AnalysisError, Num};
+use super::methods::{Grid, Surface};
+use super::peak::{peak_of, static_peak, Daf, Peak};
+use super::scenario::Scenario;
+use crate::eval::{self, History};
+use crate::lower::plan::{Kernels, Order};
+use crate::stats::{self, Design, Dist, Sampler};
+
+/// The standard normal distribution function `Φ(x)`, accurate in both tails (through `erfc`).
+pub fn std_normal_cdf(x: f64) -> f64 {
+    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// What the limit is put on.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Quantity {
+    /// `|W|` at one time (s).
+    At {
+        /// The time, in s.
+        t: f64,
+    },
+    /// The largest `|W|` over the grid's times.
+    Peak,
+    /// The dynamic amplification factor: the peak over the static peak of a crawling crossing.
+    Daf,
+}
+
+impl Quantity {
+    /// A short description, `|W| at t = 3.6 s`, `peak |W|`, `DAF`.
+    pub fn describe(&self) -> String {
+        match self {
+            Quantity::At { t } => format!("|W| at t = {} s", Num(*t)),
+            Quantity::Peak => "peak |W|".to_string(),
+            Quantity::Daf => "DAF".to_string(),
+        }
+    }
+}
+
+/// A response quantity of one model on one grid, with its gradient from the generated kernels.
+pub struct Response<'m> {
+    model: &'m dyn Kernels,
+    grid: Grid,
+    quantity: Quantity,
+}
+
+impl<'m> Response<'m> {
+    /// The quantity on `grid` (for [`Quantity::At`] the grid's times are replaced by the one
+    /// time). A road with random phases is refused (the probability would be over the phases
+    /// too: fix one realisation), and so is the DAF of a coupled vehicle (its static response
+    /// is the moving force's: use that model).
+    pub fn new(
+        model: &'m dyn Kernels,
+        grid: &Grid,
+        quantity: Quantity,
+    ) -> Result<Self, AnalysisError> {
+        if matches!(grid.road, Surface::RandomPhases { .. }) {
+            return Err(AnalysisError::Unsupported {
+                method: "the probability of exceedance",
+                context: "over a road with random phases (FORM needs a smooth function of the \
+                          parameters: give --phases fixed for one road realisation)",
+            });
+        }
+        let mut grid = grid.clone();
+        match quantity {
+            Quantity::At { t } => {
+                if !(t.is_finite() && t >= 0.0) {
+                    return Err(AnalysisError::Setting(format!(
+                        "--t {}: the time of the limited response must be a finite number of \
+                         seconds >= 0",
+                        Num(t)
+                    )));
+                }
+                grid.times = vec![t];
+            }
+            Quantity::Daf if model.coupled().is_some() => {
+                return Err(AnalysisError::Unsupported {
+                    method: "the probability of exceedance of the DAF",
+                    context: "for a coupled vehicle (its static response is the moving force's \
+                              of the same weight: limit the peak, or use the moving-force model)",
+                });
+            }
+            _ => {}
+        }
+        grid.validate()?;
+        Ok(Response {
+            model,
+            grid,
+            quantity,
+        })
+    }
+
+    /// The quantity.
+    pub fn quantity(&self) -> Quantity {
+        self.quantity
+    }
+
+    /// The grid it is evaluated on.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The model.
+    pub fn model(&self) -> &'m dyn Kernels {
+        self.model
+    }
+
+    /// The history of the response at parameters `p` (every parameter, plan order).
+    fn history(&self, p: &[f64], order: Order) -> Result<History, AnalysisError> {
+        let req = self
+            .grid
+            .request(p)
+            .with_order(order)
+            .with_road(self.grid.road.profile());
+        Ok(eval::evaluate(self.model, &req)?)
+    }
+
+    /// The peak of `|W|` over the grid at `p` (with the gradient when `gradient`).
+    pub fn peak(&self, p: &[f64], gradient: bool) -> Result<Peak, AnalysisError> {
+        let order = if gradient {
+            Order::Gradient
+        } else {
+            Order::Value
+        };
+        peak_of(&self.history(p, order)?)
+    }
+
+    /// The quantity at `p` and, when `gradient`, its gradient with respect to every parameter
+    /// (empty otherwise).
+    pub fn evaluate(&self, p: &[f64], gradient: bool) -> Result<(f64, Vec<f64>), AnalysisError> {
+        let order = if gradient {
+            Order::Gradient
+        } else {
+            Order::Value
+        };
+        match self.quantity {
+            Quantity::At { .. } | Quantity::Peak => {
+                let peak = self.peak(p, gradient)?;
+                Ok((peak.at.magnitude, peak.at.gradient))
+            }
+            Quantity::Daf => {
+                let dynamic = self.peak(p, gradient)?;
+                let statik = static_peak(self.model, p, self.grid.x, self.grid.modes, order)?;
+                let daf = Daf::new(&dynamic.at, &statik.at)?;
+                Ok((daf.value, daf.gradient))
+            }
+        }
+    }
+}
+
+/// A limit state function: `g(θ)` and its gradient; failure is `g <= 0`.
+pub trait Performance: Sync {
+    /// `g` at the parameters `p` (every parameter, plan order) and, when `gradient`, `dg/dp`
+    /// (one entry per parameter; empty otherwise). An error (say a parameter outside the
+    /// model's domain) makes [`form`] shorten its step and the sampling methods reject the
+    /// sample.
+    fn g(&self, p: &[f64], gradient: bool) -> Result<(f64, Vec<f64>), AnalysisError>;
+}
+
+impl<F> Performance for F
+where
+    F: Fn(&[f64], bool) -> Result<(f64, Vec<f64>), AnalysisError> + Sync,
+{
+    fn g(&self, p: &[f64], gradient: bool) -> Result<(f64, Vec<f64>), AnalysisError> {
+        self(p, gradient)
+    }
+}
+
+/// `g = limit - q(θ)` for a [`Response`] `q`.
+pub struct LimitState<'m> {
+    /// The limited quantity.
+    pub response: Response<'m>,
+    /// The limit (the quantity's unit: m for `|W|`, 1 for the DAF).
+    pub limit: f64,
+}
+
+impl<'m> LimitState<'m> {
+    /// The limit state; a limit that is not a finite number is an error.
+    pub fn new(response: Response<'m>, limit: f64) -> Result<Self, AnalysisError> {
+        if !limit.is_finite() {
+            return Err(AnalysisError::Setting(format!(
+                "--limit {}: the limit must be a finite number (in the unit of {})",
+                Num(limit),
+                response.quantity.describe()
+            )));
+        }
+        Ok(LimitState { response, limit })
+    }
+}
+
+impl Performance for LimitState<'_> {
+    fn g(&self, p: &[f64], gradient: bool) -> Result<(f64, Vec<f64>), AnalysisError> {
+        let (q, dq) = self.response.evaluate(p, gradient)?;
+        Ok((self.limit - q, dq.iter().map(|d| -d).collect()))
+    }
+}
+
+/// The map from independent standard normals `u` (one per random parameter) to the parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Transform {
+    /// Every parameter at its mean (the deterministic ones stay there).
+    base: Vec<f64>,
+    /// Indices of the random parameters (model order).
+    random: Vec<usize>,
+    /// Their names.
+    names: Vec<String>,
+    /// Their marginals.
+    dists: Vec<Dist>,
+    /// The lower Cholesky factor of the correlation of the underlying normals.
+    chol: DMatrix<f64>,
+}
+
+impl Transform {
+    /// The transformation of a scenario's random parameters (checked: at least one random
+    /// parameter, valid spreads, a positive definite correlation).
+    pub fn new(sc: &Scenario) -> Result<Self, AnalysisError> {
+        sc.validate()?;
+        let random = sc.random_indices();
+        if random.is_empty() {
+            return Err(AnalysisError::Setting(
+                "no parameter is random, so nothing can be exceeded with a probability between \
+                 0 and 1: give the random parameters with --random"
+                    .to_string(),
+            ));
+        }
+        let n = random.len();
+        let chol = match sc.correlation_matrix()? {
+            Some(r) => stats::moments::correlation_cholesky(&r, n)?,
+            None => DMatrix::identity(n, n),
+        };
+        Ok(Transform {
+            base: sc.means(),
+            random,
+            names: sc.random_names(),
+            dists: sc.random_dists(),
+            chol,
+        })
+    }
+
+    /// The number of random parameters (the dimension of `u`).
+    pub fn dim(&self) -> usize {
+        self.random.len()
+    }
+
+    /// The random parameters' names.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// `z = L u`.
+    fn correlate(&self, u: &[f64]) -> Vec<f64> {
+        (0..u.len())
+            .map(|k| (0..=k).map(|j| self.chol[(k, j)] * u[j]).sum())
+            .collect()
+    }
+
+    /// Every parameter at `u` (the deterministic ones at their means).
+    pub fn physical(&self, u: &[f64]) -> Vec<f64> {
+        let z = self.correlate(u);
+        let mut p = self.base.clone();
+        for ((&i, d), zk) in self.random.iter().zip(&self.dists).zip(z) {
+            p[i] = d.from_standard_normal(zk);
+        }
+        p
+    }
+
+    /// `∇_u G = Lᵀ diag(dθ_k/dz_k) ∇_θ g` at `u`, from the gradient `grad` over every
+    /// parameter at `p = physical(u)`.
+    pub fn gradient_u(&self, p: &[f64], grad: &[f64]) -> Vec<f64> {
+        let scaled: Vec<f64> = self
+            .random
+            .iter()
+            .zip(&self.dists)
+            .map(|(&i, d)| {
+                let dtheta_dz = match *d {
+                    Dist::Normal { sd, .. } => sd,
+                    Dist::LogNormal { .. } => d.log_params().map_or(0.0, |(_, s)| s * p[i]),
+                };
+                dtheta_dz * grad[i]
+            })
+            .collect();
+        let n = self.dim();
+        (0..n)
+            .map(|j| (j..n).map(|k| self.chol[(k, j)] * scaled[k]).sum())
+            .collect()
+    }
+}
+
+/// The settings of [`form`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct FormOptions {
+    /// The largest number of iterations (each one HL-RF direction and its line search).
+    pub max_iterations: usize,
+    /// Convergence: the last step in `u` at most this long.
+    pub tol_u: f64,
+    /// Convergence: `|G(u)|` at most this fraction of `|G(0)|`.
+    pub tol_g: f64,
+    /// The largest number of step halvings in one line search.
+    pub max_halvings: usize,
+}
+
+impl Default for FormOptions {
+    fn default() -> Self {
+        FormOptions {
+            max_iterations: 100,
+            tol_u: 1e-6,
+            tol_g: 1e-6,
+            max_halvings: 30,
+        }
+    }
+}
+
+/// The Armijo constant of the line search: a step is taken when the merit decreases by at
+/// least this fraction of its directional derivative times the step.
+const ARMIJO: f64 = 0.1;
+
+/// The factor `γ > 1` of the merit function's penalty `c = γ max(|u|, |u_HL|) / |∇G|`.
+const PENALTY: f64 = 2.0;
+
+/// One iteration of [`form`], for the report.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct FormIterate {
+    /// `|u|`.
+    pub distance: f64,
+    /// `G(u)`.
+    pub g: f64,
+    /// The step length taken (1: the full HL-RF step).
+    pub step: f64,
+}
+
+/// The outcome of [`form`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct FormResult {
+    /// The reliability index `β = α·u*` (negative when the mean point already fails).
+    pub beta: f64,
+    /// `P_f = Φ(-β)`.
+    pub probability: f64,
+    /// The random parameters' names (the order of the vectors below).
+    pub names: Vec<String>,
+    /// The design point in standard normal space.
+    pub design_u: Vec<f64>,
+    /// The design point in physical space: the random parameters' values there.
+    pub design: Vec<f64>,
+    /// Every parameter at the design point (model order).
+    pub design_params: Vec<f64>,
+    /// The unit vector `α = -∇G/|∇G|` at the design point.
+    pub alpha: Vec<f64>,
+    /// The importance factors `α_i²` (they add up to 1).
+    pub importance: Vec<f64>,
+    /// `g` at the mean point (`u = 0`).
+    pub g_mean: f64,
+    /// `g` at the design point.
+    pub g_design: f64,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// Model evaluations (each a value and gradient evaluation), line searches included.
+    pub evaluations: usize,
+    /// Each iteration's point.
+    pub path: Vec<FormIterate>,
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `G(u)` and `∇_u G`, counting the evaluation.
+fn eval_u(
+    perf: &dyn Performance,
+    tr: &Transform,
+    u: &[f64],
+    evaluations: &mut usize,
+) -> Result<(f64, Vec<f64>, Vec<f64>), AnalysisError> {
+    *evaluations += 1;
+    let p = tr.physical(u);
+    let (g, grad) = perf.g(&p, true)?;
+    if !g.is_finite() {
+        return Err(AnalysisError::Setting(format!(
+            "the limit state is {} at {}",
+            Num(g),
+            describe_point(tr, &p)
+        )));
+    }
+    let gu = tr.gradient_u(&p, &grad);
+    if let Some(k) = gu.iter().position(|d| !d.is_finite()) {
+        return Err(AnalysisError::Setting(format!(
+            "the gradient of the limit state with respect to '{}' is {} at {}",
+            tr.names[k],
+            Num(gu[k]),
+            describe_point(tr, &p)
+        )));
+    }
+    Ok((g, gu, p))
+}
+
+/// `E = 3.1e10, m_s = 1650` for the random parameters at `p`.
+fn describe_point(tr: &Transform, p: &[f64]) -> String {
+    tr.random
+        .iter()
+        .zip(&tr.names)
+        .map(|(&i, n)| format!("{n} = {}", Num(p[i])))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The design point and the reliability index of `perf` over the random parameters of `tr`,
+/// by the improved HL-RF iteration with an Armijo line search (module documentation).
+///
+/// Errors: a gradient that vanishes (the limit state does not depend on the random parameters
+/// there), a failed line search, no convergence within the iterations, or a model evaluation
+/// that fails at the mean point; each names the point.
+pub fn form(
+    perf: &dyn Performance,
+    tr: &Transform,
+    options: &FormOptions,
+) -> Result<FormResult, AnalysisError> {
+    let n = tr.dim();
+    let mut evaluations = 0;
+    let mut u = vec![0.0; n];
+    let (mut g, mut gu, mut p) = eval_u(perf, tr, &u, &mut evaluations)?;
+    let g_mean = g;
+    let g_scale = g_mean.abs();
+    let mut path = vec![FormIterate {
+        distance: 0.0,
+        g,
+        step: 0.0,
+    }];
+    let mut iterations = 0;
+    loop {
+        let gnorm = norm(&gu);
+        if gnorm == 0.0 {
+            return Err(AnalysisError::Setting(format!(
+                "the limit state has a zero gradient with respect to every random parameter at \
+                 {} (g = {}): the limited quantity does not depend on them there, so FORM has no \
+                 direction; make other parameters random or limit another quantity",
+                describe_point(tr, &p),
+                Num(g)
+            )));
+        }
+        if iterations >= options.max_iterations {
+            return Err(AnalysisError::Setting(format!(
+                "FORM did not converge in {} iterations ({evaluations} model evaluations): at \
+                 {} |u| = {} and g = {} (|g|/|g(0)| = {}); the limit state may have several \
+                 design points or none (a limit out of reach of the parameters)",
+                options.max_iterations,
+                describe_point(tr, &p),
+                Num(norm(&u)),
+                Num(g),
+                Num(g.abs() / g_scale)
+            )));
+        }
+        iterations += 1;
+        // the HL-RF point and the merit function
+        let scale = (dot(&gu, &u) - g) / (gnorm * gnorm);
+        let u_hl: Vec<f64> = gu.iter().map(|d| scale * d).collect();
+        let d: Vec<f64> = u_hl.iter().zip(&u).map(|(a, b)| a - b).collect();
+        let c = PENALTY * norm(&u).max(norm(&u_hl)) / gnorm;
+        let merit = |u: &[f64], g: f64| 0.5 * dot(u, u) + c * g.abs();
+        let m0 = merit(&u, g);
+        let slope = dot(&u, &d) + c * g.signum() * dot(&gu, &d);
+        let mut lambda = 1.0;
+        let mut halvings = 0;
+        let accepted = loop {
+            let trial: Vec<f64> = u.iter().zip(&d).map(|(a, b)| a + lambda * b).collect();
+            match eval_u(perf, tr, &trial, &mut evaluations) {
+                Ok((gt, gut, pt)) if merit(&trial, gt) <= m0 + ARMIJO * lambda * slope => {
+                    break (trial, gt, gut, pt)
+                }
+                Ok(_) | Err(_) if halvings < options.max_halvings => {
+                    lambda *= 0.5;
+                    halvings += 1;
+                }
+                Ok(_) => {
+                    return Err(AnalysisError::Setting(format!(
+                        "FORM's line search found no lower merit along the HL-RF direction \
+                         from {} after {halvings} halvings (iteration {iterations}, \
+                         {evaluations} model evaluations): the limit state is not smooth there \
+                         (two near-equal peaks?)",
+                        describe_point(tr, &p)
+                    )))
+                }
+                Err(e) => {
+                    return Err(AnalysisError::Setting(format!(
+                        "FORM's step from {} left the model's domain even after {halvings} \
+                         halvings (iteration {iterations}): {e}",
+                        describe_point(tr, &p)
+                    )))
+                }
+            }
+        };
+        let step = norm(
+            &accepted
+                .0
+                .iter()
+                .zip(&u)
+                .map(|(a, b)| a - b)
+                .collect::<Vec<_>>(),
+        );
+        (u, g, gu, p) = accepted;
+        path.push(FormIterate {
+            distance: norm(&u),
+            g,
+            step: lambda,
+        });
+        let g_ok = if g_scale > 0.0 {
+            g.abs() <= options.tol_g * g_scale
+        } else {
+            g == 0.0
+        };
+        if step <= options.tol_u && g_ok {
+            break;
+        }
+    }
+    let gnorm = norm(&gu);
+    let alpha: Vec<f64> = gu.iter().map(|d| -d / gnorm).collect();
+    let beta = dot(&alpha, &u);
+    let design = tr.random.iter().map(|&i| p[i]).collect();
+    Ok(FormResult {
+        beta,
+        probability: std_normal_cdf(-beta),
+        names: tr.names.clone(),
+        importance: alpha.iter().map(|a| a * a).collect(),
+        alpha,
+        design_u: u,
+        design,
+        design_params: p,
+        g_mean,
+        g_design: g,
+        iterations,
+        evaluations,
+        path,
+    })
+}
+
+/// Which sampling estimate of a probability.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sampling {
+    /// Crude Monte Carlo over the parameters' distribution.
+    MonteCarlo,
+    /// Importance sampling from a unit normal centred at the design point in `u`.
+    ImportanceSampling,
+}
+
+impl Sampling {
+    /// `"Monte Carlo"` or `"importance sampling"`.
+    pub fn label(self) -> &'static str {
+        match self {
+            Sampling::MonteCarlo => "Monte Carlo",
+            Sampling::ImportanceSampling => "importance sampling",
+        }
+    }
+}
+
+/// A probability estimated by sampling.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SampledProbability {
+    /// How.
+    pub method: Sampling,
+    /// The estimate of `P(g <= 0)`.
+    pub probability: f64,
+    /// Its 95% confidence interval: Wilson's score interval for Monte Carlo, the normal
+    /// interval of the weighted mean for importance sampling.
+    pub ci95: (f64, f64),
+    /// The estimate's coefficient of variation (its standard error over itself; infinite when
+    /// no sample failed).
+    pub cov: f64,
+    /// `-Φ^-1(P)`, the reliability index the estimate corresponds to.
+    pub beta: f64,
+    /// Samples drawn.
+    pub samples: usize,
+    /// Samples evaluated (drawn less rejected).
+    pub accepted: usize,
+    /// Samples the model rejected (a `require` failed or the response was not finite).
+    pub rejected: usize,
+    /// Accepted samples in the failure domain.
+    pub failures: usize,
+    /// Model evaluations (value only): one per sample.
+    pub evaluations: usize,
+    /// The first few rejections: sample index and reason.
+    pub rejections: Vec<(usize, String)>,
+    /// The seed.
+    pub seed: u64,
+}
+
+/// The domain tag of importance sampling's seed, so that its draws are not Monte Carlo's.
+const DOMAIN_IS: u64 = 0x4953_5f46_4f52_4d01;
+
+/// `g <= 0` at `u`, or the reason the sample is rejected.
+fn fails(perf: &dyn Performance, tr: &Transform, u: &[f64]) -> Result<bool, String> {
+    let p = tr.physical(u);
+    let (g, _) = perf.g(&p, false).map_err(|e| e.to_string())?;
+    if g.is_finite() {
+        Ok(g <= 0.0)
+    } else {
+        Err(format!("the limit state is {g}"))
+    }
+}
+
+/// Crude Monte Carlo: `samples` draws of the random parameters from `seed` (through the same
+/// standard normals and [`Transform`] as [`form`]), value-only evaluations in parallel; the
+/// result does not depend on the number of threads. `progress`, if given, is called with the
+/// samples done.
+pub fn monte_carlo(
+    perf: &dyn Performance,
+    tr: &Transform,
+    samples: usize,
+    seed: u64,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<SampledProbability, AnalysisError> {
+    let unit = vec![Dist::Normal { mean: 0.0, sd: 1.0 }; tr.dim()];
+    let sampler = Sampler::new(unit, None, Design::Plain, samples, seed)?;
+    let r = stats::run_with_init(
+        &sampler,
+        1,
+        || (),
+        |_, _, u, out| {
+            out[0] = if fails(perf, tr, u)? { 1.0 } else { 0.0 };
+            Ok(())
+        },
+        progress,
+    )?;
+    let n = r.accepted as f64;
+    let failures = (r.mean[0] * n).round();
+    // Wilson's score interval
+    let z = 1.959_963_984_540_054_f64;
+    let centre = (failures + z * z / 2.0) / (n + z * z);
+    let half = z / (n + z * z) * (failures * (n - failures) / n + z * z / 4.0).sqrt();
+    let probability = failures / n;
+    Ok(SampledProbability {
+        method: Sampling::MonteCarlo,
+        probability,
+        ci95: ((centre - half).max(0.0), (centre + half).min(1.0)),
+        cov: ((1.0 - probability) / (probability * n)).sqrt(),
+        beta: -stats::std_normal_quantile(probability),
+        samples,
+        accepted: r.accepted,
+        rejected: r.rejected,
+        failures: failures as usize,
+        evaluations: samples,
+        rejections: r.rejections,
+        seed,
+    })
+}
+
+/// Importance sampling at the design point `design_u` (from [`form`]): `samples` draws
+/// `u ~ N(u*, I)`, each failure weighted by `φ(u)/φ(u - u*) = exp(|u*|²/2 - u·u*)`; the
+/// estimate is the mean of the weighted indicator, its interval `± 1.96` standard errors.
+/// Seeded and parallel as [`monte_carlo`] (with its own stream of the seed).
+pub fn importance_sampling(
+    perf: &dyn Performance,
+    tr: &Transform,
+    design_u: &[f64],
+    samples: usize,
+    seed: u64,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<SampledProbability, AnalysisError> {
+    if design_u.len() != tr.dim() {
+        return Err(AnalysisError::Setting(format!(
+            "importance sampling: the design point has {} coordinates, the random parameters \
+             are {}",
+            design_u.len(),
+            tr.dim()
+        )));
+    }
+    let shifted: Vec<Dist> = design_u
+        .iter()
+        .map(|&m| Dist::Normal { mean: m, sd: 1.0 })
+        .collect();
+    let sampler = Sampler::new(shifted, None, Design::Plain, samples, seed ^ DOMAIN_IS)?;
+    let half_sq = 0.5 * dot(design_u, design_u);
+    let r = stats::run_with_init(
+        &sampler,
+        2,
+        || (),
+        |_, _, u, out| {
+            let hit = fails(perf, tr, u)?;
+            out[0] = if hit {
+                (half_sq - dot(u, design_u)).exp()
+            } else {
+                0.0
+            };
+            out[1] = if hit { 1.0 } else { 0.0 };
+            Ok(())
+        },
+        progress,
+    )?;
+    let probability = r.mean[0];
+    let half = r.mean_ci95[0];
+    Ok(SampledProbability {
+        method: Sampling::ImportanceSampling,
+        probability,
+        ci95: ((probability - half).max(0.0), probability + half),
+        cov: r.sd[0] / ((r.accepted as f64).sqrt() * probability),
+        beta: -stats::std_normal_quantile(probability),
+        samples,
+        accepted: r.accepted,
+        rejected: r.rejected,
+        failures: (r.mean[1] * r.accepted as f64).round() as usize,
+        evaluations: samples,
+        rejections: r.rejections,
+        seed,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::DistKind;
+    use crate::Engine;
+
+    /// A scenario of the smooth-road model with `random` random (their default spreads).
+    fn scenario(random: &[&str]) -> Scenario {
+        let k = Engine::from_source(
+            include_str!("../../../model/smooth_road.vbi"),
+            "smooth_road.vbi",
+        )
+        .unwrap();
+        let mut sc = Scenario::from_plan(k.plan());
+        sc.set_random(random).unwrap();
+        sc
+    }
+
+    #[test]
+    fn the_normal_cdf_is_accurate_in_both_tails() {
+        assert_eq!(std_normal_cdf(0.0), 0.5);
+        for (x, p) in [
+            (-1.0, 0.158_655_253_931_457_05),
+            (-2.326_347_874_040_841, 0.01),
+            (-4.264_890_793_922_825, 1e-5),
+            (-8.0, 6.220_960_574_271_785e-16),
+        ] {
+            let got = std_normal_cdf(x);
+            assert!((got - p).abs() <= 1e-13 * p, "Phi({x}) = {got}, not {p}");
+        }
+        assert!((std_normal_cdf(3.0) + std_normal_cdf(-3.0) - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_linear_limit_state_in_correlated_normals_is_solved_exactly() {
+        // g = a0 - a_E E - a_ms m_s, E and m_s normal with correlation 0.4
+        let mut sc = scenario(&["E", "m_s"]);
+        sc.set_correlation("E", "m_s", 0.4).unwrap();
+        let (ie, im) = (sc.index("E").unwrap(), sc.index("m_s").unwrap());
+        let (se, sm) = (sc.params[ie].sd(), sc.params[im].sd());
+        let (me, mm) = (sc.params[ie].mean, sc.params[im].mean);
+        let (ae, am) = (1.0 / se, 2.0 / sm);
+        let a0 = ae * me + am * mm + 3.0 * (1.0f64 + 4.0 + 2.0 * 0.4 * 2.0).sqrt();
+        let n = sc.params.len();
+        let g = move |p: &[f64], gradient: bool| {
+            let mut grad = vec![];
+            if gradient {
+                grad = vec![0.0; n];
+                grad[ie] = -ae;
+                grad[im] = -am;
+            }
+            Ok((a0 - ae * p[ie] - am * p[im], grad))
+        };
+        let tr = Transform::new(&sc).unwrap();
+        let r = form(&g, &tr, &FormOptions::default()).unwrap();
+        // beta = (a0 - a.mu) / sqrt(a' C a) = 3
+        assert!((r.beta - 3.0).abs() < 1e-10, "{}", r.beta);
+        assert!((r.probability - std_normal_cdf(-3.0)).abs() < 1e-15);
+        assert!((r.importance.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(r.g_design.abs() < 1e-9 * r.g_mean.abs());
+        // one HL-RF step lands on the design point, the second confirms it
+        assert_eq!((r.iterations, r.evaluations), (2, 3));
+    }
+
+    #[test]
+    fn a_lognormal_capacity_is_the_exact_log_space_index() {
+        // g = limit - m_s with m_s lognormal: beta = (ln limit - lambda) / zeta
+        let mut sc = scenario(&["m_s"]);
+        sc.set_dist("m_s", DistKind::LogNormal).unwrap();
+        let im = sc.index("m_s").unwrap();
+        let n = sc.params.len();
+        let limit = 2000.0;
+        let g = move |p: &[f64], gradient: bool| {
+            let mut grad = vec![];
+            if gradient {
+                grad = vec![0.0; n];
+                grad[im] = -1.0;
+            }
+            Ok((limit - p[im], grad))
+        };
+        let tr = Transform::new(&sc).unwrap();
+        let r = form(&g, &tr, &FormOptions::default()).unwrap();
+        let (lambda, zeta) = sc.params[im].distribution().log_params().unwrap();
+        let exact = (f64::ln(limit) - lambda) / zeta;
+        assert!((r.beta - exact).abs() < 1e-8, "{} vs {exact}", r.beta);
+        assert!((r.design[0] - limit).abs() < 1e-6 * limit);
+    }
+
+    #[test]
+    fn sampling_agrees_with_the_exact_probability_of_a_linear_limit_state() {
+        let sc = scenario(&["E", "m_s"]);
+        let (ie, im) = (sc.index("E").unwrap(), sc.index("m_s").unwrap());
+        let (se, sm) = (sc.params[ie].sd(), sc.params[im].sd());
+        let (me, mm) = (sc.params[ie].mean, sc.params[im].mean);
+        let n = sc.params.len();
+        let make = |beta: f64| {
+            move |p: &[f64], gradient: bool| {
+                let mut grad = vec![];
+                if gradient {
+                    grad = vec![0.0; n];
+                    grad[ie] = -1.0 / se;
+                    grad[im] = -1.0 / sm;
+                }
+                let g = beta * 2f64.sqrt() - (p[ie] - me) / se - (p[im] - mm) / sm;
+                Ok((g, grad))
+            }
+        };
+        let tr = Transform::new(&sc).unwrap();
+        let g2 = make(2.326_347_874_040_841);
+        let mc = monte_carlo(&g2, &tr, 40_000, 7, None).unwrap();
+        assert!(mc.ci95.0 < 0.01 && 0.01 < mc.ci95.1, "{mc:?}");
+        let g5 = make(4.264_890_793_922_825);
+        let r = form(&g5, &tr, &FormOptions::default()).unwrap();
+        let is = importance_sampling(&g5, &tr, &r.design_u, 4000, 7, None).unwrap();
+        assert!(is.ci95.0 < 1e-5 && 1e-5 < is.ci95.1, "{is:?}");
+        assert!(is.cov < 0.05, "{is:?}");
+        // the same seed, the same estimate
+        let again = importance_sampling(&g5, &tr, &r.design_u, 4000, 7, None).unwrap();
+        assert_eq!(is.probability, again.probability);
+    }
+
+    #[test]
+    fn a_zero_gradient_or_an_unreachable_limit_is_a_clear_error() {
+        let sc = scenario(&["E"]);
+        let tr = Transform::new(&sc).unwrap();
+        let n = sc.params.len();
+        let flat = move |_: &[f64], gradient: bool| {
+            Ok((1.0, if gradient { vec![0.0; n] } else { vec![] }))
+        };
+        let e = form(&flat, &tr, &FormOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("zero gradient"), "{e}");
+        assert!(e.to_string().contains("E = 32000000000"), "{e}");
+        // g = 2 - tanh(z): never below 1, the iterates run away
+        let ie = sc.index("E").unwrap();
+        let sd = sc.params[ie].sd();
+        let mean = sc.params[ie].mean;
+        let bounded = move |p: &[f64], gradient: bool| {
+            let z: f64 = (p[ie] - mean) / sd;
+            let mut grad = vec![];
+            if gradient {
+                grad = vec![0.0; n];
+                grad[ie] = -(1.0 - z.tanh().powi(2)) / sd;
+            }
+            Ok((2.0 - z.tanh(), grad))
+        };
+        let e = form(&bounded, &tr, &FormOptions::default()).unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("did not converge") || m.contains("line search") || m.contains("zero"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn no_random_parameter_is_an_error() {
+        let sc = scenario(&[]);
+        let e = Transform::new(&sc).unwrap_err();
+        assert!(e.to_string().contains("--random"), "{e}");
+    }
+}
