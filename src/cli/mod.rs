@@ -5,6 +5,7 @@
 //! 1 failure (writing output, a failed check), 2 bad input (options, scenario or model file,
 //! parameters the model rejects); bad input never leaves output files behind.
 
+pub mod exceed;
 pub mod fmt;
 pub mod output;
 pub mod paper;
@@ -84,6 +85,9 @@ pub enum Command {
     Check(CheckArgs),
     /// Check a paper's printed formulas and tables against the derived ones (docs/audit.md).
     Audit(AuditArgs),
+    /// The probability that the response (|W| at a time, its peak, the DAF) exceeds a limit:
+    /// FORM, Monte Carlo, importance sampling (docs/form.md).
+    Exceed(exceed::ExceedArgs),
 }
 
 /// Options of `vbi audit`.
@@ -579,6 +583,9 @@ where
     if let (Command::Run(a), Some(("run", m))) = (&mut cli.command, matches.subcommand()) {
         a.road.road_given = m.value_source("road") == Some(ValueSource::CommandLine);
     }
+    if let (Command::Exceed(a), Some(("exceed", m))) = (&mut cli.command, matches.subcommand()) {
+        a.run.road.road_given = m.value_source("road") == Some(ValueSource::CommandLine);
+    }
     Ok(cli)
 }
 
@@ -590,6 +597,7 @@ pub fn dispatch(cli: &Cli) -> Result<(), CliError> {
         Command::Derive(a) => tools::derive(a),
         Command::Check(a) => tools::check(a),
         Command::Audit(a) => tools::audit(a),
+        Command::Exceed(a) => exceed::execute(a),
     }
 }
 

@@ -326,7 +326,8 @@ impl Transform {
 pub struct FormOptions {
     /// The largest number of iterations (each one HL-RF direction and its line search).
     pub max_iterations: usize,
-    /// Convergence: the last step in `u` at most this long.
+    /// Convergence: the last step in `u` at most this long (the reliability index is
+    /// stationary at the design point, so its error is of the order of the square of this).
     pub tol_u: f64,
     /// Convergence: `|G(u)|` at most this fraction of `|G(0)|`.
     pub tol_g: f64,
@@ -338,7 +339,7 @@ impl Default for FormOptions {
     fn default() -> Self {
         FormOptions {
             max_iterations: 100,
-            tol_u: 1e-6,
+            tol_u: 1e-4,
             tol_g: 1e-6,
             max_halvings: 30,
         }
@@ -496,12 +497,18 @@ pub fn form(
         let merit = |u: &[f64], g: f64| 0.5 * dot(u, u) + c * g.abs();
         let m0 = merit(&u, g);
         let slope = dot(&u, &d) + c * g.signum() * dot(&gu, &d);
+        let dnorm = norm(&d);
         let mut lambda = 1.0;
         let mut halvings = 0;
         let accepted = loop {
             let trial: Vec<f64> = u.iter().zip(&d).map(|(a, b)| a + lambda * b).collect();
             match eval_u(perf, tr, &trial, &mut evaluations) {
-                Ok((gt, gut, pt)) if merit(&trial, gt) <= m0 + ARMIJO * lambda * slope => {
+                // a step shorter than the tolerance is taken as it is: the merit's change is
+                // then within its rounding
+                Ok((gt, gut, pt))
+                    if lambda * dnorm <= options.tol_u
+                        || merit(&trial, gt) <= m0 + ARMIJO * lambda * slope =>
+                {
                     break (trial, gt, gut, pt)
                 }
                 Ok(_) | Err(_) if halvings < options.max_halvings => {
@@ -738,6 +745,270 @@ pub fn importance_sampling(
         evaluations: samples,
         rejections: r.rejections,
         seed,
+    })
+}
+
+/// Which methods [`exceedance`] runs (importance sampling needs FORM's design point, so it
+/// runs FORM too).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ExceedMethods {
+    /// FORM.
+    pub form: bool,
+    /// Crude Monte Carlo.
+    pub monte_carlo: bool,
+    /// Importance sampling at the design point.
+    pub importance_sampling: bool,
+}
+
+/// A random parameter of an [`ExceedReport`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RandomParam {
+    /// Its name.
+    pub name: String,
+    /// Its unit.
+    pub unit: String,
+    /// Its mean.
+    pub mean: f64,
+    /// Its standard deviation.
+    pub sd: f64,
+    /// Its distribution.
+    pub dist: crate::stats::DistKind,
+}
+
+/// The peak and its nearest separate rival at the design point: where they are close, the
+/// peak's gradient jumps nearby and the tangent plane of FORM may be poor.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Envelope {
+    /// The peak's time at the design point, in s.
+    pub time: f64,
+    /// The rival's time, if there is one.
+    pub rival_time: Option<f64>,
+    /// `(peak - rival) / peak` (1 without a rival).
+    pub gap: f64,
+}
+
+/// The relative gap between the peak and its rival below which [`exceedance`] warns.
+pub const RIVAL_GAP_WARNING: f64 = 0.02;
+
+/// Everything [`exceedance`] computed (the JSON of `vbi exceed`, documented in `docs/cli.md`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ExceedReport {
+    /// The model's name.
+    pub model: String,
+    /// The model file.
+    pub model_file: String,
+    /// The limited quantity.
+    pub quantity: Quantity,
+    /// The limit.
+    pub limit: f64,
+    /// The quantity's unit: `m` for `|W|`, `-` for the DAF (a coupled vehicle's other
+    /// response: its own).
+    pub unit: String,
+    /// The position, in m.
+    pub x: f64,
+    /// The number of modes.
+    pub modes: u32,
+    /// The first and last time of the window (equal for [`Quantity::At`]).
+    pub window: (f64, f64),
+    /// The number of times in the window.
+    pub n_times: usize,
+    /// The random parameters.
+    pub random: Vec<RandomParam>,
+    /// Their correlations (of the underlying normals), by name.
+    pub correlations: Vec<super::report::Correlated>,
+    /// The quantity at the mean parameters.
+    pub at_mean: f64,
+    /// FORM's result, if run.
+    pub form: Option<FormResult>,
+    /// Crude Monte Carlo, if run.
+    pub monte_carlo: Option<SampledProbability>,
+    /// Importance sampling, if run.
+    pub importance_sampling: Option<SampledProbability>,
+    /// The peak and its rival at the design point (peak and DAF, with FORM).
+    pub envelope: Option<Envelope>,
+    /// Warnings about the inputs and the results.
+    pub warnings: Vec<super::report::Warning>,
+    /// Wall time of each method in ms: FORM, Monte Carlo, importance sampling.
+    pub timing_ms: [Option<f64>; 3],
+}
+
+/// The probability that `quantity` exceeds `limit` in `study` (its model, scenario, grid and
+/// Monte Carlo settings: `study.mc.samples` samples from `study.mc.seed` for each sampling
+/// method), by `methods`. `progress` is called with the sampling method and its samples done.
+pub fn exceedance(
+    study: &super::Study<'_>,
+    quantity: Quantity,
+    limit: f64,
+    methods: ExceedMethods,
+    progress: Option<&(dyn Fn(Sampling, usize) + Sync)>,
+) -> Result<ExceedReport, AnalysisError> {
+    use super::report::Warning;
+    use std::time::Instant;
+    let model = study.model;
+    let plan = model.plan();
+    let response = Response::new(model, &study.grid, quantity)?;
+    let state = LimitState::new(response, limit)?;
+    let tr = Transform::new(&study.scenario)?;
+    let samples = study.mc.samples;
+    if (methods.monte_carlo || methods.importance_sampling) && samples == 0 {
+        return Err(AnalysisError::Setting(
+            "--samples 0: Monte Carlo and importance sampling need at least one sample".into(),
+        ));
+    }
+    let mut warnings = Vec::new();
+    let mean = tr.physical(&vec![0.0; tr.dim()]);
+    let (q_mean, _) = state.response.evaluate(&mean, false)?;
+    if q_mean >= limit {
+        warnings.push(Warning {
+            message: format!(
+                "the limit {} is already exceeded at the mean parameters ({} = {}): the \
+                 reliability index is negative and the probability above 1/2",
+                Num(limit),
+                quantity.describe(),
+                Num(q_mean)
+            ),
+        });
+    }
+    let mut timing = [None; 3];
+    let mut form_result = None;
+    let mut envelope = None;
+    if methods.form || methods.importance_sampling {
+        let start = Instant::now();
+        let r = form(&state, &tr, &FormOptions::default())?;
+        timing[0] = Some(start.elapsed().as_secs_f64() * 1e3);
+        if !matches!(quantity, Quantity::At { .. }) {
+            let peak = state.response.peak(&r.design_params, false)?;
+            let gap = peak.rival.as_ref().map_or(1.0, |rv| {
+                (peak.at.magnitude - rv.magnitude) / peak.at.magnitude
+            });
+            if gap < RIVAL_GAP_WARNING {
+                warnings.push(Warning {
+                    message: format!(
+                        "at the design point the peak at t = {} s and the one at t = {} s differ \
+                         by {:.2}%: the peak's gradient jumps nearby, so FORM's tangent plane may \
+                         be poor there (compare with importance sampling: --method form,is)",
+                        Num(peak.at.time),
+                        Num(peak.rival.as_ref().map_or(f64::NAN, |rv| rv.time)),
+                        gap * 100.0
+                    ),
+                });
+            }
+            envelope = Some(Envelope {
+                time: peak.at.time,
+                rival_time: peak.rival.map(|rv| rv.time),
+                gap,
+            });
+        }
+        form_result = Some(r);
+    }
+    let stage = |method: Sampling| {
+        move |done: usize| {
+            if let Some(report) = progress {
+                report(method, done);
+            }
+        }
+    };
+    let mut monte = None;
+    if methods.monte_carlo {
+        let start = Instant::now();
+        let report = stage(Sampling::MonteCarlo);
+        let r = monte_carlo(&state, &tr, samples, study.mc.seed, Some(&report))?;
+        timing[1] = Some(start.elapsed().as_secs_f64() * 1e3);
+        monte = Some(r);
+    }
+    let mut is = None;
+    if let (true, Some(f)) = (methods.importance_sampling, &form_result) {
+        let start = Instant::now();
+        let report = stage(Sampling::ImportanceSampling);
+        let r = importance_sampling(
+            &state,
+            &tr,
+            &f.design_u,
+            samples,
+            study.mc.seed,
+            Some(&report),
+        )?;
+        timing[2] = Some(start.elapsed().as_secs_f64() * 1e3);
+        is = Some(r);
+    }
+    for r in monte.iter().chain(is.iter()) {
+        if r.rejected > 0 {
+            warnings.push(Warning {
+                message: format!(
+                    "{}: {} of {} samples rejected by the model (the first: {}); the estimate \
+                     is over the accepted ones",
+                    r.method.label(),
+                    r.rejected,
+                    r.samples,
+                    r.rejections.first().map_or("", |x| x.1.as_str())
+                ),
+            });
+        }
+        if r.failures == 0 {
+            warnings.push(Warning {
+                message: format!(
+                    "{}: no sample of {} exceeded the limit (the probability is below about \
+                     3/{} = {}: give more --samples{})",
+                    r.method.label(),
+                    r.accepted,
+                    r.accepted,
+                    Num(3.0 / r.accepted.max(1) as f64),
+                    if r.method == Sampling::MonteCarlo {
+                        ", or use importance sampling, --method is"
+                    } else {
+                        ""
+                    }
+                ),
+            });
+        }
+    }
+    let times = &state.response.grid().times;
+    let unit = match (quantity, study.model.coupled()) {
+        (Quantity::Daf, _) => "-",
+        (_, Some(_)) if study.grid.response != 0 => "",
+        _ => "m",
+    };
+    let sc = &study.scenario;
+    Ok(ExceedReport {
+        model: plan.name.to_string(),
+        model_file: plan.file.to_string(),
+        quantity,
+        limit,
+        unit: unit.to_string(),
+        x: study.grid.x,
+        modes: study.grid.modes,
+        window: (
+            times.first().copied().unwrap_or(0.0),
+            times.last().copied().unwrap_or(0.0),
+        ),
+        n_times: times.len(),
+        random: sc
+            .params
+            .iter()
+            .filter(|p| p.random)
+            .map(|p| RandomParam {
+                name: p.name.clone(),
+                unit: p.unit.clone(),
+                mean: p.mean,
+                sd: p.sd(),
+                dist: p.dist,
+            })
+            .collect(),
+        correlations: sc
+            .correlations
+            .iter()
+            .map(|c| super::report::Correlated {
+                between: [sc.params[c.a].name.clone(), sc.params[c.b].name.clone()],
+                r: c.r,
+            })
+            .collect(),
+        at_mean: q_mean,
+        form: form_result,
+        monte_carlo: monte,
+        importance_sampling: is,
+        envelope,
+        warnings,
+        timing_ms: timing,
     })
 }
 
