@@ -374,6 +374,100 @@ fn flag_cases() -> Vec<Case> {
         &["derive", "--latex", "--rust"],
         &["--latex", "--rust"],
     ));
+    // vbi exceed
+    let exceed = |name: &str, extra: &[&str], needles: &[&str]| {
+        let mut a = vec!["exceed", "--out", "{dir}/out", "--modes", "2"];
+        if !extra.contains(&"--samples") {
+            a.extend(["--samples", "4"]);
+        }
+        a.extend_from_slice(extra);
+        case(name, &a, needles)
+    };
+    v.push(exceed("exceed without --limit", &[], &["--limit"]));
+    for value in ["nan", "inf", "-inf", "abc", "", "1e999"] {
+        v.push(exceed(
+            &format!("exceed --limit {value}"),
+            &[&format!("--limit={value}")],
+            &["--limit"],
+        ));
+    }
+    v.push(exceed(
+        "exceed --quantity at without --t",
+        &["--limit", "0.005", "--quantity", "at"],
+        &["--t"],
+    ));
+    for value in ["-1", "nan", "inf", "abc"] {
+        v.push(exceed(
+            &format!("exceed --quantity at --t {value}"),
+            &["--limit", "0.005", "--quantity", "at", &format!("--t={value}")],
+            &["--t"],
+        ));
+    }
+    v.push(exceed(
+        "exceed --t with the peak",
+        &["--limit", "0.005", "--t", "3.6"],
+        &["--t 3.6", "--quantity at"],
+    ));
+    v.push(exceed(
+        "exceed --quantity at --times",
+        &["--limit", "0.005", "--quantity", "at", "--t", "1", "--times", "1,2"],
+        &["--times", "--t"],
+    ));
+    v.push(exceed(
+        "exceed --quantity bogus",
+        &["--limit", "0.005", "--quantity", "bogus"],
+        &["--quantity"],
+    ));
+    v.push(exceed(
+        "exceed --method bogus",
+        &["--limit", "0.005", "--method", "form,bogus"],
+        &["--method"],
+    ));
+    v.push(exceed(
+        "exceed --format csv",
+        &["--limit", "0.005", "--format", "csv"],
+        &["--format csv"],
+    ));
+    v.push(exceed(
+        "exceed --design lhs",
+        &["--limit", "0.005", "--design", "lhs"],
+        &["--design"],
+    ));
+    v.push(exceed(
+        "exceed --random none",
+        &["--limit", "0.005", "--random", "none"],
+        &["--random"],
+    ));
+    v.push(exceed(
+        "exceed --samples 0 --method mc",
+        &["--limit", "0.005", "--samples", "0", "--method", "mc"],
+        &["--samples 0"],
+    ));
+    v.push(exceed(
+        "exceed at a support",
+        &["--limit", "0.005", "--x", "0"],
+        &["x = 0", "--x"],
+    ));
+    v.push(exceed(
+        "exceed --quantity daf at a support",
+        &["--limit", "1.2", "--quantity", "daf", "--x", "0"],
+        &["support"],
+    ));
+    v.push(exceed(
+        "exceed --quantity daf of a coupled vehicle",
+        &["--limit", "1.2", "--quantity", "daf", "--vehicle", "quarter-car"],
+        &["DAF", "coupled vehicle"],
+    ));
+    v.push(exceed(
+        "exceed on a road with random phases",
+        &["--limit", "0.005", "--road", "rough"],
+        &["random phases", "--phases fixed"],
+    ));
+    v.push(exceed(
+        "exceed --x 41",
+        &["--limit", "0.005", "--x", "41"],
+        &["--x 41"],
+    ));
     v.push(case("no command", &["frobnicate"], &["frobnicate"]));
     v
 }

@@ -57,6 +57,12 @@ impl ExceedArgs {
     /// The quantity, `--t` checked against it.
     fn quantity(&self) -> Result<Quantity, CliError> {
         match (self.quantity, self.t) {
+            (QuantityArg::At, Some(t)) if !(t.is_finite() && t >= 0.0) => {
+                Err(CliError::Input(format!(
+                    "--t {t}: the time of the limited response must be a finite number of \
+                     seconds >= 0 (t = 0 is when the vehicle enters the span)"
+                )))
+            }
             (QuantityArg::At, Some(t)) => Ok(Quantity::At { t }),
             (QuantityArg::At, None) => Err(CliError::Input(
                 "--quantity at needs the time: give --t, e.g. --t 3.6".into(),

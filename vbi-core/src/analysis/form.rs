@@ -858,6 +858,14 @@ pub fn exceedance(
     let mut warnings = Vec::new();
     let mean = tr.physical(&vec![0.0; tr.dim()]);
     let (q_mean, _) = state.response.evaluate(&mean, false)?;
+    if q_mean == 0.0 && !matches!(quantity, Quantity::Daf) {
+        return Err(AnalysisError::Setting(format!(
+            "{} is 0 at the mean parameters at x = {} m (a support?): nothing there can exceed \
+             a limit; give another position with --x",
+            quantity.describe(),
+            Num(study.grid.x)
+        )));
+    }
     if q_mean >= limit {
         warnings.push(Warning {
             message: format!(
