@@ -17,7 +17,8 @@ use vbi_core::Kernels;
 
 fn paper_case(c: &mut Criterion) {
     let mut sc = Scenario::from_plan(MODEL.plan());
-    sc.set_random(&["I", "E", "rho", "m_s", "m_u"]).expect("known");
+    sc.set_random(&["I", "E", "rho", "m_s", "m_u"])
+        .expect("known");
     sc.set_cov_all(0.05).expect("valid COV");
     let grid = Grid {
         x: 20.0,
@@ -45,7 +46,12 @@ fn paper_case(c: &mut Criterion) {
         b.iter(|| first_order(&MODEL, black_box(&sc), &grid).expect("ok"))
     });
     group.bench_function("one_gradient", |b| {
-        b.iter(|| state.response.evaluate(black_box(&means), true).expect("ok"))
+        b.iter(|| {
+            state
+                .response
+                .evaluate(black_box(&means), true)
+                .expect("ok")
+        })
     });
     group.finish();
 }

@@ -37,7 +37,12 @@ fn first_order_limit(st: &Study<'_>, quantity: Quantity, p: f64) -> f64 {
     let r = Response::new(st.model, &st.grid, quantity).unwrap();
     let (q, grad) = r.evaluate(&st.scenario.means(), true).unwrap();
     let cov = st.scenario.covariance().unwrap();
-    let g: Vec<f64> = st.scenario.random_indices().iter().map(|&i| grad[i]).collect();
+    let g: Vec<f64> = st
+        .scenario
+        .random_indices()
+        .iter()
+        .map(|&i| grad[i])
+        .collect();
     let var: f64 = (0..g.len())
         .map(|a| (0..g.len()).map(|b| g[a] * cov[(a, b)] * g[b]).sum::<f64>())
         .sum();
@@ -64,11 +69,12 @@ fn form_is_exact_for_the_displacement_linear_in_normal_masses() {
     assert!((r.probability - std_normal_cdf(-3.0)).abs() < 1e-10 * r.probability);
     // the importance factors are the masses' shares of the variance
     let share = sc.params[is].sd().powi(2) / sd.powi(2);
-    assert!((r.importance[0] - share).abs() < 1e-10, "{:?}", r.importance);
-    eprintln!(
-        "linear: beta {} in {} evaluations",
-        r.beta, r.evaluations
+    assert!(
+        (r.importance[0] - share).abs() < 1e-10,
+        "{:?}",
+        r.importance
     );
+    eprintln!("linear: beta {} in {} evaluations", r.beta, r.evaluations);
     assert!(r.evaluations <= 3, "{}", r.evaluations);
 }
 
@@ -90,7 +96,11 @@ fn form_agrees_with_monte_carlo_on_the_peak_at_p_1e_2() {
     assert_eq!(mc.rejected, 0);
     // FORM inside Monte Carlo's interval, P about 1e-2
     assert!(mc.ci95.0 < f.probability && f.probability < mc.ci95.1);
-    assert!(f.probability > 0.5e-2 && f.probability < 2e-2, "{}", f.probability);
+    assert!(
+        f.probability > 0.5e-2 && f.probability < 2e-2,
+        "{}",
+        f.probability
+    );
     assert!(f.evaluations < 20, "{}", f.evaluations);
     // the dynamic ripple makes a second peak about a period before the highest one, a few
     // percent lower at the design point: far enough for the envelope theorem, no warning
@@ -120,7 +130,11 @@ fn form_agrees_with_importance_sampling_on_the_peak_at_p_1e_5() {
     // probability, by the curvature's share (about 17% here), and within 30% of it
     let ratio = f.probability / is.probability;
     assert!(ratio > 0.7 && ratio < 1.0, "{ratio}");
-    assert!(f.probability > 0.5e-5 && f.probability < 2e-5, "{}", f.probability);
+    assert!(
+        f.probability > 0.5e-5 && f.probability < 2e-5,
+        "{}",
+        f.probability
+    );
 }
 
 #[test]
@@ -130,7 +144,16 @@ fn the_command_writes_a_table_and_json_and_refuses_a_daf_at_a_support() {
     let out = dir.display().to_string();
     let run = |extra: &[&str]| {
         let mut args = vec![
-            "vbi", "exceed", "--modes", "3", "--dt", "0.05", "--samples", "200", "--out", &out,
+            "vbi",
+            "exceed",
+            "--modes",
+            "3",
+            "--dt",
+            "0.05",
+            "--samples",
+            "200",
+            "--out",
+            &out,
         ];
         args.extend_from_slice(extra);
         vbi::cli::run_in_process(args)
@@ -144,7 +167,10 @@ fn the_command_writes_a_table_and_json_and_refuses_a_daf_at_a_support() {
     assert_eq!(json["monte_carlo"]["samples"], 200);
     assert!(json["importance_sampling"]["probability"].as_f64().unwrap() > 0.0);
     let table = std::fs::read_to_string(dir.join("exceed.txt")).unwrap();
-    assert!(table.contains("FORM") && table.contains("alpha^2"), "{table}");
+    assert!(
+        table.contains("FORM") && table.contains("alpha^2"),
+        "{table}"
+    );
     let o = run(&["--limit", "1.2", "--quantity", "daf", "--x", "0"]);
     assert_eq!(o.code, 2);
     assert!(o.stderr.contains("support"), "{}", o.stderr);

@@ -399,7 +399,13 @@ fn flag_cases() -> Vec<Case> {
     for value in ["-1", "nan", "inf", "abc"] {
         v.push(exceed(
             &format!("exceed --quantity at --t {value}"),
-            &["--limit", "0.005", "--quantity", "at", &format!("--t={value}")],
+            &[
+                "--limit",
+                "0.005",
+                "--quantity",
+                "at",
+                &format!("--t={value}"),
+            ],
             &["--t"],
         ));
     }
@@ -410,7 +416,16 @@ fn flag_cases() -> Vec<Case> {
     ));
     v.push(exceed(
         "exceed --quantity at --times",
-        &["--limit", "0.005", "--quantity", "at", "--t", "1", "--times", "1,2"],
+        &[
+            "--limit",
+            "0.005",
+            "--quantity",
+            "at",
+            "--t",
+            "1",
+            "--times",
+            "1,2",
+        ],
         &["--times", "--t"],
     ));
     v.push(exceed(
@@ -455,7 +470,14 @@ fn flag_cases() -> Vec<Case> {
     ));
     v.push(exceed(
         "exceed --quantity daf of a coupled vehicle",
-        &["--limit", "1.2", "--quantity", "daf", "--vehicle", "quarter-car"],
+        &[
+            "--limit",
+            "1.2",
+            "--quantity",
+            "daf",
+            "--vehicle",
+            "quarter-car",
+        ],
         &["DAF", "coupled vehicle"],
     ));
     v.push(exceed(

@@ -117,7 +117,11 @@ pub fn compute(args: &ExceedArgs, progress: bool) -> Result<ExceedReport, CliErr
         }
         spec.times = Some(vec![t]);
     }
-    let model = Model::load_for(&args.run.model, spec.vehicle()?, spec.road_settings()?.kind())?;
+    let model = Model::load_for(
+        &args.run.model,
+        spec.vehicle()?,
+        spec.road_settings()?.kind(),
+    )?;
     let study = spec.resolve(model.kernels())?;
     let methods = args.methods();
     let stages = usize::from(methods.monte_carlo) + usize::from(methods.importance_sampling);
@@ -220,7 +224,10 @@ pub fn render_table(r: &ExceedReport, timings: bool) -> String {
             "-".into(),
         ]);
     }
-    for s in [&r.monte_carlo, &r.importance_sampling].into_iter().flatten() {
+    for s in [&r.monte_carlo, &r.importance_sampling]
+        .into_iter()
+        .flatten()
+    {
         rows.push(vec![
             format!("  {}", s.method.label()),
             sci(s.probability),

@@ -19,8 +19,8 @@
 //!   `c = 2 max(|u|, |u_HL|) / |∇G|` (so that the direction descends); a trial point outside the
 //!   model's domain halves the step. Stops when `|u_k - u_{k-1}| <= tol_u` and
 //!   `|G(u_k)| <= tol_g |G(0)|`; a cap on the iterations and on the halvings reports
-//!   non-convergence as an error naming the last iterate. The result: `β = α·u*` with
-//!   `α = -∇G/|∇G|` at `u*`, `P_f = Φ(-β)`, the design point in physical space, the importance
+//!   non-convergence as an error naming the last iterate. The result: `β = ±|u*|` (the sign
+//!   of `G(0)`; `α·u*` at convergence, `α = -∇G/|∇G|` at `u*`), `P_f = Φ(-β)`, the design point in physical space, the importance
 //!   factors `α_i²` and the number of model evaluations.
 //! * [`monte_carlo`] — crude Monte Carlo (seeded, parallel, reproducible whatever the number of
 //!   threads), `P` with a Wilson 95% interval.
@@ -367,7 +367,8 @@ pub struct FormIterate {
 /// The outcome of [`form`].
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct FormResult {
-    /// The reliability index `β = α·u*` (negative when the mean point already fails).
+    /// The reliability index `β = ±|u*|`, negative when the mean point already fails (`α·u*`
+    /// when the tangent plane is consistent: [`FormResult::tangent_consistent`]).
     pub beta: f64,
     /// `P_f = Φ(-β)`.
     pub probability: f64,
@@ -387,6 +388,11 @@ pub struct FormResult {
     pub g_mean: f64,
     /// `g` at the design point.
     pub g_design: f64,
+    /// Whether the tangent plane at the design point puts the mean point on the side of the
+    /// limit surface it is on (`α·u*` of the sign of `g(0)`). If not, the design point is a
+    /// stationary point of the distance that FORM's half-space does not describe: its
+    /// probability means little, and [`exceedance`] warns.
+    pub tangent_consistent: bool,
     /// Iterations taken.
     pub iterations: usize,
     /// Model evaluations (each a value and gradient evaluation), line searches included.
@@ -558,7 +564,17 @@ pub fn form(
     }
     let gnorm = norm(&gu);
     let alpha: Vec<f64> = gu.iter().map(|d| -d / gnorm).collect();
-    let beta = dot(&alpha, &u);
+    // beta = alpha.u* = ±|u*| at convergence; its sign is the mean point's side, sign(g(0)),
+    // unless the tangent plane at u* puts the mean on the other side of the surface than it is
+    let tangent = dot(&alpha, &u);
+    let distance = norm(&u);
+    let (beta, tangent_consistent) = if g_mean > 0.0 {
+        (distance, tangent >= 0.0)
+    } else if g_mean < 0.0 {
+        (-distance, tangent <= 0.0)
+    } else {
+        (tangent, true)
+    };
     let design = tr.random.iter().map(|&i| p[i]).collect();
     Ok(FormResult {
         beta,
@@ -571,6 +587,7 @@ pub fn form(
         design_params: p,
         g_mean,
         g_design: g,
+        tangent_consistent,
         iterations,
         evaluations,
         path,
@@ -884,6 +901,19 @@ pub fn exceedance(
         let start = Instant::now();
         let r = form(&state, &tr, &FormOptions::default())?;
         timing[0] = Some(start.elapsed().as_secs_f64() * 1e3);
+        if !r.tangent_consistent {
+            warnings.push(Warning {
+                message: format!(
+                    "FORM's design point (|u*| = {}, {}) is a stationary point of the distance \
+                     where the tangent plane puts the mean point on the wrong side of the limit: \
+                     the limit surface is strongly curved there and FORM's probability {} means \
+                     little (check with --method mc)",
+                    Num(r.beta.abs()),
+                    describe_point(&tr, &r.design_params),
+                    Num(r.probability)
+                ),
+            });
+        }
         if !matches!(quantity, Quantity::At { .. }) {
             let peak = state.response.peak(&r.design_params, false)?;
             let gap = peak.rival.as_ref().map_or(1.0, |rv| {
@@ -1080,6 +1110,7 @@ mod tests {
         assert!((r.probability - std_normal_cdf(-3.0)).abs() < 1e-15);
         assert!((r.importance.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         assert!(r.g_design.abs() < 1e-9 * r.g_mean.abs());
+        assert!(r.tangent_consistent);
         // one HL-RF step lands on the design point, the second confirms it
         assert_eq!((r.iterations, r.evaluations), (2, 3));
     }
