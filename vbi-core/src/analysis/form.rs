@@ -151,13 +151,32 @@ impl<'m> Response<'m> {
     }
 
     /// The peak of `|W|` over the grid at `p` (with the gradient when `gradient`).
+    ///
+    /// For a closed-form model the peak is found on the value history and the gradient taken
+    /// at its time alone (the envelope theorem needs it nowhere else): about a fifth of the
+    /// cost of the gradient history. A coupled model's gradient comes from its gradient
+    /// history (its integration steps land on the output times, so one time alone would be
+    /// integrated on other steps).
     pub fn peak(&self, p: &[f64], gradient: bool) -> Result<Peak, AnalysisError> {
-        let order = if gradient {
-            Order::Gradient
-        } else {
-            Order::Value
+        if !gradient {
+            return peak_of(&self.history(p, Order::Value)?);
+        }
+        if self.model.coupled().is_some() || self.grid.times.len() == 1 {
+            return peak_of(&self.history(p, Order::Gradient)?);
+        }
+        let mut peak = peak_of(&self.history(p, Order::Value)?)?;
+        let at = [peak.at.time];
+        let req = eval::Request {
+            times: &at,
+            ..self
+                .grid
+                .request(p)
+                .with_order(Order::Gradient)
+                .with_road(self.grid.road.profile())
         };
-        peak_of(&self.history(p, order)?)
+        let one = peak_of(&eval::evaluate(self.model, &req)?)?;
+        peak.at.gradient = one.at.gradient;
+        Ok(peak)
     }
 
     /// The quantity at `p` and, when `gradient`, its gradient with respect to every parameter
