@@ -153,7 +153,7 @@ impl<'m> Response<'m> {
     /// The peak of `|W|` over the grid at `p` (with the gradient when `gradient`).
     ///
     /// For a closed-form model the peak is found on the value history and the gradient taken
-    /// at its time alone (the envelope theorem needs it nowhere else): about a fifth of the
+    /// at its time alone (the envelope theorem needs it nowhere else): about a quarter of the
     /// cost of the gradient history. A coupled model's gradient comes from its gradient
     /// history (its integration steps land on the output times, so one time alone would be
     /// integrated on other steps).
