@@ -28,6 +28,9 @@
 //!
 //! * [`sweep`] — the peak and the DAF against the speed, with first-order bands, and the
 //!   bridge's critical speeds (resonance, cancellation).
+//! * [`form`] — the probability that `|W|` at a time, its peak or the DAF exceeds a limit:
+//!   FORM (improved HL-RF on the generated gradient) with the reliability index, the design
+//!   point and the importance factors, checked by crude Monte Carlo and importance sampling.
 //!
 //! * [`reliability`] — a verdict on every Taylor moment: its SD against a cheap
 //!   dimension-reduction check (no Monte Carlo), flagged where they disagree.
@@ -44,6 +47,7 @@
 
 mod convergence;
 mod error;
+pub mod form;
 pub mod limits;
 mod methods;
 pub mod peak;
