@@ -328,10 +328,38 @@ pub struct RunArgs {
     /// the contact force; default the first, `W`).
     #[arg(long)]
     pub response: Option<String>,
+    /// The quantity at x: the displacement (default), velocity, acceleration or bending moment
+    /// (the model file's response W, V, A or M; docs/model.md, "Response quantities").
+    #[arg(long, value_enum)]
+    pub quantity: Option<QuantityArg>,
     /// Leave the timings out of the table and of summary.json (`timing_ms` is null), so that
     /// two identical runs write identical files.
     #[arg(long = "no-timings")]
     pub no_timings: bool,
+}
+
+/// The quantity of `--quantity`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum QuantityArg {
+    /// W [m].
+    Displacement,
+    /// V = dW/dt [m/s].
+    Velocity,
+    /// A = d2W/dt2 [m/s^2].
+    Acceleration,
+    /// The bending moment M = -E I d2W/dx2 [N m].
+    Moment,
+}
+
+impl From<QuantityArg> for analysis::Quantity {
+    fn from(q: QuantityArg) -> Self {
+        match q {
+            QuantityArg::Displacement => analysis::Quantity::Displacement,
+            QuantityArg::Velocity => analysis::Quantity::Velocity,
+            QuantityArg::Acceleration => analysis::Quantity::Acceleration,
+            QuantityArg::Moment => analysis::Quantity::Moment,
+        }
+    }
 }
 
 impl RunArgs {
@@ -353,6 +381,7 @@ impl RunArgs {
             vehicle: self.model.vehicle.map(Into::into),
             step: self.step,
             response: self.response.clone(),
+            quantity: self.quantity.map(Into::into),
             ..StudySpec::default()
         };
         Ok(match &self.scenario {

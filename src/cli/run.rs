@@ -21,8 +21,40 @@ pub type RunReport = vbi_core::analysis::StudyReport;
 pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
     let spec = args.study_spec()?;
     let model = Model::load_for(&args.model, spec.vehicle()?, spec.road_settings()?.kind())?;
+    let model = with_quantity(model, &args.model, spec.quantity()?)?;
     let study = spec.resolve(model.kernels())?;
     Ok(with_stages(progress, |p| study.run(p))?)
+}
+
+/// A closed-form model's kernels of the quantity's response (`--quantity acceleration`: the
+/// response `A`), compiled at run time from the model file; the displacement and a coupled
+/// model (whose kernels hold every response) unchanged.
+fn with_quantity(
+    model: Model,
+    args: &super::ModelArgs,
+    quantity: vbi_core::analysis::Quantity,
+) -> Result<Model, CliError> {
+    if quantity == vbi_core::analysis::Quantity::Displacement || model.kernels().coupled().is_some()
+    {
+        return Ok(model);
+    }
+    let (src, file) = match (&model, &args.model) {
+        (Model::Builtin(b), _) => (b.source.to_string(), b.kernels.plan().file.to_string()),
+        (Model::Runtime(_), Some(path)) => (
+            super::read_input(path, "the model file", "--model")?,
+            path.display().to_string(),
+        ),
+        (Model::Runtime(_), None) => return Ok(model),
+    };
+    vbi_core::Engine::from_source_response(&src, &file, Some(quantity.response()))
+        .map(|e| Model::Runtime(Box::new(e)))
+        .map_err(|e| {
+            CliError::Input(format!(
+                "--quantity {}: {}",
+                quantity.name(),
+                super::engine_message(&e)
+            ))
+        })
 }
 
 /// One line describing a rough road, e.g. `rough road: A_r = 2e-6 m^3/rad (the paper's), 240

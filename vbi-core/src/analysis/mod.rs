@@ -56,7 +56,7 @@ pub use scenario::{
 };
 pub use study::{
     default_t_end, design_by_name, design_name, mean_of, merge_times, midspan, read_scenario,
-    Given, Methods, Phases, RoadFlags, RoadKind, RoadSettings, RoughRoad, Spectrum, Study,
-    StudySpec, Vehicle, DEFAULT_DT, DEFAULT_MODES, DEFAULT_ROAD_SEED, DEFAULT_SAMPLES,
+    Given, Methods, Phases, Quantity, RoadFlags, RoadKind, RoadSettings, RoughRoad, Spectrum,
+    Study, StudySpec, Vehicle, DEFAULT_DT, DEFAULT_MODES, DEFAULT_ROAD_SEED, DEFAULT_SAMPLES,
     DEFAULT_SEED, TABLE_TIMES,
 };

@@ -188,6 +188,8 @@ pub struct StudyReport {
     pub coupled: Option<CoupledRun>,
     /// The reliability verdicts of the Taylor moments (`None` with no random parameter).
     pub reliability: Option<super::reliability::Reliability>,
+    /// The quantity reported when it is not the displacement (`--quantity`).
+    pub quantity: Option<super::study::Quantity>,
 }
 
 /// How a coupled vehicle's response was computed.
@@ -202,18 +204,24 @@ pub struct CoupledRun {
 }
 
 impl StudyReport {
-    /// The quantity reported: the coupled model's chosen response, else `W`.
+    /// The quantity reported: the coupled model's chosen response, else `W` (or the response
+    /// of [`StudyReport::quantity`](field@StudyReport::quantity), say `A`).
     pub fn quantity(&self) -> &str {
-        self.coupled.as_ref().map_or("W", |c| c.response.as_str())
+        match &self.coupled {
+            Some(c) => c.response.as_str(),
+            None => self.quantity.map_or("W", |q| q.response()),
+        }
     }
 
-    /// `" [m]"` for the displacement `W`, empty for another response (whose unit the model
-    /// file's comment states).
+    /// `" [m]"` for the displacement `W`, the unit of another [`Quantity`](super::study::Quantity)
+    /// (`" [m/s^2]"`), empty for another response (whose unit the model file's comment states).
     pub fn unit_suffix(&self) -> &'static str {
-        if self.quantity() == "W" {
-            " [m]"
-        } else {
-            ""
+        match self.quantity {
+            Some(super::study::Quantity::Velocity) => " [m/s]",
+            Some(super::study::Quantity::Acceleration) => " [m/s^2]",
+            Some(super::study::Quantity::Moment) => " [N m]",
+            _ if self.quantity() == "W" => " [m]",
+            _ => "",
         }
     }
 
@@ -326,6 +334,17 @@ struct Json<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     coupled: Option<&'a CoupledRun>,
     reliability: Option<&'a super::reliability::Reliability>,
+    /// `{"name": "acceleration", "response": "A", "unit": "m/s^2"}`; absent for the
+    /// displacement.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    quantity: Option<JsonQuantity>,
+}
+
+#[derive(Serialize)]
+struct JsonQuantity {
+    name: &'static str,
+    response: &'static str,
+    unit: &'static str,
 }
 
 /// `(a - b) / |b|` at every time, `None` where `b` is 0 or either is not finite.
@@ -437,6 +456,11 @@ impl<'a> Json<'a> {
             warnings: &r.warnings,
             coupled: r.coupled.as_ref(),
             reliability: r.reliability.as_ref(),
+            quantity: r.quantity.map(|q| JsonQuantity {
+                name: q.name(),
+                response: q.response(),
+                unit: q.unit(),
+            }),
         }
     }
 }

@@ -212,6 +212,8 @@ pub struct RunSpec {
     pub step: Option<f64>,
     /// Which `response` of the model file to report, by name (say `"F_c"`).
     pub response: Option<String>,
+    /// The quantity: `"displacement"`, `"velocity"`, `"acceleration"` or `"moment"`.
+    pub quantity: Option<String>,
 }
 
 /// The `[road]` table of a scenario file: the road surface, the settings of the command-line

@@ -631,6 +631,9 @@ pub struct StudySpec {
     pub step: Option<f64>,
     /// `--response`: which `response` of the model file, by name.
     pub response: Option<String>,
+    /// `--quantity`: displacement, velocity, acceleration or bending moment (the response
+    /// [`Quantity::response`]; a closed-form model's kernels must be that response's).
+    pub quantity: Option<Quantity>,
 }
 
 /// The vehicle model of a study: the paper's moving force, or a vehicle coupled to the bridge
@@ -667,6 +670,74 @@ impl Vehicle {
     /// The vehicle of a name, if it is one.
     pub fn by_name(name: &str) -> Option<Vehicle> {
         Vehicle::ALL.into_iter().find(|v| v.name() == name)
+    }
+}
+
+/// What a study reports at the point `x`: the bridge's displacement, or a quantity the model
+/// file derives from it (`response V = d(W, t)`, `response A = d(W, t, 2)`,
+/// `response M = -E*I*d(W, x, 2)`; docs/model.md, "Response quantities"). Each is the response
+/// of the model file named [`Quantity::response`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Quantity {
+    /// `W` [m].
+    #[default]
+    Displacement,
+    /// `V = dW/dt` [m/s].
+    Velocity,
+    /// `A = d2W/dt2` [m/s^2].
+    Acceleration,
+    /// The bending moment `M = -E I d2W/dx2` [N m] (the sign of `W`).
+    Moment,
+}
+
+impl Quantity {
+    /// Every quantity, in the order of the documentation.
+    pub const ALL: [Quantity; 4] = [
+        Quantity::Displacement,
+        Quantity::Velocity,
+        Quantity::Acceleration,
+        Quantity::Moment,
+    ];
+
+    /// The name used by `--quantity` and the scenario file (`displacement`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            Quantity::Displacement => "displacement",
+            Quantity::Velocity => "velocity",
+            Quantity::Acceleration => "acceleration",
+            Quantity::Moment => "moment",
+        }
+    }
+
+    /// The quantity of a name, if it is one.
+    pub fn by_name(name: &str) -> Option<Quantity> {
+        Quantity::ALL.into_iter().find(|q| q.name() == name)
+    }
+
+    /// The name of the model file's response that holds it.
+    pub fn response(self) -> &'static str {
+        match self {
+            Quantity::Displacement => "W",
+            Quantity::Velocity => "V",
+            Quantity::Acceleration => "A",
+            Quantity::Moment => "M",
+        }
+    }
+
+    /// The quantity a response name holds, if it is one of [`Quantity::response`].
+    pub fn of_response(name: &str) -> Option<Quantity> {
+        Quantity::ALL.into_iter().find(|q| q.response() == name)
+    }
+
+    /// Its SI unit.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Quantity::Displacement => "m",
+            Quantity::Velocity => "m/s",
+            Quantity::Acceleration => "m/s^2",
+            Quantity::Moment => "N m",
+        }
     }
 }
 
@@ -747,6 +818,27 @@ impl StudySpec {
                     "{}: [run] vehicle must be one of {}, got \"{name}\"",
                     self.scenario_file(),
                     Vehicle::ALL.map(|v| format!("\"{}\"", v.name())).join(", ")
+                ))
+            }),
+        }
+    }
+
+    /// The quantity: `--quantity`, else the scenario file's `[run] quantity`, else the
+    /// displacement.
+    pub fn quantity(&self) -> Result<Quantity, AnalysisError> {
+        if let Some(q) = self.quantity {
+            return Ok(q);
+        }
+        let run = self.scenario.run.as_ref();
+        match run.and_then(|r| r.quantity.as_deref()) {
+            None => Ok(Quantity::Displacement),
+            Some(name) => Quantity::by_name(name).ok_or_else(|| {
+                AnalysisError::Setting(format!(
+                    "{}: [run] quantity must be one of {}, got \"{name}\"",
+                    self.scenario_file(),
+                    Quantity::ALL
+                        .map(|q| format!("\"{}\"", q.name()))
+                        .join(", ")
                 ))
             }),
         }
@@ -987,8 +1079,11 @@ impl StudySpec {
             Some(r) => r.surface()?,
             None => Surface::Smooth,
         };
-        let response =
-            resolve_response(model, self.response.as_deref().or(run.response.as_deref()))?;
+        let response = resolve_quantity(
+            self,
+            model,
+            self.response.as_deref().or(run.response.as_deref()),
+        )?;
         let step = match (self.step, run.step) {
             (Some(h), _) => Some(check_step(h, "--step")?),
             (None, Some(h)) => Some(check_step(h, &format!("{file}: [run] step"))?),
@@ -1224,6 +1319,68 @@ fn reads_vehicle(sys: &dyn crate::lower::system::Coupled, req: &crate::eval::Req
         .any(|&c| c != 0.0)
 }
 
+/// The response of the study's quantity ([`StudySpec::quantity`]) and `--response`: the
+/// index among a coupled model's responses; a closed-form model's kernels must be those of the
+/// quantity's response (the caller loads them: [`Kernels::response`]).
+fn resolve_quantity(
+    spec: &StudySpec,
+    model: &dyn Kernels,
+    response: Option<&str>,
+) -> Result<usize, AnalysisError> {
+    let quantity = spec.quantity()?;
+    let option = match spec.quantity {
+        Some(q) => format!("--quantity {}", q.name()),
+        None => format!(
+            "{}: [run] quantity = \"{}\"",
+            spec.scenario_file(),
+            quantity.name()
+        ),
+    };
+    if quantity == Quantity::Displacement && model.response().is_none() {
+        return resolve_response(model, response);
+    }
+    if let Some(name) = response {
+        return Err(AnalysisError::Setting(format!(
+            "{option} and --response {name} both choose the response: give one of them"
+        )));
+    }
+    let wanted = quantity.response();
+    let missing = |has: String| {
+        AnalysisError::Setting(format!(
+            "{option}: model '{}' ({}) has no response '{wanted}' (the {} {}); its responses: \
+             {has}. docs/model.md, \"Response quantities\", says how a model file derives one",
+            model.plan().name,
+            model.plan().file,
+            quantity.name(),
+            match quantity {
+                Quantity::Displacement => "W".to_string(),
+                Quantity::Velocity => "d(W, t)".to_string(),
+                Quantity::Acceleration => "d(W, t, 2)".to_string(),
+                Quantity::Moment => "-E*I*d(W, x, 2)".to_string(),
+            }
+        ))
+    };
+    match model.coupled() {
+        Some(sys) => {
+            let names = &sys.system().responses;
+            names.iter().position(|r| r == wanted).ok_or_else(|| {
+                missing(
+                    names
+                        .iter()
+                        .map(|r| r.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                )
+            })
+        }
+        None => match model.response() {
+            Some(r) if r == wanted => Ok(0),
+            Some(r) => Err(missing(format!("these kernels are those of '{r}'"))),
+            None => Err(missing("these kernels are those of its first".to_string())),
+        },
+    }
+}
+
 /// The index of the response named `name` among the model's (`None`: the first).
 fn resolve_response(model: &dyn Kernels, name: Option<&str>) -> Result<usize, AnalysisError> {
     let Some(name) = name else { return Ok(0) };
@@ -1433,7 +1590,15 @@ impl Study<'_> {
             }
             None => None,
         };
+        let quantity = match k.coupled() {
+            Some(sys) => Quantity::of_response(&sys.system().responses[grid.response]),
+            None => k
+                .response()
+                .map_or(Some(Quantity::Displacement), Quantity::of_response),
+        }
+        .filter(|&q| q != Quantity::Displacement);
         Ok(StudyReport {
+            quantity,
             model: plan.name.to_string(),
             model_file: plan.file.to_string(),
             x: grid.x,

@@ -126,6 +126,17 @@ pub struct Emitted {
     pub symbols: BTreeSet<SymId>,
 }
 
+/// The first branch of a piecewise node: typed (`1.0_f64`) when both branches are literals
+/// (`d/dt min(t, c)` is `if t <= c { 1.0 } else { 0.0 }`), so that a method call on the value
+/// (`.powi(2)`) knows its type.
+fn branch(x: &Code, y: &Code) -> TokenStream {
+    if x.literal && y.literal {
+        x.receiver()
+    } else {
+        x.tokens().clone()
+    }
+}
+
 /// A number as a Rust expression: `9.81`, `-0.5`, `f64::NAN`.
 pub fn literal(c: f64) -> TokenStream {
     lit(c).tokens
@@ -247,7 +258,8 @@ pub fn emit(g: &Graph, roots: &[NodeId], scope: &Scope<'_>) -> Result<Emitted, S
                     }
                 };
                 let (x, y) = (get(then)?, get(other)?);
-                let (x, y) = (x.tokens(), y.tokens());
+                let x = branch(&x, &y);
+                let y = y.tokens();
                 let e = Code::new(quote!(if #cond { #x } else { #y }), Prec::If);
                 if uses.get(&n).copied().unwrap_or(0) > 1 {
                     counter += 1;
@@ -460,7 +472,10 @@ fn expr(
         Node::IfLe { a, b, then, other } => {
             let (a, b) = (get(*a)?.at(Prec::Sum), get(*b)?.at(Prec::Sum));
             let (x, y) = (get(*then)?, get(*other)?);
-            let (x, y) = (x.tokens(), y.tokens());
+            // both branches literals (`d/dt min(t, c)`): the type of the value, which a method
+            // call on it (`.powi(2)`) needs
+            let x = branch(&x, &y);
+            let y = y.tokens();
             Code::new(quote!(if #a <= #b { #x } else { #y }), Prec::If)
         }
         Node::Sum { .. } | Node::Integral { .. } => {

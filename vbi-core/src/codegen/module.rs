@@ -16,7 +16,7 @@ use quote::{format_ident, quote};
 
 use super::emit::{emit, Code, Prec, Scope};
 use crate::interp::engine::Engine;
-use crate::lower::plan::{OscKind, Plan};
+use crate::lower::plan::{Kernels, OscKind, Plan};
 use crate::symbolic::graph::{NodeId, SymId, SymKind};
 
 /// Names the generated code uses for its own arguments, locals and items. A parameter or
@@ -775,6 +775,13 @@ fn items_with(
         /// Hessian of [`integrand`], lower triangle row by row.
         pub fn integrand_hess(#hess_args) { #integ2 }
     };
+    // the response, where it is not the model file's first (`model!(FILE, response = "A")`)
+    let response = match Kernels::response(e) {
+        Some(name) => quote! {
+            fn response(&self) -> ::core::option::Option<&str> { ::core::option::Option::Some(#name) }
+        },
+        None => quote!(),
+    };
     let kernels = quote! {
         #coef_items
         #limit_items
@@ -793,6 +800,7 @@ fn items_with(
             fn coefficients(&self, #coef_params) { #coef_call }
             fn limits(&self, #limit_params) { #limit_call }
             #mode_free
+            #response
             fn outer(&self, #outer_params) { #outer_call }
         }
     };

@@ -132,15 +132,32 @@ impl Compiled {
 }
 
 impl Engine {
-    /// Parses, checks, builds, differentiates and lowers a model file's text.
+    /// Parses, checks, builds, differentiates and lowers a model file's text (a closed-form
+    /// model's first response).
     pub fn from_source(src: &str, file: &str) -> Result<Self, EngineError> {
+        Self::from_source_response(src, file, None)
+    }
+
+    /// [`Engine::from_source`] with the closed-form response named `response` (`None`: the
+    /// first; say `Some("A")` for `response A = d(W, t, 2)`). A coupled model keeps every
+    /// response (a study picks one by name); `response` must name one of them.
+    pub fn from_source_response(
+        src: &str,
+        file: &str,
+        response: Option<&str>,
+    ) -> Result<Self, EngineError> {
         let model = crate::syntax::parse_model(src, file)?;
-        let mut ir = build::build(&model)?;
+        let mut ir = build::build_for(&model, response)?;
         if ir.is_coupled() {
             return Self::coupled(ir, file);
         }
         let derived = ir.derive();
-        let span = model.responses.first().map(|r| r.span).unwrap_or_default();
+        let span = model
+            .responses
+            .iter()
+            .find(|r| r.name.name == ir.response_name)
+            .map(|r| r.span)
+            .unwrap_or_default();
         let lowered = lower::lower(&mut ir, &derived).map_err(|source| EngineError::Lower {
             file: file.to_string(),
             line: span.line,
@@ -372,6 +389,12 @@ fn inputs<'a>(m: &ModeContext<'a>, t: f64, c: &'a [f64], ints: &'a [f64]) -> Inp
 impl Kernels for Engine {
     fn plan(&self) -> &Plan {
         &self.plan
+    }
+
+    fn response(&self) -> Option<&str> {
+        let first = self.ir.responses.first().map(|r| r.name.as_str());
+        (!self.is_coupled() && first != Some(self.ir.response_name.as_str()))
+            .then_some(self.ir.response_name.as_str())
     }
 
     fn check(&self, p: &[f64], x: f64) -> Option<usize> {

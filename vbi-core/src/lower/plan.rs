@@ -229,6 +229,12 @@ pub trait Kernels: Sync {
     fn coupled(&self) -> Option<&dyn super::system::Coupled> {
         None
     }
+    /// The name of the closed-form response these kernels evaluate when it is not the model
+    /// file's first (say `"A"` for `response A = d(W, t, 2)`); `None`, the default: the first.
+    /// A coupled model's kernels hold every response ([`SystemPlan::responses`](super::system::SystemPlan::responses)).
+    fn response(&self) -> Option<&str> {
+        None
+    }
 }
 
 /// The road profile an evaluation uses for `r(...)`; `None` is a smooth road (`r = 0`).

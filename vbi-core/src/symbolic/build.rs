@@ -57,7 +57,8 @@ pub struct ModelIr {
     pub t: SymId,
     /// The mode index.
     pub j: SymId,
-    /// The name from `response NAME = ...`.
+    /// The name of the chosen response (`response NAME = ...`; the first unless [`build_for`]
+    /// chose another).
     pub response_name: String,
     /// The response's node in [`graph`](ModelIr::graph).
     pub response: NodeId,
@@ -65,8 +66,8 @@ pub struct ModelIr {
     pub lets: Vec<(String, NodeId)>,
     /// Validity conditions (`require` statements).
     pub requires: Vec<RequireIr>,
-    /// Every `response` in file order, the first being [`response`](ModelIr::response) (a
-    /// closed-form model has exactly one).
+    /// The responses built, in file order: a coupled model's every one; a closed-form model's
+    /// up to the chosen one, [`response`](ModelIr::response) ([`build_for`]).
     pub responses: Vec<ResponseIr>,
     /// The `state` declarations of a coupled model, in file order (none: a closed-form model).
     pub states: Vec<StateIr>,
@@ -180,7 +181,13 @@ struct Builder<'a> {
     states: Vec<StateIr>,
     /// The time, where `rdot(u)` outside an integral is the rate along `t` (coupled models).
     time: Option<SymId>,
+    /// The time derivatives of a coupled model's states (`ys -> ys'`, `ys' ->` the equation's
+    /// right-hand side), once its equations are built; `d(e, t)` differentiates through them.
+    /// Empty for a closed-form model.
+    rates: Option<Vec<(SymId, NodeId)>>,
 }
+
+pub use crate::syntax::check::MAX_DERIVATIVE_ORDER;
 
 /// `(base, primes)` of a state reference `ys''`, `q[j]'`, `ys`.
 fn primes(e: &Expr) -> (&Expr, usize) {
@@ -408,12 +415,92 @@ impl Builder<'_> {
                 let slope = self.g.func(Func::Road(1), a);
                 Ok(self.g.mul2(slope, du))
             }
+            "d" => self.derivative(args, span),
             other => Err(err(
                 self.file,
                 span,
                 format!("'{other}' is not supported by the symbolic engine yet"),
             )),
         }
+    }
+
+    /// `d(e, u)` or `d(e, u, n)`: the `n`-th derivative (1 by default, at most
+    /// [`MAX_DERIVATIVE_ORDER`]) of `e` with respect to the input `u` (`x` or `t`), through sums,
+    /// integrals (Leibniz) and piecewise nodes; in a coupled model with respect to `t` through
+    /// the states (`d(q[j], t) = q[j]'`, `d(q[j]', t)` = the right-hand side of `q[j]''`).
+    fn derivative(&mut self, args: &[Expr], span: Span) -> Result<NodeId, Diagnostics> {
+        if !(2..=3).contains(&args.len()) {
+            return Err(err(
+                self.file,
+                span,
+                format!(
+                    "'d' takes 2 or 3 arguments (d(e, x), d(e, t, 2)), found {}",
+                    args.len()
+                ),
+            ));
+        }
+        let id = self.bound_name(&args[1])?;
+        let input = match self.bound.iter().rev().find(|(n, _)| *n == id.name) {
+            Some(_) => None,
+            None => self
+                .names
+                .get(&id.name)
+                .and_then(|&n| match self.g.node(n) {
+                    crate::symbolic::graph::Node::Sym(s)
+                        if matches!(self.g.symbol(*s).kind, SymKind::Input) =>
+                    {
+                        Some(*s)
+                    }
+                    _ => None,
+                }),
+        };
+        let Some(wrt) = input else {
+            return Err(err(
+                self.file,
+                id.span,
+                format!(
+                    "d(.., {}): a derivative is taken with respect to an input ('x' or 't'),                      and '{}' is not one",
+                    id.name, id.name
+                ),
+            ));
+        };
+        let order = match args.get(2) {
+            None => 1,
+            Some(Expr::Num(v, _))
+                if v.fract() == 0.0 && (1.0..=f64::from(MAX_DERIVATIVE_ORDER)).contains(v) =>
+            {
+                *v as u32
+            }
+            Some(other) => {
+                return Err(err(
+                    self.file,
+                    other.span(),
+                    format!(
+                        "the order of 'd' must be a whole number from 1 to                          {MAX_DERIVATIVE_ORDER}"
+                    ),
+                ))
+            }
+        };
+        let e = self.expr(&args[0])?;
+        let rates = if Some(wrt) == self.time {
+            let Some(rates) = self.rates.clone() else {
+                return Err(err(
+                    self.file,
+                    span,
+                    "d(.., t) of a model with states is taken in a 'response' only (it needs                      the equations)"
+                        .into(),
+                ));
+            };
+            rates
+        } else {
+            Vec::new()
+        };
+        let mut d = Differ::with_rates(rates);
+        let mut n = e;
+        for _ in 0..order {
+            n = d.diff(&mut self.g, n, wrt);
+        }
+        Ok(n)
     }
 }
 
@@ -569,7 +656,22 @@ fn states(g: &mut Graph, model: &ast::Model) -> Result<Vec<StateIr>, Diagnostics
 }
 
 /// Builds the DAG of a checked model. The model must declare inputs `x` and `t` and one index.
+/// The response of a closed-form model is its first (see [`build_for`]).
 pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
+    build_for(model, None)
+}
+
+/// Builds the DAG of a checked model with the closed-form response `response` (by name; `None`:
+/// the first) as [`ModelIr::response`]. A closed-form model's responses are built in file order
+/// up to the chosen one (a later response may use an earlier one by name, say
+/// `response V = d(W, t)`), so the graph of the first response is the same whatever the file
+/// holds after it. A coupled model builds every response (they are all rows of its system) and
+/// `response` only has to name one of them.
+///
+/// # Errors
+///
+/// The model's diagnostics, or a diagnostic at the first response if none is named `response`.
+pub fn build_for(model: &ast::Model, response: Option<&str>) -> Result<ModelIr, Diagnostics> {
     let file = model.file.as_str();
     let mut b = Builder {
         g: Graph::new(),
@@ -579,6 +681,7 @@ pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
         bound: Vec::new(),
         states: Vec::new(),
         time: None,
+        rates: model.states.is_empty().then(Vec::new),
     };
     let pi = b.g.add_symbol("pi", SymKind::Const(std::f64::consts::PI));
     let pi = b.g.sym(pi);
@@ -697,17 +800,61 @@ pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
             span: eq.span,
         });
     }
+    if !model.states.is_empty() {
+        let mut rates = Vec::new();
+        for (k, st) in b.states.iter().enumerate() {
+            for (level, &s) in st.syms.iter().enumerate() {
+                let rate = match st.syms.get(level + 1) {
+                    Some(&next) => b.g.sym(next),
+                    None => match equations.iter().find(|e| e.state == k) {
+                        Some(eq) => eq.rhs,
+                        None => continue,
+                    },
+                };
+                rates.push((s, rate));
+            }
+        }
+        b.rates = Some(rates);
+    }
+    let chosen = match response {
+        None => 0,
+        Some(name) => match model.responses.iter().position(|r| r.name.name == name) {
+            Some(k) => k,
+            None => {
+                let names: Vec<&str> = model
+                    .responses
+                    .iter()
+                    .map(|r| r.name.name.as_str())
+                    .collect();
+                return Err(err(
+                    file,
+                    resp.span,
+                    format!(
+                        "the model has no response '{name}'; its responses: {}",
+                        names.join(", ")
+                    ),
+                ));
+            }
+        },
+    };
+    let last = if model.states.is_empty() {
+        chosen
+    } else {
+        model.responses.len() - 1
+    };
     let mut responses = Vec::new();
-    for r in &model.responses {
+    for r in &model.responses[..=last] {
         let node = b.expr(&r.value)?;
         b.root_ok(node, r.span, "the response")?;
+        b.names.entry(r.name.name.clone()).or_insert(node);
         responses.push(ResponseIr {
             name: r.name.name.clone(),
             node,
             span: r.span,
         });
     }
-    let response = responses[0].node;
+    let response = responses[chosen].node;
+    let response_name = responses[chosen].name.clone();
     let mut requires = Vec::new();
     for r in &model.requires {
         requires.push(RequireIr {
@@ -735,7 +882,7 @@ pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
         x,
         t,
         j,
-        response_name: resp.name.name.clone(),
+        response_name,
         response,
         lets,
         requires,
@@ -797,6 +944,7 @@ pub fn build_exprs(
         bound: Vec::new(),
         states: std::mem::take(&mut ir.states),
         time: ir.is_coupled().then_some(ir.t),
+        rates: None,
     };
     let symbols: Vec<(String, SymKind)> =
         b.g.symbols()

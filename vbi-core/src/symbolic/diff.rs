@@ -9,6 +9,9 @@
 //!   the algebra makes them vanish.
 //! - `if a <= b {x} else {y}` (so `min`, `max`): piecewise, `if a <= b {dx} else {dy}`: exact
 //!   everywhere except on the switching surface `a = b`, where the left branch is taken.
+//! - Total derivatives ([`Differ::with_rates`]): symbols that are functions of the variable
+//!   (a coupled model's states, functions of time) differentiate to their given rates
+//!   (`d ys/dt = ys'`, `d ys'/dt` = the right-hand side of the equation of `ys''`).
 
 use std::collections::HashMap;
 
@@ -19,6 +22,9 @@ use super::graph::{Func, Graph, Node, NodeId, SymId};
 pub struct Differ {
     memo: HashMap<(NodeId, SymId), NodeId>,
     subst_memo: HashMap<(NodeId, SymId, NodeId), NodeId>,
+    /// Symbols that depend on the variable of differentiation, with their derivatives (empty:
+    /// every symbol other than the variable is independent of it).
+    rates: Vec<(SymId, NodeId)>,
 }
 
 impl Differ {
@@ -27,9 +33,24 @@ impl Differ {
         Self::default()
     }
 
+    /// A differentiator of total derivatives: `d s / d wrt = rate` for each `(s, rate)` of
+    /// `rates` (say a state and its time derivative), whatever `wrt` is. Use one such
+    /// differentiator for one variable only (its memo table assumes the rates belong to it).
+    pub fn with_rates(rates: Vec<(SymId, NodeId)>) -> Self {
+        Differ {
+            rates,
+            ..Self::default()
+        }
+    }
+
+    /// Whether `node` depends on `wrt`, directly or through a symbol with a rate.
+    fn depends(&self, g: &Graph, node: NodeId, wrt: SymId) -> bool {
+        g.depends_on(node, wrt) || self.rates.iter().any(|&(s, _)| g.depends_on(node, s))
+    }
+
     /// `d node / d wrt`.
     pub fn diff(&mut self, g: &mut Graph, node: NodeId, wrt: SymId) -> NodeId {
-        if !g.depends_on(node, wrt) {
+        if !self.depends(g, node, wrt) {
             return g.zero();
         }
         if let Some(&d) = self.memo.get(&(node, wrt)) {
@@ -40,6 +61,8 @@ impl Differ {
             Node::Sym(s) => {
                 if s == wrt {
                     g.one()
+                } else if let Some(&(_, rate)) = self.rates.iter().find(|&&(r, _)| r == s) {
+                    rate
                 } else {
                     g.zero()
                 }
@@ -69,7 +92,7 @@ impl Differ {
             }
             Node::Pow(b, e) => {
                 let db = self.diff(g, b, wrt);
-                if !g.depends_on(e, wrt) {
+                if !self.depends(g, e, wrt) {
                     // e * b^(e-1) * db
                     let m1 = g.constant(-1.0);
                     let em1 = g.add2(e, m1);

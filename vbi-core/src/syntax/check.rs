@@ -54,7 +54,13 @@ const REQUIRE_RULE: &str = "a 'require' is checked once per parameter point and 
                             these";
 
 /// The functions listed when an unknown one is called.
-const KNOWN_FUNCTIONS: &str = "sin, cos, exp, ln, sqrt, min, max, within, sum, integral";
+const KNOWN_FUNCTIONS: &str = "sin, cos, exp, ln, sqrt, min, max, within, sum, integral, d";
+
+/// The derivative operator `d(e, u)`, `d(e, u, n)` (responses only).
+const DERIVATIVE: &str = "d";
+
+/// The highest order `d(e, u, n)` accepts.
+pub const MAX_DERIVATIVE_ORDER: u32 = 4;
 
 /// The input a model with states is integrated over.
 const TIME: &str = "t";
@@ -180,6 +186,8 @@ struct Scope<'m> {
     in_limits_of: Vec<&'m str>,
     /// In a `require`, only parameters, constants, `pi`, `x` and lets of these may be used.
     in_require: bool,
+    /// In a `response`: earlier responses may be used by name, and `d(e, u, n)` is allowed.
+    in_response: bool,
 }
 
 impl Scope<'_> {
@@ -872,16 +880,7 @@ impl<'m> Checker<'m> {
                 );
             }
             None => {}
-            Some(_) if self.has_states || self.broken.states => {}
-            Some(first) => {
-                for extra in &model.responses[1..] {
-                    let line = first.span.line;
-                    self.error(
-                        extra.span,
-                        format!("the model has more than one 'response' (first at line {line})"),
-                    );
-                }
-            }
+            Some(_) => {}
         }
         let mut used = BTreeSet::new();
         for r in &model.responses {
@@ -889,6 +888,7 @@ impl<'m> Checker<'m> {
                 line: r.span.line,
                 own: &r.name.name,
                 needs_sum: true,
+                in_response: true,
                 ..Scope::default()
             };
             let mut usage = Usage::default();
@@ -999,6 +999,20 @@ impl<'m> Checker<'m> {
             return;
         };
         match def.kind {
+            Kind::Response if scope.in_response && def.ident.span.line < scope.line => {
+                usage.names.insert(name);
+            }
+            Kind::Response if scope.in_response => {
+                let message = if name == scope.own {
+                    format!("'{name}' is used in its own definition")
+                } else {
+                    format!(
+                        "'{name}' is used before its definition at line {}",
+                        def.ident.span.line
+                    )
+                };
+                self.error(id.span, message);
+            }
             Kind::Response => {
                 self.error(
                     id.span,
@@ -1108,6 +1122,10 @@ impl<'m> Checker<'m> {
                 }
             }
         }
+        if name == DERIVATIVE {
+            self.derivative(func, args, scope, usage);
+            return;
+        }
         let Some(&(_, arity)) = FUNCTIONS.iter().find(|(f, _)| *f == name) else {
             self.error(
                 func.span,
@@ -1145,6 +1163,97 @@ impl<'m> Checker<'m> {
                 self.bound_body(bound, Binder::Integral, body, scope, usage);
             }
             _ => self.exprs(args, scope, usage),
+        }
+    }
+
+    /// Checks `d(e, u)` / `d(e, u, n)`: in a response only, `u` an input, `n` a whole number
+    /// from 1 to [`MAX_DERIVATIVE_ORDER`].
+    fn derivative(
+        &mut self,
+        func: &'m Ident,
+        args: &'m [Expr],
+        scope: &mut Scope<'m>,
+        usage: &mut Usage<'m>,
+    ) {
+        if !scope.in_response {
+            self.error(
+                func.span,
+                "'d' (a derivative of a response) may be used in a 'response' only, such as \
+                 `response V = d(W, t)`",
+            );
+        }
+        if !(2..=3).contains(&args.len()) {
+            self.error(
+                func.span,
+                format!(
+                    "'d' takes 2 or 3 arguments (d(W, t), d(W, x, 2)), found {}",
+                    args.len()
+                ),
+            );
+        }
+        if let Some(e) = args.first() {
+            self.expr(e, scope, usage);
+        }
+        if let Some(u) = args.get(1) {
+            match u {
+                Expr::Var(id) => {
+                    let name = id.name.as_str();
+                    let kind = self.globals.get(name).map(|d| d.kind);
+                    if let Some(b) = scope.binder_of(name) {
+                        self.error(
+                            id.span,
+                            format!(
+                                "d(.., {name}): '{name}' is bound by an enclosing {}; a \
+                                 derivative is taken with respect to an input ('x' or 't')",
+                                b.name()
+                            ),
+                        );
+                    } else if kind == Some(Kind::Input) {
+                        usage.names.insert(name);
+                    } else if let Some(kind) = kind {
+                        self.error(
+                            id.span,
+                            format!(
+                                "d(.., {name}): '{name}' is {}; a derivative is taken with \
+                                 respect to an input ('x' or 't')",
+                                kind.describe()
+                            ),
+                        );
+                    } else if !self.broken.names.contains(name) {
+                        self.error(
+                            id.span,
+                            format!(
+                                "d(.., {name}): unknown name '{name}'; a derivative is taken \
+                                 with respect to an input ('x' or 't')"
+                            ),
+                        );
+                    }
+                }
+                other => self.error(
+                    other.span(),
+                    "the second argument of 'd' must be an input ('x' or 't'), found an \
+                     expression",
+                ),
+            }
+        }
+        if let Some(n) = args.get(2) {
+            let max = MAX_DERIVATIVE_ORDER;
+            let ok = matches!(n, Expr::Num(v, _) if v.fract() == 0.0 && *v >= 1.0 && *v <= f64::from(max));
+            if !ok {
+                let found = match n {
+                    Expr::Num(v, _) => format!("{v}"),
+                    _ => "an expression".to_string(),
+                };
+                self.error(
+                    n.span(),
+                    format!(
+                        "the order of 'd' must be a whole number from 1 to {max}, found {found}"
+                    ),
+                );
+            }
+        }
+        for extra in args.iter().skip(3) {
+            self.expr(extra, scope, usage);
         }
     }
 
