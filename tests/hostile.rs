@@ -173,6 +173,33 @@ fn flag_cases() -> Vec<Case> {
         &["--vehicle", "quarter-car", "--response", "Q"],
         &["no response 'Q'"],
     ));
+    // a quantity the model has no response for, or chosen twice
+    v.push(run(
+        "quarter car --quantity acceleration",
+        &["--vehicle", "quarter-car", "--quantity", "acceleration"],
+        &["--quantity acceleration", "no response 'A'"],
+    ));
+    v.push(run(
+        "--quantity and --response",
+        &[
+            "--vehicle",
+            "quarter-car",
+            "--quantity",
+            "velocity",
+            "--response",
+            "W",
+        ],
+        &["--quantity velocity", "--response W"],
+    ));
+    let without_moment = MODEL.replace("response M = -E*I*d(W, x, 2)", "");
+    let mut c = run(
+        "--quantity moment on a model without M",
+        &["--quantity", "moment", "--model", "{dir}/m.vbi"],
+        &["--quantity moment", "no response 'M'"],
+    );
+    c.files.push(("m.vbi".into(), without_moment.into_bytes()));
+    c.located = Some("m.vbi".into());
+    v.push(c);
     v.push(run(
         "--model with --vehicle",
         &["--vehicle", "quarter-car", "--model", "{dir}/m.vbi"],
@@ -587,7 +614,21 @@ fn model_cases() -> Vec<Case> {
             "response W",
             "response V = t\nresponse W",
         ),
-        ("no response", "response W =", "let W ="),
+        (
+            "d on a bound variable",
+            "sin(Omega*tau)))",
+            "sin(Omega*tau) * d(x, tau)))",
+        ),
+        ("d of an unknown name", "d(W, t)", "d(Wx, t)"),
+        ("d of order 0", "d(W, t, 2)", "d(W, t, 0)"),
+        ("d of order 5", "d(W, t, 2)", "d(W, t, 5)"),
+        ("d by a parameter", "d(W, x, 2)", "d(W, E, 2)"),
+        ("d of a later response", "d(W, t)", "d(A, t)"),
+        (
+            "d in a let",
+            "let P       = (m_s + m_u) * g",
+            "let P       = (m_s + m_u) * g * d(x, x)",
+        ),
         (
             "require two comparisons",
             "require zeta < 1",
@@ -612,6 +653,8 @@ fn model_cases() -> Vec<Case> {
             texts.push((name.to_string(), t));
         }
     }
+    // every response a let (the derived ones would use W as one)
+    texts.push(("no response".into(), model.replace("response ", "let ")));
     // long and deep expressions
     let chain = vec!["x"; 5000].join(" + ");
     texts.push((
@@ -632,6 +675,7 @@ fn model_cases() -> Vec<Case> {
     let start = model.find("response W").expect("the model has a response");
     let end = model[start..]
         .find("require")
+        .or_else(|| model[start..].find("\nresponse V"))
         .map_or(model.len(), |e| start + e);
     for k in 1..12 {
         let cut = start + (end - start) * k / 12;
