@@ -310,10 +310,16 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     }
     if !r.random.is_empty() {
         rows.push(vec![]);
-        rows.push(head(if r.parts().is_some() {
-            "first-order SD by parameter, smooth-road part [m]"
+        // the unit of a --quantity (velocity: m/s), else as before
+        let unit = if r.quantity.is_some() {
+            r.unit_suffix()
         } else {
-            "first-order SD by parameter [m]"
+            " [m]"
+        };
+        rows.push(head(&if r.parts().is_some() {
+            format!("first-order SD by parameter, smooth-road part{unit}")
+        } else {
+            format!("first-order SD by parameter{unit}")
         }));
         for (p, s) in r.random.iter().zip(&r.first.sd_by_parameter) {
             rows.push(row(&p.name, &|i| sci(s[i])));
