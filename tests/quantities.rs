@@ -228,15 +228,26 @@ fn smooth_and_rough_road_moments_are_minus_ei_times_the_curvature() {
 
 #[test]
 fn quarter_car_velocity_and_moment_are_derived_from_w() {
+    // the generated kernels hold W and F_c; a derived response joins the system where chosen
+    assert_eq!(
+        quarter_car::MODEL
+            .coupled()
+            .map(|s| s.system().responses.len()),
+        Some(2)
+    );
+    let (ev, ek) = (
+        engine(quarter_car::SOURCE, "model/quarter_car.vbi", "V"),
+        engine(quarter_car::SOURCE, "model/quarter_car.vbi", "M"),
+    );
     let k = &quarter_car::MODEL;
     let p = k.plan().means();
     let ts: Vec<f64> = (1..40).map(|i| 0.2 * f64::from(i)).collect();
     let x = 17.0;
-    let v = coupled_values(k, "V", &p, x, &ts);
+    let v = coupled_values(&ev, "V", &p, x, &ts);
     let (d1, _) = time_differences(|t| coupled_values(k, "W", &p, x, t), &ts, 1e-4);
     let ev = rel_err(&v, &d1);
     let ei = p[param(k, "E")] * p[param(k, "I")];
-    let m = coupled_values(k, "M", &p, x, &ts);
+    let m = coupled_values(&ek, "M", &p, x, &ts);
     let wx = |x: f64| coupled_values(k, "W", &p, x, &ts);
     let fd = moment_by_differences(wx, x, 1e-2, ei);
     let modal = moment_from_modes(wx, x, p[param(k, "L")], 10, ei);

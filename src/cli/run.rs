@@ -26,16 +26,24 @@ pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
     Ok(with_stages(progress, |p| study.run(p))?)
 }
 
-/// A closed-form model's kernels of the quantity's response (`--quantity acceleration`: the
-/// response `A`), compiled at run time from the model file; the displacement and a coupled
-/// model (whose kernels hold every response) unchanged.
+/// The kernels of the quantity's response (`--quantity acceleration`: the response `A`),
+/// compiled at run time from the model file: a closed-form model's, or a coupled model's system
+/// with that response (its built-in kernels hold the responses not derived by `d`); the
+/// displacement unchanged.
 fn with_quantity(
     model: Model,
     args: &super::ModelArgs,
     quantity: vbi_core::analysis::Quantity,
 ) -> Result<Model, CliError> {
-    if quantity == vbi_core::analysis::Quantity::Displacement || model.kernels().coupled().is_some()
-    {
+    let has = |k: &dyn vbi_core::Kernels| match k.coupled() {
+        Some(sys) => sys
+            .system()
+            .responses
+            .iter()
+            .any(|r| r == quantity.response()),
+        None => k.response() == Some(quantity.response()),
+    };
+    if quantity == vbi_core::analysis::Quantity::Displacement || has(model.kernels()) {
         return Ok(model);
     }
     let (src, file) = match (&model, &args.model) {

@@ -139,8 +139,9 @@ impl Engine {
     }
 
     /// [`Engine::from_source`] with the closed-form response named `response` (`None`: the
-    /// first; say `Some("A")` for `response A = d(W, t, 2)`). A coupled model keeps every
-    /// response (a study picks one by name); `response` must name one of them.
+    /// first; say `Some("A")` for `response A = d(W, t, 2)`). A coupled model's system holds its
+    /// responses up to the chosen one, at least those not derived by `d(...)` (a study picks
+    /// one by name; [`build::build_for`]).
     pub fn from_source_response(
         src: &str,
         file: &str,

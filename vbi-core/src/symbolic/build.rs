@@ -655,6 +655,16 @@ fn states(g: &mut Graph, model: &ast::Model) -> Result<Vec<StateIr>, Diagnostics
     Ok(out)
 }
 
+/// Whether `e` calls the function `name`.
+fn calls(e: &Expr, name: &str) -> bool {
+    match e {
+        Expr::Num(..) | Expr::Var(_) | Expr::Index { .. } => false,
+        Expr::Neg(a, _) | Expr::Prime(a, _) => calls(a, name),
+        Expr::Binary { lhs, rhs, .. } => calls(lhs, name) || calls(rhs, name),
+        Expr::Call { func, args, .. } => func.name == name || args.iter().any(|a| calls(a, name)),
+    }
+}
+
 /// Builds the DAG of a checked model. The model must declare inputs `x` and `t` and one index.
 /// The response of a closed-form model is its first (see [`build_for`]).
 pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
@@ -665,8 +675,9 @@ pub fn build(model: &ast::Model) -> Result<ModelIr, Diagnostics> {
 /// the first) as [`ModelIr::response`]. A closed-form model's responses are built in file order
 /// up to the chosen one (a later response may use an earlier one by name, say
 /// `response V = d(W, t)`), so the graph of the first response is the same whatever the file
-/// holds after it. A coupled model builds every response (they are all rows of its system) and
-/// `response` only has to name one of them.
+/// holds after it. A coupled model builds its responses up to the chosen one and at least up to
+/// the last one not derived by `d(...)` (all are rows of its system, and a derived one's mode
+/// sums would join the integrator's solve): `W` and `F_c` always, `V` only where chosen.
 ///
 /// # Errors
 ///
@@ -837,10 +848,18 @@ pub fn build_for(model: &ast::Model, response: Option<&str>) -> Result<ModelIr, 
             }
         },
     };
+    // a coupled model: at least its responses up to the last that `d` does not derive (their
+    // mode sums are columns of the system its integrator solves, so a derived response adds to
+    // it only where chosen)
     let last = if model.states.is_empty() {
         chosen
     } else {
-        model.responses.len() - 1
+        let primary = model
+            .responses
+            .iter()
+            .rposition(|r| !calls(&r.value, "d"))
+            .unwrap_or(0);
+        chosen.max(primary)
     };
     let mut responses = Vec::new();
     for r in &model.responses[..=last] {
