@@ -822,6 +822,8 @@ fn scenario_cases() -> Vec<Case> {
         ("x nan", base.replace("modes = 2", "modes = 2\nx = nan"), "x", false),
         ("design unknown", base.replace("modes = 2", "modes = 2\ndesign = \"sobol\""), "design", false),
         ("vehicle unknown", base.replace("modes = 2", "modes = 2\nvehicle = \"bus\""), "[run] vehicle", false),
+        ("quantity unknown", base.replace("modes = 2", "modes = 2\nquantity = \"speed\""), "[run] quantity", false),
+        ("quantity without its response", base.replace("modes = 2", "modes = 2\nvehicle = \"sprung-mass\"\nquantity = \"acceleration\""), "no response 'A'", false),
         ("step for the moving force", base.replace("modes = 2", "modes = 2\nstep = 0.001"), "step", false),
         ("step zero", base.replace("modes = 2", "modes = 2\nvehicle = \"quarter-car\"\nstep = 0.0"), "[run] step", false),
         ("lhs samples huge", base.replace("samples = 10", "samples = 4294967295\ndesign = \"lhs\""), "[run] samples = 4294967295", false),

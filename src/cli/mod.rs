@@ -341,13 +341,13 @@ pub struct RunArgs {
 /// The quantity of `--quantity`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum QuantityArg {
-    /// W [m].
+    /// W, in m.
     Displacement,
-    /// V = dW/dt [m/s].
+    /// V = dW/dt, in m/s.
     Velocity,
-    /// A = d2W/dt2 [m/s^2].
+    /// A = d2W/dt2, in m/s^2.
     Acceleration,
-    /// The bending moment M = -E I d2W/dx2 [N m].
+    /// The bending moment M = -E I d2W/dx2, in N m.
     Moment,
 }
 

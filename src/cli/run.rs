@@ -21,7 +21,16 @@ pub type RunReport = vbi_core::analysis::StudyReport;
 pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
     let spec = args.study_spec()?;
     let model = Model::load_for(&args.model, spec.vehicle()?, spec.road_settings()?.kind())?;
-    let model = with_quantity(model, &args.model, spec.quantity()?)?;
+    let quantity = spec.quantity()?;
+    let label = match (&spec.quantity, &args.scenario) {
+        (None, Some(path)) => format!(
+            "{}: [run] quantity = \"{}\"",
+            path.display(),
+            quantity.name()
+        ),
+        _ => format!("--quantity {}", quantity.name()),
+    };
+    let model = with_quantity(model, &args.model, quantity, &label)?;
     let study = spec.resolve(model.kernels())?;
     Ok(with_stages(progress, |p| study.run(p))?)
 }
@@ -34,6 +43,7 @@ fn with_quantity(
     model: Model,
     args: &super::ModelArgs,
     quantity: vbi_core::analysis::Quantity,
+    label: &str,
 ) -> Result<Model, CliError> {
     let has = |k: &dyn vbi_core::Kernels| match k.coupled() {
         Some(sys) => sys
@@ -56,13 +66,7 @@ fn with_quantity(
     };
     vbi_core::Engine::from_source_response(&src, &file, Some(quantity.response()))
         .map(|e| Model::Runtime(Box::new(e)))
-        .map_err(|e| {
-            CliError::Input(format!(
-                "--quantity {}: {}",
-                quantity.name(),
-                super::engine_message(&e)
-            ))
-        })
+        .map_err(|e| CliError::Input(format!("{label}: {}", super::engine_message(&e))))
 }
 
 /// One line describing a rough road, e.g. `rough road: A_r = 2e-6 m^3/rad (the paper's), 240

@@ -680,14 +680,14 @@ impl Vehicle {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Quantity {
-    /// `W` [m].
+    /// `W`, in m.
     #[default]
     Displacement,
-    /// `V = dW/dt` [m/s].
+    /// `V = dW/dt`, in m/s.
     Velocity,
-    /// `A = d2W/dt2` [m/s^2].
+    /// `A = d2W/dt2`, in m/s^2.
     Acceleration,
-    /// The bending moment `M = -E I d2W/dx2` [N m] (the sign of `W`).
+    /// The bending moment `M = -E I d2W/dx2`, in N m (the sign of `W`).
     Moment,
 }
 
