@@ -1431,7 +1431,7 @@ mod tests {
             [
                 "1:9: 'P' is used before its definition at line 2",
                 "1:13: 'a' is used in its own definition",
-                "3:22: 'W' is a response and cannot be used in an expression",
+                "3:22: 'W' is used in its own definition",
             ]
         );
     }
@@ -1459,9 +1459,34 @@ mod tests {
             problems("param a = 1"),
             ["1:1: the model has no 'response'"]
         );
+        // several responses: a later one may use an earlier one, by name or through `d`
         assert_eq!(
-            problems("param a = 1\nresponse W = a\nresponse V = a"),
-            ["3:1: the model has more than one 'response' (first at line 2)"]
+            problems("param a = 1\ninput t\nresponse W = a*t\nresponse V = d(W, t) + W"),
+            Vec::<String>::new()
+        );
+        assert_eq!(
+            problems("param a = 1\ninput t\nresponse W = a*t + V\nresponse V = d(W, t)"),
+            ["3:20: 'V' is used before its definition at line 4"]
+        );
+    }
+
+    #[test]
+    fn derivatives() {
+        let src = "param a = 1\ninput x\ninput t\nlet f = d(a, t)\n\
+                   response W = a*t*x + f + integral(s, 0, t, d(x, s))\n\
+                   response V = d(W, a) + d(W, t, 0) + d(W, t, 5) + d(W, x, 1.5) + d(W) + d(W, t, t)";
+        assert_eq!(
+            problems(src),
+            [
+                "4:9: 'd' (a derivative of a response) may be used in a 'response' only, such as `response V = d(W, t)`",
+                "5:49: d(.., s): 's' is bound by an enclosing integral; a derivative is taken with respect to an input ('x' or 't')",
+                "6:19: d(.., a): 'a' is a parameter; a derivative is taken with respect to an input ('x' or 't')",
+                "6:32: the order of 'd' must be a whole number from 1 to 4, found 0",
+                "6:45: the order of 'd' must be a whole number from 1 to 4, found 5",
+                "6:58: the order of 'd' must be a whole number from 1 to 4, found 1.5",
+                "6:65: 'd' takes 2 or 3 arguments (d(W, t), d(W, x, 2)), found 1",
+                "6:80: the order of 'd' must be a whole number from 1 to 4, found an expression",
+            ]
         );
     }
 
@@ -1492,7 +1517,7 @@ mod tests {
         assert_eq!(
             problems(&src),
             [
-                "2:14: unknown function 'sinh'; known functions: sin, cos, exp, ln, sqrt, min, max, within, sum, integral",
+                "2:14: unknown function 'sinh'; known functions: sin, cos, exp, ln, sqrt, min, max, within, sum, integral, d",
                 "2:24: 'min' takes 2 arguments, found 3",
                 "2:39: 'sin' takes 1 argument, found 0",
                 "2:55: this number is too large",
@@ -1623,7 +1648,7 @@ mod tests {
             [
                 "3:9: unknown name 'zetaa' (did you mean 'zeta'?)",
                 "4:9: unknown name 'y'",
-                "4:13: unknown function 'sinh'; known functions: sin, cos, exp, ln, sqrt, min, max, within, sum, integral",
+                "4:13: unknown function 'sinh'; known functions: sin, cos, exp, ln, sqrt, min, max, within, sum, integral, d",
                 "5:9: 'min' takes 2 arguments, found 1",
             ]
         );

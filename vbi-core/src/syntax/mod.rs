@@ -382,10 +382,10 @@ require m_s + m_u > 0
             ("param m_s = 1 cov -0.05\nresponse W = m_s", "1:7: error: parameter 'm_s' has a negative spread: cov -0.05"),
             ("index j\nlet Omega = j\nresponse W = sum(j, 1)", "2:5: error: 'Omega' is defined but never used"),
             ("input x\nresponse W = 2 * x *", "2:21: error: expected an expression after '*', found end of line"),
-            ("input x\nresponse W = sinh(x)", "2:14: error: unknown function 'sinh'; known functions: sin, cos, exp, ln, sqrt, min, max, within, sum, integral"),
+            ("input x\nresponse W = sinh(x)", "2:14: error: unknown function 'sinh'; known functions: sin, cos, exp, ln, sqrt, min, max, within, sum, integral, d"),
             ("let a = P\nlet P = 1\nresponse W = a", "1:9: error: 'P' is used before its definition at line 2"),
             ("input x\n", "1:1: error: the model has no 'response'"),
-            ("input x\nresponse W = x\nresponse V = x", "3:1: error: the model has more than one 'response' (first at line 2)"),
+            ("input x\nresponse W = x\nresponse V = d(W, x, 5)", "3:22: error: the order of 'd' must be a whole number from 1 to 4, found 5"),
             ("input x\nresponse W = min(x, x, x)", "2:14: error: 'min' takes 2 arguments, found 3"),
             ("index j\nresponse W = j", "2:14: error: index 'j' is used outside sum(j, ...)"),
             ("param pi = 3\nresponse W = pi", "1:7: error: 'pi' is a builtin constant and cannot be redefined"),
@@ -621,7 +621,7 @@ mod coupled_tests {
     }
 
     #[test]
-    fn the_quarter_car_has_three_states_three_equations_and_two_responses() {
+    fn the_quarter_car_has_three_states_three_equations_and_four_responses() {
         let m = match parse_model(QUARTER_CAR, "quarter_car.vbi") {
             Ok(m) => m,
             Err(d) => panic!("{d}"),
@@ -669,7 +669,7 @@ mod coupled_tests {
             [("ys".into(), 2), ("yu".into(), 2), ("q[j]".to_string(), 2)]
         );
         let responses: Vec<_> = m.responses.iter().map(|r| r.name.name.as_str()).collect();
-        assert_eq!(responses, ["W", "F_c"]);
+        assert_eq!(responses, ["W", "F_c", "V", "M"]);
     }
 
     #[test]
