@@ -22,6 +22,16 @@ pub type RunReport = vbi_core::analysis::StudyReport;
 pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
     let spec = args.study_spec()?;
     let model = Model::load_for(&args.model, spec.vehicle()?, spec.road_settings()?.kind())?;
+    let quantity = spec.quantity()?;
+    let label = match (&spec.quantity, &args.scenario) {
+        (None, Some(path)) => format!(
+            "{}: [run] quantity = \"{}\"",
+            path.display(),
+            quantity.name()
+        ),
+        _ => format!("--quantity {}", quantity.name()),
+    };
+    let model = with_quantity(model, &args.model, quantity, &label)?;
     let study = spec.resolve(model.kernels())?;
     let study = match model.kernels().coupled() {
         Some(_) if study.peak => {
@@ -30,6 +40,40 @@ pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
         _ => study,
     };
     Ok(with_stages(progress, |p| study.run(p))?)
+}
+
+/// The kernels of the quantity's response (`--quantity acceleration`: the response `A`),
+/// compiled at run time from the model file: a closed-form model's, or a coupled model's system
+/// with that response (its built-in kernels hold the responses not derived by `d`); the
+/// displacement unchanged.
+fn with_quantity(
+    model: Model,
+    args: &super::ModelArgs,
+    quantity: vbi_core::analysis::Quantity,
+    label: &str,
+) -> Result<Model, CliError> {
+    let has = |k: &dyn vbi_core::Kernels| match k.coupled() {
+        Some(sys) => sys
+            .system()
+            .responses
+            .iter()
+            .any(|r| r == quantity.response()),
+        None => k.response() == Some(quantity.response()),
+    };
+    if quantity == vbi_core::analysis::Quantity::Displacement || has(model.kernels()) {
+        return Ok(model);
+    }
+    let (src, file) = match (&model, &args.model) {
+        (Model::Builtin(b), _) => (b.source.to_string(), b.kernels.plan().file.to_string()),
+        (Model::Runtime(_), Some(path)) => (
+            super::read_input(path, "the model file", "--model")?,
+            path.display().to_string(),
+        ),
+        (Model::Runtime(_), None) => return Ok(model),
+    };
+    vbi_core::Engine::from_source_response(&src, &file, Some(quantity.response()))
+        .map(|e| Model::Runtime(Box::new(e)))
+        .map_err(|e| CliError::Input(format!("{label}: {}", super::engine_message(&e))))
 }
 
 /// One line describing a rough road, e.g. `rough road: A_r = 2e-6 m^3/rad (the paper's), 240
@@ -285,10 +329,16 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     }
     if !r.random.is_empty() {
         rows.push(vec![]);
-        rows.push(head(if r.parts().is_some() {
-            "first-order SD by parameter, smooth-road part [m]"
+        // the unit of a --quantity (velocity: m/s), else as before
+        let unit = if r.quantity.is_some() {
+            r.unit_suffix()
         } else {
-            "first-order SD by parameter [m]"
+            " [m]"
+        };
+        rows.push(head(&if r.parts().is_some() {
+            format!("first-order SD by parameter, smooth-road part{unit}")
+        } else {
+            format!("first-order SD by parameter{unit}")
         }));
         for (p, s) in r.random.iter().zip(&r.first.sd_by_parameter) {
             rows.push(row(&p.name, &|i| sci(s[i])));

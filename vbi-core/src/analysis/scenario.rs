@@ -217,6 +217,8 @@ pub struct RunSpec {
     pub peak: Option<bool>,
     /// Sobol indices by Monte Carlo with this many base samples (`--sobol N`; 0: none).
     pub sobol: Option<usize>,
+    /// The quantity: `"displacement"`, `"velocity"`, `"acceleration"` or `"moment"`.
+    pub quantity: Option<String>,
 }
 
 /// The `[road]` table of a scenario file: the road surface, the settings of the command-line
