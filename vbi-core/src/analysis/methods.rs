@@ -156,6 +156,8 @@ pub enum Method {
     FdSecondOrder,
     /// Monte Carlo.
     MonteCarlo,
+    /// Polynomial chaos ([`super::pce`]).
+    Pce,
 }
 
 impl Method {
@@ -167,6 +169,7 @@ impl Method {
             Method::FdFirstOrder => "first order (FD)",
             Method::FdSecondOrder => "second order (FD)",
             Method::MonteCarlo => "Monte Carlo",
+            Method::Pce => "chaos",
         }
     }
 }

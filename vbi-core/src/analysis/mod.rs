@@ -25,6 +25,9 @@
 //! * [`reliability`] — a verdict on every Taylor moment: its SD against a cheap
 //!   dimension-reduction check (no Monte Carlo), flagged where they disagree.
 //!
+//! * [`pce`] — polynomial chaos: mean, SD and Sobol indices from a spectral expansion fitted
+//!   on a Smolyak grid or by (gradient-enhanced) regression.
+//!
 //! * [`step_study`] — a coupled vehicle's integration error against the largest step.
 //!
 //! Every function takes the model as `&dyn Kernels`, so the generated kernels and the runtime
@@ -35,6 +38,7 @@ mod convergence;
 mod error;
 pub mod limits;
 mod methods;
+pub mod pce;
 pub mod random_road;
 pub mod reliability;
 pub mod report;

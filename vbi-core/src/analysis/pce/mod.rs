@@ -1,0 +1,396 @@
+//! Polynomial chaos: the mean, SD and Sobol indices of a response history from a spectral
+//! expansion in the random inputs, non-intrusively (each model evaluation is one
+//! [`crate::evaluate`] at a point; `docs/pce.md`).
+//!
+//! Each random input is mapped to a standard variable, its *germ* ([`Germ`]): a normal input
+//! `x = mean + sd z` and a lognormal one by its underlying normal, `x = exp(mu + s z)`, both
+//! with `z` a standard normal (Hermite polynomials); correlated inputs through the Gaussian
+//! copula the project uses everywhere, `z = L u` with `u` independent. (The project's inputs
+//! are normal or lognormal; the Legendre basis of a uniform germ is in the library for bounded
+//! inputs, [`fit`].) The response is expanded in the orthonormal polynomials
+//! `psi_a(u) = prod_i psi_{a_i}(u_i)` of a total-degree (or hyperbolic) index set
+//! ([`multi_indices`]), every output time at once; then
+//!
+//! ```text
+//! mean = c_0,   Var = sum_{a != 0} c_a^2,
+//! S_i  = sum_{a: only a_i > 0} c_a^2 / Var,   T_i = sum_{a: a_i > 0} c_a^2 / Var
+//! ```
+//!
+//! The coefficients come from ([`Design`]):
+//! * a Smolyak sparse grid of Gauss–Hermite (Gauss–Legendre) nodes, by projection
+//!   ([`quadrature::smolyak`]; level = degree by default, exact for a polynomial response of
+//!   that degree);
+//! * least squares on a Latin hypercube or an Owen-scrambled Sobol design, with the
+//!   closed-form leave-one-out error ([`fit::regress`]); optionally *gradient-enhanced*: each
+//!   point also gives the generated gradient ([`crate::Order::Gradient`]), chained to the
+//!   germs, one row per derivative of the basis.
+
+pub mod basis;
+pub mod design;
+pub mod fit;
+pub mod quadrature;
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+use serde::Serialize;
+
+pub use basis::{multi_indices, total_degree_terms, Germ};
+pub use fit::{Chaos, FitError, Regression};
+
+use super::error::AnalysisError;
+use super::methods::{prepare, Estimate, Grid, Method, Surface};
+use super::scenario::Scenario;
+use crate::eval::{check_requirements, evaluate_into, Workspace};
+use crate::lower::plan::{Kernels, Order};
+use crate::stats::moments::correlation_cholesky;
+use crate::stats::Dist;
+
+/// How the chaos coefficients are found.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Design {
+    /// Projection on a Smolyak sparse grid of Gauss nodes.
+    #[default]
+    Smolyak,
+    /// Least squares on a Latin hypercube design.
+    Lhs,
+    /// Least squares on an Owen-scrambled Sobol design.
+    Sobol,
+}
+
+impl Design {
+    /// `"smolyak"`, `"lhs"` or `"sobol"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Design::Smolyak => "smolyak",
+            Design::Lhs => "lhs",
+            Design::Sobol => "sobol",
+        }
+    }
+
+    /// The design of a name.
+    pub fn by_name(name: &str) -> Option<Design> {
+        [Design::Smolyak, Design::Lhs, Design::Sobol]
+            .into_iter()
+            .find(|d| d.name() == name)
+    }
+}
+
+/// The default degree of the chaos.
+pub const DEFAULT_DEGREE: u32 = 3;
+
+/// The largest degree accepted.
+pub const MAX_DEGREE: u32 = 12;
+
+/// The settings of a chaos.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PceOptions {
+    /// The total degree of the expansion.
+    pub degree: u32,
+    /// The design.
+    pub design: Design,
+    /// Gradient-enhanced regression (each design point also gives its gradient); regression
+    /// designs only.
+    pub gradient: bool,
+    /// The Smolyak level (`None`: the degree).
+    pub level: Option<u32>,
+    /// The regression's number of points (`None`: twice the terms, divided by `1 + n` with
+    /// gradients, `n` the random inputs).
+    pub points: Option<usize>,
+    /// The q-norm of the index set (1: total degree; below 1, hyperbolic).
+    pub q_norm: f64,
+    /// The seed of a regression design.
+    pub seed: u64,
+}
+
+impl Default for PceOptions {
+    fn default() -> Self {
+        PceOptions {
+            degree: DEFAULT_DEGREE,
+            design: Design::Smolyak,
+            gradient: false,
+            level: None,
+            points: None,
+            q_norm: 1.0,
+            seed: 2024,
+        }
+    }
+}
+
+impl PceOptions {
+    /// Checks the settings: a degree in `0..=MAX_DEGREE`, a level at least the degree, a q-norm
+    /// in `(0, 1]`, gradients only with a regression design.
+    pub fn validate(&self) -> Result<(), AnalysisError> {
+        if self.degree > MAX_DEGREE {
+            return Err(AnalysisError::Setting(format!(
+                "the chaos degree must be at most {MAX_DEGREE}, got {}",
+                self.degree
+            )));
+        }
+        if let Some(l) = self.level {
+            if l < self.degree || l > MAX_DEGREE + 4 {
+                return Err(AnalysisError::Setting(format!(
+                    "the Smolyak level must be between the degree ({}) and {}, got {l}",
+                    self.degree,
+                    MAX_DEGREE + 4
+                )));
+            }
+        }
+        if !(self.q_norm > 0.0 && self.q_norm <= 1.0) {
+            return Err(AnalysisError::Setting(format!(
+                "the q-norm of the chaos index set must be in (0, 1], got {}",
+                self.q_norm
+            )));
+        }
+        if self.gradient && self.design == Design::Smolyak {
+            return Err(AnalysisError::Setting(
+                "gradient-enhanced chaos needs a regression design (lhs or sobol), not smolyak"
+                    .into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The regression's number of points for `terms` terms and `n` inputs.
+    pub fn regression_points(&self, terms: usize, n: usize) -> usize {
+        self.points.unwrap_or_else(|| {
+            if self.gradient {
+                (2 * terms).div_ceil(1 + n).max(2)
+            } else {
+                2 * terms
+            }
+        })
+    }
+
+    /// The number of model evaluations for `n` random inputs (without running them).
+    pub fn evaluations(&self, n: usize) -> usize {
+        let terms = multi_indices(n, self.degree, self.q_norm).len();
+        match self.design {
+            Design::Smolyak => {
+                quadrature::smolyak_size(&vec![Germ::Hermite; n], self.level.unwrap_or(self.degree))
+            }
+            Design::Lhs | Design::Sobol => self.regression_points(terms, n),
+        }
+    }
+}
+
+/// One evaluation of a response at a point of the germs' space: the values `[output]` and,
+/// when asked for, the derivatives by the germs `[input][output]`.
+pub type Sample = (Vec<f64>, Option<Vec<Vec<f64>>>);
+
+/// A chaos and what it took.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fitted {
+    /// The expansion.
+    pub chaos: Chaos,
+    /// Evaluations of the response (each with its gradient when gradient-enhanced).
+    pub evaluations: usize,
+    /// The leave-one-out error of a regression (`None` for a projection).
+    pub loo_error: Option<f64>,
+}
+
+/// The chaos of any response of the germs `germs`: `f(u, gradient)` evaluates it at `u` (in
+/// parallel), with its derivatives by `u` when `gradient`.
+pub fn fit<E: Send>(
+    germs: &[Germ],
+    opts: &PceOptions,
+    f: &(dyn Fn(&[f64], bool) -> Result<Sample, E> + Sync),
+) -> Result<Result<Fitted, FitError>, E> {
+    let d = germs.len();
+    let indices = multi_indices(d, opts.degree, opts.q_norm);
+    let points: Vec<Vec<f64>> = match opts.design {
+        Design::Smolyak => {
+            let grid = quadrature::smolyak(germs, opts.level.unwrap_or(opts.degree));
+            let samples: Vec<Sample> = grid
+                .nodes
+                .par_iter()
+                .map(|u| f(u, false))
+                .collect::<Result<_, E>>()?;
+            let values = stack(&samples);
+            return Ok(Ok(Fitted {
+                chaos: fit::project(germs, &indices, &grid, &values),
+                evaluations: grid.nodes.len(),
+                loo_error: None,
+            }));
+        }
+        Design::Lhs => {
+            let n = opts.regression_points(indices.len(), d);
+            design::lhs_points(germs, n, opts.seed).unwrap_or_default()
+        }
+        Design::Sobol => {
+            let n = opts.regression_points(indices.len(), d);
+            design::sobol_points(n, d, opts.seed)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|p| p.iter().zip(germs).map(|(&p, &g)| design::to_germ(g, p)).collect())
+                .collect()
+        }
+    };
+    let samples: Vec<Sample> = points
+        .par_iter()
+        .map(|u| f(u, opts.gradient))
+        .collect::<Result<_, E>>()?;
+    let values = stack(&samples);
+    let grads: Option<Vec<DMatrix<f64>>> = opts.gradient.then(|| {
+        samples
+            .iter()
+            .map(|s| match &s.1 {
+                Some(g) => DMatrix::from_fn(d, values.ncols(), |b, t| {
+                    g.get(b).and_then(|r| r.get(t)).copied().unwrap_or(0.0)
+                }),
+                None => DMatrix::zeros(d, values.ncols()),
+            })
+            .collect()
+    });
+    Ok(
+        fit::regress(germs, &indices, &points, &values, grads.as_deref()).map(|r| Fitted {
+            chaos: r.chaos,
+            evaluations: points.len(),
+            loo_error: Some(r.loo_error),
+        }),
+    )
+}
+
+fn stack(samples: &[Sample]) -> DMatrix<f64> {
+    let nt = samples.first().map_or(0, |s| s.0.len());
+    DMatrix::from_fn(samples.len(), nt, |i, t| samples[i].0[t])
+}
+
+/// The outcome of [`pce`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PceEstimate {
+    /// The mean and SD (`sd_by_parameter` empty: the Sobol indices are below).
+    pub estimate: Estimate,
+    /// The settings.
+    pub options: PceOptions,
+    /// Model evaluations (each with its gradient when gradient-enhanced).
+    pub evaluations: usize,
+    /// Terms of the expansion.
+    pub terms: usize,
+    /// The regression's leave-one-out error (`None` for Smolyak).
+    pub loo_error: Option<f64>,
+    /// First-order Sobol indices from the coefficients, `[time][random parameter]` (the
+    /// random parameters in [`Scenario::random_indices`] order; with correlated inputs, of the
+    /// decorrelated germs `u`, `z = L u`).
+    pub first: Vec<Vec<f64>>,
+    /// Total Sobol indices, `[time][random parameter]`.
+    pub total: Vec<Vec<f64>>,
+}
+
+/// The chaos moments of `k` under `sc` on `grid` (the module documentation). Each evaluation
+/// is one value history (with its gradient when gradient-enhanced) at a point mapped to the
+/// parameters, in parallel.
+///
+/// # Errors
+///
+/// Bad settings; a road with random phases (a chaos is over the parameters of one road); a
+/// point of the design that violates a `require` of the model (named with its values: a
+/// lower degree, a smaller spread, or a lognormal input avoid it); a failed evaluation; a
+/// singular regression.
+pub fn pce(
+    k: &dyn Kernels,
+    sc: &Scenario,
+    grid: &Grid,
+    opts: &PceOptions,
+) -> Result<PceEstimate, AnalysisError> {
+    let start = Instant::now();
+    opts.validate()?;
+    if matches!(grid.road, Surface::RandomPhases { .. }) {
+        return Err(AnalysisError::Unsupported {
+            method: "polynomial chaos",
+            context: "over a road with random phases (it expands the response of one road: \
+                      give fixed phases)",
+        });
+    }
+    let (p, rnd, _) = prepare(k, sc, grid)?;
+    let dists: Vec<Dist> = sc.random_dists();
+    let n = rnd.len();
+    let l = match sc.correlation_matrix()? {
+        Some(r) => correlation_cholesky(&r, n)?,
+        None => DMatrix::identity(n, n),
+    };
+    let nt = grid.times.len();
+    let np = p.len();
+    let base = grid.request(&p).with_road(grid.road.profile());
+    let to_params = |u: &[f64]| -> (Vec<f64>, Vec<f64>) {
+        let mut q = p.clone();
+        let mut dq = vec![0.0; n];
+        for (a, &ia) in rnd.iter().enumerate() {
+            let z: f64 = (0..=a).map(|b| l[(a, b)] * u[b]).sum();
+            q[ia] = dists[a].from_standard_normal(z);
+            dq[a] = match dists[a].log_params() {
+                Some((_, s)) => s * q[ia],
+                None => dists[a].sd(),
+            };
+        }
+        (q, dq)
+    };
+    let eval_at = |u: &[f64], gradient: bool| -> Result<Sample, AnalysisError> {
+        let (q, dq) = to_params(u);
+        check_requirements(k, &q, grid.x).map_err(|e| {
+            let point: Vec<String> = rnd
+                .iter()
+                .map(|&i| format!("{} = {:.4e}", sc.params[i].name, q[i]))
+                .collect();
+            AnalysisError::Setting(format!(
+                "polynomial chaos: its design point {} violates the model: {e} (use a lower \
+                 degree or level, a smaller spread, or a lognormal input)",
+                point.join(", ")
+            ))
+        })?;
+        let order = if gradient { Order::Gradient } else { Order::Value };
+        let width = order.n_outputs(np);
+        let mut data = vec![0.0; nt * width];
+        let req = crate::eval::Request {
+            params: &q,
+            ..base.with_order(order)
+        };
+        WS.with(|ws| evaluate_into(k, &req, &mut ws.borrow_mut(), &mut data))?;
+        let values: Vec<f64> = (0..nt).map(|t| data[t * width]).collect();
+        let grads = gradient.then(|| {
+            // dW/du_b = sum_a dW/dq_a dq_a/dz_a L[a, b]
+            (0..n)
+                .map(|b| {
+                    (0..nt)
+                        .map(|t| {
+                            (b..n)
+                                .map(|a| data[t * width + 1 + rnd[a]] * dq[a] * l[(a, b)])
+                                .sum()
+                        })
+                        .collect()
+                })
+                .collect()
+        });
+        Ok((values, grads))
+    };
+    let germs = vec![Germ::Hermite; n];
+    let fitted = fit(&germs, opts, &eval_at)?.map_err(|e| {
+        AnalysisError::Setting(format!("polynomial chaos: {e}"))
+    })?;
+    let (first, total) = fitted.chaos.sobol();
+    let mean = fitted.chaos.mean();
+    let sd = fitted.chaos.variance().into_iter().map(f64::sqrt).collect();
+    Ok(PceEstimate {
+        estimate: Estimate {
+            method: Method::Pce,
+            mean,
+            sd,
+            sd_by_parameter: Vec::new(),
+            parts: None,
+            wall: start.elapsed(),
+        },
+        options: *opts,
+        evaluations: fitted.evaluations,
+        terms: fitted.chaos.indices.len(),
+        loo_error: fitted.loo_error,
+        first,
+        total,
+    })
+}
+
+thread_local! {
+    /// One evaluation workspace per worker thread (no allocation per design point).
+    static WS: std::cell::RefCell<Workspace> = std::cell::RefCell::new(Workspace::default());
+}
