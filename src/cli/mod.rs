@@ -10,6 +10,7 @@ pub mod output;
 pub mod paper;
 pub mod paper_common;
 pub mod paper_coupled;
+pub mod paper_pce;
 pub mod paper_rough;
 pub mod plot;
 pub mod progress;
@@ -332,6 +333,39 @@ pub struct RunArgs {
     /// two identical runs write identical files.
     #[arg(long = "no-timings")]
     pub no_timings: bool,
+    /// Polynomial chaos beside the other methods (docs/pce.md).
+    #[arg(long)]
+    pub pce: bool,
+    /// The chaos degree (default 3; implies --pce).
+    #[arg(long = "pce-degree", allow_hyphen_values = true)]
+    pub pce_degree: Option<u32>,
+    /// The chaos design (default smolyak; implies --pce).
+    #[arg(long = "pce-design", value_enum)]
+    pub pce_design: Option<PceDesignArg>,
+    /// Gradient-enhanced chaos regression (a design lhs or sobol; implies --pce).
+    #[arg(long = "pce-gradient")]
+    pub pce_gradient: bool,
+}
+
+/// The chaos's design.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PceDesignArg {
+    /// Projection on a Smolyak sparse grid of Gauss-Hermite nodes.
+    Smolyak,
+    /// Least squares on a Latin hypercube.
+    Lhs,
+    /// Least squares on a scrambled Sobol sequence.
+    Sobol,
+}
+
+impl From<PceDesignArg> for vbi_core::analysis::pce::Design {
+    fn from(d: PceDesignArg) -> Self {
+        match d {
+            PceDesignArg::Smolyak => Self::Smolyak,
+            PceDesignArg::Lhs => Self::Lhs,
+            PceDesignArg::Sobol => Self::Sobol,
+        }
+    }
 }
 
 impl RunArgs {
@@ -353,6 +387,12 @@ impl RunArgs {
             vehicle: self.model.vehicle.map(Into::into),
             step: self.step,
             response: self.response.clone(),
+            pce: vbi_core::analysis::study::PceFlags {
+                on: self.pce,
+                degree: self.pce_degree,
+                design: self.pce_design.map(Into::into),
+                gradient: self.pce_gradient.then_some(true),
+            },
             ..StudySpec::default()
         };
         Ok(match &self.scenario {

@@ -189,6 +189,8 @@ pub struct PaperReport {
     pub rough: Option<RoughSection>,
     /// "Beyond the paper", unless skipped.
     pub coupled: Option<CoupledSection>,
+    /// The paper's accuracy claim checked: chaos and reliability flags of each case.
+    pub chaos: Vec<super::paper_pce::ChaosCase>,
 }
 
 /// Recomputes every case.
@@ -291,14 +293,17 @@ pub fn compute(
         Some(o) => Some(paper_coupled::compute(o, progress)?),
         None => None,
     };
-    Ok(PaperReport {
+    let mut rep = PaperReport {
         options,
         x,
         model_file: plan.file.to_string(),
         results,
         rough,
         coupled,
-    })
+        chaos: vec![],
+    };
+    rep.chaos = super::paper_pce::compute(k, &rep)?;
+    Ok(rep)
 }
 
 /// The SD table of one case in the paper's layout (markdown).
@@ -768,6 +773,7 @@ pub fn render_report(rep: &PaperReport, images: &[(String, String)]) -> String {
     }
     s.push_str(&summary(rep));
     s.push_str(&history_summary(rep));
+    s.push_str(&super::paper_pce::render(rep, &rep.chaos));
     if let Some(sec) = &rep.rough {
         let own: Vec<(String, String)> = images
             .iter()
@@ -835,6 +841,7 @@ pub fn execute(args: &PaperArgs) -> Result<(), CliError> {
     )?;
     let files = uninterrupted(|| write_report(&rep, &args.out))?;
     print!("{}", render_tables(&rep, true));
+    print!("{}", super::paper_pce::render(&rep, &rep.chaos));
     println!("wrote {}: {}", args.out.display(), files.join(", "));
     Ok(())
 }

@@ -92,6 +92,24 @@ fn reliability_legend(rel: &Reliability, idx: &[usize]) -> String {
     }
 }
 
+/// The table's line on the chaos: degree, design, evaluations, terms, LOO error.
+fn describe_pce(c: &vbi_core::analysis::pce::PceEstimate) -> String {
+    let o = &c.options;
+    let loo = c
+        .loo_error
+        .map(|e| format!(", leave-one-out error {}", sci(e)))
+        .unwrap_or_default();
+    format!(
+        "polynomial chaos: degree {}, {} design{}, {} model evaluations{} ({} terms{loo})\n",
+        o.degree,
+        o.design.name(),
+        if o.gradient { ", gradient-enhanced" } else { "" },
+        c.evaluations,
+        if o.gradient { " with gradients" } else { "" },
+        c.terms
+    )
+}
+
 /// The human-readable report. Without `timings` it is deterministic (the snapshot tests use
 /// that).
 pub fn render_table(r: &RunReport, timings: bool) -> String {
@@ -169,6 +187,9 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
             out.push_str(&format!("  rejected sample {i}: {reason}\n"));
         }
     }
+    if let Some(c) = &r.pce {
+        out.push_str(&describe_pce(c));
+    }
     out.push('\n');
 
     let idx = &r.table_idx;
@@ -208,10 +229,16 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     if let Some(second) = &r.second {
         rows.push(row("second order", &|i| sci(second.mean[i])));
     }
+    if let Some(c) = &r.pce {
+        rows.push(row("chaos", &|i| sci(c.estimate.mean[i])));
+    }
     let mut outside = false;
     let mut vs_mc = vec![("first order vs MC", &r.first)];
     if let Some(second) = &r.second {
         vs_mc.push(("second order vs MC", second));
+    }
+    if let Some(c) = &r.pce {
+        vs_mc.push(("chaos vs MC", &c.estimate));
     }
     if let Some(mc) = &r.mc {
         let m = &mc.estimate;
@@ -256,6 +283,9 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
             format!("{}{}", sci(second.sd[i]), flag(second_flags, i))
         }));
     }
+    if let Some(c) = &r.pce {
+        rows.push(row("chaos", &|i| format!("{} ", sci(c.estimate.sd[i]))));
+    }
     if let Some(mc) = &r.mc {
         let m = &mc.estimate;
         rows.push(row("Monte Carlo", &|i| sci(m.sd[i])));
@@ -285,6 +315,15 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         }));
         for (p, s) in r.random.iter().zip(&r.first.sd_by_parameter) {
             rows.push(row(&p.name, &|i| sci(s[i])));
+        }
+    }
+    if let Some(c) = &r.pce {
+        rows.push(vec![]);
+        rows.push(head("chaos Sobol indices, first / total"));
+        for (k, p) in r.random.iter().enumerate() {
+            rows.push(row(&p.name, &|i| {
+                format!("{:.3} / {:.3}", c.first[i][k], c.total[i][k])
+            }));
         }
     }
     out.push_str(&table(&rows));
@@ -337,6 +376,9 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
                 fmt::duration(fd_second.wall),
             ));
         }
+        if let Some(c) = &r.pce {
+            t.push_str(&format!(", chaos {}", fmt::duration(c.estimate.wall)));
+        }
         if let Some(mc) = &r.mc {
             let ratio = mc.estimate.wall.as_secs_f64() / r.first.wall.as_secs_f64().max(1e-9);
             t.push_str(&format!(
@@ -367,6 +409,9 @@ pub fn to_json_with(r: &RunReport, timings: bool) -> Result<String, CliError> {
                 v["timing_ms"] = serde_json::Value::Null;
                 if let Some(check) = v.pointer_mut("/reliability/check/wall_ms") {
                     *check = serde_json::Value::Null;
+                }
+                if let Some(w) = v.pointer_mut("/pce/wall_ms") {
+                    *w = serde_json::Value::Null;
                 }
             }
             v
@@ -417,6 +462,9 @@ pub fn to_csv(r: &RunReport) -> String {
             ]
             .map(String::from),
         );
+    }
+    if r.pce.is_some() {
+        head.extend(["mean_pce".to_string(), "sd_pce".into()]);
     }
     let mut out = head.join(",");
     out.push('\n');
@@ -485,6 +533,9 @@ pub fn to_csv(r: &RunReport) -> String {
                 }
             }
         }
+        if let Some(c) = &r.pce {
+            row.extend([num(c.estimate.mean[i]), num(c.estimate.sd[i])]);
+        }
         out.push_str(&row.join(","));
         out.push('\n');
     }
@@ -515,6 +566,9 @@ pub fn figures(r: &RunReport) -> Vec<(String, Figure)> {
     }
     if let Some(mc) = &r.mc {
         methods.push(("Monte Carlo", &mc.estimate, 2));
+    }
+    if let Some(c) = &r.pce {
+        methods.push(("chaos", &c.estimate, 3));
     }
     for &(label, e, c) in &methods {
         bands.series.push(Series {

@@ -181,6 +181,8 @@ pub struct StudyReport {
     pub mc: Option<McEstimate>,
     /// Why Monte Carlo was skipped (`--samples 0`), if it was.
     pub mc_skipped: Option<String>,
+    /// Polynomial chaos, when asked for (`--pce`).
+    pub pce: Option<super::pce::PceEstimate>,
     /// Warnings about the inputs and the results.
     pub warnings: Vec<Warning>,
     /// A coupled vehicle's time integration: the response reported and the step used (`None`
@@ -326,6 +328,31 @@ struct Json<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     coupled: Option<&'a CoupledRun>,
     reliability: Option<&'a super::reliability::Reliability>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pce: Option<JsonPce<'a>>,
+}
+
+/// The chaos's part of the JSON (only with `--pce`).
+#[derive(Serialize)]
+struct JsonPce<'a> {
+    degree: u32,
+    design: &'static str,
+    gradient: bool,
+    evaluations: usize,
+    terms: usize,
+    loo_error: Option<f64>,
+    mean: &'a [f64],
+    sd: &'a [f64],
+    rel_error_vs_mc: Option<RelErrorsPce>,
+    sobol_first: &'a [Vec<f64>],
+    sobol_total: &'a [Vec<f64>],
+    wall_ms: f64,
+}
+
+#[derive(Serialize)]
+struct RelErrorsPce {
+    mean: Vec<Option<f64>>,
+    sd: Vec<Option<f64>>,
 }
 
 /// `(a - b) / |b|` at every time, `None` where `b` is 0 or either is not finite.
@@ -437,6 +464,23 @@ impl<'a> Json<'a> {
             warnings: &r.warnings,
             coupled: r.coupled.as_ref(),
             reliability: r.reliability.as_ref(),
+            pce: r.pce.as_ref().map(|c| JsonPce {
+                degree: c.options.degree,
+                design: c.options.design.name(),
+                gradient: c.options.gradient,
+                evaluations: c.evaluations,
+                terms: c.terms,
+                loo_error: c.loo_error,
+                mean: &c.estimate.mean,
+                sd: &c.estimate.sd,
+                rel_error_vs_mc: mc.map(|m| RelErrorsPce {
+                    mean: rel_all(&c.estimate.mean, &m.estimate.mean),
+                    sd: rel_all(&c.estimate.sd, &m.estimate.sd),
+                }),
+                sobol_first: &c.first,
+                sobol_total: &c.total,
+                wall_ms: ms(c.estimate.wall),
+            }),
         }
     }
 }

@@ -212,6 +212,14 @@ pub struct RunSpec {
     pub step: Option<f64>,
     /// Which `response` of the model file to report, by name (say `"F_c"`).
     pub response: Option<String>,
+    /// Polynomial chaos beside the other methods (`docs/pce.md`).
+    pub pce: Option<bool>,
+    /// The chaos degree (implies `pce = true`).
+    pub pce_degree: Option<u32>,
+    /// The chaos design, `"smolyak"`, `"lhs"` or `"sobol"` (implies `pce = true`).
+    pub pce_design: Option<String>,
+    /// Gradient-enhanced chaos regression (implies `pce = true`).
+    pub pce_gradient: Option<bool>,
 }
 
 /// The `[road]` table of a scenario file: the road surface, the settings of the command-line

@@ -631,6 +631,22 @@ pub struct StudySpec {
     pub step: Option<f64>,
     /// `--response`: which `response` of the model file, by name.
     pub response: Option<String>,
+    /// `--pce`, `--pce-degree`, `--pce-design`, `--pce-gradient`: polynomial chaos.
+    pub pce: PceFlags,
+}
+
+/// The polynomial chaos options of a [`StudySpec`] (`None`: not given). Any of them asks for
+/// the chaos; the scenario file's `[run] pce*` keys fill the rest.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PceFlags {
+    /// `--pce`.
+    pub on: bool,
+    /// `--pce-degree`.
+    pub degree: Option<u32>,
+    /// `--pce-design`.
+    pub design: Option<super::pce::Design>,
+    /// `--pce-gradient`.
+    pub gradient: Option<bool>,
 }
 
 /// The vehicle model of a study: the paper's moving force, or a vehicle coupled to the bridge
@@ -714,6 +730,8 @@ pub struct Study<'m> {
     pub mc: McOptions,
     /// Why Monte Carlo is skipped (`--samples 0` or `[run] samples = 0`), if it is.
     pub mc_skipped: Option<String>,
+    /// Polynomial chaos settings, when asked for.
+    pub pce: Option<super::pce::PceOptions>,
     /// Warnings found while resolving the settings (say a COV above 1).
     pub warnings: Vec<Warning>,
 }
@@ -750,6 +768,68 @@ impl StudySpec {
                 ))
             }),
         }
+    }
+
+    /// The chaos settings: the options over the scenario file's `[run] pce*` keys; `None`
+    /// when neither asks for the chaos.
+    fn resolve_pce(
+        &self,
+        run: &super::scenario::RunSpec,
+        file: &str,
+        grid: &Grid,
+        sc: &Scenario,
+    ) -> Result<Option<super::pce::PceOptions>, AnalysisError> {
+        use super::pce::{Design as PceDesign, PceOptions};
+        let f = &self.pce;
+        let wanted = f.on
+            || f.degree.is_some()
+            || f.design.is_some()
+            || f.gradient.is_some()
+            || run.pce.unwrap_or(false)
+            || run.pce_degree.is_some()
+            || run.pce_design.is_some()
+            || run.pce_gradient.is_some();
+        if !wanted || (run.pce == Some(false) && !f.on) {
+            return Ok(None);
+        }
+        let design = match (f.design, run.pce_design.as_deref()) {
+            (Some(d), _) => d,
+            (None, None) => PceDesign::Smolyak,
+            (None, Some(name)) => PceDesign::by_name(name).ok_or_else(|| {
+                AnalysisError::Setting(format!(
+                    "{file}: [run] pce-design must be \"smolyak\", \"lhs\" or \"sobol\", got \"{name}\""
+                ))
+            })?,
+        };
+        let opts = PceOptions {
+            degree: f
+                .degree
+                .or(run.pce_degree)
+                .unwrap_or(super::pce::DEFAULT_DEGREE),
+            design,
+            gradient: f.gradient.or(run.pce_gradient).unwrap_or(false),
+            seed: self.seed.or(run.seed).unwrap_or(DEFAULT_SEED),
+            ..PceOptions::default()
+        };
+        opts.validate()?;
+        if matches!(grid.road, Surface::RandomPhases { .. }) {
+            return Err(AnalysisError::Setting(
+                "polynomial chaos (--pce) is not available over a road with random phases (it \
+                 expands the response of one road): give --phases fixed"
+                    .into(),
+            ));
+        }
+        if opts.design == PceDesign::Sobol
+            && sc.random_indices().len() > super::pce::design::SOBOL_MAX_DIM
+        {
+            return Err(AnalysisError::Setting(format!(
+                "the chaos's Sobol design holds at most {} random parameters, got {}: use \
+                 --pce-design lhs or smolyak",
+                super::pce::design::SOBOL_MAX_DIM,
+                sc.random_indices().len()
+            )));
+        }
+        Ok(Some(opts))
     }
 
     /// The scenario file's name for messages.
@@ -790,6 +870,15 @@ impl StudySpec {
             }
         }
         let run = spec.run.clone().unwrap_or_default();
+        // the chaos's keys (`run` is taken apart below)
+        let run_pce = super::scenario::RunSpec {
+            pce: run.pce,
+            pce_degree: run.pce_degree,
+            pce_design: run.pce_design.clone(),
+            pce_gradient: run.pce_gradient,
+            seed: run.seed,
+            ..Default::default()
+        };
         if let Some(v) = self.v {
             scenario
                 .set_mean("v", v)
@@ -1038,6 +1127,7 @@ impl StudySpec {
             seed: self.seed.or(run.seed).unwrap_or(DEFAULT_SEED),
             design,
         };
+        let pce = self.resolve_pce(&run_pce, &file, &grid, &scenario)?;
         let samples_label = if self.samples.is_some() || run.samples.is_none() {
             format!("--samples {samples}")
         } else {
@@ -1050,6 +1140,7 @@ impl StudySpec {
             road.as_ref(),
             methods,
             mc,
+            pce,
             Labels {
                 modes: modes_label,
                 samples: samples_label,
@@ -1063,6 +1154,7 @@ impl StudySpec {
         )?;
         work.check()?;
         Ok(Study {
+            pce,
             model,
             scenario,
             grid,
@@ -1095,6 +1187,7 @@ fn workload(
     road: Option<&RoughRoad>,
     methods: Methods,
     mc: McOptions,
+    pce: Option<super::pce::PceOptions>,
     labels: Labels,
 ) -> Result<Workload, AnalysisError> {
     let n = sc.params.iter().filter(|p| p.random).count() as f64;
@@ -1105,7 +1198,16 @@ fn workload(
     if sensitivity {
         derivative += harmonics * (1.0 + n);
     }
-    let mut value = 0.0;
+    let mut value = pce.map_or(0.0, |o| {
+        if o.gradient {
+            0.0
+        } else {
+            o.evaluations(n as usize) as f64
+        }
+    });
+    if let Some(o) = pce.filter(|o| o.gradient) {
+        derivative += (o.evaluations(n as usize) as f64) * (1.0 + n);
+    }
     if methods.second_order {
         derivative += 1.0 + n + n * (n + 1.0) / 2.0;
     }
@@ -1399,6 +1501,21 @@ impl Study<'_> {
                 });
             }
         }
+        // polynomial chaos (docs/pce.md): a design point outside the model's domain skips it
+        // with a warning naming the point
+        let pce = match self.pce.filter(|_| !sc.random_indices().is_empty()) {
+            None => None,
+            Some(o) => match super::pce::pce(k, sc, grid, &o) {
+                Ok(e) => Some(e),
+                Err(e @ AnalysisError::Setting(_)) => {
+                    warnings.push(Warning {
+                        message: format!("polynomial chaos skipped: {e}"),
+                    });
+                    None
+                }
+                Err(e) => return Err(e),
+            },
+        };
         // the verdicts on the Taylor moments (docs/reliability.md)
         let reliability = (!sc.random_indices().is_empty()).then(|| {
             super::reliability::Reliability::new(
@@ -1458,6 +1575,7 @@ impl Study<'_> {
             fd_second,
             mc,
             mc_skipped: self.mc_skipped.clone(),
+            pce,
             warnings,
             coupled,
             reliability,

@@ -1,0 +1,290 @@
+//! Polynomial chaos (`vbi_core::analysis::pce`): exact on polynomials and on a lognormal's
+//! function; on the generated smooth-road kernels, the chaos mean and SD inside Monte Carlo's
+//! 95% confidence intervals at the reported times (the paper's case, a random speed, span and
+//! damping before and after the exit, a fixed rough road), with the model evaluations each
+//! needed. The 100000-sample references are `#[ignore]`d (`cargo test --release --test pce --
+//! --ignored`), their figures in docs/pce.md; CI runs the same checks against 4000 samples.
+
+use vbi::models::{rough_road, smooth_road};
+use vbi_core::analysis::pce::{self, Design, Germ, PceOptions, Sample};
+use vbi_core::analysis::{
+    monte_carlo, Grid, McEstimate, McOptions, Scenario, Surface,
+};
+use vbi_core::stats::Design as McDesign;
+use vbi_core::Kernels;
+
+type NoErr = std::convert::Infallible;
+
+/// A polynomial of total degree 3 in three germs (two normal, one uniform).
+fn poly(u: &[f64]) -> f64 {
+    1.5 + 2.0 * u[0] - u[1] * u[2] + 0.5 * u[0] * u[0] * u[1] + 0.25 * u[2].powi(3) - u[1] * u[1]
+}
+
+fn dpoly(u: &[f64]) -> [f64; 3] {
+    [
+        2.0 + u[0] * u[1],
+        -u[2] + 0.5 * u[0] * u[0] - 2.0 * u[1],
+        -u[1] + 0.75 * u[2] * u[2],
+    ]
+}
+
+fn sample_of(f: fn(&[f64]) -> f64, df: Option<fn(&[f64]) -> [f64; 3]>) -> impl Fn(&[f64], bool) -> Result<Sample, NoErr> + Sync {
+    move |u: &[f64], grad: bool| {
+        let v = f(u);
+        // two outputs: the function and twice it
+        let g = (grad && df.is_some()).then(|| {
+            let d = df.map(|df| df(u)).unwrap_or([0.0; 3]);
+            d.iter().map(|db| vec![*db, 2.0 * db]).collect()
+        });
+        Ok((vec![v, 2.0 * v], g))
+    }
+}
+
+/// The exact mean and variance of `poly` under u0, u1 ~ N(0,1), u2 ~ U(-1,1), by expanding it.
+fn poly_moments() -> (f64, f64) {
+    // E: 1.5 + 0.5 E[u0^2] E[u1] - E[u1^2] = 1.5 - 1 = 0.5; variance by a fine tensor rule
+    let (xh, wh) = pce::quadrature::gauss_rule(Germ::Hermite, 8);
+    let (xl, wl) = pce::quadrature::gauss_rule(Germ::Legendre, 8);
+    let (mut m1, mut m2) = (0.0, 0.0);
+    for (a, wa) in xh.iter().zip(&wh) {
+        for (b, wb) in xh.iter().zip(&wh) {
+            for (c, wc) in xl.iter().zip(&wl) {
+                let v = poly(&[*a, *b, *c]);
+                m1 += wa * wb * wc * v;
+                m2 += wa * wb * wc * v * v;
+            }
+        }
+    }
+    assert!((m1 - 0.5).abs() < 1e-13);
+    (m1, m2 - m1 * m1)
+}
+
+#[test]
+fn a_polynomial_of_the_degree_is_reproduced_to_1e_12_by_every_design() {
+    let germs = [Germ::Hermite, Germ::Hermite, Germ::Legendre];
+    let (mean, var) = poly_moments();
+    for (design, gradient) in [
+        (Design::Smolyak, false),
+        (Design::Lhs, false),
+        (Design::Sobol, false),
+        (Design::Sobol, true),
+        (Design::Lhs, true),
+    ] {
+        let opts = PceOptions {
+            degree: 3,
+            design,
+            gradient,
+            ..PceOptions::default()
+        };
+        let f = sample_of(poly, Some(dpoly));
+        let fit = pce::fit(&germs, &opts, &f).expect("no error").expect("fits");
+        let c = &fit.chaos;
+        let m = c.mean();
+        let v = c.variance();
+        assert!((m[0] - mean).abs() < 1e-12, "{design:?} {gradient}: {} vs {mean}", m[0]);
+        assert!((v[0] - var).abs() < 1e-12 * var, "{design:?} {gradient}: {} vs {var}", v[0]);
+        assert!((m[1] - 2.0 * mean).abs() < 1e-12);
+        // and pointwise
+        for u in [[0.3, -1.2, 0.7], [2.0, 0.5, -0.9]] {
+            assert!((c.eval(&u)[0] - poly(&u)).abs() < 1e-11, "{design:?}");
+        }
+        if let Some(e) = fit.loo_error {
+            assert!(e < 1e-20, "{design:?}: a polynomial in the basis has no LOO error: {e}");
+        }
+    }
+}
+
+#[test]
+fn a_degree_too_low_is_not_exact_and_its_loo_error_says_so() {
+    let germs = [Germ::Hermite, Germ::Hermite, Germ::Legendre];
+    let opts = PceOptions {
+        degree: 2,
+        design: Design::Sobol,
+        ..PceOptions::default()
+    };
+    let fit = pce::fit(&germs, &opts, &sample_of(poly, None))
+        .expect("no error")
+        .expect("fits");
+    assert!(fit.loo_error.is_some_and(|e| e > 1e-3), "{:?}", fit.loo_error);
+}
+
+#[test]
+fn known_moments_of_a_lognormals_function() {
+    // X lognormal (mean 2, COV 0.3) = exp(mu + s u); Y = X^2: E[Y] = exp(2 mu + 2 s^2),
+    // Var[Y] = exp(4 mu + 4 s^2) (exp(4 s^2) - 1)
+    let d = vbi_core::stats::Dist::LogNormal { mean: 2.0, sd: 0.6 };
+    let (mu, s) = d.log_params().expect("lognormal");
+    let mean = (2.0 * mu + 2.0 * s * s).exp();
+    let var = (4.0 * mu + 4.0 * s * s).exp() * ((4.0 * s * s).exp() - 1.0);
+    let f = move |u: &[f64], _: bool| -> Result<Sample, NoErr> {
+        let x = d.from_standard_normal(u[0]);
+        Ok((vec![x * x], None))
+    };
+    let opts = PceOptions {
+        degree: 10,
+        ..PceOptions::default()
+    };
+    let fit = pce::fit(&[Germ::Hermite], &opts, &f).expect("no error").expect("fits");
+    assert!((fit.chaos.mean()[0] - mean).abs() < 1e-10 * mean);
+    assert!((fit.chaos.variance()[0] - var).abs() < 1e-7 * var, "{} vs {var}", fit.chaos.variance()[0]);
+    assert_eq!(fit.evaluations, 11);
+}
+
+#[test]
+fn sobol_indices_of_the_ishigami_function() {
+    // f = sin x1 + a sin^2 x2 + b x3^4 sin x1 on U(-pi, pi)^3, a = 7, b = 0.1
+    let (a, b) = (7.0, 0.1);
+    let pi = std::f64::consts::PI;
+    let f = move |u: &[f64], _: bool| -> Result<Sample, NoErr> {
+        let x: Vec<f64> = u.iter().map(|u| pi * u).collect();
+        Ok((vec![x[0].sin() + a * x[1].sin().powi(2) + b * x[2].powi(4) * x[0].sin()], None))
+    };
+    let v1 = 0.5 * (1.0 + b * pi.powi(4) / 5.0).powi(2);
+    let v2 = a * a / 8.0;
+    let v13 = b * b * pi.powi(8) * (1.0 / 18.0 - 1.0 / 50.0);
+    let v = v1 + v2 + v13;
+    let opts = PceOptions {
+        degree: 12,
+        level: Some(14),
+        ..PceOptions::default()
+    };
+    let fit = pce::fit(&[Germ::Legendre; 3], &opts, &f).expect("no error").expect("fits");
+    let (first, total) = fit.chaos.sobol();
+    let want_first = [v1 / v, v2 / v, 0.0];
+    let want_total = [(v1 + v13) / v, v2 / v, v13 / v];
+    for i in 0..3 {
+        assert!((first[0][i] - want_first[i]).abs() < 1e-3, "S{i}: {} vs {}", first[0][i], want_first[i]);
+        assert!((total[0][i] - want_total[i]).abs() < 1e-3, "T{i}: {} vs {}", total[0][i], want_total[i]);
+    }
+    assert!((fit.chaos.variance()[0] - v).abs() < 1e-3 * v);
+}
+
+/// The paper's scenario with `random` random at `cov`.
+fn scenario(k: &dyn Kernels, random: &[&str], cov: f64) -> Scenario {
+    let mut sc = Scenario::from_plan(k.plan());
+    sc.set_random(random).expect("names");
+    sc.set_cov_all(cov).expect("cov");
+    sc
+}
+
+fn grid(times: &[f64], road: Surface) -> Grid {
+    Grid {
+        x: 20.0,
+        times: times.to_vec(),
+        modes: 10,
+        road,
+        response: 0,
+        step: None,
+    }
+}
+
+fn mc(k: &dyn Kernels, sc: &Scenario, g: &Grid, samples: usize) -> McEstimate {
+    monte_carlo(
+        k,
+        sc,
+        g,
+        McOptions {
+            samples,
+            seed: 11,
+            design: McDesign::Plain,
+        },
+        None,
+    )
+    .expect("monte carlo")
+}
+
+/// Asserts the chaos mean and SD inside Monte Carlo's 95% intervals at every time, and
+/// returns the model evaluations the chaos took.
+fn inside_ci(k: &dyn Kernels, sc: &Scenario, g: &Grid, opts: &PceOptions, samples: usize) -> usize {
+    let c = pce::pce(k, sc, g, opts).expect("chaos");
+    let m = mc(k, sc, g, samples);
+    for (i, t) in g.times.iter().enumerate() {
+        let (mean, sd) = (c.estimate.mean[i], c.estimate.sd[i]);
+        let (mm, half) = (m.estimate.mean[i], m.mean_ci95[i]);
+        let (lo, hi) = m.sd_ci95[i];
+        assert!(
+            (mean - mm).abs() <= half,
+            "t = {t}: chaos mean {mean:e} outside MC {mm:e} ± {half:e} ({opts:?})"
+        );
+        assert!(
+            (lo..=hi).contains(&sd),
+            "t = {t}: chaos SD {sd:e} outside MC [{lo:e}, {hi:e}] ({opts:?})"
+        );
+    }
+    c.evaluations
+}
+
+const PAPER: [&str; 5] = ["m_s", "m_u", "rho", "E", "I"];
+const TIMES: [f64; 4] = [1.6, 2.8, 3.6, 4.4];
+
+#[test]
+fn the_papers_case_inside_monte_carlos_intervals() {
+    let k = &smooth_road::MODEL;
+    let g = grid(&TIMES, Surface::Smooth);
+    for cov in [0.05, 0.1] {
+        let sc = scenario(k, &PAPER, cov);
+        let n = inside_ci(k, &sc, &g, &PceOptions::default(), 4000);
+        assert_eq!(n, 241, "the Smolyak grid of level 3 in 5 inputs");
+    }
+}
+
+#[test]
+fn random_speed_span_and_damping_before_and_after_the_exit() {
+    // after the exit (8 s) the free vibration's phase moves with v and L by about 2.4 rad per
+    // SD: the response is far from a low-degree polynomial there, so degree 24 (31 nodes)
+    let k = &smooth_road::MODEL;
+    for (name, degree, level) in [("v", 24, 30), ("L", 24, 30), ("zeta", 6, 6)] {
+        let mut sc = scenario(k, &[name], 0.05);
+        sc.set_mean("v", 5.0).expect("v");
+        let g = grid(&[1.6, 8.5], Surface::Smooth);
+        let opts = PceOptions {
+            degree,
+            level: Some(level),
+            ..PceOptions::default()
+        };
+        let n = inside_ci(k, &sc, &g, &opts, 4000);
+        assert_eq!(n, level as usize + 1, "{name}");
+    }
+}
+
+#[test]
+fn the_rough_road_with_random_parameters_inside_monte_carlos_intervals() {
+    use vbi_core::road::{Profile, Psd, SynthesisOptions};
+    let k = &rough_road::MODEL;
+    let mut o = SynthesisOptions::for_span(40.0, 7);
+    o.n_harmonics = 60;
+    let road = Profile::synthesize(&Psd::paper(), &o).expect("road");
+    let random = ["I", "E", "rho", "m_s", "m_u", "k_t", "C_t"];
+    let sc = scenario(k, &random, 0.05);
+    let g = grid(&TIMES, Surface::Fixed(road));
+    let opts = PceOptions {
+        degree: 3,
+        ..PceOptions::default()
+    };
+    let n = inside_ci(k, &sc, &g, &opts, 4000);
+    assert!(n < 1000, "{n} evaluations");
+}
+
+#[test]
+fn gradient_enhanced_regression_needs_fewer_points() {
+    // the paper's case at COV 0.05, degree 3 (56 terms): against the Smolyak projection
+    let k = &smooth_road::MODEL;
+    let sc = scenario(k, &PAPER, 0.05);
+    let g = grid(&TIMES, Surface::Smooth);
+    let reference = pce::pce(k, &sc, &g, &PceOptions { degree: 4, ..PceOptions::default() })
+        .expect("smolyak");
+    let err = |opts: PceOptions| {
+        let c = pce::pce(k, &sc, &g, &opts).expect("chaos");
+        let e = c
+            .estimate
+            .sd
+            .iter()
+            .zip(&reference.estimate.sd)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / b));
+        (e, c.evaluations)
+    };
+    let plain = err(PceOptions { design: Design::Sobol, ..PceOptions::default() });
+    let enhanced = err(PceOptions { design: Design::Sobol, gradient: true, ..PceOptions::default() });
+    assert!(enhanced.1 * 5 <= plain.1, "{enhanced:?} vs {plain:?}");
+    assert!(enhanced.0 < 0.01 && plain.0 < 0.01, "{enhanced:?} vs {plain:?}");
+}
