@@ -34,18 +34,157 @@ fn cases() -> Vec<Case> {
         level,
         ..PceOptions::default()
     };
+    let reg = |degree: u32, design: Design, gradient: bool| PceOptions {
+        degree,
+        design,
+        gradient,
+        ..PceOptions::default()
+    };
     vec![
-        Case { label: "paper, COV 0.05", rough: false, random: PAPER, cov: 0.05, v: 5.0, times: TABLE, opts: smolyak(3, None) },
-        Case { label: "paper, COV 0.1", rough: false, random: PAPER, cov: 0.1, v: 5.0, times: TABLE, opts: smolyak(3, None) },
-        Case { label: "random v", rough: false, random: &["v"], cov: 0.05, v: 5.0, times: &[1.6, 8.5], opts: smolyak(24, Some(30)) },
-        Case { label: "random L", rough: false, random: &["L"], cov: 0.05, v: 5.0, times: &[1.6, 8.5], opts: smolyak(24, Some(30)) },
-        Case { label: "random zeta", rough: false, random: &["zeta"], cov: 0.05, v: 5.0, times: &[1.6, 8.5], opts: smolyak(6, None) },
-        Case { label: "rough road (fixed), 7 random", rough: true, random: &["I", "E", "rho", "m_s", "m_u", "k_t", "C_t"], cov: 0.05, v: 5.0, times: TABLE, opts: smolyak(3, None) },
+        Case {
+            label: "paper, COV 0.05",
+            rough: false,
+            random: PAPER,
+            cov: 0.05,
+            v: 5.0,
+            times: TABLE,
+            opts: smolyak(3, None),
+        },
+        Case {
+            label: "paper, COV 0.1",
+            rough: false,
+            random: PAPER,
+            cov: 0.1,
+            v: 5.0,
+            times: TABLE,
+            opts: smolyak(3, None),
+        },
+        Case {
+            label: "paper, COV 0.1, Smolyak degree 4",
+            rough: false,
+            random: PAPER,
+            cov: 0.1,
+            v: 5.0,
+            times: TABLE,
+            opts: smolyak(4, None),
+        },
+        Case {
+            label: "paper, COV 0.1, Sobol degree 3",
+            rough: false,
+            random: PAPER,
+            cov: 0.1,
+            v: 5.0,
+            times: TABLE,
+            opts: reg(3, Design::Sobol, false),
+        },
+        Case {
+            label: "paper, COV 0.1, Sobol degree 4",
+            rough: false,
+            random: PAPER,
+            cov: 0.1,
+            v: 5.0,
+            times: TABLE,
+            opts: reg(4, Design::Sobol, false),
+        },
+        Case {
+            label: "paper, COV 0.1, Sobol degree 5",
+            rough: false,
+            random: PAPER,
+            cov: 0.1,
+            v: 5.0,
+            times: TABLE,
+            opts: reg(5, Design::Sobol, false),
+        },
+        Case {
+            label: "paper, COV 0.1, LHS degree 4",
+            rough: false,
+            random: PAPER,
+            cov: 0.1,
+            v: 5.0,
+            times: TABLE,
+            opts: reg(4, Design::Lhs, false),
+        },
+        Case {
+            label: "paper, COV 0.1, Sobol degree 4, gradient-enhanced",
+            rough: false,
+            random: PAPER,
+            cov: 0.1,
+            v: 5.0,
+            times: TABLE,
+            opts: reg(4, Design::Sobol, true),
+        },
+        Case {
+            label: "random v",
+            rough: false,
+            random: &["v"],
+            cov: 0.05,
+            v: 5.0,
+            times: &[1.6, 8.5],
+            opts: smolyak(30, Some(40)),
+        },
+        Case {
+            label: "random L",
+            rough: false,
+            random: &["L"],
+            cov: 0.05,
+            v: 5.0,
+            times: &[1.6, 8.5],
+            opts: smolyak(20, Some(24)),
+        },
+        Case {
+            label: "random zeta",
+            rough: false,
+            random: &["zeta"],
+            cov: 0.05,
+            v: 5.0,
+            times: &[1.6, 8.5],
+            opts: smolyak(6, None),
+        },
+        Case {
+            label: "random v, L, zeta: Sobol degree 8, gradient-enhanced",
+            rough: false,
+            random: &["v", "L", "zeta"],
+            cov: 0.05,
+            v: 5.0,
+            times: &[1.6, 8.5],
+            opts: reg(8, Design::Sobol, true),
+        },
+        Case {
+            label: "rough road (fixed), 7 random",
+            rough: true,
+            random: &["I", "E", "rho", "m_s", "m_u", "k_t", "C_t"],
+            cov: 0.05,
+            v: 5.0,
+            times: TABLE,
+            opts: smolyak(3, None),
+        },
+        Case {
+            label: "rough road (fixed), 7 random, Sobol degree 3",
+            rough: true,
+            random: &["I", "E", "rho", "m_s", "m_u", "k_t", "C_t"],
+            cov: 0.05,
+            v: 5.0,
+            times: TABLE,
+            opts: reg(3, Design::Sobol, false),
+        },
+        Case {
+            label: "rough road (fixed), 7 random, Sobol degree 4",
+            rough: true,
+            random: &["I", "E", "rho", "m_s", "m_u", "k_t", "C_t"],
+            cov: 0.05,
+            v: 5.0,
+            times: TABLE,
+            opts: reg(4, Design::Sobol, false),
+        },
     ]
 }
 
 fn setup(c: &Case) -> (&'static dyn Kernels, Scenario, Grid) {
-    let k: &'static dyn Kernels = if c.rough { &rough_road::MODEL } else { &smooth_road::MODEL };
+    let k: &'static dyn Kernels = if c.rough {
+        &rough_road::MODEL
+    } else {
+        &smooth_road::MODEL
+    };
     let mut sc = Scenario::from_plan(k.plan());
     sc.set_random(c.random).expect("names");
     sc.set_cov_all(c.cov).expect("cov");
@@ -57,7 +196,14 @@ fn setup(c: &Case) -> (&'static dyn Kernels, Scenario, Grid) {
     } else {
         Surface::Smooth
     };
-    let g = Grid { x: 20.0, times: c.times.to_vec(), modes: 10, road, response: 0, step: None };
+    let g = Grid {
+        x: 20.0,
+        times: c.times.to_vec(),
+        modes: 10,
+        road,
+        response: 0,
+        step: None,
+    };
     (k, sc, g)
 }
 
@@ -73,10 +219,26 @@ fn main() {
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for c in cases() {
         let (k, sc, g) = setup(&c);
-        let ch = pce::pce(k, &sc, &g, &c.opts).expect("chaos");
+        let ch = match pce::pce(k, &sc, &g, &c.opts) {
+            Ok(ch) => ch,
+            Err(e) => {
+                println!("| {} | - | {e} |", c.label);
+                continue;
+            }
+        };
         let fo = first_order(k, &sc, &g).expect("first order");
-        let mc = monte_carlo(k, &sc, &g, McOptions { samples, seed: 11, design: McDesign::Plain }, None)
-            .expect("mc");
+        let mc = monte_carlo(
+            k,
+            &sc,
+            &g,
+            McOptions {
+                samples,
+                seed: 11,
+                design: McDesign::Plain,
+            },
+            None,
+        )
+        .expect("mc");
         for (i, t) in g.times.iter().enumerate() {
             let (m, s) = (ch.estimate.mean[i], ch.estimate.sd[i]);
             let (mm, h) = (mc.estimate.mean[i], mc.mean_ci95[i]);
@@ -100,22 +262,57 @@ fn main() {
     println!("|---|---|---|---|---|---|");
     let c = &cases()[0];
     let (k, sc, g) = setup(c);
-    let mc = monte_carlo(k, &sc, &g, McOptions { samples, seed: 11, design: McDesign::Plain }, None).expect("mc");
+    let mc = monte_carlo(
+        k,
+        &sc,
+        &g,
+        McOptions {
+            samples,
+            seed: 11,
+            design: McDesign::Plain,
+        },
+        None,
+    )
+    .expect("mc");
     let mut runs: Vec<(String, PceOptions)> = vec![("smolyak".into(), PceOptions::default())];
     for n in [28, 56, 84, 112, 168] {
-        runs.push((format!("sobol, values, {n} points"), PceOptions { design: Design::Sobol, points: Some(n), ..PceOptions::default() }));
+        runs.push((
+            format!("sobol, values, {n} points"),
+            PceOptions {
+                design: Design::Sobol,
+                points: Some(n),
+                ..PceOptions::default()
+            },
+        ));
     }
     for n in [10, 14, 19, 28] {
-        runs.push((format!("sobol, gradient-enhanced, {n} points"), PceOptions { design: Design::Sobol, gradient: true, points: Some(n), ..PceOptions::default() }));
+        runs.push((
+            format!("sobol, gradient-enhanced, {n} points"),
+            PceOptions {
+                design: Design::Sobol,
+                gradient: true,
+                points: Some(n),
+                ..PceOptions::default()
+            },
+        ));
     }
     for (label, o) in runs {
         match pce::pce(k, &sc, &g, &o) {
             Ok(ch) => {
-                let e = ch.estimate.sd.iter().zip(&mc.estimate.sd).fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / b));
+                let e = ch
+                    .estimate
+                    .sd
+                    .iter()
+                    .zip(&mc.estimate.sd)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / b));
                 println!(
                     "| {label} | {} | {} | {:.2}% | {} | {:.1} |",
                     ch.evaluations,
-                    if o.gradient { "value + gradient" } else { "value" },
+                    if o.gradient {
+                        "value + gradient"
+                    } else {
+                        "value"
+                    },
                     100.0 * e,
                     ch.loo_error.map_or("-".into(), |e| format!("{e:.1e}")),
                     ch.estimate.wall.as_secs_f64() * 1e3

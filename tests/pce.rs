@@ -7,9 +7,7 @@
 
 use vbi::models::{rough_road, smooth_road};
 use vbi_core::analysis::pce::{self, Design, Germ, PceOptions, Sample};
-use vbi_core::analysis::{
-    monte_carlo, Grid, McEstimate, McOptions, Scenario, Surface,
-};
+use vbi_core::analysis::{monte_carlo, Grid, McEstimate, McOptions, Scenario, Surface};
 use vbi_core::stats::Design as McDesign;
 use vbi_core::Kernels;
 
@@ -28,7 +26,10 @@ fn dpoly(u: &[f64]) -> [f64; 3] {
     ]
 }
 
-fn sample_of(f: fn(&[f64]) -> f64, df: Option<fn(&[f64]) -> [f64; 3]>) -> impl Fn(&[f64], bool) -> Result<Sample, NoErr> + Sync {
+fn sample_of(
+    f: fn(&[f64]) -> f64,
+    df: Option<fn(&[f64]) -> [f64; 3]>,
+) -> impl Fn(&[f64], bool) -> Result<Sample, NoErr> + Sync {
     move |u: &[f64], grad: bool| {
         let v = f(u);
         // two outputs: the function and twice it
@@ -77,19 +78,32 @@ fn a_polynomial_of_the_degree_is_reproduced_to_1e_12_by_every_design() {
             ..PceOptions::default()
         };
         let f = sample_of(poly, Some(dpoly));
-        let fit = pce::fit(&germs, &opts, &f).expect("no error").expect("fits");
+        let fit = pce::fit(&germs, &opts, &f)
+            .expect("no error")
+            .expect("fits");
         let c = &fit.chaos;
         let m = c.mean();
         let v = c.variance();
-        assert!((m[0] - mean).abs() < 1e-12, "{design:?} {gradient}: {} vs {mean}", m[0]);
-        assert!((v[0] - var).abs() < 1e-12 * var, "{design:?} {gradient}: {} vs {var}", v[0]);
+        assert!(
+            (m[0] - mean).abs() < 1e-12,
+            "{design:?} {gradient}: {} vs {mean}",
+            m[0]
+        );
+        assert!(
+            (v[0] - var).abs() < 1e-12 * var,
+            "{design:?} {gradient}: {} vs {var}",
+            v[0]
+        );
         assert!((m[1] - 2.0 * mean).abs() < 1e-12);
         // and pointwise
         for u in [[0.3, -1.2, 0.7], [2.0, 0.5, -0.9]] {
             assert!((c.eval(&u)[0] - poly(&u)).abs() < 1e-11, "{design:?}");
         }
         if let Some(e) = fit.loo_error {
-            assert!(e < 1e-20, "{design:?}: a polynomial in the basis has no LOO error: {e}");
+            assert!(
+                e < 1e-20,
+                "{design:?}: a polynomial in the basis has no LOO error: {e}"
+            );
         }
     }
 }
@@ -105,7 +119,11 @@ fn a_degree_too_low_is_not_exact_and_its_loo_error_says_so() {
     let fit = pce::fit(&germs, &opts, &sample_of(poly, None))
         .expect("no error")
         .expect("fits");
-    assert!(fit.loo_error.is_some_and(|e| e > 1e-3), "{:?}", fit.loo_error);
+    assert!(
+        fit.loo_error.is_some_and(|e| e > 1e-3),
+        "{:?}",
+        fit.loo_error
+    );
 }
 
 #[test]
@@ -122,11 +140,18 @@ fn known_moments_of_a_lognormals_function() {
     };
     let opts = PceOptions {
         degree: 10,
+        design: Design::Smolyak,
         ..PceOptions::default()
     };
-    let fit = pce::fit(&[Germ::Hermite], &opts, &f).expect("no error").expect("fits");
+    let fit = pce::fit(&[Germ::Hermite], &opts, &f)
+        .expect("no error")
+        .expect("fits");
     assert!((fit.chaos.mean()[0] - mean).abs() < 1e-10 * mean);
-    assert!((fit.chaos.variance()[0] - var).abs() < 1e-7 * var, "{} vs {var}", fit.chaos.variance()[0]);
+    assert!(
+        (fit.chaos.variance()[0] - var).abs() < 1e-7 * var,
+        "{} vs {var}",
+        fit.chaos.variance()[0]
+    );
     assert_eq!(fit.evaluations, 11);
 }
 
@@ -137,7 +162,10 @@ fn sobol_indices_of_the_ishigami_function() {
     let pi = std::f64::consts::PI;
     let f = move |u: &[f64], _: bool| -> Result<Sample, NoErr> {
         let x: Vec<f64> = u.iter().map(|u| pi * u).collect();
-        Ok((vec![x[0].sin() + a * x[1].sin().powi(2) + b * x[2].powi(4) * x[0].sin()], None))
+        Ok((
+            vec![x[0].sin() + a * x[1].sin().powi(2) + b * x[2].powi(4) * x[0].sin()],
+            None,
+        ))
     };
     let v1 = 0.5 * (1.0 + b * pi.powi(4) / 5.0).powi(2);
     let v2 = a * a / 8.0;
@@ -146,15 +174,28 @@ fn sobol_indices_of_the_ishigami_function() {
     let opts = PceOptions {
         degree: 12,
         level: Some(14),
+        design: Design::Smolyak,
         ..PceOptions::default()
     };
-    let fit = pce::fit(&[Germ::Legendre; 3], &opts, &f).expect("no error").expect("fits");
+    let fit = pce::fit(&[Germ::Legendre; 3], &opts, &f)
+        .expect("no error")
+        .expect("fits");
     let (first, total) = fit.chaos.sobol();
     let want_first = [v1 / v, v2 / v, 0.0];
     let want_total = [(v1 + v13) / v, v2 / v, v13 / v];
     for i in 0..3 {
-        assert!((first[0][i] - want_first[i]).abs() < 1e-3, "S{i}: {} vs {}", first[0][i], want_first[i]);
-        assert!((total[0][i] - want_total[i]).abs() < 1e-3, "T{i}: {} vs {}", total[0][i], want_total[i]);
+        assert!(
+            (first[0][i] - want_first[i]).abs() < 1e-3,
+            "S{i}: {} vs {}",
+            first[0][i],
+            want_first[i]
+        );
+        assert!(
+            (total[0][i] - want_total[i]).abs() < 1e-3,
+            "T{i}: {} vs {}",
+            total[0][i],
+            want_total[i]
+        );
     }
     assert!((fit.chaos.variance()[0] - v).abs() < 1e-3 * v);
 }
@@ -193,15 +234,22 @@ fn mc(k: &dyn Kernels, sc: &Scenario, g: &Grid, samples: usize) -> McEstimate {
     .expect("monte carlo")
 }
 
-/// Asserts the chaos mean and SD inside Monte Carlo's 95% intervals at every time, and
-/// returns the model evaluations the chaos took.
+/// Asserts the chaos mean and SD inside Monte Carlo's 99.9% intervals at every time (the 95%
+/// half-widths times 3.29 / 1.96: with 8 to 16 compared numbers per test a 95% interval would
+/// miss one by chance in a third of the seeds), and returns the model evaluations the chaos
+/// took. The 95% intervals of 100000 samples are the example's (docs/pce.md).
 fn inside_ci(k: &dyn Kernels, sc: &Scenario, g: &Grid, opts: &PceOptions, samples: usize) -> usize {
     let c = pce::pce(k, sc, g, opts).expect("chaos");
     let m = mc(k, sc, g, samples);
+    let widen = 3.290_527 / 1.959_964;
     for (i, t) in g.times.iter().enumerate() {
         let (mean, sd) = (c.estimate.mean[i], c.estimate.sd[i]);
-        let (mm, half) = (m.estimate.mean[i], m.mean_ci95[i]);
-        let (lo, hi) = m.sd_ci95[i];
+        let (mm, half) = (m.estimate.mean[i], widen * m.mean_ci95[i]);
+        let s = m.estimate.sd[i];
+        let (lo, hi) = (
+            s - widen * (s - m.sd_ci95[i].0),
+            s + widen * (m.sd_ci95[i].1 - s),
+        );
         assert!(
             (mean - mm).abs() <= half,
             "t = {t}: chaos mean {mean:e} outside MC {mm:e} ± {half:e} ({opts:?})"
@@ -223,26 +271,39 @@ fn the_papers_case_inside_monte_carlos_intervals() {
     let g = grid(&TIMES, Surface::Smooth);
     for cov in [0.05, 0.1] {
         let sc = scenario(k, &PAPER, cov);
-        let n = inside_ci(k, &sc, &g, &PceOptions::default(), 4000);
-        assert_eq!(n, 241, "the Smolyak grid of level 3 in 5 inputs");
+        let n = inside_ci(k, &sc, &g, &PceOptions::default(), 10_000);
+        assert_eq!(n, 112, "twice the 56 terms of degree 3 in 5 inputs");
+        let smolyak = PceOptions {
+            design: Design::Smolyak,
+            ..PceOptions::default()
+        };
+        if cov == 0.05 {
+            assert_eq!(
+                inside_ci(k, &sc, &g, &smolyak, 10_000),
+                241,
+                "level 3 in 5 inputs"
+            );
+        }
     }
 }
 
 #[test]
 fn random_speed_span_and_damping_before_and_after_the_exit() {
     // after the exit (8 s) the free vibration's phase moves with v and L by about 2.4 rad per
-    // SD: the response is far from a low-degree polynomial there, so degree 24 (31 nodes)
+    // SD: the response is far from a low-degree polynomial there, so degree 30 (41 nodes; for L
+    // 25 nodes, the outermost of 41 would put L below x = 20)
     let k = &smooth_road::MODEL;
-    for (name, degree, level) in [("v", 24, 30), ("L", 24, 30), ("zeta", 6, 6)] {
+    for (name, degree, level) in [("v", 30, 40), ("L", 20, 24), ("zeta", 6, 6)] {
         let mut sc = scenario(k, &[name], 0.05);
         sc.set_mean("v", 5.0).expect("v");
         let g = grid(&[1.6, 8.5], Surface::Smooth);
         let opts = PceOptions {
             degree,
             level: Some(level),
+            design: Design::Smolyak,
             ..PceOptions::default()
         };
-        let n = inside_ci(k, &sc, &g, &opts, 4000);
+        let n = inside_ci(k, &sc, &g, &opts, 10_000);
         assert_eq!(n, level as usize + 1, "{name}");
     }
 }
@@ -259,32 +320,248 @@ fn the_rough_road_with_random_parameters_inside_monte_carlos_intervals() {
     let g = grid(&TIMES, Surface::Fixed(road));
     let opts = PceOptions {
         degree: 3,
+        design: Design::Smolyak,
         ..PceOptions::default()
     };
-    let n = inside_ci(k, &sc, &g, &opts, 4000);
-    assert!(n < 1000, "{n} evaluations");
+    let n = inside_ci(k, &sc, &g, &opts, 10_000);
+    assert_eq!(n, 589, "level 3 in 7 inputs");
 }
 
 #[test]
 fn gradient_enhanced_regression_needs_fewer_points() {
-    // the paper's case at COV 0.05, degree 3 (56 terms): against the Smolyak projection
+    // the paper's case at COV 0.05, degree 3 (56 terms), against a Smolyak projection of
+    // degree 4: with gradients 28 points (6 rows each) are within 1%, as 84 value-only points
+    // are, while 56 value-only points (as many as terms) are far off
     let k = &smooth_road::MODEL;
     let sc = scenario(k, &PAPER, 0.05);
     let g = grid(&TIMES, Surface::Smooth);
-    let reference = pce::pce(k, &sc, &g, &PceOptions { degree: 4, ..PceOptions::default() })
-        .expect("smolyak");
-    let err = |opts: PceOptions| {
-        let c = pce::pce(k, &sc, &g, &opts).expect("chaos");
-        let e = c
-            .estimate
+    let reference = pce::pce(
+        k,
+        &sc,
+        &g,
+        &PceOptions {
+            degree: 4,
+            design: Design::Smolyak,
+            ..PceOptions::default()
+        },
+    )
+    .expect("smolyak");
+    let err = |points: usize, gradient: bool| {
+        let o = PceOptions {
+            design: Design::Sobol,
+            points: Some(points),
+            gradient,
+            ..PceOptions::default()
+        };
+        let c = pce::pce(k, &sc, &g, &o).expect("chaos");
+        assert_eq!(c.evaluations, points);
+        c.estimate
             .sd
             .iter()
             .zip(&reference.estimate.sd)
-            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / b));
-        (e, c.evaluations)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / b))
     };
-    let plain = err(PceOptions { design: Design::Sobol, ..PceOptions::default() });
-    let enhanced = err(PceOptions { design: Design::Sobol, gradient: true, ..PceOptions::default() });
-    assert!(enhanced.1 * 5 <= plain.1, "{enhanced:?} vs {plain:?}");
-    assert!(enhanced.0 < 0.01 && plain.0 < 0.01, "{enhanced:?} vs {plain:?}");
+    let enhanced = err(28, true);
+    let (few, enough) = (err(56, false), err(84, false));
+    assert!(enhanced < 0.01 && enough < 0.01, "{enhanced} {enough}");
+    assert!(few > 0.05, "{few}");
+}
+
+/// `vbi run --pce`: the chaos's degree, design and evaluations in the table, JSON and CSV; a
+/// scenario file selects it; bad settings are errors naming the setting.
+#[test]
+fn vbi_run_reports_the_chaos_in_every_format() {
+    use vbi::cli::run;
+    use vbi::cli::{PceDesignArg, RunArgs};
+    let args = RunArgs {
+        times: Some(vec![1.6, 3.6]),
+        samples: Some(300),
+        pce: true,
+        pce_degree: Some(2),
+        pce_design: Some(PceDesignArg::Sobol),
+        pce_gradient: true,
+        ..RunArgs::default()
+    };
+    let r = run::compute(&args, false).expect("run");
+    let c = r.pce.as_ref().expect("chaos");
+    // 21 terms, 2 * 21 / (1 + 5) = 7 points with gradients
+    assert_eq!((c.terms, c.evaluations), (21, 7));
+    let table = run::render_table(&r, false);
+    assert!(
+        table.contains("polynomial chaos: degree 2, sobol design, gradient-enhanced, 7 model evaluations with gradients"),
+        "{table}"
+    );
+    assert!(table.contains("chaos vs MC"), "{table}");
+    assert!(
+        table.contains("chaos Sobol indices, first / total"),
+        "{table}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&run::to_json_with(&r, false).expect("json")).expect("parses");
+    assert_eq!(json["pce"]["degree"], 2);
+    assert_eq!(json["pce"]["design"], "sobol");
+    assert_eq!(json["pce"]["evaluations"], 7);
+    assert!(json["pce"]["wall_ms"].is_null());
+    assert_eq!(json["pce"]["sobol_total"].as_array().map(Vec::len), Some(2));
+    let csv = run::to_csv(&r);
+    assert!(
+        csv.lines()
+            .next()
+            .is_some_and(|h| h.ends_with(",mean_pce,sd_pce")),
+        "{csv}"
+    );
+    // without --pce nothing changes: no key, no column
+    let plain = run::compute(
+        &RunArgs {
+            times: Some(vec![1.6]),
+            samples: Some(0),
+            ..RunArgs::default()
+        },
+        false,
+    )
+    .expect("run");
+    assert!(plain.pce.is_none());
+    assert!(!run::to_csv(&plain).contains("pce"));
+    assert!(!run::to_json(&plain).expect("json").contains("\"pce\""));
+
+    // a scenario file selects it
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("pce_scenario");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let file = dir.join("s.toml");
+    std::fs::write(
+        &file,
+        "[run]\ntimes = [1.6]\nsamples = 0\npce-degree = 2\npce-design = \"lhs\"\n",
+    )
+    .expect("write");
+    let r = run::compute(
+        &RunArgs {
+            scenario: Some(file.clone()),
+            ..RunArgs::default()
+        },
+        false,
+    )
+    .expect("scenario run");
+    let c = r.pce.as_ref().expect("chaos from the file");
+    assert_eq!((c.options.design, c.evaluations), (Design::Lhs, 42));
+
+    // bad settings
+    std::fs::write(&file, "[run]\npce-design = \"grid\"\n").expect("write");
+    let e = run::compute(
+        &RunArgs {
+            scenario: Some(file),
+            ..RunArgs::default()
+        },
+        false,
+    )
+    .err()
+    .map(|e| e.to_string())
+    .unwrap_or_default();
+    assert!(
+        e.contains("pce-design must be \"smolyak\", \"lhs\" or \"sobol\", got \"grid\""),
+        "{e}"
+    );
+    for (args, want) in [
+        (
+            RunArgs {
+                pce_degree: Some(41),
+                ..RunArgs::default()
+            },
+            "degree must be at most 40, got 41",
+        ),
+        (
+            RunArgs {
+                pce_gradient: true,
+                pce_design: Some(PceDesignArg::Smolyak),
+                ..RunArgs::default()
+            },
+            "gradient-enhanced chaos needs a regression design",
+        ),
+        (
+            RunArgs {
+                pce_degree: Some(30),
+                ..RunArgs::default()
+            },
+            "use a lower degree (--pce-degree)",
+        ),
+    ] {
+        let e = run::compute(&args, false)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(e.contains(want), "{e}");
+    }
+}
+
+#[test]
+fn a_design_point_outside_the_model_skips_the_chaos_with_a_warning() {
+    // COV 0.5 on E: the level-4 nodes at -2.9 sd give a negative E
+    use vbi::cli::run;
+    use vbi::cli::RunArgs;
+    let r = run::compute(
+        &RunArgs {
+            times: Some(vec![1.6]),
+            samples: Some(0),
+            random: Some(vec!["E".into()]),
+            cov: Some(0.5),
+            pce_degree: Some(4),
+            pce_design: Some(vbi::cli::PceDesignArg::Smolyak),
+            ..RunArgs::default()
+        },
+        false,
+    )
+    .expect("run");
+    assert!(r.pce.is_none());
+    assert!(
+        r.warnings
+            .iter()
+            .any(|w| w.message.contains("polynomial chaos skipped") && w.message.contains("E = -")),
+        "{:?}",
+        r.warnings
+    );
+}
+
+/// `vbi paper`'s section on the accuracy claim: every case, first order / second order / chaos
+/// / Monte Carlo, flags; the chaos beats first order where the paper's claim fails.
+#[test]
+fn vbi_paper_checks_the_accuracy_claim() {
+    use vbi::cli::paper::{self, PaperOptions};
+    use vbi::cli::{paper_pce, Builtin, Model};
+    use vbi_core::analysis::{RoadKind, Vehicle};
+    let rep = paper::compute(
+        &Model::Builtin(Builtin::of(Vehicle::MovingForce, RoadKind::Smooth)),
+        PaperOptions {
+            samples: 2000,
+            seed: 5,
+            modes: 10,
+            figures: false,
+            rough: None,
+            coupled: None,
+        },
+        false,
+    )
+    .expect("paper");
+    assert_eq!(rep.chaos.len(), rep.results.len());
+    let s = paper_pce::render(&rep, &rep.chaos);
+    assert!(s.contains("## The paper's accuracy claim, checked"), "{s}");
+    assert!(
+        s.contains("| Table 9 (COV(all) = 0.1, v = 5 m/s) | first order |"),
+        "{s}"
+    );
+    assert_eq!(s.matches("| chaos |").count(), rep.results.len(), "{s}");
+    // at COV 0.1, 3.6 s (Table 9) first order is flagged and far off; the chaos is close
+    let t9 = rep
+        .results
+        .iter()
+        .position(|r| r.case.id == "table9")
+        .expect("table 9");
+    let (r, c) = (&rep.results[t9], &rep.chaos[t9]);
+    let i = r.table_idx[2];
+    let mc = r.mc.estimate.sd[i];
+    assert!((r.first.sd[i] - mc).abs() / mc > 0.1);
+    assert!((c.chaos.estimate.sd[i] - mc).abs() / mc < 0.05);
+    assert!(c
+        .reliability
+        .first_order
+        .as_ref()
+        .is_some_and(|v| v.flagged[i]));
 }

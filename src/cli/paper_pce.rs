@@ -24,7 +24,7 @@ pub struct ChaosCase {
     pub reliability: Reliability,
 }
 
-/// The chaos (default settings: Smolyak, degree 3) and the verdicts of every case of
+/// The chaos (default settings: degree 3, Sobol regression) and the verdicts of every case of
 /// section 5.1, on the cases' own grids.
 pub fn compute(k: &dyn Kernels, rep: &PaperReport) -> Result<Vec<ChaosCase>, CliError> {
     rep.results
@@ -63,12 +63,15 @@ pub fn render(rep: &PaperReport, chaos: &[ChaosCase]) -> String {
          The paper: RVFMM (first order) matches Monte Carlo to about 1%. Ours: the SD error of \
          each method against our Monte Carlo at the paper's times; `!` marks a Taylor SD the \
          reliability check flags (docs/reliability.md), `*` a value outside Monte Carlo's 95% \
-         interval. Chaos: Smolyak grid of level 3, degree 3 (docs/pce.md), with its number of \
-         model evaluations.\n\n",
+         interval. Chaos: degree 3, least squares on a scrambled Sobol design (docs/pce.md), with \
+         its number of model evaluations.\n\n",
     );
     let mut head = vec!["case".to_string(), "method".into()];
     head.extend(rep.results.first().map_or(vec![], |r| {
-        r.table_idx.iter().map(|&i| format!("{} s", r.times[i])).collect()
+        r.table_idx
+            .iter()
+            .map(|&i| format!("{} s", r.times[i]))
+            .collect()
     }));
     head.push("evaluations".into());
     s.push_str(&md_row(&head));
@@ -83,16 +86,35 @@ pub fn render(rep: &PaperReport, chaos: &[ChaosCase]) -> String {
         let rel_cell = |sd: &[f64], i: usize, flagged: Option<&[bool]>| {
             let (lo, hi) = r.mc.sd_ci95[i];
             let out = if sd[i] < lo || sd[i] > hi { "*" } else { "" };
-            let flag = if flagged.is_some_and(|f| f[i]) { "!" } else { "" };
+            let flag = if flagged.is_some_and(|f| f[i]) {
+                "!"
+            } else {
+                ""
+            };
             format!("{}{out}{flag}", pct(rel(sd[i], r.mc.estimate.sd[i])))
         };
         let flags = |v: Option<&reliability::Verdicts>| v.map(|v| v.flagged.clone());
         let f1 = flags(c.reliability.first_order.as_ref());
         let f2 = flags(c.reliability.second_order.as_ref());
         let rows: [(&str, &[f64], Option<&[bool]>, String); 3] = [
-            ("first order", &r.first.sd, f1.as_deref(), "1 gradient".into()),
-            ("second order", &r.second.sd, f2.as_deref(), "1 Hessian".into()),
-            ("chaos", &c.chaos.estimate.sd, None, c.chaos.evaluations.to_string()),
+            (
+                "first order",
+                &r.first.sd,
+                f1.as_deref(),
+                "1 gradient".into(),
+            ),
+            (
+                "second order",
+                &r.second.sd,
+                f2.as_deref(),
+                "1 Hessian".into(),
+            ),
+            (
+                "chaos",
+                &c.chaos.estimate.sd,
+                None,
+                c.chaos.evaluations.to_string(),
+            ),
         ];
         for (k, (label, sd, flagged, evals)) in rows.into_iter().enumerate() {
             let mut cells = vec![

@@ -103,7 +103,11 @@ fn describe_pce(c: &vbi_core::analysis::pce::PceEstimate) -> String {
         "polynomial chaos: degree {}, {} design{}, {} model evaluations{} ({} terms{loo})\n",
         o.degree,
         o.design.name(),
-        if o.gradient { ", gradient-enhanced" } else { "" },
+        if o.gradient {
+            ", gradient-enhanced"
+        } else {
+            ""
+        },
         c.evaluations,
         if o.gradient { " with gradients" } else { "" },
         c.terms

@@ -794,7 +794,7 @@ impl StudySpec {
         }
         let design = match (f.design, run.pce_design.as_deref()) {
             (Some(d), _) => d,
-            (None, None) => PceDesign::Smolyak,
+            (None, None) => PceDesign::default(),
             (None, Some(name)) => PceDesign::by_name(name).ok_or_else(|| {
                 AnalysisError::Setting(format!(
                     "{file}: [run] pce-design must be \"smolyak\", \"lhs\" or \"sobol\", got \"{name}\""
@@ -812,6 +812,7 @@ impl StudySpec {
             ..PceOptions::default()
         };
         opts.validate()?;
+        opts.check_size(sc.random_indices().len())?;
         if matches!(grid.road, Surface::RandomPhases { .. }) {
             return Err(AnalysisError::Setting(
                 "polynomial chaos (--pce) is not available over a road with random phases (it \

@@ -220,14 +220,18 @@ mod tests {
             }
         }
         for germ in [Germ::Legendre, Germ::Hermite] {
-            let (mut d, mut lo, mut hi, mut dummy) = (vec![0.0; 7], vec![0.0; 7], vec![0.0; 7], vec![0.0; 7]);
+            let (mut d, mut lo, mut hi, mut dummy) =
+                (vec![0.0; 7], vec![0.0; 7], vec![0.0; 7], vec![0.0; 7]);
             let (u, h) = (0.37, 1e-6);
             germ.eval(u, &mut dummy, Some(&mut d));
             germ.eval(u - h, &mut lo, None);
             germ.eval(u + h, &mut hi, None);
             for k in 0..7 {
                 let fd = (hi[k] - lo[k]) / (2.0 * h);
-                assert!((fd - d[k]).abs() < 1e-6 * (1.0 + d[k].abs()), "{germ:?} {k}");
+                assert!(
+                    (fd - d[k]).abs() < 1e-6 * (1.0 + d[k].abs()),
+                    "{germ:?} {k}"
+                );
             }
         }
     }

@@ -117,7 +117,11 @@ pub fn to_germ(germ: Germ, p: f64) -> f64 {
 
 /// `n` Latin hypercube points of the germs' space, from the project's sampler
 /// ([`Sampler`] with independent standard normals), mapped to a uniform germ by `2 Phi(u) - 1`.
-pub fn lhs_points(germs: &[Germ], n: usize, seed: u64) -> Result<Vec<Vec<f64>>, crate::stats::StatsError> {
+pub fn lhs_points(
+    germs: &[Germ],
+    n: usize,
+    seed: u64,
+) -> Result<Vec<Vec<f64>>, crate::stats::StatsError> {
     let dists = vec![Dist::Normal { mean: 0.0, sd: 1.0 }; germs.len()];
     let s = Sampler::new(dists, None, Design::LatinHypercube, n, seed)?;
     Ok((0..n)
@@ -192,6 +196,9 @@ mod tests {
         assert!(seen.iter().all(|&c| c == 1));
         assert!(sobol_points(4, SOBOL_MAX_DIM + 1, 0).is_none());
         // another seed, other points
-        assert_ne!(sobol_points(4, 2, 8).expect("dims"), sobol_points(4, 2, 7).expect("dims"));
+        assert_ne!(
+            sobol_points(4, 2, 8).expect("dims"),
+            sobol_points(4, 2, 7).expect("dims")
+        );
     }
 }

@@ -28,7 +28,11 @@ impl Chaos {
     /// The variance at every output: the sum of the squares of the other coefficients.
     pub fn variance(&self) -> Vec<f64> {
         (0..self.coef.ncols())
-            .map(|t| (1..self.coef.nrows()).map(|a| self.coef[(a, t)].powi(2)).sum())
+            .map(|t| {
+                (1..self.coef.nrows())
+                    .map(|a| self.coef[(a, t)].powi(2))
+                    .sum()
+            })
             .collect()
     }
 
@@ -64,7 +68,12 @@ impl Chaos {
         b.at(u, false);
         let psi: Vec<f64> = self.indices.iter().map(|a| b.value(a)).collect();
         (0..self.coef.ncols())
-            .map(|t| psi.iter().enumerate().map(|(a, p)| p * self.coef[(a, t)]).sum())
+            .map(|t| {
+                psi.iter()
+                    .enumerate()
+                    .map(|(a, p)| p * self.coef[(a, t)])
+                    .sum()
+            })
             .collect()
     }
 }

@@ -52,11 +52,14 @@ use crate::stats::Dist;
 #[serde(rename_all = "snake_case")]
 pub enum Design {
     /// Projection on a Smolyak sparse grid of Gauss nodes.
-    #[default]
     Smolyak,
     /// Least squares on a Latin hypercube design.
     Lhs,
-    /// Least squares on an Owen-scrambled Sobol design.
+    /// Least squares on an Owen-scrambled Sobol design (the default: on the paper's case at
+    /// COV 0.1 it is within 0.7% of Monte Carlo where the Smolyak projection of the same
+    /// degree is 5% off, its negative weights amplifying what the polynomial cannot follow;
+    /// docs/pce.md).
+    #[default]
     Sobol,
 }
 
@@ -81,8 +84,15 @@ impl Design {
 /// The default degree of the chaos.
 pub const DEFAULT_DEGREE: u32 = 3;
 
-/// The largest degree accepted.
-pub const MAX_DEGREE: u32 = 12;
+/// The largest degree accepted (a high degree is for one or two inputs: [`PceOptions::check_size`]
+/// bounds the terms and nodes).
+pub const MAX_DEGREE: u32 = 40;
+
+/// The most terms of an expansion.
+pub const MAX_TERMS: usize = 20_000;
+
+/// The most tensor-grid nodes a Smolyak grid may visit (before equal nodes are merged).
+pub const MAX_SMOLYAK_VISITS: f64 = 2e6;
 
 /// The settings of a chaos.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -109,7 +119,7 @@ impl Default for PceOptions {
     fn default() -> Self {
         PceOptions {
             degree: DEFAULT_DEGREE,
-            design: Design::Smolyak,
+            design: Design::Sobol,
             gradient: false,
             level: None,
             points: None,
@@ -130,11 +140,11 @@ impl PceOptions {
             )));
         }
         if let Some(l) = self.level {
-            if l < self.degree || l > MAX_DEGREE + 4 {
+            if l < self.degree || l > 2 * MAX_DEGREE {
                 return Err(AnalysisError::Setting(format!(
                     "the Smolyak level must be between the degree ({}) and {}, got {l}",
                     self.degree,
-                    MAX_DEGREE + 4
+                    2 * MAX_DEGREE
                 )));
             }
         }
@@ -149,6 +159,38 @@ impl PceOptions {
                 "gradient-enhanced chaos needs a regression design (lhs or sobol), not smolyak"
                     .into(),
             ));
+        }
+        if self.points == Some(0) {
+            return Err(AnalysisError::Setting(
+                "the chaos regression needs at least one point".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks the size for `n` random inputs before any work: at most [`MAX_TERMS`] terms,
+    /// and a Smolyak grid that visits at most [`MAX_SMOLYAK_VISITS`] tensor nodes (bounded
+    /// by `C(n + k, n) ((n + k) / n)^n`, level `k`).
+    pub fn check_size(&self, n: usize) -> Result<(), AnalysisError> {
+        let terms = total_degree_terms(n, self.degree);
+        if terms > MAX_TERMS && self.q_norm >= 1.0 {
+            return Err(AnalysisError::Setting(format!(
+                "a chaos of degree {} in {n} random parameters has {terms} terms (at most \
+                 {MAX_TERMS}): use a lower degree (--pce-degree)",
+                self.degree
+            )));
+        }
+        if self.design == Design::Smolyak && n > 0 {
+            let k = self.level.unwrap_or(self.degree);
+            let nf = n as f64;
+            let visits = total_degree_terms(n, k) as f64 * ((nf + f64::from(k)) / nf).powf(nf);
+            if visits > MAX_SMOLYAK_VISITS {
+                return Err(AnalysisError::Setting(format!(
+                    "a Smolyak grid of level {k} in {n} random parameters is too large (about \
+                     {visits:.1e} tensor nodes, at most {MAX_SMOLYAK_VISITS:.0e}): use a lower \
+                     degree (--pce-degree) or a regression design (--pce-design sobol)"
+                )));
+            }
         }
         Ok(())
     }
@@ -224,7 +266,12 @@ pub fn fit<E: Send>(
             design::sobol_points(n, d, opts.seed)
                 .unwrap_or_default()
                 .into_iter()
-                .map(|p| p.iter().zip(germs).map(|(&p, &g)| design::to_germ(g, p)).collect())
+                .map(|p| {
+                    p.iter()
+                        .zip(germs)
+                        .map(|(&p, &g)| design::to_germ(g, p))
+                        .collect()
+                })
                 .collect()
         }
     };
@@ -307,6 +354,14 @@ pub fn pce(
     let (p, rnd, _) = prepare(k, sc, grid)?;
     let dists: Vec<Dist> = sc.random_dists();
     let n = rnd.len();
+    opts.check_size(n)?;
+    if opts.design == Design::Sobol && n > design::SOBOL_MAX_DIM {
+        return Err(AnalysisError::Setting(format!(
+            "the chaos's Sobol design holds at most {} random parameters, got {n}: use the lhs \
+             or smolyak design",
+            design::SOBOL_MAX_DIM
+        )));
+    }
     let l = match sc.correlation_matrix()? {
         Some(r) => correlation_cholesky(&r, n)?,
         None => DMatrix::identity(n, n),
@@ -340,7 +395,11 @@ pub fn pce(
                 point.join(", ")
             ))
         })?;
-        let order = if gradient { Order::Gradient } else { Order::Value };
+        let order = if gradient {
+            Order::Gradient
+        } else {
+            Order::Value
+        };
         let width = order.n_outputs(np);
         let mut data = vec![0.0; nt * width];
         let req = crate::eval::Request {
@@ -366,9 +425,8 @@ pub fn pce(
         Ok((values, grads))
     };
     let germs = vec![Germ::Hermite; n];
-    let fitted = fit(&germs, opts, &eval_at)?.map_err(|e| {
-        AnalysisError::Setting(format!("polynomial chaos: {e}"))
-    })?;
+    let fitted = fit(&germs, opts, &eval_at)?
+        .map_err(|e| AnalysisError::Setting(format!("polynomial chaos: {e}")))?;
     let (first, total) = fitted.chaos.sobol();
     let mean = fitted.chaos.mean();
     let sd = fitted.chaos.variance().into_iter().map(f64::sqrt).collect();

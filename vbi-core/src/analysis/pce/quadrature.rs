@@ -116,6 +116,8 @@ pub fn smolyak(germs: &[Germ], level: u32) -> Grid {
     let mut index: HashMap<Vec<u64>, usize> = HashMap::new();
     let mut nodes: Vec<Vec<f64>> = Vec::new();
     let mut weights: Vec<f64> = Vec::new();
+    // the sum of the magnitudes of each node's contributions (to tell a cancelled weight)
+    let mut magnitude: Vec<f64> = Vec::new();
     let mut levels = vec![1usize; d];
     // every l with d <= |l| <= q and |l| >= q - d + 1, in lexicographic order (deterministic)
     fn each(i: usize, left: usize, l: &mut Vec<usize>, out: &mut dyn FnMut(&[usize])) {
@@ -153,11 +155,15 @@ pub fn smolyak(germs: &[Germ], level: u32) -> Grid {
             }
             let key: Vec<u64> = pt.iter().map(|x| x.to_bits()).collect();
             match index.get(&key) {
-                Some(&i) => weights[i] += w,
+                Some(&i) => {
+                    weights[i] += w;
+                    magnitude[i] += w.abs();
+                }
                 None => {
                     index.insert(key, nodes.len());
                     nodes.push(pt);
                     weights.push(w);
+                    magnitude.push(w.abs());
                 }
             }
             // next
@@ -176,12 +182,13 @@ pub fn smolyak(germs: &[Germ], level: u32) -> Grid {
         }
     };
     each(0, k, &mut levels, &mut visit);
-    // drop the nodes whose weights cancelled (they carry nothing)
-    let scale = weights.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+    // drop the nodes whose contributions cancelled (they carry nothing but rounding)
     let (nodes, weights): (Vec<_>, Vec<_>) = nodes
         .into_iter()
         .zip(weights)
-        .filter(|(_, w)| w.abs() > 1e-14 * scale)
+        .zip(magnitude)
+        .filter(|((_, w), m)| w.abs() > 1e-12 * m)
+        .map(|(nw, _)| nw)
         .unzip();
     Grid { nodes, weights }
 }
@@ -213,9 +220,20 @@ mod tests {
             let (x, w) = gauss_hermite(n);
             let mut dfact = 1.0;
             for m in 0..n {
-                let e: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(2 * m as i32)).sum();
-                assert!((e - dfact).abs() < 1e-12 * dfact, "n {n} m {m}: {e} vs {dfact}");
-                let odd: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(2 * m as i32 + 1)).sum();
+                let e: f64 = x
+                    .iter()
+                    .zip(&w)
+                    .map(|(x, w)| w * x.powi(2 * m as i32))
+                    .sum();
+                assert!(
+                    (e - dfact).abs() < 1e-12 * dfact,
+                    "n {n} m {m}: {e} vs {dfact}"
+                );
+                let odd: f64 = x
+                    .iter()
+                    .zip(&w)
+                    .map(|(x, w)| w * x.powi(2 * m as i32 + 1))
+                    .sum();
                 assert!(odd.abs() < 1e-12 * dfact.max(1.0), "odd {n} {m}");
                 dfact *= (2 * m + 1) as f64;
             }
