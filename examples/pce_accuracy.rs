@@ -32,6 +32,7 @@ fn cases() -> Vec<Case> {
     let smolyak = |degree: u32, level: Option<u32>| PceOptions {
         degree,
         level,
+        design: Design::Smolyak,
         ..PceOptions::default()
     };
     let reg = |degree: u32, design: Design, gradient: bool| PceOptions {
@@ -274,7 +275,16 @@ fn main() {
         None,
     )
     .expect("mc");
-    let mut runs: Vec<(String, PceOptions)> = vec![("smolyak".into(), PceOptions::default())];
+    let mut runs: Vec<(String, PceOptions)> = vec![
+        (
+            "smolyak".into(),
+            PceOptions {
+                design: Design::Smolyak,
+                ..PceOptions::default()
+            },
+        ),
+        ("sobol (default), values".into(), PceOptions::default()),
+    ];
     for n in [28, 56, 84, 112, 168] {
         runs.push((
             format!("sobol, values, {n} points"),

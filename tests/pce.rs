@@ -13,6 +13,9 @@ use vbi_core::Kernels;
 
 type NoErr = std::convert::Infallible;
 
+/// The gradient of a test function of three germs.
+type Grad = fn(&[f64]) -> [f64; 3];
+
 /// A polynomial of total degree 3 in three germs (two normal, one uniform).
 fn poly(u: &[f64]) -> f64 {
     1.5 + 2.0 * u[0] - u[1] * u[2] + 0.5 * u[0] * u[0] * u[1] + 0.25 * u[2].powi(3) - u[1] * u[1]
@@ -28,7 +31,7 @@ fn dpoly(u: &[f64]) -> [f64; 3] {
 
 fn sample_of(
     f: fn(&[f64]) -> f64,
-    df: Option<fn(&[f64]) -> [f64; 3]>,
+    df: Option<Grad>,
 ) -> impl Fn(&[f64], bool) -> Result<Sample, NoErr> + Sync {
     move |u: &[f64], grad: bool| {
         let v = f(u);

@@ -15,6 +15,9 @@ use super::paper::{CaseResult, PaperReport};
 use super::paper_common::md_row;
 use super::CliError;
 
+/// A row of the section: the method, its SDs, its flags, its evaluations.
+type Row<'a> = (&'a str, &'a [f64], Option<&'a [bool]>, String);
+
 /// One case's chaos and verdicts.
 #[derive(Clone, Debug)]
 pub struct ChaosCase {
@@ -96,7 +99,7 @@ pub fn render(rep: &PaperReport, chaos: &[ChaosCase]) -> String {
         let flags = |v: Option<&reliability::Verdicts>| v.map(|v| v.flagged.clone());
         let f1 = flags(c.reliability.first_order.as_ref());
         let f2 = flags(c.reliability.second_order.as_ref());
-        let rows: [(&str, &[f64], Option<&[bool]>, String); 3] = [
+        let rows: [Row<'_>; 3] = [
             (
                 "first order",
                 &r.first.sd,

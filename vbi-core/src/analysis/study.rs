@@ -1181,6 +1181,7 @@ struct Labels {
 }
 
 /// The study's cost in the terms of [`limits::Workload`].
+#[allow(clippy::too_many_arguments)] // one per method's settings, as the study holds them
 fn workload(
     model: &dyn Kernels,
     sc: &Scenario,

@@ -187,7 +187,10 @@ pub fn regress(
     let qr = a.clone().qr();
     let r = qr.r();
     let diag_max = r.diagonal().iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    if r.diagonal().iter().any(|v| !(v.abs() > 1e-10 * diag_max)) {
+    if r.diagonal()
+        .iter()
+        .any(|v| v.is_nan() || v.abs() <= 1e-10 * diag_max)
+    {
         return Err(FitError::Singular { terms: p });
     }
     let q = qr.q();
@@ -201,7 +204,7 @@ pub fn regress(
     let mut singular = false;
     for i in 0..n {
         let qi = q.rows(i * per, per);
-        let m = DMatrix::identity(per, per) - &qi * qi.transpose();
+        let m = DMatrix::identity(per, per) - qi * qi.transpose();
         let ri = resid.rows(i * per, per);
         match m.lu().solve(&ri.into_owned()) {
             Some(e) if e.iter().all(|v| v.is_finite()) => {

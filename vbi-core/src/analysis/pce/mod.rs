@@ -7,7 +7,7 @@
 //! with `z` a standard normal (Hermite polynomials); correlated inputs through the Gaussian
 //! copula the project uses everywhere, `z = L u` with `u` independent. (The project's inputs
 //! are normal or lognormal; the Legendre basis of a uniform germ is in the library for bounded
-//! inputs, [`fit`].) The response is expanded in the orthonormal polynomials
+//! inputs, [`fit()`].) The response is expanded in the orthonormal polynomials
 //! `psi_a(u) = prod_i psi_{a_i}(u_i)` of a total-degree (or hyperbolic) index set
 //! ([`multi_indices`]), every output time at once; then
 //!
@@ -222,6 +222,10 @@ impl PceOptions {
 /// when asked for, the derivatives by the germs `[input][output]`.
 pub type Sample = (Vec<f64>, Option<Vec<Vec<f64>>>);
 
+/// A response of the germs for [`fit()`]: `f(u, gradient)`, with the derivatives when
+/// `gradient`.
+pub type Response<'a, E> = dyn Fn(&[f64], bool) -> Result<Sample, E> + Sync + 'a;
+
 /// A chaos and what it took.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Fitted {
@@ -238,7 +242,7 @@ pub struct Fitted {
 pub fn fit<E: Send>(
     germs: &[Germ],
     opts: &PceOptions,
-    f: &(dyn Fn(&[f64], bool) -> Result<Sample, E> + Sync),
+    f: &Response<'_, E>,
 ) -> Result<Result<Fitted, FitError>, E> {
     let d = germs.len();
     let indices = multi_indices(d, opts.degree, opts.q_norm);

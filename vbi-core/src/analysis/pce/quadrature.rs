@@ -137,7 +137,7 @@ pub fn smolyak(germs: &[Germ], level: u32) -> Grid {
             return;
         }
         let c = (q - s) as u32;
-        let coef = if c % 2 == 0 { 1.0 } else { -1.0 } * binomial(d - 1, q - s) as f64;
+        let coef = if c.is_multiple_of(2) { 1.0 } else { -1.0 } * binomial(d - 1, q - s) as f64;
         // the tensor product of the rules l
         let r: Vec<&(Vec<f64>, Vec<f64>)> = l
             .iter()
