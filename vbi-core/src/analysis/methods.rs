@@ -158,6 +158,8 @@ pub enum Method {
     MonteCarlo,
     /// Sobol indices by Monte Carlo ([`super::sobol`]).
     Sobol,
+    /// Polynomial chaos ([`super::pce`]).
+    Pce,
 }
 
 impl Method {
@@ -170,6 +172,7 @@ impl Method {
             Method::FdSecondOrder => "second order (FD)",
             Method::MonteCarlo => "Monte Carlo",
             Method::Sobol => "Sobol indices",
+            Method::Pce => "chaos",
         }
     }
 }

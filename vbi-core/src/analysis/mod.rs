@@ -38,6 +38,8 @@
 //! * [`sobol`] — first-order and total Sobol indices over time by Monte Carlo (Saltelli's
 //!   design, Saltelli 2010 and Jansen estimators, bootstrap intervals), beside the first-order
 //!   importance factors.
+//! * [`pce`] — polynomial chaos: mean, SD and Sobol indices from a spectral expansion fitted
+//!   on a Smolyak grid or by (gradient-enhanced) regression.
 //!
 //! * [`step_study`] — a coupled vehicle's integration error against the largest step.
 //!
@@ -50,6 +52,7 @@ mod error;
 pub mod form;
 pub mod limits;
 mod methods;
+pub mod pce;
 pub mod peak;
 pub mod random_road;
 pub mod reliability;

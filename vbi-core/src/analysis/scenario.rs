@@ -219,6 +219,14 @@ pub struct RunSpec {
     pub sobol: Option<usize>,
     /// The quantity: `"displacement"`, `"velocity"`, `"acceleration"` or `"moment"`.
     pub quantity: Option<String>,
+    /// Polynomial chaos beside the other methods (`docs/pce.md`).
+    pub pce: Option<bool>,
+    /// The chaos degree (implies `pce = true`).
+    pub pce_degree: Option<u32>,
+    /// The chaos design, `"smolyak"`, `"lhs"` or `"sobol"` (implies `pce = true`).
+    pub pce_design: Option<String>,
+    /// Gradient-enhanced chaos regression (implies `pce = true`).
+    pub pce_gradient: Option<bool>,
 }
 
 /// The `[road]` table of a scenario file: the road surface, the settings of the command-line
