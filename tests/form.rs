@@ -171,7 +171,7 @@ fn the_command_writes_a_table_and_json_and_refuses_a_daf_at_a_support() {
         table.contains("FORM") && table.contains("alpha^2"),
         "{table}"
     );
-    let o = run(&["--limit", "1.2", "--quantity", "daf", "--x", "0"]);
+    let o = run(&["--limit", "1.2", "--of", "daf", "--x", "0"]);
     assert_eq!(o.code, 2);
     assert!(o.stderr.contains("support"), "{}", o.stderr);
 }

@@ -486,46 +486,38 @@ fn flag_cases() -> Vec<Case> {
         ));
     }
     v.push(exceed(
-        "exceed --quantity at without --t",
-        &["--limit", "0.005", "--quantity", "at"],
+        "exceed --of at without --t",
+        &["--limit", "0.005", "--of", "at"],
         &["--t"],
     ));
     for value in ["-1", "nan", "inf", "abc"] {
         v.push(exceed(
-            &format!("exceed --quantity at --t {value}"),
-            &[
-                "--limit",
-                "0.005",
-                "--quantity",
-                "at",
-                &format!("--t={value}"),
-            ],
+            &format!("exceed --of at --t {value}"),
+            &["--limit", "0.005", "--of", "at", &format!("--t={value}")],
             &["--t"],
         ));
     }
     v.push(exceed(
         "exceed --t with the peak",
         &["--limit", "0.005", "--t", "3.6"],
-        &["--t 3.6", "--quantity at"],
+        &["--t 3.6", "--of at"],
     ));
     v.push(exceed(
-        "exceed --quantity at --times",
+        "exceed --of at --times",
         &[
-            "--limit",
-            "0.005",
-            "--quantity",
-            "at",
-            "--t",
-            "1",
-            "--times",
-            "1,2",
+            "--limit", "0.005", "--of", "at", "--t", "1", "--times", "1,2",
         ],
         &["--times", "--t"],
     ));
     v.push(exceed(
-        "exceed --quantity bogus",
-        &["--limit", "0.005", "--quantity", "bogus"],
-        &["--quantity"],
+        "exceed --of bogus",
+        &["--limit", "0.005", "--of", "bogus"],
+        &["--of"],
+    ));
+    v.push(exceed(
+        "exceed --quantity velocity (the limit is on the displacement)",
+        &["--limit", "0.005", "--quantity", "velocity"],
+        &["--quantity velocity", "displacement"],
     ));
     v.push(exceed(
         "exceed --method bogus",
@@ -558,20 +550,13 @@ fn flag_cases() -> Vec<Case> {
         &["x = 0", "--x"],
     ));
     v.push(exceed(
-        "exceed --quantity daf at a support",
-        &["--limit", "1.2", "--quantity", "daf", "--x", "0"],
+        "exceed --of daf at a support",
+        &["--limit", "1.2", "--of", "daf", "--x", "0"],
         &["support"],
     ));
     v.push(exceed(
-        "exceed --quantity daf of a coupled vehicle",
-        &[
-            "--limit",
-            "1.2",
-            "--quantity",
-            "daf",
-            "--vehicle",
-            "quarter-car",
-        ],
+        "exceed --of daf of a coupled vehicle",
+        &["--limit", "1.2", "--of", "daf", "--vehicle", "quarter-car"],
         &["DAF", "coupled vehicle"],
     ));
     v.push(exceed(

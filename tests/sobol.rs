@@ -417,3 +417,47 @@ fn the_scenario_file_selects_sobol_and_bad_settings_are_named() {
     assert_eq!(neg.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// With `--pce` beside `--sobol` the table shows the chaos's indices (from its coefficients)
+/// under the Monte Carlo ones, and on the paper's nearly additive case they agree with them.
+#[test]
+fn the_chaos_indices_stand_beside_the_monte_carlo_ones_and_agree() {
+    let dir = temp_dir("chaos");
+    let args = [
+        "run",
+        "--random",
+        "m_s,E",
+        "--times",
+        "3.6",
+        "--samples",
+        "0",
+        "--sobol",
+        "2000",
+        "--pce",
+        "--no-timings",
+    ];
+    let out = vbi(&args, &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("chaos first") && table.contains("chaos total"),
+        "{table}"
+    );
+    let json = vbi(&[&args[..], &["--format", "json"]].concat(), &dir);
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).expect("JSON");
+    for (mc, pce) in [("first", "sobol_first"), ("total", "sobol_total")] {
+        for a in 0..2 {
+            let (m, c) = (&v["sobol"][mc][0][a], &v["pce"][pce][0][a]);
+            let (m, c) = (m.as_f64().expect("a number"), c.as_f64().expect("a number"));
+            assert!(
+                (m - c).abs() < 0.03,
+                "{mc} index of input {a}: MC {m}, chaos {c}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -9,7 +9,7 @@ use super::output::{create_dir, lock_dir, uninterrupted, write_atomic};
 use super::progress::with_progress;
 use super::{CliError, Format, Model, RunArgs};
 
-/// What `--quantity` limits.
+/// What `--of` limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
 pub enum QuantityArg {
     /// The largest |W| over the run's times (default 0 to L/v; --t-end, --dt, --times).
@@ -38,10 +38,10 @@ pub struct ExceedArgs {
     /// The limit: failure is the quantity above it (m for |W|, 1 for the DAF).
     #[arg(long, allow_hyphen_values = true)]
     pub limit: f64,
-    /// The limited quantity.
-    #[arg(long, value_enum, default_value_t = QuantityArg::Peak)]
-    pub quantity: QuantityArg,
-    /// The time of `--quantity at`, in s.
+    /// What the limit is on: the peak of |W|, the DAF, or |W| at one time.
+    #[arg(long = "of", value_enum, default_value_t = QuantityArg::Peak)]
+    pub of: QuantityArg,
+    /// The time of `--of at`, in s.
     #[arg(long, allow_hyphen_values = true)]
     pub t: Option<f64>,
     /// The methods, e.g. form,mc,is (importance sampling runs FORM for its design point).
@@ -56,7 +56,7 @@ pub struct ExceedArgs {
 impl ExceedArgs {
     /// The quantity, `--t` checked against it.
     fn quantity(&self) -> Result<Quantity, CliError> {
-        match (self.quantity, self.t) {
+        match (self.of, self.t) {
             (QuantityArg::At, Some(t)) if !(t.is_finite() && t >= 0.0) => {
                 Err(CliError::Input(format!(
                     "--t {t}: the time of the limited response must be a finite number of \
@@ -65,10 +65,10 @@ impl ExceedArgs {
             }
             (QuantityArg::At, Some(t)) => Ok(Quantity::At { t }),
             (QuantityArg::At, None) => Err(CliError::Input(
-                "--quantity at needs the time: give --t, e.g. --t 3.6".into(),
+                "--of at needs the time: give --t, e.g. --t 3.6".into(),
             )),
             (_, Some(t)) => Err(CliError::Input(format!(
-                "--t {t} is the time of --quantity at; the peak and the DAF are over the run's \
+                "--t {t} is the time of --of at; the peak and the DAF are over the run's \
                  window (--t-end, --dt, --times)"
             ))),
             (QuantityArg::Peak, None) => Ok(Quantity::Peak),
@@ -90,6 +90,16 @@ impl ExceedArgs {
 /// `progress` shows a bar for the sampling methods (on a terminal, after a second).
 pub fn compute(args: &ExceedArgs, progress: bool) -> Result<ExceedReport, CliError> {
     let quantity = args.quantity()?;
+    if let Some(q) = args
+        .run
+        .quantity
+        .filter(|&q| q != super::QuantityArg::Displacement)
+    {
+        return Err(CliError::Input(format!(
+            "--quantity {}: vbi exceed limits the displacement W (its peak, its DAF or its value              at --t); the other response quantities are not offered here yet",
+            q.to_possible_value().map_or("?".into(), |v| v.get_name().to_string())
+        )));
+    }
     if !args.limit.is_finite() {
         return Err(CliError::Input(format!(
             "--limit {}: the limit must be a finite number (m for |W|, 1 for the DAF)",
@@ -112,7 +122,7 @@ pub fn compute(args: &ExceedArgs, progress: bool) -> Result<ExceedReport, CliErr
     if let Quantity::At { t } = quantity {
         if args.run.times.is_some() {
             return Err(CliError::Input(
-                "--times with --quantity at: the time is --t".into(),
+                "--times with --of at: the time is --t".into(),
             ));
         }
         spec.times = Some(vec![t]);

@@ -517,6 +517,11 @@ fn sobol_block(r: &RunReport, s: &SobolIndices) -> String {
     }
     let mut rows = vec![head];
     let cmp = s.comparison.as_ref();
+    let n_in = s.inputs.len();
+    let chaos = r
+        .pce
+        .as_ref()
+        .filter(|c| !s.correlated && c.first.iter().chain(&c.total).all(|v| v.len() == n_in));
     let (mut any_nonlinear, mut any_interactions) = (false, false);
     let mut notes: Vec<String> = vec![];
     for (a, name) in s.inputs.iter().enumerate() {
@@ -559,6 +564,16 @@ fn sobol_block(r: &RunReport, s: &SobolIndices) -> String {
                 row.push(format!("{} ", with_ci(values[i][a], ci)));
             }
             rows.push(row);
+        }
+        // the chaos's indices (from its coefficients), where it ran on the same inputs
+        if let Some(c) = chaos {
+            for (what, values) in [("chaos first", &c.first), ("chaos total", &c.total)] {
+                let mut row = vec![String::new(), what.to_string()];
+                for &i in idx {
+                    row.push(format!("{} ", index(values[i][a])));
+                }
+                rows.push(row);
+            }
         }
     }
     let mut row = vec!["  sum of Sobol first".to_string(), String::new()];

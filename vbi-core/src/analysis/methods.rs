@@ -553,6 +553,32 @@ pub struct McEstimate {
     pub failed_requirements: Vec<(String, usize)>,
 }
 
+/// Monte Carlo sample `i` set into the parameter vector `q`: the random parameters (indices
+/// `rnd`) take the sampler's `theta`, and on a road with random phases the profile's phases are
+/// drawn from `seed` and `i` ([`random_road::phase_seed`]), as every pass over the samples
+/// draws them (so the peak block's pass sees the moments' samples).
+pub(super) fn set_sample(
+    q: &mut [f64],
+    rnd: &[usize],
+    theta: &[f64],
+    phased: Option<&mut crate::road::Profile>,
+    seed: u64,
+    i: usize,
+) -> Result<(), String> {
+    for (&j, &v) in rnd.iter().zip(theta) {
+        q[j] = v;
+    }
+    if let Some(profile) = phased {
+        profile
+            .set_phases(crate::road::draw_phases(
+                profile.len(),
+                random_road::phase_seed(seed, i),
+            ))
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
 /// Monte Carlo: `options.samples` samples of the random parameters (the others at their
 /// means), the value history of each evaluated by [`evaluate_into`] with one [`Workspace`] and
 /// parameter buffer per worker, statistics streamed (no history is stored). Over a road with
@@ -595,17 +621,7 @@ pub fn monte_carlo(
         times.len(),
         || (Workspace::default(), p.clone(), harmonics.clone()),
         |(ws, q, phased), i, theta, out| {
-            for (&j, &v) in rnd.iter().zip(theta) {
-                q[j] = v;
-            }
-            if let Some(profile) = phased.as_mut() {
-                profile
-                    .set_phases(crate::road::draw_phases(
-                        profile.len(),
-                        random_road::phase_seed(options.seed, i),
-                    ))
-                    .map_err(|e| e.to_string())?;
-            }
+            set_sample(q, &rnd, theta, phased.as_mut(), options.seed, i)?;
             if let Err(e) = check_requirements(k, q, x) {
                 if let Some(f) = k.check(q, x).and_then(|i| failed.get(i)) {
                     f.fetch_add(1, AtomicOrdering::Relaxed);

@@ -24,7 +24,6 @@ use nalgebra::DMatrix;
 use serde::Serialize;
 
 use super::methods::{prepare, Grid, McOptions, Surface};
-use super::random_road;
 use super::scenario::Scenario;
 use super::AnalysisError;
 use crate::eval::{self, check_requirements, evaluate_into, History, Request, Workspace};
@@ -740,17 +739,7 @@ fn peak_monte_carlo(
             )
         },
         |(ws, q, phased, hist, sbuf, sq), i, theta, out| {
-            for (&j, &v) in rnd.iter().zip(theta) {
-                q[j] = v;
-            }
-            if let Some(profile) = phased.as_mut() {
-                profile
-                    .set_phases(crate::road::draw_phases(
-                        profile.len(),
-                        random_road::phase_seed(options.seed, i),
-                    ))
-                    .map_err(|e| e.to_string())?;
-            }
+            super::methods::set_sample(q, &rnd, theta, phased.as_mut(), options.seed, i)?;
             check_requirements(k, q, x).map_err(|e| e.to_string())?;
             let road = phased.as_ref().or(fixed);
             let req = Request {
