@@ -10,7 +10,7 @@ use vbi_core::analysis::{monte_carlo, Grid, McOptions, RandomRoad, Scenario, Sur
 use vbi_core::road::{Profile, Psd, SynthesisOptions};
 use vbi_core::stats::Design;
 use vbi_core::{
-    evaluate, Coupled, Engine, History, Kernels, ModeContext, Order, Request, SystemFn,
+    evaluate, Coupled, Engine, History, Kernels, ModeContext, Order, Plan, Request, SystemFn,
 };
 
 /// The agreement asked of the run-time path.
@@ -265,6 +265,25 @@ fn worst(a: &[f64], b: &[f64], what: &str) -> f64 {
 /// The closed-form slot functions of three kernels (generated, compiled at run time,
 /// interpreted) at random parameters, positions, times and modes; returns the worst difference
 /// of the run-time programs from the generated code and from the interpreter.
+/// A random point of the slot functions' domain: the parameters within 20% of their means, a
+/// time from the entry to past the exit, a position on the span and a mode from 1 to 12 (drawn
+/// in this order from `state`).
+fn random_point(plan: &Plan, state: &mut u64) -> (Vec<f64>, f64, f64, f64) {
+    let (il, iv) = (
+        plan.param_index("L").expect("L"),
+        plan.param_index("v").expect("v"),
+    );
+    let p: Vec<f64> = plan
+        .means()
+        .iter()
+        .map(|m| m * (0.8 + 0.4 * uniform(state)))
+        .collect();
+    let t = (0.05 + 1.3 * uniform(state)) * p[il] / p[iv];
+    let x = p[il] * uniform(state);
+    let j = (1.0 + 12.0 * uniform(state)).floor();
+    (p, t, x, j)
+}
+
 fn slots_agree(
     generated: &dyn Kernels,
     e: &Engine,
@@ -273,25 +292,11 @@ fn slots_agree(
 ) -> (f64, f64) {
     let walk = e.interpreted();
     let plan = generated.plan();
-    let means = plan.means();
-    let (il, iv) = (
-        plan.param_index("L").expect("L"),
-        plan.param_index("v").expect("v"),
-    );
     let mut state = seed;
     let (mut w_gen, mut w_walk) = (0.0f64, 0.0f64);
     for _ in 0..6 {
-        let p: Vec<f64> = means
-            .iter()
-            .map(|m| m * (0.8 + 0.4 * uniform(&mut state)))
-            .collect();
-        let t = (0.05 + 1.3 * uniform(&mut state)) * p[il] / p[iv];
-        let m = ModeContext {
-            p: &p,
-            x: p[il] * uniform(&mut state),
-            j: (1.0 + 12.0 * uniform(&mut state)).floor(),
-            road,
-        };
+        let (p, t, x, j) = random_point(plan, &mut state);
+        let m = ModeContext { p: &p, x, j, road };
         for order in Order::ALL {
             let o = order.index();
             let run = |k: &dyn Kernels| {
@@ -351,23 +356,14 @@ fn coupled_rows_equal_the_generated_and_the_interpreted_ones() {
         walk.coupled().expect("coupled"),
     ];
     let sys = e.lowered_system().expect("coupled");
-    let means = e.plan().means();
-    let (il, iv) = (
-        e.plan().param_index("L").expect("L"),
-        e.plan().param_index("v").expect("v"),
-    );
     let mut state = 0x51_7cc1_b727_220a;
     let (mut w_gen, mut w_walk) = (0.0f64, 0.0f64);
     for _ in 0..6 {
-        let p: Vec<f64> = means
-            .iter()
-            .map(|m| m * (0.8 + 0.4 * uniform(&mut state)))
-            .collect();
-        let t = (0.05 + 1.3 * uniform(&mut state)) * p[il] / p[iv];
+        let (p, t, x, j) = random_point(e.plan(), &mut state);
         let m = ModeContext {
             p: &p,
-            x: p[il] * uniform(&mut state),
-            j: (1.0 + 12.0 * uniform(&mut state)).floor(),
+            x,
+            j,
             road: None,
         };
         for order in Order::ALL {
