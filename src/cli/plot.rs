@@ -140,6 +140,9 @@ fn draw_panel<DB: DrawingBackend>(
         .x_label_area_size(40)
         .y_label_area_size(75)
         .build_cartesian_2d(x0..x1, y0..y1)?;
+    // one notation per axis: positional where the axis's values read well so (a DAF reads
+    // 1.600, not 1.600e0), scientific for millimetres in metres and for large forces
+    let positional = (0.1..1e4).contains(&y0.abs().max(y1.abs()));
     chart
         .configure_mesh()
         .x_desc(p.x_label.as_str())
@@ -147,6 +150,8 @@ fn draw_panel<DB: DrawingBackend>(
         .y_label_formatter(&|v| {
             if v.abs() <= 1e-9 * (y1 - y0) {
                 "0".to_string()
+            } else if positional {
+                super::fmt::sig(*v)
             } else {
                 format!("{v:.3e}")
             }
