@@ -60,8 +60,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use nalgebra::DMatrix;
-use rand::rngs::Xoshiro256PlusPlus;
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -72,6 +71,7 @@ use crate::eval::{check_requirements, evaluate_into, Request, Workspace};
 use crate::lower::plan::Kernels;
 use crate::stats::mc::{BLOCK, MAX_REJECTIONS};
 use crate::stats::moments::correlation_cholesky;
+use crate::stats::sampling::{open01, stream};
 use crate::stats::{std_normal_quantile, StatsError};
 
 /// The default number of bootstrap replicates.
@@ -179,25 +179,6 @@ pub struct SobolIndices {
     /// Wall time.
     #[serde(skip)]
     pub wall: Duration,
-}
-
-/// The SplitMix64 finaliser.
-fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
-/// The generator of stream `index` in `domain` under `seed`.
-fn stream(seed: u64, domain: u64, index: u64) -> Xoshiro256PlusPlus {
-    Xoshiro256PlusPlus::seed_from_u64(splitmix64(splitmix64(seed ^ domain) ^ index))
-}
-
-/// A uniform number in the open interval `(0, 1)`, on the grid `(k + 1/2) 2^-53`.
-fn open01(rng: &mut Xoshiro256PlusPlus) -> f64 {
-    const SCALE: f64 = 1.0 / (1u64 << 53) as f64;
-    ((rng.next_u64() >> 11) as f64 + 0.5) * SCALE
 }
 
 /// The sums the estimators need, per output `t` and input `i` (entry `t * dim + i`), of

@@ -28,7 +28,7 @@ pub enum Design {
 }
 
 /// The SplitMix64 finaliser: a bijective mixing of 64 bits.
-fn splitmix64(x: u64) -> u64 {
+pub(crate) fn splitmix64(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
@@ -36,12 +36,12 @@ fn splitmix64(x: u64) -> u64 {
 }
 
 /// The generator of stream `index` in `domain` under `seed`.
-fn stream(seed: u64, domain: u64, index: u64) -> Xoshiro256PlusPlus {
+pub(crate) fn stream(seed: u64, domain: u64, index: u64) -> Xoshiro256PlusPlus {
     Xoshiro256PlusPlus::seed_from_u64(splitmix64(splitmix64(seed ^ domain) ^ index))
 }
 
 /// A uniform number in the open interval `(0, 1)`, on the grid `(k + 1/2) 2^-53`.
-fn open01(rng: &mut Xoshiro256PlusPlus) -> f64 {
+pub(crate) fn open01(rng: &mut Xoshiro256PlusPlus) -> f64 {
     const SCALE: f64 = 1.0 / (1u64 << 53) as f64;
     ((rng.next_u64() >> 11) as f64 + 0.5) * SCALE
 }
