@@ -190,11 +190,15 @@ fn flag_cases() -> Vec<Case> {
         &["no response 'Q'"],
     ));
     // a quantity the model has no response for, or chosen twice
-    v.push(run(
-        "quarter car --quantity acceleration",
-        &["--vehicle", "quarter-car", "--quantity", "acceleration"],
+    let without_a = include_str!("../model/quarter_car.vbi")
+        .replace("response A   = d(W, t, 2)", "# (no acceleration)");
+    let mut c = run(
+        "--quantity acceleration on a coupled model without A",
+        &["--quantity", "acceleration", "--model", "{dir}/m.vbi"],
         &["--quantity acceleration", "no response 'A'"],
-    ));
+    );
+    c.files.push(("m.vbi".into(), without_a.into_bytes()));
+    v.push(c);
     v.push(run(
         "--quantity and --response",
         &[
@@ -991,7 +995,7 @@ fn scenario_cases() -> Vec<Case> {
         ("design unknown", base.replace("modes = 2", "modes = 2\ndesign = \"sobol\""), "design", false),
         ("vehicle unknown", base.replace("modes = 2", "modes = 2\nvehicle = \"bus\""), "[run] vehicle", false),
         ("quantity unknown", base.replace("modes = 2", "modes = 2\nquantity = \"speed\""), "[run] quantity", false),
-        ("quantity without its response", base.replace("modes = 2", "modes = 2\nvehicle = \"sprung-mass\"\nquantity = \"acceleration\""), "no response 'A'", false),
+        ("quantity and response", base.replace("modes = 2", "modes = 2\nvehicle = \"sprung-mass\"\nquantity = \"acceleration\"\nresponse = \"F_c\""), "both choose the response", false),
         ("step for the moving force", base.replace("modes = 2", "modes = 2\nstep = 0.001"), "step", false),
         ("step zero", base.replace("modes = 2", "modes = 2\nvehicle = \"quarter-car\"\nstep = 0.0"), "[run] step", false),
         ("lhs samples huge", base.replace("samples = 10", "samples = 4294967295\ndesign = \"lhs\""), "[run] samples = 4294967295", false),

@@ -4,13 +4,15 @@
 //!
 //! - against central finite differences of the displacement, in time (V, A) and in x (M), for
 //!   the smooth moving force, the rough road (one fixed profile) and the quarter car (V, M);
+//!   a coupled vehicle's A (a late sum: each mode's `q[j]''` holds the contact's sums) against
+//!   differences of its V, and its gradient against differences in every parameter;
 //! - the moment against E I times the curvature computed here from the displacement's modal
 //!   coordinates (recovered from W at the N points of the discrete sine transform);
 //! - the generated kernels (`model!(FILE, response = "A")`) against the run-time Engine, value,
 //!   gradient and Hessian;
 //! - `vbi run --quantity velocity|acceleration` end to end: first order and Monte Carlo.
 
-use vbi::models::{quarter_car, rough_road, smooth_road};
+use vbi::models::{quarter_car, rough_road, smooth_road, sprung_mass};
 use vbi_core::road::{Profile, Psd, SynthesisOptions};
 use vbi_core::{evaluate, Engine, History, Kernels, Order, Request};
 
@@ -46,6 +48,18 @@ fn values(k: &dyn Kernels, p: &[f64], x: f64, times: &[f64], road: Option<&Profi
 
 /// The same for a coupled model's response by name.
 fn coupled_values(k: &dyn Kernels, name: &str, p: &[f64], x: f64, times: &[f64]) -> Vec<f64> {
+    coupled_values_at(k, name, p, x, times, 2e-3)
+}
+
+/// [`coupled_values`] with the integrator's step `h`.
+fn coupled_values_at(
+    k: &dyn Kernels,
+    name: &str,
+    p: &[f64],
+    x: f64,
+    times: &[f64],
+    h: f64,
+) -> Vec<f64> {
     let sys = k.coupled().expect("coupled");
     let r = sys
         .system()
@@ -53,9 +67,7 @@ fn coupled_values(k: &dyn Kernels, name: &str, p: &[f64], x: f64, times: &[f64])
         .iter()
         .position(|n| n == name)
         .expect("response");
-    let req = Request::new(p, x, times, 10)
-        .with_response(r)
-        .with_step(2e-3);
+    let req = Request::new(p, x, times, 10).with_response(r).with_step(h);
     evaluate(k, &req).expect("evaluates").values()
 }
 
@@ -259,6 +271,78 @@ fn quarter_car_velocity_and_moment_are_derived_from_w() {
     assert!(em < 1e-9, "moment vs modal curvature {em:e}");
 }
 
+#[test]
+fn coupled_vehicles_acceleration_is_the_time_derivative_of_their_velocity() {
+    let ts: Vec<f64> = (1..40).map(|i| 0.2 * f64::from(i)).collect();
+    let x = 17.0;
+    for (src, file) in [
+        (quarter_car::SOURCE, "model/quarter_car.vbi"),
+        (sprung_mass::SOURCE, "model/sprung_mass.vbi"),
+    ] {
+        let (ev, ea) = (engine(src, file, "V"), engine(src, file, "A"));
+        let late = &ea.coupled().expect("coupled").system().late_sums;
+        assert_eq!(late.len(), 1, "{file}: A's sum is late");
+        let p = ea.plan().means();
+        // the integrator's rates against the differences of its states: the two agree to the
+        // integrator's error, which the tyre's 100 Hz makes large at the default-like 2e-3 s
+        let error = |h: f64| {
+            let a = coupled_values_at(&ea, "A", &p, x, &ts, h);
+            let v = |t: &[f64]| coupled_values_at(&ev, "V", &p, x, t, h);
+            let (d1, _) = time_differences(v, &ts, 1e-4);
+            (rel_err(&a, &d1), a)
+        };
+        let ((coarse, _), (e, a)) = (error(2e-3), error(5e-4));
+        let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        eprintln!(
+            "{file}: A vs FD of V {coarse:.2e} (step 2e-3 s), {e:.2e} (5e-4 s); largest |A| \
+             {scale:.3e} m/s^2"
+        );
+        assert!(e < 1e-4, "{file}: acceleration {e:e}");
+        assert!(
+            e < coarse / 10.0 || coarse < 1e-5,
+            "{file}: {coarse:e} -> {e:e}"
+        );
+        assert!(scale > 1e-4 && scale < 1.0, "{file}: |A| {scale:e}");
+
+        // the gradient of the late sum (the product rule through the contact's sums) against
+        // central differences in every parameter
+        let sys = ea.coupled().expect("coupled").system();
+        let r = sys.responses.iter().position(|n| n == "A").expect("A");
+        let req = Request::new(&p, x, &ts, 10)
+            .with_response(r)
+            .with_step(2e-3)
+            .with_order(Order::Gradient);
+        let h = evaluate(&ea, &req).expect("gradient");
+        for (i, par) in ea.plan().params.iter().enumerate() {
+            let step = 1e-4 * p[i].abs().max(1e-3);
+            let at = |d: f64| {
+                let mut q = p.clone();
+                q[i] += d;
+                coupled_values(&ea, "A", &q, x, &ts)
+            };
+            let (hi, lo) = (at(step), at(-step));
+            let fd: Vec<f64> = hi
+                .iter()
+                .zip(&lo)
+                .map(|(a, b)| (a - b) / (2.0 * step) * p[i].abs().max(1e-3))
+                .collect();
+            let g: Vec<f64> = (0..ts.len())
+                .map(|k| h.row(k)[1 + i] * p[i].abs().max(1e-3))
+                .collect();
+            // relative to the larger of the derivative and 1e-3 of A (a parameter A hardly
+            // depends on, C_t, leaves differences of rounding size)
+            let big = fd.iter().fold(1e-3 * scale, |m, v| m.max(v.abs()));
+            let e = g
+                .iter()
+                .zip(&fd)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+                / big;
+            eprintln!("  dA/d{}: {e:.1e}", par.name);
+            assert!(e < 1e-4, "{file}: dA/d{} vs differences {e:e}", par.name);
+        }
+    }
+}
+
 /// The worst relative difference over every output of two histories.
 fn worst(a: &History, b: &History) -> f64 {
     rel_err(&a.data, &b.data)
@@ -357,21 +441,28 @@ fn vbi_run_quantity_velocity_and_acceleration_end_to_end() {
 }
 
 #[test]
-fn vbi_run_quantity_on_the_quarter_car_reports_the_velocity() {
-    let r = run(&[
-        "vbi",
-        "run",
-        "--vehicle",
-        "quarter-car",
-        "--quantity",
-        "velocity",
-        "--times",
-        "2,4",
-        "--samples",
-        "50",
-        "--no-timings",
-    ]);
-    assert_eq!(r.quantity(), "V");
-    assert_eq!(r.unit_suffix(), " [m/s]");
-    assert!(r.first.mean.iter().all(|v| v.is_finite() && *v != 0.0));
+fn vbi_run_quantity_on_the_coupled_vehicles_reports_velocity_and_acceleration() {
+    for (vehicle, quantity, name, unit) in [
+        ("quarter-car", "velocity", "V", " [m/s]"),
+        ("quarter-car", "acceleration", "A", " [m/s^2]"),
+        ("sprung-mass", "acceleration", "A", " [m/s^2]"),
+    ] {
+        let r = run(&[
+            "vbi",
+            "run",
+            "--vehicle",
+            vehicle,
+            "--quantity",
+            quantity,
+            "--times",
+            "2,4",
+            "--samples",
+            "50",
+            "--no-timings",
+        ]);
+        assert_eq!(r.quantity(), name);
+        assert_eq!(r.unit_suffix(), unit);
+        assert!(r.first.mean.iter().all(|v| v.is_finite() && *v != 0.0));
+        assert!(r.first.sd.iter().all(|v| v.is_finite() && *v > 0.0));
+    }
 }

@@ -141,6 +141,7 @@ fn system_tokens(p: &SystemPlan) -> TokenStream {
         quote!(::std::borrow::Cow::Borrowed(#r))
     });
     let switch = p.switch_params.iter().map(|&i| Literal::u32_unsuffixed(i));
+    let late = p.late_sums.iter().map(|&i| Literal::u32_unsuffixed(i));
     let [nge, nme, ns, nra] =
         [p.n_global_eqs, p.n_member_eqs, p.n_sums, p.n_road_args].map(Literal::usize_unsuffixed);
     quote!(::vbi_core::SystemPlan {
@@ -155,6 +156,7 @@ fn system_tokens(p: &SystemPlan) -> TokenStream {
         n_road_args: #nra,
         responses: ::std::borrow::Cow::Borrowed(&[#(#responses),*]),
         switch_params: ::std::borrow::Cow::Borrowed(&[#(#switch),*]),
+        late_sums: ::std::borrow::Cow::Borrowed(&[#(#late),*]),
     })
 }
 

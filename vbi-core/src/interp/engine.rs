@@ -506,6 +506,7 @@ static EMPTY_SYSTEM: SystemPlan = SystemPlan {
     roads: std::borrow::Cow::Borrowed(&[]),
     n_road_args: 0,
     switch_params: std::borrow::Cow::Borrowed(&[]),
+    late_sums: std::borrow::Cow::Borrowed(&[]),
     responses: std::borrow::Cow::Borrowed(&[]),
 };
 

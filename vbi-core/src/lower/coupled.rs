@@ -4,8 +4,9 @@
 //! its derivatives with respect to the parameters.
 //!
 //! 1. Each distinct mode sum `sum(j, s)` of an equation or a response becomes a *sum column*; its
-//!    summand `s` (over the summed member's own states) is a member row. A sum inside a summand
-//!    is an error.
+//!    summand `s` (over the summed member's own states) is a member row. A sum whose summand
+//!    holds sums is *late* ([`SystemPlan::late_sums`]): its summand reads their columns, and no
+//!    equation may read it (it is summed at the output times only).
 //! 2. Each distinct road call `r(u)` / `rdot(u)` becomes a *road input* column; the distinct
 //!    arguments `u` are the road arguments, with `du/dt` the symbolic derivative in `t`
 //!    ([`Coupled::road_args`](super::system::Coupled::road_args)).
@@ -245,6 +246,8 @@ pub fn lower_system(ir: &mut ModelIr) -> Result<LoweredSystem, RowError> {
     // sums and road inputs, in order of first appearance (equations in file order, then
     // responses)
     let mut sums: Vec<(NodeId, Span)> = Vec::new();
+    // per sum: `Some((its index, a sum inside its summand))` if it is late
+    let mut late: Vec<Option<(usize, NodeId)>> = Vec::new();
     let mut roads: Vec<(RoadKind, NodeId, NodeId)> = Vec::new();
     let mut road_args: Vec<NodeId> = Vec::new();
     for (_, row) in &in_file_order {
@@ -260,20 +263,14 @@ pub fn lower_system(ir: &mut ModelIr) -> Result<LoweredSystem, RowError> {
                             },
                         });
                     }
-                    if let Some(&inner) =
-                        cx.g.topo(&[body])
-                            .iter()
-                            .find(|&&m| matches!(cx.g.node(m), Node::Sum { .. }))
-                    {
-                        return Err(RowError {
-                            span: row.span,
-                            error: LowerError::NestedSum {
-                                row: row.label.clone(),
-                                expr: format!("{} inside {}", cx.text(inner), cx.text(n)),
-                            },
-                        });
-                    }
                     if !sums.iter().any(|&(s, _)| s == n) {
+                        // a sum inside the summand (its own, post-order, comes first) makes
+                        // this one late
+                        let inner =
+                            cx.g.topo(&[body])
+                                .into_iter()
+                                .find(|&m| matches!(cx.g.node(m), Node::Sum { .. }));
+                        late.push(inner.map(|m| (sums.len(), m)));
                         sums.push((n, row.span));
                     }
                 }
@@ -397,6 +394,23 @@ pub fn lower_system(ir: &mut ModelIr) -> Result<LoweredSystem, RowError> {
         member_exprs.push(super::replace(cx.g, body, &map, &mut memo));
         member_spans.push((format!("the summand of {}", cx.text(n)), span));
     }
+    // a late sum is summed at the output times only: no equation may read it
+    let late: Vec<(usize, NodeId)> = late.into_iter().flatten().collect();
+    let equations = global_exprs[..n_global_eqs]
+        .iter()
+        .zip(&global_rows)
+        .chain(member_exprs[..n_member_eqs].iter().zip(&member_rows));
+    for (&e, row) in equations {
+        if let Some(&(m, inner)) = late.iter().find(|&&(m, _)| cx.g.depends_on(e, sum_cols[m])) {
+            return Err(RowError {
+                span: row.span,
+                error: LowerError::NestedSum {
+                    row: row.label.clone(),
+                    expr: format!("{} inside {}", cx.text(inner), cx.text(sums[m].0)),
+                },
+            });
+        }
+    }
     let global_spans: Vec<(String, Span)> = global_rows
         .iter()
         .map(|r| (r.label.clone(), r.span))
@@ -474,6 +488,11 @@ pub fn lower_system(ir: &mut ModelIr) -> Result<LoweredSystem, RowError> {
 
     let plan = SystemPlan {
         switch_params: switch_params.into(),
+        late_sums: late
+            .iter()
+            .map(|&(m, _)| m as u32)
+            .collect::<Vec<_>>()
+            .into(),
         globals: global_meta.into(),
         global_rates: global_rates.into(),
         members: member_meta.into(),
@@ -809,8 +828,8 @@ mod tests {
         );
         assert_eq!(
             lowering_error(&nested),
-            "11:1: the equation of q[j]'': a mode sum inside a mode sum is not supported: \
-             `sum(j, q[j]) inside sum(j, q[j]*sum(j, q[j]))`"
+            "11:1: the equation of q[j]'': a mode sum inside a mode sum is not supported here \
+             (only a response may read one): `sum(j, q[j]) inside sum(j, q[j]*sum(j, q[j]))`"
         );
         let outside = tiny(
             "let a = q[j]\nequation ys'' = -k*ys + a + f\nequation q[j]'' = -k*q[j]\n\

@@ -107,8 +107,12 @@ pub enum LowerError {
         /// The smallest subexpression that is not affine.
         expr: String,
     },
-    /// A mode sum inside another (or over another index).
-    #[error("{row}: a mode sum inside a mode sum is not supported: `{expr}`")]
+    /// A mode sum over another index, or one with a sum inside read by an equation (only a
+    /// response may read one: [`SystemPlan::late_sums`](system::SystemPlan::late_sums)).
+    #[error(
+        "{row}: a mode sum inside a mode sum is not supported here (only a response may read \
+         one): `{expr}`"
+    )]
     NestedSum {
         /// The row it is found in.
         row: String,

@@ -92,6 +92,11 @@ pub struct SystemPlan {
     /// one moves a switch in time (the vehicle's exit at `t = L/v`), which the integrator's
     /// sensitivities do not follow (docs/vehicles.md, "Sensitivities and the exit").
     pub switch_params: Cow<'static, [u32]>,
+    /// The *late* sums (indices, increasing): those whose summand reads other sums, as a
+    /// coupled model's acceleration `d(W, t, 2)` does (each mode's `q[j]''` holds the contact's
+    /// sums). No equation reads them; the integrator sums them at the output times only, in
+    /// this order, from the state and the sums before them.
+    pub late_sums: Cow<'static, [u32]>,
 }
 
 impl SystemPlan {
@@ -135,7 +140,8 @@ pub trait Coupled: Sync {
     /// Their own-member columns are zero. `m.j` is not read.
     fn global_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]);
     /// Mode `m.j`'s member rows (equations, then summands) at time `t`:
-    /// `n_member_rows * n_cols` slots. Summands' sum columns are zero.
+    /// `n_member_rows * n_cols` slots. Summands' sum columns are zero, except for the
+    /// [late sums](SystemPlan::late_sums)'.
     fn member_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]);
     /// For each road argument `a`: `u_a` (slot `2a`) and `du_a/dt` (slot `2a + 1`) at time `t`.
     fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]);

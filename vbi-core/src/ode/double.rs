@@ -71,6 +71,7 @@ impl QuarterCar {
                 ]),
                 n_road_args: 1,
                 switch_params: std::borrow::Cow::Borrowed(&[]),
+                late_sums: std::borrow::Cow::Borrowed(&[]),
                 responses: Cow::Owned(vec![Cow::Borrowed("W"), Cow::Borrowed("F_c")]),
             },
         }

@@ -361,6 +361,8 @@ pub(super) struct Work {
     mem_eqs: Vec<(usize, usize)>,
     /// The global states that are no other state's derivative (the static unknowns).
     heads: Vec<usize>,
+    /// The late sums ([`SystemPlan::late_sums`]), summed by [`response`] only.
+    late: Vec<usize>,
     /// The globals whose rate is the next global ([`Rate::Next`]), increasing, and for each
     /// global whether it is one of them (then `false` once more, for the sums).
     kin: Vec<usize>,
@@ -445,6 +447,8 @@ impl Work {
         self.heads.clear();
         self.heads
             .extend((0..d.nv).filter(|&i| i == 0 || plan.global_rates[i - 1] != Rate::Next));
+        self.late.clear();
+        self.late.extend(plan.late_sums.iter().map(|&m| m as usize));
         self.splits.clear();
         self.split_at.clear();
         match columns {
@@ -1674,9 +1678,28 @@ fn new_rates(ws: &mut Work, (lo, hi): (usize, usize)) {
     pt.f = f;
 }
 
-/// The response row `resp` at the current point into `ws.out`, every column.
+/// The response row `resp` at the current point into `ws.out`, every column, after the late
+/// sums (in order: a late sum's summand reads the sums before it, the step's and the late ones
+/// already summed; the step's own values of a late sum are never read, since no equation
+/// reads one).
 fn response(ws: &mut Work, resp: usize) {
     let d = ws.d;
+    let nc = d.nc;
+    for li in 0..ws.late.len() {
+        let m = ws.late[li];
+        let acc = &mut ws.out;
+        acc.fill(0.0);
+        let pt = &ws.pts[0];
+        for j in 0..d.modes {
+            gather(&d, pt, &ws.konst, Some(j), &mut ws.cols);
+            let rows = mem_rows(&d, pt, j);
+            for (c, a) in acc.iter_mut().enumerate() {
+                let sp = &ws.splits[ws.split_at[c]..ws.split_at[c + 1]];
+                *a += rows.dot(d.nme + m, &ws.cols, nc, sp);
+            }
+        }
+        ws.pts[0].s[m * nc..(m + 1) * nc].copy_from_slice(acc);
+    }
     let pt = &ws.pts[0];
     gather(&d, pt, &ws.konst, None, &mut ws.cols);
     let rows = glob_rows(&d, pt);
