@@ -298,6 +298,18 @@ fn coupled_vehicles_acceleration_is_the_time_derivative_of_their_velocity() {
              {scale:.3e} m/s^2"
         );
         assert!(e < 1e-4, "{file}: acceleration {e:e}");
+        // and against the second differences of W (Richardson's, O(h^4)) at the fine step
+        let wt = |t: &[f64]| coupled_values_at(&ev, "W", &p, x, t, 5e-4);
+        let (_, d2h) = time_differences(wt, &ts, 2e-3);
+        let (_, d2) = time_differences(wt, &ts, 1e-3);
+        let d2: Vec<f64> = d2
+            .iter()
+            .zip(&d2h)
+            .map(|(a, b)| (4.0 * a - b) / 3.0)
+            .collect();
+        let e2 = rel_err(&a, &d2);
+        eprintln!("{file}: A vs second differences of W {e2:.2e}");
+        assert!(e2 < 1e-4, "{file}: acceleration vs W's differences {e2:e}");
         assert!(
             e < coarse / 10.0 || coarse < 1e-5,
             "{file}: {coarse:e} -> {e:e}"
