@@ -113,6 +113,17 @@ fn time_differences(w: impl Fn(&[f64]) -> Vec<f64>, ts: &[f64], h: f64) -> (Vec<
     (d1, d2)
 }
 
+/// `d2/dt2` of `w` by Richardson's extrapolation of central second differences with steps
+/// 2e-3 and 1e-3 s (error O(h^4)).
+fn second_differences(w: impl Fn(&[f64]) -> Vec<f64>, ts: &[f64]) -> Vec<f64> {
+    let (_, coarse) = time_differences(&w, ts, 2e-3);
+    let (_, fine) = time_differences(&w, ts, 1e-3);
+    fine.iter()
+        .zip(&coarse)
+        .map(|(a, b)| (4.0 * a - b) / 3.0)
+        .collect()
+}
+
 fn param(k: &dyn Kernels, name: &str) -> usize {
     k.plan()
         .params
@@ -169,14 +180,7 @@ fn closed_form_time_derivatives(w: &dyn Kernels, src: &str, file: &str, road: Op
     let a = values(&engine(src, file, "A"), &p, x, &ts, road);
     let wt = |t: &[f64]| values(w, &p, x, t, road);
     let (d1, _) = time_differences(wt, &ts, 1e-5);
-    // Richardson's extrapolation of the second difference (error O(h^4))
-    let (_, d2h) = time_differences(wt, &ts, 2e-3);
-    let (_, d2) = time_differences(wt, &ts, 1e-3);
-    let d2: Vec<f64> = d2
-        .iter()
-        .zip(&d2h)
-        .map(|(a, b)| (4.0 * a - b) / 3.0)
-        .collect();
+    let d2 = second_differences(wt, &ts);
     let (ev, ea) = (rel_err(&v, &d1), rel_err(&a, &d2));
     eprintln!("{file}: V vs FD {ev:.2e}, A vs FD {ea:.2e}");
     assert!(ev < 1e-6, "{file}: velocity {ev:e}");
@@ -300,14 +304,7 @@ fn coupled_vehicles_acceleration_is_the_time_derivative_of_their_velocity() {
         assert!(e < 1e-4, "{file}: acceleration {e:e}");
         // and against the second differences of W (Richardson's, O(h^4)) at the fine step
         let wt = |t: &[f64]| coupled_values_at(&ev, "W", &p, x, t, 5e-4);
-        let (_, d2h) = time_differences(wt, &ts, 2e-3);
-        let (_, d2) = time_differences(wt, &ts, 1e-3);
-        let d2: Vec<f64> = d2
-            .iter()
-            .zip(&d2h)
-            .map(|(a, b)| (4.0 * a - b) / 3.0)
-            .collect();
-        let e2 = rel_err(&a, &d2);
+        let e2 = rel_err(&a, &second_differences(wt, &ts));
         eprintln!("{file}: A vs second differences of W {e2:.2e}");
         assert!(e2 < 1e-4, "{file}: acceleration vs W's differences {e2:e}");
         assert!(
