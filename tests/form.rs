@@ -175,3 +175,83 @@ fn the_command_writes_a_table_and_json_and_refuses_a_daf_at_a_support() {
     assert_eq!(o.code, 2);
     assert!(o.stderr.contains("support"), "{}", o.stderr);
 }
+
+#[test]
+fn the_peak_acceleration_warns_that_form_sees_one_of_several_peaks() {
+    // the acceleration's peak just after the entry has rivals within one SD of their gap: the
+    // failure event is a union that FORM's one design point misses part of (docs/form.md:
+    // FORM 1.56e-2, importance sampling 2.16e-2, Monte Carlo 2.43e-2 [1.99e-2, 2.95e-2])
+    let src = vbi::models::smooth_road::SOURCE;
+    let a =
+        vbi_core::Engine::from_source_response(src, "model/smooth_road.vbi", Some("A")).expect("A");
+    let st = StudySpec {
+        samples: Some(500),
+        seed: Some(3),
+        quantity: Some(vbi_core::analysis::Quantity::Acceleration),
+        ..StudySpec::default()
+    }
+    .resolve(&a)
+    .expect("the paper's case");
+    let methods = ExceedMethods {
+        form: true,
+        monte_carlo: false,
+        importance_sampling: true,
+    };
+    let r = form::exceedance(&st, Quantity::Peak, 0.0135, methods, None).unwrap();
+    assert_eq!((r.response.as_str(), r.unit.as_str()), ("A", "m/s^2"));
+    let (f, is) = (r.form.unwrap(), r.importance_sampling.unwrap());
+    eprintln!(
+        "peak |A| > 0.0135: FORM {:e}, IS {:e} {:?}",
+        f.probability, is.probability, is.ci95
+    );
+    assert!(
+        f.probability < is.ci95.0,
+        "FORM {} vs IS {:?}",
+        f.probability,
+        is.ci95
+    );
+    let said = |w: &str| r.warnings.iter().any(|x| x.message.contains(w));
+    assert!(said("either can be the largest"), "{:?}", r.warnings);
+    // no SORM on a peak (not smooth enough for a Hessian by differences)
+    assert!(r.sorm.is_none());
+}
+
+#[test]
+fn sorm_corrects_form_where_the_limit_surface_is_curved() {
+    // |W(4.4 s)| at COV 0.1: the first mode's phase makes it curved in E, I and rho; FORM's
+    // half-space is outside Monte Carlo's interval, Breitung's correction inside
+    let st = StudySpec {
+        modes: Some(10),
+        times: Some(vec![4.4]),
+        cov: Some(0.1),
+        samples: Some(40_000),
+        seed: Some(5),
+        ..StudySpec::default()
+    }
+    .resolve(&MODEL)
+    .expect("the paper's case");
+    let quantity = Quantity::At { t: 4.4 };
+    let r0 = Response::new(st.model, &st.grid, quantity).unwrap();
+    let (w, _) = r0.evaluate(&st.scenario.means(), false).unwrap();
+    let methods = ExceedMethods {
+        form: true,
+        monte_carlo: true,
+        importance_sampling: false,
+    };
+    let r = form::exceedance(&st, quantity, 1.32 * w, methods, None).unwrap();
+    let (f, s, mc) = (r.form.unwrap(), r.sorm.unwrap(), r.monte_carlo.unwrap());
+    let p = s.probability.unwrap();
+    eprintln!(
+        "|W(4.4)| > {:e}: FORM {:e}, SORM {p:e} ({} evaluations, curvatures {:?}), MC {:e} {:?}",
+        1.32 * w,
+        f.probability,
+        s.evaluations,
+        s.curvatures,
+        mc.probability,
+        mc.ci95
+    );
+    assert!(!(mc.ci95.0 < f.probability && f.probability < mc.ci95.1));
+    assert!(mc.ci95.0 < p && p < mc.ci95.1);
+    assert_eq!(s.evaluations, 2 * 5 + 1);
+    assert!(r.warnings.iter().any(|w| w.message.contains("SORM")));
+}

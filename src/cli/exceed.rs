@@ -7,7 +7,7 @@ use vbi_core::analysis::form::{self, ExceedMethods, ExceedReport, Quantity, Samp
 use super::fmt::{self, sci, table, table_left};
 use super::output::{create_dir, lock_dir, uninterrupted, write_atomic};
 use super::progress::with_progress;
-use super::{CliError, Format, Model, RunArgs};
+use super::{CliError, Format, RunArgs};
 
 /// What `--of` limits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
@@ -35,10 +35,12 @@ pub enum MethodArg {
 /// Options of `vbi exceed`.
 #[derive(Args, Debug, Clone)]
 pub struct ExceedArgs {
-    /// The limit: failure is the quantity above it (m for |W|, 1 for the DAF).
+    /// The limit: failure is the quantity above it (m for |W|, the unit of --quantity, 1 for
+    /// the DAF).
     #[arg(long, allow_hyphen_values = true)]
     pub limit: f64,
-    /// What the limit is on: the peak of |W|, the DAF, or |W| at one time.
+    /// What the limit is on: the peak of |W| (or of --quantity's response), the DAF, or the
+    /// value at one time.
     #[arg(long = "of", value_enum, default_value_t = QuantityArg::Peak)]
     pub of: QuantityArg,
     /// The time of `--of at`, in s.
@@ -90,19 +92,9 @@ impl ExceedArgs {
 /// `progress` shows a bar for the sampling methods (on a terminal, after a second).
 pub fn compute(args: &ExceedArgs, progress: bool) -> Result<ExceedReport, CliError> {
     let quantity = args.quantity()?;
-    if let Some(q) = args
-        .run
-        .quantity
-        .filter(|&q| q != super::QuantityArg::Displacement)
-    {
-        return Err(CliError::Input(format!(
-            "--quantity {}: vbi exceed limits the displacement W (its peak, its DAF or its value              at --t); the other response quantities are not offered here yet",
-            q.to_possible_value().map_or("?".into(), |v| v.get_name().to_string())
-        )));
-    }
     if !args.limit.is_finite() {
         return Err(CliError::Input(format!(
-            "--limit {}: the limit must be a finite number (m for |W|, 1 for the DAF)",
+            "--limit {}: the limit must be a finite number (m for |W|, the unit of --quantity, 1 for the DAF)",
             args.limit
         )));
     }
@@ -127,11 +119,7 @@ pub fn compute(args: &ExceedArgs, progress: bool) -> Result<ExceedReport, CliErr
         }
         spec.times = Some(vec![t]);
     }
-    let model = Model::load_for(
-        &args.run.model,
-        spec.vehicle()?,
-        spec.road_settings()?.kind(),
-    )?;
+    let model = super::run::load_for_quantity(&args.run, &spec)?;
     let study = spec.resolve(model.kernels())?;
     let methods = args.methods();
     let stages = usize::from(methods.monte_carlo) + usize::from(methods.importance_sampling);
@@ -175,14 +163,14 @@ pub fn render_table(r: &ExceedReport, timings: bool) -> String {
         "model {} ({}): P({} > {}{unit}) at x = {} m{window}, {} modes\n",
         r.model,
         r.model_file,
-        r.quantity.describe(),
+        r.describe(),
         fmt::num(r.limit),
         r.x,
         r.modes
     ));
     out.push_str(&format!(
         "at the mean parameters: {} = {}{unit}\n",
-        r.quantity.describe(),
+        r.describe(),
         fmt::num(r.at_mean)
     ));
     let corr = if r.correlations.is_empty() {
@@ -234,6 +222,20 @@ pub fn render_table(r: &ExceedReport, timings: bool) -> String {
             "-".into(),
         ]);
     }
+    if let Some(s) = &r.sorm {
+        let (p, beta) = match s.probability {
+            Some(p) => (sci(p), fmt::sig(-vbi_core::stats::std_normal_quantile(p))),
+            None => ("-".into(), "-".into()),
+        };
+        rows.push(vec![
+            "  SORM (Breitung)".into(),
+            p,
+            "-".into(),
+            beta,
+            format!("+{} (curvatures)", s.evaluations),
+            "-".into(),
+        ]);
+    }
     for s in [&r.monte_carlo, &r.importance_sampling]
         .into_iter()
         .flatten()
@@ -266,7 +268,7 @@ pub fn render_table(r: &ExceedReport, timings: bool) -> String {
         ));
     }
     if timings {
-        let names = ["FORM", "Monte Carlo", "importance sampling"];
+        let names = ["FORM (with SORM)", "Monte Carlo", "importance sampling"];
         let parts: Vec<String> = names
             .iter()
             .zip(r.timing_ms)

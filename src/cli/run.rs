@@ -21,6 +21,23 @@ pub type RunReport = vbi_core::analysis::StudyReport;
 /// terminal, after a second).
 pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
     let spec = args.study_spec()?;
+    let model = load_for_quantity(args, &spec)?;
+    let study = spec.resolve(model.kernels())?;
+    let study = match model.kernels().coupled() {
+        Some(_) if study.peak => {
+            study.with_static_model(super::peak::moving_force_of(model.kernels()))
+        }
+        _ => study,
+    };
+    Ok(with_stages(progress, |p| study.run(p))?)
+}
+
+/// The model of `--model` or the vehicle and road, with the kernels of the study's quantity
+/// (`--quantity`, or the scenario's `[run] quantity`: [`with_quantity`]).
+pub(super) fn load_for_quantity(
+    args: &RunArgs,
+    spec: &vbi_core::StudySpec,
+) -> Result<Model, CliError> {
     let model = Model::load_for(&args.model, spec.vehicle()?, spec.road_settings()?.kind())?;
     let quantity = spec.quantity()?;
     let label = match (&spec.quantity, &args.scenario) {
@@ -31,15 +48,7 @@ pub fn compute(args: &RunArgs, progress: bool) -> Result<RunReport, CliError> {
         ),
         _ => format!("--quantity {}", quantity.name()),
     };
-    let model = with_quantity(model, &args.model, quantity, &label)?;
-    let study = spec.resolve(model.kernels())?;
-    let study = match model.kernels().coupled() {
-        Some(_) if study.peak => {
-            study.with_static_model(super::peak::moving_force_of(model.kernels()))
-        }
-        _ => study,
-    };
-    Ok(with_stages(progress, |p| study.run(p))?)
+    with_quantity(model, &args.model, quantity, &label)
 }
 
 /// The kernels of the quantity's response (`--quantity acceleration`: the response `A`),

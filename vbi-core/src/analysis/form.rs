@@ -62,13 +62,27 @@ pub enum Quantity {
 }
 
 impl Quantity {
-    /// A short description, `|W| at t = 3.6 s`, `peak |W|`, `DAF`.
-    pub fn describe(&self) -> String {
+    /// A short description of the quantity of the response named `response`: `|W| at t =
+    /// 3.6 s`, `peak |A|`, `DAF`.
+    pub fn describe(&self, response: &str) -> String {
         match self {
-            Quantity::At { t } => format!("|W| at t = {} s", Num(*t)),
-            Quantity::Peak => "peak |W|".to_string(),
+            Quantity::At { t } => format!("|{response}| at t = {} s", Num(*t)),
+            Quantity::Peak => format!("peak |{response}|"),
             Quantity::Daf => "DAF".to_string(),
         }
+    }
+}
+
+/// The name of the response `model` evaluates on `grid`: a coupled model's by the grid's index,
+/// a closed-form model's kernels' own (`W` for the first).
+fn response_name(model: &dyn Kernels, grid: &Grid) -> String {
+    match model.coupled() {
+        Some(sys) => sys
+            .system()
+            .responses
+            .get(grid.response)
+            .map_or("W".to_string(), |r| r.to_string()),
+        None => model.response().unwrap_or("W").to_string(),
     }
 }
 
@@ -77,13 +91,15 @@ pub struct Response<'m> {
     model: &'m dyn Kernels,
     grid: Grid,
     quantity: Quantity,
+    /// The response's name (`W`, `A`, `F_c`).
+    name: String,
 }
 
 impl<'m> Response<'m> {
     /// The quantity on `grid` (for [`Quantity::At`] the grid's times are replaced by the one
     /// time). A road with random phases is refused (the probability would be over the phases
     /// too: fix one realisation), and so is the DAF of a coupled vehicle (its static response
-    /// is the moving force's: use that model).
+    /// is the moving force's: use that model) or of another response than the displacement.
     pub fn new(
         model: &'m dyn Kernels,
         grid: &Grid,
@@ -94,6 +110,15 @@ impl<'m> Response<'m> {
                 method: "the probability of exceedance",
                 context: "over a road with random phases (FORM needs a smooth function of the \
                           parameters: give --phases fixed for one road realisation)",
+            });
+        }
+        let name = response_name(model, grid);
+        if quantity == Quantity::Daf && name != "W" {
+            return Err(AnalysisError::Unsupported {
+                method: "the probability of exceedance of the DAF",
+                context: "of another response than the displacement W (the DAF is the peak of \
+                          |W| over its static peak): limit the peak (--of peak) or the value \
+                          at a time (--of at)",
             });
         }
         let mut grid = grid.clone();
@@ -122,7 +147,13 @@ impl<'m> Response<'m> {
             model,
             grid,
             quantity,
+            name,
         })
+    }
+
+    /// `peak |A|`, `|W| at t = 3.6 s`, `DAF`.
+    pub fn describe(&self) -> String {
+        self.quantity.describe(&self.name)
     }
 
     /// The quantity.
@@ -235,7 +266,7 @@ impl<'m> LimitState<'m> {
             return Err(AnalysisError::Setting(format!(
                 "--limit {}: the limit must be a finite number (in the unit of {})",
                 Num(limit),
-                response.quantity.describe()
+                response.describe()
             )));
         }
         Ok(LimitState { response, limit })
@@ -338,6 +369,112 @@ impl Transform {
             .map(|j| (j..n).map(|k| self.chol[(k, j)] * scaled[k]).sum())
             .collect()
     }
+}
+
+/// The step in `u` of [`sorm`]'s central differences of the gradient.
+pub const SORM_STEP: f64 = 0.05;
+
+/// [`sorm`]'s probability differing from FORM's by more than this fraction makes
+/// [`exceedance`] warn.
+pub const SORM_WARNING: f64 = 0.05;
+
+/// Breitung's second-order correction of FORM at its design point: the main curvatures of the
+/// limit surface there and `P ≈ Φ(-β) Π (1 + β κ_i)^(-1/2)` (asymptotic in `β`; exact for a
+/// plane).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Sorm {
+    /// The main curvatures `κ_i` (increasing): positive where the surface bends away from the
+    /// mean point (the failure domain is smaller than FORM's half-space).
+    pub curvatures: Vec<f64>,
+    /// Breitung's probability; `None` where some `1 + β κ_i <= 0` (the surface bends around
+    /// the mean point so strongly that the formula does not apply).
+    pub probability: Option<f64>,
+    /// Model evaluations (value and gradient): `2n + 1` for `n` random parameters.
+    pub evaluations: usize,
+}
+
+/// The curvature of the limit state at FORM's design point `r` (its Hessian in `u` by central
+/// differences of the generated gradient, step [`SORM_STEP`], projected on the tangent plane
+/// and scaled by `|∇G|`) and Breitung's probability. `None` where it does not apply: a design
+/// point with `β <= 0` or an inconsistent tangent plane.
+pub fn sorm(
+    perf: &dyn Performance,
+    tr: &Transform,
+    r: &FormResult,
+) -> Result<Option<Sorm>, AnalysisError> {
+    if r.beta <= 0.0 || !r.tangent_consistent {
+        return Ok(None);
+    }
+    let n = tr.dim();
+    let mut evaluations = 0;
+    let (_, g0, _) = eval_u(perf, tr, &r.design_u, &mut evaluations)?;
+    let gn = norm(&g0);
+    if gn == 0.0 {
+        return Ok(None);
+    }
+    let alpha: Vec<f64> = g0.iter().map(|x| -x / gn).collect();
+    let mut hess = DMatrix::<f64>::zeros(n, n);
+    for k in 0..n {
+        let at = |d: f64, ev: &mut usize| {
+            let mut u = r.design_u.clone();
+            u[k] += d;
+            eval_u(perf, tr, &u, ev).map(|(_, g, _)| g)
+        };
+        let (up, down) = (
+            at(SORM_STEP, &mut evaluations)?,
+            at(-SORM_STEP, &mut evaluations)?,
+        );
+        for i in 0..n {
+            hess[(i, k)] = (up[i] - down[i]) / (2.0 * SORM_STEP);
+        }
+    }
+    let hess = (&hess + hess.transpose()) * 0.5;
+    // an orthonormal basis of the tangent plane: the unit vectors less their part along alpha,
+    // the one most parallel to alpha left out, by modified Gram-Schmidt
+    let skip = (0..n)
+        .max_by(|&a, &b| alpha[a].abs().total_cmp(&alpha[b].abs()))
+        .unwrap_or(0);
+    let mut basis: Vec<Vec<f64>> = Vec::new();
+    for k in (0..n).filter(|&k| k != skip) {
+        let mut v: Vec<f64> = (0..n).map(|i| f64::from(u8::from(i == k))).collect();
+        for b in std::iter::once(&alpha).chain(basis.iter()) {
+            let c = dot(&v, b);
+            v.iter_mut().zip(b).for_each(|(x, y)| *x -= c * y);
+        }
+        let l = norm(&v);
+        v.iter_mut().for_each(|x| *x /= l);
+        basis.push(v);
+    }
+    let m = basis.len();
+    let mut k = DMatrix::<f64>::zeros(m, m);
+    for a in 0..m {
+        let ha = &hess * nalgebra::DVector::from_column_slice(&basis[a]);
+        for b in 0..m {
+            k[(a, b)] = dot(&basis[b], ha.as_slice()) / gn;
+        }
+    }
+    let mut curvatures: Vec<f64> = if m == 0 {
+        vec![]
+    } else {
+        nalgebra::SymmetricEigen::new(k)
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect()
+    };
+    curvatures.sort_by(f64::total_cmp);
+    let probability = curvatures.iter().all(|&c| 1.0 + r.beta * c > 0.0).then(|| {
+        std_normal_cdf(-r.beta)
+            * curvatures
+                .iter()
+                .map(|&c| (1.0 + r.beta * c).powf(-0.5))
+                .product::<f64>()
+    });
+    Ok(Some(Sorm {
+        curvatures,
+        probability,
+        evaluations,
+    }))
 }
 
 /// The settings of [`form`].
@@ -835,10 +972,12 @@ pub struct ExceedReport {
     pub model_file: String,
     /// The limited quantity.
     pub quantity: Quantity,
+    /// The response it is of (`W`, `A`, `F_c`).
+    pub response: String,
     /// The limit.
     pub limit: f64,
-    /// The quantity's unit: `m` for `|W|`, `-` for the DAF (a coupled vehicle's other
-    /// response: its own).
+    /// The quantity's unit: `m` for `|W|`, `m/s^2` for `|A|`, `-` for the DAF; empty for a
+    /// response that is not a quantity (`F_c`: its model file's comment states it).
     pub unit: String,
     /// The position, in m.
     pub x: f64,
@@ -856,6 +995,10 @@ pub struct ExceedReport {
     pub at_mean: f64,
     /// FORM's result, if run.
     pub form: Option<FormResult>,
+    /// Breitung's second-order check of FORM at its design point ([`sorm`]), with FORM, for
+    /// [`Quantity::At`] (the peak and the DAF are not smooth enough in the parameters for a
+    /// Hessian by differences).
+    pub sorm: Option<Sorm>,
     /// Crude Monte Carlo, if run.
     pub monte_carlo: Option<SampledProbability>,
     /// Importance sampling, if run.
@@ -866,6 +1009,50 @@ pub struct ExceedReport {
     pub warnings: Vec<super::report::Warning>,
     /// Wall time of each method in ms: FORM, Monte Carlo, importance sampling.
     pub timing_ms: [Option<f64>; 3],
+}
+
+impl ExceedReport {
+    /// `peak |A|`, `|W| at t = 3.6 s`, `DAF`.
+    pub fn describe(&self) -> String {
+        self.quantity.describe(&self.response)
+    }
+}
+
+/// The warning that the peak at the mean parameters has a rival within
+/// [`GAP_SDS`](super::peak::GAP_SDS) first-order SDs of their gap (the peak block's envelope
+/// check, [`super::peak::gap_sd`]): then either can be the largest, failure is the union of
+/// their events, each with its own design point, and FORM (and SORM) see one of them.
+fn near_equal_peaks_at_mean(
+    study: &super::Study<'_>,
+    response: &Response<'_>,
+    mean: &[f64],
+) -> Result<Option<super::report::Warning>, AnalysisError> {
+    if matches!(study.grid.road, Surface::RandomPhases { .. }) {
+        return Ok(None);
+    }
+    let peak = peak_of(&response.history(mean, Order::Gradient)?)?;
+    let Some(rival) = &peak.rival else {
+        return Ok(None);
+    };
+    let (_, rnd, cov) = super::methods::prepare(study.model, &study.scenario, response.grid())?;
+    let sd = super::peak::gap_sd(&peak.at, rival, &rnd, &cov);
+    let gap = peak.at.magnitude - rival.magnitude;
+    if !(sd > 0.0 && gap / sd < super::peak::GAP_SDS) {
+        return Ok(None);
+    }
+    Ok(Some(super::report::Warning {
+        message: format!(
+            "at the mean parameters the peak at t = {} s and the one at t = {} s differ by {} \
+             first-order SDs of their gap (< {}): either can be the largest, so failure is the \
+             union of their events, each with its own design point, and FORM (and SORM) see one \
+             of them: their probability is then too low; trust importance sampling or Monte \
+             Carlo (--method is,mc)",
+            Num(peak.at.time),
+            Num(rival.time),
+            Num((gap / sd * 100.0).round() / 100.0),
+            super::peak::GAP_SDS
+        ),
+    }))
 }
 
 /// The probability that `quantity` exceeds `limit` in `study` (its model, scenario, grid and
@@ -898,7 +1085,7 @@ pub fn exceedance(
         return Err(AnalysisError::Setting(format!(
             "{} is 0 at the mean parameters at x = {} m (a support?): nothing there can exceed \
              a limit; give another position with --x",
-            quantity.describe(),
+            state.response.describe(),
             Num(study.grid.x)
         )));
     }
@@ -908,18 +1095,23 @@ pub fn exceedance(
                 "the limit {} is already exceeded at the mean parameters ({} = {}): the \
                  reliability index is negative and the probability above 1/2",
                 Num(limit),
-                quantity.describe(),
+                state.response.describe(),
                 Num(q_mean)
             ),
         });
     }
+    if !matches!(quantity, Quantity::At { .. }) {
+        if let Some(w) = near_equal_peaks_at_mean(study, &state.response, &mean)? {
+            warnings.push(w);
+        }
+    }
     let mut timing = [None; 3];
     let mut form_result = None;
+    let mut sorm_result = None;
     let mut envelope = None;
     if methods.form || methods.importance_sampling {
         let start = Instant::now();
         let r = form(&state, &tr, &FormOptions::default())?;
-        timing[0] = Some(start.elapsed().as_secs_f64() * 1e3);
         if !r.tangent_consistent {
             warnings.push(Warning {
                 message: format!(
@@ -955,6 +1147,29 @@ pub fn exceedance(
                 rival_time: peak.rival.map(|rv| rv.time),
                 gap,
             });
+        }
+        // the second-order check where the limit state is smooth: the peak's gradient jumps
+        // where its time moves to another grid interval or to a rival, which a Hessian by
+        // differences of the gradient would read as curvature
+        if matches!(quantity, Quantity::At { .. }) {
+            sorm_result = sorm(&state, &tr, &r)?;
+        }
+        timing[0] = Some(start.elapsed().as_secs_f64() * 1e3);
+        if let Some(p) = sorm_result.as_ref().and_then(|s| s.probability) {
+            if (p / r.probability - 1.0).abs() > SORM_WARNING {
+                warnings.push(Warning {
+                    message: format!(
+                        "the limit surface is curved at FORM's design point: SORM (Breitung, \
+                         the curvatures from {} more model evaluations) gives P = {:.3e}, \
+                         {:+.0}% from FORM's {:.3e}; trust importance sampling (--method is), \
+                         which samples around the design point",
+                        sorm_result.as_ref().map_or(0, |s| s.evaluations),
+                        p,
+                        (p / r.probability - 1.0) * 100.0,
+                        r.probability
+                    ),
+                });
+            }
         }
         form_result = Some(r);
     }
@@ -1020,16 +1235,19 @@ pub fn exceedance(
         }
     }
     let times = &state.response.grid().times;
-    let unit = match (quantity, study.model.coupled()) {
-        (Quantity::Daf, _) => "-",
-        (_, Some(_)) if study.grid.response != 0 => "",
-        _ => "m",
+    // the DAF is a ratio; a response of a quantity has its unit, another (`F_c`) the one its
+    // model file's comment states
+    let response = state.response.name.clone();
+    let unit = match quantity {
+        Quantity::Daf => "-",
+        _ => super::study::Quantity::of_response(&response).map_or("", |q| q.unit()),
     };
     let sc = &study.scenario;
     Ok(ExceedReport {
         model: plan.name.to_string(),
         model_file: plan.file.to_string(),
         quantity,
+        response,
         limit,
         unit: unit.to_string(),
         x: study.grid.x,
@@ -1061,6 +1279,7 @@ pub fn exceedance(
             .collect(),
         at_mean: q_mean,
         form: form_result,
+        sorm: sorm_result,
         monte_carlo: monte,
         importance_sampling: is,
         envelope,
@@ -1132,6 +1351,55 @@ mod tests {
         assert!(r.tangent_consistent);
         // one HL-RF step lands on the design point, the second confirms it
         assert_eq!((r.iterations, r.evaluations), (2, 3));
+    }
+
+    #[test]
+    fn sorm_finds_the_curvature_of_a_parabolic_limit_state() {
+        // G(u) = beta - u_E + c/2 u_ms^2 in the standard normals of E and m_s: one curvature c
+        // (Breitung exact up to O(1/beta)); the exact probability E[Phi(-beta - c u^2 / 2)]
+        let sc = scenario(&["E", "m_s"]);
+        let (ie, im) = (sc.index("E").unwrap(), sc.index("m_s").unwrap());
+        let (se, sm) = (sc.params[ie].sd(), sc.params[im].sd());
+        let (me, mm) = (sc.params[ie].mean, sc.params[im].mean);
+        let n = sc.params.len();
+        let tr = Transform::new(&sc).unwrap();
+        for (beta, c) in [(3.0, 0.2), (3.0, -0.2), (4.0, 0.5), (2.5, 0.0)] {
+            let g = move |p: &[f64], gradient: bool| {
+                let (ue, um) = ((p[ie] - me) / se, (p[im] - mm) / sm);
+                let mut grad = vec![];
+                if gradient {
+                    grad = vec![0.0; n];
+                    grad[ie] = -1.0 / se;
+                    grad[im] = c * um / sm;
+                }
+                Ok((beta - ue + 0.5 * c * um * um, grad))
+            };
+            let r = form(&g, &tr, &FormOptions::default()).unwrap();
+            let s = sorm(&g, &tr, &r).unwrap().unwrap();
+            assert_eq!(s.evaluations, 5);
+            assert_eq!(s.curvatures.len(), 1);
+            assert!(
+                (s.curvatures[0] - c).abs() < 1e-8,
+                "{:?} vs {c}",
+                s.curvatures
+            );
+            // the exact probability by the trapezoidal rule over u_ms
+            let (h, mut exact) = (1e-3, 0.0);
+            for i in -10_000..=10_000 {
+                let u = f64::from(i) * h;
+                let w = (-0.5 * u * u).exp() / (2.0 * std::f64::consts::PI).sqrt();
+                exact += h * w * std_normal_cdf(-beta - 0.5 * c * u * u);
+            }
+            let p = s.probability.unwrap();
+            eprintln!(
+                "beta {beta} c {c}: FORM {:e} SORM {p:e} exact {exact:e}",
+                r.probability
+            );
+            assert!((p / exact - 1.0).abs() < 0.03, "{p} vs {exact}");
+            if c != 0.0 {
+                assert!((r.probability / exact - 1.0).abs() > 0.1);
+            }
+        }
     }
 
     #[test]
