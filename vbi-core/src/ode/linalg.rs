@@ -5,6 +5,7 @@
 
 /// The row of the largest `|a[r][i]|` for `r >= i` (partial pivoting), `None` if it is NaN or
 /// not above `tiny` (singular to working precision).
+#[inline(always)]
 fn pivot(a: &[f64], n: usize, i: usize, tiny: f64) -> Option<usize> {
     let mut p = i;
     let mut best = a[i * n + i].abs();
@@ -57,7 +58,21 @@ pub(super) fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
 /// would return it): the factorisation and the solve in one pass, each elimination a scalar
 /// loop (the rows' remainders are a few entries, shifting by one every step, where vector
 /// loads of the previous step's vector stores would stall).
+///
+/// The common sizes (2 to 4: the quarter car's system is 4, 2 while the wheel is off the
+/// span) get copies with `n` a constant, so that the loops unroll: the same operations.
 pub(super) fn gauss_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
+    match n {
+        2 => gauss_solve_sized(a, 2, b),
+        3 => gauss_solve_sized(a, 3, b),
+        4 => gauss_solve_sized(a, 4, b),
+        n => gauss_solve_sized(a, n, b),
+    }
+}
+
+/// [`gauss_solve`], inlined into each call with a constant `n` for the common sizes.
+#[inline(always)]
+fn gauss_solve_sized(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
     let a = &mut a[..n * n];
     let b = &mut b[..n];
     let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));

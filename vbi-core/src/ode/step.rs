@@ -232,6 +232,10 @@ struct Factor {
     red: Vec<f64>,
     zr: Vec<f64>,
     rest: Vec<usize>,
+    /// [`step_value_fused`] on the common block structure: the sums no equation reads that
+    /// the reported response reads, at a step that ends on a requested time (the others are
+    /// not summed: nothing reads them).
+    want: Vec<usize>,
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -399,6 +403,16 @@ pub(super) struct Work {
     cache: RowCache,
     /// The coarse run's current and next state in [`integrate_extrapolated_value`].
     coarse: [State; 2],
+    /// Whether the members have the common block structure: two states `[q, q']` and one
+    /// equation, the rate of `q'` ([`Work::setup`] detects it from the plan); then
+    /// [`step_value_fused`] takes its specialised form.
+    pub(super) block2: bool,
+    /// Always take the generic [`step_value_fused`] (tests: the oracle of the specialised
+    /// one; not reset by [`Work::setup`]).
+    pub(super) generic: bool,
+    /// The response the run reports (its sums are the only ones the specialised step forms
+    /// besides those an equation reads).
+    resp: usize,
 }
 
 /// `name = value, ...` of the parameters by index (the coupled kernels do not name them).
@@ -524,6 +538,9 @@ impl Work {
         self.is_kin.push(false);
         self.kin.clear();
         self.kin.extend((0..d.nv).filter(|&i| self.is_kin[i]));
+        self.block2 =
+            d.w == 2 && d.nme == 1 && plan.member_rates[..] == [Rate::Next, Rate::Equation(0)];
+        self.fac.want.clear();
         resize(&mut self.cols, d.ncol * d.nc);
         resize(&mut self.e, d.ns * d.nc);
         resize(&mut self.esum, d.k * d.nc);
@@ -1222,21 +1239,39 @@ fn step_value_sized(ws: &mut Work, hh: f64, w: usize) {
 /// system, and only the coupling columns a member's equations read (not zero at the step)
 /// enter its part; a sum no equation reads (the displacement's `sum sin(j pi x / L) q_j`) is
 /// summed in the second pass from the members' new states.
-fn step_value_fused(ws: &mut Work, hh: f64) -> Result<(), String> {
+///
+/// On the common block structure ([`Work::block2`]: members `[q, q']`, one equation, the
+/// rate of `q'`) the passes over the modes are written out for it, with the same
+/// floating-point operations in the same order as the generic form (which stays the
+/// fallback and, in the tests, the oracle: the results are equal bit for bit), and of the sums
+/// no equation reads only those the reported response reads are formed, and only at a step
+/// that ends on a requested time (`report`); nothing else reads them.
+fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    if ws.block2 && !ws.generic {
+        return step_value_fused_sized(ws, hh, 2, true, report);
+    }
     match ws.d.w {
-        1 => step_value_fused_sized(ws, hh, 1),
-        2 => step_value_fused_sized(ws, hh, 2),
-        w => step_value_fused_sized(ws, hh, w),
+        1 => step_value_fused_sized(ws, hh, 1, false, report),
+        2 => step_value_fused_sized(ws, hh, 2, false, report),
+        w => step_value_fused_sized(ws, hh, w, false, report),
     }
 }
 
 /// [`step_value_fused`] for members of `w` states (`w == ws.d.w`), inlined with a constant
-/// `w` for the common sizes (see [`factor_sized`]).
+/// `w` for the common sizes (see [`factor_sized`]), and with `block2` constant: the
+/// specialised passes over the modes (`w == 2`) or the generic ones.
 #[inline(always)]
-fn step_value_fused_sized(ws: &mut Work, hh: f64, w: usize) -> Result<(), String> {
+fn step_value_fused_sized(
+    ws: &mut Work,
+    hh: f64,
+    w: usize,
+    block2: bool,
+    report: bool,
+) -> Result<(), String> {
     let d = ws.d;
     debug_assert_eq!(w, d.w);
     debug_assert_eq!(d.nc, 1);
+    debug_assert!(!block2 || (w == 2 && ws.block2));
     let (nv, k, nb, ncol, cr, nme) = (d.nv, d.k, d.nb(), d.ncol, d.c_road(), d.nme);
     let konst = ws.konst[0];
     let [cur, next] = &mut ws.pts;
@@ -1265,16 +1300,28 @@ fn step_value_fused_sized(ws: &mut Work, hh: f64, w: usize) -> Result<(), String
             .iter()
             .flatten()
             .any(|&q| g[q * ncol + cs + m] != 0.0)
-            || mem.chunks_exact(mstride).any(|rows| {
-                ws.mem_eqs
-                    .iter()
-                    .any(|&(_, q)| rows[q * ncol + cs + m] != 0.0)
-            });
+            || if block2 {
+                // the one equation is row 0
+                mem.chunks_exact(mstride).any(|rows| rows[cs + m] != 0.0)
+            } else {
+                mem.chunks_exact(mstride).any(|rows| {
+                    ws.mem_eqs
+                        .iter()
+                        .any(|&(_, q)| rows[q * ncol + cs + m] != 0.0)
+                })
+            };
         // the dense system's unknown of sum m (`usize::MAX`: not one)
         slot[m] = if read { nv + act.len() } else { usize::MAX };
         if read {
             act.push(m);
         }
+    }
+    // the sums no equation reads that the response reads, when it is reported
+    let want = &mut fac.want;
+    want.clear();
+    if block2 && report {
+        let resp = &g[(d.nge + ws.resp) * ncol..(d.nge + ws.resp + 1) * ncol];
+        want.extend((0..k).filter(|&m| slot[m] == usize::MAX && resp[cs + m] != 0.0));
     }
     // the dense system in `[g; active sums]`: its vehicle rows and right-hand sides; the sums'
     // rows start at zero and get their identity after the modes' parts (every entry is
@@ -1306,7 +1353,62 @@ fn step_value_fused_sized(ws: &mut Work, hh: f64, w: usize) -> Result<(), String
     }
     z[nv..na].fill(0.0);
     // first pass: each member's block eliminated
-    for j in 0..d.modes {
+    if block2 {
+        for j in 0..d.modes {
+            let rows = &mem[j * mstride..j * mstride + sm];
+            let base = nv + j * 2;
+            // the equation row (the rate of q') and its coupling columns `[B_j C_j]`
+            let r0 = &rows[..ncol];
+            let cpl = &r0[2..2 + nb];
+            // P_j = [[1, -hh], [-hh a_0, 1 - hh a_1]], inverted
+            let mut p = [
+                1.0 - hh * 0.0,
+                0.0 - hh * 1.0,
+                0.0 - hh * r0[0],
+                1.0 - hh * r0[1],
+            ];
+            let pinv = &mut fac.pinv[j * 4..j * 4 + 4];
+            if !invert_small(&mut p, 2, &mut fac.ppiv, pinv) {
+                return Err(format!("step matrix of mode {}", j + 1));
+            }
+            e[base] = 0.0;
+            let f1 = forcing(r0);
+            e[base + 1] = f1;
+            let rhs = [
+                cur.x[base] + hh * (cur.f[base] + 0.0),
+                cur.x[base + 1] + hh * (cur.f[base + 1] + f1),
+            ];
+            let y = [
+                pinv[0] * rhs[0] + pinv[1] * rhs[1],
+                pinv[2] * rhs[0] + pinv[3] * rhs[1],
+            ];
+            next.x[base] = y[0];
+            next.x[base + 1] = y[1];
+            let nz = &mut fac.nz[j * nb..(j + 1) * nb];
+            let mut n_nz = 0;
+            for (c, &v) in cpl.iter().enumerate() {
+                if v != 0.0 {
+                    nz[n_nz] = c;
+                    n_nz += 1;
+                }
+            }
+            fac.n_nz[j] = n_nz;
+            let nz = &nz[..n_nz];
+            for (ia, &m) in act.iter().enumerate() {
+                let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
+                z[nv + ia] += forcing(srow) + (srow[0] * y[0] + srow[1] * y[1]);
+                let alpha = hh * (srow[0] * pinv[1] + srow[1] * pinv[3]);
+                let mrow = &mut m_mat[(nv + ia) * na..(nv + ia + 1) * na];
+                for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[2..2 + nv]) {
+                    *mc -= b;
+                }
+                for &c in nz {
+                    mrow[if c < nv { c } else { slot[c - nv] }] -= alpha * cpl[c];
+                }
+            }
+        }
+    }
+    for j in (0..d.modes).filter(|_| !block2) {
         let rows = &mem[j * mstride..j * mstride + sm];
         let base = nv + j * w;
         // P_j = I - hh A_j, inverted; a small block on the stack (in registers once `w` is
@@ -1437,7 +1539,33 @@ fn step_value_fused_sized(ws: &mut Work, hh: f64, w: usize) -> Result<(), String
     let passive = act.len() < k;
     // second pass: m_j = y_j + hh P_j^-1 [B_j C_j] z, the new rates, and the inactive sums
     let dot = |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(a, b)| a * b).sum() };
-    for j in 0..d.modes {
+    if block2 {
+        for j in 0..d.modes {
+            let rows = &mem[j * mstride..j * mstride + sm];
+            let base = nv + j * 2;
+            let pinv = &fac.pinv[j * 4..j * 4 + 4];
+            let r0 = &rows[..ncol];
+            let cpl = &r0[2..2 + nb];
+            let nz = &fac.nz[j * nb..j * nb + fac.n_nz[j]];
+            let mut g1 = -0.0;
+            for &c in nz {
+                g1 += cpl[c] * zf[c];
+            }
+            let x0 = next.x[base] + hh * (pinv[1] * g1);
+            let x1 = next.x[base + 1] + hh * (pinv[3] * g1);
+            next.x[base] = x0;
+            next.x[base + 1] = x1;
+            next.f[base] = x1;
+            next.f[base + 1] = e[base + 1] + (r0[0] * x0 + r0[1] * x1) + g1;
+            for &m in &fac.want {
+                let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
+                next.s[m] += forcing(srow)
+                    + (srow[0] * x0 + srow[1] * x1)
+                    + dot(&srow[2..2 + nv], &zf[..nv]);
+            }
+        }
+    }
+    for j in (0..d.modes).filter(|_| !block2) {
         let rows = &mem[j * mstride..j * mstride + sm];
         let base = nv + j * w;
         let pinv = &fac.pinv[j * w * w..(j + 1) * w * w];
@@ -1771,6 +1899,7 @@ pub(super) fn integrate(
 ) -> Result<(), ResponseError> {
     let plan = sys.system();
     ws.setup(plan, req.modes as usize, req.params.len(), &columns);
+    ws.resp = req.response;
     let d = ws.d;
     if reuse == Reuse::Record {
         ws.cache.start(&d);
@@ -1817,7 +1946,7 @@ pub(super) fn integrate(
                 }
                 road_inputs(plan, ws, &columns, true, false);
                 if value_only {
-                    step_value_fused(ws, hh).map_err(|w| singular(w, tb))?;
+                    step_value_fused(ws, hh, s == n).map_err(|w| singular(w, tb))?;
                 } else {
                     factor(ws, hh).map_err(|w| singular(w, tb))?;
                     if !harmonics {
@@ -1893,6 +2022,7 @@ pub(super) fn integrate_extrapolated_value(
         road,
     };
     ws.setup(plan, req.modes as usize, req.params.len(), &columns);
+    ws.resp = req.response;
     let d = ws.d;
     debug_assert_eq!(d.nc, 1);
     let singular = |what: String, t: f64| ResponseError::Singular {
@@ -1937,14 +2067,14 @@ pub(super) fn integrate_extrapolated_value(
                 eval_rows(sys, req, Order::Value, &d, tb, &mut ws.pts[1]);
                 road_inputs(plan, ws, &columns, true, false);
                 if ef == tb {
-                    step_value_fused(ws, 0.5 * (tb - tf)).map_err(|w| singular(w, tb))?;
+                    step_value_fused(ws, 0.5 * (tb - tf), tb == u).map_err(|w| singular(w, tb))?;
                 }
                 if ec == tb {
                     // the coarse run's states in the points, the step, and back
                     let [c0, c1] = &mut ws.coarse;
                     c0.swap_with(&mut ws.pts[0]);
                     c1.swap_with(&mut ws.pts[1]);
-                    let stepped = step_value_fused(ws, 0.5 * (tb - tc));
+                    let stepped = step_value_fused(ws, 0.5 * (tb - tc), tb == u);
                     let [c0, c1] = &mut ws.coarse;
                     c0.swap_with(&mut ws.pts[0]);
                     c1.swap_with(&mut ws.pts[1]);

@@ -277,6 +277,61 @@ fn the_one_pass_extrapolation_is_the_two_runs_combined_bit_for_bit() {
     }
 }
 
+/// The value-only runs of `sys` (both schemes, every response, smooth and rough) through the
+/// specialised value step and through the generic one.
+fn specialised_and_generic(sys: &dyn Coupled, p: &[f64], x: f64) -> Vec<(Vec<f64>, Vec<f64>)> {
+    // past the exit (L/v = 8 s for both models' means) and uneven, so that steps of both
+    // runs fall between the requested times and the coupling switches off
+    let times = [
+        0.0, 0.37, 0.5, 1.123, 2.0, 2.9, 3.0, 4.41, 7.99, 8.0, 8.3, 9.17,
+    ];
+    let road = test_road();
+    let mut out = Vec::new();
+    for road in [None, Some(&road)] {
+        for resp in 0..sys.system().responses.len() {
+            for scheme in [Scheme::Trapezoid, Scheme::Extrapolated] {
+                let req = Request::new(p, x, &times, 7)
+                    .with_road(road)
+                    .with_response(resp)
+                    .with_step(0.03);
+                let mut got = [vec![0.0; times.len()], vec![0.0; times.len()]];
+                for (generic, data) in [false, true].into_iter().zip(&mut got) {
+                    let mut ws = OdeWorkspace::default();
+                    ws.work.generic = generic;
+                    evaluate_scheme_into(sys, &req, scheme, &mut ws, data).expect("integrates");
+                    assert!(ws.work.block2, "the members are [q, q'] with one equation");
+                }
+                let [fast, slow] = got;
+                out.push((fast, slow));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_specialised_value_step_equals_the_generic_one_bit_for_bit() {
+    let engine = crate::Engine::from_source(
+        include_str!("../../../model/quarter_car.vbi"),
+        "quarter_car.vbi",
+    )
+    .expect("the quarter car lowers");
+    let generated = crate::Kernels::coupled(&engine).expect("coupled");
+    let means = crate::Kernels::plan(&engine).means();
+    let double = QuarterCar::new();
+    for (name, sys, p) in [
+        ("test double", &double as &dyn Coupled, &PAPER[..]),
+        ("model/quarter_car.vbi", generated, &means[..]),
+    ] {
+        let runs = specialised_and_generic(sys, p, 13.0);
+        assert!(runs.len() >= 8, "{name}");
+        for (fast, slow) in runs {
+            assert_eq!(fast, slow, "{name}");
+            assert!(max_abs(&slow) > 0.0, "{name}: a response that is not zero");
+        }
+    }
+}
+
 /// `d/dp_i` of `f` (a run's entries) by central differences with Richardson's extrapolation:
 /// `(4 D(d/2) - D(d)) / 3`, `D` the central difference of step `d = rel_step |p_i|`, error
 /// `O(d^4)` (so a step large enough for the rounding of the runs to stay negligible).
