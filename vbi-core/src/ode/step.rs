@@ -236,6 +236,9 @@ struct Factor {
     /// the reported response reads, at a step that ends on a requested time (the others are
     /// not summed: nothing reads them).
     want: Vec<usize>,
+    /// [`step_value_fused`] on the common block structure, one member's nonzero coupling
+    /// columns: each one's unknown in the dense system and its coefficient (`nb`).
+    at: Vec<(usize, f64)>,
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -541,6 +544,8 @@ impl Work {
         self.block2 =
             d.w == 2 && d.nme == 1 && plan.member_rates[..] == [Rate::Next, Rate::Equation(0)];
         self.fac.want.clear();
+        self.fac.at.clear();
+        self.fac.at.resize(nb, (0, 0.0));
         resize(&mut self.cols, d.ncol * d.nc);
         resize(&mut self.e, d.ns * d.nc);
         resize(&mut self.esum, d.k * d.nc);
@@ -1367,10 +1372,13 @@ fn step_value_fused_sized(
                 0.0 - hh * r0[0],
                 1.0 - hh * r0[1],
             ];
-            let pinv = &mut fac.pinv[j * 4..j * 4 + 4];
-            if !invert_small(&mut p, 2, &mut fac.ppiv, pinv) {
+            // inverted in registers, kept for the second pass (read back here from the
+            // stores, it would stall the loads that a wide load of two entries needs)
+            let mut pinv = [0.0; 4];
+            if !invert_small(&mut p, 2, &mut fac.ppiv, &mut pinv) {
                 return Err(format!("step matrix of mode {}", j + 1));
             }
+            fac.pinv[j * 4..j * 4 + 4].copy_from_slice(&pinv);
             e[base] = 0.0;
             let f1 = forcing(r0);
             e[base + 1] = f1;
@@ -1384,16 +1392,20 @@ fn step_value_fused_sized(
             ];
             next.x[base] = y[0];
             next.x[base + 1] = y[1];
+            // the coupling columns not zero, and each one's unknown in the dense system with
+            // its coefficient (a column of a sum read here is an active sum's)
             let nz = &mut fac.nz[j * nb..(j + 1) * nb];
+            let at = &mut fac.at[..nb];
             let mut n_nz = 0;
             for (c, &v) in cpl.iter().enumerate() {
                 if v != 0.0 {
                     nz[n_nz] = c;
+                    at[n_nz] = (if c < nv { c } else { slot[c - nv] }, v);
                     n_nz += 1;
                 }
             }
             fac.n_nz[j] = n_nz;
-            let nz = &nz[..n_nz];
+            let at = &at[..n_nz];
             for (ia, &m) in act.iter().enumerate() {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
                 z[nv + ia] += forcing(srow) + (srow[0] * y[0] + srow[1] * y[1]);
@@ -1402,8 +1414,8 @@ fn step_value_fused_sized(
                 for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[2..2 + nv]) {
                     *mc -= b;
                 }
-                for &c in nz {
-                    mrow[if c < nv { c } else { slot[c - nv] }] -= alpha * cpl[c];
+                for &(u, v) in at.iter() {
+                    mrow[u] -= alpha * v;
                 }
             }
         }

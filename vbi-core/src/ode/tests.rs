@@ -782,7 +782,28 @@ fn timings() {
                 (total - kernels) * 1e3
             );
         }
+        // the value-only evaluation by the specialised step and by the generic one,
+        // interleaved so that a loaded machine slows both alike
         let req = Request::new(&PAPER, 20.0, &times, 10).with_step(h);
+        let mut data = vec![0.0; times.len()];
+        let mut took = [0.0; 2];
+        for _ in 0..20 {
+            for (generic, took) in [false, true].into_iter().zip(&mut took) {
+                let mut ws = OdeWorkspace::default();
+                ws.work.generic = generic;
+                evaluate_into(&sys, &req, &mut ws, &mut data).expect("integrates");
+                let t0 = Instant::now();
+                for _ in 0..5 {
+                    evaluate_into(&sys, &req, &mut ws, &mut data).expect("integrates");
+                }
+                *took += t0.elapsed().as_secs_f64() / 100.0;
+            }
+        }
+        println!(
+            "h {h:.0e}: value only, specialised step {:.3} ms, generic step {:.3} ms",
+            took[0] * 1e3,
+            took[1] * 1e3
+        );
         let t0 = Instant::now();
         let z = harmonic_responses(&sys, &req, rough.w()).expect("integrates");
         println!(
