@@ -692,6 +692,24 @@ fn items_with(
             }
         )
     };
+    // outer functions that do not read the time: one map of the integrals per mode
+    let time_free: Vec<bool> = outer_bodies
+        .iter()
+        .map(|b| {
+            let mut ids = HashSet::new();
+            idents(b, &mut ids);
+            !ids.contains("t")
+        })
+        .collect();
+    let time_free = if time_free.iter().any(|&f| f) {
+        quote!(
+            fn outer_time_free(&self, order: ::vbi_core::Order) -> bool {
+                [#(#time_free),*][order.index()]
+            }
+        )
+    } else {
+        quote!()
+    };
     let three = |v: Vec<TokenStream>| -> Result<[TokenStream; 3], String> {
         v.try_into()
             .map_err(|_| "internal: three derivative orders".to_string())
@@ -800,6 +818,7 @@ fn items_with(
             fn coefficients(&self, #coef_params) { #coef_call }
             fn limits(&self, #limit_params) { #limit_call }
             #mode_free
+            #time_free
             #response
             fn outer(&self, #outer_params) { #outer_call }
         }

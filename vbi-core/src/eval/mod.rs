@@ -16,6 +16,7 @@ use crate::lower::plan::{Kernels, ModeContext, OscKind, Plan, Road};
 
 pub(crate) mod bank;
 pub mod expint;
+mod lean;
 
 /// Why a response could not be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -509,6 +510,8 @@ pub struct Workspace {
     prev_lo: Vec<Complex64>,
     /// The road part's buffers.
     bank: bank::BankWs,
+    /// The lean value-only path's buffers.
+    lean: lean::LeanWs,
     /// A coupled model's buffers.
     ode: crate::ode::OdeWorkspace,
 }
@@ -782,9 +785,23 @@ pub fn evaluate_expanded(k: &dyn Kernels, req: &Request<'_>) -> Result<History, 
     history(k, req, |ws, data| expanded_into(k, req, ws, data))
 }
 
-/// The evaluation proper: every integral's terms, a road profile's harmonics included,
-/// expanded into closed forms.
+/// The evaluation proper: the value on a smooth road by the lean path where it applies
+/// ([`lean`]), otherwise [`exact_into`].
 fn expanded_into(
+    k: &dyn Kernels,
+    req: &Request<'_>,
+    ws: &mut Workspace,
+    data: &mut [f64],
+) -> Result<(), ResponseError> {
+    if let Some(r) = lean::value_into(k, req, &mut ws.lean, data) {
+        return r;
+    }
+    exact_into(k, req, ws, data)
+}
+
+/// Every integral's terms, a road profile's harmonics included, expanded into closed forms
+/// (the oracle of the lean path).
+fn exact_into(
     k: &dyn Kernels,
     req: &Request<'_>,
     ws: &mut Workspace,

@@ -210,6 +210,14 @@ pub trait Kernels: Sync {
     fn limits_mode_free(&self) -> bool {
         false
     }
+    /// Whether the outer expressions of `order` do not read the time `t`, so that within one
+    /// mode they are the same map of the integral values at every time (the lean value-only
+    /// path of `eval` applies that map once per mode). The default, `false`, is always correct;
+    /// generated kernels say `true` for the orders whose outer functions do not read `t`.
+    fn outer_time_free(&self, order: Order) -> bool {
+        let _ = order;
+        false
+    }
     /// Writes this mode's contribution to `[value, grad..., hess (lower triangle)...]`, the
     /// first `plan().n_outputs(order)` entries of `out`, at time `t`, given the coefficient
     /// slots `c` and the integral values `ints`.

@@ -1,0 +1,712 @@
+//! The lean value-only path: the value history of a smooth road (or the smooth part of a rough
+//! one) on a uniform grid, Monte Carlo's evaluation.
+//!
+//! It computes what [`super::expanded_into`] computes, arranged for speed. Per mode the
+//! coefficient slots are evaluated once and the outer expressions, which for the value of a
+//! generated model do not read the time ([`Kernels::outer_time_free`]), are probed as the linear
+//! map of the integrals they are (checked affine at a third point). The grid is cut into runs on
+//! which every limit is affine in the time index, so that on a run every component of every mode
+//! is `amp exp(rate n)` at each limit. The terms of all modes are merged by rate (conjugate
+//! rates folded together, the value being a real part) and each sum of exponentials is
+//! evaluated by recurrence on the grid, several terms at once (four lanes the compiler
+//! vectorises), re-anchored every 64 steps from a power of the step computed by squaring. Where
+//! a component's closed form cancels (`|rate_tau (hi - lo)| < 2`, as in the exact path) its
+//! value is the series of [`exp_poly_integral`], time by time.
+//!
+//! Nothing depends on the summation order but the last bits: the exact path stays the oracle
+//! (`tests` below compare them). Anything the path does not cover (another order, a non-uniform
+//! grid, powers of `t` or `tau` in a term, an outer map that reads `t` or is not affine, a
+//! non-finite result) returns `None` and the caller takes the exact path.
+
+use num_complex::Complex64;
+
+use super::{trig_branch, uniform_step, Request, ResponseError, PROGRESS_EVERY};
+use crate::eval::expint::exp_poly_integral;
+use crate::lower::plan::{Kernels, ModeContext, Order, OscKind};
+
+/// Steps between two anchors of a recurrence.
+const BLOCK: usize = 64;
+
+/// Terms evaluated together (lanes of the vectorised recurrence).
+const LANES: usize = 4;
+
+/// One term of an integral's integrand, as the exact path expands it: the integral, its limit
+/// slots, the coefficient slot and the oscillators `osc[osc0..osc1]`.
+#[derive(Clone, Copy, Debug)]
+struct Recipe {
+    integral: usize,
+    lo: usize,
+    hi: usize,
+    coef: usize,
+    osc0: usize,
+    osc1: usize,
+}
+
+/// `Re(amp exp(rate n))` on `[n0, n1)`, `n` counted from `n0`.
+#[derive(Clone, Copy, Debug)]
+struct Term {
+    n0: usize,
+    n1: usize,
+    rate: Complex64,
+    amp: Complex64,
+}
+
+/// The lean path's buffers, kept in the [`super::Workspace`] (so Monte Carlo's samples allocate
+/// nothing).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct LeanWs {
+    recipes: Vec<Recipe>,
+    /// `(kind, [rate_t, rate_tau, phase] slots)` of the recipes' oscillators.
+    osc: Vec<(OscKind, [usize; 3])>,
+    t: Vec<f64>,
+    /// Limit slots, `[mode][time][slot]` (one mode when they are the same for every mode).
+    lims: Vec<f64>,
+    c: Vec<f64>,
+    ints: Vec<f64>,
+    out: Vec<f64>,
+    /// Runs `[n0, n1)` on which every limit is affine in the time index.
+    runs: Vec<(usize, usize)>,
+    terms: Vec<Term>,
+    acc: Vec<f64>,
+    /// The recurrence's lanes, real and imaginary parts: values, steps, steps to the next
+    /// anchor, anchors.
+    lanes: [Vec<f64>; 8],
+}
+
+/// The value history of `req` (order 0, no road) into `data`, or `None` where the lean path
+/// does not apply (then nothing is reported and the caller takes the exact path).
+pub(super) fn value_into(
+    k: &dyn Kernels,
+    req: &Request<'_>,
+    ws: &mut LeanWs,
+    data: &mut [f64],
+) -> Option<Result<(), ResponseError>> {
+    let plan = k.plan();
+    if req.order != Order::Value || req.road.is_some() || !k.outer_time_free(Order::Value) {
+        return None;
+    }
+    let h = uniform_step(req.times)?;
+    // the terms (those with a road oscillator vanish on a smooth road)
+    ws.recipes.clear();
+    ws.osc.clear();
+    for (i, int) in plan.integrals_for(Order::Value).iter().enumerate() {
+        for term in int.terms.iter() {
+            if term.osc.iter().any(|o| matches!(o.kind, OscKind::Road(_))) {
+                continue;
+            }
+            if term.t_pow != 0 || term.tau_pow != 0 {
+                return None;
+            }
+            let osc0 = ws.osc.len();
+            ws.osc.extend(term.osc.iter().map(|o| {
+                (
+                    o.kind,
+                    [o.rate_t as usize, o.rate_tau as usize, o.phase as usize],
+                )
+            }));
+            ws.recipes.push(Recipe {
+                integral: i,
+                lo: int.lo as usize,
+                hi: int.hi as usize,
+                coef: term.coef as usize,
+                osc0,
+                osc1: ws.osc.len(),
+            });
+        }
+    }
+    let n_t = req.times.len();
+    let n_int = plan.n_integrals[0];
+    let stride = plan.n_limits[0].max(1);
+    ws.t.clear();
+    ws.t.extend((0..n_t).map(|ti| req.times[0] + ti as f64 * h));
+    let mode_free = k.limits_mode_free();
+    let n_lim_modes = if mode_free { 1 } else { req.modes as usize };
+    ws.lims.resize(n_lim_modes * n_t * stride, 0.0);
+    ws.c.resize(plan.n_coefs[0].max(1), 0.0);
+    ws.ints.resize(n_int.max(1), 0.0);
+    ws.out.resize(1, 0.0);
+    for (mi, lims) in ws.lims.chunks_exact_mut(n_t * stride).enumerate() {
+        let m = req.mode(mi as f64 + 1.0, None);
+        for (l, &t) in lims.chunks_exact_mut(stride).zip(&ws.t) {
+            k.limits(Order::Value, &m, t, l);
+        }
+    }
+    affine_runs(&ws.lims, n_t, stride, h, &mut ws.runs);
+    ws.terms.clear();
+    ws.acc.clear();
+    ws.acc.resize(n_t, 0.0);
+    let mut base = 0.0;
+    for mode in 1..=req.modes {
+        let m = req.mode(f64::from(mode), None);
+        k.coefficients(Order::Value, &m, &mut ws.c);
+        let map = outer_map(k, &m, ws.t[0], &ws.c, &mut ws.ints, &mut ws.out)?;
+        base += map.0;
+        let mi = if mode_free { 0 } else { mode as usize - 1 };
+        let lims = &ws.lims[mi * n_t * stride..(mi + 1) * n_t * stride];
+        for r in &ws.recipes {
+            let a = map.1[r.integral];
+            each_component(r, &ws.osc, &ws.c, |coef, rt, ra, ph| {
+                let comp = Comp {
+                    coef,
+                    rt,
+                    ra,
+                    ph,
+                    a,
+                    lo: r.lo,
+                    hi: r.hi,
+                };
+                comp.add(&ws.t, lims, stride, h, &ws.runs, &mut ws.terms, &mut ws.acc);
+            });
+        }
+        if let Some(report) = req.progress {
+            if mode % PROGRESS_EVERY == 0 || mode == req.modes {
+                report(mode as usize, req.modes as usize);
+            }
+        }
+    }
+    merge(&mut ws.terms);
+    sum_terms(&ws.terms, &mut ws.lanes, &mut ws.acc);
+    for (d, a) in data.iter_mut().zip(&ws.acc) {
+        *d = base + a;
+    }
+    // a non-finite value: the exact path finds it and says where
+    data.iter().all(|v| v.is_finite()).then_some(Ok(()))
+}
+
+/// The outer map of mode `m` as `(offset, [slope per integral])`, probed at zero and at each
+/// unit vector and checked at a third point; `None` if it is not affine or not finite. The
+/// slopes are returned in a small array (the value order has few integrals; more fall back).
+fn outer_map(
+    k: &dyn Kernels,
+    m: &ModeContext<'_>,
+    t: f64,
+    c: &[f64],
+    ints: &mut [f64],
+    out: &mut [f64],
+) -> Option<(f64, [f64; MAX_INTS])> {
+    let n = ints.len();
+    if n > MAX_INTS {
+        return None;
+    }
+    let f = |ints: &[f64], out: &mut [f64]| {
+        k.outer(Order::Value, m, t, c, ints, out);
+        out[0]
+    };
+    ints.fill(0.0);
+    let b = f(ints, out);
+    let mut a = [0.0; MAX_INTS];
+    for i in 0..n {
+        ints[i] = 1.0;
+        a[i] = f(ints, out) - b;
+        ints[i] = 0.0;
+    }
+    // the check: r_i = 1.5 + i / 4
+    let mut want = b;
+    let mut scale = b.abs();
+    for (i, (x, ai)) in ints.iter_mut().zip(&a).enumerate() {
+        *x = 1.5 + i as f64 * 0.25;
+        want += ai * *x;
+        scale += (ai * *x).abs();
+    }
+    let got = f(ints, out);
+    let ok = got.is_finite() && scale.is_finite() && (got - want).abs() <= 1e-12 * scale;
+    ok.then_some((b, a))
+}
+
+/// The most integrals of the value order the lean path takes.
+const MAX_INTS: usize = 8;
+
+/// Calls `f(coef, rate_t, rate_tau, phase)` for each complex exponential component of recipe
+/// `r`, as [`super::components`] expands it (the same operations in the same order, so the
+/// same numbers).
+fn each_component(
+    r: &Recipe,
+    osc: &[(OscKind, [usize; 3])],
+    c: &[f64],
+    mut f: impl FnMut(Complex64, Complex64, Complex64, Complex64),
+) {
+    let zero = Complex64::new(0.0, 0.0);
+    let osc = &osc[r.osc0..r.osc1];
+    let n_trig = osc.iter().filter(|o| o.0 != OscKind::Exp).count();
+    let choices = if n_trig == 0 {
+        1
+    } else {
+        1usize << (n_trig - 1)
+    };
+    for mask in 0..choices {
+        let mut coef = Complex64::new(c[r.coef], 0.0);
+        if n_trig > 0 {
+            coef *= 2.0;
+        }
+        let (mut rt, mut ra, mut ph) = (zero, zero, zero);
+        let mut pos = 0;
+        for &(kind, [sa, sb, sp]) in osc {
+            let (a, b, p) = (c[sa], c[sb], c[sp]);
+            if kind == OscKind::Exp {
+                rt += a;
+                ra += b;
+                ph += p;
+                continue;
+            }
+            let s = if pos == 0 || mask & (1 << (pos - 1)) == 0 {
+                1.0
+            } else {
+                -1.0
+            };
+            pos += 1;
+            let (factor, [dt, da, dp]) = trig_branch(kind, s, a, b, p);
+            rt += dt;
+            ra += da;
+            ph += dp;
+            coef *= factor;
+        }
+        f(coef, rt, ra, ph);
+    }
+}
+
+/// One component of one mode: `a Re(coef int_lo^hi exp(ph + rt t + ra tau) dtau)`, `a` the
+/// outer map's slope of its integral.
+struct Comp {
+    coef: Complex64,
+    rt: Complex64,
+    ra: Complex64,
+    ph: Complex64,
+    a: f64,
+    lo: usize,
+    hi: usize,
+}
+
+impl Comp {
+    /// Whether the closed form would cancel at the limits `(lo, hi)` and the series is used
+    /// (the exact path's test for a group of components without powers of `tau`).
+    #[inline]
+    fn by_series(&self, lo: f64, hi: f64) -> bool {
+        (self.ra * (hi - lo)).norm_sqr() < 4.0
+    }
+
+    /// Its terms on each run into `terms`, its series values into `acc`.
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &self,
+        t: &[f64],
+        lims: &[f64],
+        stride: usize,
+        h: f64,
+        runs: &[(usize, usize)],
+        terms: &mut Vec<Term>,
+        acc: &mut [f64],
+    ) {
+        let lim = |n: usize, s: usize| lims[n * stride + s];
+        let closed = self.ra.norm_sqr() != 0.0;
+        for &(n0, n1) in runs {
+            // the run's pieces by the series and by the closed form
+            let mut n = n0;
+            while n < n1 {
+                let series = !closed || self.by_series(lim(n, self.lo), lim(n, self.hi));
+                let end = self.switch(n, n1, series, &lim);
+                if series {
+                    for ti in n..end {
+                        let (lo, hi) = (lim(ti, self.lo), lim(ti, self.hi));
+                        if lo == hi {
+                            continue;
+                        }
+                        let v = exp_poly_integral(0, self.ra, self.ph + self.rt * t[ti], lo, hi);
+                        acc[ti] += self.a * (self.coef.re * v.re - self.coef.im * v.im);
+                    }
+                } else {
+                    let q0 = self.ra.inv();
+                    let scale = self.coef * q0 * self.a;
+                    for (slot, sign) in [(self.hi, 1.0), (self.lo, -1.0)] {
+                        let l0 = lim(n, slot);
+                        let d = if n1 > n0 + 1 {
+                            lim(n0 + 1, slot) - lim(n0, slot)
+                        } else {
+                            0.0
+                        };
+                        let e0 = (self.ph + self.rt * t[n] + self.ra * l0).exp();
+                        let mut term = Term {
+                            n0: n,
+                            n1: end,
+                            rate: self.rt * h + self.ra * d,
+                            amp: scale * e0 * sign,
+                        };
+                        // Re(amp z^n) = Re(conj(amp) conj(z)^n): one of each conjugate pair
+                        if term.rate.im < 0.0 {
+                            term.rate = term.rate.conj();
+                            term.amp = term.amp.conj();
+                        }
+                        terms.push(term);
+                    }
+                }
+                n = end;
+            }
+        }
+    }
+
+    /// The end of the piece from `n` (below `n1`) on which [`Comp::by_series`] stays `series`:
+    /// on a run the gap `hi - lo` is affine, so the test changes at most once where the gap
+    /// keeps its sign; found by bisection, every point tested where the gap is constant or
+    /// changes sign.
+    fn switch(
+        &self,
+        n: usize,
+        n1: usize,
+        series: bool,
+        lim: &impl Fn(usize, usize) -> f64,
+    ) -> usize {
+        if self.ra.norm_sqr() == 0.0 {
+            return n1;
+        }
+        let gap = |m: usize| lim(m, self.hi) - lim(m, self.lo);
+        let test = |m: usize| self.by_series(lim(m, self.lo), lim(m, self.hi));
+        let (g0, g1) = (gap(n), gap(n1 - 1));
+        if g0 * g1 > 0.0 {
+            // on the run the gap lies between g0 and g1 (to the affinity's tolerance)
+            let (ga, gb) = (g0.abs().min(g1.abs()), g0.abs().max(g1.abs()));
+            let r2 = self.ra.norm_sqr();
+            if r2 * gb * gb * (1.0 + 1e-9) < 4.0 || r2 * ga * ga * (1.0 - 1e-9) >= 4.0 {
+                return n1;
+            }
+        }
+        let monotone =
+            n1 - n > 2 && g0 * g1 > 0.0 && (g1 - g0).abs() > 1e-6 * (g0.abs() + g1.abs());
+        if !monotone {
+            let mut m = n + 1;
+            while m < n1 && test(m) == series {
+                m += 1;
+            }
+            return m;
+        }
+        if test(n1 - 1) == series {
+            return n1;
+        }
+        // test(lo) == series, test(hi) != series
+        let (mut lo, mut hi) = (n, n1 - 1);
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if test(mid) == series {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        hi
+    }
+}
+
+/// The maximal runs `[n0, n1)` of the grid on which every limit of `lims` (`[mode][time][slot]`)
+/// is affine in the time index: to `1e-12` of the step plus a few ulps of the limit, so that the
+/// recurrence's exponent is the direct one to rounding.
+fn affine_runs(lims: &[f64], n_t: usize, stride: usize, h: f64, runs: &mut Vec<(usize, usize)>) {
+    runs.clear();
+    let fits = |n0: usize, n: usize| {
+        lims.chunks_exact(n_t * stride).all(|md| {
+            (0..stride).all(|s| {
+                let l = |m: usize| md[m * stride + s];
+                let d = l(n0 + 1) - l(n0);
+                let tol = 1e-12 * h + 8.0 * f64::EPSILON * l(n).abs().max(l(n0).abs());
+                (l(n) - l(n0) - (n - n0) as f64 * d).abs() <= tol
+            })
+        })
+    };
+    let mut n0 = 0;
+    while n0 < n_t {
+        let mut n1 = (n0 + 2).min(n_t);
+        while n1 < n_t && fits(n0, n1) {
+            n1 += 1;
+        }
+        runs.push((n0, n1));
+        n0 = n1;
+    }
+}
+
+/// Sorts the terms by range and rate and adds up the amplitudes of equal ones (in the order
+/// they came: the sort is stable).
+fn merge(terms: &mut Vec<Term>) {
+    let key = |t: &Term| (t.n0, t.n1, t.rate.re.to_bits(), t.rate.im.to_bits());
+    terms.sort_by_key(key);
+    let mut w = 0;
+    for r in 0..terms.len() {
+        if w > 0 && key(&terms[w - 1]) == key(&terms[r]) {
+            let amp = terms[r].amp;
+            terms[w - 1].amp += amp;
+        } else {
+            terms[w] = terms[r];
+            w += 1;
+        }
+    }
+    terms.truncate(w);
+}
+
+/// `acc[n] += sum Re(amp exp(rate (n - n0)))` over the terms, those of one range together.
+fn sum_terms(terms: &[Term], lanes: &mut [Vec<f64>; 8], acc: &mut [f64]) {
+    let mut i = 0;
+    while i < terms.len() {
+        let (n0, n1) = (terms[i].n0, terms[i].n1);
+        let mut j = i;
+        while j < terms.len() && (terms[j].n0, terms[j].n1) == (n0, n1) {
+            j += 1;
+        }
+        sum_range(&terms[i..j], lanes, &mut acc[n0..n1]);
+        i = j;
+    }
+}
+
+/// [`sum_terms`] for terms of one range, `acc` that range.
+// the lanes are indexed together so that the compiler vectorises the recurrence
+#[allow(clippy::needless_range_loop)]
+fn sum_range(terms: &[Term], lanes: &mut [Vec<f64>; 8], acc: &mut [f64]) {
+    let k = terms.len().div_ceil(LANES) * LANES;
+    let [vr, vi, sr, si, br, bi, ar, ai] = lanes;
+    for v in [
+        &mut *vr, &mut *vi, &mut *sr, &mut *si, &mut *br, &mut *bi, &mut *ar, &mut *ai,
+    ] {
+        v.clear();
+        v.resize(k, 0.0);
+    }
+    for (l, tm) in terms.iter().enumerate() {
+        let s = tm.rate.exp();
+        // s^BLOCK by squaring
+        let mut b = s;
+        for _ in 0..BLOCK.trailing_zeros() {
+            b = b * b;
+        }
+        (ar[l], ai[l], sr[l], si[l], br[l], bi[l]) = (tm.amp.re, tm.amp.im, s.re, s.im, b.re, b.im);
+    }
+    for (blk, out) in acc.chunks_mut(BLOCK).enumerate() {
+        if blk > 0 {
+            // the next anchors: times s^BLOCK
+            for l in 0..k {
+                let (r, i) = (ar[l] * br[l] - ai[l] * bi[l], ar[l] * bi[l] + ai[l] * br[l]);
+                (ar[l], ai[l]) = (r, i);
+            }
+        }
+        vr.copy_from_slice(ar);
+        vi.copy_from_slice(ai);
+        for o in out.iter_mut() {
+            let mut lane = [0.0f64; LANES];
+            let chunks = vr
+                .chunks_exact_mut(LANES)
+                .zip(vi.chunks_exact_mut(LANES))
+                .zip(sr.chunks_exact(LANES).zip(si.chunks_exact(LANES)));
+            for ((r, i), (s_r, s_i)) in chunks {
+                for l in 0..LANES {
+                    lane[l] += r[l];
+                    let nr = r[l] * s_r[l] - i[l] * s_i[l];
+                    let ni = r[l] * s_i[l] + i[l] * s_r[l];
+                    r[l] = nr;
+                    i[l] = ni;
+                }
+            }
+            *o += (lane[0] + lane[1]) + (lane[2] + lane[3]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{exact_into, Workspace};
+    use super::*;
+    use crate::lower::plan::Plan;
+    use crate::Engine;
+
+    /// An engine that says what the generated kernels say: its value's outer map does not read
+    /// `t` (true of these models: `c * ints[0]`).
+    struct TimeFree(Engine, bool);
+
+    impl Kernels for TimeFree {
+        fn plan(&self) -> &Plan {
+            self.0.plan()
+        }
+        fn check(&self, p: &[f64], x: f64) -> Option<usize> {
+            self.0.check(p, x)
+        }
+        fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]) {
+            self.0.coefficients(order, m, c)
+        }
+        fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]) {
+            self.0.limits(order, m, t, l)
+        }
+        fn limits_mode_free(&self) -> bool {
+            self.1
+        }
+        fn outer(
+            &self,
+            order: Order,
+            m: &ModeContext<'_>,
+            t: f64,
+            c: &[f64],
+            ints: &[f64],
+            out: &mut [f64],
+        ) {
+            self.0.outer(order, m, t, c, ints, out)
+        }
+        fn outer_time_free(&self, order: Order) -> bool {
+            order == Order::Value
+        }
+    }
+
+    fn model(src: &str, name: &str, mode_free: bool) -> TimeFree {
+        TimeFree(
+            Engine::from_source(src, name).expect("model compiles"),
+            mode_free,
+        )
+    }
+
+    fn smooth(mode_free: bool) -> TimeFree {
+        let src = include_str!("../../../model/smooth_road.vbi");
+        model(src, "model/smooth_road.vbi", mode_free)
+    }
+
+    /// A deterministic pseudo-random number in [0, 1) (xorshift).
+    fn uniform(state: &mut u64) -> f64 {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The lean path's history and the exact path's, at `p`.
+    fn both(k: &dyn Kernels, req: &Request<'_>) -> (Option<Vec<f64>>, Vec<f64>) {
+        let n = req.times.len();
+        let mut lean = vec![0.0; n];
+        let got = value_into(k, req, &mut LeanWs::default(), &mut lean).map(|r| {
+            r.expect("finite");
+            lean
+        });
+        let mut exact = vec![0.0; n];
+        exact_into(k, req, &mut Workspace::default(), &mut exact).expect("evaluates");
+        (got, exact)
+    }
+
+    /// The worst difference relative to the history's largest value.
+    fn worst(a: &[f64], b: &[f64]) -> f64 {
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(scale > 0.0);
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+            / scale
+    }
+
+    #[test]
+    fn the_lean_value_is_the_exact_one_to_rounding() {
+        let rough_src = include_str!("../../../model/rough_road.vbi");
+        let models = [
+            smooth(true),
+            smooth(false),
+            model(rough_src, "model/rough_road.vbi", true),
+        ];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let grids: [(f64, f64, usize); 4] = [
+            (0.0, 0.01, 801),
+            (0.0, 0.1, 81),
+            (-0.5, 0.013, 700),
+            (3.0, 0.002, 400),
+        ];
+        for k in &models {
+            let means = k.plan().means();
+            for &(t0, h, n) in &grids {
+                let times: Vec<f64> = (0..n).map(|i| t0 + i as f64 * h).collect();
+                for modes in [1, 10, 25] {
+                    // the means and points 20% around them
+                    for draw in 0..4 {
+                        let p: Vec<f64> = means
+                            .iter()
+                            .map(|&m| {
+                                let f = if draw == 0 {
+                                    1.0
+                                } else {
+                                    0.8 + 0.4 * uniform(&mut state)
+                                };
+                                m * f
+                            })
+                            .collect();
+                        let req = Request::new(&p, 13.0, &times, modes);
+                        let (lean, exact) = both(k, &req);
+                        let lean = lean.expect("the lean path applies");
+                        let w = worst(&lean, &exact);
+                        eprintln!("{} {t0} {h} {modes}: {w:.1e}", k.plan().name);
+                        assert!(w < 1e-12, "{} {t0} {h} {modes}: {w:e}", k.plan().name);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn what_the_lean_path_does_not_cover_goes_to_the_exact_path() {
+        let k = smooth(true);
+        let p = k.plan().means();
+        let uniform: Vec<f64> = (0..50).map(|i| i as f64 * 0.1).collect();
+        let mut ws = LeanWs::default();
+        let mut out = vec![0.0; 50];
+        let req = Request::new(&p, 20.0, &uniform, 5);
+        assert!(value_into(&k, &req, &mut ws, &mut out).is_some());
+        // not uniform
+        let mut bent = uniform.clone();
+        bent[7] += 0.03;
+        let req_bent = Request::new(&p, 20.0, &bent, 5);
+        assert!(value_into(&k, &req_bent, &mut ws, &mut out).is_none());
+        // another order, a road, kernels whose outer map may read t
+        let grad = req.with_order(Order::Gradient);
+        let mut g = vec![0.0; 50 * k.plan().n_outputs(Order::Gradient)];
+        assert!(value_into(&k, &grad, &mut ws, &mut g).is_none());
+        let road = crate::road::Profile::new(vec![0.3], vec![1e-3], vec![0.2]).expect("valid");
+        let rough = req.with_road(Some(&road));
+        assert!(value_into(&k, &rough, &mut ws, &mut out).is_none());
+        assert!(value_into(&k.0, &req, &mut ws, &mut out).is_none());
+    }
+
+    #[test]
+    fn equal_rates_merge_and_the_runs_follow_the_limits() {
+        let mut terms = vec![
+            Term {
+                n0: 0,
+                n1: 5,
+                rate: Complex64::new(-0.1, 0.2),
+                amp: Complex64::new(1.0, 0.0),
+            },
+            Term {
+                n0: 0,
+                n1: 5,
+                rate: Complex64::new(-0.1, 0.3),
+                amp: Complex64::new(2.0, 0.0),
+            },
+            Term {
+                n0: 0,
+                n1: 5,
+                rate: Complex64::new(-0.1, 0.2),
+                amp: Complex64::new(0.5, 1.0),
+            },
+            Term {
+                n0: 5,
+                n1: 9,
+                rate: Complex64::new(-0.1, 0.2),
+                amp: Complex64::new(4.0, 0.0),
+            },
+        ];
+        merge(&mut terms);
+        assert_eq!(terms.len(), 3);
+        assert_eq!(terms[0].amp, Complex64::new(1.5, 1.0));
+        // the sum by recurrence is the direct one
+        let mut acc = vec![0.0; 9];
+        let mut lanes: [Vec<f64>; 8] = Default::default();
+        sum_terms(&terms, &mut lanes, &mut acc);
+        for (n, a) in acc.iter().enumerate() {
+            let direct: f64 = terms
+                .iter()
+                .filter(|t| (t.n0..t.n1).contains(&n))
+                .map(|t| (t.amp * (t.rate * (n - t.n0) as f64).exp()).re)
+                .sum();
+            assert!((a - direct).abs() < 1e-14, "{n}: {a} {direct}");
+        }
+        // min(t, 0.35) and 0 on t = 0, 0.1, ...: a kink after 0.3, constant from 0.4
+        let lims: Vec<f64> = (0..8)
+            .flat_map(|i| [0.0, (i as f64 * 0.1).min(0.35)])
+            .collect();
+        let mut runs = Vec::new();
+        affine_runs(&lims, 8, 2, 0.1, &mut runs);
+        assert_eq!(runs, vec![(0, 4), (4, 8)]);
+    }
+}
