@@ -28,7 +28,7 @@ use crate::lower::plan::{Kernels, ModeContext, Order, OscKind};
 const BLOCK: usize = 64;
 
 /// Terms evaluated together (lanes of the vectorised recurrence).
-const LANES: usize = 4;
+const LANES: usize = 8;
 
 /// One term of an integral's integrand, as the exact path expands it: the integral, its limit
 /// slots, the coefficient slot and the oscillators `osc[osc0..osc1]`.
@@ -68,9 +68,8 @@ pub(crate) struct LeanWs {
     runs: Vec<(usize, usize)>,
     terms: Vec<Term>,
     acc: Vec<f64>,
-    /// The recurrence's lanes, real and imaginary parts: values, steps, steps to the next
-    /// anchor, anchors.
-    lanes: [Vec<f64>; 8],
+    /// The recurrence's lanes.
+    lanes: Vec<Lanes>,
 }
 
 /// The value history of `req` (order 0, no road) into `data`, or `None` where the lean path
@@ -284,6 +283,24 @@ impl Comp {
         (self.ra * (hi - lo)).norm_sqr() < 4.0
     }
 
+    /// `int_lo^hi exp(pre + ra tau) dtau` where the closed form would cancel: `exp(pre + ra lo)
+    /// (hi - lo) expm1(z) / z`, `z = ra (hi - lo)`, with `expm1` of a complex argument formed
+    /// without cancellation (the exact path's series, [`exp_poly_integral`], to rounding); the
+    /// exponential is taken at the end where it is larger, as there.
+    fn small_gap(&self, pre: Complex64, lo: f64, hi: f64) -> Complex64 {
+        let gap = hi - lo;
+        let z = self.ra * gap;
+        if z.norm_sqr() == 0.0 {
+            return exp_poly_integral(0, self.ra, pre, lo, hi);
+        }
+        // exp(pre + ra lo) (e^z - 1) = exp(pre + ra hi) (1 - e^-z)
+        if self.ra.re * gap.signum() > 0.0 {
+            (pre + self.ra * hi).exp() * (-expm1(-z) / z) * gap
+        } else {
+            (pre + self.ra * lo).exp() * (expm1(z) / z) * gap
+        }
+    }
+
     /// Its terms on each run into `terms`, its series values into `acc`.
     #[allow(clippy::too_many_arguments)]
     fn add(
@@ -310,7 +327,7 @@ impl Comp {
                         if lo == hi {
                             continue;
                         }
-                        let v = exp_poly_integral(0, self.ra, self.ph + self.rt * t[ti], lo, hi);
+                        let v = self.small_gap(self.ph + self.rt * t[ti], lo, hi);
                         acc[ti] += self.a * (self.coef.re * v.re - self.coef.im * v.im);
                     }
                 } else {
@@ -394,6 +411,15 @@ impl Comp {
     }
 }
 
+/// `e^z - 1` without cancellation for small `|z|`: `Re = expm1(x) cos y - 2 sin^2(y / 2)`,
+/// `Im = e^x sin y`.
+fn expm1(z: Complex64) -> Complex64 {
+    let (s, c) = z.im.sin_cos();
+    let em1 = z.re.exp_m1();
+    let half = (0.5 * z.im).sin();
+    Complex64::new(em1 * c - 2.0 * half * half, (em1 + 1.0) * s)
+}
+
 /// The maximal runs `[n0, n1)` of the grid on which every limit of `lims` (`[mode][time][slot]`)
 /// is affine in the time index: to `1e-12` of the step plus a few ulps of the limit, so that the
 /// recurrence's exponent is the direct one to rounding.
@@ -420,10 +446,10 @@ fn affine_runs(lims: &[f64], n_t: usize, stride: usize, h: f64, runs: &mut Vec<(
     }
 }
 
-/// Sorts the terms by range and rate and adds up the amplitudes of equal ones (in the order
-/// they came: the sort is stable).
+/// Sorts the terms by range (end first) and rate and adds up the amplitudes of equal ones (in
+/// the order they came: the sort is stable).
 fn merge(terms: &mut Vec<Term>) {
-    let key = |t: &Term| (t.n0, t.n1, t.rate.re.to_bits(), t.rate.im.to_bits());
+    let key = |t: &Term| (t.n1, t.n0, t.rate.re.to_bits(), t.rate.im.to_bits());
     terms.sort_by_key(key);
     let mut w = 0;
     for r in 0..terms.len() {
@@ -438,69 +464,127 @@ fn merge(terms: &mut Vec<Term>) {
     terms.truncate(w);
 }
 
-/// `acc[n] += sum Re(amp exp(rate (n - n0)))` over the terms, those of one range together.
-fn sum_terms(terms: &[Term], lanes: &mut [Vec<f64>; 8], acc: &mut [f64]) {
+/// `acc[n] += sum Re(amp exp(rate (n - n0)))` over the terms (sorted by [`merge`]), those that
+/// end together evaluated together.
+fn sum_terms(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
     let mut i = 0;
     while i < terms.len() {
-        let (n0, n1) = (terms[i].n0, terms[i].n1);
+        let n1 = terms[i].n1;
         let mut j = i;
-        while j < terms.len() && (terms[j].n0, terms[j].n1) == (n0, n1) {
+        while j < terms.len() && terms[j].n1 == n1 {
             j += 1;
         }
-        sum_range(&terms[i..j], lanes, &mut acc[n0..n1]);
+        sum_group(&terms[i..j], lanes, acc);
         i = j;
     }
 }
 
-/// [`sum_terms`] for terms of one range, `acc` that range.
+/// [`sum_terms`] for terms that end together, sorted by their start: [`LANES`] at a time, each
+/// lane zero until its term starts, re-anchored every [`BLOCK`] steps from the group's first
+/// start (by `s^BLOCK`; a term that starts inside a block is anchored at the block's end).
 // the lanes are indexed together so that the compiler vectorises the recurrence
 #[allow(clippy::needless_range_loop)]
-fn sum_range(terms: &[Term], lanes: &mut [Vec<f64>; 8], acc: &mut [f64]) {
-    let k = terms.len().div_ceil(LANES) * LANES;
-    let [vr, vi, sr, si, br, bi, ar, ai] = lanes;
-    for v in [
-        &mut *vr, &mut *vi, &mut *sr, &mut *si, &mut *br, &mut *bi, &mut *ar, &mut *ai,
-    ] {
-        v.clear();
-        v.resize(k, 0.0);
-    }
-    for (l, tm) in terms.iter().enumerate() {
-        let s = tm.rate.exp();
-        // s^BLOCK by squaring
-        let mut b = s;
-        for _ in 0..BLOCK.trailing_zeros() {
-            b = b * b;
-        }
-        (ar[l], ai[l], sr[l], si[l], br[l], bi[l]) = (tm.amp.re, tm.amp.im, s.re, s.im, b.re, b.im);
-    }
-    for (blk, out) in acc.chunks_mut(BLOCK).enumerate() {
-        if blk > 0 {
-            // the next anchors: times s^BLOCK
-            for l in 0..k {
-                let (r, i) = (ar[l] * br[l] - ai[l] * bi[l], ar[l] * bi[l] + ai[l] * br[l]);
-                (ar[l], ai[l]) = (r, i);
+fn sum_group(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
+    let (g0, n1) = (terms[0].n0, terms[0].n1);
+    lanes.clear();
+    lanes.resize(terms.len().div_ceil(LANES), Lanes::default());
+    for (c, chunk) in lanes.iter_mut().zip(terms.chunks(LANES)) {
+        for (l, tm) in chunk.iter().enumerate() {
+            let s = tm.rate.exp();
+            // s^BLOCK by squaring
+            let mut b = s;
+            for _ in 0..BLOCK.trailing_zeros() {
+                b = b * b;
             }
+            c.sr[l] = s.re;
+            c.si[l] = s.im;
+            c.br[l] = b.re;
+            c.bi[l] = b.im;
+            c.mr[l] = tm.amp.re;
+            c.mi[l] = tm.amp.im;
+            c.start[l] = tm.n0;
         }
-        vr.copy_from_slice(ar);
-        vi.copy_from_slice(ai);
-        for o in out.iter_mut() {
-            let mut lane = [0.0f64; LANES];
-            let chunks = vr
-                .chunks_exact_mut(LANES)
-                .zip(vi.chunks_exact_mut(LANES))
-                .zip(sr.chunks_exact(LANES).zip(si.chunks_exact(LANES)));
-            for ((r, i), (s_r, s_i)) in chunks {
-                for l in 0..LANES {
-                    lane[l] += r[l];
-                    let nr = r[l] * s_r[l] - i[l] * s_i[l];
-                    let ni = r[l] * s_i[l] + i[l] * s_r[l];
-                    r[l] = nr;
-                    i[l] = ni;
+        // unused lanes never start
+        for l in chunk.len()..LANES {
+            c.start[l] = usize::MAX;
+        }
+    }
+    let mut bacc = [[0.0f64; LANES]; BLOCK];
+    let mut b0 = g0;
+    while b0 < n1 {
+        let b1 = (b0 + BLOCK).min(n1);
+        let width = b1 - b0;
+        for row in &mut bacc[..width] {
+            *row = [0.0; LANES];
+        }
+        for c in lanes.iter_mut() {
+            let (mut vr, mut vi) = ([0.0f64; LANES], [0.0f64; LANES]);
+            for l in 0..LANES {
+                if c.start[l] < b0 {
+                    if c.anchored[l] {
+                        let r = c.ar[l] * c.br[l] - c.ai[l] * c.bi[l];
+                        let i = c.ar[l] * c.bi[l] + c.ai[l] * c.br[l];
+                        (c.ar[l], c.ai[l]) = (r, i);
+                    }
+                    c.anchored[l] = true;
+                    (vr[l], vi[l]) = (c.ar[l], c.ai[l]);
                 }
             }
-            *o += (lane[0] + lane[1]) + (lane[2] + lane[3]);
+            // segments between the starts inside this block
+            let mut n = b0;
+            while n < b1 {
+                let mut next = b1;
+                for l in 0..LANES {
+                    if c.start[l] == n {
+                        (vr[l], vi[l]) = (c.mr[l], c.mi[l]);
+                    } else if c.start[l] > n && c.start[l] < next {
+                        next = c.start[l];
+                    }
+                }
+                let (sr, si) = (c.sr, c.si);
+                for row in &mut bacc[n - b0..next - b0] {
+                    for l in 0..LANES {
+                        row[l] += vr[l];
+                        let nr = vr[l] * sr[l] - vi[l] * si[l];
+                        let ni = vr[l] * si[l] + vi[l] * sr[l];
+                        vr[l] = nr;
+                        vi[l] = ni;
+                    }
+                }
+                n = next;
+            }
+            // terms that started in this block: their anchor at the next block's start
+            for l in 0..LANES {
+                if c.start[l] >= b0 && c.start[l] < b1 {
+                    (c.ar[l], c.ai[l]) = (vr[l], vi[l]);
+                }
+            }
         }
+        for (o, row) in acc[b0..b1].iter_mut().zip(&bacc[..width]) {
+            let mut sum = 0.0;
+            for l in (0..LANES).step_by(2) {
+                sum += row[l] + row[l + 1];
+            }
+            *o += sum;
+        }
+        b0 = b1;
     }
+}
+
+/// [`LANES`] terms of a recurrence, real and imaginary parts: steps, steps to the next
+/// anchor, amplitudes, anchors; the start of each term and whether it has an anchor.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Lanes {
+    sr: [f64; LANES],
+    si: [f64; LANES],
+    br: [f64; LANES],
+    bi: [f64; LANES],
+    mr: [f64; LANES],
+    mi: [f64; LANES],
+    ar: [f64; LANES],
+    ai: [f64; LANES],
+    start: [usize; LANES],
+    anchored: [bool; LANES],
 }
 
 #[cfg(test)]
@@ -691,7 +775,7 @@ mod tests {
         assert_eq!(terms[0].amp, Complex64::new(1.5, 1.0));
         // the sum by recurrence is the direct one
         let mut acc = vec![0.0; 9];
-        let mut lanes: [Vec<f64>; 8] = Default::default();
+        let mut lanes = Vec::new();
         sum_terms(&terms, &mut lanes, &mut acc);
         for (n, a) in acc.iter().enumerate() {
             let direct: f64 = terms
