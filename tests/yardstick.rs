@@ -120,3 +120,26 @@ fn the_yardstick_monte_carlo_matches_the_library_on_the_same_samples() {
     assert!(norm_rel(&sd, &lib.estimate.sd) <= 1e-9);
     assert!(lib.estimate.sd.iter().any(|s| *s > 1e-5));
 }
+
+/// The generated kernels' value on these grids goes by the lean value-only path: it is the exact
+/// path's to rounding (1e-12 of the history's largest magnitude), at every parameter point and
+/// grid above, and on a grid that starts before the vehicle enters.
+#[test]
+fn the_lean_value_path_is_the_exact_one_to_rounding() {
+    // what routes a value history on a uniform grid to the lean path
+    assert!(MODEL.outer_time_free(Order::Value) && !MODEL.outer_time_free(Order::Gradient));
+    let mut cases: Vec<(f64, Vec<f64>, u32)> = CASES
+        .iter()
+        .map(|&(x, dt, n, modes)| (x, times(dt, n), modes))
+        .collect();
+    cases.push((20.0, (0..500).map(|k| -1.0 + k as f64 * 0.02).collect(), 12));
+    for p in points() {
+        for (x, t, modes) in &cases {
+            let req = Request::new(&p, *x, t, *modes);
+            let lean = evaluate(&MODEL, &req).expect("evaluates");
+            let exact = vbi_core::oracle::evaluate_exact(&MODEL, &req).expect("evaluates");
+            let e = norm_rel(&lean.data, &exact.data);
+            assert!(e < 1e-12, "x = {x}, {modes} modes: {e:e}");
+        }
+    }
+}

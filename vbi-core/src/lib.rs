@@ -80,10 +80,12 @@ pub use ode::{DEFAULT_STEP, INTEGRATOR, ROUGH_STEP_FACTOR};
 ///   nothing with the symbolic derivatives or the generated kernels;
 /// - Frýba's closed-form moving-force response and the static deflection;
 /// - the road's all-in-one expansion ([`oracle::evaluate_expanded`]) that the bank of
-///   unit-harmonic responses is tested against.
+///   unit-harmonic responses is tested against;
+/// - the exact path without the lean value-only one ([`oracle::evaluate_exact`]), which the
+///   lean path is tested against.
 #[doc(hidden)]
 pub mod oracle {
-    pub use crate::eval::evaluate_expanded;
+    pub use crate::eval::{evaluate_exact, evaluate_expanded};
     pub use crate::interp::dual::{Env, Interp, Quadrature};
     pub use crate::numerics::quad::{gauss_legendre, GaussLegendre};
     pub use crate::numerics::reference::*;

@@ -785,6 +785,17 @@ pub fn evaluate_expanded(k: &dyn Kernels, req: &Request<'_>) -> Result<History, 
     history(k, req, |ws, data| expanded_into(k, req, ws, data))
 }
 
+/// Test oracle, not part of the API: [`evaluate`] of a closed-form model on a smooth road by
+/// the exact path alone (every component's closed form at every time), which the lean
+/// value-only path is tested against.
+#[doc(hidden)]
+pub fn evaluate_exact(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseError> {
+    check_response_index(req)?;
+    history(k, req, |ws, data| {
+        exact_into(k, &req.with_road(None), ws, data)
+    })
+}
+
 /// The evaluation proper: the value on a smooth road by the lean path where it applies
 /// ([`lean`]), otherwise [`exact_into`].
 fn expanded_into(
