@@ -6,6 +6,9 @@
 //! `cargo bench --bench moments`; the Monte Carlo scaling groups use 1000 samples (the time is
 //! linear in the number of samples) to keep the whole run to a couple of minutes.
 //!
+//! Group `samples` is Monte Carlo's cost against the number of samples (100 to 10000), beside
+//! the yardstick's.
+//!
 //! Group `midspan_801` runs the hand-written yardstick (`benches/yardstick/mod.rs`, the same
 //! model in closed form, checked by `tests/yardstick.rs`) beside the generated path: its
 //! `yardstick_*` entries are the denominators of the speed ratios (issue 11).
@@ -117,13 +120,13 @@ fn scaling<P: std::fmt::Display + Copy>(
 
 fn scaling_time_points(c: &mut Criterion) {
     // 201, 401 and 801 points over 0..8 s
-    scaling(c, "time_points", &[201usize, 401, 801], |n| {
+    scaling(c, "time_points", &[201usize, 401, 801, 1601, 3201], |n| {
         (scenario(&PAPER_RANDOM), grid(8.0 / (n - 1) as f64, 10))
     });
 }
 
 fn scaling_modes(c: &mut Criterion) {
-    scaling(c, "methods_by_modes", &[5u32, 10, 20], |m| {
+    scaling(c, "methods_by_modes", &[5u32, 10, 20, 50, 100, 200], |m| {
         (scenario(&PAPER_RANDOM), grid(0.01, m))
     });
 }
@@ -164,6 +167,33 @@ fn evaluation_by_modes(c: &mut Criterion) {
     assert!(calls.into_inner() > 0);
 }
 
+/// Monte Carlo's cost against the number of samples (the paper's case, 100 to 10000 samples),
+/// beside the yardstick's: linear, the statistics streamed (`vbi run --samples` takes the
+/// larger counts; README, Benchmarks). `cargo bench --bench moments -- '^samples/'`.
+fn scaling_samples(c: &mut Criterion) {
+    let sc = scenario(&PAPER_RANDOM);
+    let g = grid(0.01, 10);
+    let base = yardstick::Params::from_slice(&sc.means());
+    let threads = rayon::current_num_threads();
+    let mut group = c.benchmark_group("samples");
+    group.sample_size(10);
+    group.warm_up_time(Duration::from_millis(300));
+    group.measurement_time(Duration::from_secs(3));
+    for n in [100usize, 1000, 10_000] {
+        group.bench_with_input(BenchmarkId::new("monte_carlo", n), &n, |b, &n| {
+            b.iter(|| monte_carlo(&MODEL, black_box(&sc), &g, mc(n), None).expect("ok"))
+        });
+        group.bench_with_input(BenchmarkId::new("yardstick", n), &n, |b, &n| {
+            b.iter(|| {
+                let s = Sampler::new(sc.random_dists(), None, Design::Plain, n, 1).expect("ok");
+                let draw = |i: usize, out: &mut [f64]| s.sample(i, out);
+                yardstick::monte_carlo(black_box(&base), &draw, n, g.x, 0.01, 801, 10, threads)
+            })
+        });
+    }
+    group.finish();
+}
+
 fn scaling_random_parameters(c: &mut Criterion) {
     let sets: [&[&str]; 3] = [
         &["m_s"],
@@ -185,6 +215,7 @@ criterion_group!(
     paper_case,
     scaling_time_points,
     scaling_modes,
+    scaling_samples,
     evaluation_by_modes,
     scaling_random_parameters
 );
