@@ -16,6 +16,7 @@ use crate::lower::plan::{Kernels, ModeContext, OscKind, Plan, Road};
 
 pub(crate) mod bank;
 pub mod expint;
+mod lean;
 
 /// Why a response could not be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -509,6 +510,8 @@ pub struct Workspace {
     prev_lo: Vec<Complex64>,
     /// The road part's buffers.
     bank: bank::BankWs,
+    /// The lean value-only path's buffers.
+    lean: lean::LeanWs,
     /// A coupled model's buffers.
     ode: crate::ode::OdeWorkspace,
 }
@@ -782,9 +785,34 @@ pub fn evaluate_expanded(k: &dyn Kernels, req: &Request<'_>) -> Result<History, 
     history(k, req, |ws, data| expanded_into(k, req, ws, data))
 }
 
-/// The evaluation proper: every integral's terms, a road profile's harmonics included,
-/// expanded into closed forms.
+/// Test oracle, not part of the API: [`evaluate`] of a closed-form model on a smooth road by
+/// the exact path alone (every component's closed form at every time), which the lean
+/// value-only path is tested against.
+#[doc(hidden)]
+pub fn evaluate_exact(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseError> {
+    check_response_index(req)?;
+    history(k, req, |ws, data| {
+        exact_into(k, &req.with_road(None), ws, data)
+    })
+}
+
+/// The evaluation proper: the value on a smooth road by the lean path where it applies
+/// ([`lean`]), otherwise [`exact_into`].
 fn expanded_into(
+    k: &dyn Kernels,
+    req: &Request<'_>,
+    ws: &mut Workspace,
+    data: &mut [f64],
+) -> Result<(), ResponseError> {
+    if let Some(r) = lean::value_into(k, req, &mut ws.lean, data) {
+        return r;
+    }
+    exact_into(k, req, ws, data)
+}
+
+/// Every integral's terms, a road profile's harmonics included, expanded into closed forms
+/// (the oracle of the lean path).
+fn exact_into(
     k: &dyn Kernels,
     req: &Request<'_>,
     ws: &mut Workspace,
