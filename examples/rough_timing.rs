@@ -56,20 +56,46 @@ fn main() {
         }
     }
     if std::env::args().any(|a| a == "--sample") {
-        let mut ws = vbi_core::Workspace::default();
-        let mut out = vec![0.0; times.len()];
-        let n = 40;
-        let t0 = Instant::now();
-        for _ in 0..n {
-            vbi_core::evaluate_into(
-                &rr::MODEL,
-                &Request::new(&p, 20.0, &times, 10).with_road(Some(&road)),
-                &mut ws,
-                &mut out,
-            )
-            .unwrap();
+        // one Monte Carlo sample: the fast sums (FFT on the comb of rates) and the exact path
+        let req = Request::new(&p, 20.0, &times, 10).with_road(Some(&road));
+        let mut outs = Vec::new();
+        for (name, mut ws) in [
+            ("fast", vbi_core::Workspace::default()),
+            (
+                "exact",
+                vbi_core::Workspace::default().with_exact_road_sums(),
+            ),
+        ]
+        .into_iter()
+        .take(if std::env::args().any(|a| a == "--fast") {
+            1
+        } else {
+            2
+        }) {
+            let mut out = vec![0.0; times.len()];
+            let n = 40;
+            let t0 = Instant::now();
+            for _ in 0..n {
+                vbi_core::evaluate_into(&rr::MODEL, &req, &mut ws, &mut out).unwrap();
+            }
+            println!(
+                "one Monte Carlo sample (sequential, {name}): {:.3} ms",
+                ms(t0, n)
+            );
+            outs.push(out);
         }
-        println!("one Monte Carlo sample (sequential): {:.3} ms", ms(t0, n));
+        if outs.len() < 2 {
+            return;
+        }
+        let scale = outs[1].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let err = outs[0]
+            .iter()
+            .zip(&outs[1])
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        println!(
+            "  fast vs exact: max abs diff {err:e}, relative to the largest {:e}",
+            err / scale
+        );
         return;
     }
     let n = 10;

@@ -757,7 +757,7 @@ fn superposed_into(
         return expanded_into(k, req, ws, data);
     };
     // the bank first: it refuses too many modes before the smooth part runs over them
-    let b = bank::Bank::new(k, req)?;
+    let b = bank::Bank::for_sum(k, req, &ws.bank)?;
     expanded_into(k, &req.with_road(None), ws, data)?;
     let weights: Vec<Complex64> = r
         .harmonics()

@@ -19,8 +19,7 @@
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
-use super::{along, horner, q_coefs, series_below, zero_c, Bank, MAX_POW};
-use crate::eval::expint::exp_poly_integral;
+use super::{along, q_coefs, zero_c, Bank, MAX_POW};
 
 /// A complex matrix as its real and imaginary parts.
 #[derive(Clone, Debug)]
@@ -101,7 +100,7 @@ pub(super) struct MatrixForm {
 /// The quantum below which two per-step rates of [`MatrixForm::weighted`] count as one: a few
 /// ulps of rates of order 1, so that merging them moves a phase by at most about 1e-11 over a
 /// thousand steps.
-const RATE_QUANTUM: f64 = 1e-14;
+pub(super) const RATE_QUANTUM: f64 = 1e-14;
 
 /// Sign of a row at the upper (0) or lower (1) limit.
 fn side_sign(side: usize) -> f64 {
@@ -113,30 +112,50 @@ fn side_sign(side: usize) -> f64 {
 }
 
 /// Maximal runs `[n0, n1)` of the time grid on which every limit of every mode is affine in the
-/// time index and every entry of the outer map constant.
-fn affine_runs(b: &Bank<'_>) -> Vec<(usize, usize)> {
+/// time index and every entry of the outer map constant. (A limit slot that every mode shares,
+/// [`super::ModeSetup::shared`], is checked once.)
+pub(super) fn affine_runs(b: &Bank<'_>) -> Vec<(usize, usize)> {
     let (n_t, n_lim) = (b.t.len(), b.n_lim);
     let h = b.step.unwrap_or(1.0);
     let tol = 1e-9 * h;
-    let fits = |n0: usize, n: usize| {
+    // the (mode, slot) pairs whose limits are checked
+    let own: Vec<(usize, usize)> = b
+        .modes
+        .iter()
+        .enumerate()
+        .flat_map(|(mi, md)| {
+            (0..n_lim)
+                .filter(move |&s| mi == 0 || !md.shared[s])
+                .map(move |s| (mi, s))
+        })
+        .collect();
+    let lim = |mi: usize, n: usize, s: usize| b.modes[mi].lims[n * n_lim + s];
+    let outer_same = |n0: usize, n: usize| {
         b.modes.iter().all(|md| {
-            let lim = |n: usize, s: usize| md.lims[n * n_lim + s];
             let width = md.a.len() / n_t.max(1);
-            (0..n_lim).all(|s| {
-                let d = lim(n0 + 1, s) - lim(n0, s);
-                (lim(n, s) - lim(n0, s) - (n - n0) as f64 * d).abs() <= tol
-            }) && md.a[n * width..(n + 1) * width] == md.a[n0 * width..(n0 + 1) * width]
+            md.a[n * width..(n + 1) * width] == md.a[n0 * width..(n0 + 1) * width]
         })
     };
+    let mut slopes = Vec::with_capacity(own.len());
     let mut runs = Vec::new();
     let mut n0 = 0;
     while n0 < n_t {
         let mut n1 = (n0 + 2).min(n_t);
         // two points fix the run's slopes; the outer map must agree at the second too
-        if n1 == n0 + 2 && !fits(n0, n0 + 1) {
+        if n1 == n0 + 2 && !outer_same(n0, n0 + 1) {
             n1 = n0 + 1;
-        } else {
-            while n1 < n_t && fits(n0, n1) {
+        } else if n1 == n0 + 2 {
+            slopes.clear();
+            slopes.extend(
+                own.iter()
+                    .map(|&(mi, s)| lim(mi, n0 + 1, s) - lim(mi, n0, s)),
+            );
+            let fits = |n: usize| {
+                own.iter().zip(&slopes).all(|(&(mi, s), d)| {
+                    (lim(mi, n, s) - lim(mi, n0, s) - (n - n0) as f64 * d).abs() <= tol
+                }) && outer_same(n0, n)
+            };
+            while n1 < n_t && fits(n1) {
                 n1 += 1;
             }
         }
@@ -305,7 +324,7 @@ impl MatrixForm {
                 }
             }
         }
-        self.correct(b, w, |kk, ti, v| z[kk][ti] += v);
+        super::correct(b, w, |kk, ti, v| z[kk][ti] += v);
         z
     }
 
@@ -375,7 +394,7 @@ impl MatrixForm {
                 }
             }
         }
-        self.correct(b, w, |kk, ti, v| out[ti] += weights[kk] * v);
+        super::correct(b, w, |kk, ti, v| out[ti] += weights[kk] * v);
         out
     }
 
@@ -472,66 +491,7 @@ impl MatrixForm {
                 }
             }
         }
-        self.correct(b, w, |kk, ti, v| out[ti] += weights[kk] * v);
+        super::correct(b, w, |kk, ti, v| out[ti] += weights[kk] * v);
         out
-    }
-
-    /// Calls `add(kk, ti, series - closed form)` where the closed form of a component cancels
-    /// (`|rate_tau| (hi - lo)` below [`series_below`]) for harmonic `w[kk]` at time index `ti`.
-    fn correct(&self, b: &Bank<'_>, w: &[f64], mut add: impl FnMut(usize, usize, Complex64)) {
-        let (n_out, n_ri, n_lim) = (b.n_out, b.road_ints.len(), b.n_lim);
-        for md in &b.modes {
-            for (tp, f) in md.templates.iter().zip(&md.f) {
-                // the smallest positive hi - lo over the grid
-                let gaps = (0..b.t.len())
-                    .map(|ti| md.lims[ti * n_lim + tp.hi] - md.lims[ti * n_lim + tp.lo]);
-                let min_gap = gaps.filter(|d| *d > 0.0).fold(f64::INFINITY, f64::min);
-                for comp in &tp.comps {
-                    let p = comp.tau_pow as usize;
-                    // |ra| min_gap >= series_below(p) everywhere: nothing to correct
-                    let sb = series_below(comp.tau_pow) / min_gap;
-                    for (kk, &wk) in w.iter().enumerate() {
-                        let iw = Complex64::new(0.0, wk);
-                        let ra = tp.m[1] + iw * tp.r[1];
-                        if p <= MAX_POW && ra.norm_sqr() >= sb * sb {
-                            continue;
-                        }
-                        let q = q_coefs(ra, p);
-                        let thresh = match q {
-                            Some(_) => series_below(comp.tau_pow) / ra.norm(),
-                            None => f64::INFINITY,
-                        };
-                        if thresh <= min_gap {
-                            continue;
-                        }
-                        let coef = comp.at(wk);
-                        for (ti, &t) in b.t.iter().enumerate() {
-                            let (lo, hi) =
-                                (md.lims[ti * n_lim + tp.lo], md.lims[ti * n_lim + tp.hi]);
-                            let gap = hi - lo;
-                            if !(gap > 0.0 && gap < thresh) && q.is_some() {
-                                continue;
-                            }
-                            let rt = tp.m[0] + iw * tp.r[0];
-                            let ph = tp.m[2] + iw * tp.r[2];
-                            let series = exp_poly_integral(comp.tau_pow, ra, ph + rt * t, lo, hi);
-                            let closed = match q {
-                                Some(q) => {
-                                    let e_hi = f[0][ti]
-                                        * (iw * (tp.r[0] * t + tp.r[1] * hi + tp.r[2])).exp();
-                                    let e_lo = f[1][ti]
-                                        * (iw * (tp.r[0] * t + tp.r[1] * lo + tp.r[2])).exp();
-                                    e_hi * horner(&q, p, hi) - e_lo * horner(&q, p, lo)
-                                }
-                                None => zero_c(),
-                            };
-                            let a = md.a[ti * n_out * n_ri + comp.slot];
-                            let v = (series - closed) * coef * (a * t.powi(comp.t_pow as i32));
-                            add(kk, ti, v);
-                        }
-                    }
-                }
-            }
-        }
     }
 }

@@ -27,6 +27,7 @@ use super::{
 use crate::eval::expint::exp_poly_integral;
 use crate::lower::plan::{Kernels, ModeContext, Order, OscKind};
 
+mod comb;
 mod matrix;
 use crate::road::Profile;
 
@@ -44,14 +45,16 @@ struct ModeSetup {
     b0: Vec<f64>,
     /// For each limit slot, how its exponential is advanced at every time (see [`Step`];
     /// [`Step::Anew`] also at the first point and every [`ExpCache::REANCHOR`] steps so
-    /// rounding does not accumulate). `[slot][ti]`.
+    /// rounding does not accumulate). `[slot][ti]`. Empty where [`comb`] sums (it does not
+    /// advance exponentials along the limits).
     codes: Vec<Vec<Step>>,
     /// Whether each limit slot has the same values at every time as at mode 1.
     shared: Vec<bool>,
     /// The road terms, by exponent.
     templates: Vec<Template>,
     /// Each template's mode parts at its upper and lower limits at every time,
-    /// `exp(ph_m + rt_m t + ra_m lim(t))`.
+    /// `exp(ph_m + rt_m t + ra_m lim(t))`. Empty where [`comb`] sums (it needs them at the
+    /// start of each run only).
     f: Vec<[Vec<Complex64>; 2]>,
 }
 
@@ -130,6 +133,9 @@ pub(crate) struct Bank<'a> {
     modes: Vec<ModeSetup>,
     /// The value-only bank as matrix products, where it applies.
     matrix: Option<matrix::MatrixForm>,
+    /// Whether [`Bank::superpose`] takes the sums of exponentials of [`comb`] (then the mode
+    /// parts at every time, [`ModeSetup::f`], and the matrix form are not built).
+    comb: bool,
 }
 
 /// Harmonics per matrix product of [`matrix::MatrixForm`] (fixed, so that results do not
@@ -166,32 +172,41 @@ pub(crate) struct BankWs {
     out2: Vec<f64>,
     /// Road parts of the matrix form, kept between evaluations.
     roads: matrix::RoadCache,
+    /// The buffers and plans of [`comb`], kept between evaluations.
+    comb: comb::CombWs,
+    /// Whether [`Bank::for_sum`] keeps to the exact path (the matrix form's merged rates, or
+    /// the harmonics chunk by chunk) instead of [`comb`]: the test oracle.
+    exact: bool,
+}
+
+impl crate::eval::Workspace {
+    /// Test oracle, not part of the API: a workspace whose rough-road evaluations
+    /// ([`crate::eval::evaluate_into`]) sum the road's part by the exact path the fast sums
+    /// of exponentials (FFT on a comb of rates) are tested against.
+    #[doc(hidden)]
+    pub fn with_exact_road_sums(mut self) -> Self {
+        self.bank.exact = true;
+        self
+    }
 }
 
 impl ModeSetup {
-    /// The bytes it holds (its vectors' contents), for [`BANK_BYTES`].
-    fn bytes(&self) -> usize {
+    /// The bytes it holds (its vectors' contents, [`ModeSetup::codes`] and [`ModeSetup::f`]
+    /// counted whether built or not), for [`BANK_BYTES`].
+    fn bytes(&self, n_t: usize, n_lim: usize) -> usize {
         use std::mem::size_of;
         let tcomp = |c: &TComp| size_of::<TComp>() + c.coefs.len() * size_of::<Complex64>();
         size_of::<ModeSetup>()
             + (self.c.len() + self.lims.len() + self.a.len() + self.b0.len()) * size_of::<f64>()
             + self.outer_road.len()
             + self.shared.len()
-            + self
-                .codes
-                .iter()
-                .map(|c| c.len() * size_of::<Step>())
-                .sum::<usize>()
+            + n_lim * n_t * size_of::<Step>()
             + self
                 .templates
                 .iter()
                 .map(|tp| size_of::<Template>() + tp.comps.iter().map(tcomp).sum::<usize>())
                 .sum::<usize>()
-            + self
-                .f
-                .iter()
-                .map(|[a, b]| (a.len() + b.len()) * size_of::<Complex64>())
-                .sum::<usize>()
+            + self.templates.len() * 2 * n_t * size_of::<Complex64>()
     }
 }
 
@@ -229,6 +244,20 @@ impl<'a> Bank<'a> {
     /// for the order, parameters, position, times and modes of `req` (its road is not used:
     /// the bank is the response to every road).
     pub(crate) fn new(k: &'a dyn Kernels, req: &Request<'a>) -> Result<Self, ResponseError> {
+        Self::build(k, req, false)
+    }
+
+    /// [`Bank::new`] for [`Bank::superpose`] alone: where the sums of exponentials of [`comb`]
+    /// apply (and `ws` is not the exact oracle's), without what only the other paths read.
+    pub(crate) fn for_sum(
+        k: &'a dyn Kernels,
+        req: &Request<'a>,
+        ws: &BankWs,
+    ) -> Result<Self, ResponseError> {
+        Self::build(k, req, !ws.exact)
+    }
+
+    fn build(k: &'a dyn Kernels, req: &Request<'a>, lean: bool) -> Result<Self, ResponseError> {
         let plan = k.plan();
         let (order, p, x, times, modes) = (req.order, req.params, req.x, req.times, req.modes);
         validate(plan, p, times, modes)?;
@@ -301,12 +330,19 @@ impl<'a> Bank<'a> {
                     "a coefficient outside the integrals reads r",
                 ));
             }
-            let mut lims = vec![0.0; n_t * n_lim.max(1)];
-            let mut l = vec![0.0; plan.n_limits[2].max(1)];
-            for (ti, &tt) in t.iter().enumerate() {
-                k.limits(order, &smooth, tt, &mut l);
-                lims[ti * n_lim..(ti + 1) * n_lim].copy_from_slice(&l[..n_lim]);
-            }
+            // the limits once for every mode where they do not read j
+            let lims = match mode_setups.first() {
+                Some(m0) if k.limits_mode_free() => m0.lims.clone(),
+                _ => {
+                    let mut lims = vec![0.0; n_t * n_lim.max(1)];
+                    let mut l = vec![0.0; plan.n_limits[2].max(1)];
+                    for (ti, &tt) in t.iter().enumerate() {
+                        k.limits(order, &smooth, tt, &mut l);
+                        lims[ti * n_lim..(ti + 1) * n_lim].copy_from_slice(&l[..n_lim]);
+                    }
+                    lims
+                }
+            };
             let mut a = vec![0.0; n_t * n_out * n_ri];
             let mut outer_road = vec![false; n_t];
             let mut b0 = vec![0.0; n_t * n_out];
@@ -356,9 +392,6 @@ impl<'a> Bank<'a> {
                     b0[ti * n_out..(ti + 1) * n_out].copy_from_slice(&out0);
                 }
             }
-            let codes = (0..n_lim)
-                .map(|slot| step_codes(&lims, n_lim, slot, step))
-                .collect();
             let templates = templates(plan, order, &c, &slot);
             let shared = (0..n_lim)
                 .map(|slot| {
@@ -367,7 +400,7 @@ impl<'a> Bank<'a> {
                     })
                 })
                 .collect();
-            let mut md = ModeSetup {
+            let md = ModeSetup {
                 templates,
                 f: Vec::new(),
                 shared,
@@ -377,16 +410,11 @@ impl<'a> Bank<'a> {
                 a,
                 outer_road,
                 b0,
-                codes,
+                codes: Vec::new(),
             };
-            md.f = md
-                .templates
-                .iter()
-                .map(|tp| [tp.hi, tp.lo].map(|slot| along(&t, step, n_lim, &md, slot, tp.m)))
-                .collect();
             if mode == 1 {
                 // the setups of all the modes, estimated from the first one's
-                let need = md.bytes().saturating_mul(modes as usize);
+                let need = md.bytes(n_t, n_lim).saturating_mul(modes as usize);
                 if need > BANK_BYTES {
                     return Err(ResponseError::TooManyModes {
                         modes,
@@ -412,7 +440,23 @@ impl<'a> Bank<'a> {
             n_lim,
             modes: mode_setups,
             matrix: None,
+            comb: false,
         };
+        if lean && comb::applies(&bank) {
+            bank.comb = true;
+            return Ok(bank);
+        }
+        for md in &mut bank.modes {
+            md.codes = (0..n_lim)
+                .map(|slot| step_codes(&md.lims, n_lim, slot, step))
+                .collect();
+            let f = md
+                .templates
+                .iter()
+                .map(|tp| [tp.hi, tp.lo].map(|slot| along(&bank.t, step, n_lim, md, slot, tp.m)))
+                .collect();
+            md.f = f;
+        }
         bank.matrix = matrix::MatrixForm::new(&bank);
         Ok(bank)
     }
@@ -675,6 +719,9 @@ impl<'a> Bank<'a> {
         ws: &mut BankWs,
     ) -> Vec<f64> {
         let n = self.t.len() * self.n_out;
+        if self.comb {
+            return comb::superpose(self, w, weights, &mut ws.comb);
+        }
         if let Some(mf) = &self.matrix {
             // sequentially one chunk: the more harmonics a sum sees, the more rates it merges
             let chunk = if parallel {
@@ -745,6 +792,86 @@ impl<'a> Bank<'a> {
         let n_chunks = w.len().div_ceil(chunk_n);
         let parts = in_chunks(n_chunks, parallel, ws, BankWs::default, chunk);
         Ok(parts.into_iter().reduce(reduce).unwrap_or_else(init))
+    }
+}
+
+/// Calls `add(kk, ti, series - closed form)` where the closed form of a component cancels
+/// (`|rate_tau| (hi - lo)` below [`series_below`]) for harmonic `w[kk]` at time index `ti`.
+fn correct(b: &Bank<'_>, w: &[f64], mut add: impl FnMut(usize, usize, Complex64)) {
+    let (n_out, n_ri, n_lim) = (b.n_out, b.road_ints.len(), b.n_lim);
+    // the smallest positive hi - lo over the grid, by (owner, lo, hi): once for limits that
+    // every mode shares
+    let mut gaps: Vec<((usize, usize, usize), f64)> = Vec::new();
+    for (mi, md) in b.modes.iter().enumerate() {
+        for (i, tp) in md.templates.iter().enumerate() {
+            let f = md.f.get(i);
+            let owner = if md.shared[tp.lo] && md.shared[tp.hi] {
+                usize::MAX
+            } else {
+                mi
+            };
+            let key = (owner, tp.lo, tp.hi);
+            let min_gap = match gaps.iter().find(|(k, _)| *k == key) {
+                Some(&(_, g)) => g,
+                None => {
+                    let g = (0..b.t.len())
+                        .map(|ti| md.lims[ti * n_lim + tp.hi] - md.lims[ti * n_lim + tp.lo])
+                        .filter(|d| *d > 0.0)
+                        .fold(f64::INFINITY, f64::min);
+                    gaps.push((key, g));
+                    g
+                }
+            };
+            for comp in &tp.comps {
+                let p = comp.tau_pow as usize;
+                // |ra| min_gap >= series_below(p) everywhere: nothing to correct
+                let sb = series_below(comp.tau_pow) / min_gap;
+                for (kk, &wk) in w.iter().enumerate() {
+                    let iw = Complex64::new(0.0, wk);
+                    let ra = tp.m[1] + iw * tp.r[1];
+                    if p <= MAX_POW && ra.norm_sqr() >= sb * sb {
+                        continue;
+                    }
+                    let q = q_coefs(ra, p);
+                    let thresh = match q {
+                        Some(_) => series_below(comp.tau_pow) / ra.norm(),
+                        None => f64::INFINITY,
+                    };
+                    if thresh <= min_gap {
+                        continue;
+                    }
+                    let coef = comp.at(wk);
+                    for (ti, &t) in b.t.iter().enumerate() {
+                        let (lo, hi) = (md.lims[ti * n_lim + tp.lo], md.lims[ti * n_lim + tp.hi]);
+                        let gap = hi - lo;
+                        if !(gap > 0.0 && gap < thresh) && q.is_some() {
+                            continue;
+                        }
+                        let rt = tp.m[0] + iw * tp.r[0];
+                        let ph = tp.m[2] + iw * tp.r[2];
+                        let series = exp_poly_integral(comp.tau_pow, ra, ph + rt * t, lo, hi);
+                        let closed = match q {
+                            Some(q) => {
+                                // the mode parts, built or not (`comb` does not build them)
+                                let fm = |side: usize, lim: f64| match f {
+                                    Some(f) => f[side][ti],
+                                    None => (tp.m[2] + tp.m[0] * t + tp.m[1] * lim).exp(),
+                                };
+                                let e_hi =
+                                    fm(0, hi) * (iw * (tp.r[0] * t + tp.r[1] * hi + tp.r[2])).exp();
+                                let e_lo =
+                                    fm(1, lo) * (iw * (tp.r[0] * t + tp.r[1] * lo + tp.r[2])).exp();
+                                e_hi * horner(&q, p, hi) - e_lo * horner(&q, p, lo)
+                            }
+                            None => zero_c(),
+                        };
+                        let a = md.a[ti * n_out * n_ri + comp.slot];
+                        let v = (series - closed) * coef * (a * t.powi(comp.t_pow as i32));
+                        add(kk, ti, v);
+                    }
+                }
+            }
+        }
     }
 }
 
