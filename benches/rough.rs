@@ -3,8 +3,10 @@
 //! (t = 0..8 s, 10 modes, the paper's spectrum with 240 harmonics); one Monte Carlo sample over
 //! parameters and phases; and how both grow with the number of harmonics.
 //!
-//! `cargo bench --bench rough`. A full 10000-sample Monte Carlo run is not benched (minutes);
-//! `monte_carlo_200` gives its rate, and the time is linear in the number of samples.
+//! `cargo bench --bench rough`. `one_sample` (the sums of exponentials, the road's comb by an
+//! FFT) against `one_sample_exact` (the exact path they are tested against) in one run gives
+//! the speed-up; `monte_carlo_10000` is the figure (10000 samples, 240 harmonics, 801
+//! times, 10 modes, every core); `rough_harmonics/one_sample` the cost against the harmonics.
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -52,9 +54,13 @@ fn road(harmonics: usize) -> RandomRoad {
 /// What one Monte Carlo sample evaluates: the value history at the mean parameters on one
 /// realisation of `r` (seed 3), sequentially, with a reused workspace.
 fn one_sample<'a>(r: &RandomRoad, g: &'a Grid) -> impl FnMut() + 'a {
+    one_sample_with(r, g, Workspace::default())
+}
+
+/// [`one_sample`] with the workspace `ws` (say the exact path's).
+fn one_sample_with<'a>(r: &RandomRoad, g: &'a Grid, mut ws: Workspace) -> impl FnMut() + 'a {
     let profile = r.realisation(3).expect("profile");
     let p = PLAN.means();
-    let mut ws = Workspace::default();
     let mut out = vec![0.0; g.times.len()];
     move || {
         let road = Some(&profile);
@@ -92,16 +98,23 @@ fn paper_case(c: &mut Criterion) {
     // one sample: parameters at the means, one realisation of the 240 phases
     let mut one = one_sample(&r, &g);
     group.bench_function("one_sample", |b| b.iter(&mut one));
+    let mut exact = one_sample_with(&r, &g, Workspace::default().with_exact_road_sums());
+    group.bench_function("one_sample_exact", |b| b.iter(&mut exact));
     group.measurement_time(Duration::from_secs(10));
-    group.bench_function("monte_carlo_200", |b| {
+    let mc = |samples| {
         let o = McOptions {
-            samples: 200,
+            samples,
             seed: 1,
             design: Design::Plain,
         };
         let g = random(&r, false);
-        b.iter(|| monte_carlo(&MODEL, black_box(&sc), &g, o, None).expect("ok"))
-    });
+        move || monte_carlo(&MODEL, black_box(&sc), &g, o, None).expect("ok")
+    };
+    let mut mc200 = mc(200);
+    group.bench_function("monte_carlo_200", |b| b.iter(&mut mc200));
+    group.measurement_time(Duration::from_secs(30));
+    let mut mc10000 = mc(10000);
+    group.bench_function("monte_carlo_10000", |b| b.iter(&mut mc10000));
     group.finish();
 }
 
@@ -114,7 +127,7 @@ fn harmonics(c: &mut Criterion) {
     group.sample_size(10);
     group.warm_up_time(Duration::from_millis(300));
     group.measurement_time(Duration::from_secs(2));
-    for n in [30usize, 60, 120, 240, 480] {
+    for n in [30usize, 60, 120, 240, 480, 960] {
         let r = road(n);
         let rg = random(&r, false);
         group.bench_with_input(BenchmarkId::new("first_order", n), &n, |b, _| {

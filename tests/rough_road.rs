@@ -403,6 +403,43 @@ fn superposition_for_monte_carlo_matches_the_expanded_evaluation() {
     }
 }
 
+/// Monte Carlo's sums on the paper's grid (801 times, 10 modes, 240 harmonics: the road's rates
+/// on the comb 2 pi m / 1600, summed by an FFT) against the exact path they replace (rates
+/// merged, summed by recurrence), sample after sample through one workspace as a Monte Carlo
+/// worker runs them (parameters and phases drawn anew).
+#[test]
+fn monte_carlo_sums_match_the_exact_path_on_the_papers_grid() {
+    use vbi_core::road::{draw_phases, Psd, SynthesisOptions};
+    use vbi_core::{evaluate_into, Workspace};
+    let plan = &rr::PLAN;
+    let times: Vec<f64> = (0..=800).map(|k| k as f64 * 0.01).collect();
+    let mut road =
+        Profile::synthesize(&Psd::paper(), &SynthesisOptions::for_span(40.0, 1)).unwrap();
+    assert_eq!(road.len(), 240);
+    let (mut fast, mut exact) = (
+        Workspace::default(),
+        Workspace::default().with_exact_road_sums(),
+    );
+    let (mut got, mut want) = (vec![0.0; times.len()], vec![0.0; times.len()]);
+    for sample in 0..4u32 {
+        let mut p = plan.means();
+        for (name, f) in [("E", 0.03), ("rho", -0.04), ("m_s", 0.05), ("k_t", -0.06)] {
+            p[plan.param_index(name).unwrap()] *= 1.0 + f * f64::from(sample);
+        }
+        road.set_phases(draw_phases(road.len(), u64::from(sample)))
+            .unwrap();
+        let req = Request::new(&p, 20.0, &times, 10).with_road(Some(&road));
+        evaluate_into(&rr::MODEL, &req, &mut fast, &mut got).unwrap();
+        evaluate_into(&rr::MODEL, &req, &mut exact, &mut want).unwrap();
+        let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let err = got
+            .iter()
+            .zip(&want)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err < 1e-12 * scale, "sample {sample}: {:e}", err / scale);
+    }
+}
+
 /// `C_k`, `S_k` from the bank against the expanded evaluation of the unit profiles
 /// `cos(w y)` and `sin(w y)` minus the smooth response.
 #[test]

@@ -41,7 +41,7 @@ use num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
 
 use super::matrix::{affine_runs, RATE_QUANTUM};
-use super::{q_coefs, zero_c, Bank};
+use super::{zero_c, Bank};
 use crate::lower::plan::Order;
 
 /// The largest phase error (radians over a run) a term may take by moving its rate onto the
@@ -237,10 +237,12 @@ pub(super) fn superpose(
         for tp in &md.templates {
             for comp in &tp.comps {
                 ws.g.extend(w.iter().zip(weights).map(|(&wk, bk)| {
+                    // the leading coefficient of `q_coefs(ra, 0)`, 1 / ra, without the rest
                     let ra = tp.m[1] + Complex64::new(0.0, wk * tp.r[1]);
-                    match q_coefs(ra, 0) {
-                        Some(q) => comp.at(wk) * q[0] * bk,
-                        None => zero_c(), // by the series, in the corrections
+                    if ra.norm_sqr() == 0.0 {
+                        zero_c() // by the series, in the corrections
+                    } else {
+                        comp.at(wk) * ra.inv() * bk
                     }
                 }));
             }

@@ -130,10 +130,11 @@ pub(super) fn affine_runs(b: &Bank<'_>) -> Vec<(usize, usize)> {
         })
         .collect();
     let lim = |mi: usize, n: usize, s: usize| b.modes[mi].lims[n * n_lim + s];
+    let width = b.modes.first().map_or(0, |md| md.a.len() / n_t.max(1));
     let outer_same = |n0: usize, n: usize| {
         b.modes.iter().all(|md| {
-            let width = md.a.len() / n_t.max(1);
-            md.a[n * width..(n + 1) * width] == md.a[n0 * width..(n0 + 1) * width]
+            let (x, y) = (&md.a[n * width..(n + 1) * width], &md.a[n0 * width..]);
+            x.iter().zip(y).all(|(u, v)| u == v)
         })
     };
     let mut slopes = Vec::with_capacity(own.len());

@@ -347,7 +347,7 @@ impl<'a> Bank<'a> {
             let mut outer_road = vec![false; n_t];
             let mut b0 = vec![0.0; n_t * n_out];
             for (ti, &tt) in t.iter().enumerate() {
-                ints.iter_mut().for_each(|v| *v = 0.0);
+                // `ints` is 0 here (each probe below puts it back)
                 k.outer(order, &smooth, tt, &c, &ints, &mut out0);
                 for (r, &i) in road_ints.iter().enumerate() {
                     ints[i] = 1.0;
