@@ -107,8 +107,8 @@ fn paper_case(c: &mut Criterion) {
             seed: 1,
             design: Design::Plain,
         };
-        let g = random(&r, false);
-        move || monte_carlo(&MODEL, black_box(&sc), &g, o, None).expect("ok")
+        let (g, sc) = (random(&r, false), &sc);
+        move || monte_carlo(&MODEL, black_box(sc), &g, o, None).expect("ok")
     };
     let mut mc200 = mc(200);
     group.bench_function("monte_carlo_200", |b| b.iter(&mut mc200));
