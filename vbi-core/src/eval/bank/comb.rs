@@ -309,7 +309,7 @@ pub(super) fn superpose(
                             }),
                         };
                         let steps = (len - 1) as f64;
-                        for kk in 0..nk {
+                        for (kk, &wk) in w.iter().enumerate() {
                             let c = ws.g[g.start + kk];
                             if c == zero_c() {
                                 continue;
@@ -318,7 +318,7 @@ pub(super) fn superpose(
                                 None => f0 * c,
                                 Some(i) => f0 * c * ws.phases[i].2[kk],
                             };
-                            let rate = rho + Complex64::new(0.0, w[kk] * dy);
+                            let rate = rho + Complex64::new(0.0, wk * dy);
                             if let Some((m, theta)) = period {
                                 let q = (rate.im / theta).round();
                                 let drift = ((rate.im - q * theta).abs() + rate.re.abs()) * steps;
