@@ -51,9 +51,9 @@ use crate::lower::plan::Order;
 pub(super) const DRIFT: f64 = 1e-12;
 
 /// An inverse FFT of length `M` is taken for a run of `len` points with `nnz` non-zero bins
-/// when `nnz len >= FFT_COST M log2(M)`; otherwise the bins are summed by recurrence. (A
-/// recurrence step is a complex multiply-add; rustfft spends about this many of them per
-/// `M log2 M`, measured on the paper's case: `cargo bench --bench rough -- rough_fft`.)
+/// when `nnz len >= FFT_COST M log2(M)`; otherwise the bins are summed by recurrence. (On the
+/// paper's case, callgrind: rustfft's 1600-point inverse FFT about 43 000 instructions, a
+/// recurrence step about 10, so 0.25 steps per unit of `M log2 M`; 0.5 leaves a margin.)
 pub(super) const FFT_COST: f64 = 0.5;
 
 /// The longest comb period taken (longer ones are summed by recurrence).
