@@ -460,7 +460,7 @@ fn vbi_run_reports_the_chaos_in_every_format() {
     .map(|e| e.to_string())
     .unwrap_or_default();
     assert!(
-        e.contains("pce-design must be \"smolyak\", \"lhs\" or \"sobol\", got \"grid\""),
+        e.contains("pce-design must be \"smolyak\", \"lhs\", \"sobol\" or \"tensor\", got \"grid\""),
         "{e}"
     );
     for (args, want) in [

@@ -361,7 +361,7 @@ pub struct RunArgs {
     /// The chaos degree (default 3; implies --pce).
     #[arg(long = "pce-degree", allow_hyphen_values = true)]
     pub pce_degree: Option<u32>,
-    /// The chaos design (default smolyak; implies --pce).
+    /// The chaos design (default sobol; implies --pce).
     #[arg(long = "pce-design", value_enum)]
     pub pce_design: Option<PceDesignArg>,
     /// Gradient-enhanced chaos regression (a design lhs or sobol; implies --pce).
@@ -378,6 +378,8 @@ pub enum PceDesignArg {
     Lhs,
     /// Least squares on a scrambled Sobol sequence.
     Sobol,
+    /// Projection on a tensor grid of Gauss nodes, each input's count chosen by convergence.
+    Tensor,
 }
 
 impl From<PceDesignArg> for vbi_core::analysis::pce::Design {
@@ -386,6 +388,7 @@ impl From<PceDesignArg> for vbi_core::analysis::pce::Design {
             PceDesignArg::Smolyak => Self::Smolyak,
             PceDesignArg::Lhs => Self::Lhs,
             PceDesignArg::Sobol => Self::Sobol,
+            PceDesignArg::Tensor => Self::Tensor,
         }
     }
 }

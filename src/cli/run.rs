@@ -143,9 +143,29 @@ fn reliability_legend(rel: &Reliability, idx: &[usize]) -> String {
     }
 }
 
+/// What the chaos's own error estimate is, by design.
+fn pce_error_name(c: &vbi_core::analysis::pce::PceEstimate) -> &'static str {
+    use vbi_core::analysis::pce::Design;
+    match c.options.design {
+        Design::Tensor => "the variance share its Gauss nodes leave unresolved",
+        Design::Smolyak => "none",
+        Design::Lhs | Design::Sobol => "the leave-one-out error at that time",
+    }
+}
+
 /// The table's line on the chaos: degree, design, evaluations, terms, LOO error.
 fn describe_pce(c: &vbi_core::analysis::pce::PceEstimate) -> String {
     let o = &c.options;
+    if o.design == vbi_core::analysis::pce::Design::Tensor {
+        let counts: Vec<String> = c.counts.iter().map(ToString::to_string).collect();
+        return format!(
+            "polynomial chaos: tensor design, Gauss nodes per random parameter {} (chosen by \
+             each input's convergence), {} model evaluations ({} terms)\n",
+            counts.join(" x "),
+            c.evaluations,
+            c.terms
+        );
+    }
     let loo = c
         .loo_error
         .map(|e| format!(", leave-one-out error {}", sci(e)))
@@ -339,7 +359,14 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         }));
     }
     if let Some(c) = &r.pce {
-        rows.push(row("chaos", &|i| format!("{} ", sci(c.estimate.sd[i]))));
+        rows.push(row("chaos", &|i| {
+            let mark = if c.flagged.get(i).copied().unwrap_or(false) {
+                "!"
+            } else {
+                " "
+            };
+            format!("{}{mark}", sci(c.estimate.sd[i]))
+        }));
     }
     if let Some(mc) = &r.mc {
         let m = &mc.estimate;
@@ -393,6 +420,16 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
     }
     if let Some(v) = verdicts {
         out.push_str(&reliability_legend(v, idx));
+    }
+    if let Some(c) = &r.pce {
+        if idx.iter().any(|&i| c.flagged.get(i).copied().unwrap_or(false)) {
+            out.push_str(&format!(
+                "! on the chaos: its own error estimate ({}) exceeds {} there: trust Monte Carlo \
+                 there, or use --pce-design tensor (docs/pce.md)\n",
+                pce_error_name(c),
+                vbi_core::analysis::pce::ERROR_THRESHOLD
+            ));
+        }
     }
     if let Some(parts) = r.parts() {
         out.push_str(&format!(

@@ -389,6 +389,13 @@ struct JsonPce<'a> {
     evaluations: usize,
     terms: usize,
     loo_error: Option<f64>,
+    /// The chaos's own error estimate at every time (`null` for Smolyak).
+    error: Option<&'a [f64]>,
+    error_threshold: f64,
+    /// Where the estimate exceeds the threshold.
+    flagged: &'a [bool],
+    /// The tensor design's Gauss nodes per random parameter (empty otherwise).
+    counts: &'a [usize],
     mean: &'a [f64],
     sd: &'a [f64],
     rel_error_vs_mc: Option<RelErrorsPce>,
@@ -526,6 +533,10 @@ impl<'a> Json<'a> {
                 evaluations: c.evaluations,
                 terms: c.terms,
                 loo_error: c.loo_error,
+                error: c.error.as_deref(),
+                error_threshold: super::pce::ERROR_THRESHOLD,
+                flagged: &c.flagged,
+                counts: &c.counts,
                 mean: &c.estimate.mean,
                 sd: &c.estimate.sd,
                 rel_error_vs_mc: mc.map(|m| RelErrorsPce {

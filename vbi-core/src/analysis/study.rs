@@ -904,7 +904,7 @@ impl StudySpec {
             (None, None) => PceDesign::default(),
             (None, Some(name)) => PceDesign::by_name(name).ok_or_else(|| {
                 AnalysisError::Setting(format!(
-                    "{file}: [run] pce-design must be \"smolyak\", \"lhs\" or \"sobol\", got \"{name}\""
+                    "{file}: [run] pce-design must be \"smolyak\", \"lhs\", \"sobol\" or \"tensor\", got \"{name}\""
                 ))
             })?,
         };
@@ -1828,6 +1828,12 @@ impl Study<'_> {
         });
         if let Some(r) = &reliability {
             warnings.extend(r.warning(&grid.times, &self.table_idx));
+        }
+        if let Some(c) = &pce {
+            warnings.extend(
+                c.warning(&grid.times, &self.table_idx)
+                    .map(|message| Warning { message }),
+            );
         }
         let plan = k.plan();
         let coupled = match k.coupled() {

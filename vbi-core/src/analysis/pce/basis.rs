@@ -101,6 +101,26 @@ pub fn multi_indices(dim: usize, degree: u32, q: f64) -> Vec<Vec<u32>> {
     kept
 }
 
+/// The tensor-product set `alpha_i < counts[i]` (the basis a tensor Gauss grid of those counts
+/// determines), the zero index first, then by increasing total degree.
+pub fn tensor_indices(counts: &[usize]) -> Vec<Vec<u32>> {
+    let mut all: Vec<Vec<u32>> = vec![Vec::new()];
+    for &n in counts {
+        all = all
+            .into_iter()
+            .flat_map(|a| {
+                (0..n.max(1) as u32).map(move |k| {
+                    let mut b = a.clone();
+                    b.push(k);
+                    b
+                })
+            })
+            .collect();
+    }
+    all.sort_by_key(|a| a.iter().sum::<u32>());
+    all
+}
+
 /// The values (and optionally the derivatives by each input) of every basis function of
 /// `indices` at a point `u`.
 pub(crate) struct BasisEval {

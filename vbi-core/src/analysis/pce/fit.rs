@@ -123,6 +123,14 @@ pub enum FitError {
         /// Chaos terms.
         terms: usize,
     },
+    /// A tensor design with too many nodes.
+    #[error("the tensor design needs {nodes} nodes ({counts:?} per random parameter, at most {max} in all): the response needs many nodes along several inputs; use Monte Carlo, or fewer random parameters", max = super::MAX_TERMS)]
+    TooLarge {
+        /// The nodes per input.
+        counts: Vec<usize>,
+        /// Their product.
+        nodes: usize,
+    },
     /// The design does not determine the coefficients.
     #[error("the design does not determine the {terms} chaos terms (its least-squares matrix is singular: the points are too few or too alike)")]
     Singular {
@@ -140,6 +148,9 @@ pub struct Regression {
     /// mean_t)^2`, from the hat matrix in closed form (with gradients, the point's whole block
     /// of rows is left out). `f64::INFINITY` where a point is alone in determining a term.
     pub loo_error: f64,
+    /// The same at every output alone, `sum_i e_it^2 / sum_i (y_it - mean_t)^2` (0 where the
+    /// values do not vary; `f64::INFINITY` as above).
+    pub loo_by_output: Vec<f64>,
 }
 
 /// The chaos by least squares on `points` with `values` (`[point][output]`) and, for a
@@ -201,6 +212,7 @@ pub fn regress(
     let resid = &b - &a * &coef;
     // leave one point out: e_i = (I - H_ii)^-1 r_i, H_ii = Q_i Q_i' over the point's rows
     let mut num = 0.0;
+    let mut num_t = vec![0.0; nt];
     let mut singular = false;
     for i in 0..n {
         let qi = q.rows(i * per, per);
@@ -209,16 +221,36 @@ pub fn regress(
         match m.lu().solve(&ri.into_owned()) {
             Some(e) if e.iter().all(|v| v.is_finite()) => {
                 num += e.row(0).iter().map(|v| v * v).sum::<f64>();
+                for (n, v) in num_t.iter_mut().zip(e.row(0).iter()) {
+                    *n += v * v;
+                }
             }
             _ => singular = true,
         }
     }
     let mut den = 0.0;
-    for t in 0..nt {
+    let mut den_t = vec![0.0; nt];
+    for (t, d) in den_t.iter_mut().enumerate() {
         let col = values.column(t);
         let mean = col.mean();
-        den += col.iter().map(|y| (y - mean).powi(2)).sum::<f64>();
+        *d = col.iter().map(|y| (y - mean).powi(2)).sum::<f64>();
+        den += *d;
     }
+    // a time with no spread (t = 0) against a floor of its largest over the outputs
+    let floor = 1e-12 * den_t.iter().fold(0.0f64, |m, d| m.max(*d));
+    let loo_by_output = num_t
+        .iter()
+        .zip(&den_t)
+        .map(|(n, d)| {
+            if singular {
+                f64::INFINITY
+            } else if *d > floor {
+                n / d
+            } else {
+                0.0
+            }
+        })
+        .collect();
     let loo_error = if singular {
         f64::INFINITY
     } else if den > 0.0 {
@@ -233,5 +265,6 @@ pub fn regress(
             coef,
         },
         loo_error,
+        loo_by_output,
     })
 }

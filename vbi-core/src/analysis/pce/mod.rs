@@ -61,6 +61,14 @@ pub enum Design {
     /// docs/pce.md).
     #[default]
     Sobol,
+    /// Projection on a full tensor grid of Gauss nodes, each input's number of nodes chosen by
+    /// the convergence of its one-dimensional cut through the mean ([`tensor_counts`]): the
+    /// tensor-product basis `a_i < n_i`, every interaction of every degree the nodes resolve.
+    /// The degree setting is not used. Right where the response oscillates in a combination
+    /// of inputs (the first mode's free vibration, whose phase moves with `E I / rho`, or with
+    /// `L / v` after the exit), which a total-degree or sparse set truncates (docs/pce.md); its
+    /// cost is the product of the counts.
+    Tensor,
 }
 
 impl Design {
@@ -70,12 +78,13 @@ impl Design {
             Design::Smolyak => "smolyak",
             Design::Lhs => "lhs",
             Design::Sobol => "sobol",
+            Design::Tensor => "tensor",
         }
     }
 
     /// The design of a name.
     pub fn by_name(name: &str) -> Option<Design> {
-        [Design::Smolyak, Design::Lhs, Design::Sobol]
+        [Design::Smolyak, Design::Lhs, Design::Sobol, Design::Tensor]
             .into_iter()
             .find(|d| d.name() == name)
     }
@@ -93,6 +102,19 @@ pub const MAX_TERMS: usize = 20_000;
 
 /// The most tensor-grid nodes a Smolyak grid may visit (before equal nodes are merged).
 pub const MAX_SMOLYAK_VISITS: f64 = 2e6;
+
+/// The most Gauss nodes of one input of the tensor design.
+pub const MAX_TENSOR_POINTS: usize = 41;
+
+/// The tolerance of the tensor design's convergence along each input: the cut's variance
+/// change from `m - 1` to `m` nodes at most this fraction of the variance (the sum of the
+/// cuts'), its mean change at most this fraction of the SD, at every output.
+pub const TENSOR_TOLERANCE: f64 = 1e-3;
+
+/// The chaos is flagged at an output where its own error estimate exceeds this: the
+/// regression's leave-one-out error there, or the tensor design's unresolved variance share
+/// (docs/pce.md has the calibration against Monte Carlo).
+pub const ERROR_THRESHOLD: f64 = 0.01;
 
 /// The settings of a chaos.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -154,11 +176,11 @@ impl PceOptions {
                 self.q_norm
             )));
         }
-        if self.gradient && self.design == Design::Smolyak {
-            return Err(AnalysisError::Setting(
-                "gradient-enhanced chaos needs a regression design (lhs or sobol), not smolyak"
-                    .into(),
-            ));
+        if self.gradient && matches!(self.design, Design::Smolyak | Design::Tensor) {
+            return Err(AnalysisError::Setting(format!(
+                "gradient-enhanced chaos needs a regression design (lhs or sobol), not {}",
+                self.design.name()
+            )));
         }
         if self.points == Some(0) {
             return Err(AnalysisError::Setting(
@@ -173,7 +195,7 @@ impl PceOptions {
     /// by `C(n + k, n) ((n + k) / n)^n`, level `k`).
     pub fn check_size(&self, n: usize) -> Result<(), AnalysisError> {
         let terms = total_degree_terms(n, self.degree);
-        if terms > MAX_TERMS && self.q_norm >= 1.0 {
+        if terms > MAX_TERMS && self.q_norm >= 1.0 && self.design != Design::Tensor {
             return Err(AnalysisError::Setting(format!(
                 "a chaos of degree {} in {n} random parameters has {terms} terms (at most \
                  {MAX_TERMS}): use a lower degree (--pce-degree)",
@@ -206,14 +228,19 @@ impl PceOptions {
         })
     }
 
-    /// The number of model evaluations for `n` random inputs (without running them).
+    /// The number of model evaluations for `n` random inputs (without running them; for the
+    /// tensor design, whose counts are found as it runs, the largest it may take:
+    /// [`MAX_TERMS`] nodes and the cuts).
     pub fn evaluations(&self, n: usize) -> usize {
-        let terms = multi_indices(n, self.degree, self.q_norm).len();
         match self.design {
             Design::Smolyak => {
                 quadrature::smolyak_size(&vec![Germ::Hermite; n], self.level.unwrap_or(self.degree))
             }
-            Design::Lhs | Design::Sobol => self.regression_points(terms, n),
+            Design::Lhs | Design::Sobol => {
+                let terms = multi_indices(n, self.degree, self.q_norm).len();
+                self.regression_points(terms, n)
+            }
+            Design::Tensor => MAX_TERMS + n * MAX_TENSOR_POINTS * (MAX_TENSOR_POINTS + 1) / 2,
         }
     }
 }
@@ -235,6 +262,146 @@ pub struct Fitted {
     pub evaluations: usize,
     /// The leave-one-out error of a regression (`None` for a projection).
     pub loo_error: Option<f64>,
+    /// The chaos's own error estimate at every output: the regression's leave-one-out error
+    /// there, the tensor design's unresolved variance share; `None` for Smolyak (no estimate).
+    pub error: Option<Vec<f64>>,
+    /// The tensor design's Gauss nodes per input (empty for the other designs).
+    pub counts: Vec<usize>,
+}
+
+/// The tensor design's number of Gauss nodes per input, and its error estimate: for each
+/// input `i` the one-dimensional cut `f(x e_i)` is integrated by the `m`-point Gauss rule,
+/// `m = 1, 2, ...`, all inputs in step, until its mean and variance agree with those of
+/// `m - 1` points within [`TENSOR_TOLERANCE`] (relative to the variance summed over the cuts,
+/// at every output); the input gets `m - 1` nodes (an input with no effect 1, a linear one 2).
+/// An input not converged at [`MAX_TENSOR_POINTS`] gets that many; one whose `m`-point nodes
+/// leave the model's range (its requirements) keeps `m - 1`. The error estimate at an
+/// output is the sum over inputs of the last variance change relative to the variance (an
+/// unconverged input's is its change at the largest rule), the unresolved share.
+///
+/// Returns the counts, the error estimate per output, and the evaluations the cuts took.
+pub fn tensor_counts<E: Send>(
+    germs: &[Germ],
+    f: &Response<'_, E>,
+) -> Result<(Vec<usize>, Vec<f64>, usize), E> {
+    let d = germs.len();
+    // the centre, shared by every odd rule
+    let centre = f(&vec![0.0; d], false)?.0;
+    let nt = centre.len();
+    let mut evaluations = 1;
+    let mut last: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; d];
+    let mut change: Vec<Vec<f64>> = vec![vec![f64::INFINITY; nt]; d];
+    let mut counts: Vec<Option<usize>> = vec![None; d];
+    for m in 1..=MAX_TENSOR_POINTS {
+        let open: Vec<usize> = (0..d).filter(|&i| counts[i].is_none()).collect();
+        if open.is_empty() {
+            break;
+        }
+        let jobs: Vec<(usize, f64, f64)> = open
+            .iter()
+            .flat_map(|&i| {
+                let (x, w) = quadrature::gauss_rule(germs[i], m);
+                x.into_iter().zip(w).map(move |(x, w)| (i, x, w))
+            })
+            .collect();
+        let results: Vec<Result<Vec<f64>, E>> = jobs
+            .par_iter()
+            .map(|&(i, x, _)| {
+                if x == 0.0 {
+                    return Ok(centre.clone());
+                }
+                let mut u = vec![0.0; d];
+                u[i] = x;
+                f(&u, false).map(|s| s.0)
+            })
+            .collect();
+        evaluations += jobs.iter().filter(|j| j.1 != 0.0).count();
+        // an input whose nodes leave the model's range (a span shorter than x far out in the
+        // tail) stops at the rule before, with its last change as its error
+        let mut values: Vec<Vec<f64>> = Vec::with_capacity(jobs.len());
+        let mut failed: Vec<usize> = Vec::new();
+        for (&(i, _, _), r) in jobs.iter().zip(results) {
+            match r {
+                Ok(v) => values.push(v),
+                Err(e) => {
+                    if m == 1 {
+                        return Err(e);
+                    }
+                    if !failed.contains(&i) {
+                        failed.push(i);
+                    }
+                    values.push(Vec::new());
+                }
+            }
+        }
+        for &i in &failed {
+            counts[i] = Some(m - 1);
+        }
+        let open: Vec<usize> = open.into_iter().filter(|i| !failed.contains(i)).collect();
+        let mut now: Vec<(Vec<f64>, Vec<f64>)> = vec![(vec![0.0; nt], vec![0.0; nt]); d];
+        for (&(i, _, w), y) in jobs.iter().zip(&values) {
+            if failed.contains(&i) {
+                continue;
+            }
+            for t in 0..nt {
+                now[i].0[t] += w * y[t];
+                now[i].1[t] += w * y[t] * y[t];
+            }
+        }
+        for &i in &open {
+            let (e, s) = &mut now[i];
+            for t in 0..nt {
+                s[t] = (s[t] - e[t] * e[t]).max(0.0);
+            }
+        }
+        // the variance so far: every cut's latest
+        let total: Vec<f64> = (0..nt)
+            .map(|t| {
+                (0..d)
+                    .map(|i| {
+                        if open.contains(&i) {
+                            now[i].1[t]
+                        } else {
+                            last[i].as_ref().map_or(0.0, |l| l.1[t])
+                        }
+                    })
+                    .sum()
+            })
+            .collect();
+        let top = total.iter().fold(0.0f64, |a, v| a.max(*v));
+        let floor = (1e-12 * top).max(f64::MIN_POSITIVE);
+        for &i in &open {
+            let cur = std::mem::take(&mut now[i]);
+            if let Some(prev) = &last[i] {
+                let mut ok = true;
+                for t in 0..nt {
+                    let v = total[t].max(floor);
+                    let dv = (cur.1[t] - prev.1[t]).abs() / v;
+                    let de = (cur.0[t] - prev.0[t]).abs() / v.sqrt();
+                    change[i][t] = dv.max(de * de);
+                    if total[t] > floor && (dv > TENSOR_TOLERANCE || de > TENSOR_TOLERANCE) {
+                        ok = false;
+                    }
+                }
+                if ok {
+                    counts[i] = Some(m - 1);
+                    continue;
+                }
+            }
+            if m == MAX_TENSOR_POINTS {
+                counts[i] = Some(m);
+            }
+            last[i] = Some(cur);
+        }
+    }
+    let counts: Vec<usize> = counts
+        .into_iter()
+        .map(|c| c.unwrap_or(MAX_TENSOR_POINTS))
+        .collect();
+    let error = (0..nt)
+        .map(|t| (0..d).map(|i| change[i][t]).sum::<f64>())
+        .collect();
+    Ok((counts, error, evaluations))
 }
 
 /// The chaos of any response of the germs `germs`: `f(u, gradient)` evaluates it at `u` (in
@@ -259,6 +426,30 @@ pub fn fit<E: Send>(
                 chaos: fit::project(germs, &indices, &grid, &values),
                 evaluations: grid.nodes.len(),
                 loo_error: None,
+                error: None,
+                counts: Vec::new(),
+            }));
+        }
+        Design::Tensor => {
+            let (counts, error, cuts) = tensor_counts(germs, f)?;
+            let nodes: usize = counts.iter().product();
+            if nodes > MAX_TERMS {
+                return Ok(Err(FitError::TooLarge { counts, nodes }));
+            }
+            let grid = quadrature::tensor(germs, &counts);
+            let samples: Vec<Sample> = grid
+                .nodes
+                .par_iter()
+                .map(|u| f(u, false))
+                .collect::<Result<_, E>>()?;
+            let values = stack(&samples);
+            let indices = basis::tensor_indices(&counts);
+            return Ok(Ok(Fitted {
+                chaos: fit::project(germs, &indices, &grid, &values),
+                evaluations: cuts + grid.nodes.len(),
+                loo_error: None,
+                error: Some(error),
+                counts,
             }));
         }
         Design::Lhs => {
@@ -300,6 +491,8 @@ pub fn fit<E: Send>(
             chaos: r.chaos,
             evaluations: points.len(),
             loo_error: Some(r.loo_error),
+            error: Some(r.loo_by_output),
+            counts: Vec::new(),
         }),
     )
 }
@@ -328,6 +521,39 @@ pub struct PceEstimate {
     pub first: Vec<Vec<f64>>,
     /// Total Sobol indices, `[time][random parameter]`.
     pub total: Vec<Vec<f64>>,
+    /// The chaos's own error estimate at every time ([`Fitted::error`]; `None` for Smolyak).
+    pub error: Option<Vec<f64>>,
+    /// Whether the error estimate exceeds [`ERROR_THRESHOLD`], at every time (all `false`
+    /// without an estimate).
+    pub flagged: Vec<bool>,
+    /// The tensor design's Gauss nodes per random parameter (empty for the other designs).
+    pub counts: Vec<usize>,
+}
+
+impl PceEstimate {
+    /// The warning when the chaos is flagged at one of the times `idx` (of `times`).
+    pub fn warning(&self, times: &[f64], idx: &[usize]) -> Option<String> {
+        let e = self.error.as_ref()?;
+        let at: Vec<String> = idx
+            .iter()
+            .filter(|&&i| self.flagged.get(i).copied().unwrap_or(false))
+            .map(|&i| format!("{} s ({:.1e})", times[i], e[i]))
+            .collect();
+        if at.is_empty() {
+            return None;
+        }
+        let what = match self.options.design {
+            Design::Tensor => "unresolved variance share",
+            _ => "leave-one-out error",
+        };
+        Some(format!(
+            "the polynomial chaos is flagged as unreliable at t = {}: its {what} exceeds {} \
+             there (the response is not a polynomial of this degree in the inputs); trust \
+             Monte Carlo there, or use --pce-design tensor (docs/pce.md)",
+            at.join(", "),
+            ERROR_THRESHOLD
+        ))
+    }
 }
 
 /// The chaos moments of `k` under `sc` on `grid` (the module documentation). Each evaluation
@@ -432,6 +658,10 @@ pub fn pce(
     let fitted = fit(&germs, opts, &eval_at)?
         .map_err(|e| AnalysisError::Setting(format!("polynomial chaos: {e}")))?;
     let (first, total) = fitted.chaos.sobol();
+    let flagged = match &fitted.error {
+        Some(e) => e.iter().map(|e| !(*e <= ERROR_THRESHOLD)).collect(),
+        None => vec![false; nt],
+    };
     let mean = fitted.chaos.mean();
     let sd = fitted.chaos.variance().into_iter().map(f64::sqrt).collect();
     Ok(PceEstimate {
@@ -449,6 +679,9 @@ pub fn pce(
         loo_error: fitted.loo_error,
         first,
         total,
+        error: fitted.error,
+        flagged,
+        counts: fitted.counts,
     })
 }
 

@@ -193,6 +193,33 @@ pub fn smolyak(germs: &[Germ], level: u32) -> Grid {
     Grid { nodes, weights }
 }
 
+/// The full tensor grid of the `counts[i]`-point Gauss rules of the germs (positive weights,
+/// exact for every polynomial of degree below `2 counts[i]` in each input, every interaction
+/// included). The first input varies fastest.
+pub fn tensor(germs: &[Germ], counts: &[usize]) -> Grid {
+    let rules: Vec<(Vec<f64>, Vec<f64>)> = germs
+        .iter()
+        .zip(counts)
+        .map(|(&g, &n)| gauss_rule(g, n.max(1)))
+        .collect();
+    let total: usize = rules.iter().map(|r| r.0.len()).product();
+    let mut nodes = Vec::with_capacity(total);
+    let mut weights = Vec::with_capacity(total);
+    for mut k in 0..total {
+        let mut pt = Vec::with_capacity(germs.len());
+        let mut w = 1.0;
+        for (x, wx) in &rules {
+            let i = k % x.len();
+            k /= x.len();
+            pt.push(x[i]);
+            w *= wx[i];
+        }
+        nodes.push(pt);
+        weights.push(w);
+    }
+    Grid { nodes, weights }
+}
+
 /// The number of nodes of [`smolyak`] (without building it).
 pub fn smolyak_size(germs: &[Germ], level: u32) -> usize {
     smolyak(germs, level).nodes.len()
