@@ -105,9 +105,18 @@ pub fn render(p: &PeakReport, r: &RunReport) -> String {
             format!("{}{mark}", sci(fo.peak.mean)),
             String::new(),
         ];
+        // the reliability verdict on each SD (docs/peak.md)
+        let rel = p.reliability.as_ref();
+        let sd_mark = |v: Option<vbi_core::analysis::peak::PeakVerdict>| {
+            if !mark.is_empty() || v.is_some_and(|v| v.flagged) {
+                "!"
+            } else {
+                ""
+            }
+        };
         let mut s = vec![
             "  first order SD".to_string(),
-            format!("{}{mark}", sci(fo.peak.sd)),
+            format!("{}{}", sci(fo.peak.sd), sd_mark(rel.and_then(|r| r.peak))),
             String::new(),
         ];
         if has_static {
@@ -116,11 +125,13 @@ pub fn render(p: &PeakReport, r: &RunReport) -> String {
                 fo.daf
                     .map_or("-".into(), |x| format!("{}{mark}", sig(x.mean))),
             );
-            s.push(fo.static_peak.map_or("-".into(), |x| sci(x.sd)));
-            s.push(
-                fo.daf
-                    .map_or("-".into(), |x| format!("{}{mark}", sci(x.sd))),
-            );
+            s.push(fo.static_peak.map_or("-".into(), |x| {
+                let v = rel.and_then(|r| r.static_peak).filter(|v| v.flagged);
+                format!("{}{}", sci(x.sd), if v.is_some() { "!" } else { "" })
+            }));
+            s.push(fo.daf.map_or("-".into(), |x| {
+                format!("{}{}", sci(x.sd), sd_mark(rel.and_then(|r| r.daf)))
+            }));
         }
         rows.push(m);
         rows.push(s);
@@ -236,7 +247,45 @@ pub fn render(p: &PeakReport, r: &RunReport) -> String {
         )
     };
     out.push_str(&format!("  envelope check: {check}: {verdict}\n"));
+    if let Some(r) = &p.reliability {
+        out.push_str(&reliability_line(r));
+    }
     out
+}
+
+/// The line of the first-order SDs' reliability verdict.
+fn reliability_line(r: &vbi_core::analysis::peak::PeakReliability) -> String {
+    if let Some(why) = &r.unavailable {
+        return format!("  reliability of the first-order SDs: no check ({why})\n");
+    }
+    let parts: Vec<String> = [("peak", r.peak), ("static", r.static_peak), ("DAF", r.daf)]
+        .into_iter()
+        .filter_map(|(n, v)| {
+            v.map(|v| {
+                format!(
+                    "{n} {}%{}",
+                    sig(100.0 * v.indicator),
+                    if v.flagged { " !" } else { "" }
+                )
+            })
+        })
+        .collect();
+    let flagged = r.flagged();
+    format!(
+        "  reliability of the first-order SDs (dimension-reduction check, {} evaluations, \
+         threshold {}%): {}{}\n",
+        r.evaluations.unwrap_or(0),
+        sig(100.0 * r.threshold),
+        parts.join(", "),
+        if flagged.is_empty() {
+            String::new()
+        } else {
+            format!(
+                ": ! the {} SD UNRELIABLE: trust Monte Carlo",
+                flagged.join(" and ")
+            )
+        }
+    )
 }
 
 /// `v` for a CSV cell (empty when not finite).

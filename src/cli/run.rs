@@ -422,7 +422,10 @@ pub fn render_table(r: &RunReport, timings: bool) -> String {
         out.push_str(&reliability_legend(v, idx));
     }
     if let Some(c) = &r.pce {
-        if idx.iter().any(|&i| c.flagged.get(i).copied().unwrap_or(false)) {
+        if idx
+            .iter()
+            .any(|&i| c.flagged.get(i).copied().unwrap_or(false))
+        {
             out.push_str(&format!(
                 "! on the chaos: its own error estimate ({}) exceeds {} there: trust Monte Carlo \
                  there, or use --pce-design tensor (docs/pce.md)\n",

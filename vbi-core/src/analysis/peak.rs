@@ -23,7 +23,8 @@
 use nalgebra::DMatrix;
 use serde::Serialize;
 
-use super::methods::{prepare, Grid, McOptions, Surface};
+use super::methods::{prepare, Estimate, Grid, McOptions, Method, Surface};
+use super::reliability::{self, Verdicts};
 use super::scenario::Scenario;
 use super::AnalysisError;
 use crate::eval::{self, check_requirements, evaluate_into, History, Request, Workspace};
@@ -575,8 +576,58 @@ pub struct PeakReport {
     pub first_order_unavailable: Option<String>,
     /// The envelope check.
     pub envelope: Envelope,
+    /// The reliability verdict on the first-order SDs of the peak, the static peak and the DAF
+    /// (`None` without a first order).
+    pub reliability: Option<PeakReliability>,
     /// Monte Carlo (`None` when skipped).
     pub mc: Option<PeakMc>,
+}
+
+/// The verdict on one first-order SD of the peak block.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PeakVerdict {
+    /// The check's SD (the dimension reduction of the quantity).
+    pub check_sd: f64,
+    /// The indicator, as for the moments' SDs ([`Verdicts::of`]).
+    pub indicator: f64,
+    /// Whether it exceeds the threshold.
+    pub flagged: bool,
+}
+
+/// The reliability verdicts of the peak block's first-order SDs: the moments' check
+/// ([`reliability::check_quantities`], the same cuts, curvature term and threshold) applied to
+/// the peak, the static peak and the DAF as functions of the parameters. The envelope check
+/// asks whether the peak is one smooth function; this one whether first order is right for
+/// that function (the DAF near a stationary point, say).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PeakReliability {
+    /// The threshold of the flags ([`reliability::FLAG_THRESHOLD`]).
+    pub threshold: f64,
+    /// Model evaluations the check took (`None` when unavailable).
+    pub evaluations: Option<usize>,
+    /// Why there is no verdict, if there is none.
+    pub unavailable: Option<String>,
+    /// The peak's.
+    pub peak: Option<PeakVerdict>,
+    /// The static peak's.
+    pub static_peak: Option<PeakVerdict>,
+    /// The DAF's.
+    pub daf: Option<PeakVerdict>,
+}
+
+impl PeakReliability {
+    /// The names of the flagged quantities.
+    pub fn flagged(&self) -> Vec<&'static str> {
+        [
+            ("peak", self.peak),
+            ("static peak", self.static_peak),
+            ("DAF", self.daf),
+        ]
+        .into_iter()
+        .filter(|(_, v)| v.is_some_and(|v| v.flagged))
+        .map(|(n, _)| n)
+        .collect()
+    }
 }
 
 /// The refinement's description in the output.
@@ -602,6 +653,29 @@ impl PeakReport {
                 e.gap_in_sds.unwrap_or(f64::NAN),
                 e.threshold
             ));
+        }
+        if let Some(r) = &self.reliability {
+            let f = r.flagged();
+            if !f.is_empty() {
+                let pct: Vec<String> = [
+                    ("peak", r.peak),
+                    ("static peak", r.static_peak),
+                    ("DAF", r.daf),
+                ]
+                .into_iter()
+                .filter(|(_, v)| v.is_some_and(|v| v.flagged))
+                .map(|(n, v)| format!("{n} {:.0}%", v.map_or(0.0, |v| v.indicator) * 100.0))
+                .collect();
+                w.push(format!(
+                    "the first-order SD of the {} is flagged as unreliable ({}): it differs from \
+                     a dimension-reduction check by more than {:.0}% (the quantity is far from \
+                     linear in the parameters over their range); trust Monte Carlo \
+                     (docs/peak.md)",
+                    f.join(" and "),
+                    pct.join(", "),
+                    r.threshold * 100.0
+                ));
+            }
         }
         if e.at_window_edge {
             w.push(format!(
@@ -949,6 +1023,9 @@ pub fn analyse(
             None,
         )
     };
+    let reliability = first_order
+        .as_ref()
+        .map(|fo| peak_reliability(k, &statik, static_at.is_some(), sc, grid, fo));
     let exit_time = match (plan.param_index("L"), plan.param_index("v")) {
         (Some(il), Some(iv)) if p[iv] > 0.0 => Some(p[il] / p[iv]),
         _ => None,
@@ -982,8 +1059,103 @@ pub fn analyse(
         first_order,
         first_order_unavailable,
         envelope,
+        reliability,
         mc,
     })
+}
+
+/// The verdicts on the first-order SDs of `fo` ([`PeakReliability`]): the peak, and with a
+/// static model (`with_static`) the static peak and the DAF, at each point of the check.
+fn peak_reliability(
+    k: &dyn Kernels,
+    statik: &Result<StaticModel<'_>, String>,
+    with_static: bool,
+    sc: &Scenario,
+    grid: &Grid,
+    fo: &PeakFirstOrder,
+) -> PeakReliability {
+    let sm = statik.as_ref().ok().filter(|_| with_static);
+    let sources = sm.map(|sm| sm.sources(k));
+    let quantities = |q: &[f64], gradient: bool| {
+        check_requirements(k, q, grid.x)
+            .map_err(|e| format!("a point of the check violates the model: {e}"))?;
+        let order = if gradient {
+            Order::Gradient
+        } else {
+            Order::Value
+        };
+        let req = grid
+            .request(q)
+            .with_order(order)
+            .with_road(grid.road.profile());
+        let hist = eval::evaluate(k, &req).map_err(|e| e.to_string())?;
+        let raw = peak_of(&hist).map_err(|e| e.to_string())?;
+        let at = refined(&hist, &raw.at);
+        let mut values = vec![at.magnitude];
+        let mut grads = vec![at.gradient.clone()];
+        if let (Some(sm), Some(src)) = (sm, &sources) {
+            let src = src.as_ref().map_err(|e| e.to_string())?;
+            let mut qs = Vec::new();
+            static_params(src, q, &mut qs);
+            let s = static_peak(sm.kernels, &qs, grid.x, grid.modes, order)
+                .map_err(|e| e.to_string())?;
+            let mut g = vec![0.0; q.len()];
+            if gradient {
+                for (j, s_) in src.iter().enumerate() {
+                    if let Source::Run(i) = *s_ {
+                        g[i] += s.at.gradient.get(j).copied().unwrap_or(0.0);
+                    }
+                }
+            }
+            let mut pt = s.at.clone();
+            pt.gradient = if gradient { g } else { Vec::new() };
+            let daf = Daf::new(&at, &pt).map_err(|e| e.to_string())?;
+            values.extend([pt.magnitude, daf.value]);
+            grads.extend([pt.gradient, daf.gradient]);
+        }
+        Ok((values, gradient.then_some(grads)))
+    };
+    let threshold = reliability::FLAG_THRESHOLD;
+    match reliability::check_quantities(sc, &quantities) {
+        Ok(check) => {
+            let mut sd = vec![fo.peak.sd];
+            if let (Some(s), Some(d)) = (fo.static_peak, fo.daf) {
+                sd.extend([s.sd, d.sd]);
+            }
+            let est = Estimate {
+                method: Method::FirstOrder,
+                mean: vec![0.0; sd.len()],
+                sd,
+                sd_by_parameter: Vec::new(),
+                parts: None,
+                wall: std::time::Duration::ZERO,
+            };
+            let v = Verdicts::of(&est, &check, threshold, true);
+            let at = |i: usize| {
+                (i < v.indicator.len() && i < check.sd.len()).then(|| PeakVerdict {
+                    check_sd: check.sd[i],
+                    indicator: v.indicator[i],
+                    flagged: v.flagged[i],
+                })
+            };
+            PeakReliability {
+                threshold,
+                evaluations: Some(check.evaluations),
+                unavailable: None,
+                peak: at(0),
+                static_peak: at(1),
+                daf: at(2),
+            }
+        }
+        Err(why) => PeakReliability {
+            threshold,
+            evaluations: None,
+            unavailable: Some(why),
+            peak: None,
+            static_peak: None,
+            daf: None,
+        },
+    }
 }
 
 #[cfg(test)]

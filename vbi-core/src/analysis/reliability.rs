@@ -450,6 +450,173 @@ fn curvature_ratio(
         .collect())
 }
 
+/// A quantity of a parameter point for [`check_quantities`]: `f(params, gradient)` gives the
+/// values of the quantities and, when `gradient`, their gradients by every parameter
+/// (`[quantity][parameter]`, plan order).
+pub type Quantities<'a> =
+    dyn Fn(&[f64], bool) -> Result<(Vec<f64>, Option<Vec<Vec<f64>>>), String> + Sync + 'a;
+
+/// The check of [`check`] for scalar quantities of a parameter point (the peak of a history,
+/// its static counterpart, the DAF) instead of a history: the same 3- and 5-point cuts along
+/// each random input of `sc` and the same curvature term from gradients at ±1 sd, so the
+/// verdicts ([`Verdicts::of`]) mean what they mean for the moments. One profile only (no
+/// phases). Each point is one call of `f`.
+///
+/// # Errors
+///
+/// A reason, when a point of the centre or the 3-point rule violates one of the model's
+/// requirements (checked by `f`) or an evaluation fails.
+pub fn check_quantities(sc: &Scenario, f: &Quantities<'_>) -> Result<Check, String> {
+    let start = Instant::now();
+    let p = sc.means();
+    let rnd = sc.random_indices();
+    let dists = sc.random_dists();
+    let n = rnd.len();
+    let l = match sc.correlation_matrix().map_err(|e| e.to_string())? {
+        Some(r) => correlation_cholesky(&r, n).map_err(|e| e.to_string())?,
+        None => nalgebra::DMatrix::identity(n, n),
+    };
+    let to_q = |u: &[f64]| -> Vec<f64> {
+        let mut q = p.clone();
+        for (a, &ia) in rnd.iter().enumerate() {
+            let z: f64 = (0..=a).map(|b| l[(a, b)] * u[b]).sum();
+            q[ia] = dists[a].from_standard_normal(z);
+        }
+        q
+    };
+    let mut points = vec![vec![0.0; n]];
+    for rule in [&GH3, &GH5] {
+        for i in 0..n {
+            for &node in &rule.nodes[1..] {
+                for s in [node, -node] {
+                    let mut u = vec![0.0; n];
+                    u[i] = s;
+                    points.push(u);
+                }
+            }
+        }
+    }
+    let evaluated: Vec<Result<Vec<f64>, String>> = points
+        .par_iter()
+        .map(|u| f(&to_q(u), false).map(|r| r.0))
+        .collect();
+    let n3 = 1 + 2 * n * (GH3.nodes.len() - 1);
+    if let Some(Err(e)) = evaluated[..n3].iter().find(|r| r.is_err()) {
+        return Err(e.clone());
+    }
+    let per5 = 2 * (GH5.nodes.len() - 1);
+    let five: Vec<bool> = (0..n)
+        .map(|i| {
+            evaluated[n3 + i * per5..n3 + (i + 1) * per5]
+                .iter()
+                .all(Result::is_ok)
+        })
+        .collect();
+    let value = |j: usize| -> &Vec<f64> {
+        match &evaluated[j] {
+            Ok(m) => m,
+            Err(_) => unreachable!("only evaluated points are read"),
+        }
+    };
+    let y0 = value(0);
+    let nq = y0.len();
+    let reduce = |use5: &dyn Fn(usize) -> bool| -> (Vec<f64>, Vec<f64>) {
+        let mut mean = vec![0.0; nq];
+        let mut var = vec![0.0; nq];
+        for t in 0..nq {
+            let (mut m, mut v) = (0.0, 0.0);
+            for i in 0..n {
+                let (rule, first) = if use5(i) {
+                    (&GH5, n3 + i * per5)
+                } else {
+                    (&GH3, 1 + i * 2 * (GH3.nodes.len() - 1))
+                };
+                let w0 = rule.weights[0];
+                let (mut e, mut s2) = (w0 * y0[t], w0 * y0[t] * y0[t]);
+                for (c, &w) in rule.weights[1..].iter().enumerate() {
+                    for side in 0..2 {
+                        let y = value(first + 2 * c + side);
+                        e += w * y[t];
+                        s2 += w * y[t] * y[t];
+                    }
+                }
+                m += e;
+                v += (s2 - e * e).max(0.0);
+            }
+            mean[t] = m - n.saturating_sub(1) as f64 * y0[t];
+            var[t] = v;
+        }
+        (mean, var)
+    };
+    let (_, var3) = reduce(&|_| false);
+    let (mean, var5) = reduce(&|i| five[i]);
+    // the curvature term, as `curvature_ratio`: L'(g(+) - g(-))/2 along each input
+    let sd: Vec<f64> = rnd.iter().map(|&i| sc.params[i].sd()).collect();
+    let lc = |a: usize, b: usize| sd[a] * l[(a, b)];
+    let grad_at = |q: &[f64]| -> Result<Vec<Vec<f64>>, String> {
+        let g = f(q, true)?.1.unwrap_or_default();
+        Ok((0..nq)
+            .map(|t| {
+                (0..n)
+                    .map(|b| {
+                        (b..n)
+                            .map(|a| {
+                                lc(a, b)
+                                    * g.get(t).and_then(|r| r.get(rnd[a])).copied().unwrap_or(0.0)
+                            })
+                            .sum()
+                    })
+                    .collect()
+            })
+            .collect())
+    };
+    let g0 = grad_at(&p)?;
+    let shifted: Vec<(Vec<Vec<f64>>, Vec<Vec<f64>>)> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let mv = |s: f64| {
+                let mut q = p.clone();
+                for (a, &ia) in rnd.iter().enumerate() {
+                    q[ia] += s * lc(a, i);
+                }
+                q
+            };
+            Ok((grad_at(&mv(1.0))?, grad_at(&mv(-1.0))?))
+        })
+        .collect::<Result<_, String>>()?;
+    let curvature = (0..nq)
+        .map(|t| {
+            let v1: f64 = g0[t].iter().map(|x| x * x).sum();
+            let v2: f64 = 0.5
+                * shifted
+                    .iter()
+                    .map(|(gp, gm)| {
+                        gp[t]
+                            .iter()
+                            .zip(&gm[t])
+                            .map(|(a, b)| (0.5 * (a - b)).powi(2))
+                            .sum::<f64>()
+                    })
+                    .sum::<f64>();
+            if v1 > 0.0 {
+                (1.0 + v2 / v1).sqrt() - 1.0
+            } else if v2 > 0.0 {
+                f64::INFINITY
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    Ok(Check {
+        mean,
+        sd: var5.iter().map(|v| v.sqrt()).collect(),
+        sd3: var3.iter().map(|v| v.sqrt()).collect(),
+        curvature: Some(curvature),
+        evaluations: points.len() + 1 + 2 * n,
+        wall_ms: start.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
