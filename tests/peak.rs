@@ -269,7 +269,28 @@ fn first_order_moments_of_the_peak_agree_with_monte_carlo_in_the_papers_case() {
     let e = &r.envelope;
     assert!(e.first_order_reliable && !e.two_near_equal_peaks && !e.at_window_edge);
     assert!(e.gap_in_sds.expect("a rival") > 2.0 * peak::GAP_SDS);
-    assert!(r.warnings().is_empty());
+    // the reliability verdict: the DAF's first-order SD is flagged (it sits near a stationary
+    // point of the parameters: first order misses ~40% of its SD), the peak's and the static
+    // peak's are not; the flag is deserved (first order far outside Monte Carlo's CI)
+    let rv = r.reliability.as_ref().expect("a verdict");
+    let (vp, vs, vd) = (
+        rv.peak.expect("peak"),
+        rv.static_peak.expect("static"),
+        rv.daf.expect("DAF"),
+    );
+    assert!(!vp.flagged && !vs.flagged, "{rv:?}");
+    assert!(vd.flagged && vd.indicator > 0.3, "{rv:?}");
+    assert!(daf.sd < 0.7 * mdaf.sd_ci95[0], "{} vs {:?}", daf.sd, mdaf.sd_ci95);
+    // (the check is an indicator, not an estimate: its SD is nearer Monte Carlo's than first
+    // order's, and its curvature term makes most of the indicator)
+    assert!((vd.check_sd - mdaf.sd).abs() < (daf.sd - mdaf.sd).abs());
+    assert_eq!(rv.evaluations, Some(42), "6n + 1 values and 2n + 1 gradients, n = 5");
+    let w = r.warnings();
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(w[0].contains("first-order SD of the DAF is flagged as unreliable"), "{w:?}");
+    let json = serde_json::to_value(&r).expect("json");
+    assert_eq!(json["reliability"]["daf"]["flagged"], true);
+    assert_eq!(json["reliability"]["peak"]["flagged"], false);
     // the quantiles are ordered and their intervals hold them
     let q = &mc.peak.quantiles;
     assert!(q.windows(2).all(|w| w[0].value <= w[1].value));
