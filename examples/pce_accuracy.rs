@@ -41,7 +41,56 @@ fn cases() -> Vec<Case> {
         gradient,
         ..PceOptions::default()
     };
+    let tensor = PceOptions {
+        design: Design::Tensor,
+        ..PceOptions::default()
+    };
     vec![
+        Case {
+            label: "paper, COV 0.05, tensor",
+            rough: false,
+            random: PAPER,
+            cov: 0.05,
+            v: 5.0,
+            times: TABLE,
+            opts: tensor,
+        },
+        Case {
+            label: "paper, COV 0.1, tensor",
+            rough: false,
+            random: PAPER,
+            cov: 0.1,
+            v: 5.0,
+            times: TABLE,
+            opts: tensor,
+        },
+        Case {
+            label: "random v, L, zeta: tensor",
+            rough: false,
+            random: &["v", "L", "zeta"],
+            cov: 0.05,
+            v: 5.0,
+            times: &[1.6, 8.5],
+            opts: tensor,
+        },
+        Case {
+            label: "random v, L, zeta: Sobol degree 3 (default)",
+            rough: false,
+            random: &["v", "L", "zeta"],
+            cov: 0.05,
+            v: 5.0,
+            times: &[1.6, 8.5],
+            opts: PceOptions::default(),
+        },
+        Case {
+            label: "rough road (fixed), 7 random, tensor",
+            rough: true,
+            random: &["I", "E", "rho", "m_s", "m_u", "k_t", "C_t"],
+            cov: 0.05,
+            v: 5.0,
+            times: TABLE,
+            opts: tensor,
+        },
         Case {
             label: "paper, COV 0.05",
             rough: false,
@@ -216,8 +265,8 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .and_then(|s| s.parse().ok())
         .unwrap_or(100_000usize);
-    println!("| case | t [s] | chaos mean | MC mean ± 95% | chaos SD | MC SD [95% CI] | inside | first-order SD err | chaos evals (degree) | MC samples |");
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("| case | t [s] | chaos mean | MC mean ± 95% | chaos SD | MC SD [95% CI] | inside | first-order SD err | chaos evals (degree) | chaos error estimate (flag) | MC samples |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for c in cases() {
         let (k, sc, g) = setup(&c);
         let ch = match pce::pce(k, &sc, &g, &c.opts) {
@@ -246,13 +295,22 @@ fn main() {
             let (lo, hi) = mc.sd_ci95[i];
             let inside = (m - mm).abs() <= h && (lo..=hi).contains(&s);
             println!(
-                "| {} | {t} | {m:.5e} | {mm:.5e} ± {h:.1e} | {s:.5e} | {:.5e} [{lo:.4e}, {hi:.4e}] | {} | {:+.1}% | {} ({}) | {samples} |",
+                "| {} | {t} | {m:.5e} | {mm:.5e} ± {h:.1e} | {s:.5e} | {:.5e} [{lo:.4e}, {hi:.4e}] | {} | {:+.1}% | {} ({}) | {} | {samples} |",
                 c.label,
                 mc.estimate.sd[i],
                 if inside { "yes" } else { "**no**" },
                 100.0 * (fo.sd[i] - mc.estimate.sd[i]) / mc.estimate.sd[i],
                 ch.evaluations,
-                c.opts.degree,
+                if ch.counts.is_empty() {
+                    c.opts.degree.to_string()
+                } else {
+                    format!("nodes {:?}", ch.counts)
+                },
+                ch.error.as_ref().map_or("-".into(), |e| format!(
+                    "{:.1e}{}",
+                    e[i],
+                    if ch.flagged[i] { " !" } else { "" }
+                )),
             );
         }
     }

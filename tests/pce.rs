@@ -244,6 +244,24 @@ fn mc(k: &dyn Kernels, sc: &Scenario, g: &Grid, samples: usize) -> McEstimate {
 fn inside_ci(k: &dyn Kernels, sc: &Scenario, g: &Grid, opts: &PceOptions, samples: usize) -> usize {
     let c = pce::pce(k, sc, g, opts).expect("chaos");
     let m = mc(k, sc, g, samples);
+    assert_inside(&c, &m, g, opts);
+    c.evaluations
+}
+
+/// Whether the chaos `c` is inside Monte Carlo's 99.9% intervals at time index `i`.
+fn is_inside(c: &pce::PceEstimate, m: &McEstimate, i: usize) -> bool {
+    let widen = 3.290_527 / 1.959_964;
+    let s = m.estimate.sd[i];
+    let (lo, hi) = (
+        s - widen * (s - m.sd_ci95[i].0),
+        s + widen * (m.sd_ci95[i].1 - s),
+    );
+    (c.estimate.mean[i] - m.estimate.mean[i]).abs() <= widen * m.mean_ci95[i]
+        && (lo..=hi).contains(&c.estimate.sd[i])
+}
+
+/// [`inside_ci`] with the chaos and Monte Carlo given.
+fn assert_inside(c: &pce::PceEstimate, m: &McEstimate, g: &Grid, opts: &PceOptions) {
     let widen = 3.290_527 / 1.959_964;
     for (i, t) in g.times.iter().enumerate() {
         let (mean, sd) = (c.estimate.mean[i], c.estimate.sd[i]);
@@ -262,7 +280,99 @@ fn inside_ci(k: &dyn Kernels, sc: &Scenario, g: &Grid, opts: &PceOptions, sample
             "t = {t}: chaos SD {sd:e} outside MC [{lo:e}, {hi:e}] ({opts:?})"
         );
     }
-    c.evaluations
+}
+
+const TENSOR: PceOptions = PceOptions {
+    degree: pce::DEFAULT_DEGREE,
+    design: Design::Tensor,
+    gradient: false,
+    level: None,
+    points: None,
+    q_norm: 1.0,
+    seed: 2024,
+};
+
+/// At COV 0.1 the first mode's free vibration during the crossing has a phase that moves by
+/// about 2 rad per SD of `E I / rho` at 4.4 s: a total-degree chaos (degree 3-6) or a sparse
+/// grid truncates the high interactions of `E, I, rho` it needs and is 0.3-5% off; the tensor
+/// design's grid (6 x 6 x 4 nodes in `I, E, rho`, 2 in each mass, in which `W` is linear)
+/// resolves them. Inside Monte Carlo's intervals at every time, with its own error estimate
+/// below the threshold; the default design's error estimate flags the times where it is off.
+#[test]
+fn the_tensor_design_puts_the_papers_case_at_cov_0_1_inside_monte_carlos_intervals() {
+    let k = &smooth_road::MODEL;
+    let g = grid(&TIMES, Surface::Smooth);
+    let sc = scenario(k, &PAPER, 0.1);
+    let c = pce::pce(k, &sc, &g, &TENSOR).expect("chaos");
+    assert_eq!(c.counts, vec![6, 6, 4, 2, 2], "I, E, rho, m_s, m_u");
+    assert_eq!(c.evaluations, 645, "6 * 6 * 4 * 2 * 2 nodes and the cuts");
+    assert!(c.flagged.iter().all(|f| !f), "{:?}", c.error);
+    let m = mc(k, &sc, &g, 10_000);
+    assert_inside(&c, &m, &g, &TENSOR);
+    // against a finer tensor rule (8 nodes in each of I, E, rho): within 1e-4
+    let reference = tensor_sd(k, &sc, &g, &[8, 8, 8, 2, 2]);
+    for (a, b) in c.estimate.sd.iter().zip(&reference) {
+        assert!((a - b).abs() < 1e-4 * b, "{a} vs {b}");
+    }
+    // the default (Sobol, degree 3) is off by up to 0.5% there, and says so
+    let d = pce::pce(k, &sc, &g, &PceOptions::default()).expect("chaos");
+    let worst = d
+        .estimate
+        .sd
+        .iter()
+        .zip(&reference)
+        .map(|(a, b)| (a - b).abs() / b)
+        .fold(0.0f64, f64::max);
+    assert!(worst > 3e-3, "{worst}");
+    assert!(d.flagged.iter().any(|f| *f), "{:?}", d.error);
+}
+
+/// The SD at every time by a tensor Gauss-Hermite rule of `counts` nodes per random input.
+fn tensor_sd(k: &dyn Kernels, sc: &Scenario, g: &Grid, counts: &[usize]) -> Vec<f64> {
+    let grid = pce::quadrature::tensor(&vec![Germ::Hermite; counts.len()], counts);
+    let (p, rnd, dists) = (sc.means(), sc.random_indices(), sc.random_dists());
+    let nt = g.times.len();
+    let (mut m1, mut m2) = (vec![0.0; nt], vec![0.0; nt]);
+    for (u, w) in grid.nodes.iter().zip(&grid.weights) {
+        let mut q = p.clone();
+        for (a, &ia) in rnd.iter().enumerate() {
+            q[ia] = dists[a].from_standard_normal(u[a]);
+        }
+        let h = vbi_core::evaluate(k, &g.request(&q))
+            .expect("evaluates")
+            .values();
+        for t in 0..nt {
+            m1[t] += w * h[t];
+            m2[t] += w * h[t] * h[t];
+        }
+    }
+    m1.iter()
+        .zip(&m2)
+        .map(|(a, b)| (b - a * a).sqrt())
+        .collect()
+}
+
+/// A random speed, span and damping together (COV 0.05): after the exit the free vibration's
+/// phase moves with `L / v`. The default chaos (Sobol, degree 3) is 19% off at 8.5 s and its
+/// leave-one-out error there (about 3) flags it, with a warning; the tensor design (31 and 40
+/// nodes in L and v; the damping's effect is below the tolerance) is inside Monte Carlo's
+/// intervals at 1.6 and 8.5 s.
+#[test]
+fn random_speed_span_and_damping_together_the_tensor_design_or_a_flag() {
+    let k = &smooth_road::MODEL;
+    let mut sc = scenario(k, &["v", "L", "zeta"], 0.05);
+    sc.set_mean("v", 5.0).expect("v");
+    let g = grid(&[1.6, 8.5], Surface::Smooth);
+    let m = mc(k, &sc, &g, 10_000);
+    let c = pce::pce(k, &sc, &g, &TENSOR).expect("chaos");
+    assert_inside(&c, &m, &g, &TENSOR);
+    assert!(c.flagged.iter().all(|f| !f), "{:?}", c.error);
+    assert!(c.evaluations < 3000, "{}", c.evaluations);
+    let d = pce::pce(k, &sc, &g, &PceOptions::default()).expect("chaos");
+    assert!(d.flagged[1] && !is_inside(&d, &m, 1), "{:?}", d.error);
+    assert!(d
+        .warning(&g.times, &[0, 1])
+        .is_some_and(|w| w.contains("8.5 s")));
 }
 
 const PAPER: [&str; 5] = ["m_s", "m_u", "rho", "E", "I"];
@@ -326,8 +436,16 @@ fn the_rough_road_with_random_parameters_inside_monte_carlos_intervals() {
         design: Design::Smolyak,
         ..PceOptions::default()
     };
-    let n = inside_ci(k, &sc, &g, &opts, 10_000);
-    assert_eq!(n, 589, "level 3 in 7 inputs");
+    let m = mc(k, &sc, &g, 10_000);
+    let c = pce::pce(k, &sc, &g, &opts).expect("chaos");
+    assert_inside(&c, &m, &g, &opts);
+    assert_eq!(c.evaluations, 589, "level 3 in 7 inputs");
+    // the tensor design: inside with 305 evaluations, not flagged (the Smolyak grid is 2% high
+    // at 4.4 s against 100000 samples, docs/pce.md)
+    let t = pce::pce(k, &sc, &g, &TENSOR).expect("chaos");
+    assert_inside(&t, &m, &g, &TENSOR);
+    assert_eq!(t.evaluations, 305);
+    assert!(t.flagged.iter().all(|f| !f), "{:?}", t.error);
 }
 
 #[test]
@@ -460,7 +578,9 @@ fn vbi_run_reports_the_chaos_in_every_format() {
     .map(|e| e.to_string())
     .unwrap_or_default();
     assert!(
-        e.contains("pce-design must be \"smolyak\", \"lhs\", \"sobol\" or \"tensor\", got \"grid\""),
+        e.contains(
+            "pce-design must be \"smolyak\", \"lhs\", \"sobol\" or \"tensor\", got \"grid\""
+        ),
         "{e}"
     );
     for (args, want) in [
@@ -567,4 +687,49 @@ fn vbi_paper_checks_the_accuracy_claim() {
         .first_order
         .as_ref()
         .is_some_and(|v| v.flagged[i]));
+}
+
+/// `vbi run`: a flagged chaos has a `!` on its SD, a legend line, a warning and the JSON's
+/// `pce.flagged`; `--pce-design tensor` names its nodes.
+#[test]
+fn vbi_run_flags_an_unreliable_chaos_and_runs_the_tensor_design() {
+    use vbi::cli::run;
+    use vbi::cli::{PceDesignArg, RunArgs};
+    let args = |design| RunArgs {
+        times: Some(vec![1.6, 8.5]),
+        samples: Some(0),
+        random: Some(vec!["v".into(), "L".into(), "zeta".into()]),
+        pce: true,
+        pce_design: design,
+        ..RunArgs::default()
+    };
+    let r = run::compute(&args(None), false).expect("run");
+    let table = run::render_table(&r, false);
+    assert!(
+        table.contains("! on the chaos: its own error estimate"),
+        "{table}"
+    );
+    assert!(
+        r.warnings.iter().any(|w| w
+            .message
+            .contains("polynomial chaos is flagged as unreliable at t =")
+            && w.message.contains("8.5 s (")),
+        "{:?}",
+        r.warnings
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&run::to_json_with(&r, false).expect("json")).expect("parses");
+    assert_eq!(json["pce"]["flagged"][1], true);
+    assert!(json["pce"]["error"][1].as_f64().is_some_and(|e| e > 1.0));
+    let r = run::compute(&args(Some(PceDesignArg::Tensor)), false).expect("run");
+    let table = run::render_table(&r, false);
+    assert!(
+        table.contains("polynomial chaos: tensor design, Gauss nodes per random parameter"),
+        "{table}"
+    );
+    assert!(!table.contains("! on the chaos"), "{table}");
+    assert!(!r
+        .warnings
+        .iter()
+        .any(|w| w.message.contains("polynomial chaos")));
 }

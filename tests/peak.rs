@@ -280,14 +280,26 @@ fn first_order_moments_of_the_peak_agree_with_monte_carlo_in_the_papers_case() {
     );
     assert!(!vp.flagged && !vs.flagged, "{rv:?}");
     assert!(vd.flagged && vd.indicator > 0.3, "{rv:?}");
-    assert!(daf.sd < 0.7 * mdaf.sd_ci95[0], "{} vs {:?}", daf.sd, mdaf.sd_ci95);
+    assert!(
+        daf.sd < 0.7 * mdaf.sd_ci95[0],
+        "{} vs {:?}",
+        daf.sd,
+        mdaf.sd_ci95
+    );
     // (the check is an indicator, not an estimate: its SD is nearer Monte Carlo's than first
     // order's, and its curvature term makes most of the indicator)
     assert!((vd.check_sd - mdaf.sd).abs() < (daf.sd - mdaf.sd).abs());
-    assert_eq!(rv.evaluations, Some(42), "6n + 1 values and 2n + 1 gradients, n = 5");
+    assert_eq!(
+        rv.evaluations,
+        Some(42),
+        "6n + 1 values and 2n + 1 gradients, n = 5"
+    );
     let w = r.warnings();
     assert_eq!(w.len(), 1, "{w:?}");
-    assert!(w[0].contains("first-order SD of the DAF is flagged as unreliable"), "{w:?}");
+    assert!(
+        w[0].contains("first-order SD of the DAF is flagged as unreliable"),
+        "{w:?}"
+    );
     let json = serde_json::to_value(&r).expect("json");
     assert_eq!(json["reliability"]["daf"]["flagged"], true);
     assert_eq!(json["reliability"]["peak"]["flagged"], false);
