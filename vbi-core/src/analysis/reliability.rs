@@ -553,7 +553,7 @@ pub fn check_quantities(sc: &Scenario, f: &Quantities<'_>) -> Result<Check, Stri
     // the curvature term, as `curvature_ratio`: L'(g(+) - g(-))/2 along each input
     let sd: Vec<f64> = rnd.iter().map(|&i| sc.params[i].sd()).collect();
     let lc = |a: usize, b: usize| sd[a] * l[(a, b)];
-    let grad_at = |q: &[f64]| -> Result<Vec<Vec<f64>>, String> {
+    let grad_at = |q: &[f64]| -> Result<Gradients, String> {
         let g = f(q, true)?.1.unwrap_or_default();
         Ok((0..nq)
             .map(|t| {
@@ -571,7 +571,7 @@ pub fn check_quantities(sc: &Scenario, f: &Quantities<'_>) -> Result<Check, Stri
             .collect())
     };
     let g0 = grad_at(&p)?;
-    let shifted: Vec<(Vec<Vec<f64>>, Vec<Vec<f64>>)> = (0..n)
+    let shifted: Vec<(Gradients, Gradients)> = (0..n)
         .into_par_iter()
         .map(|i| {
             let mv = |s: f64| {

@@ -343,9 +343,10 @@ pub fn tensor_counts<E: Send>(
             if failed.contains(&i) {
                 continue;
             }
-            for t in 0..nt {
-                now[i].0[t] += w * y[t];
-                now[i].1[t] += w * y[t] * y[t];
+            let (e, s2) = &mut now[i];
+            for ((e, s2), y) in e.iter_mut().zip(s2.iter_mut()).zip(y) {
+                *e += w * y;
+                *s2 += w * y * y;
             }
         }
         for &i in &open {
@@ -659,7 +660,10 @@ pub fn pce(
         .map_err(|e| AnalysisError::Setting(format!("polynomial chaos: {e}")))?;
     let (first, total) = fitted.chaos.sobol();
     let flagged = match &fitted.error {
-        Some(e) => e.iter().map(|e| !(*e <= ERROR_THRESHOLD)).collect(),
+        Some(e) => e
+            .iter()
+            .map(|e| e.is_nan() || *e > ERROR_THRESHOLD)
+            .collect(),
         None => vec![false; nt],
     };
     let mean = fitted.chaos.mean();
