@@ -1,10 +1,12 @@
 //! Polynomial chaos against Monte Carlo, as `docs/pce.md` reports it:
 //! `cargo run --release --example pce_accuracy [-- --samples N]` (default 100000 samples).
 //!
-//! For each case (the paper's five random parameters at COV 0.05 and 0.1; a random speed, span
+//! For each case (first the tensor design on each, then the other designs: the paper's five
+//! random parameters at COV 0.05 and 0.1; a random speed, span
 //! or damping at COV 0.05 with v = 5 m/s, before and after the exit at 8 s; the paper's rough
 //! road, one fixed profile, seven random parameters): the chaos mean and SD, Monte Carlo's with
-//! their 95% intervals, whether the chaos is inside them, and the model evaluations each took;
+//! their 95% intervals, whether the chaos is inside them, the model evaluations each took and
+//! the chaos's own error estimate (`!` where flagged);
 //! then first order's SD error there (the method the chaos replaces); then what gradient-enhanced
 //! regression saves on the paper's case. Markdown on stdout.
 

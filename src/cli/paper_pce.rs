@@ -65,8 +65,8 @@ pub fn render(rep: &PaperReport, chaos: &[ChaosCase]) -> String {
         "## The paper's accuracy claim, checked\n\n\
          The paper: RVFMM (first order) matches Monte Carlo to about 1%. Ours: the SD error of \
          each method against our Monte Carlo at the paper's times; `!` marks a Taylor SD the \
-         reliability check flags (docs/reliability.md), `*` a value outside Monte Carlo's 95% \
-         interval. Chaos: degree 3, least squares on a scrambled Sobol design (docs/pce.md), with \
+         reliability check flags (docs/reliability.md) or a chaos SD its own error estimate \
+         flags (docs/pce.md), `*` a value outside Monte Carlo's 95% interval. Chaos: degree 3, least squares on a scrambled Sobol design (docs/pce.md), with \
          its number of model evaluations.\n\n",
     );
     let mut head = vec!["case".to_string(), "method".into()];
@@ -115,7 +115,7 @@ pub fn render(rep: &PaperReport, chaos: &[ChaosCase]) -> String {
             (
                 "chaos",
                 &c.chaos.estimate.sd,
-                None,
+                Some(c.chaos.flagged.as_slice()),
                 c.chaos.evaluations.to_string(),
             ),
         ];
