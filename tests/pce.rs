@@ -733,3 +733,33 @@ fn vbi_run_flags_an_unreliable_chaos_and_runs_the_tensor_design() {
         .iter()
         .any(|w| w.message.contains("polynomial chaos")));
 }
+
+/// The tensor design's counts follow each input's need: 2 nodes for a linear input, 1 for one
+/// without effect, enough for `cos(2 u)` to reach the tolerance; the moments are then exact to
+/// it, interactions included (a product of the inputs' functions).
+#[test]
+fn the_tensor_design_takes_the_nodes_each_input_needs() {
+    let f = |u: &[f64], _: bool| -> Result<Sample, NoErr> {
+        Ok((
+            vec![3.0 * u[0] + (2.0 * u[1]).cos() * (1.0 + 0.5 * u[0])],
+            None,
+        ))
+    };
+    let fit = pce::fit(&[Germ::Hermite; 3], &TENSOR, &f)
+        .expect("no error")
+        .expect("fits");
+    assert_eq!(fit.counts[0], 2, "{:?}", fit.counts);
+    assert_eq!(fit.counts[2], 1, "{:?}", fit.counts);
+    assert!(fit.counts[1] > 6, "{:?}", fit.counts);
+    // E[cos 2u] = e^-2, E[cos^2 2u] = (1 + e^-8) / 2; W = 3 a + c (1 + a/2), a, c independent
+    let (ec, ec2) = ((-2.0f64).exp(), 0.5 * (1.0 + (-8.0f64).exp()));
+    let mean = ec;
+    let var = 9.0 + ec2 * 1.25 + 3.0 * ec - mean * mean;
+    let (m, v) = (fit.chaos.mean()[0], fit.chaos.variance()[0]);
+    assert!((m - mean).abs() < 1e-3 * var.sqrt(), "{m} vs {mean}");
+    assert!((v - var).abs() < 2e-3 * var, "{v} vs {var}");
+    let e = fit.error.expect("an estimate")[0];
+    assert!(e < pce::TENSOR_TOLERANCE * 3.0, "{e}");
+    let terms: usize = fit.counts.iter().product();
+    assert_eq!(fit.chaos.indices.len(), terms);
+}
