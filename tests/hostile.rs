@@ -519,9 +519,9 @@ fn flag_cases() -> Vec<Case> {
         &["--of"],
     ));
     v.push(exceed(
-        "exceed --quantity velocity (the limit is on the displacement)",
-        &["--limit", "0.005", "--quantity", "velocity"],
-        &["--quantity velocity", "displacement"],
+        "exceed --quantity velocity --of daf (the DAF is the displacement's)",
+        &["--limit", "1.2", "--quantity", "velocity", "--of", "daf"],
+        &["DAF", "displacement W"],
     ));
     v.push(exceed(
         "exceed --method bogus",
