@@ -621,7 +621,7 @@ mod coupled_tests {
     }
 
     #[test]
-    fn the_quarter_car_has_three_states_three_equations_and_four_responses() {
+    fn the_quarter_car_has_three_states_three_equations_and_five_responses() {
         let m = match parse_model(QUARTER_CAR, "quarter_car.vbi") {
             Ok(m) => m,
             Err(d) => panic!("{d}"),
@@ -669,7 +669,7 @@ mod coupled_tests {
             [("ys".into(), 2), ("yu".into(), 2), ("q[j]".to_string(), 2)]
         );
         let responses: Vec<_> = m.responses.iter().map(|r| r.name.name.as_str()).collect();
-        assert_eq!(responses, ["W", "F_c", "V", "M"]);
+        assert_eq!(responses, ["W", "F_c", "V", "M", "A"]);
     }
 
     #[test]
