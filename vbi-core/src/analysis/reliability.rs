@@ -251,19 +251,7 @@ pub fn check(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Check, Strin
         Some(r) => correlation_cholesky(&r, n).map_err(|e| e.to_string())?,
         None => nalgebra::DMatrix::identity(n, n),
     };
-    // the value points: u = 0, then u = ±node e_i of both rules
-    let mut points = vec![vec![0.0; n]];
-    for rule in [&GH3, &GH5] {
-        for i in 0..n {
-            for &node in &rule.nodes[1..] {
-                for s in [node, -node] {
-                    let mut u = vec![0.0; n];
-                    u[i] = s;
-                    points.push(u);
-                }
-            }
-        }
-    }
+    let points = cut_points(n);
     let harmonics = match &grid.road {
         Surface::RandomPhases { road, .. } => Some(road.harmonics().map_err(|e| e.to_string())?),
         _ => None,
@@ -301,8 +289,48 @@ pub fn check(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Check, Strin
         }
     };
     let evaluated: Vec<Result<Moments, String>> = points.par_iter().map(moments).collect();
-    // the centre and the 3-point rule must evaluate; an input whose 5-point nodes (±2.86 sd)
-    // leave the model's range keeps the 3-point rule
+    let (mean, var3, var5) = dimension_reduction(&evaluated, n)?;
+    // the second-order term from gradients at ±1 sd along each input (one profile only)
+    let curvature = match &harmonics {
+        Some(_) => None,
+        None => Some(curvature_ratio(k, sc, grid, &l)?),
+    };
+    Ok(Check {
+        mean,
+        sd: var5.iter().map(|v| v.sqrt()).collect(),
+        sd3: var3.iter().map(|v| v.sqrt()).collect(),
+        curvature,
+        evaluations: points.len() + if harmonics.is_some() { 0 } else { 2 * n },
+        wall_ms: start.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
+/// The value points of the cuts: `u = 0`, then `u = ±node e_i` of the 3-point rule, then of
+/// the 5-point rule, for `n` inputs.
+fn cut_points(n: usize) -> Vec<Vec<f64>> {
+    let mut points = vec![vec![0.0; n]];
+    for rule in [&GH3, &GH5] {
+        for i in 0..n {
+            for &node in &rule.nodes[1..] {
+                for s in [node, -node] {
+                    let mut u = vec![0.0; n];
+                    u[i] = s;
+                    points.push(u);
+                }
+            }
+        }
+    }
+    points
+}
+
+/// The dimension reduction of the moments at the [`cut_points`] (each a mean and a variance
+/// over the road's phases, zero without them): the mean and the variances by the 3-point rule
+/// and by the 5-point rule where an input's 5-point nodes (±2.86 sd) stay in the model's range
+/// (else its 3-point rule). The centre and the 3-point rule must evaluate.
+fn dimension_reduction(
+    evaluated: &[Result<Moments, String>],
+    n: usize,
+) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>), String> {
     let n3 = 1 + 2 * n * (GH3.nodes.len() - 1);
     if let Some(Err(e)) = evaluated[..n3].iter().find(|r| r.is_err()) {
         return Err(e.clone());
@@ -322,7 +350,8 @@ pub fn check(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Check, Strin
         }
     };
     let (y0, v0) = value(0);
-    // the dimension reduction, input i by rule `rules(i)` whose first point is `first(i)`
+    let nt = y0.len();
+    // input i by rule `rules(i)` whose first point is `first(i)`
     let reduce = |use5: &dyn Fn(usize) -> bool| -> (Vec<f64>, Vec<f64>) {
         let mut mean = vec![0.0; nt];
         let mut var = vec![0.0; nt];
@@ -357,19 +386,57 @@ pub fn check(k: &dyn Kernels, sc: &Scenario, grid: &Grid) -> Result<Check, Strin
     };
     let (_, var3) = reduce(&|_| false);
     let (mean, var5) = reduce(&|i| five[i]);
-    // the second-order term from gradients at ±1 sd along each input (one profile only)
-    let curvature = match &harmonics {
-        Some(_) => None,
-        None => Some(curvature_ratio(k, sc, grid, &l)?),
-    };
-    Ok(Check {
-        mean,
-        sd: var5.iter().map(|v| v.sqrt()).collect(),
-        sd3: var3.iter().map(|v| v.sqrt()).collect(),
-        curvature,
-        evaluations: points.len() + if harmonics.is_some() { 0 } else { 2 * n },
-        wall_ms: start.elapsed().as_secs_f64() * 1e3,
-    })
+    Ok((mean, var3, var5))
+}
+
+/// The curvature term of [`curvature_ratio`] from `grad_at` (`L'g` at every one of `nt`
+/// outputs at a parameter point): at the means `p` and at `p ± L e_i` for each input `i`
+/// (`lc(a, b)` the covariance's Cholesky factor over the random parameters `rnd`).
+fn curvature_from(
+    p: &[f64],
+    rnd: &[usize],
+    lc: &(dyn Fn(usize, usize) -> f64 + Sync),
+    nt: usize,
+    grad_at: &(dyn Fn(&[f64]) -> Result<Gradients, String> + Sync),
+) -> Result<Vec<f64>, String> {
+    let n = rnd.len();
+    let g0 = grad_at(p)?;
+    let shifted: Vec<(Gradients, Gradients)> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let mv = |s: f64| {
+                let mut q = p.to_vec();
+                for (a, &ia) in rnd.iter().enumerate() {
+                    q[ia] += s * lc(a, i);
+                }
+                q
+            };
+            Ok((grad_at(&mv(1.0))?, grad_at(&mv(-1.0))?))
+        })
+        .collect::<Result<_, String>>()?;
+    Ok((0..nt)
+        .map(|t| {
+            let v1: f64 = g0[t].iter().map(|x| x * x).sum();
+            let v2: f64 = 0.5
+                * shifted
+                    .iter()
+                    .map(|(gp, gm)| {
+                        gp[t]
+                            .iter()
+                            .zip(&gm[t])
+                            .map(|(a, b)| (0.5 * (a - b)).powi(2))
+                            .sum::<f64>()
+                    })
+                    .sum::<f64>();
+            if v1 > 0.0 {
+                (1.0 + v2 / v1).sqrt() - 1.0
+            } else if v2 > 0.0 {
+                f64::INFINITY
+            } else {
+                0.0
+            }
+        })
+        .collect())
 }
 
 /// `sqrt(1 + V2 / V1) - 1` at every time: the relative change of the first-order SD that the
@@ -411,43 +478,7 @@ fn curvature_ratio(
             })
             .collect())
     };
-    let g0 = grad_at(&p)?;
-    let shifted: Vec<(Gradients, Gradients)> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let mv = |s: f64| {
-                let mut q = p.clone();
-                for (a, &ia) in rnd.iter().enumerate() {
-                    q[ia] += s * lc(a, i);
-                }
-                q
-            };
-            Ok((grad_at(&mv(1.0))?, grad_at(&mv(-1.0))?))
-        })
-        .collect::<Result<_, String>>()?;
-    Ok((0..nt)
-        .map(|t| {
-            let v1: f64 = g0[t].iter().map(|x| x * x).sum();
-            let v2: f64 = 0.5
-                * shifted
-                    .iter()
-                    .map(|(gp, gm)| {
-                        gp[t]
-                            .iter()
-                            .zip(&gm[t])
-                            .map(|(a, b)| (0.5 * (a - b)).powi(2))
-                            .sum::<f64>()
-                    })
-                    .sum::<f64>();
-            if v1 > 0.0 {
-                (1.0 + v2 / v1).sqrt() - 1.0
-            } else if v2 > 0.0 {
-                f64::INFINITY
-            } else {
-                0.0
-            }
-        })
-        .collect())
+    curvature_from(&p, &rnd, &lc, nt, &grad_at)
 }
 
 /// A quantity of a parameter point for [`check_quantities`]: `f(params, gradient)` gives the
@@ -484,72 +515,22 @@ pub fn check_quantities(sc: &Scenario, f: &Quantities<'_>) -> Result<Check, Stri
         }
         q
     };
-    let mut points = vec![vec![0.0; n]];
-    for rule in [&GH3, &GH5] {
-        for i in 0..n {
-            for &node in &rule.nodes[1..] {
-                for s in [node, -node] {
-                    let mut u = vec![0.0; n];
-                    u[i] = s;
-                    points.push(u);
-                }
-            }
-        }
-    }
+    let points = cut_points(n);
     let evaluated: Vec<Result<Vec<f64>, String>> = points
         .par_iter()
         .map(|u| f(&to_q(u), false).map(|r| r.0))
         .collect();
-    let n3 = 1 + 2 * n * (GH3.nodes.len() - 1);
-    if let Some(Err(e)) = evaluated[..n3].iter().find(|r| r.is_err()) {
-        return Err(e.clone());
-    }
-    let per5 = 2 * (GH5.nodes.len() - 1);
-    let five: Vec<bool> = (0..n)
-        .map(|i| {
-            evaluated[n3 + i * per5..n3 + (i + 1) * per5]
-                .iter()
-                .all(Result::is_ok)
+    let evaluated: Vec<Result<Moments, String>> = evaluated
+        .into_iter()
+        .map(|r| {
+            r.map(|y| {
+                let none = vec![0.0; y.len()];
+                (y, none)
+            })
         })
         .collect();
-    let value = |j: usize| -> &Vec<f64> {
-        match &evaluated[j] {
-            Ok(m) => m,
-            Err(_) => unreachable!("only evaluated points are read"),
-        }
-    };
-    let y0 = value(0);
-    let nq = y0.len();
-    let reduce = |use5: &dyn Fn(usize) -> bool| -> (Vec<f64>, Vec<f64>) {
-        let mut mean = vec![0.0; nq];
-        let mut var = vec![0.0; nq];
-        for t in 0..nq {
-            let (mut m, mut v) = (0.0, 0.0);
-            for i in 0..n {
-                let (rule, first) = if use5(i) {
-                    (&GH5, n3 + i * per5)
-                } else {
-                    (&GH3, 1 + i * 2 * (GH3.nodes.len() - 1))
-                };
-                let w0 = rule.weights[0];
-                let (mut e, mut s2) = (w0 * y0[t], w0 * y0[t] * y0[t]);
-                for (c, &w) in rule.weights[1..].iter().enumerate() {
-                    for side in 0..2 {
-                        let y = value(first + 2 * c + side);
-                        e += w * y[t];
-                        s2 += w * y[t] * y[t];
-                    }
-                }
-                m += e;
-                v += (s2 - e * e).max(0.0);
-            }
-            mean[t] = m - n.saturating_sub(1) as f64 * y0[t];
-            var[t] = v;
-        }
-        (mean, var)
-    };
-    let (_, var3) = reduce(&|_| false);
-    let (mean, var5) = reduce(&|i| five[i]);
+    let nq = evaluated[0].as_ref().map_or(0, |m| m.0.len());
+    let (mean, var3, var5) = dimension_reduction(&evaluated, n)?;
     // the curvature term, as `curvature_ratio`: L'(g(+) - g(-))/2 along each input
     let sd: Vec<f64> = rnd.iter().map(|&i| sc.params[i].sd()).collect();
     let lc = |a: usize, b: usize| sd[a] * l[(a, b)];
@@ -570,43 +551,7 @@ pub fn check_quantities(sc: &Scenario, f: &Quantities<'_>) -> Result<Check, Stri
             })
             .collect())
     };
-    let g0 = grad_at(&p)?;
-    let shifted: Vec<(Gradients, Gradients)> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let mv = |s: f64| {
-                let mut q = p.clone();
-                for (a, &ia) in rnd.iter().enumerate() {
-                    q[ia] += s * lc(a, i);
-                }
-                q
-            };
-            Ok((grad_at(&mv(1.0))?, grad_at(&mv(-1.0))?))
-        })
-        .collect::<Result<_, String>>()?;
-    let curvature = (0..nq)
-        .map(|t| {
-            let v1: f64 = g0[t].iter().map(|x| x * x).sum();
-            let v2: f64 = 0.5
-                * shifted
-                    .iter()
-                    .map(|(gp, gm)| {
-                        gp[t]
-                            .iter()
-                            .zip(&gm[t])
-                            .map(|(a, b)| (0.5 * (a - b)).powi(2))
-                            .sum::<f64>()
-                    })
-                    .sum::<f64>();
-            if v1 > 0.0 {
-                (1.0 + v2 / v1).sqrt() - 1.0
-            } else if v2 > 0.0 {
-                f64::INFINITY
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let curvature = curvature_from(&p, &rnd, &lc, nq, &grad_at)?;
     Ok(Check {
         mean,
         sd: var5.iter().map(|v| v.sqrt()).collect(),

@@ -405,6 +405,22 @@ pub fn tensor_counts<E: Send>(
     Ok((counts, error, evaluations))
 }
 
+/// The projection of `f` on the basis `indices` by the quadrature `grid` (its nodes evaluated
+/// in parallel).
+fn project_on<E: Send>(
+    germs: &[Germ],
+    indices: &[Vec<u32>],
+    grid: &quadrature::Grid,
+    f: &Response<'_, E>,
+) -> Result<fit::Chaos, E> {
+    let samples: Vec<Sample> = grid
+        .nodes
+        .par_iter()
+        .map(|u| f(u, false))
+        .collect::<Result<_, E>>()?;
+    Ok(fit::project(germs, indices, grid, &stack(&samples)))
+}
+
 /// The chaos of any response of the germs `germs`: `f(u, gradient)` evaluates it at `u` (in
 /// parallel), with its derivatives by `u` when `gradient`.
 pub fn fit<E: Send>(
@@ -417,14 +433,8 @@ pub fn fit<E: Send>(
     let points: Vec<Vec<f64>> = match opts.design {
         Design::Smolyak => {
             let grid = quadrature::smolyak(germs, opts.level.unwrap_or(opts.degree));
-            let samples: Vec<Sample> = grid
-                .nodes
-                .par_iter()
-                .map(|u| f(u, false))
-                .collect::<Result<_, E>>()?;
-            let values = stack(&samples);
             return Ok(Ok(Fitted {
-                chaos: fit::project(germs, &indices, &grid, &values),
+                chaos: project_on(germs, &indices, &grid, f)?,
                 evaluations: grid.nodes.len(),
                 loo_error: None,
                 error: None,
@@ -438,15 +448,9 @@ pub fn fit<E: Send>(
                 return Ok(Err(FitError::TooLarge { counts, nodes }));
             }
             let grid = quadrature::tensor(germs, &counts);
-            let samples: Vec<Sample> = grid
-                .nodes
-                .par_iter()
-                .map(|u| f(u, false))
-                .collect::<Result<_, E>>()?;
-            let values = stack(&samples);
             let indices = basis::tensor_indices(&counts);
             return Ok(Ok(Fitted {
-                chaos: fit::project(germs, &indices, &grid, &values),
+                chaos: project_on(germs, &indices, &grid, f)?,
                 evaluations: cuts + grid.nodes.len(),
                 loo_error: None,
                 error: Some(error),
