@@ -323,6 +323,10 @@ fn cut_points(n: usize) -> Vec<Vec<f64>> {
     points
 }
 
+/// The mean, the variance by the 3-point rule and the variance by the 5-point rule, at every
+/// output ([`dimension_reduction`]).
+type Reduced = (Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// The dimension reduction of the moments at the [`cut_points`] (each a mean and a variance
 /// over the road's phases, zero without them): the mean and the variances by the 3-point rule
 /// and by the 5-point rule where an input's 5-point nodes (±2.86 sd) stay in the model's range
@@ -330,7 +334,7 @@ fn cut_points(n: usize) -> Vec<Vec<f64>> {
 fn dimension_reduction(
     evaluated: &[Result<Moments, String>],
     n: usize,
-) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>), String> {
+) -> Result<Reduced, String> {
     let n3 = 1 + 2 * n * (GH3.nodes.len() - 1);
     if let Some(Err(e)) = evaluated[..n3].iter().find(|r| r.is_err()) {
         return Err(e.clone());
