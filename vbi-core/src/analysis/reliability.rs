@@ -331,10 +331,7 @@ type Reduced = (Vec<f64>, Vec<f64>, Vec<f64>);
 /// over the road's phases, zero without them): the mean and the variances by the 3-point rule
 /// and by the 5-point rule where an input's 5-point nodes (±2.86 sd) stay in the model's range
 /// (else its 3-point rule). The centre and the 3-point rule must evaluate.
-fn dimension_reduction(
-    evaluated: &[Result<Moments, String>],
-    n: usize,
-) -> Result<Reduced, String> {
+fn dimension_reduction(evaluated: &[Result<Moments, String>], n: usize) -> Result<Reduced, String> {
     let n3 = 1 + 2 * n * (GH3.nodes.len() - 1);
     if let Some(Err(e)) = evaluated[..n3].iter().find(|r| r.is_err()) {
         return Err(e.clone());
