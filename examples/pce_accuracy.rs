@@ -12,7 +12,9 @@
 
 use vbi::models::{rough_road, smooth_road};
 use vbi_core::analysis::pce::{self, Design, PceOptions};
-use vbi_core::analysis::{first_order, monte_carlo, Grid, McOptions, Scenario, Surface};
+use vbi_core::analysis::{
+    first_order, monte_carlo, Grid, McEstimate, McOptions, Scenario, Surface,
+};
 use vbi_core::road::{Profile, Psd, SynthesisOptions};
 use vbi_core::stats::Design as McDesign;
 use vbi_core::Kernels;
@@ -259,6 +261,16 @@ fn setup(c: &Case) -> (&'static dyn Kernels, Scenario, Grid) {
     (k, sc, g)
 }
 
+/// The Monte Carlo reference: `samples` plain samples, seed 11.
+fn reference(k: &dyn Kernels, sc: &Scenario, g: &Grid, samples: usize) -> McEstimate {
+    let opts = McOptions {
+        samples,
+        seed: 11,
+        design: McDesign::Plain,
+    };
+    monte_carlo(k, sc, g, opts, None).expect("mc")
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let samples = args
@@ -279,18 +291,7 @@ fn main() {
             }
         };
         let fo = first_order(k, &sc, &g).expect("first order");
-        let mc = monte_carlo(
-            k,
-            &sc,
-            &g,
-            McOptions {
-                samples,
-                seed: 11,
-                design: McDesign::Plain,
-            },
-            None,
-        )
-        .expect("mc");
+        let mc = reference(k, &sc, &g, samples);
         for (i, t) in g.times.iter().enumerate() {
             let (m, s) = (ch.estimate.mean[i], ch.estimate.sd[i]);
             let (mm, h) = (mc.estimate.mean[i], mc.mean_ci95[i]);
@@ -323,18 +324,7 @@ fn main() {
     println!("|---|---|---|---|---|---|");
     let c = &cases()[0];
     let (k, sc, g) = setup(c);
-    let mc = monte_carlo(
-        k,
-        &sc,
-        &g,
-        McOptions {
-            samples,
-            seed: 11,
-            design: McDesign::Plain,
-        },
-        None,
-    )
-    .expect("mc");
+    let mc = reference(k, &sc, &g, samples);
     let mut runs: Vec<(String, PceOptions)> = vec![
         (
             "smolyak".into(),
