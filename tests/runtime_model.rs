@@ -160,6 +160,15 @@ fn monte_carlo_agrees(
     grid: &Grid,
     n: usize,
 ) {
+    // the same paths: the lean value path where the outer map does not read the time
+    for o in Order::ALL {
+        assert_eq!(
+            runtime.outer_time_free(o),
+            compiled.outer_time_free(o),
+            "{}: outer_time_free({o:?})",
+            compiled.plan().name
+        );
+    }
     let mut sc = Scenario::from_plan(compiled.plan());
     sc.set_random(random).expect("known parameters");
     sc.set_cov_all(0.05).expect("valid COV");

@@ -453,6 +453,17 @@ impl Kernels for Engine {
         }
     }
 
+    /// As the generated kernels say it (their outer function's body does not name `t`): the
+    /// compiled outer program loads no `t`. An interpreted model and a coupled one (no outer
+    /// expressions) say `false`, which keeps them on the exact path.
+    fn outer_time_free(&self, order: Order) -> bool {
+        !self.is_coupled()
+            && self
+                .compiled
+                .as_ref()
+                .is_some_and(|k| !k.outer[order.index()].reads_t())
+    }
+
     fn outer(
         &self,
         order: Order,

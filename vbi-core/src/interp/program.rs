@@ -275,6 +275,11 @@ impl Program {
             + self.stores.len()
     }
 
+    /// Whether it reads the time `t` (a program loads only the inputs its roots depend on).
+    pub fn reads_t(&self) -> bool {
+        self.xtj.iter().any(|&(_, s)| s == Scalar::T)
+    }
+
     /// The registers it uses (constants included).
     pub fn n_regs(&self) -> usize {
         self.n_regs
