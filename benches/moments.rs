@@ -167,9 +167,10 @@ fn evaluation_by_modes(c: &mut Criterion) {
     assert!(calls.into_inner() > 0);
 }
 
-/// Monte Carlo's cost against the number of samples (the paper's case, 100 to 10000 samples),
-/// beside the yardstick's: linear, the statistics streamed (`vbi run --samples` takes the
-/// larger counts; README, Benchmarks). `cargo bench --bench moments -- '^samples/'`.
+/// Monte Carlo's cost against the number of samples (the paper's case, 100 to 10^6 samples;
+/// the yardstick beside it to 10^5): linear, the statistics streamed (README, Benchmarks; the
+/// 10^6 point takes some minutes). `cargo bench --bench moments -- '^samples/'`, then
+/// `cargo run --release --example scaling` for the slopes and the figure.
 fn scaling_samples(c: &mut Criterion) {
     let sc = scenario(&PAPER_RANDOM);
     let g = grid(0.01, 10);
@@ -179,10 +180,13 @@ fn scaling_samples(c: &mut Criterion) {
     group.sample_size(10);
     group.warm_up_time(Duration::from_millis(300));
     group.measurement_time(Duration::from_secs(3));
-    for n in [100usize, 1000, 10_000] {
+    for n in [100usize, 1000, 10_000, 100_000, 1_000_000] {
         group.bench_with_input(BenchmarkId::new("monte_carlo", n), &n, |b, &n| {
             b.iter(|| monte_carlo(&MODEL, black_box(&sc), &g, mc(n), None).expect("ok"))
         });
+        if n > 100_000 {
+            continue;
+        }
         group.bench_with_input(BenchmarkId::new("yardstick", n), &n, |b, &n| {
             b.iter(|| {
                 let s = Sampler::new(sc.random_dists(), None, Design::Plain, n, 1).expect("ok");

@@ -160,7 +160,14 @@ fn monte_carlo_agrees(
     grid: &Grid,
     n: usize,
 ) {
-    // the same paths: the lean value path where the outer map does not read the time
+    // the same paths: the lean value path where the outer map does not read the time, the
+    // limits once for all modes where they do not read the mode number
+    assert_eq!(
+        runtime.limits_mode_free(),
+        compiled.limits_mode_free(),
+        "{}: limits_mode_free",
+        compiled.plan().name
+    );
     for o in Order::ALL {
         assert_eq!(
             runtime.outer_time_free(o),

@@ -453,6 +453,16 @@ impl Kernels for Engine {
         }
     }
 
+    /// As the generated kernels say it (no limit function names `j`): no compiled limits
+    /// program loads `j`. An interpreted model and a coupled one (no limits) say `false`.
+    fn limits_mode_free(&self) -> bool {
+        !self.is_coupled()
+            && self
+                .compiled
+                .as_ref()
+                .is_some_and(|k| k.limits.iter().all(|l| !l.reads_j()))
+    }
+
     /// As the generated kernels say it (their outer function's body does not name `t`): the
     /// compiled outer program loads no `t`. An interpreted model and a coupled one (no outer
     /// expressions) say `false`, which keeps them on the exact path.

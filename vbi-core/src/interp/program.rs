@@ -280,6 +280,11 @@ impl Program {
         self.xtj.iter().any(|&(_, s)| s == Scalar::T)
     }
 
+    /// Whether it reads the mode number `j`.
+    pub fn reads_j(&self) -> bool {
+        self.xtj.iter().any(|&(_, s)| s == Scalar::J)
+    }
+
     /// The registers it uses (constants included).
     pub fn n_regs(&self) -> usize {
         self.n_regs
