@@ -236,8 +236,9 @@ struct Factor {
     /// the reported response reads, at a step that ends on a requested time (the others are
     /// not summed: nothing reads them).
     want: Vec<usize>,
-    /// [`step_value_fused`] on the common block structure, one member's nonzero coupling
-    /// columns: each one's unknown in the dense system and its coefficient (`nb`).
+    /// [`step_value_fused`] on the common block structure, each member's nonzero coupling
+    /// columns in column order: each one's unknown in the dense system and its coefficient
+    /// (`[mode][nb]`, the first `n_nz[j]` valid; the second pass reads them back).
     at: Vec<(usize, f64)>,
 }
 
@@ -549,7 +550,7 @@ impl Work {
             d.w == 2 && d.nme == 1 && plan.member_rates[..] == [Rate::Next, Rate::Equation(0)];
         self.fac.want.clear();
         self.fac.at.clear();
-        self.fac.at.resize(nb, (0, 0.0));
+        self.fac.at.resize(d.modes * nb, (0, 0.0));
         resize(&mut self.cols, d.ncol * d.nc);
         resize(&mut self.e, d.ns * d.nc);
         resize(&mut self.esum, d.k * d.nc);
@@ -1287,11 +1288,22 @@ fn step_value_fused_sized(
     let fac = &mut ws.fac;
     let (e, z, gq) = (&mut ws.e, &mut ws.z, &mut ws.y);
     let road = &next.road[..d.nr];
-    // the explicit part of a row at the new time: its road and constant columns
+    // the explicit part of a row at the new time: its road and constant columns (the same
+    // operations for every count of road inputs, written out for up to two)
     let forcing = |row: &[f64]| -> f64 {
         let mut v = row[ncol - 1] * konst;
-        for (c, r) in row[cr..cr + d.nr].iter().zip(road) {
-            v += c * r;
+        match (&row[cr..cr + road.len()], road) {
+            ([], []) => {}
+            ([c0], [r0]) => v += c0 * r0,
+            ([c0, c1], [r0, r1]) => {
+                v += c0 * r0;
+                v += c1 * r1;
+            }
+            (cs, rs) => {
+                for (c, r) in cs.iter().zip(rs) {
+                    v += c * r;
+                }
+            }
         }
         v
     };
@@ -1363,6 +1375,18 @@ fn step_value_fused_sized(
     z[nv..na].fill(0.0);
     // first pass: each member's block eliminated
     if block2 {
+        // the buffers as local slices, so that their pointers stay in registers (a store
+        // through a `Vec` may alias its header: it would be loaded again at every use)
+        let ns = d.ns;
+        let (cx, cf) = (&cur.x[..ns], &cur.f[..ns]);
+        let nx = &mut next.x[..ns];
+        let e = &mut e[..ns];
+        let z = &mut z[..na];
+        let pinv_all = &mut fac.pinv[..d.modes * 4];
+        let at_all = &mut fac.at[..d.modes * nb];
+        let n_nz_all = &mut fac.n_nz[..d.modes];
+        let slot = &slot[..k];
+        let act = &act[..];
         for j in 0..d.modes {
             let rows = &mem[j * mstride..j * mstride + sm];
             let base = nv + j * 2;
@@ -1382,33 +1406,31 @@ fn step_value_fused_sized(
             if !invert_small(&mut p, 2, &mut fac.ppiv, &mut pinv) {
                 return Err(format!("step matrix of mode {}", j + 1));
             }
-            fac.pinv[j * 4..j * 4 + 4].copy_from_slice(&pinv);
+            pinv_all[j * 4..j * 4 + 4].copy_from_slice(&pinv);
             e[base] = 0.0;
             let f1 = forcing(r0);
             e[base + 1] = f1;
             let rhs = [
-                cur.x[base] + hh * (cur.f[base] + 0.0),
-                cur.x[base + 1] + hh * (cur.f[base + 1] + f1),
+                cx[base] + hh * (cf[base] + 0.0),
+                cx[base + 1] + hh * (cf[base + 1] + f1),
             ];
             let y = [
                 pinv[0] * rhs[0] + pinv[1] * rhs[1],
                 pinv[2] * rhs[0] + pinv[3] * rhs[1],
             ];
-            next.x[base] = y[0];
-            next.x[base + 1] = y[1];
-            // the coupling columns not zero, and each one's unknown in the dense system with
-            // its coefficient (a column of a sum read here is an active sum's)
-            let nz = &mut fac.nz[j * nb..(j + 1) * nb];
-            let at = &mut fac.at[..nb];
+            nx[base] = y[0];
+            nx[base + 1] = y[1];
+            // the coupling columns not zero: each one's unknown in the dense system with its
+            // coefficient (a column of a sum read here is an active sum's), in column order
+            let at = &mut at_all[j * nb..(j + 1) * nb];
             let mut n_nz = 0;
             for (c, &v) in cpl.iter().enumerate() {
                 if v != 0.0 {
-                    nz[n_nz] = c;
                     at[n_nz] = (if c < nv { c } else { slot[c - nv] }, v);
                     n_nz += 1;
                 }
             }
-            fac.n_nz[j] = n_nz;
+            n_nz_all[j] = n_nz;
             let at = &at[..n_nz];
             for (ia, &m) in act.iter().enumerate() {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
@@ -1418,7 +1440,7 @@ fn step_value_fused_sized(
                 for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[2..2 + nv]) {
                     *mc -= b;
                 }
-                for &(u, v) in at.iter() {
+                for &(u, v) in at {
                     mrow[u] -= alpha * v;
                 }
             }
@@ -1556,28 +1578,34 @@ fn step_value_fused_sized(
     // second pass: m_j = y_j + hh P_j^-1 [B_j C_j] z, the new rates, and the inactive sums
     let dot = |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(a, b)| a * b).sum() };
     if block2 {
+        let ns = d.ns;
+        let (nx, nf) = (&mut next.x[..ns], &mut next.f[..ns]);
+        let ns_sum = &mut next.s[..k];
+        let e = &e[..ns];
+        // the solution in the dense system's order (`zf` is it in the columns' order)
+        let zu = &z[..na];
+        let g_now = &zf[..nv];
         for j in 0..d.modes {
             let rows = &mem[j * mstride..j * mstride + sm];
             let base = nv + j * 2;
             let pinv = &fac.pinv[j * 4..j * 4 + 4];
             let r0 = &rows[..ncol];
-            let cpl = &r0[2..2 + nb];
-            let nz = &fac.nz[j * nb..j * nb + fac.n_nz[j]];
+            // `cpl[c] * zf[c]` over the nonzero coupling columns `c`, in column order
+            let at = &fac.at[j * nb..j * nb + fac.n_nz[j]];
             let mut g1 = -0.0;
-            for &c in nz {
-                g1 += cpl[c] * zf[c];
+            for &(u, v) in at {
+                g1 += v * zu[u];
             }
-            let x0 = next.x[base] + hh * (pinv[1] * g1);
-            let x1 = next.x[base + 1] + hh * (pinv[3] * g1);
-            next.x[base] = x0;
-            next.x[base + 1] = x1;
-            next.f[base] = x1;
-            next.f[base + 1] = e[base + 1] + (r0[0] * x0 + r0[1] * x1) + g1;
+            let x0 = nx[base] + hh * (pinv[1] * g1);
+            let x1 = nx[base + 1] + hh * (pinv[3] * g1);
+            nx[base] = x0;
+            nx[base + 1] = x1;
+            nf[base] = x1;
+            nf[base + 1] = e[base + 1] + (r0[0] * x0 + r0[1] * x1) + g1;
             for &m in &fac.want {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
-                next.s[m] += forcing(srow)
-                    + (srow[0] * x0 + srow[1] * x1)
-                    + dot(&srow[2..2 + nv], &zf[..nv]);
+                ns_sum[m] +=
+                    forcing(srow) + (srow[0] * x0 + srow[1] * x1) + dot(&srow[2..2 + nv], g_now);
             }
         }
     }

@@ -821,3 +821,20 @@ fn timings() {
         );
     }
 }
+
+/// A callgrind driver (run with `--release --ignored`): `ODE_REPS` value-only evaluations of
+/// the test double at the paper's parameters, 10 modes, 801 output times, the default step.
+#[test]
+#[ignore = "a profiling driver, not a check"]
+fn value_only_evaluations() {
+    let sys = QuarterCar::new();
+    let times = grid(8.0, 801);
+    let reps: usize = std::env::var("ODE_REPS").map_or(1, |v| v.parse().expect("a count"));
+    let req = Request::new(&PAPER, 20.0, &times, 10);
+    let mut ws = OdeWorkspace::default();
+    let mut data = vec![0.0; times.len()];
+    for _ in 0..reps {
+        evaluate_into(&sys, &req, &mut ws, &mut data).expect("integrates");
+    }
+    assert!(data.iter().all(|v| v.is_finite()));
+}
