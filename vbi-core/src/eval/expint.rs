@@ -98,20 +98,24 @@ fn antiderivative(p: u32, a: Complex64, pre: Complex64, tau: f64) -> Complex64 {
     exp_affine(pre, a, tau) * acc
 }
 
-/// `G_k(z) = ∫_0^1 s^k e^{z s} ds` for `k = 0..=p`, by one of two series, each summed until its
-/// terms are below `2^-60` relative to the first (the values compared with are of order
-/// `e^{-|z|}` to 1, and `|z| < T_p`):
+/// `G_k(z) = ∫_0^1 s^k e^{z s} ds` for `k = 0..g.len()-1`, into `g`, by one of two series, each
+/// summed until its terms are below `2^-60` relative to the first (the values compared with are
+/// of order `e^{-|z|}` to 1, and `|z| < T_p`):
 ///
 /// - `Re z >= 0`: `G_k(z) = Σ_n z^n / (n! (n + k + 1))`;
 /// - `Re z < 0`: Kummer's transformation `G_k(z) = e^z Σ_n (-z)^n / ((k+1)(k+2)...(k+n+1))`.
 ///
 /// Each has terms of one sign when `z` is real, so only the oscillation `Im z` causes
-/// cancellation, by at most `e^{|Im z|}`.
-fn series_g(p: u32, z: Complex64) -> Vec<Complex64> {
-    let zabs = z.norm();
-    let converged =
-        |n: u32, term: Complex64, first: f64| f64::from(n) > zabs && term.norm() < 8.7e-19 * first;
-    let mut g = vec![Complex64::new(0.0, 0.0); p as usize + 1];
+/// cancellation, by at most `e^{|Im z|}`. Each `G_k` is summed on its own (the stopping test
+/// does not read `k` in the first series), so `G_k` does not depend on how many are asked for.
+/// Moduli are compared squared (no square root per term).
+fn series_g(z: Complex64, g: &mut [Complex64]) {
+    let z2 = z.norm_sqr();
+    let converged = |n: u32, term: Complex64, first: f64| {
+        let tol = 8.7e-19 * first;
+        f64::from(n) * f64::from(n) > z2 && term.norm_sqr() < tol * tol
+    };
+    g.iter_mut().for_each(|v| *v = Complex64::new(0.0, 0.0));
     if z.re >= 0.0 {
         let mut term = Complex64::new(1.0, 0.0);
         for n in 0..MAX_TERMS {
@@ -141,20 +145,23 @@ fn series_g(p: u32, z: Complex64) -> Vec<Complex64> {
             *gk = ez * sum;
         }
     }
-    g
 }
 
-/// Eq. B, for `0 <= lo < hi` and `|a (hi - lo)| < T_p`.
-fn series(p: u32, a: Complex64, pre: Complex64, lo: f64, hi: f64) -> Complex64 {
+/// The most powers whose series share one set of `G_k` on the stack ([`exp_poly_integrals`]);
+/// higher powers allocate.
+const SHARED_POWS: usize = 17;
+
+/// Eq. B, for `0 <= lo < hi` and `|a (hi - lo)| < T_p`, from `g = [G_0(z), ..., G_p(z)]`
+/// (`z = a (hi - lo)`).
+fn series(p: u32, a: Complex64, pre: Complex64, lo: f64, hi: f64, g: &[Complex64]) -> Complex64 {
     let h = hi - lo;
     let z = a * h;
-    let g = series_g(p, z);
     // Σ_k C(p,k) lo^{p-k} h^{k+1} G_k, accumulated with the binomial coefficient updated in
     // place; all coefficients are non-negative.
     let mut sum = Complex64::new(0.0, 0.0);
     let mut binom = 1.0;
     let mut hk = h;
-    for (k, gk) in g.iter().enumerate() {
+    for (k, gk) in g[..=p as usize].iter().enumerate() {
         let k = k as u32;
         sum += *gk * (binom * lo.powi((p - k) as i32) * hk);
         binom = binom * f64::from(p - k) / f64::from(k + 1);
@@ -175,7 +182,47 @@ fn nonneg_interval(p: u32, a: Complex64, pre: Complex64, lo: f64, hi: f64) -> Co
     if z_abs >= series_threshold(p) {
         antiderivative(p, a, pre, hi) - antiderivative(p, a, pre, lo)
     } else {
-        series(p, a, pre, lo, hi)
+        let n = p as usize + 1;
+        let z = a * (hi - lo);
+        if n <= SHARED_POWS {
+            let mut g = [Complex64::new(0.0, 0.0); SHARED_POWS];
+            series_g(z, &mut g[..n]);
+            series(p, a, pre, lo, hi, &g[..n])
+        } else {
+            let mut g = vec![Complex64::new(0.0, 0.0); n];
+            series_g(z, &mut g);
+            series(p, a, pre, lo, hi, &g)
+        }
+    }
+}
+
+/// [`exp_poly_integral`] for every `p` in `0..out.len()`, into `out`: the same numbers (the same
+/// operations for each `p`), with the series' `G_k`, which do not depend on `p`, summed once
+/// for all the powers that take the series. Worth it where several powers share an exponent
+/// and limits (the derivative orders' integrals).
+pub fn exp_poly_integrals(a: Complex64, pre: Complex64, lo: f64, hi: f64, out: &mut [Complex64]) {
+    let n = out.len();
+    if !(lo >= 0.0 && lo < hi) || n > SHARED_POWS {
+        for (p, o) in out.iter_mut().enumerate() {
+            *o = exp_poly_integral(p as u32, a, pre, lo, hi);
+        }
+        return;
+    }
+    let z_abs = a.norm() * (hi - lo);
+    let z = a * (hi - lo);
+    let mut g = [Complex64::new(0.0, 0.0); SHARED_POWS];
+    let mut have_g = false;
+    for (p, o) in out.iter_mut().enumerate() {
+        let p = p as u32;
+        *o = if z_abs >= series_threshold(p) {
+            antiderivative(p, a, pre, hi) - antiderivative(p, a, pre, lo)
+        } else {
+            if !have_g {
+                series_g(z, &mut g[..n]);
+                have_g = true;
+            }
+            series(p, a, pre, lo, hi, &g[..n])
+        };
     }
 }
 
@@ -307,6 +354,36 @@ mod tests {
             }
         }
         assert!(worst < 5e-14, "{worst:e}");
+    }
+
+    #[test]
+    fn every_power_at_once_is_each_power_alone() {
+        // the same numbers, bit for bit, in every regime and for intervals of either sign
+        let intervals = [
+            (0.0, 1.0),
+            (0.5, 1.5),
+            (0.0, 10.0),
+            (-1.0, 2.0),
+            (3.0, 3.0),
+            (2.0, 1.0),
+        ];
+        for n in [1, 3, 9, 17, 20] {
+            for z in [0.0, 1e-6, 0.3, 2.0, 3.0, 4.5, 7.0, 30.0] {
+                for dir in 0..8 {
+                    let theta = PI * f64::from(dir) / 4.0 + 0.01;
+                    for &(lo, hi) in &intervals {
+                        let a = Complex64::from_polar(z / (hi - lo as f64).abs().max(1.0), theta);
+                        let pre = c(0.2, -0.4);
+                        let mut all = vec![c(0.0, 0.0); n];
+                        exp_poly_integrals(a, pre, lo, hi, &mut all);
+                        for (p, v) in all.iter().enumerate() {
+                            let one = exp_poly_integral(p as u32, a, pre, lo, hi);
+                            assert_eq!(*v, one, "n={n} p={p} a={a} [{lo}, {hi}]");
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

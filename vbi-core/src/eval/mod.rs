@@ -10,7 +10,7 @@
 
 use num_complex::Complex64;
 
-use crate::eval::expint::exp_poly_integral;
+use crate::eval::expint::{exp_poly_integral, exp_poly_integrals};
 pub use crate::lower::plan::Order;
 use crate::lower::plan::{Kernels, ModeContext, OscKind, Plan, Road};
 
@@ -959,6 +959,25 @@ fn group_pass(
         [c] if c.tau_pow == 0 && c.t_pow == 0 => Some((c.coef, c.q[0], c.integral)),
         _ => None,
     };
+    // several components: each power of tau integrated once for all the components that take
+    // it (the antiderivative's coefficients depend on the power and the group's rate only, so
+    // any component's serve), the same operations as per component
+    let n_pow = comps
+        .iter()
+        .map(|c| c.tau_pow as usize + 1)
+        .max()
+        .unwrap_or(0);
+    let mut rep = [usize::MAX; MAX_FAST_POW + 1];
+    let shared = single.is_none() && n_pow <= MAX_FAST_POW + 1;
+    if shared {
+        for (k, c) in comps.iter().enumerate() {
+            let r = &mut rep[c.tau_pow as usize];
+            if *r == usize::MAX {
+                *r = k;
+            }
+        }
+    }
+    let zero = Complex64::new(0.0, 0.0);
     for (ti, &tt) in t.iter().enumerate() {
         let (lo, hi) = lims.at(ti, &gl);
         let e = group_exponential(&mut gl, tt, (lo, hi), share, &mut prev_lo[ti]);
@@ -968,8 +987,39 @@ fn group_pass(
             ints[integral] += coef.re * v.re - coef.im * v.im;
             continue;
         }
+        if !shared {
+            for comp in comps {
+                let v = comp_integral(&gl, comp, tt, lo, hi, e);
+                let mut re = comp.coef.re * v.re - comp.coef.im * v.im;
+                for _ in 0..comp.t_pow {
+                    re *= tt;
+                }
+                ints[comp.integral] += re;
+            }
+            continue;
+        }
+        let mut j = [zero; MAX_FAST_POW + 1];
+        match e {
+            Some((e_lo, e_hi)) => {
+                for (p, (jp, &r)) in j.iter_mut().zip(&rep).enumerate().take(n_pow) {
+                    if r == usize::MAX {
+                        continue;
+                    }
+                    let q = &comps[r].q;
+                    *jp = if p == 0 {
+                        (e_hi - e_lo) * q[0]
+                    } else {
+                        e_hi * horner(q, p, hi) - e_lo * horner(q, p, lo)
+                    };
+                }
+            }
+            None => {
+                let pre = gl.phase + gl.rate_t * tt;
+                exp_poly_integrals(gl.rate_tau, pre, lo, hi, &mut j[..n_pow]);
+            }
+        }
         for comp in comps {
-            let v = comp_integral(&gl, comp, tt, lo, hi, e);
+            let v = j[comp.tau_pow as usize];
             let mut re = comp.coef.re * v.re - comp.coef.im * v.im;
             for _ in 0..comp.t_pow {
                 re *= tt;
