@@ -359,7 +359,7 @@ mod tests {
     #[test]
     fn every_power_at_once_is_each_power_alone() {
         // the same numbers, bit for bit, in every regime and for intervals of either sign
-        let intervals = [
+        let intervals: [(f64, f64); 6] = [
             (0.0, 1.0),
             (0.5, 1.5),
             (0.0, 10.0),
@@ -372,7 +372,7 @@ mod tests {
                 for dir in 0..8 {
                     let theta = PI * f64::from(dir) / 4.0 + 0.01;
                     for &(lo, hi) in &intervals {
-                        let a = Complex64::from_polar(z / (hi - lo as f64).abs().max(1.0), theta);
+                        let a = Complex64::from_polar(z / (hi - lo).abs().max(1.0), theta);
                         let pre = c(0.2, -0.4);
                         let mut all = vec![c(0.0, 0.0); n];
                         exp_poly_integrals(a, pre, lo, hi, &mut all);

@@ -1156,6 +1156,79 @@ mod tests {
         assert_ne!(smooth.data, rough.data);
     }
 
+    /// The history of `order` with every component's integral taken on its own by
+    /// [`exp_poly_integral`] at every time (no recurrence, no power shared between
+    /// components), the outer expressions applied per mode and time: the exact path's
+    /// definition, which its fast forms must reproduce.
+    fn by_definition(k: &dyn Kernels, req: &Request<'_>) -> Vec<f64> {
+        let plan = k.plan();
+        let n_out = plan.n_outputs(req.order);
+        let mut data = vec![0.0; req.times.len() * n_out];
+        let mut c = vec![0.0; plan.n_coefs[2]];
+        let mut l = vec![0.0; plan.n_limits[2].max(1)];
+        let mut ints = vec![0.0; plan.n_integrals[req.order.index()]];
+        let mut out = vec![0.0; n_out];
+        let (mut comps, mut groups) = (Vec::new(), Vec::new());
+        for mode in 1..=req.modes {
+            let m = req.mode(f64::from(mode), None);
+            k.coefficients(req.order, &m, &mut c);
+            components(plan, req.order, &c, None, &mut comps, &mut groups);
+            for (ti, &t) in req.times.iter().enumerate() {
+                k.limits(req.order, &m, t, &mut l);
+                ints.fill(0.0);
+                for (g, cs) in groups.iter().zip(&comps) {
+                    for comp in cs {
+                        let pre = g.phase + g.rate_t * t;
+                        let v = exp_poly_integral(comp.tau_pow, g.rate_tau, pre, l[g.lo], l[g.hi]);
+                        ints[comp.integral] += (comp.coef * v).re * t.powi(comp.t_pow as i32);
+                    }
+                }
+                k.outer(req.order, &m, t, &c, &ints, &mut out);
+                for (d, o) in data[ti * n_out..(ti + 1) * n_out].iter_mut().zip(&out) {
+                    *d += o;
+                }
+            }
+        }
+        data
+    }
+
+    #[test]
+    fn the_derivative_histories_are_their_definition() {
+        let src = include_str!("../../../model/smooth_road.vbi");
+        let e = Engine::from_source(src, "model/smooth_road.vbi").expect("model compiles");
+        let means = e.plan().means();
+        // a grid from the entry past the exit (L/v = 8 s), its start in the series' regime of
+        // the low modes; a speed and a stiffness that move the exit and the rates
+        let times: Vec<f64> = (0..240).map(|i| f64::from(i) * 0.04).collect();
+        for (scale_v, scale_e) in [(1.0, 1.0), (1.3, 0.7)] {
+            let mut p = means.clone();
+            p[7] *= scale_v;
+            p[3] *= scale_e;
+            for order in [Order::Gradient, Order::Hessian] {
+                let req = Request::new(&p, 13.0, &times, 6).with_order(order);
+                let want = by_definition(&e, &req);
+                let got = evaluate_exact(&e, &req).expect("evaluates").data;
+                let n_out = e.plan().n_outputs(order);
+                // every output against its own largest value over the history
+                for m in 0..n_out {
+                    let col =
+                        |d: &[f64]| d.iter().skip(m).step_by(n_out).copied().collect::<Vec<_>>();
+                    let (w, g) = (col(&want), col(&got));
+                    let scale = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    let worst = w
+                        .iter()
+                        .zip(&g)
+                        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+                    assert!(
+                        worst <= 1e-12 * scale,
+                        "{order:?} {} (v x{scale_v}): {worst:e} of {scale:e}",
+                        output_name(e.plan(), m)
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn progress_reports_increasing_modes_ending_at_the_total() {
         let e = rough();
