@@ -180,7 +180,14 @@ fn scaling_samples(c: &mut Criterion) {
     group.sample_size(10);
     group.warm_up_time(Duration::from_millis(300));
     group.measurement_time(Duration::from_secs(3));
-    for n in [100usize, 1000, 10_000, 100_000, 1_000_000] {
+    // `cargo test --all-targets` runs each benchmark once, unoptimised: the largest counts only
+    // under `cargo bench` (which passes `--bench`)
+    let counts: &[usize] = if std::env::args().any(|a| a == "--bench") {
+        &[100, 1000, 10_000, 100_000, 1_000_000]
+    } else {
+        &[100, 1000, 10_000]
+    };
+    for &n in counts {
         group.bench_with_input(BenchmarkId::new("monte_carlo", n), &n, |b, &n| {
             b.iter(|| monte_carlo(&MODEL, black_box(&sc), &g, mc(n), None).expect("ok"))
         });
