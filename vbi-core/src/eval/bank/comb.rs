@@ -158,25 +158,61 @@ impl CombWs {
         self.phases.len() - 1
     }
 
-    /// Adds the term `amp exp(rate n)` (its conjugate if `rate` has a negative imaginary part:
-    /// the same real part), merged with a term of the same rate.
+    /// [`add_term`] into its terms.
     fn add_term(&mut self, rate: Complex64, amp: Complex64) {
-        let (rate, amp) = if rate.im < 0.0 {
-            (rate.conj(), amp.conj())
-        } else {
-            (rate, amp)
-        };
-        let id = (
-            (rate.re / RATE_QUANTUM).round() as i64,
-            (rate.im / RATE_QUANTUM).round() as i64,
-        );
-        match self.bucket.get(&id) {
-            Some(&i) => self.terms[i].1 += amp,
-            None => {
-                self.bucket.insert(id, self.terms.len());
-                self.terms.push((rate, amp));
-            }
+        add_term(&mut self.terms, &mut self.bucket, rate, amp);
+    }
+}
+
+/// Adds the term `amp exp(rate n)` to `terms` (its conjugate if `rate` has a negative imaginary
+/// part: the same real part), merged with a term of the same rate (`bucket` indexes them by
+/// quantized rate).
+fn add_term(
+    terms: &mut Vec<(Complex64, Complex64)>,
+    bucket: &mut HashMap<(i64, i64), usize>,
+    rate: Complex64,
+    amp: Complex64,
+) {
+    let (rate, amp) = if rate.im < 0.0 {
+        (rate.conj(), amp.conj())
+    } else {
+        (rate, amp)
+    };
+    let id = (
+        (rate.re / RATE_QUANTUM).round() as i64,
+        (rate.im / RATE_QUANTUM).round() as i64,
+    );
+    match bucket.get(&id) {
+        Some(&i) => terms[i].1 += amp,
+        None => {
+            bucket.insert(id, terms.len());
+            terms.push((rate, amp));
         }
+    }
+}
+
+/// `x.round()` without the call to the C library (the baseline x86-64 has no rounding
+/// instruction): the same but at ties (`x` half-way between integers, never binned: half a
+/// comb step off the comb) and where `x + 1/2` rounds up (within an ulp of a tie).
+#[inline]
+fn nearest(x: f64) -> f64 {
+    // 2^52: at and above it every f64 is an integer
+    if x.abs() < 4_503_599_627_370_496.0 {
+        (x + 0.5f64.copysign(x)) as i64 as f64
+    } else {
+        x
+    }
+}
+
+/// The bin of the comb of period `m` that rate index `q` (an integer) falls in: `q mod m`.
+#[inline]
+fn bin(q: f64, m: usize) -> usize {
+    let (q, m) = (q as i64, m as i64);
+    // without a division where `q` is already in range (the most)
+    if (0..m).contains(&q) {
+        q as usize
+    } else {
+        q.rem_euclid(m) as usize
     }
 }
 
@@ -199,23 +235,87 @@ fn comb_period(dw: f64, dy: f64) -> Option<usize> {
         .then_some(r as usize)
 }
 
+/// Terms of [`sum_terms`] advanced together.
+const LANES: usize = 4;
+
 /// Adds `sum_(rate, amp) Re(amp exp(rate n))` over `n = 0..out.len()` into `out`, each
-/// exponential by recurrence, re-anchored every 64 steps.
+/// exponential by recurrence, re-anchored every 64 steps. [`LANES`] terms are advanced together
+/// (independent recurrences, not one chain of multiplications), and each `out[n]` receives the
+/// terms in their order, so that the sums are those of one term after another.
 fn sum_terms(terms: &[(Complex64, Complex64)], out: &mut [f64]) {
-    for &(rate, amp) in terms {
-        let step = rate.exp();
-        let mut v = amp;
+    for group in terms.chunks(LANES) {
+        let mut step = [zero_c(); LANES];
+        let mut v = [zero_c(); LANES];
+        for (l, &(rate, amp)) in group.iter().enumerate() {
+            step[l] = rate.exp();
+            v[l] = amp;
+        }
+        let k = group.len();
         for (m, o) in out.iter_mut().enumerate() {
             if m > 0 {
-                v = if m % 64 == 0 {
-                    amp * (rate * m as f64).exp()
+                if m % 64 == 0 {
+                    for (vl, &(rate, amp)) in v.iter_mut().zip(group) {
+                        *vl = amp * (rate * m as f64).exp();
+                    }
                 } else {
-                    v * step
-                };
+                    for (vl, s) in v[..k].iter_mut().zip(&step) {
+                        *vl = *vl * s;
+                    }
+                }
             }
-            *o += v.re;
+            for vl in &v[..k] {
+                *o += vl.re;
+            }
         }
     }
+}
+
+/// `c_k = comp(w_k) / (ra_m + i w_k b_r) b_k` for the harmonics `w` and weights `b`, pushed
+/// onto `g`
+/// (the leading coefficient of `q_coefs(ra, 0)`, `1 / ra`, without the rest; zero where the
+/// rate vanishes: by the series, in the corrections). For a component of the road and its rate
+/// (two coefficients) on real numbers, the operations of [`super::TComp::at`],
+/// [`Complex64::inv`] and the products in their order (the same numbers), so that the loop is
+/// straight-line code.
+fn coefficients(
+    comp: &super::TComp,
+    ra_m: Complex64,
+    b_r: f64,
+    w: &[f64],
+    weights: &[Complex64],
+    g: &mut Vec<Complex64>,
+) {
+    let harmonics = w.iter().zip(weights);
+    let &[c0, c1] = comp.coefs.as_slice() else {
+        g.extend(harmonics.map(|(&wk, bk)| {
+            let ra = ra_m + Complex64::new(0.0, wk * b_r);
+            if ra.norm_sqr() == 0.0 {
+                zero_c()
+            } else {
+                comp.at(wk) * ra.inv() * bk
+            }
+        }));
+        return;
+    };
+    // Horner's rule from 0: its first step 0 (i w) + c1 is c1 + 0 (for a finite w)
+    let (c1r, c1i) = (c1.re + 0.0, c1.im + 0.0);
+    g.extend(harmonics.map(|(&wk, bk)| {
+        // comp(w) = c1 (i w) + c0
+        let ar = (c1r * 0.0 - c1i * wk) + c0.re;
+        let ai = (c1r * wk + c1i * 0.0) + c0.im;
+        // ra = ra_m + i w b_r and its inverse
+        let (rr, ri) = (ra_m.re + 0.0, ra_m.im + wk * b_r);
+        let n2 = rr * rr + ri * ri;
+        let (ir, ii) = (rr / n2, -ri / n2);
+        // comp(w) / ra, times b
+        let (pr, pi) = (ar * ir - ai * ii, ar * ii + ai * ir);
+        let v = Complex64::new(pr * bk.re - pi * bk.im, pr * bk.im + pi * bk.re);
+        if n2 == 0.0 {
+            zero_c()
+        } else {
+            v
+        }
+    }));
 }
 
 /// `sum_k Re(weights[k] Z(t, w_k))` at every time (the bank's value output), by the sums of
@@ -227,7 +327,6 @@ pub(super) fn superpose(
     ws: &mut CombWs,
 ) -> Vec<f64> {
     let (n_t, n_lim, nk) = (b.t.len(), b.n_lim, w.len());
-    let n_ri = b.road_ints.len();
     let h = b.step.expect("a uniform grid");
     let mut out = vec![0.0; n_t];
     ws.last = Counts::default();
@@ -236,15 +335,7 @@ pub(super) fn superpose(
     for md in &b.modes {
         for tp in &md.templates {
             for comp in &tp.comps {
-                ws.g.extend(w.iter().zip(weights).map(|(&wk, bk)| {
-                    // the leading coefficient of `q_coefs(ra, 0)`, 1 / ra, without the rest
-                    let ra = tp.m[1] + Complex64::new(0.0, wk * tp.r[1]);
-                    if ra.norm_sqr() == 0.0 {
-                        zero_c() // by the series, in the corrections
-                    } else {
-                        comp.at(wk) * ra.inv() * bk
-                    }
-                }));
+                coefficients(comp, tp.m[1], tp.r[1], w, weights, &mut ws.g);
             }
         }
     }
@@ -259,7 +350,7 @@ pub(super) fn superpose(
         let mut binned = false;
         let mut g_at = 0;
         for md in &b.modes {
-            let a0 = &md.a[n0 * n_ri..(n0 + 1) * n_ri];
+            let a0 = md.a_row(n0);
             for tp in &md.templates {
                 let [rt, ra, ph] = tp.m;
                 let r = tp.r;
@@ -309,28 +400,31 @@ pub(super) fn superpose(
                             }),
                         };
                         let steps = (len - 1) as f64;
-                        for (kk, &wk) in w.iter().enumerate() {
-                            let c = ws.g[g.start + kk];
+                        let e = phases.map(|i| ws.phases[i].2.as_slice());
+                        let (terms, bucket) = (&mut ws.terms, &mut ws.bucket);
+                        let mut n_binned = 0;
+                        for (kk, (&wk, &c)) in w.iter().zip(&ws.g[g]).enumerate() {
                             if c == zero_c() {
                                 continue;
                             }
-                            let amp = match phases {
+                            let amp = match e {
                                 None => f0 * c,
-                                Some(i) => f0 * c * ws.phases[i].2[kk],
+                                Some(e) => f0 * c * e[kk],
                             };
                             let rate = rho + Complex64::new(0.0, wk * dy);
                             if let Some((m, theta)) = period {
-                                let q = (rate.im / theta).round();
+                                let q = nearest(rate.im / theta);
                                 let drift = ((rate.im - q * theta).abs() + rate.re.abs()) * steps;
                                 if drift <= DRIFT {
-                                    ws.bins[(q as i64).rem_euclid(m as i64) as usize] += amp;
-                                    ws.last.binned += 1;
-                                    binned = true;
+                                    ws.bins[bin(q, m)] += amp;
+                                    n_binned += 1;
                                     continue;
                                 }
                             }
-                            ws.add_term(rate, amp);
+                            add_term(terms, bucket, rate, amp);
                         }
+                        ws.last.binned += n_binned;
+                        binned |= n_binned > 0;
                     }
                 }
             }
@@ -368,8 +462,9 @@ pub(super) fn superpose(
 #[cfg(test)]
 mod tests {
     use super::super::{Bank, BankWs};
-    use super::Counts;
+    use super::{bin, nearest, Counts};
     use crate::eval::Request;
+    use crate::lower::plan::{Kernels, ModeContext, Order, Plan};
     use crate::road::{Profile, Psd, SynthesisOptions};
     use crate::Engine;
     use num_complex::Complex64;
@@ -377,6 +472,43 @@ mod tests {
     fn rough() -> Engine {
         let src = include_str!("../../../../model/rough_road.vbi");
         Engine::from_source(src, "model/rough_road.vbi").expect("model compiles")
+    }
+
+    /// The engine saying what the generated kernels of the rough road say: its limits do not
+    /// read `j` and its value's outer expressions do not read `t` (then the bank probes the
+    /// outer map once per mode). The engine itself says neither.
+    struct Generated(Engine);
+
+    impl Kernels for Generated {
+        fn plan(&self) -> &Plan {
+            self.0.plan()
+        }
+        fn check(&self, p: &[f64], x: f64) -> Option<usize> {
+            self.0.check(p, x)
+        }
+        fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]) {
+            self.0.coefficients(order, m, c)
+        }
+        fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]) {
+            self.0.limits(order, m, t, l)
+        }
+        fn limits_mode_free(&self) -> bool {
+            true
+        }
+        fn outer(
+            &self,
+            order: Order,
+            m: &ModeContext<'_>,
+            t: f64,
+            c: &[f64],
+            ints: &[f64],
+            out: &mut [f64],
+        ) {
+            self.0.outer(order, m, t, c, ints, out)
+        }
+        fn outer_time_free(&self, order: Order) -> bool {
+            order == Order::Value
+        }
     }
 
     /// The paper's profile with `n` harmonics (period 2 L = 80 m), phases from `seed`.
@@ -389,6 +521,10 @@ mod tests {
     /// The sums of exponentials against the exact path (the matrix form's rates merged over
     /// every harmonic, summed by recurrence): the largest difference over the largest value,
     /// and what the fast path did.
+    ///
+    /// The fast path is taken with the engine and with [`Generated`] (the outer map probed at
+    /// every time, and once per mode); the exact path with the engine (probed at every time).
+    /// The larger of the two differences is returned, and the counts of the second.
     fn fast_vs_exact(p: &[f64], times: &[f64], modes: u32, road: &Profile) -> (f64, Counts) {
         let e = rough();
         let req = Request::new(p, 20.0, times, modes);
@@ -396,21 +532,126 @@ mod tests {
             .harmonics()
             .map(|(_, amp, phase)| Complex64::from_polar(amp, -phase))
             .collect();
-        let mut ws = BankWs::default();
-        let fast = Bank::for_sum(&e, &req, &ws).expect("bank");
-        assert!(fast.comb, "the sums of exponentials apply");
-        let got = fast.superpose(road.w(), &weights, false, &mut ws);
-        let counts = ws.comb.last;
         let exact = Bank::new(&e, &req).expect("bank");
-        assert!(!exact.comb && exact.matrix.is_some());
+        assert!(!exact.comb && exact.matrix.is_some() && !exact.outer_const);
         let want = exact.superpose(road.w(), &weights, false, &mut BankWs::default());
         let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(scale > 0.0);
-        let err = got
-            .iter()
-            .zip(&want)
-            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-        (err / scale, counts)
+        let generated = Generated(rough());
+        let mut worst = 0.0f64;
+        let mut counts = Counts::default();
+        for (k, once) in [(&e as &dyn Kernels, false), (&generated, true)] {
+            let mut ws = BankWs::default();
+            let fast = Bank::for_sum(k, &req, &ws).expect("bank");
+            assert!(fast.comb, "the sums of exponentials apply");
+            assert_eq!(fast.outer_const, once);
+            let got = fast.superpose(road.w(), &weights, false, &mut ws);
+            counts = ws.comb.last;
+            let err = got
+                .iter()
+                .zip(&want)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            worst = worst.max(err / scale);
+        }
+        (worst, counts)
+    }
+
+    /// [`coefficients`] gives the numbers of the complex arithmetic it unrolls, bit for bit
+    /// (a zero's sign aside), for two coefficients and for others, and zero where the rate
+    /// vanishes.
+    #[test]
+    fn the_unrolled_coefficients_are_the_complex_arithmetics() {
+        use super::super::TComp;
+        use super::{coefficients, zero_c};
+        let c = |re: f64, im: f64| Complex64::new(re, im);
+        let w: Vec<f64> = (0..97).map(|k| 0.0785 * k as f64 - 1.3).collect();
+        let weights: Vec<Complex64> = (0..97)
+            .map(|k| Complex64::from_polar(1e-3 / (1.0 + k as f64), 0.37 * k as f64))
+            .collect();
+        let coefs = [
+            vec![c(7.2e7, 0.0), c(960.0 * 5.0, 0.0)],
+            vec![c(-3.1, 0.25), c(0.0, -1e-3)],
+            vec![c(2.0, -1.0)],
+            vec![c(1.0, 0.5), c(-2.0, 0.1), c(0.3, 0.0)],
+        ];
+        // the last rate vanishes at w = 0.2 (b_r = 5, ra_m = -1 i)
+        for (coefs, ra_m, b_r) in [
+            (&coefs[0], c(0.3, 24.0), 5.0),
+            (&coefs[1], c(-0.02, -3.3), -2.5),
+            (&coefs[2], c(1.5, 0.0), 1.0),
+            (&coefs[3], c(0.0, -1.0), 5.0),
+            (&coefs[0], c(0.0, -1.0), 5.0),
+        ] {
+            let comp = TComp {
+                slot: 0,
+                coefs: coefs.clone(),
+                t_pow: 0,
+                tau_pow: 0,
+            };
+            let mut w = w.clone();
+            w.push(0.2);
+            let mut weights = weights.clone();
+            weights.push(c(0.5, 0.5));
+            let mut got = vec![c(f64::NAN, f64::NAN)];
+            coefficients(&comp, ra_m, b_r, &w, &weights, &mut got);
+            // pushed after what was there
+            assert!(got.remove(0).re.is_nan() && got.len() == w.len());
+            for ((g, &wk), bk) in got.iter().zip(&w).zip(&weights) {
+                let ra = ra_m + Complex64::new(0.0, wk * b_r);
+                let want = if ra.norm_sqr() == 0.0 {
+                    zero_c()
+                } else {
+                    comp.at(wk) * ra.inv() * bk
+                };
+                assert!(
+                    g.re == want.re && g.im == want.im,
+                    "w {wk}: {g} against {want}"
+                );
+                if ra.norm_sqr() == 0.0 {
+                    assert_eq!(*g, zero_c());
+                }
+            }
+            assert!(got.iter().all(|g| g.re.is_finite() && g.im.is_finite()));
+        }
+    }
+
+    /// [`nearest`] is `round` but at ties, and [`bin`] is `rem_euclid`, on integers, values
+    /// near them (the rates the comb takes), large and non-finite values.
+    #[test]
+    fn nearest_and_bin_are_round_and_rem_euclid() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            0.3,
+            -0.3,
+            0.7,
+            -0.7,
+            2.0f64.powi(52),
+            -2.0f64.powi(60),
+        ];
+        xs.extend([1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY]);
+        for q in -3300i32..3300 {
+            let q = f64::from(q);
+            for d in [
+                0.0, 1e-13, -1e-13, 1e-9, -1e-9, 0.25, -0.25, 0.4999999, -0.4999999,
+            ] {
+                xs.push(q + d);
+            }
+        }
+        for x in xs {
+            let (got, want) = (nearest(x), x.round());
+            assert!(got == want, "nearest({x:e}) = {got:e}, round {want:e}");
+        }
+        assert!(nearest(f64::NAN).is_nan());
+        for m in [1usize, 7, 1600] {
+            for q in -5000i64..5000 {
+                assert_eq!(
+                    bin(q as f64, m) as i64,
+                    q.rem_euclid(m as i64),
+                    "{q} mod {m}"
+                );
+            }
+        }
     }
 
     /// Parameters away from the means (E, rho, m_s, k_t, C_t by a few percent).

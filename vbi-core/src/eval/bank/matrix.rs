@@ -130,13 +130,8 @@ pub(super) fn affine_runs(b: &Bank<'_>) -> Vec<(usize, usize)> {
         })
         .collect();
     let lim = |mi: usize, n: usize, s: usize| b.modes[mi].lims[n * n_lim + s];
-    let width = b.modes.first().map_or(0, |md| md.a.len() / n_t.max(1));
-    let outer_same = |n0: usize, n: usize| {
-        b.modes.iter().all(|md| {
-            let (x, y) = (&md.a[n * width..(n + 1) * width], &md.a[n0 * width..]);
-            x.iter().zip(y).all(|(u, v)| u == v)
-        })
-    };
+    let outer_same =
+        |n0: usize, n: usize| b.outer_const || b.modes.iter().all(|md| md.a_row(n) == md.a_row(n0));
     let mut slopes = Vec::with_capacity(own.len());
     let mut runs = Vec::new();
     let mut n0 = 0;
@@ -175,7 +170,7 @@ impl MatrixForm {
         {
             return None;
         }
-        let (n_t, n_out, n_ri, n_lim) = (b.t.len(), b.n_out, b.road_ints.len(), b.n_lim);
+        let (n_t, n_lim) = (b.t.len(), b.n_lim);
         let mut keys: Vec<Key> = Vec::new();
         let mut fs: Vec<Vec<Vec<Complex64>>> = Vec::new();
         for (mi, md) in b.modes.iter().enumerate() {
@@ -213,7 +208,7 @@ impl MatrixForm {
                             let (tpow, lpow) = (comp.t_pow as i32, (p - n) as i32);
                             let vals: Vec<Complex64> = (0..n_t)
                                 .map(|ti| {
-                                    let a = md.a[ti * n_out * n_ri + comp.slot];
+                                    let a = md.a_row(ti)[comp.slot];
                                     let mut scale = side_sign(side) * a;
                                     if tpow > 0 {
                                         scale *= b.t[ti].powi(tpow);

@@ -37,8 +37,13 @@ struct ModeSetup {
     c: Vec<f64>,
     /// Limit slots at every time, `[ti][slot]`.
     lims: Vec<f64>,
-    /// The outer map restricted to the road integrals, `a[(ti * n_out + m) * n_ri + r]`.
+    /// The outer map restricted to the road integrals, `a[(ti * n_out + m) * n_ri + r]`: one
+    /// row (`ti = 0`) where it is the same at every time (`a_const`), read by
+    /// [`ModeSetup::a_row`].
     a: Vec<f64>,
+    a_const: bool,
+    /// `n_out * n_ri`.
+    a_width: usize,
     /// Times at which an outer expression reads `r` directly.
     outer_road: Vec<bool>,
     /// `outer(0)` on a smooth road where `outer_road` (else unused), `[ti][m]`.
@@ -136,6 +141,10 @@ pub(crate) struct Bank<'a> {
     /// Whether [`Bank::superpose`] takes the sums of exponentials of [`comb`] (then the mode
     /// parts at every time, [`ModeSetup::f`], and the matrix form are not built).
     comb: bool,
+    /// Whether the outer map was probed once per mode, the outer expressions not reading the
+    /// time ([`Kernels::outer_time_free`]): then [`ModeSetup::a`] has the same rows at every
+    /// time and [`matrix::affine_runs`] does not compare them.
+    outer_const: bool,
 }
 
 /// Harmonics per matrix product of [`matrix::MatrixForm`] (fixed, so that results do not
@@ -191,6 +200,13 @@ impl crate::eval::Workspace {
 }
 
 impl ModeSetup {
+    /// The outer map's row at time index `ti`, `[m * n_ri + r]`.
+    #[inline]
+    fn a_row(&self, ti: usize) -> &[f64] {
+        let ti = if self.a_const { 0 } else { ti };
+        &self.a[ti * self.a_width..(ti + 1) * self.a_width]
+    }
+
     /// The bytes it holds (its vectors' contents, [`ModeSetup::codes`] and [`ModeSetup::f`]
     /// counted whether built or not), for [`BANK_BYTES`].
     fn bytes(&self, n_t: usize, n_lim: usize) -> usize {
@@ -304,6 +320,9 @@ impl<'a> Bank<'a> {
         let n_ri = road_ints.len();
         let probe = probe_profile(1.0);
         let probe2 = probe_profile(2.0);
+        // outer expressions that do not read the time are the same map at every time: probed
+        // once per mode (Monte Carlo's path only; the exact oracle probes every time)
+        let outer_const = lean && k.outer_time_free(order);
         let mut mode_setups: Vec<ModeSetup> = Vec::new();
         let mut ints = vec![0.0; n_int.max(1)];
         let mut out0 = vec![0.0; n_out];
@@ -343,10 +362,12 @@ impl<'a> Bank<'a> {
                     lims
                 }
             };
-            let mut a = vec![0.0; n_t * n_out * n_ri];
+            // the same map at every time: the first time's row alone
+            let n_rows = if outer_const { n_t.min(1) } else { n_t };
+            let mut a = vec![0.0; n_rows * n_out * n_ri];
             let mut outer_road = vec![false; n_t];
-            let mut b0 = vec![0.0; n_t * n_out];
-            for (ti, &tt) in t.iter().enumerate() {
+            let mut b0 = vec![0.0; n_rows * n_out];
+            for (ti, &tt) in t.iter().enumerate().take(n_rows) {
                 // `ints` is 0 here (each probe below puts it back)
                 k.outer(order, &smooth, tt, &c, &ints, &mut out0);
                 for (r, &i) in road_ints.iter().enumerate() {
@@ -392,12 +413,20 @@ impl<'a> Bank<'a> {
                     b0[ti * n_out..(ti + 1) * n_out].copy_from_slice(&out0);
                 }
             }
+            if let (true, Some(&reads)) = (outer_const, outer_road.first()) {
+                outer_road.fill(reads);
+                if reads {
+                    b0 = b0.repeat(n_t);
+                }
+            }
             let templates = templates(plan, order, &c, &slot);
+            // (limits that do not read j are the first mode's, copied)
             let shared = (0..n_lim)
                 .map(|slot| {
-                    mode_setups.first().is_none_or(|m0: &ModeSetup| {
-                        (0..n_t).all(|ti| lims[ti * n_lim + slot] == m0.lims[ti * n_lim + slot])
-                    })
+                    k.limits_mode_free()
+                        || mode_setups.first().is_none_or(|m0: &ModeSetup| {
+                            (0..n_t).all(|ti| lims[ti * n_lim + slot] == m0.lims[ti * n_lim + slot])
+                        })
                 })
                 .collect();
             let md = ModeSetup {
@@ -408,6 +437,8 @@ impl<'a> Bank<'a> {
                 c,
                 lims,
                 a,
+                a_const: outer_const,
+                a_width: n_out * n_ri,
                 outer_road,
                 b0,
                 codes: Vec::new(),
@@ -441,6 +472,7 @@ impl<'a> Bank<'a> {
             modes: mode_setups,
             matrix: None,
             comb: false,
+            outer_const,
         };
         if lean && comb::applies(&bank) {
             bank.comb = true;
@@ -497,7 +529,7 @@ impl<'a> Bank<'a> {
                 for m in 0..n_out {
                     let zrow = &mut ws.zc[(ti * n_out + m) * nk..(ti * n_out + m + 1) * nk];
                     for r in 0..n_ri {
-                        let a = md.a[(ti * n_out + m) * n_ri + r];
+                        let a = md.a_row(ti)[m * n_ri + r];
                         if a == 0.0 {
                             continue;
                         }
@@ -798,7 +830,7 @@ impl<'a> Bank<'a> {
 /// Calls `add(kk, ti, series - closed form)` where the closed form of a component cancels
 /// (`|rate_tau| (hi - lo)` below [`series_below`]) for harmonic `w[kk]` at time index `ti`.
 fn correct(b: &Bank<'_>, w: &[f64], mut add: impl FnMut(usize, usize, Complex64)) {
-    let (n_out, n_ri, n_lim) = (b.n_out, b.road_ints.len(), b.n_lim);
+    let n_lim = b.n_lim;
     // the smallest positive hi - lo over the grid, by (owner, lo, hi): once for limits that
     // every mode shares
     let mut gaps: Vec<((usize, usize, usize), f64)> = Vec::new();
@@ -826,6 +858,11 @@ fn correct(b: &Bank<'_>, w: &[f64], mut add: impl FnMut(usize, usize, Complex64)
                 let p = comp.tau_pow as usize;
                 // |ra| min_gap >= series_below(p) everywhere: nothing to correct
                 let sb = series_below(comp.tau_pow) / min_gap;
+                // |ra|^2 >= re(ra)^2 = re(ra_m)^2 for every harmonic: nothing to test
+                let re_m = tp.m[1].re;
+                if p <= MAX_POW && re_m * re_m >= sb * sb {
+                    continue;
+                }
                 for (kk, &wk) in w.iter().enumerate() {
                     let iw = Complex64::new(0.0, wk);
                     let ra = tp.m[1] + iw * tp.r[1];
@@ -865,7 +902,7 @@ fn correct(b: &Bank<'_>, w: &[f64], mut add: impl FnMut(usize, usize, Complex64)
                             }
                             None => zero_c(),
                         };
-                        let a = md.a[ti * n_out * n_ri + comp.slot];
+                        let a = md.a_row(ti)[comp.slot];
                         let v = (series - closed) * coef * (a * t.powi(comp.t_pow as i32));
                         add(kk, ti, v);
                     }
