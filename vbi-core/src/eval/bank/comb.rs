@@ -259,7 +259,7 @@ fn sum_terms(terms: &[(Complex64, Complex64)], out: &mut [f64]) {
                     }
                 } else {
                     for (vl, s) in v[..k].iter_mut().zip(&step) {
-                        *vl = *vl * s;
+                        *vl *= s; // the operations of `*vl * s`
                     }
                 }
             }
