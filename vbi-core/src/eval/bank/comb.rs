@@ -474,12 +474,13 @@ mod tests {
         Engine::from_source(src, "model/rough_road.vbi").expect("model compiles")
     }
 
-    /// The engine saying what the generated kernels of the rough road say: its limits do not
-    /// read `j` and its value's outer expressions do not read `t` (then the bank probes the
-    /// outer map once per mode). The engine itself says neither.
-    struct Generated(Engine);
+    /// The engine saying (`true`) that its limits do not read `j` and its value's outer
+    /// expressions do not read `t` (then the bank probes the outer map once per mode), as the
+    /// generated kernels and the engine itself say, or (`false`) neither, the defaults of
+    /// [`Kernels`] (then it probes at every time).
+    struct Declares(Engine, bool);
 
-    impl Kernels for Generated {
+    impl Kernels for Declares {
         fn plan(&self) -> &Plan {
             self.0.plan()
         }
@@ -493,7 +494,7 @@ mod tests {
             self.0.limits(order, m, t, l)
         }
         fn limits_mode_free(&self) -> bool {
-            true
+            self.1
         }
         fn outer(
             &self,
@@ -507,7 +508,7 @@ mod tests {
             self.0.outer(order, m, t, c, ints, out)
         }
         fn outer_time_free(&self, order: Order) -> bool {
-            order == Order::Value
+            self.1 && order == Order::Value
         }
     }
 
@@ -522,8 +523,9 @@ mod tests {
     /// every harmonic, summed by recurrence): the largest difference over the largest value,
     /// and what the fast path did.
     ///
-    /// The fast path is taken with the engine and with [`Generated`] (the outer map probed at
-    /// every time, and once per mode); the exact path with the engine (probed at every time).
+    /// The fast path is taken with [`Declares`] both ways (the outer map probed at every time,
+    /// and once per mode, as the engine itself does); the exact path with the engine (probed at
+    /// every time).
     /// The larger of the two differences is returned, and the counts of the second.
     fn fast_vs_exact(p: &[f64], times: &[f64], modes: u32, road: &Profile) -> (f64, Counts) {
         let e = rough();
@@ -537,10 +539,16 @@ mod tests {
         let want = exact.superpose(road.w(), &weights, false, &mut BankWs::default());
         let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(scale > 0.0);
-        let generated = Generated(rough());
+        assert!(
+            Bank::for_sum(&e, &req, &BankWs::default())
+                .expect("bank")
+                .outer_const
+        );
         let mut worst = 0.0f64;
         let mut counts = Counts::default();
-        for (k, once) in [(&e as &dyn Kernels, false), (&generated, true)] {
+        for once in [false, true] {
+            let k = Declares(rough(), once);
+            let k = &k;
             let mut ws = BankWs::default();
             let fast = Bank::for_sum(k, &req, &ws).expect("bank");
             assert!(fast.comb, "the sums of exponentials apply");
