@@ -147,6 +147,10 @@ fn evaluation_by_modes(c: &mut Criterion) {
     let report = |_: usize, _: usize| {
         calls.fetch_add(1, Ordering::Relaxed);
     };
+    // the callback is called (checked here: a filtered run measures nothing)
+    let once = Request::new(&p, 20.0, &times, 10).with_order(Order::Gradient);
+    evaluate(&MODEL, &once.with_progress(&report)).expect("ok");
+    assert!(calls.load(Ordering::Relaxed) > 0);
     for modes in [10u32, 100, 1000, 10_000] {
         let req = Request::new(&p, 20.0, &times, modes);
         group.bench_with_input(BenchmarkId::new("value", modes), &modes, |b, _| {
@@ -164,7 +168,6 @@ fn evaluation_by_modes(c: &mut Criterion) {
         );
     }
     group.finish();
-    assert!(calls.into_inner() > 0);
 }
 
 /// Monte Carlo's cost against the number of samples (the paper's case, 100 to 10000 samples),

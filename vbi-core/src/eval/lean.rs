@@ -6,12 +6,14 @@
 //! generated model do not read the time ([`Kernels::outer_time_free`]), are probed as the linear
 //! map of the integrals they are (checked affine at a third point). The grid is cut into runs on
 //! which every limit is affine in the time index, so that on a run every component of every mode
-//! is `amp exp(rate n)` at each limit. The terms of all modes are merged by rate (conjugate
-//! rates folded together, the value being a real part) and each sum of exponentials is
-//! evaluated by recurrence on the grid, several terms at once (four lanes the compiler
-//! vectorises), re-anchored every 64 steps from a power of the step computed by squaring. Where
-//! a component's closed form cancels (`|rate_tau (hi - lo)| < 2`, as in the exact path) its
-//! value is the series of [`exp_poly_integral`], time by time.
+//! is `amp exp(rate n)` at each limit (the runs are kept while the limits stay the same, as
+//! over Monte Carlo's samples). The terms of all modes are merged by rate (conjugate rates
+//! folded together, the value being a real part) and each sum of exponentials is evaluated on
+//! the grid by the real two-term recurrence of `Re(amp s^n)`, several terms at once (eight
+//! lanes the compiler vectorises, compiled for AVX2 where the CPU has it), restarted every 32
+//! steps from a complex anchor advanced by a power of the step computed by squaring. Where a
+//! component's closed form cancels (`|rate_tau (hi - lo)| < 1/2`) its value is the series of
+//! [`exp_poly_integral`], time by time.
 //!
 //! Nothing depends on the summation order but the last bits: the exact path stays the oracle
 //! (`tests` below compare them). Anything the path does not cover (another order, a non-uniform
@@ -24,8 +26,8 @@ use super::{trig_branch, uniform_step, Request, ResponseError, PROGRESS_EVERY};
 use crate::eval::expint::exp_poly_integral;
 use crate::lower::plan::{Kernels, ModeContext, Order, OscKind};
 
-/// Steps between two anchors of a recurrence.
-const BLOCK: usize = 64;
+/// Steps between two anchors of a recurrence (a power of two).
+const BLOCK: usize = 32;
 
 /// Terms evaluated together (lanes of the vectorised recurrence).
 const LANES: usize = 8;
@@ -66,6 +68,9 @@ pub(crate) struct LeanWs {
     out: Vec<f64>,
     /// Runs `[n0, n1)` on which every limit is affine in the time index.
     runs: Vec<(usize, usize)>,
+    /// The limits and the step the runs were found for.
+    runs_lims: Vec<f64>,
+    runs_h: f64,
     terms: Vec<Term>,
     acc: Vec<f64>,
     /// The recurrence's lanes.
@@ -130,7 +135,13 @@ pub(super) fn value_into(
             k.limits(Order::Value, &m, t, l);
         }
     }
-    affine_runs(&ws.lims, n_t, stride, h, &mut ws.runs);
+    // the runs depend on the limits alone: kept while they stay the same (as they do over
+    // Monte Carlo's samples when no random parameter moves a limit)
+    if ws.runs_lims != ws.lims || ws.runs_h != h {
+        affine_runs(&ws.lims, n_t, stride, h, &mut ws.runs);
+        ws.runs_lims.clone_from(&ws.lims);
+        ws.runs_h = h;
+    }
     ws.terms.clear();
     ws.acc.clear();
     ws.acc.resize(n_t, 0.0);
@@ -263,6 +274,15 @@ fn each_component(
     }
 }
 
+/// Where a component's closed form `(exp(pre + ra hi) - exp(pre + ra lo)) / ra` gives way to
+/// the series: `|z| < 1/2`, `z = ra (hi - lo)`. The closed form's two terms carry rounding of
+/// `eps |exp(..) / ra|`, that is `eps / |z|` of the value `|exp(..) (hi - lo)|` (at most `2
+/// eps` here, and the same as on the rest of the run: their recurrence's rounding is that size
+/// everywhere). The exact path switches at `|z| < 2`; the narrower band here spares three
+/// quarters of the series' time by time evaluations (exponentials and sines) near a limit's
+/// crossing and changes only the last bits.
+const SERIES_BELOW: f64 = 0.5;
+
 /// One component of one mode: `a Re(coef int_lo^hi exp(ph + rt t + ra tau) dtau)`, `a` the
 /// outer map's slope of its integral.
 struct Comp {
@@ -276,11 +296,11 @@ struct Comp {
 }
 
 impl Comp {
-    /// Whether the closed form would cancel at the limits `(lo, hi)` and the series is used
-    /// (the exact path's test for a group of components without powers of `tau`).
+    /// Whether the closed form would cancel at the limits `(lo, hi)` and the series is used:
+    /// `|rate_tau (hi - lo)| <` [`SERIES_BELOW`].
     #[inline]
     fn by_series(&self, lo: f64, hi: f64) -> bool {
-        (self.ra * (hi - lo)).norm_sqr() < 4.0
+        (self.ra * (hi - lo)).norm_sqr() < SERIES_BELOW * SERIES_BELOW
     }
 
     /// `int_lo^hi exp(pre + ra tau) dtau` where the closed form would cancel: `exp(pre + ra lo)
@@ -381,7 +401,8 @@ impl Comp {
             // on the run the gap lies between g0 and g1 (to the affinity's tolerance)
             let (ga, gb) = (g0.abs().min(g1.abs()), g0.abs().max(g1.abs()));
             let r2 = self.ra.norm_sqr();
-            if r2 * gb * gb * (1.0 + 1e-9) < 4.0 || r2 * ga * ga * (1.0 - 1e-9) >= 4.0 {
+            let z2 = SERIES_BELOW * SERIES_BELOW;
+            if r2 * gb * gb * (1.0 + 1e-9) < z2 || r2 * ga * ga * (1.0 - 1e-9) >= z2 {
                 return n1;
             }
         }
@@ -479,32 +500,72 @@ fn sum_terms(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
     }
 }
 
-/// [`sum_terms`] for terms that end together, sorted by their start: [`LANES`] at a time, each
-/// lane zero until its term starts, re-anchored every [`BLOCK`] steps from the group's first
-/// start (by `s^BLOCK`; a term that starts inside a block is anchored at the block's end).
+/// [`sum_terms`] for terms that end together, sorted by their start: [`LANES`] at a time, by
+/// [`sum_group_lanes`], compiled for AVX2 where the CPU has it (the same operations in the same
+/// order, no fused multiply-add: the same bits as the baseline build, only wider registers).
+fn sum_group(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, just checked.
+        unsafe { sum_group_avx2(terms, lanes, acc) };
+        return;
+    }
+    sum_group_lanes(terms, lanes, acc);
+}
+
+/// [`sum_group_lanes`] compiled with AVX2 (four `f64` a register).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sum_group_avx2(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
+    sum_group_lanes(terms, lanes, acc);
+}
+
+/// `z^m` by squaring.
+fn powu(z: Complex64, mut m: usize) -> Complex64 {
+    let (mut r, mut b) = (Complex64::new(1.0, 0.0), z);
+    while m > 0 {
+        if m & 1 == 1 {
+            r *= b;
+        }
+        b = b * b;
+        m >>= 1;
+    }
+    r
+}
+
+/// The recurrence of [`sum_group`]: each lane is `x_n = Re(amp s^n)`, `s = exp(rate)`, by the
+/// real two-term recurrence `x_{n+1} = 2 Re(s) x_n - |s|^2 x_{n-1}` (two multiplications a
+/// step, where the complex one takes four), zero until its term starts. The recurrence is less
+/// stable than the complex one (a rounding error grows like `sin(m theta) / sin(theta)`, about
+/// `m` for a small angle `theta = Im(rate)`), so it restarts from a complex anchor every
+/// [`BLOCK`] steps from the group's first start: the anchor advances by `s^BLOCK` (a term that
+/// starts inside a block gets its first anchor, at that block's end, as `amp s^m` by squaring).
 // the lanes are indexed together so that the compiler vectorises the recurrence
 #[allow(clippy::needless_range_loop)]
-fn sum_group(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
+#[inline(always)]
+fn sum_group_lanes(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
     let (g0, n1) = (terms[0].n0, terms[0].n1);
     lanes.clear();
     lanes.resize(terms.len().div_ceil(LANES), Lanes::default());
     for (c, chunk) in lanes.iter_mut().zip(terms.chunks(LANES)) {
         for (l, tm) in chunk.iter().enumerate() {
             let s = tm.rate.exp();
-            // s^BLOCK by squaring
-            let mut b = s;
-            for _ in 0..BLOCK.trailing_zeros() {
-                b = b * b;
-            }
+            let b = powu(s, BLOCK);
+            // the first anchor: at the end of the block the term starts in
+            let a = tm.amp * powu(s, BLOCK - (tm.n0 - g0) % BLOCK);
             c.sr[l] = s.re;
             c.si[l] = s.im;
+            c.p[l] = 2.0 * s.re;
+            c.q[l] = s.re * s.re + s.im * s.im;
             c.br[l] = b.re;
             c.bi[l] = b.im;
-            c.mr[l] = tm.amp.re;
-            c.mi[l] = tm.amp.im;
+            c.x0[l] = tm.amp.re;
+            c.x1[l] = tm.amp.re * s.re - tm.amp.im * s.im;
+            c.ar[l] = a.re;
+            c.ai[l] = a.im;
             c.start[l] = tm.n0;
         }
-        // unused lanes never start
+        // unused lanes never start (and their zeros stay zero)
         for l in chunk.len()..LANES {
             c.start[l] = usize::MAX;
         }
@@ -518,7 +579,8 @@ fn sum_group(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
             *row = [0.0; LANES];
         }
         for c in lanes.iter_mut() {
-            let (mut vr, mut vi) = ([0.0f64; LANES], [0.0f64; LANES]);
+            // (x_n, x_{n+1}) at the block's start
+            let (mut u, mut w) = ([0.0f64; LANES], [0.0f64; LANES]);
             for l in 0..LANES {
                 if c.start[l] < b0 {
                     if c.anchored[l] {
@@ -527,7 +589,8 @@ fn sum_group(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
                         (c.ar[l], c.ai[l]) = (r, i);
                     }
                     c.anchored[l] = true;
-                    (vr[l], vi[l]) = (c.ar[l], c.ai[l]);
+                    u[l] = c.ar[l];
+                    w[l] = c.ar[l] * c.sr[l] - c.ai[l] * c.si[l];
                 }
             }
             // segments between the starts inside this block
@@ -536,28 +599,21 @@ fn sum_group(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
                 let mut next = b1;
                 for l in 0..LANES {
                     if c.start[l] == n {
-                        (vr[l], vi[l]) = (c.mr[l], c.mi[l]);
+                        (u[l], w[l]) = (c.x0[l], c.x1[l]);
                     } else if c.start[l] > n && c.start[l] < next {
                         next = c.start[l];
                     }
                 }
-                let (sr, si) = (c.sr, c.si);
+                let (p, q) = (c.p, c.q);
                 for row in &mut bacc[n - b0..next - b0] {
                     for l in 0..LANES {
-                        row[l] += vr[l];
-                        let nr = vr[l] * sr[l] - vi[l] * si[l];
-                        let ni = vr[l] * si[l] + vi[l] * sr[l];
-                        vr[l] = nr;
-                        vi[l] = ni;
+                        row[l] += u[l];
+                        let x = p[l] * w[l] - q[l] * u[l];
+                        u[l] = w[l];
+                        w[l] = x;
                     }
                 }
                 n = next;
-            }
-            // terms that started in this block: their anchor at the next block's start
-            for l in 0..LANES {
-                if c.start[l] >= b0 && c.start[l] < b1 {
-                    (c.ar[l], c.ai[l]) = (vr[l], vi[l]);
-                }
             }
         }
         for (o, row) in acc[b0..b1].iter_mut().zip(&bacc[..width]) {
@@ -571,16 +627,20 @@ fn sum_group(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
     }
 }
 
-/// [`LANES`] terms of a recurrence, real and imaginary parts: steps, steps to the next
-/// anchor, amplitudes, anchors; the start of each term and whether it has an anchor.
+/// [`LANES`] terms of a recurrence: the step `s` (real and imaginary parts), the recurrence's
+/// factors `2 Re(s)` and `|s|^2`, the step to the next anchor `s^BLOCK`, the first two values
+/// `Re(amp)`, `Re(amp s)`, the anchor (complex), the start of each term and whether its anchor
+/// has been used.
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct Lanes {
     sr: [f64; LANES],
     si: [f64; LANES],
+    p: [f64; LANES],
+    q: [f64; LANES],
     br: [f64; LANES],
     bi: [f64; LANES],
-    mr: [f64; LANES],
-    mi: [f64; LANES],
+    x0: [f64; LANES],
+    x1: [f64; LANES],
     ar: [f64; LANES],
     ai: [f64; LANES],
     start: [usize; LANES],
@@ -740,6 +800,94 @@ mod tests {
         let rough = req.with_road(Some(&road));
         assert!(value_into(&k, &rough, &mut ws, &mut out).is_none());
         assert!(value_into(&k.0, &req, &mut ws, &mut out).is_none());
+    }
+
+    /// Terms of every kind the recurrence meets (small and large angles, an angle near `pi`,
+    /// a real step, damped and undamped, starting anywhere in a block), ending together.
+    fn long_terms() -> Vec<Term> {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let angles = [0.0, 1e-3, 4e-3, 0.03, 0.2, 1.0, 2.5, 3.1, 3.14159];
+        let mut terms = Vec::new();
+        for (i, &im) in angles.iter().enumerate() {
+            for re in [0.0, -1e-3, -0.02] {
+                let n0 = (i * 37 + (re * -1000.0) as usize * 5) % 300;
+                terms.push(Term {
+                    n0,
+                    n1: 801,
+                    rate: Complex64::new(re, im),
+                    amp: Complex64::new(uniform(&mut state) - 0.5, uniform(&mut state) - 0.5),
+                });
+            }
+        }
+        terms.sort_by_key(|t| t.n0);
+        terms
+    }
+
+    #[test]
+    fn the_two_term_recurrence_is_the_direct_sum_over_long_runs() {
+        let terms = long_terms();
+        let mut acc = vec![0.0; 801];
+        sum_terms(&terms, &mut Vec::new(), &mut acc);
+        let scale: f64 = terms.iter().map(|t| t.amp.norm()).sum();
+        let mut worst = 0.0f64;
+        for (n, a) in acc.iter().enumerate() {
+            let direct: f64 = terms
+                .iter()
+                .filter(|t| (t.n0..t.n1).contains(&n))
+                .map(|t| (t.amp * (t.rate * (n - t.n0) as f64).exp()).re)
+                .sum();
+            worst = worst.max((a - direct).abs() / scale);
+        }
+        eprintln!("worst {worst:.1e} of the amplitudes' sum");
+        assert!(worst < 1e-13, "{worst:e}");
+        // before its start a lane adds nothing
+        let late = [Term {
+            n0: 700,
+            ..terms[0]
+        }];
+        let mut acc = vec![0.0; 801];
+        sum_terms(&late, &mut Vec::new(), &mut acc);
+        assert!(acc[..700].iter().all(|&v| v == 0.0));
+        assert_eq!(acc[700], late[0].amp.re);
+    }
+
+    #[test]
+    fn the_avx2_build_of_the_recurrence_gives_the_baseline_bits() {
+        let terms = long_terms();
+        let (mut wide, mut base) = (vec![0.0; 801], vec![0.0; 801]);
+        // the dispatching sum (AVX2 where the CPU has it) and the baseline build
+        sum_group(&terms, &mut Vec::new(), &mut wide);
+        sum_group_lanes(&terms, &mut Vec::new(), &mut base);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&wide), bits(&base));
+        assert!(base.iter().any(|&v| v != 0.0));
+    }
+
+    #[test]
+    fn the_runs_are_found_again_when_the_limits_move() {
+        // L / v, the exit, moves with v: the lean value follows the exact one on both grids
+        let k = smooth(true);
+        let times: Vec<f64> = (0..200).map(|i| i as f64 * 0.05).collect();
+        let mut ws = LeanWs::default();
+        for v in [5.0, 8.0, 5.0] {
+            let mut p = k.plan().means();
+            let iv = k
+                .plan()
+                .params
+                .iter()
+                .position(|q| q.name == "v")
+                .expect("v");
+            p[iv] = v;
+            let req = Request::new(&p, 13.0, &times, 6);
+            let mut lean = vec![0.0; times.len()];
+            value_into(&k, &req, &mut ws, &mut lean)
+                .expect("the lean path applies")
+                .expect("finite");
+            let mut exact = vec![0.0; times.len()];
+            exact_into(&k, &req, &mut Workspace::default(), &mut exact).expect("evaluates");
+            assert!(worst(&lean, &exact) < 1e-12, "v = {v}");
+            assert_eq!(ws.runs.len(), 2, "v = {v}: on the span, after the exit");
+        }
     }
 
     #[test]
