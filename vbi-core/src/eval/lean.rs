@@ -806,7 +806,17 @@ mod tests {
     /// a real step, damped and undamped, starting anywhere in a block), ending together.
     fn long_terms() -> Vec<Term> {
         let mut state = 0x2545_f491_4f6c_dd1du64;
-        let angles = [0.0, 1e-3, 4e-3, 0.03, 0.2, 1.0, 2.5, 3.1, 3.14159];
+        let angles = [
+            0.0,
+            1e-3,
+            4e-3,
+            0.03,
+            0.2,
+            1.0,
+            2.5,
+            3.1,
+            std::f64::consts::PI - 1e-5,
+        ];
         let mut terms = Vec::new();
         for (i, &im) in angles.iter().enumerate() {
             for re in [0.0, -1e-3, -0.02] {
