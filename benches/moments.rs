@@ -11,7 +11,11 @@
 //!
 //! Group `midspan_801` runs the hand-written yardstick (`benches/yardstick/mod.rs`, the same
 //! model in closed form, checked by `tests/yardstick.rs`) beside the generated path: its
-//! `yardstick_*` entries are the denominators of the speed ratios (issue 11).
+//! `yardstick_*` entries are the denominators of the speed ratios (issue 11). That the lean
+//! path's hot loop (`vbi_core::eval::lean::sum_group_avx2`, the recurrence over eight terms'
+//! lanes) is vectorised shows in its profile: `perf record` on `monte_carlo_10000` (run with
+//! `--profile-time 8`), then `perf annotate -s vbi_core::eval::lean::sum_group_avx2`: the hot
+//! instructions are packed `vmulpd`, `vsubpd` and `vaddpd` on `ymm` registers.
 
 use std::hint::black_box;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -147,6 +151,10 @@ fn evaluation_by_modes(c: &mut Criterion) {
     let report = |_: usize, _: usize| {
         calls.fetch_add(1, Ordering::Relaxed);
     };
+    // the callback is called (checked here: a filtered run measures nothing)
+    let once = Request::new(&p, 20.0, &times, 10).with_order(Order::Gradient);
+    evaluate(&MODEL, &once.with_progress(&report)).expect("ok");
+    assert!(calls.load(Ordering::Relaxed) > 0);
     for modes in [10u32, 100, 1000, 10_000] {
         let req = Request::new(&p, 20.0, &times, modes);
         group.bench_with_input(BenchmarkId::new("value", modes), &modes, |b, _| {
@@ -164,7 +172,6 @@ fn evaluation_by_modes(c: &mut Criterion) {
         );
     }
     group.finish();
-    assert!(calls.into_inner() > 0);
 }
 
 /// Monte Carlo's cost against the number of samples (the paper's case, 100 to 10^6 samples;
