@@ -649,55 +649,22 @@ pub(crate) struct Lanes {
 
 #[cfg(test)]
 mod tests {
+    use super::super::declares::Declares;
     use super::super::{exact_into, Workspace};
     use super::*;
-    use crate::lower::plan::Plan;
     use crate::Engine;
 
-    /// An engine that says what the generated kernels say: its value's outer map does not read
-    /// `t` (true of these models: `c * ints[0]`).
-    struct TimeFree(Engine, bool);
-
-    impl Kernels for TimeFree {
-        fn plan(&self) -> &Plan {
-            self.0.plan()
-        }
-        fn check(&self, p: &[f64], x: f64) -> Option<usize> {
-            self.0.check(p, x)
-        }
-        fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]) {
-            self.0.coefficients(order, m, c)
-        }
-        fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]) {
-            self.0.limits(order, m, t, l)
-        }
-        fn limits_mode_free(&self) -> bool {
-            self.1
-        }
-        fn outer(
-            &self,
-            order: Order,
-            m: &ModeContext<'_>,
-            t: f64,
-            c: &[f64],
-            ints: &[f64],
-            out: &mut [f64],
-        ) {
-            self.0.outer(order, m, t, c, ints, out)
-        }
-        fn outer_time_free(&self, order: Order) -> bool {
-            order == Order::Value
-        }
-    }
-
-    fn model(src: &str, name: &str, mode_free: bool) -> TimeFree {
-        TimeFree(
-            Engine::from_source(src, name).expect("model compiles"),
+    /// A model file's engine whose value's outer map is said to be time-free (true of these
+    /// models: `c * ints[0]`) and whose limits are said to be `mode_free`.
+    fn model(src: &str, name: &str, mode_free: bool) -> Declares {
+        Declares {
+            engine: Engine::from_source(src, name).expect("model compiles"),
             mode_free,
-        )
+            time_free: true,
+        }
     }
 
-    fn smooth(mode_free: bool) -> TimeFree {
+    fn smooth(mode_free: bool) -> Declares {
         let src = include_str!("../../../model/smooth_road.vbi");
         model(src, "model/smooth_road.vbi", mode_free)
     }
@@ -799,7 +766,20 @@ mod tests {
         let road = crate::road::Profile::new(vec![0.3], vec![1e-3], vec![0.2]).expect("valid");
         let rough = req.with_road(Some(&road));
         assert!(value_into(&k, &rough, &mut ws, &mut out).is_none());
-        assert!(value_into(&k.0, &req, &mut ws, &mut out).is_none());
+        let reads_t = Declares {
+            time_free: false,
+            ..smooth(true)
+        };
+        assert!(value_into(&reads_t, &req, &mut ws, &mut out).is_none());
+    }
+
+    /// `sum Re(amp exp(rate (n - n0)))` over the terms live at `n`, each exponential on its own.
+    fn direct_sum(terms: &[Term], n: usize) -> f64 {
+        terms
+            .iter()
+            .filter(|t| (t.n0..t.n1).contains(&n))
+            .map(|t| (t.amp * (t.rate * (n - t.n0) as f64).exp()).re)
+            .sum()
     }
 
     /// Terms of every kind the recurrence meets (small and large angles, an angle near `pi`,
@@ -841,11 +821,7 @@ mod tests {
         let scale: f64 = terms.iter().map(|t| t.amp.norm()).sum();
         let mut worst = 0.0f64;
         for (n, a) in acc.iter().enumerate() {
-            let direct: f64 = terms
-                .iter()
-                .filter(|t| (t.n0..t.n1).contains(&n))
-                .map(|t| (t.amp * (t.rate * (n - t.n0) as f64).exp()).re)
-                .sum();
+            let direct = direct_sum(&terms, n);
             worst = worst.max((a - direct).abs() / scale);
         }
         eprintln!("worst {worst:.1e} of the amplitudes' sum");
@@ -936,11 +912,7 @@ mod tests {
         let mut lanes = Vec::new();
         sum_terms(&terms, &mut lanes, &mut acc);
         for (n, a) in acc.iter().enumerate() {
-            let direct: f64 = terms
-                .iter()
-                .filter(|t| (t.n0..t.n1).contains(&n))
-                .map(|t| (t.amp * (t.rate * (n - t.n0) as f64).exp()).re)
-                .sum();
+            let direct = direct_sum(&terms, n);
             assert!((a - direct).abs() < 1e-14, "{n}: {a} {direct}");
         }
         // min(t, 0.35) and 0 on t = 0, 0.1, ...: a kink after 0.3, constant from 0.4

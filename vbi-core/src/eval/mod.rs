@@ -1109,6 +1109,54 @@ pub fn output_name(plan: &Plan, m: usize) -> String {
     format!("output {m}")
 }
 
+/// Kernels for the paths' tests: an engine whose shortcuts are forced on or off.
+#[cfg(test)]
+pub(crate) mod declares {
+    use crate::lower::plan::{Kernels, ModeContext, Order, Plan};
+    use crate::Engine;
+
+    /// `engine`, saying `mode_free` for [`Kernels::limits_mode_free`] and `time_free` for its
+    /// value's [`Kernels::outer_time_free`] (the other orders: `false`), whatever the engine
+    /// itself says (for the project's models, as the generated kernels: both `true`).
+    pub(crate) struct Declares {
+        pub(crate) engine: Engine,
+        pub(crate) mode_free: bool,
+        pub(crate) time_free: bool,
+    }
+
+    impl Kernels for Declares {
+        fn plan(&self) -> &Plan {
+            self.engine.plan()
+        }
+        fn check(&self, p: &[f64], x: f64) -> Option<usize> {
+            self.engine.check(p, x)
+        }
+        fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]) {
+            self.engine.coefficients(order, m, c)
+        }
+        fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]) {
+            self.engine.limits(order, m, t, l)
+        }
+        fn limits_mode_free(&self) -> bool {
+            self.mode_free
+        }
+        fn outer(
+            &self,
+            order: Order,
+            m: &ModeContext<'_>,
+            t: f64,
+            c: &[f64],
+            ints: &[f64],
+            out: &mut [f64],
+        ) {
+            self.engine.outer(order, m, t, c, ints, out)
+        }
+        fn outer_time_free(&self, order: Order) -> bool {
+            self.time_free && order == Order::Value
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -40,7 +40,7 @@ use std::sync::Arc;
 use num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
 
-use super::matrix::{affine_runs, RATE_QUANTUM};
+use super::matrix::{affine_runs, merge_term};
 use super::{zero_c, Bank};
 use crate::lower::plan::Order;
 
@@ -178,17 +178,7 @@ fn add_term(
     } else {
         (rate, amp)
     };
-    let id = (
-        (rate.re / RATE_QUANTUM).round() as i64,
-        (rate.im / RATE_QUANTUM).round() as i64,
-    );
-    match bucket.get(&id) {
-        Some(&i) => terms[i].1 += amp,
-        None => {
-            bucket.insert(id, terms.len());
-            terms.push((rate, amp));
-        }
-    }
+    merge_term(terms, bucket, rate, amp);
 }
 
 /// `x.round()` without the call to the C library (the baseline x86-64 has no rounding
@@ -463,8 +453,8 @@ pub(super) fn superpose(
 mod tests {
     use super::super::{Bank, BankWs};
     use super::{bin, nearest, Counts};
+    use crate::eval::declares::Declares;
     use crate::eval::Request;
-    use crate::lower::plan::{Kernels, ModeContext, Order, Plan};
     use crate::road::{Profile, Psd, SynthesisOptions};
     use crate::Engine;
     use num_complex::Complex64;
@@ -472,44 +462,6 @@ mod tests {
     fn rough() -> Engine {
         let src = include_str!("../../../../model/rough_road.vbi");
         Engine::from_source(src, "model/rough_road.vbi").expect("model compiles")
-    }
-
-    /// The engine saying (`true`) that its limits do not read `j` and its value's outer
-    /// expressions do not read `t` (then the bank probes the outer map once per mode), as the
-    /// generated kernels and the engine itself say, or (`false`) neither, the defaults of
-    /// [`Kernels`] (then it probes at every time).
-    struct Declares(Engine, bool);
-
-    impl Kernels for Declares {
-        fn plan(&self) -> &Plan {
-            self.0.plan()
-        }
-        fn check(&self, p: &[f64], x: f64) -> Option<usize> {
-            self.0.check(p, x)
-        }
-        fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]) {
-            self.0.coefficients(order, m, c)
-        }
-        fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]) {
-            self.0.limits(order, m, t, l)
-        }
-        fn limits_mode_free(&self) -> bool {
-            self.1
-        }
-        fn outer(
-            &self,
-            order: Order,
-            m: &ModeContext<'_>,
-            t: f64,
-            c: &[f64],
-            ints: &[f64],
-            out: &mut [f64],
-        ) {
-            self.0.outer(order, m, t, c, ints, out)
-        }
-        fn outer_time_free(&self, order: Order) -> bool {
-            self.1 && order == Order::Value
-        }
     }
 
     /// The paper's profile with `n` harmonics (period 2 L = 80 m), phases from `seed`.
@@ -523,7 +475,7 @@ mod tests {
     /// every harmonic, summed by recurrence): the largest difference over the largest value,
     /// and what the fast path did.
     ///
-    /// The fast path is taken with [`Declares`] both ways (the outer map probed at every time,
+    /// The fast path is taken with `Declares` both ways (the outer map probed at every time,
     /// and once per mode, as the engine itself does); the exact path with the engine (probed at
     /// every time).
     /// The larger of the two differences is returned, and the counts of the second.
@@ -547,8 +499,11 @@ mod tests {
         let mut worst = 0.0f64;
         let mut counts = Counts::default();
         for once in [false, true] {
-            let k = Declares(rough(), once);
-            let k = &k;
+            let k = &Declares {
+                engine: rough(),
+                mode_free: once,
+                time_free: once,
+            };
             let mut ws = BankWs::default();
             let fast = Bank::for_sum(k, &req, &ws).expect("bank");
             assert!(fast.comb, "the sums of exponentials apply");

@@ -16,6 +16,8 @@
 //! `matrixmultiply` through `nalgebra`. Where `|rate_tau| (hi - lo)` is small the closed form
 //! cancels; those few (row, harmonic, time) cells are corrected with the series.
 
+use std::collections::HashMap;
+
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 
@@ -101,6 +103,27 @@ pub(super) struct MatrixForm {
 /// ulps of rates of order 1, so that merging them moves a phase by at most about 1e-11 over a
 /// thousand steps.
 pub(super) const RATE_QUANTUM: f64 = 1e-14;
+
+/// Adds `amp` to the term of rate `rate` in `terms` (`bucket` indexes them by their rates
+/// quantized to [`RATE_QUANTUM`]), or appends the term.
+pub(super) fn merge_term(
+    terms: &mut Vec<(Complex64, Complex64)>,
+    bucket: &mut HashMap<(i64, i64), usize>,
+    rate: Complex64,
+    amp: Complex64,
+) {
+    let id = (
+        (rate.re / RATE_QUANTUM).round() as i64,
+        (rate.im / RATE_QUANTUM).round() as i64,
+    );
+    match bucket.get(&id) {
+        Some(&i) => terms[i].1 += amp,
+        None => {
+            bucket.insert(id, terms.len());
+            terms.push((rate, amp));
+        }
+    }
+}
 
 /// Sign of a row at the upper (0) or lower (1) limit.
 fn side_sign(side: usize) -> f64 {
@@ -407,7 +430,6 @@ impl MatrixForm {
         weights: &[Complex64],
         runs: &[(usize, usize)],
     ) -> Vec<Complex64> {
-        use std::collections::HashMap;
         let n_t = b.t.len();
         let n_lim = b.n_lim;
         let h = b.step.expect("runs need a uniform grid");
@@ -457,18 +479,7 @@ impl MatrixForm {
                         } else {
                             f0 * ck * (iw * y0).exp()
                         };
-                        let rate = rho + iw * dy;
-                        let id = (
-                            (rate.re / RATE_QUANTUM).round() as i64,
-                            (rate.im / RATE_QUANTUM).round() as i64,
-                        );
-                        match bucket.get(&id) {
-                            Some(&i) => terms[i].1 += amp,
-                            None => {
-                                bucket.insert(id, terms.len());
-                                terms.push((rate, amp));
-                            }
-                        }
+                        merge_term(&mut terms, &mut bucket, rho + iw * dy, amp);
                     }
                 }
             }
