@@ -258,17 +258,16 @@ fn moments_over_time(
     let mut mean = Vec::with_capacity(n_times);
     let mut sd = Vec::with_capacity(n_times);
     let mut by = vec![Vec::with_capacity(n_times); nr];
-    let mut ws = stats::MomentsWs::new(nr);
     for ti in 0..n_times {
         let mut value = 0.0;
         fill(ti, &mut value, &mut g, &mut h);
-        let (m, var) = match order {
-            Order::Value | Order::Gradient => ws.first_order(value, &g, cov),
-            Order::Hessian => ws.second_order(value, &g, &h, cov),
+        let m = match order {
+            Order::Value | Order::Gradient => stats::first_order(value, &g, cov),
+            Order::Hessian => stats::second_order(value, &g, &h, cov),
         };
-        mean.push(m);
-        sd.push(var.max(0.0).sqrt());
-        for (b, c) in by.iter_mut().zip(&ws.contributions) {
+        mean.push(m.mean);
+        sd.push(m.sd());
+        for (b, c) in by.iter_mut().zip(&m.contributions) {
             b.push(signed_sqrt(*c));
         }
     }

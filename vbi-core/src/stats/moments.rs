@@ -41,72 +41,11 @@ fn check_dims(grad: &[f64], cov: &DMatrix<f64>) {
     );
 }
 
-/// The buffers of the moment formulas, so that a method evaluating them at every output time
-/// allocates nothing per time ([`first_order`] and [`second_order`] are these with fresh
-/// buffers: the same operations, the same numbers).
-#[derive(Clone, Debug)]
-pub struct MomentsWs {
-    g: DVector<f64>,
-    cg: DVector<f64>,
-    hc: DMatrix<f64>,
-    /// The first-order shares `grad_i * (C grad)_i` of the last call.
-    pub contributions: Vec<f64>,
-}
-
-impl MomentsWs {
-    /// Buffers for `n` inputs.
-    pub fn new(n: usize) -> Self {
-        MomentsWs {
-            g: DVector::zeros(n),
-            cg: DVector::zeros(n),
-            hc: DMatrix::zeros(n, n),
-            contributions: vec![0.0; n],
-        }
-    }
-
-    /// [`first_order`]'s `(mean, var)`, its contributions in [`MomentsWs::contributions`].
-    ///
-    /// # Panics
-    /// If `cov` is not `grad.len()` x `grad.len()` or the buffers are for another `n`.
-    pub fn first_order(&mut self, value: f64, grad: &[f64], cov: &DMatrix<f64>) -> (f64, f64) {
-        check_dims(grad, cov);
-        self.g.copy_from_slice(grad);
-        cov.mul_to(&self.g, &mut self.cg);
-        for ((c, gi), ci) in self.contributions.iter_mut().zip(&self.g).zip(&self.cg) {
-            *c = gi * ci;
-        }
-        (value, self.contributions.iter().sum())
-    }
-
-    /// [`second_order`]'s `(mean, var)`, the first-order contributions in
-    /// [`MomentsWs::contributions`].
-    ///
-    /// # Panics
-    /// If `hess` or `cov` is not `grad.len()` x `grad.len()` or the buffers are for another `n`.
-    pub fn second_order(
-        &mut self,
-        value: f64,
-        grad: &[f64],
-        hess: &DMatrix<f64>,
-        cov: &DMatrix<f64>,
-    ) -> (f64, f64) {
-        let n = grad.len();
-        assert!(
-            hess.nrows() == n && hess.ncols() == n,
-            "Hessian is {}x{}, gradient has {} entries",
-            hess.nrows(),
-            hess.ncols(),
-            n
-        );
-        let (_, var) = self.first_order(value, grad, cov);
-        hess.mul_to(cov, &mut self.hc);
-        // tr((HC)^2) = sum_ij (HC)_ij (HC)_ji, summed in storage order
-        let hc = &self.hc;
-        let tr_hc2 = (0..n)
-            .flat_map(|j| (0..n).map(move |i| hc[(i, j)] * hc[(j, i)]))
-            .fold(0.0, |a, b| a + b);
-        (value + 0.5 * hc.trace(), var + 0.5 * tr_hc2)
-    }
+/// The first-order contributions `grad_i * (C grad)_i`.
+fn contributions(grad: &[f64], cov: &DMatrix<f64>) -> Vec<f64> {
+    let g = DVector::from_column_slice(grad);
+    let cg = cov * &g;
+    g.iter().zip(cg.iter()).map(|(gi, ci)| gi * ci).collect()
 }
 
 /// First-order (RVFMM) moments: `mean = value`, `var = grad' C grad`, exact for a linear function.
@@ -117,12 +56,12 @@ impl MomentsWs {
 /// # Panics
 /// If `cov` is not `grad.len()` x `grad.len()`.
 pub fn first_order(value: f64, grad: &[f64], cov: &DMatrix<f64>) -> Moments {
-    let mut ws = MomentsWs::new(grad.len());
-    let (mean, var) = ws.first_order(value, grad, cov);
+    check_dims(grad, cov);
+    let contributions = contributions(grad, cov);
     Moments {
-        mean,
-        var,
-        contributions: ws.contributions,
+        mean: value,
+        var: contributions.iter().sum(),
+        contributions,
     }
 }
 
@@ -135,12 +74,23 @@ pub fn first_order(value: f64, grad: &[f64], cov: &DMatrix<f64>) -> Moments {
 /// # Panics
 /// If `hess` or `cov` is not `grad.len()` x `grad.len()`.
 pub fn second_order(value: f64, grad: &[f64], hess: &DMatrix<f64>, cov: &DMatrix<f64>) -> Moments {
-    let mut ws = MomentsWs::new(grad.len());
-    let (mean, var) = ws.second_order(value, grad, hess, cov);
+    check_dims(grad, cov);
+    let n = grad.len();
+    assert!(
+        hess.nrows() == n && hess.ncols() == n,
+        "Hessian is {}x{}, gradient has {} entries",
+        hess.nrows(),
+        hess.ncols(),
+        n
+    );
+    let first = first_order(value, grad, cov);
+    let hc = hess * cov;
+    // tr((HC)^2) = sum_ij (HC)_ij (HC)_ji
+    let tr_hc2 = hc.component_mul(&hc.transpose()).sum();
     Moments {
-        mean,
-        var,
-        contributions: ws.contributions,
+        mean: value + 0.5 * hc.trace(),
+        var: first.var + 0.5 * tr_hc2,
+        contributions: first.contributions,
     }
 }
 
@@ -230,49 +180,6 @@ pub fn covariance(sd: &[f64], corr: Option<&DMatrix<f64>>) -> Result<DMatrix<f64
 mod tests {
     use super::*;
     use vbi_test_utils::close;
-
-    /// The buffered formulas give the bits of the matrix expressions they replace
-    /// (`cov * g`, `hess * cov`, `(HC) .* (HC)'` summed), reused over many calls and sizes.
-    #[test]
-    fn the_buffered_moments_are_the_matrix_expressions_bit_for_bit() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut uniform = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        for n in [1usize, 2, 5, 8, 13] {
-            let mut ws = MomentsWs::new(n);
-            for _ in 0..20 {
-                let a = DMatrix::from_fn(n, n, |_, _| uniform());
-                let cov = &a * a.transpose();
-                let h = DMatrix::from_fn(n, n, |_, _| uniform() * 1e3);
-                let hess = &h + h.transpose();
-                let grad: Vec<f64> = (0..n).map(|_| uniform() * 1e-3).collect();
-                let value = uniform();
-                let g = DVector::from_column_slice(&grad);
-                let cg = &cov * &g;
-                let shares: Vec<f64> = g.iter().zip(cg.iter()).map(|(x, y)| x * y).collect();
-                let var1: f64 = shares.iter().sum();
-                let hc = &hess * &cov;
-                let mean2 = value + 0.5 * hc.trace();
-                let var2 = var1 + 0.5 * hc.component_mul(&hc.transpose()).sum();
-                let (m, v) = ws.first_order(value, &grad, &cov);
-                assert_eq!(
-                    (m.to_bits(), v.to_bits()),
-                    (value.to_bits(), var1.to_bits())
-                );
-                assert_eq!(ws.contributions, shares);
-                let (m, v) = ws.second_order(value, &grad, &hess, &cov);
-                assert_eq!(
-                    (m.to_bits(), v.to_bits()),
-                    (mean2.to_bits(), var2.to_bits())
-                );
-                assert_eq!(ws.contributions, shares);
-            }
-        }
-    }
 
     #[test]
     fn linear_function_is_exact() {
