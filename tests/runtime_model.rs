@@ -5,7 +5,7 @@
 //! function at random points, against the engine's node-by-node walk of the same DAG
 //! ([`Engine::interpreted`], which shares no code with the bytecode).
 
-use vbi::models::{quarter_car, rough_road, smooth_road};
+use vbi::models::{quarter_car, rough_road, smooth_road, sprung_mass};
 use vbi_core::analysis::{monte_carlo, Grid, McOptions, RandomRoad, Scenario, Surface};
 use vbi_core::road::{Profile, Psd, SynthesisOptions};
 use vbi_core::stats::Design;
@@ -360,6 +360,52 @@ fn closed_form_slot_functions_equal_the_generated_and_the_interpreted_ones() {
         assert!(g <= TOL, "{}: {g:e} from the generated code", e.plan().name);
         assert!(w <= 1e-10, "{}: {w:e} from the DAG walk", e.plan().name);
     }
+}
+
+/// The generated member rows from their time-free cache (`member_cache` once per mode, then
+/// `member_rows_cached` at each time: the integrator's path) equal the uncached rows bit for
+/// bit, for both coupled models, every order, at random points; and the run-time Engine (the
+/// trait's default: no cache) gives the uncached rows.
+#[test]
+fn cached_member_rows_equal_the_uncached_ones_bit_for_bit() {
+    let models: [(&dyn Kernels, &str); 2] = [
+        (&quarter_car::MODEL, "quarter car"),
+        (&sprung_mass::MODEL, "sprung mass"),
+    ];
+    for (model, name) in models {
+        let sys = model.coupled().expect("coupled");
+        let plan = sys.system();
+        let mut state = 0x2545_f491_4f6c_dd1d;
+        for _ in 0..20 {
+            let (p, t, x, j) = random_point(model.plan(), &mut state);
+            let m = ModeContext {
+                p: &p,
+                x,
+                j,
+                road: None,
+            };
+            for order in Order::ALL {
+                let len = sys.member_cache_len(order);
+                assert!(len > 0, "{name}, {order:?}: the rows have time-free parts");
+                let mut cache = vec![f64::NAN; len];
+                sys.member_cache(order, &m, &mut cache);
+                assert!(cache.iter().all(|c| c.is_finite()), "{name}: {cache:?}");
+                let n = order.n_outputs(p.len()) * plan.n_member_rows() * plan.n_cols();
+                let (mut a, mut b) = (vec![f64::NAN; n], vec![f64::NAN; n]);
+                sys.member_rows(order, &m, t, &mut a);
+                sys.member_rows_cached(order, &m, t, &cache, &mut b);
+                for (k, (u, v)) in a.iter().zip(&b).enumerate() {
+                    assert_eq!(
+                        u.to_bits(),
+                        v.to_bits(),
+                        "{name}, {order:?}, entry {k}: {u:e} uncached, {v:e} cached (t = {t}, j = {j})"
+                    );
+                }
+            }
+        }
+    }
+    let e = car();
+    assert_eq!(e.member_cache_len(Order::Value), 0, "the Engine: no cache");
 }
 
 #[test]

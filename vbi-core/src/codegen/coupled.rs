@@ -19,7 +19,7 @@ use super::module::{family, lets, ArgSpec, Cx};
 use crate::lower::coupled::{LoweredSystem, SystemFn};
 use crate::lower::plan::Order;
 use crate::lower::system::{Rate, RoadKind, SystemPlan};
-use crate::symbolic::graph::{NodeId, SymId};
+use crate::symbolic::graph::{Graph, Node, NodeId, SymId, SymKind};
 
 /// `[row label, ...]` and `[column label, ...]` of the value block, for comments.
 fn labels(sys: &LoweredSystem, e: &crate::Engine, f: SystemFn) -> Vec<String> {
@@ -68,23 +68,29 @@ fn labels(sys: &LoweredSystem, e: &crate::Engine, f: SystemFn) -> Vec<String> {
         .collect()
 }
 
-/// The body filling `roots` (zeros by one `fill`), and the symbols it reads.
-fn body(
-    cx: &Cx<'_>,
-    roots: &[NodeId],
-    labels: &[String],
-) -> Result<(TokenStream, BTreeSet<SymId>), String> {
-    let g = &cx.e.ir().graph;
-    let live: Vec<(usize, NodeId)> = roots
+/// The roots of `roots` that are not identically zero, with their output slots.
+fn live_roots(g: &Graph, roots: &[NodeId]) -> Vec<(usize, NodeId)> {
+    roots
         .iter()
         .copied()
         .enumerate()
         .filter(|&(_, n)| g.as_const(n) != Some(0.0))
-        .collect();
+        .collect()
+}
+
+/// The body filling `roots` (zeros by one `fill`), and the symbols it reads; the nodes of
+/// `preset` are read from the tokens given (the time-free cache, `c[k]`).
+fn body(
+    cx: &Cx<'_>,
+    roots: &[NodeId],
+    labels: &[String],
+    preset: &HashMap<NodeId, TokenStream>,
+) -> Result<(TokenStream, BTreeSet<SymId>), String> {
+    let g = &cx.e.ir().graph;
+    let live = live_roots(g, roots);
     let nodes: Vec<NodeId> = live.iter().map(|&(_, n)| n).collect();
-    let preset = HashMap::new();
     let scope = Scope {
-        preset: &preset,
+        preset,
         split: None,
         tau: None,
         names: &cx.names,
@@ -105,6 +111,135 @@ fn body(
         quote!(#c out[#k] = #o;)
     });
     Ok((quote!(#params #ls #fill #(#assigns)*), em.symbols))
+}
+
+/// The operands [`emit`] computes node `n` from (a `within` from its three, `x^-k` and `c*X`
+/// from their counterparts, anything else from its children).
+fn emit_kids(g: &Graph, n: NodeId) -> Vec<NodeId> {
+    match (g.as_within(n), g.counterpart(n)) {
+        (Some((u, lo, hi)), _) => vec![u, lo, hi],
+        (None, Some(c)) => vec![c],
+        (None, None) => g.children(n),
+    }
+}
+
+/// How many times [`emit`] counts each node used when it emits `roots` with nothing preset
+/// (a node used more than once is bound by a `let`).
+fn use_counts(g: &Graph, roots: &[NodeId]) -> HashMap<NodeId, usize> {
+    let mut uses: HashMap<NodeId, usize> = HashMap::new();
+    for &r in roots {
+        *uses.entry(r).or_default() += 1;
+    }
+    let mut seen = BTreeSet::new();
+    let mut stack = roots.to_vec();
+    while let Some(n) = stack.pop() {
+        if !seen.insert(n) {
+            continue;
+        }
+        for k in emit_kids(g, n) {
+            *uses.entry(k).or_default() += 1;
+            stack.push(k);
+        }
+    }
+    uses
+}
+
+/// `x^k` for a negative integer `k >= -64`: [`emit`] divides by `x^-k` where such a factor of a
+/// product is not bound by a `let`, and multiplies by its binding where it is.
+fn neg_power(g: &Graph, n: NodeId) -> bool {
+    matches!(g.node(n), Node::Pow(_, e)
+        if g.as_const(*e).is_some_and(|c| c < 0.0 && c.fract() == 0.0 && c >= -64.0))
+}
+
+/// The time-free parts of a member-rows function (its live `roots`): the nodes the cached
+/// form reads from its cache, in the order of their slots. They are the maximal subexpressions
+/// free of `t` (not leaves), so that each is computed once per mode instead of at every point,
+/// with the same floating-point operations, bit for bit: `emit` writes a node alike wherever it
+/// is, except a negative power inside a product, divided by where it has no `let`, multiplied
+/// by its binding where it has one. So such a power used once stays in the function (its base
+/// may be cached), and one used more than once (bound in the uncached function) is a cache
+/// slot of its own wherever it appears, so that it is bound in both functions; the
+/// counterpart `x^-k` a power that stays is computed from stays as well (the power's base is
+/// read from it).
+fn time_free_parts(g: &Graph, t: Option<SymId>, roots: &[NodeId]) -> Vec<NodeId> {
+    let uses = use_counts(g, roots);
+    let used = |n: NodeId| uses.get(&n).copied().unwrap_or(0);
+    let free = |n: NodeId| t.is_none_or(|t| !g.depends_on(n, t));
+    let leaf = |n: NodeId| matches!(g.node(n), Node::Const(_) | Node::Sym(_));
+    // a power that stays: computed from its counterpart `x^-k` (then its base is read from
+    // the counterpart's operands), which stays too
+    let stays = |n: NodeId| neg_power(g, n) && used(n) <= 1;
+    let kept: BTreeSet<NodeId> = uses
+        .keys()
+        .filter(|&&n| stays(n))
+        .filter_map(|&n| g.counterpart(n))
+        .collect();
+    let mut parts = Vec::new();
+    let mut chosen = BTreeSet::new();
+    let mut seen = BTreeSet::new();
+    let mut stack: Vec<NodeId> = roots.iter().rev().copied().collect();
+    while let Some(n) = stack.pop() {
+        if leaf(n) || !seen.insert(n) {
+            continue;
+        }
+        if free(n) && !stays(n) && !kept.contains(&n) {
+            if chosen.insert(n) {
+                parts.push(n);
+            }
+            continue;
+        }
+        stack.extend(emit_kids(g, n).into_iter().rev());
+    }
+    // the shared negative powers inside the cached parts: slots too, so that the cache
+    // function binds them as the uncached one does
+    let mut inner = BTreeSet::new();
+    let mut stack: Vec<NodeId> = parts.iter().flat_map(|&n| emit_kids(g, n)).collect();
+    while let Some(n) = stack.pop() {
+        if leaf(n) || !inner.insert(n) {
+            continue;
+        }
+        if neg_power(g, n) && used(n) > 1 && chosen.insert(n) {
+            parts.push(n);
+        }
+        stack.extend(emit_kids(g, n));
+    }
+    parts
+}
+
+/// The input `t`, if the model has one.
+fn time_symbol(g: &Graph) -> Option<SymId> {
+    g.symbols()
+        .iter()
+        .position(|s| matches!(s.kind, SymKind::Input) && s.name == "t")
+        .map(|i| SymId(i as u32))
+}
+
+/// The cache function's body: `c[k]` = the time-free part `k`.
+fn cache_body(cx: &Cx<'_>, parts: &[NodeId]) -> Result<(TokenStream, BTreeSet<SymId>), String> {
+    let g = &cx.e.ir().graph;
+    let preset = HashMap::new();
+    let scope = Scope {
+        preset: &preset,
+        split: None,
+        tau: None,
+        names: &cx.names,
+    };
+    let em = emit(g, parts, &scope)?;
+    let params = cx.param_bindings(&em.symbols);
+    let ls = lets(&em.lets);
+    // one bounds check for all
+    let n = Literal::usize_unsuffixed(parts.len());
+    let ls = if parts.is_empty() {
+        ls
+    } else {
+        quote!(let c = &mut c[..#n]; #ls)
+    };
+    let assigns = em.outs.iter().enumerate().map(|(k, o)| {
+        let k = Literal::usize_unsuffixed(k);
+        let o = o.tokens();
+        quote!(c[#k] = #o;)
+    });
+    Ok((quote!(#params #ls #(#assigns)*), em.symbols))
 }
 
 /// `::vbi_core::SystemPlan { ... }` for a `static`.
@@ -160,6 +295,118 @@ fn system_tokens(p: &SystemPlan) -> TokenStream {
     })
 }
 
+/// The member rows' time-free cache (`member_cache_N`: its values, once per mode) and the
+/// rows reading it (`member_rows_cached_N`), with the `Coupled` methods dispatching to them.
+fn member_cached(
+    cx: &Cx<'_>,
+    sys: &LoweredSystem,
+    value_labels: &[String],
+) -> Result<(TokenStream, TokenStream, BTreeSet<SymId>), String> {
+    let g = &cx.e.ir().graph;
+    let t = time_symbol(g);
+    let (slice, f64_, out_ty) = (quote!(&[f64]), quote!(f64), quote!(&mut [f64]));
+    let mode_ty = quote!(&::vbi_core::ModeContext<'_>);
+    let arg =
+        |n: &'static str, m: &'static str, ty: &TokenStream| -> ArgSpec { (n, m, ty.clone()) };
+    let mut symbols = BTreeSet::new();
+    let (mut cache_bodies, mut row_bodies, mut lens) = (Vec::new(), Vec::new(), Vec::new());
+    for order in Order::ALL {
+        let roots = sys.roots(SystemFn::MemberRows, order);
+        let live: Vec<NodeId> = live_roots(g, roots).into_iter().map(|(_, n)| n).collect();
+        let parts = time_free_parts(g, t, &live);
+        let (cb, syms) = cache_body(cx, &parts)?;
+        symbols.extend(syms);
+        let preset: HashMap<NodeId, TokenStream> = parts
+            .iter()
+            .enumerate()
+            .map(|(k, &n)| {
+                let k = Literal::usize_unsuffixed(k);
+                (n, quote!(c[#k]))
+            })
+            .collect();
+        let (rb, syms) = body(cx, roots, value_labels, &preset)?;
+        // one bounds check for all the cache's reads (a check between the sine and the cosine
+        // of one angle would keep LLVM from computing them in one `sincos`)
+        let n = Literal::usize_unsuffixed(parts.len());
+        let rb = if parts.is_empty() {
+            rb
+        } else {
+            quote!(let c = &c[..#n]; #rb)
+        };
+        symbols.extend(syms);
+        cache_bodies.push(cb);
+        row_bodies.push(rb);
+        lens.push(Literal::usize_unsuffixed(parts.len()));
+    }
+    let three = |v: Vec<TokenStream>| -> Result<[TokenStream; 3], String> {
+        v.try_into()
+            .map_err(|_| "internal: three derivative orders".to_string())
+    };
+    let cache_spec = [
+        arg("p", "m.p", &slice),
+        arg("x", "m.x", &f64_),
+        arg("j", "m.j", &f64_),
+        arg("c", "cache", &out_ty),
+    ];
+    let cache_method = [("m", mode_ty.clone()), ("cache", out_ty.clone())];
+    let cache = family(
+        cx,
+        "member_cache",
+        three(cache_bodies)?,
+        &cache_spec,
+        &cache_method,
+        |orders| {
+            format!(
+                "The time-free parts of mode `j`'s member rows (computed once per mode), \
+                 {orders}, into `c` (read by `member_rows_cached`)."
+            )
+        },
+    );
+    let rows_spec = [
+        arg("p", "m.p", &slice),
+        arg("x", "m.x", &f64_),
+        arg("t", "t", &f64_),
+        arg("j", "m.j", &f64_),
+        arg("c", "cache", &slice),
+        arg("out", "out", &out_ty),
+    ];
+    let rows_method = [
+        ("m", mode_ty.clone()),
+        ("t", f64_.clone()),
+        ("cache", slice.clone()),
+        ("out", out_ty.clone()),
+    ];
+    let rows = family(
+        cx,
+        "member_rows_cached",
+        three(row_bodies)?,
+        &rows_spec,
+        &rows_method,
+        |orders| {
+            format!(
+                "`member_rows` reading its time-free parts from `c` (`member_cache`), {orders}: \
+                 the same values, bit for bit."
+            )
+        },
+    );
+    let [l0, l1, l2] = [&lens[0], &lens[1], &lens[2]];
+    let (cp, cc) = (cache.params, cache.call);
+    let (rp, rc) = (rows.params, rows.call);
+    let items = [cache.items, rows.items];
+    let impls = quote! {
+        fn member_cache_len(&self, order: ::vbi_core::Order) -> usize {
+            match order {
+                ::vbi_core::Order::Value => #l0,
+                ::vbi_core::Order::Gradient => #l1,
+                ::vbi_core::Order::Hessian => #l2,
+            }
+        }
+        fn member_cache(&self, #cp) { #cc }
+        fn member_rows_cached(&self, #rp) { #rc }
+    };
+    Ok((quote!(#(#items)*), impls, symbols))
+}
+
 /// The coupled model's kernel items and the symbols they read.
 pub(super) fn kernels(cx: &Cx<'_>) -> Result<(TokenStream, BTreeSet<SymId>), String> {
     let e = cx.e;
@@ -180,7 +427,7 @@ pub(super) fn kernels(cx: &Cx<'_>) -> Result<(TokenStream, BTreeSet<SymId>), Str
         let value_labels = labels(sys, e, f);
         let mut bodies = Vec::new();
         for order in Order::ALL {
-            let (b, syms) = body(cx, sys.roots(f, order), &value_labels)?;
+            let (b, syms) = body(cx, sys.roots(f, order), &value_labels, &HashMap::new())?;
             symbols.extend(syms);
             bodies.push(b);
         }
@@ -220,6 +467,12 @@ pub(super) fn kernels(cx: &Cx<'_>) -> Result<(TokenStream, BTreeSet<SymId>), Str
         items.push(fam.items);
         let (id, params, call) = (quote::format_ident!("{}", name), fam.params, fam.call);
         impls.push(quote!(fn #id(&self, #params) { #call }));
+        if f == SystemFn::MemberRows {
+            let (its, ims, syms) = member_cached(cx, sys, &value_labels)?;
+            symbols.extend(syms);
+            items.push(its);
+            impls.push(ims);
+        }
     }
     let system = system_tokens(&sys.plan);
     let g = &e.ir().graph;
@@ -328,6 +581,20 @@ mod tests {
             "{member}"
         );
         assert!(!text.contains("vbi_comment"), "every comment is a comment");
+        // the cached form: the displacement's `sin(j pi x / L)` and `omega_j`'s square root
+        // once per mode, the contact point's sine and cosine at every point
+        let cache = function(&text, "member_cache_0");
+        let cached = function(&text, "member_rows_cached_0");
+        eprintln!("{cache}\n{cached}");
+        assert_eq!(cache.matches(".sin()").count(), 1, "{cache}");
+        assert!(cache.contains(".sqrt()"), "{cache}");
+        assert!(!cache.contains(" t "), "{cache}");
+        assert_eq!(cached.matches(".sin()").count(), 1, "{cached}");
+        assert_eq!(cached.matches(".cos()").count(), 1, "{cached}");
+        assert!(
+            !cached.contains(".sqrt()") && !cached.contains(".powi("),
+            "{cached}"
+        );
         for name in [
             "global_rows_0",
             "global_rows_1",

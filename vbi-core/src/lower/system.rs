@@ -143,6 +143,28 @@ pub trait Coupled: Sync {
     /// `n_member_rows * n_cols` slots. Summands' sum columns are zero, except for the
     /// [late sums](SystemPlan::late_sums)'.
     fn member_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]);
+    /// The number of time-free values [`Coupled::member_cache`] computes for `order` (the
+    /// default: none, [`Coupled::member_rows_cached`] is [`Coupled::member_rows`]).
+    fn member_cache_len(&self, _order: Order) -> usize {
+        0
+    }
+    /// The parts of mode `m.j`'s member rows that do not depend on `t` (`omega_j`, `2 zeta
+    /// omega_j`, the displacement's `sin(j pi x / L)`, ...) for `order`:
+    /// [`Coupled::member_cache_len`] values into `cache`, computed once per mode and run.
+    fn member_cache(&self, _order: Order, _m: &ModeContext<'_>, _cache: &mut [f64]) {}
+    /// [`Coupled::member_rows`] reading the time-free parts from `cache`, filled by
+    /// [`Coupled::member_cache`] for the same `order` and mode context: the same values, bit for
+    /// bit (generated code: the same floating-point operations, the time-free ones done once).
+    fn member_rows_cached(
+        &self,
+        order: Order,
+        m: &ModeContext<'_>,
+        t: f64,
+        _cache: &[f64],
+        out: &mut [f64],
+    ) {
+        self.member_rows(order, m, t, out);
+    }
     /// For each road argument `a`: `u_a` (slot `2a`) and `du_a/dt` (slot `2a + 1`) at time `t`.
     fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]);
 }

@@ -240,6 +240,9 @@ struct Factor {
     /// columns in column order: each one's unknown in the dense system and its coefficient
     /// (`[mode][nb]`, the first `n_nz[j]` valid; the second pass reads them back).
     at: Vec<(usize, f64)>,
+    /// [`step_value_fused`] on the common block structure: each coupling column's unknown in
+    /// the dense system at this step (`nb`; an inactive sum's: `usize::MAX`, never kept).
+    unknown: Vec<usize>,
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -405,6 +408,9 @@ pub(super) struct Work {
     pub out: Vec<f64>,
     /// Request time indices sorted by time.
     sorted: Vec<usize>,
+    /// The member rows' time-free parts, `[mode][part]` ([`fill_member_cache`], at the start
+    /// of every run).
+    mcache: Vec<f64>,
     /// The rows kept by a [`Reuse::Record`] run (not reset by [`Work::setup`]).
     cache: RowCache,
     /// The coarse run's current and next state in [`integrate_extrapolated_value`].
@@ -551,6 +557,8 @@ impl Work {
         self.fac.want.clear();
         self.fac.at.clear();
         self.fac.at.resize(d.modes * nb, (0, 0.0));
+        self.fac.unknown.clear();
+        self.fac.unknown.resize(nb, usize::MAX);
         resize(&mut self.cols, d.ncol * d.nc);
         resize(&mut self.e, d.ns * d.nc);
         resize(&mut self.esum, d.k * d.nc);
@@ -634,13 +642,45 @@ fn ctx<'a>(req: &Request<'a>, j: usize) -> ModeContext<'a> {
     }
 }
 
-/// Evaluates the rows and road arguments at `t` into `pt`.
-fn eval_rows(sys: &dyn Coupled, req: &Request<'_>, order: Order, d: &Dims, t: f64, pt: &mut Point) {
+/// The member rows' time-free parts of every mode for `order` ([`Coupled::member_cache`]) into
+/// `cache`, `[mode][part]`: once per run.
+fn fill_member_cache(
+    sys: &dyn Coupled,
+    req: &Request<'_>,
+    order: Order,
+    d: &Dims,
+    cache: &mut Vec<f64>,
+) {
+    let len = sys.member_cache_len(order);
+    resize(cache, len * d.modes);
+    for (j, c) in cache.chunks_exact_mut(len.max(1)).enumerate().take(d.modes) {
+        sys.member_cache(order, &ctx(req, j + 1), &mut c[..len]);
+    }
+}
+
+/// Evaluates the rows and road arguments at `t` into `pt`, the member rows from their
+/// time-free parts `cache` ([`fill_member_cache`] for the same `order`).
+fn eval_rows(
+    sys: &dyn Coupled,
+    req: &Request<'_>,
+    order: Order,
+    d: &Dims,
+    t: f64,
+    cache: &[f64],
+    pt: &mut Point,
+) {
     pt.t = t;
     sys.global_rows(order, &ctx(req, 1), t, &mut pt.glob);
     let n = d.ndr * d.sm();
+    let len = cache.len() / d.modes.max(1);
     for j in 0..d.modes {
-        sys.member_rows(order, &ctx(req, j + 1), t, &mut pt.mem[j * n..(j + 1) * n]);
+        sys.member_rows_cached(
+            order,
+            &ctx(req, j + 1),
+            t,
+            &cache[j * len..(j + 1) * len],
+            &mut pt.mem[j * n..(j + 1) * n],
+        );
     }
     sys.road_args(order, &ctx(req, 1), t, &mut pt.args);
 }
@@ -1387,6 +1427,12 @@ fn step_value_fused_sized(
         let n_nz_all = &mut fac.n_nz[..d.modes];
         let slot = &slot[..k];
         let act = &act[..];
+        // each coupling column's unknown, once per step
+        let unknown = &mut fac.unknown[..nb];
+        for (c, u) in unknown.iter_mut().enumerate() {
+            *u = if c < nv { c } else { slot[c - nv] };
+        }
+        let unknown = &unknown[..];
         for j in 0..d.modes {
             let rows = &mem[j * mstride..j * mstride + sm];
             let base = nv + j * 2;
@@ -1423,12 +1469,12 @@ fn step_value_fused_sized(
             // the coupling columns not zero: each one's unknown in the dense system with its
             // coefficient (a column of a sum read here is an active sum's), in column order
             let at = &mut at_all[j * nb..(j + 1) * nb];
+            // (without a branch: every column's entry is stored, and kept by advancing past
+            // it when it is not zero)
             let mut n_nz = 0;
-            for (c, &v) in cpl.iter().enumerate() {
-                if v != 0.0 {
-                    at[n_nz] = (if c < nv { c } else { slot[c - nv] }, v);
-                    n_nz += 1;
-                }
+            for (&v, &u) in cpl.iter().zip(unknown) {
+                at[n_nz] = (u, v);
+                n_nz += usize::from(v != 0.0);
             }
             n_nz_all[j] = n_nz;
             let at = &at[..n_nz];
@@ -1935,7 +1981,8 @@ fn start(
     ws.sorted.extend(0..times.len());
     ws.sorted
         .sort_unstable_by(|&a, &b| times[a].total_cmp(&times[b]).then(a.cmp(&b)));
-    eval_rows(sys, req, order, &d, 0.0, &mut ws.pts[0]);
+    fill_member_cache(sys, req, order, &d, &mut ws.mcache);
+    eval_rows(sys, req, order, &d, 0.0, &ws.mcache, &mut ws.pts[0]);
     road_inputs(plan, ws, columns, false, true);
     equilibrium(ws).map_err(|what| ResponseError::Singular {
         what,
@@ -2002,7 +2049,7 @@ pub(super) fn integrate(
                 let kept = reuse == Reuse::Replay
                     && ws.cache.fetch(&d, tb, &mut replay_at, &mut ws.pts[1]);
                 if !kept {
-                    eval_rows(sys, req, order, &d, tb, &mut ws.pts[1]);
+                    eval_rows(sys, req, order, &d, tb, &ws.mcache, &mut ws.pts[1]);
                     if reuse == Reuse::Record {
                         ws.cache.push(&ws.pts[1]);
                     }
@@ -2127,7 +2174,7 @@ pub(super) fn integrate_extrapolated_value(
                     if sf <= nf { end(sf, nf) } else { f64::INFINITY },
                 );
                 let tb = ec.min(ef);
-                eval_rows(sys, req, Order::Value, &d, tb, &mut ws.pts[1]);
+                eval_rows(sys, req, Order::Value, &d, tb, &ws.mcache, &mut ws.pts[1]);
                 road_inputs(plan, ws, &columns, true, false);
                 if ef == tb {
                     step_value_fused(ws, 0.5 * (tb - tf), tb == u).map_err(|w| singular(w, tb))?;
