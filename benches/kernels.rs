@@ -126,7 +126,8 @@ fn slots(c: &mut Criterion) {
 
 /// Time histories at midspan, `t = 0..8 s` step 0.01 s (801 points), 10 modes, at the means
 /// (`v` = 5 m/s): value only, value and gradient (the goal: under 5 ms), and with the Hessian;
-/// beside them the hand-written yardstick's value (`yardstick_value`) and value and gradient in
+/// the gradient and the Hessian by the five random parameters only (`order_1_random`,
+/// `order_2_random`: `Request::with_wrt`, what first and second order ask for); beside them the hand-written yardstick's value (`yardstick_value`) and value and gradient in
 /// the five random parameters (`yardstick_grad`), the denominators of the speed ratios.
 fn history(c: &mut Criterion) {
     let p = means();
@@ -149,6 +150,22 @@ fn history(c: &mut Criterion) {
                 vbi_core::evaluate(
                     &m::MODEL,
                     &Request::new(black_box(&p), X, &times, 10).with_order(order),
+                )
+                .expect("evaluates")
+            })
+        });
+    }
+    // the derivatives by the paper's five random parameters only (I, E, rho, m_s, m_u), as
+    // first and second order ask for them
+    let random = [1, 3, 4, 5, 6];
+    for order in [Order::Gradient, Order::Hessian] {
+        g.bench_function(format!("order_{}_random", order.index()), |b| {
+            b.iter(|| {
+                vbi_core::evaluate(
+                    &m::MODEL,
+                    &Request::new(black_box(&p), X, &times, 10)
+                        .with_order(order)
+                        .with_wrt(&random),
                 )
                 .expect("evaluates")
             })

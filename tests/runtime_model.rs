@@ -104,6 +104,56 @@ fn smooth_road_histories_equal_the_generated_ones() {
     );
 }
 
+/// The run-time engine says for every output what the generated kernels say (whether it reads
+/// the time), and its restricted derivative histories (`with_wrt`, the paper's random
+/// parameters) agree with theirs and with its own full ones.
+#[test]
+fn restricted_histories_equal_the_generated_ones() {
+    let wrt = [1, 3, 4, 5, 6];
+    let times = midspan_times();
+    for (e, compiled) in [
+        (smooth(), &smooth_road::MODEL as &dyn Kernels),
+        (rough(), &rough_road::MODEL as &dyn Kernels),
+    ] {
+        let name = compiled.plan().name.to_string();
+        let n_out = compiled.plan().n_outputs(Order::Hessian);
+        for o in 0..=n_out {
+            assert_eq!(
+                e.output_time_free(o),
+                compiled.output_time_free(o),
+                "{name}: output_time_free({o})"
+            );
+            assert_eq!(
+                e.interpreted().output_time_free(o),
+                e.output_time_free(o),
+                "{name}: interpreted output_time_free({o})"
+            );
+        }
+        assert!(
+            !compiled.output_time_free(n_out),
+            "{name}: past the outputs"
+        );
+        let p = compiled.plan().means();
+        for order in [Order::Gradient, Order::Hessian] {
+            let req = Request::new(&p, 20.0, &times, 10).with_order(order);
+            let a = evaluate(&e, &req.with_wrt(&wrt)).expect("evaluates");
+            let b = evaluate(compiled, &req.with_wrt(&wrt)).expect("evaluates");
+            let w = worst_by_output(&a, &b);
+            assert!(w <= TOL, "{name}, {order:?}: {w:e}");
+            let full = evaluate(&e, &req).expect("evaluates");
+            let w = (0..times.len())
+                .flat_map(|k| {
+                    let (x, y) = (a.row(k), full.row(k));
+                    (0..a.n_out).map(move |m| (m, x[m], y[m]))
+                })
+                .filter(|&(_, x, _)| x != 0.0)
+                .fold(0.0f64, |acc, (_, x, y)| acc.max((x - y).abs()));
+            let scale = full.data.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            assert!(w <= 1e-12 * scale, "{name}, {order:?}: {w:e} of {scale:e}");
+        }
+    }
+}
+
 #[test]
 fn rough_road_histories_equal_the_generated_ones() {
     let e = rough();

@@ -143,3 +143,52 @@ fn the_lean_value_path_is_the_exact_one_to_rounding() {
         }
     }
 }
+
+/// The generated kernels' gradient and Hessian histories restricted to the paper's five random
+/// parameters (`Request::with_wrt`: their outputs do not read the time, so one linear map of
+/// the integrals per mode, and only the integrals it reads) are the exact path's full
+/// histories to rounding, output by output (1e-12 of each output's largest magnitude), and
+/// the other entries are 0.
+#[test]
+fn the_restricted_derivative_histories_are_the_exact_ones_to_rounding() {
+    let n = MODEL.plan().n_params();
+    for o in 0..Order::Hessian.n_outputs(n) {
+        let name = vbi_core::output_name(MODEL.plan(), o);
+        let by_l_or_v = name.contains("dL") || name.contains("dv");
+        assert_eq!(MODEL.output_time_free(o), !by_l_or_v, "{name}");
+    }
+    for p in points() {
+        for (x, dt, n_t, modes) in CASES {
+            let x = x.min(p[0]);
+            let t = times(dt, n_t);
+            for order in [Order::Gradient, Order::Hessian] {
+                let req = Request::new(&p, x, &t, modes).with_order(order);
+                let full = vbi_core::oracle::evaluate_exact(&MODEL, &req).expect("evaluates");
+                let got = evaluate(&MODEL, &req.with_wrt(&RANDOM)).expect("evaluates");
+                let n_out = full.n_out;
+                for m in 0..n_out {
+                    let col = |d: &[f64]| -> Vec<f64> {
+                        d.iter().skip(m).step_by(n_out).copied().collect()
+                    };
+                    let (w, g) = (col(&full.data), col(&got.data));
+                    let name = vbi_core::output_name(MODEL.plan(), m);
+                    let wanted =
+                        !(name.contains("dL") || name.contains("dv") || name.contains("dzeta"));
+                    if !wanted {
+                        assert!(g.iter().all(|&v| v == 0.0), "{name} not wanted");
+                        continue;
+                    }
+                    let scale = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    let worst = w
+                        .iter()
+                        .zip(&g)
+                        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+                    assert!(
+                        worst <= 1e-12 * scale,
+                        "{order:?} {name} at x = {x}, dt = {dt}: {worst:e} of {scale:e}"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -306,12 +306,14 @@ fn kernel_moments(
     let order = order.max(Order::Gradient);
     let start = Instant::now();
     let (p, rnd, cov) = prepare(k, sc, grid)?;
+    // only the random parameters' derivatives are read
     let req = Request {
         progress,
         ..grid
             .request(&p)
             .with_order(order)
             .with_road(grid.road.profile())
+            .with_wrt(&rnd)
     };
     let hist = eval::evaluate(k, &req)?;
     let n = p.len();

@@ -103,7 +103,7 @@ pub(super) fn first_order(
     // the mean and the parameters' part; the phase variance above needs no mean
     let req = Request {
         progress,
-        ..at_mean.with_order(Order::Gradient)
+        ..at_mean.with_order(Order::Gradient).with_wrt(&rnd)
     };
     let smooth = eval::evaluate(k, &req)?;
     let nr = rnd.len();

@@ -710,6 +710,20 @@ fn items_with(
     } else {
         quote!()
     };
+    // per output: the outputs that do not read the time (a restricted request applies them
+    // as one map of the integrals per mode)
+    let outputs_free = lw.outputs_time_free(&e.ir.graph, e.ir.t);
+    let output_free = if outputs_free.iter().any(|&f| f) {
+        let n = outputs_free.len();
+        quote!(
+            fn output_time_free(&self, output: usize) -> bool {
+                const FREE: [bool; #n] = [#(#outputs_free),*];
+                matches!(FREE.get(output), Some(true))
+            }
+        )
+    } else {
+        quote!()
+    };
     let three = |v: Vec<TokenStream>| -> Result<[TokenStream; 3], String> {
         v.try_into()
             .map_err(|_| "internal: three derivative orders".to_string())
@@ -819,6 +833,7 @@ fn items_with(
             fn limits(&self, #limit_params) { #limit_call }
             #mode_free
             #time_free
+            #output_free
             #response
             fn outer(&self, #outer_params) { #outer_call }
         }

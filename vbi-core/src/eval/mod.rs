@@ -112,6 +112,16 @@ pub enum ResponseError {
         /// Every parameter value.
         params: String,
     },
+    /// A parameter to differentiate by ([`Request::with_wrt`]) that the model does not have.
+    #[error("derivative by parameter {index} asked for, the model '{model}' has {count} (numbered from 0)")]
+    NoSuchParameter {
+        /// The model's name.
+        model: String,
+        /// The parameter asked for.
+        index: usize,
+        /// The model's number of parameters.
+        count: usize,
+    },
     /// A NaN or infinite output at some time point (say from an overflow at extreme parameters).
     #[error("the response is not finite (output {output}, t = {}) at these parameters: {params}", crate::stats::Num(*t))]
     NotFiniteResult {
@@ -514,6 +524,120 @@ pub struct Workspace {
     lean: lean::LeanWs,
     /// A coupled model's buffers.
     ode: crate::ode::OdeWorkspace,
+    /// A restricted request's wanted outputs and their linear map of the integrals.
+    map: OuterMap,
+}
+
+/// The wanted outputs of a restricted request ([`Request::with_wrt`]) at one mode, as the
+/// linear map of the integral values they are: `out[rows[s].out] = rows[s].b + sum a *
+/// ints[i]` over `entries[rows[s].e0..rows[s].e1]` (the nonzero slopes, in integral order).
+#[derive(Default, Clone, Debug)]
+struct OuterMap {
+    /// The wanted outputs, in increasing order.
+    sel: Vec<usize>,
+    rows: Vec<MapRow>,
+    /// `(integral, slope)`.
+    entries: Vec<(usize, f64)>,
+    /// Which integrals some wanted output reads.
+    need: Vec<bool>,
+    probe: Vec<f64>,
+    base: Vec<f64>,
+    slopes: Vec<f64>,
+}
+
+/// One wanted output of an [`OuterMap`].
+#[derive(Clone, Copy, Debug)]
+struct MapRow {
+    out: usize,
+    b: f64,
+    e0: usize,
+    e1: usize,
+}
+
+impl OuterMap {
+    /// Probes the outer map of the outputs `self.sel` at mode `m` (time `t`, coefficient slots
+    /// `c`, `n_int` integrals) at zero and at each unit vector, checks it at a third point,
+    /// and marks the integrals it reads in `need`; `false` if some wanted output is not affine
+    /// in the integrals or not finite (then the mode takes the outer function at every time).
+    #[allow(clippy::too_many_arguments)]
+    fn probe(
+        &mut self,
+        k: &dyn Kernels,
+        order: Order,
+        m: &ModeContext<'_>,
+        t: f64,
+        c: &[f64],
+        n_int: usize,
+        out: &mut [f64],
+    ) -> bool {
+        let n_sel = self.sel.len();
+        self.probe.clear();
+        self.probe.resize(n_int, 0.0);
+        k.outer(order, m, t, c, &self.probe, out);
+        self.base.clear();
+        self.base.extend(self.sel.iter().map(|&o| out[o]));
+        self.slopes.clear();
+        self.slopes.resize(n_sel * n_int, 0.0);
+        for i in 0..n_int {
+            self.probe[i] = 1.0;
+            k.outer(order, m, t, c, &self.probe, out);
+            for (s, &o) in self.sel.iter().enumerate() {
+                self.slopes[s * n_int + i] = out[o] - self.base[s];
+            }
+            self.probe[i] = 0.0;
+        }
+        // the check: r_i = 1.5 + i / 4
+        for (i, x) in self.probe.iter_mut().enumerate() {
+            *x = 1.5 + i as f64 * 0.25;
+        }
+        k.outer(order, m, t, c, &self.probe, out);
+        self.rows.clear();
+        self.entries.clear();
+        self.need.clear();
+        self.need.resize(n_int, false);
+        for (s, &o) in self.sel.iter().enumerate() {
+            let b = self.base[s];
+            let (mut want, mut scale) = (b, b.abs());
+            let e0 = self.entries.len();
+            for (i, (&a, &x)) in self.slopes[s * n_int..(s + 1) * n_int]
+                .iter()
+                .zip(&self.probe)
+                .enumerate()
+            {
+                want += a * x;
+                scale += (a * x).abs();
+                if a != 0.0 {
+                    self.entries.push((i, a));
+                    self.need[i] = true;
+                }
+            }
+            let got = out[o];
+            if !(got.is_finite() && scale.is_finite() && (got - want).abs() <= 1e-12 * scale) {
+                return false;
+            }
+            if b != 0.0 || e0 < self.entries.len() {
+                self.rows.push(MapRow {
+                    out: o,
+                    b,
+                    e0,
+                    e1: self.entries.len(),
+                });
+            }
+        }
+        true
+    }
+
+    /// Adds the wanted outputs at one time, from its integral values `ints`, to `row`.
+    #[inline]
+    fn apply(&self, ints: &[f64], row: &mut [f64]) {
+        for r in &self.rows {
+            let mut acc = r.b;
+            for &(i, a) in &self.entries[r.e0..r.e1] {
+                acc += a * ints[i];
+            }
+            row[r.out] += acc;
+        }
+    }
 }
 
 /// Checks the model's `require` statements at `(p, x)`.
@@ -595,6 +719,9 @@ pub struct Request<'a> {
     /// A coupled model's largest integration step in seconds; `None` for the default.
     /// Closed-form models ignore it.
     pub step: Option<f64>,
+    /// The parameters (indices into `params`) whose derivatives are wanted; `None`: every one
+    /// (see [`Request::with_wrt`]).
+    pub wrt: Option<&'a [usize]>,
 }
 
 /// A report of the modes done out of the total: `progress(done, total)`, from the evaluating
@@ -616,6 +743,7 @@ impl std::fmt::Debug for Request<'_> {
             .field("progress", &self.progress.map(|_| "Fn(done, total)"))
             .field("response", &self.response)
             .field("step", &self.step)
+            .field("wrt", &self.wrt)
             .finish()
     }
 }
@@ -633,6 +761,23 @@ impl<'a> Request<'a> {
             progress: None,
             response: 0,
             step: None,
+            wrt: None,
+        }
+    }
+
+    /// The same request for the derivatives by the parameters `wrt` only (indices into
+    /// `params`; the value is always computed). The [`History`] keeps the full layout of its
+    /// order: the gradient entries of the other parameters, and the Hessian entries of pairs not
+    /// both in `wrt`, are 0. Where every wanted output's outer expression does not read the
+    /// time ([`Kernels::output_time_free`]), a smooth road's history skips the integrals no
+    /// wanted output reads and applies the wanted outputs as one linear map of the integrals per
+    /// mode (probed, checked affine) instead of the outer function at every time: the same
+    /// integrals to the bit, the outputs to rounding. An index that is not a parameter is
+    /// [`ResponseError::NoSuchParameter`].
+    pub fn with_wrt(self, wrt: &'a [usize]) -> Self {
+        Request {
+            wrt: Some(wrt),
+            ..self
         }
     }
 
@@ -711,9 +856,11 @@ fn history(
     let plan = k.plan();
     validate(plan, req.params, req.times, req.modes)?;
     check_requirements(k, req.params, req.x)?;
+    check_wrt(plan, req)?;
     let n_out = plan.n_outputs(req.order);
     let mut data = vec![0.0; req.times.len() * n_out];
     fill(&mut Workspace::default(), &mut data)?;
+    mask_wrt(plan, req, &mut data);
     Ok(History {
         times: req.times.to_vec(),
         order: req.order,
@@ -733,11 +880,77 @@ pub fn evaluate_into(
     ws: &mut Workspace,
     data: &mut [f64],
 ) -> Result<(), ResponseError> {
+    check_wrt(k.plan(), req)?;
     if let Some(sys) = k.coupled() {
-        return crate::ode::evaluate_into(sys, req, &mut ws.ode, data);
+        crate::ode::evaluate_into(sys, req, &mut ws.ode, data)?;
+    } else {
+        check_response_index(req)?;
+        superposed_into(k, req, false, ws, data)?;
     }
-    check_response_index(req)?;
-    superposed_into(k, req, false, ws, data)
+    mask_wrt(k.plan(), req, data);
+    Ok(())
+}
+
+/// [`ResponseError::NoSuchParameter`] for a derivative by a parameter the model does not have.
+fn check_wrt(plan: &Plan, req: &Request<'_>) -> Result<(), ResponseError> {
+    match req
+        .wrt
+        .and_then(|w| w.iter().find(|&&i| i >= plan.n_params()))
+    {
+        Some(&index) => Err(ResponseError::NoSuchParameter {
+            model: plan.name.to_string(),
+            index,
+            count: plan.n_params(),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The outputs of order `order` (of `n` parameters) a request for the derivatives by `wrt`
+/// wants, in increasing order: the value, `d/dw` for `w` in `wrt`, `d2/dv dw` for `v`, `w`
+/// both in `wrt`.
+pub(crate) fn wrt_outputs(n: usize, order: Order, wrt: &[usize], sel: &mut Vec<usize>) {
+    sel.clear();
+    let mut by = vec![false; n];
+    for &i in wrt {
+        if let Some(b) = by.get_mut(i) {
+            *b = true;
+        }
+    }
+    sel.push(0);
+    if order >= Order::Gradient {
+        sel.extend((0..n).filter(|&i| by[i]).map(|i| 1 + i));
+    }
+    if order >= Order::Hessian {
+        for a in 0..n {
+            for b in 0..=a {
+                if by[a] && by[b] {
+                    sel.push(1 + n + crate::symbolic::build::hess_index(a, b));
+                }
+            }
+        }
+    }
+}
+
+/// Zeroes the entries of `data` a request restricted to `wrt` does not want (every path
+/// leaves them so, whichever computed them).
+fn mask_wrt(plan: &Plan, req: &Request<'_>, data: &mut [f64]) {
+    let Some(wrt) = req.wrt else { return };
+    if req.order == Order::Value {
+        return;
+    }
+    let n_out = plan.n_outputs(req.order);
+    let mut sel = Vec::new();
+    wrt_outputs(plan.n_params(), req.order, wrt, &mut sel);
+    let mut keep = vec![false; n_out];
+    sel.iter().for_each(|&m| keep[m] = true);
+    for row in data.chunks_exact_mut(n_out) {
+        for (d, &k) in row.iter_mut().zip(&keep) {
+            if !k {
+                *d = 0.0;
+            }
+        }
+    }
 }
 
 /// A closed-form model has one response: `req.response` must be 0.
@@ -840,10 +1053,32 @@ fn exact_into(
     ws.lims.resize(n_t * stride, 0.0);
     ws.ints_t.resize(n_t * n_int.max(1), 0.0);
     let mode_free = k.limits_mode_free();
+    // a request restricted to outputs whose outer expressions do not read the time: per mode
+    // their linear map of the integrals, and only the integrals it reads
+    let restricted = match req.wrt {
+        Some(wrt) if order >= Order::Gradient => {
+            wrt_outputs(plan.n_params(), order, wrt, &mut ws.map.sel);
+            ws.map.sel.iter().all(|&o| k.output_time_free(o))
+        }
+        _ => false,
+    };
+    let t_probe = ws.t.first().copied().unwrap_or(0.0);
     for mode in 1..=req.modes {
         let m = req.mode(f64::from(mode), road);
         k.coefficients(order, &m, &mut ws.c);
         components(plan, order, &ws.c, road, &mut ws.comps, &mut ws.groups);
+        let mapped = restricted
+            && ws
+                .map
+                .probe(k, order, &m, t_probe, &ws.c, n_int, &mut ws.out);
+        if mapped {
+            // the components of integrals no wanted output reads are dropped: the others
+            // accumulate in the same order, so the integrals read are the same to the bit
+            let need = &ws.map.need;
+            for cs in ws.comps.iter_mut().take(ws.groups.len()) {
+                cs.retain(|c| need[c.integral]);
+            }
+        }
         if mode == 1 || !mode_free {
             for (ti, &t) in ws.t.iter().enumerate() {
                 k.limits(order, &m, t, &mut ws.lims[ti * stride..(ti + 1) * stride]);
@@ -857,6 +1092,9 @@ fn exact_into(
             n: stride,
         };
         for (g, comps) in ws.groups.iter_mut().zip(&ws.comps) {
+            if comps.is_empty() {
+                continue;
+            }
             let share = shares_lower(&mut prev_key, g);
             if let Some(h) = step {
                 let s = [(g.rate_t * h).exp(), ((g.rate_t + g.rate_tau) * h).exp()];
@@ -873,7 +1111,12 @@ fn exact_into(
                 n_int,
             );
         }
-        for (ti, &t) in ws.t.iter().enumerate() {
+        if mapped {
+            for (ti, row) in data.chunks_exact_mut(n_out).enumerate() {
+                ws.map.apply(&ws.ints_t[ti * n_int..(ti + 1) * n_int], row);
+            }
+        }
+        for (ti, &t) in ws.t.iter().enumerate().filter(|_| !mapped) {
             let ints = &ws.ints_t[ti * n_int..(ti + 1) * n_int];
             k.outer(order, &m, t, &ws.c, ints, &mut ws.out);
             let row = &mut data[ti * n_out..(ti + 1) * n_out];
@@ -1275,6 +1518,161 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Kernels that count their outer calls.
+    struct Counting<'k>(&'k dyn Kernels, std::sync::atomic::AtomicUsize);
+
+    impl Kernels for Counting<'_> {
+        fn plan(&self) -> &Plan {
+            self.0.plan()
+        }
+        fn check(&self, p: &[f64], x: f64) -> Option<usize> {
+            self.0.check(p, x)
+        }
+        fn coefficients(&self, order: Order, m: &ModeContext<'_>, c: &mut [f64]) {
+            self.0.coefficients(order, m, c)
+        }
+        fn limits(&self, order: Order, m: &ModeContext<'_>, t: f64, l: &mut [f64]) {
+            self.0.limits(order, m, t, l)
+        }
+        fn limits_mode_free(&self) -> bool {
+            self.0.limits_mode_free()
+        }
+        fn output_time_free(&self, output: usize) -> bool {
+            self.0.output_time_free(output)
+        }
+        fn outer(
+            &self,
+            order: Order,
+            m: &ModeContext<'_>,
+            t: f64,
+            c: &[f64],
+            ints: &[f64],
+            out: &mut [f64],
+        ) {
+            self.1.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            self.0.outer(order, m, t, c, ints, out)
+        }
+    }
+
+    /// A restricted request (`with_wrt`) against the full one by the exact path: the wanted
+    /// entries to 1e-12 of each output's scale over the history, the others 0.
+    fn restricted_matches_full(k: &dyn Kernels, wrt: &[usize], times: &[f64], modes: u32) {
+        let plan = k.plan();
+        let n = plan.n_params();
+        let mut p = plan.means();
+        p[7] *= 1.3; // the exit inside the grid
+        for order in [Order::Gradient, Order::Hessian] {
+            let req = Request::new(&p, 13.0, times, modes).with_order(order);
+            let full = evaluate_exact(k, &req).expect("evaluates");
+            let got = evaluate(k, &req.with_wrt(wrt)).expect("evaluates");
+            let mut sel = Vec::new();
+            wrt_outputs(n, order, wrt, &mut sel);
+            assert!(sel.len() > 1 + wrt.len().min(1));
+            let n_out = got.n_out;
+            assert_eq!(n_out, full.n_out);
+            for m in 0..n_out {
+                let col = |d: &[f64]| d.iter().skip(m).step_by(n_out).copied().collect::<Vec<_>>();
+                let (w, g) = (col(&full.data), col(&got.data));
+                if !sel.contains(&m) {
+                    assert!(g.iter().all(|&v| v == 0.0), "{order:?} {m} not wanted");
+                    continue;
+                }
+                let scale = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                let worst = w
+                    .iter()
+                    .zip(&g)
+                    .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+                assert!(
+                    worst <= 1e-12 * scale,
+                    "{order:?} {}: {worst:e} of {scale:e}",
+                    output_name(plan, m)
+                );
+            }
+        }
+    }
+
+    fn smooth() -> Engine {
+        let src = include_str!("../../../model/smooth_road.vbi");
+        Engine::from_source(src, "model/smooth_road.vbi").expect("model compiles")
+    }
+
+    #[test]
+    fn a_restricted_request_gives_the_full_requests_entries() {
+        let e = smooth();
+        assert!(e.is_compiled());
+        // the paper's random parameters: I, E, rho, m_s, m_u (outputs that do not read t)
+        let wrt = [1, 3, 4, 5, 6];
+        for o in [0, 2, 4, 5, 6, 7] {
+            assert!(e.output_time_free(o), "output {o}");
+        }
+        // by L and v: the Leibniz terms of min(t, L/v) read t
+        assert!(!e.output_time_free(1) && !e.output_time_free(8));
+        let times: Vec<f64> = (0..240).map(|i| f64::from(i) * 0.04).collect();
+        restricted_matches_full(&e, &wrt, &times, 6);
+        // with L: the outer function at every time (masked)
+        restricted_matches_full(&e, &[0, 3], &times, 6);
+        // a non-uniform grid
+        let uneven: Vec<f64> = (0..60).map(|i| (f64::from(i) * 0.15).powf(1.2)).collect();
+        restricted_matches_full(&e, &wrt, &uneven, 4);
+        // the interpreted engine
+        let short: Vec<f64> = (0..40).map(|i| f64::from(i) * 0.25).collect();
+        restricted_matches_full(&e.interpreted(), &wrt, &short, 3);
+    }
+
+    #[test]
+    fn a_restricted_request_applies_the_outer_map_once_per_mode() {
+        let e = smooth();
+        let p = e.plan().means();
+        let times: Vec<f64> = (0..100).map(|i| f64::from(i) * 0.1).collect();
+        let k = Counting(&e, Default::default());
+        let calls = |req: &Request<'_>| {
+            k.1.store(0, std::sync::atomic::Ordering::Relaxed);
+            evaluate(&k, req).expect("evaluates");
+            k.1.load(std::sync::atomic::Ordering::Relaxed)
+        };
+        let req = Request::new(&p, 20.0, &times, 5).with_order(Order::Gradient);
+        assert_eq!(calls(&req), 5 * 100);
+        // probed at zero, at each of the gradient's 4 integrals and at a check point
+        assert_eq!(calls(&req.with_wrt(&[1, 3, 4, 5, 6])), 5 * (4 + 2));
+        assert_eq!(calls(&req.with_wrt(&[0, 3])), 5 * 100);
+        // no parameter: the value alone
+        let none = evaluate(&e, &req.with_wrt(&[])).expect("evaluates");
+        let full = evaluate(&e, &req).expect("evaluates");
+        let scale = full.values().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for k in 0..times.len() {
+            assert!(
+                (none.row(k)[0] - full.row(k)[0]).abs() <= 1e-12 * scale,
+                "{k}"
+            );
+            assert!(none.row(k)[1..].iter().all(|&v| v == 0.0));
+        }
+    }
+
+    #[test]
+    fn a_derivative_by_a_parameter_the_model_lacks_is_refused() {
+        let e = smooth();
+        let p = e.plan().means();
+        let req = Request::new(&p, 20.0, &[1.0, 2.0], 3)
+            .with_order(Order::Gradient)
+            .with_wrt(&[1, 8]);
+        let err = evaluate(&e, &req).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                ResponseError::NoSuchParameter {
+                    index: 8,
+                    count: 8,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let mut ws = Workspace::default();
+        let mut data = vec![0.0; 2 * 9];
+        let err = evaluate_into(&e, &req, &mut ws, &mut data).unwrap_err();
+        assert!(err.to_string().contains("parameter 8"), "{err}");
     }
 
     #[test]

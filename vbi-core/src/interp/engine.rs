@@ -388,6 +388,16 @@ fn inputs<'a>(m: &ModeContext<'a>, t: f64, c: &'a [f64], ints: &'a [f64]) -> Inp
     }
 }
 
+/// Whether output `output` of a closed-form engine's outer expressions does not depend on `t`
+/// ([`Lowered::outputs_time_free`], one output).
+fn output_time_free(e: &Engine, output: usize) -> bool {
+    !e.is_coupled()
+        && e.lowered
+            .outer
+            .get(output)
+            .is_some_and(|&n| !e.ir.graph.depends_on(n, e.ir.t))
+}
+
 impl Kernels for Engine {
     fn plan(&self) -> &Plan {
         &self.plan
@@ -472,6 +482,12 @@ impl Kernels for Engine {
                 .compiled
                 .as_ref()
                 .is_some_and(|k| !k.outer[order.index()].reads_t())
+    }
+
+    /// As the generated kernels say it: from the output's expression (whether it depends on
+    /// `t`), compiled or not. A coupled model (no outer expressions) says `false`.
+    fn output_time_free(&self, output: usize) -> bool {
+        output_time_free(self, output)
     }
 
     fn outer(
@@ -578,6 +594,10 @@ impl<'e> Interpreted<'e> {
 impl Kernels for Interpreted<'_> {
     fn plan(&self) -> &Plan {
         &self.0.plan
+    }
+
+    fn output_time_free(&self, output: usize) -> bool {
+        output_time_free(self.0, output)
     }
 
     fn check(&self, p: &[f64], x: f64) -> Option<usize> {

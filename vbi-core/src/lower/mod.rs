@@ -194,6 +194,18 @@ pub struct Lowered {
     pub split: HashMap<NodeId, (usize, Vec<NodeId>)>,
 }
 
+impl Lowered {
+    /// For each outer expression (`[value, grad..., hess...]`), whether it does not depend on
+    /// the time `t` (the model's time symbol): the per-output metadata
+    /// [`Kernels::output_time_free`](plan::Kernels::output_time_free) that code generation
+    /// emits and the run-time engine answers, from the same expressions. An expression that
+    /// does not depend on `t` is computed without reading it; the Leibniz terms of a limit
+    /// `min(t, L/v)` make the derivatives by `L` and `v` depend on it.
+    pub fn outputs_time_free(&self, g: &Graph, t: SymId) -> Vec<bool> {
+        self.outer.iter().map(|&n| !g.depends_on(n, t)).collect()
+    }
+}
+
 /// The most terms an integrand may expand into.
 pub const MAX_TERMS: usize = 4096;
 

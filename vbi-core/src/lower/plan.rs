@@ -218,6 +218,18 @@ pub trait Kernels: Sync {
         let _ = order;
         false
     }
+    /// Whether output number `output` of the outer expressions (numbered as the Hessian order's
+    /// `[value, grad..., hess (lower triangle)...]`, of which the lower orders' outputs are
+    /// prefixes) does not read the time `t`, so that within one mode it is the same linear map
+    /// of the integral values at every time (a request restricted to such outputs,
+    /// [`Request::with_wrt`](crate::eval::Request::with_wrt), applies that map instead of
+    /// calling [`outer`](Kernels::outer) at every time). The default, `false`, is always
+    /// correct; generated kernels and the run-time engine say it from the output's expression
+    /// ([`Lowered::outputs_time_free`](super::Lowered::outputs_time_free)).
+    fn output_time_free(&self, output: usize) -> bool {
+        let _ = output;
+        false
+    }
     /// Writes this mode's contribution to `[value, grad..., hess (lower triangle)...]`, the
     /// first `plan().n_outputs(order)` entries of `out`, at time `t`, given the coefficient
     /// slots `c` and the integral values `ints`.
