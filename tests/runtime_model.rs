@@ -152,6 +152,37 @@ fn restricted_histories_equal_the_generated_ones() {
             assert!(w <= 1e-12 * scale, "{name}, {order:?}: {w:e} of {scale:e}");
         }
     }
+    // on a road profile: the smooth part restricted, the road's part superposed, the entries
+    // not wanted 0
+    let (e, road) = (rough(), profile(3));
+    let p = e.plan().means();
+    let req = Request::new(&p, 20.0, &times[..300], 6)
+        .with_order(Order::Gradient)
+        .with_road(Some(&road));
+    let (a, full) = (
+        evaluate(&e, &req.with_wrt(&wrt)).expect("evaluates"),
+        evaluate(&e, &req).expect("evaluates"),
+    );
+    let n = e.plan().n_params();
+    for k in 0..a.times.len() {
+        for m in 0..a.n_out {
+            let (x, y) = (a.row(k)[m], full.row(k)[m]);
+            if m == 0 || wrt.contains(&(m - 1)) {
+                let scale = full
+                    .data
+                    .iter()
+                    .skip(m)
+                    .step_by(1 + n)
+                    .fold(0.0f64, |s, v| s.max(v.abs()));
+                assert!(
+                    (x - y).abs() <= 1e-12 * scale,
+                    "road, output {m} at {k}: {x} vs {y}"
+                );
+            } else {
+                assert_eq!(x, 0.0, "road, output {m} not wanted");
+            }
+        }
+    }
 }
 
 #[test]

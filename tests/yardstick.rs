@@ -7,7 +7,9 @@
 mod yardstick;
 
 use vbi::models::smooth_road::MODEL;
-use vbi_core::analysis::{monte_carlo, Grid, McOptions, Scenario, Surface};
+use vbi_core::analysis::{
+    first_order, monte_carlo, second_order, Grid, McOptions, Scenario, Surface,
+};
 use vbi_core::stats::{Design, Sampler};
 use vbi_core::{evaluate, Kernels, Order, Request};
 use vbi_test_utils::norm_rel;
@@ -190,5 +192,62 @@ fn the_restricted_derivative_histories_are_the_exact_ones_to_rounding() {
                 }
             }
         }
+    }
+}
+
+/// First and second order, which ask for the random parameters' derivatives only, give the
+/// moments of the full exact histories to rounding (1e-12 of each estimate's largest value;
+/// printed: the largest differences relative to it), on the paper's case.
+#[test]
+fn first_and_second_order_are_the_full_histories_moments_to_rounding() {
+    let mut sc = Scenario::from_plan(MODEL.plan());
+    sc.set_random(&["I", "E", "rho", "m_s", "m_u"])
+        .expect("known parameters");
+    sc.set_cov_all(0.05).expect("valid COV");
+    assert_eq!(sc.random_indices(), RANDOM);
+    let grid = Grid {
+        x: 20.0,
+        times: Grid::uniform_times(8.0, 0.01).expect("grid"),
+        modes: 10,
+        road: Surface::Smooth,
+        response: 0,
+        step: None,
+    };
+    let p = sc.means();
+    let n = p.len();
+    let cov = sc.covariance().expect("valid");
+    for order in [Order::Gradient, Order::Hessian] {
+        let est = match order {
+            Order::Gradient => first_order(&MODEL, &sc, &grid),
+            _ => second_order(&MODEL, &sc, &grid),
+        }
+        .expect("runs");
+        let req = Request::new(&p, grid.x, &grid.times, grid.modes).with_order(order);
+        let full = vbi_core::oracle::evaluate_exact(&MODEL, &req).expect("evaluates");
+        let mut h = cov.clone();
+        let (mut mean, mut sd) = (Vec::new(), Vec::new());
+        for ti in 0..grid.times.len() {
+            let row = full.row(ti);
+            let g: Vec<f64> = RANDOM.iter().map(|&i| row[1 + i]).collect();
+            let m = if order == Order::Gradient {
+                vbi_core::stats::first_order(row[0], &g, &cov)
+            } else {
+                for (a, &ia) in RANDOM.iter().enumerate() {
+                    for (b, &ib) in RANDOM.iter().enumerate() {
+                        h[(a, b)] = row[1 + n + vbi_core::symbolic::build::hess_index(ia, ib)];
+                    }
+                }
+                vbi_core::stats::second_order(row[0], &g, &h, &cov)
+            };
+            mean.push(m.mean);
+            sd.push(m.sd());
+        }
+        let (dm, ds) = (norm_rel(&est.mean, &mean), norm_rel(&est.sd, &sd));
+        eprintln!("{order:?}: mean {dm:.2e}, sd {ds:.2e}");
+        assert!(
+            dm <= 1e-12 && ds <= 1e-12,
+            "{order:?}: mean {dm:e}, sd {ds:e}"
+        );
+        assert!(sd.iter().any(|s| *s > 1e-5));
     }
 }
