@@ -543,6 +543,8 @@ struct OuterMap {
     probe: Vec<f64>,
     base: Vec<f64>,
     slopes: Vec<f64>,
+    /// One wanted output at every time.
+    acc: Vec<f64>,
 }
 
 /// One wanted output of an [`OuterMap`].
@@ -627,15 +629,22 @@ impl OuterMap {
         true
     }
 
-    /// Adds the wanted outputs at one time, from its integral values `ints`, to `row`.
-    #[inline]
-    fn apply(&self, ints: &[f64], row: &mut [f64]) {
+    /// Adds the wanted outputs at every time, from the integral values `ints_t[ti * n_int +
+    /// i]`, to the rows of `data` (`n_out` entries each), output by output over the times:
+    /// at each time `b + a_1 ints[i_1] + a_2 ints[i_2] + ...`, in that order, added to its entry.
+    fn apply(&mut self, ints_t: &[f64], n_int: usize, data: &mut [f64], n_out: usize) {
+        let n_t = data.len() / n_out;
+        self.acc.resize(n_t, 0.0);
         for r in &self.rows {
-            let mut acc = r.b;
+            self.acc.fill(r.b);
             for &(i, a) in &self.entries[r.e0..r.e1] {
-                acc += a * ints[i];
+                for (x, ints) in self.acc.iter_mut().zip(ints_t.chunks_exact(n_int)) {
+                    *x += a * ints[i];
+                }
             }
-            row[r.out] += acc;
+            for (row, x) in data.chunks_exact_mut(n_out).zip(&self.acc) {
+                row[r.out] += x;
+            }
         }
     }
 }
@@ -1112,9 +1121,7 @@ fn exact_into(
             );
         }
         if mapped {
-            for (ti, row) in data.chunks_exact_mut(n_out).enumerate() {
-                ws.map.apply(&ws.ints_t[ti * n_int..(ti + 1) * n_int], row);
-            }
+            ws.map.apply(&ws.ints_t[..n_t * n_int], n_int, data, n_out);
         }
         for (ti, &t) in ws.t.iter().enumerate().filter(|_| !mapped) {
             let ints = &ws.ints_t[ti * n_int..(ti + 1) * n_int];
@@ -1220,7 +1227,9 @@ fn group_pass(
             }
         }
     }
-    let zero = Complex64::new(0.0, 0.0);
+    // each time writes every power a component reads (the others are never read), so the
+    // buffer is not cleared from one time to the next
+    let mut j = [Complex64::new(0.0, 0.0); MAX_FAST_POW + 1];
     for (ti, &tt) in t.iter().enumerate() {
         let (lo, hi) = lims.at(ti, &gl);
         let e = group_exponential(&mut gl, tt, (lo, hi), share, &mut prev_lo[ti]);
@@ -1241,7 +1250,6 @@ fn group_pass(
             }
             continue;
         }
-        let mut j = [zero; MAX_FAST_POW + 1];
         match e {
             Some((e_lo, e_hi)) => {
                 for (p, (jp, &r)) in j.iter_mut().zip(&rep).enumerate().take(n_pow) {
