@@ -7,7 +7,9 @@
 mod yardstick;
 
 use vbi::models::smooth_road::MODEL;
-use vbi_core::analysis::{monte_carlo, Grid, McOptions, Scenario, Surface};
+use vbi_core::analysis::{
+    first_order, monte_carlo, second_order, Grid, McOptions, Scenario, Surface,
+};
 use vbi_core::stats::{Design, Sampler};
 use vbi_core::{evaluate, Kernels, Order, Request};
 use vbi_test_utils::norm_rel;
@@ -141,5 +143,111 @@ fn the_lean_value_path_is_the_exact_one_to_rounding() {
             let e = norm_rel(&lean.data, &exact.data);
             assert!(e < 1e-12, "x = {x}, {modes} modes: {e:e}");
         }
+    }
+}
+
+/// The generated kernels' gradient and Hessian histories restricted to the paper's five random
+/// parameters (`Request::with_wrt`: their outputs do not read the time, so one linear map of
+/// the integrals per mode, and only the integrals it reads) are the exact path's full
+/// histories to rounding, output by output (1e-12 of each output's largest magnitude), and
+/// the other entries are 0.
+#[test]
+fn the_restricted_derivative_histories_are_the_exact_ones_to_rounding() {
+    let n = MODEL.plan().n_params();
+    for o in 0..Order::Hessian.n_outputs(n) {
+        let name = vbi_core::output_name(MODEL.plan(), o);
+        let by_l_or_v = name.contains("dL") || name.contains("dv");
+        assert_eq!(MODEL.output_time_free(o), !by_l_or_v, "{name}");
+    }
+    for p in points() {
+        for (x, dt, n_t, modes) in CASES {
+            let x = x.min(p[0]);
+            let t = times(dt, n_t);
+            for order in [Order::Gradient, Order::Hessian] {
+                let req = Request::new(&p, x, &t, modes).with_order(order);
+                let full = vbi_core::oracle::evaluate_exact(&MODEL, &req).expect("evaluates");
+                let got = evaluate(&MODEL, &req.with_wrt(&RANDOM)).expect("evaluates");
+                let n_out = full.n_out;
+                for m in 0..n_out {
+                    let col = |d: &[f64]| -> Vec<f64> {
+                        d.iter().skip(m).step_by(n_out).copied().collect()
+                    };
+                    let (w, g) = (col(&full.data), col(&got.data));
+                    let name = vbi_core::output_name(MODEL.plan(), m);
+                    let wanted =
+                        !(name.contains("dL") || name.contains("dv") || name.contains("dzeta"));
+                    if !wanted {
+                        assert!(g.iter().all(|&v| v == 0.0), "{name} not wanted");
+                        continue;
+                    }
+                    let scale = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    let worst = w
+                        .iter()
+                        .zip(&g)
+                        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+                    assert!(
+                        worst <= 1e-12 * scale,
+                        "{order:?} {name} at x = {x}, dt = {dt}: {worst:e} of {scale:e}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// First and second order, which ask for the random parameters' derivatives only, give the
+/// moments of the full exact histories to rounding (1e-12 of each estimate's largest value;
+/// printed: the largest differences relative to it), on the paper's case.
+#[test]
+fn first_and_second_order_are_the_full_histories_moments_to_rounding() {
+    let mut sc = Scenario::from_plan(MODEL.plan());
+    sc.set_random(&["I", "E", "rho", "m_s", "m_u"])
+        .expect("known parameters");
+    sc.set_cov_all(0.05).expect("valid COV");
+    assert_eq!(sc.random_indices(), RANDOM);
+    let grid = Grid {
+        x: 20.0,
+        times: Grid::uniform_times(8.0, 0.01).expect("grid"),
+        modes: 10,
+        road: Surface::Smooth,
+        response: 0,
+        step: None,
+    };
+    let p = sc.means();
+    let n = p.len();
+    let cov = sc.covariance().expect("valid");
+    for order in [Order::Gradient, Order::Hessian] {
+        let est = match order {
+            Order::Gradient => first_order(&MODEL, &sc, &grid),
+            _ => second_order(&MODEL, &sc, &grid),
+        }
+        .expect("runs");
+        let req = Request::new(&p, grid.x, &grid.times, grid.modes).with_order(order);
+        let full = vbi_core::oracle::evaluate_exact(&MODEL, &req).expect("evaluates");
+        let mut h = cov.clone();
+        let (mut mean, mut sd) = (Vec::new(), Vec::new());
+        for ti in 0..grid.times.len() {
+            let row = full.row(ti);
+            let g: Vec<f64> = RANDOM.iter().map(|&i| row[1 + i]).collect();
+            let m = if order == Order::Gradient {
+                vbi_core::stats::first_order(row[0], &g, &cov)
+            } else {
+                for (a, &ia) in RANDOM.iter().enumerate() {
+                    for (b, &ib) in RANDOM.iter().enumerate() {
+                        h[(a, b)] = row[1 + n + vbi_core::symbolic::build::hess_index(ia, ib)];
+                    }
+                }
+                vbi_core::stats::second_order(row[0], &g, &h, &cov)
+            };
+            mean.push(m.mean);
+            sd.push(m.sd());
+        }
+        let (dm, ds) = (norm_rel(&est.mean, &mean), norm_rel(&est.sd, &sd));
+        eprintln!("{order:?}: mean {dm:.2e}, sd {ds:.2e}");
+        assert!(
+            dm <= 1e-12 && ds <= 1e-12,
+            "{order:?}: mean {dm:e}, sd {ds:e}"
+        );
+        assert!(sd.iter().any(|s| *s > 1e-5));
     }
 }
