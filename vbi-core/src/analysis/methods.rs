@@ -258,16 +258,26 @@ fn moments_over_time(
     let mut mean = Vec::with_capacity(n_times);
     let mut sd = Vec::with_capacity(n_times);
     let mut by = vec![Vec::with_capacity(n_times); nr];
+    // the first order's contributions, reused from one time to the next
+    let mut contributions = vec![0.0; nr];
     for ti in 0..n_times {
         let mut value = 0.0;
         fill(ti, &mut value, &mut g, &mut h);
-        let m = match order {
-            Order::Value | Order::Gradient => stats::first_order(value, &g, cov),
-            Order::Hessian => stats::second_order(value, &g, &h, cov),
+        let second;
+        let (m, var, c) = match order {
+            Order::Value | Order::Gradient => {
+                let var = stats::first_order_into(&g, cov, &mut contributions);
+                (value, var, &contributions[..])
+            }
+            Order::Hessian => {
+                second = stats::second_order(value, &g, &h, cov);
+                (second.mean, second.var, &second.contributions[..])
+            }
         };
-        mean.push(m.mean);
-        sd.push(m.sd());
-        for (b, c) in by.iter_mut().zip(&m.contributions) {
+        mean.push(m);
+        // as `Moments::sd`
+        sd.push(var.max(0.0).sqrt());
+        for (b, c) in by.iter_mut().zip(c) {
             b.push(signed_sqrt(*c));
         }
     }

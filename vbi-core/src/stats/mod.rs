@@ -22,7 +22,7 @@ pub mod sampling;
 pub use dist::{Dist, DistKind, Spread};
 pub use error::StatsError;
 pub use mc::{run, run_with_init, Accumulator, McResult};
-pub use moments::{covariance, first_order, second_order, Moments};
+pub use moments::{covariance, first_order, first_order_into, second_order, Moments};
 pub use normal::std_normal_quantile;
 pub use sampling::{Design, Sampler};
 

@@ -2,7 +2,7 @@
 //! and variance of a response from its gradient and Hessian at the mean of the inputs, and the
 //! covariance matrix of the inputs.
 
-use nalgebra::{Cholesky, DMatrix, DVector};
+use nalgebra::{Cholesky, DMatrix};
 
 use super::error::StatsError;
 
@@ -41,11 +41,23 @@ fn check_dims(grad: &[f64], cov: &DMatrix<f64>) {
     );
 }
 
-/// The first-order contributions `grad_i * (C grad)_i`.
-fn contributions(grad: &[f64], cov: &DMatrix<f64>) -> Vec<f64> {
-    let g = DVector::from_column_slice(grad);
-    let cg = cov * &g;
-    g.iter().zip(cg.iter()).map(|(gi, ci)| gi * ci).collect()
+/// The first-order contributions `grad_i * (C grad)_i` into `out` (`grad.len()` entries),
+/// returning the first-order variance `grad' C grad`, their sum: [`first_order`] without
+/// allocating, for callers that take the moments at many points. `(C grad)_i` is summed over
+/// the columns in order, `g_0 C_i0 + g_1 C_i1 + ...`, the operations of nalgebra's
+/// matrix-vector product (`cov * grad`), so the same bits (tested).
+///
+/// # Panics
+/// If `cov` is not `grad.len()` x `grad.len()` or `out` is shorter than `grad`.
+pub fn first_order_into(grad: &[f64], cov: &DMatrix<f64>, out: &mut [f64]) -> f64 {
+    check_dims(grad, cov);
+    let n = grad.len();
+    let out = &mut out[..n];
+    for (i, o) in out.iter_mut().enumerate() {
+        let cg = (1..n).fold(grad[0] * cov[(i, 0)], |acc, j| grad[j] * cov[(i, j)] + acc);
+        *o = grad[i] * cg;
+    }
+    out.iter().sum()
 }
 
 /// First-order (RVFMM) moments: `mean = value`, `var = grad' C grad`, exact for a linear function.
@@ -56,11 +68,11 @@ fn contributions(grad: &[f64], cov: &DMatrix<f64>) -> Vec<f64> {
 /// # Panics
 /// If `cov` is not `grad.len()` x `grad.len()`.
 pub fn first_order(value: f64, grad: &[f64], cov: &DMatrix<f64>) -> Moments {
-    check_dims(grad, cov);
-    let contributions = contributions(grad, cov);
+    let mut contributions = vec![0.0; grad.len()];
+    let var = first_order_into(grad, cov, &mut contributions);
     Moments {
         mean: value,
-        var: contributions.iter().sum(),
+        var,
         contributions,
     }
 }
@@ -179,7 +191,38 @@ pub fn covariance(sd: &[f64], corr: Option<&DMatrix<f64>>) -> Result<DMatrix<f64
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DVector;
     use vbi_test_utils::close;
+
+    #[test]
+    fn first_order_is_nalgebras_matrix_vector_product_bit_for_bit() {
+        // correlated inputs of very different scales, so any change of order shows in the bits
+        let sd = [3.1e-3, 1.7e4, 0.27, 5.5e-9, 42.0];
+        let mut r = DMatrix::identity(5, 5);
+        for (i, j, v) in [
+            (0, 1, 0.31),
+            (0, 3, -0.62),
+            (1, 4, 0.17),
+            (2, 3, 0.44),
+            (3, 4, -0.29),
+        ] {
+            r[(i, j)] = v;
+            r[(j, i)] = v;
+        }
+        let c = covariance(&sd, Some(&r)).expect("valid");
+        let g = [-7.3e2, 1.9e-6, 3.3, 8.1e7, -0.013];
+        let gv = DVector::from_column_slice(&g);
+        let cg = &c * &gv;
+        let by_nalgebra: Vec<f64> = g.iter().zip(cg.iter()).map(|(a, b)| a * b).collect();
+        let ours = first_order(0.0, &g, &c);
+        for (a, b) in ours.contributions.iter().zip(&by_nalgebra) {
+            assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b}");
+        }
+        let var: f64 = by_nalgebra.iter().sum();
+        assert_eq!(ours.var.to_bits(), var.to_bits());
+        let none = first_order(1.0, &[], &DMatrix::zeros(0, 0));
+        assert!(none.contributions.is_empty() && none.var == 0.0);
+    }
 
     #[test]
     fn linear_function_is_exact() {
