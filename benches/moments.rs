@@ -10,7 +10,7 @@
 //! the yardstick's.
 //!
 //! Group `midspan_801` runs the hand-written yardstick (`benches/yardstick/mod.rs`, the same
-//! model in closed form, checked by `tests/yardstick.rs`) beside the generated path: its
+//! model in closed form, checked by `tests/suite/yardstick.rs`) beside the generated path: its
 //! `yardstick_*` entries are the denominators of the speed ratios (issue 11). That the lean
 //! path's hot loop (`vbi_core::eval::lean::sum_group_avx2`, the recurrence over eight terms'
 //! lanes) is vectorised shows in its profile: `perf record` on `monte_carlo_10000` (run with

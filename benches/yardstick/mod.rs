@@ -1,7 +1,7 @@
 //! The yardstick: the smooth-road moving-force model (`model/smooth_road.vbi`, paper eq 15)
 //! written by hand in closed form, the way one would write it for speed for this one model,
 //! sharing no code with the generated kernels or `vbi-core`'s evaluation. The speed figures of
-//! the benches are ratios to it; `tests/yardstick.rs` checks it against the generated kernels.
+//! the benches are ratios to it; `tests/suite/yardstick.rs` checks it against the generated kernels.
 //!
 //! Per mode `j`, with `omega = (j pi / L)^2 sqrt(E I / rho)`, `lambda = omega (-zeta + i
 //! sqrt(1 - zeta^2))`, `Omega = j pi v / L` and `T = L / v`, the Duhamel integral is `Im Z(t)`

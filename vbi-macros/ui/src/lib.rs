@@ -2,4 +2,4 @@
 //! mistake in a model file becomes a `compile_error!` at the call site. They live in this crate
 //! so that trybuild's generated crate, which gets this crate's dependencies, depends on the
 //! macro alone. A valid model's expansion is tested where it is used, in the root package
-//! (`tests/macro_pass.rs`).
+//! (`tests/suite/macro_pass.rs`).

@@ -1,6 +1,6 @@
 //! UI tests of the `model!` macro (trybuild): every kind of mistake in a model file becomes a
 //! `compile_error!` at the call site naming the file, line and column. (A valid model's
-//! expansion, compiled without warnings and used, is the root package's `tests/macro_pass.rs`.)
+//! expansion, compiled without warnings and used, is the root package's `tests/suite/macro_pass.rs`.)
 //!
 //! They live in the crate `vbi-macros-ui` (`vbi-macros/ui/`), whose only dependency is the
 //! macro: trybuild's generated crate gets the dependencies of the crate under test, so here it

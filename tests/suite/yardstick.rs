@@ -3,7 +3,7 @@
 //! largest magnitude), on and after the span, on grids whose exit time is and is not a grid
 //! point, and its Monte Carlo against the library's on the same samples.
 
-#[path = "../benches/yardstick/mod.rs"]
+#[path = "../../benches/yardstick/mod.rs"]
 mod yardstick;
 
 use vbi::models::smooth_road::MODEL;

@@ -74,12 +74,12 @@ fn worst_difference(generated: &dyn Kernels, engine: &Engine, seed: u64) -> f64 
 #[test]
 fn generated_coupled_kernels_equal_the_interpreted_ones_at_random_points() {
     let qc_engine = Engine::from_source(
-        include_str!("../model/quarter_car.vbi"),
+        include_str!("../../model/quarter_car.vbi"),
         "model/quarter_car.vbi",
     )
     .expect("the quarter car compiles");
     let sm_engine = Engine::from_source(
-        include_str!("../model/sprung_mass.vbi"),
+        include_str!("../../model/sprung_mass.vbi"),
         "model/sprung_mass.vbi",
     )
     .expect("the sprung mass compiles");
@@ -114,7 +114,7 @@ fn generated_coefficient_derivatives_equal_dual_numbers() {
     use num_dual::{Dual64, HyperDual64};
     use vbi_core::oracle::{Env, Interp};
     let engine = Engine::from_source(
-        include_str!("../model/quarter_car.vbi"),
+        include_str!("../../model/quarter_car.vbi"),
         "model/quarter_car.vbi",
     )
     .expect("the quarter car compiles");

@@ -2,8 +2,8 @@
 //! expression as text and as LaTeX, the lowered plan with its slot expressions, and the
 //! generated Rust formatted with prettyplease.
 //!
-//! The snapshots live in `tests/snapshots/`. After a deliberate change to the engine, review and
-//! accept new ones with `INSTA_UPDATE=always cargo test --test derive_snapshots` (or
+//! The snapshots live in `tests/suite/snapshots/`. After a deliberate change to the engine, review and
+//! accept new ones with `INSTA_UPDATE=always cargo test --test suite derive_snapshots::` (or
 //! `cargo insta review`); CI runs with `INSTA_UPDATE=no`, so any difference fails.
 
 use vbi_core::symbolic::graph::NodeId;

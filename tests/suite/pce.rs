@@ -2,7 +2,7 @@
 //! function; on the generated smooth-road kernels, the chaos mean and SD inside Monte Carlo's
 //! 95% confidence intervals at the reported times (the paper's case, a random speed, span and
 //! damping before and after the exit, a fixed rough road), with the model evaluations each
-//! needed. The 100000-sample references are `#[ignore]`d (`cargo test --release --test pce --
+//! needed. The 100000-sample references are `#[ignore]`d (`cargo test --release --test suite pce:: --
 //! --ignored`), their figures in docs/pce.md; CI runs the same checks against 4000 samples.
 
 use vbi::models::{rough_road, smooth_road};

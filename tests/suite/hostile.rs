@@ -11,7 +11,7 @@
 //! Plus property tests: random mutations of the model file and random scenario texts never
 //! panic and, when refused, are refused with a located message.
 //!
-//! `VBI_HOSTILE_BIN=/path/to/vbi cargo test --test hostile -- --ignored --nocapture` runs the
+//! `VBI_HOSTILE_BIN=/path/to/vbi cargo test --test suite hostile:: -- --ignored --nocapture` runs the
 //! same table against another binary (say an older build) in subprocesses with a time limit,
 //! and prints how many of the inputs it handles well (a measurement, not a test).
 
@@ -22,7 +22,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use proptest::prelude::*;
 
 /// The built-in smooth-road model, the base of the mutated model files.
-const MODEL: &str = include_str!("../model/smooth_road.vbi");
+const MODEL: &str = include_str!("../../model/smooth_road.vbi");
 
 /// A valid scenario file, the base of the mutated ones.
 const SCENARIO: &str = "random = [\"E\", \"m_s\"]\ncov = 0.05\n\n[run]\nsamples = 10\n\
@@ -190,7 +190,7 @@ fn flag_cases() -> Vec<Case> {
         &["no response 'Q'"],
     ));
     // a quantity the model has no response for, or chosen twice
-    let without_a = include_str!("../model/quarter_car.vbi")
+    let without_a = include_str!("../../model/quarter_car.vbi")
         .replace("response A   = d(W, t, 2)", "# (no acceleration)");
     let mut c = run(
         "--quantity acceleration on a coupled model without A",

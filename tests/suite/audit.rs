@@ -394,7 +394,7 @@ fn bad_tables_give_file_line_col() {
     );
 }
 
-/// The whole audit at the default settings (slow in debug): `cargo test --release --test audit
+/// The whole audit at the default settings (slow in debug): `cargo test --release --test suite audit::
 /// -- --ignored --nocapture` prints the report.
 #[test]
 #[ignore]
