@@ -3,6 +3,8 @@
 //! largest magnitude), on and after the span, on grids whose exit time is and is not a grid
 //! point, and its Monte Carlo against the library's on the same samples.
 
+// the benches' module under its own name, inside this file's module of the same name
+#[allow(clippy::module_inception)]
 #[path = "../../benches/yardstick/mod.rs"]
 mod yardstick;
 
