@@ -3,7 +3,9 @@
 //! largest magnitude), on and after the span, on grids whose exit time is and is not a grid
 //! point, and its Monte Carlo against the library's on the same samples.
 
-#[path = "../benches/yardstick/mod.rs"]
+// the benches' module under its own name, inside this file's module of the same name
+#[allow(clippy::module_inception)]
+#[path = "../../benches/yardstick/mod.rs"]
 mod yardstick;
 
 use vbi::models::smooth_road::MODEL;
