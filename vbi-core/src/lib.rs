@@ -44,7 +44,21 @@
 //! The lowering, the interpreter and the evaluation are private modules: what they offer is
 //! re-exported here ([`Kernels`], [`Plan`], [`Engine`], [`evaluate`], [`Request`], ...).
 
+//! # Features
+//!
+//! - `numerics` (default): everything past the lowering: [`evaluate`], the integrator, the
+//!   statistics, the analyses, the audit, the road's synthesis. Without it the crate is the
+//!   model language, the symbolic engine, the lowering, the [`Engine`] and (with `codegen`)
+//!   the code generation: what the `model!` macro needs, so that its build of the engine (a
+//!   copy for the host) compiles none of the numerical dependencies.
+//! - `codegen`: the lowered model as Rust source ([`codegen`]).
+
+// Without `numerics`, helpers of the kept modules that only the numerics call are unused.
+#![cfg_attr(not(feature = "numerics"), allow(dead_code, unused_imports))]
+
+#[cfg(feature = "numerics")]
 pub mod analysis;
+#[cfg(feature = "numerics")]
 pub mod audit;
 #[cfg(feature = "codegen")]
 pub mod codegen;
@@ -53,16 +67,20 @@ pub mod stats;
 pub mod symbolic;
 pub mod syntax;
 
+#[cfg(feature = "numerics")]
 mod eval;
 mod interp;
 mod lower;
 mod numerics;
+#[cfg(feature = "numerics")]
 mod ode;
 
+#[cfg(feature = "numerics")]
 pub use analysis::{
     AnalysisError, Estimate, Grid, McEstimate, McOptions, Scenario, Study, StudyReport, StudySpec,
     Surface,
 };
+#[cfg(feature = "numerics")]
 pub use eval::{evaluate, evaluate_into, output_name, History, Request, ResponseError, Workspace};
 pub use interp::{Engine, EngineError, Interpreted};
 pub use lower::coupled::{LoweredSystem, RowError, SystemFn};
@@ -72,6 +90,7 @@ pub use lower::plan::{
 };
 pub use lower::system::{Coupled, Rate, RoadInput, RoadKind, StateMeta, SystemPlan};
 pub use lower::{LowerError, Lowered};
+#[cfg(feature = "numerics")]
 pub use ode::{DEFAULT_STEP, INTEGRATOR, ROUGH_STEP_FACTOR};
 
 /// Independent references the tests check the engine against: not part of the supported API.
@@ -85,8 +104,10 @@ pub use ode::{DEFAULT_STEP, INTEGRATOR, ROUGH_STEP_FACTOR};
 ///   lean path is tested against.
 #[doc(hidden)]
 pub mod oracle {
+    #[cfg(feature = "numerics")]
     pub use crate::eval::{evaluate_exact, evaluate_expanded};
     pub use crate::interp::dual::{Env, Interp, Quadrature};
     pub use crate::numerics::quad::{gauss_legendre, GaussLegendre};
+    #[cfg(feature = "numerics")]
     pub use crate::numerics::reference::*;
 }

@@ -237,6 +237,7 @@ impl Engine {
 
     /// Reads and compiles a model file. The file is read as every input file is
     /// ([`crate::analysis::limits::read_text_file`]: at most 1 MiB, text, UTF-8).
+    #[cfg(feature = "numerics")]
     pub fn from_file(path: &std::path::Path) -> Result<Self, EngineError> {
         let file = path.display().to_string();
         let src = crate::analysis::limits::read_text_file(path, "the model file").map_err(|e| {

@@ -4,4 +4,5 @@
 //! fast path live in [`crate::eval::expint`].
 
 pub mod quad;
+#[cfg(feature = "numerics")]
 pub mod reference;

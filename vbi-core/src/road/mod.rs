@@ -5,9 +5,12 @@
 //! Boundary: the spectrum and the profiles are data and depend on nothing else in the crate; the
 //! phase moments read the evaluation layer through [`crate::Kernels`].
 
+#[cfg(feature = "numerics")]
 pub mod phase;
 pub mod profile;
 pub mod spectrum;
 
-pub use profile::{derivative, draw_phases, Profile, SynthesisOptions, DEFAULT_MAX_CYCLES_PER_M};
+#[cfg(feature = "numerics")]
+pub use profile::draw_phases;
+pub use profile::{derivative, Profile, SynthesisOptions, DEFAULT_MAX_CYCLES_PER_M};
 pub use spectrum::{IsoClass, Psd, RoughnessError, ISO_N0, ISO_WAVINESS};

@@ -23,7 +23,9 @@
 
 use std::f64::consts::TAU;
 
+#[cfg(feature = "numerics")]
 use rand::rngs::Xoshiro256PlusPlus;
+#[cfg(feature = "numerics")]
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
@@ -203,6 +205,7 @@ impl Profile {
     }
 
     /// A profile with phases drawn from `opts.seed` by [`draw_phases`].
+    #[cfg(feature = "numerics")]
     pub fn synthesize(psd: &Psd, opts: &SynthesisOptions) -> Result<Self, RoughnessError> {
         psd.validate()?;
         opts.validate()?;
@@ -303,6 +306,7 @@ impl Profile {
 /// Uses xoshiro256++ seeded by SplitMix64 (`Xoshiro256PlusPlus::seed_from_u64`), a fixed
 /// algorithm, unlike `StdRng`. Each phase is `2π u` with `u` a 53-bit uniform on `[0, 1)`;
 /// the largest `u`, `1 − 2⁻⁵³`, still rounds to below `2π`, so `2π` itself never occurs.
+#[cfg(feature = "numerics")]
 pub fn draw_phases(n: usize, seed: u64) -> Vec<f64> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     (0..n).map(|_| TAU * rng.random::<f64>()).collect()

@@ -14,16 +14,22 @@
 
 pub mod dist;
 pub mod error;
+#[cfg(feature = "numerics")]
 pub mod mc;
+#[cfg(feature = "numerics")]
 pub mod moments;
 pub mod normal;
+#[cfg(feature = "numerics")]
 pub mod sampling;
 
 pub use dist::{Dist, DistKind, Spread};
 pub use error::StatsError;
+#[cfg(feature = "numerics")]
 pub use mc::{run, run_with_init, Accumulator, McResult};
+#[cfg(feature = "numerics")]
 pub use moments::{covariance, first_order, first_order_into, second_order, Moments};
 pub use normal::std_normal_quantile;
+#[cfg(feature = "numerics")]
 pub use sampling::{Design, Sampler};
 
 /// A number for messages: as Rust prints it while that is short, in scientific notation for
