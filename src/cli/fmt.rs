@@ -119,24 +119,3 @@ fn aligned(rows: &[Vec<String>], left: bool) -> String {
     }
     out
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn significant_digits() {
-        assert_eq!(sci(-0.0012345678), "-1.235e-3");
-        assert_eq!(sig(0.123456), "0.1235");
-        assert_eq!(sig(12.3456), "12.35");
-        assert_eq!(sig(9.99996), "10.00");
-        assert_eq!(sig(-0.00012344), "-0.0001234");
-        assert_eq!(sig(123456.0), "123456");
-        assert_eq!(sig(1e308), "1.000e308");
-        assert_eq!(pct(Some(0.0017)), "0.1700%");
-        assert_eq!(pct(None), "-");
-        assert_eq!(pct(Some(3.527e-16)), "3.527e-14%");
-        assert_eq!(rel(1.1, 1.0).map(|r| (r * 1e6).round()), Some(100000.0));
-        assert_eq!(rel(1.0, 0.0), None);
-    }
-}

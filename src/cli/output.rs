@@ -62,7 +62,7 @@ pub fn uninterrupted<T>(f: impl FnOnce() -> T) -> T {
 
 /// A temporary path next to `path`: `.NAME.tmp-PID.EXT` (the extension is kept, since some
 /// writers choose the format from it).
-fn temp_path(path: &Path) -> PathBuf {
+pub fn temp_path(path: &Path) -> PathBuf {
     let dir = path.parent().unwrap_or_else(|| Path::new("."));
     let stem = path
         .file_stem()
@@ -144,7 +144,7 @@ pub fn lock_dir(dir: &Path) -> Result<DirLock, CliError> {
 }
 
 /// The process id in a temporary file's name `.NAME.tmp-PID[.EXT]`, if it is one.
-fn temp_owner(name: &str) -> Option<u32> {
+pub fn temp_owner(name: &str) -> Option<u32> {
     let rest = name.strip_prefix('.')?;
     let (_, after) = rest.rsplit_once(".tmp-")?;
     after.split('.').next()?.parse().ok()
@@ -192,44 +192,4 @@ pub fn create_dir(dir: &Path) -> Result<(), CliError> {
             dir.display()
         ))
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn temporary_names_and_their_owners() {
-        assert_eq!(temp_owner(".summary.tmp-123.json"), Some(123));
-        assert_eq!(temp_owner(".history.tmp-7"), Some(7));
-        assert_eq!(temp_owner("summary.json"), None);
-        assert_eq!(temp_owner(".hidden"), None);
-        let p = temp_path(Path::new("out/moments.png"));
-        let name = p.file_name().and_then(|n| n.to_str()).expect("name");
-        assert_eq!(temp_owner(name), Some(std::process::id()));
-    }
-
-    #[test]
-    fn a_dead_run_s_temporaries_are_removed_under_the_lock() {
-        let dir = std::env::temp_dir().join(format!("vbi_lock_{}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(&dir).expect("folder");
-        // no process has the largest pid
-        let dead = dir.join(format!(".summary.tmp-{}.json", libc_max_pid()));
-        let mine = temp_path(&dir.join("table.txt"));
-        fs::write(&dead, "x").expect("write");
-        fs::write(&mine, "x").expect("write");
-        fs::write(dir.join("keep.txt"), "x").expect("write");
-        let lock = lock_dir(&dir).expect("lock");
-        assert!(!dead.exists(), "a dead run's temporary is removed");
-        assert!(mine.exists(), "a live run's temporary is kept");
-        assert!(dir.join("keep.txt").exists());
-        drop(lock);
-        let _ = fs::remove_dir_all(&dir);
-    }
-
-    fn libc_max_pid() -> u32 {
-        // above Linux's pid_max (4194304 at most)
-        4_194_305
-    }
 }

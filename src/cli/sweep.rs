@@ -66,7 +66,7 @@ pub struct SweepArgs {
 }
 
 /// `A..B` or `A` (clap's value parser of `--v`).
-fn parse_range(s: &str) -> Result<(f64, f64), String> {
+pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
     let num = |t: &str| {
         t.trim()
             .parse::<f64>()
@@ -501,18 +501,4 @@ pub fn execute(args: &SweepArgs) -> Result<(), CliError> {
         Format::Csv => print!("{}", to_csv(&report)),
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn ranges_parse_and_junk_is_named() {
-        assert_eq!(parse_range("1..40"), Ok((1.0, 40.0)));
-        assert_eq!(parse_range("5"), Ok((5.0, 5.0)));
-        assert_eq!(parse_range(" 2.5 .. 3"), Ok((2.5, 3.0)));
-        assert!(parse_range("1..x").unwrap_err().contains("'x'"));
-        assert!(parse_range("..").is_err());
-    }
 }

@@ -9,6 +9,7 @@ mod analysis_moments;
 mod audit;
 mod cli_run;
 mod cli_snapshots;
+mod cli_units;
 mod coupled_models;
 mod coupled_moments;
 mod coupled_references;
