@@ -29,6 +29,10 @@ use crate::lower::plan::{Kernels, ModeContext, Order, OscKind};
 /// Steps between two anchors of a recurrence (a power of two).
 const BLOCK: usize = 32;
 
+/// [`BLOCK`] of the derivative orders, whose outputs cancel more (their recurrence's rounding
+/// grows with the steps from an anchor).
+const PBLOCK: usize = 8;
+
 /// Terms evaluated together (lanes of the vectorised recurrence).
 const LANES: usize = 8;
 
@@ -42,6 +46,9 @@ struct Recipe {
     coef: usize,
     osc0: usize,
     osc1: usize,
+    /// The term's powers of `t` and `tau` (both 0 in the value's recipes).
+    t_pow: u32,
+    tau_pow: u32,
 }
 
 /// `Re(amp exp(rate n))` on `[n0, n1)`, `n` counted from `n0`.
@@ -75,6 +82,18 @@ pub(crate) struct LeanWs {
     acc: Vec<f64>,
     /// The recurrence's lanes.
     lanes: Vec<Lanes>,
+    /// The derivative orders: the wanted outputs' linear map of the integrals at one mode.
+    map: super::OuterMap,
+    /// Their slopes by integral, `[integral][wanted output]`.
+    slopes: Vec<f64>,
+    /// Their offsets summed over the modes.
+    base: Vec<f64>,
+    /// Their terms, and the terms' amplitudes `[term][wanted output]`.
+    pterms: Vec<PTerm>,
+    amps: Vec<Complex64>,
+    /// One group's terms for one output, and its lane sum before the power of `m`.
+    group: Vec<Term>,
+    tmp: Vec<f64>,
 }
 
 /// The value history of `req` (order 0, no road) into `data`, or `None` where the lean path
@@ -115,6 +134,8 @@ pub(super) fn value_into(
                 coef: term.coef as usize,
                 osc0,
                 osc1: ws.osc.len(),
+                t_pow: 0,
+                tau_pow: 0,
             });
         }
     }
@@ -164,6 +185,7 @@ pub(super) fn value_into(
                     a,
                     lo: r.lo,
                     hi: r.hi,
+                    thr: SERIES_BELOW,
                 };
                 comp.add(&ws.t, lims, stride, h, &ws.runs, &mut ws.terms, &mut ws.acc);
             });
@@ -181,6 +203,414 @@ pub(super) fn value_into(
     }
     // a non-finite value: the exact path finds it and says where
     data.iter().all(|v| v.is_finite()).then_some(Ok(()))
+}
+
+/// The most coefficients of a component's polynomial in the time index (`t^k tau^p`: `k + p +
+/// 1`); more fall back to the exact path.
+const MAX_POLY: usize = 9;
+
+/// Where a component with `tau^p` takes the series: `|rate_tau (hi - lo)| < 1/2 + p/2`. The
+/// antiderivative `[exp(ra tau) Q_p(tau)]` cancels by about `p! (p + 1) / |z|^(p + 1)` (`z = ra
+/// (hi - lo)`, the lower limit at 0), at most 3 at this switch; the exact path switches at `2 +
+/// 0.6 p`.
+fn series_below(p: u32) -> f64 {
+    SERIES_BELOW + 0.5 * f64::from(p)
+}
+
+/// `Re(amps[s] (n - origin)^pow exp(rate (n - n0)))` on `[n0, n1)` for each wanted output `s`:
+/// a term of the derivative orders, its amplitudes at `amps` in [`LeanWs::amps`].
+#[derive(Clone, Copy, Debug)]
+struct PTerm {
+    n0: usize,
+    n1: usize,
+    origin: usize,
+    pow: u32,
+    rate: Complex64,
+    amps: usize,
+}
+
+/// The gradient or Hessian history of `req` (no road) into `data`, in the full row layout
+/// (the outputs not wanted 0), or `None` where the lean path does not apply: every wanted output
+/// ([`Request::with_wrt`], all of them for a full request) must be time-free
+/// ([`Kernels::output_time_free`]) and an affine map of the integrals at each mode, the grid
+/// uniform and the result finite.
+pub(super) fn derivs_into(
+    k: &dyn Kernels,
+    req: &Request<'_>,
+    ws: &mut LeanWs,
+    data: &mut [f64],
+) -> Option<Result<(), ResponseError>> {
+    let plan = k.plan();
+    let order = req.order;
+    if order == Order::Value || req.road.is_some() {
+        return None;
+    }
+    let h = uniform_step(req.times)?;
+    let n_out = plan.n_outputs(order);
+    match req.wrt {
+        Some(w) => super::wrt_outputs(plan.n_params(), order, w, &mut ws.map.sel),
+        None => {
+            ws.map.sel.clear();
+            ws.map.sel.extend(0..n_out);
+        }
+    }
+    if !ws.map.sel.iter().all(|&o| k.output_time_free(o)) {
+        return None;
+    }
+    let n_sel = ws.map.sel.len();
+    ws.recipes.clear();
+    ws.osc.clear();
+    for (i, int) in plan.integrals_for(order).iter().enumerate() {
+        for term in int.terms.iter() {
+            if term.osc.iter().any(|o| matches!(o.kind, OscKind::Road(_))) {
+                continue;
+            }
+            if (term.t_pow + term.tau_pow) as usize + 1 > MAX_POLY {
+                return None;
+            }
+            let osc0 = ws.osc.len();
+            ws.osc.extend(term.osc.iter().map(|o| {
+                (
+                    o.kind,
+                    [o.rate_t as usize, o.rate_tau as usize, o.phase as usize],
+                )
+            }));
+            ws.recipes.push(Recipe {
+                integral: i,
+                lo: int.lo as usize,
+                hi: int.hi as usize,
+                coef: term.coef as usize,
+                osc0,
+                osc1: ws.osc.len(),
+                t_pow: term.t_pow,
+                tau_pow: term.tau_pow,
+            });
+        }
+    }
+    let n_t = req.times.len();
+    let n_int = plan.n_integrals[order.index()];
+    // the stride of the longest order's slots, as the exact path (`limits` writes in place)
+    let stride = plan.n_limits[2].max(plan.n_limits[order.index()]).max(1);
+    ws.t.clear();
+    ws.t.extend((0..n_t).map(|ti| req.times[0] + ti as f64 * h));
+    let mode_free = k.limits_mode_free();
+    let n_lim_modes = if mode_free { 1 } else { req.modes as usize };
+    ws.lims.resize(n_lim_modes * n_t * stride, 0.0);
+    ws.c.resize(plan.n_coefs[2].max(1), 0.0);
+    ws.out.resize(n_out.max(1), 0.0);
+    for (mi, lims) in ws.lims.chunks_exact_mut(n_t * stride).enumerate() {
+        let m = req.mode(mi as f64 + 1.0, None);
+        for (l, &t) in lims.chunks_exact_mut(stride).zip(&ws.t) {
+            k.limits(order, &m, t, l);
+        }
+    }
+    if ws.runs_lims != ws.lims || ws.runs_h != h {
+        affine_runs(&ws.lims, n_t, stride, h, &mut ws.runs);
+        ws.runs_lims.clone_from(&ws.lims);
+        ws.runs_h = h;
+    }
+    ws.pterms.clear();
+    ws.amps.clear();
+    ws.acc.clear();
+    ws.acc.resize(n_sel * n_t, 0.0);
+    ws.base.clear();
+    ws.base.resize(n_sel, 0.0);
+    for mode in 1..=req.modes {
+        let m = req.mode(f64::from(mode), None);
+        k.coefficients(order, &m, &mut ws.c);
+        if !ws
+            .map
+            .probe(k, order, &m, ws.t[0], &ws.c, n_int, &mut ws.out)
+        {
+            return None;
+        }
+        ws.slopes.clear();
+        ws.slopes.resize(n_int * n_sel, 0.0);
+        for r in &ws.map.rows {
+            let s = ws.map.sel.binary_search(&r.out).ok()?;
+            ws.base[s] += r.b;
+            for &(i, a) in &ws.map.entries[r.e0..r.e1] {
+                ws.slopes[i * n_sel + s] = a;
+            }
+        }
+        let mi = if mode_free { 0 } else { mode as usize - 1 };
+        let lims = &ws.lims[mi * n_t * stride..(mi + 1) * n_t * stride];
+        for r in &ws.recipes {
+            let slopes = &ws.slopes[r.integral * n_sel..(r.integral + 1) * n_sel];
+            if slopes.iter().all(|&a| a == 0.0) {
+                continue;
+            }
+            each_component(r, &ws.osc, &ws.c, |coef, rt, ra, ph| {
+                let comp = Comp {
+                    coef,
+                    rt,
+                    ra,
+                    ph,
+                    a: 1.0,
+                    lo: r.lo,
+                    hi: r.hi,
+                    thr: series_below(r.tau_pow),
+                };
+                let sink = Sink {
+                    pterms: &mut ws.pterms,
+                    amps: &mut ws.amps,
+                    acc: &mut ws.acc,
+                };
+                comp.add_poly(
+                    (r.t_pow, r.tau_pow),
+                    slopes,
+                    (&ws.t, lims, stride, h),
+                    &ws.runs,
+                    sink,
+                );
+            });
+        }
+        if let Some(report) = req.progress {
+            if mode % PROGRESS_EVERY == 0 || mode == req.modes {
+                report(mode as usize, req.modes as usize);
+            }
+        }
+    }
+    merge_poly(&mut ws.pterms, &mut ws.amps, n_sel);
+    ws.tmp.clear();
+    ws.tmp.resize(n_t, 0.0);
+    sum_pterms(
+        &ws.pterms,
+        &ws.amps,
+        n_sel,
+        &mut ws.group,
+        &mut ws.lanes,
+        &mut ws.tmp,
+        &mut ws.acc,
+    );
+    for (ti, row) in data.chunks_exact_mut(n_out).enumerate() {
+        row.fill(0.0);
+        for (s, &o) in ws.map.sel.iter().enumerate() {
+            row[o] = ws.base[s] + ws.acc[s * n_t + ti];
+        }
+    }
+    // a non-finite value: the exact path finds it and says where
+    data.iter().all(|v| v.is_finite()).then_some(Ok(()))
+}
+
+/// Where [`Comp::add_poly`] puts its terms and its series values (`acc[s * n_t + ti]`).
+struct Sink<'a> {
+    pterms: &'a mut Vec<PTerm>,
+    amps: &'a mut Vec<Complex64>,
+    acc: &'a mut [f64],
+}
+
+/// `(t + h m)^k` (`k < MAX_POLY`) as the coefficients of `m^0, m^1, ...`.
+fn binomial_poly(t: f64, h: f64, k: usize, out: &mut [f64; MAX_POLY]) {
+    *out = [0.0; MAX_POLY];
+    out[0] = 1.0;
+    for deg in 0..k {
+        // times (t + h m)
+        for i in (0..=deg + 1).rev() {
+            let lower = if i > 0 { out[i - 1] * h } else { 0.0 };
+            out[i] = out[i] * t + lower;
+        }
+    }
+}
+
+impl Comp {
+    /// The derivative orders' [`Comp::add`]: `Re(coef t^k int_lo^hi tau^p exp(ph + rt t + ra
+    /// tau) dtau)`, times `slopes[s]` for each wanted output `s`. On a run from `n0`, with `t =
+    /// t_n0 + h m`, `tau = l_n0 + d m` at a limit (`m = n - n0`), the antiderivative `exp(ra tau)
+    /// Q_p(tau)` times `t^k` is `sum_i c_i m^i s^m`: one term per power `i` and limit, with
+    /// the amplitudes of all the outputs. Where the closed form would cancel, the series time by
+    /// time into `acc`.
+    fn add_poly(
+        &self,
+        (t_pow, tau_pow): (u32, u32),
+        slopes: &[f64],
+        (t, lims, stride, h): (&[f64], &[f64], usize, f64),
+        runs: &[(usize, usize)],
+        sink: Sink<'_>,
+    ) {
+        let n_t = t.len();
+        let lim = |n: usize, s: usize| lims[n * stride + s];
+        let closed = self.ra.norm_sqr() != 0.0;
+        let (kp, pp) = (t_pow as usize, tau_pow as usize);
+        let zero = Complex64::new(0.0, 0.0);
+        // Q_p(tau) = sum_j q_j tau^j: q_p = 1/ra, q_(j-1) = -j q_j / ra
+        let mut q = [zero; MAX_POLY];
+        if closed {
+            let w = self.ra.inv();
+            q[pp] = w;
+            for j in (1..=pp).rev() {
+                q[j - 1] = -q[j] * w * j as f64;
+            }
+        }
+        for &(n0, n1) in runs {
+            let mut tp = [0.0; MAX_POLY];
+            binomial_poly(t[n0], h, kp, &mut tp);
+            let mut n = n0;
+            while n < n1 {
+                let series = !closed || self.by_series(lim(n, self.lo), lim(n, self.hi));
+                let end = self.switch(n, n1, series, &lim);
+                if series {
+                    for ti in n..end {
+                        let (lo, hi) = (lim(ti, self.lo), lim(ti, self.hi));
+                        if lo == hi {
+                            continue;
+                        }
+                        let v =
+                            exp_poly_integral(tau_pow, self.ra, self.ph + self.rt * t[ti], lo, hi);
+                        let mut re = self.coef.re * v.re - self.coef.im * v.im;
+                        for _ in 0..kp {
+                            re *= t[ti];
+                        }
+                        for (s, &a) in slopes.iter().enumerate() {
+                            if a != 0.0 {
+                                sink.acc[s * n_t + ti] += a * re;
+                            }
+                        }
+                    }
+                } else {
+                    for (slot, sign) in [(self.hi, 1.0), (self.lo, -1.0)] {
+                        let l0 = lim(n0, slot);
+                        let d = if n1 > n0 + 1 {
+                            lim(n0 + 1, slot) - lim(n0, slot)
+                        } else {
+                            0.0
+                        };
+                        // Q_p(l0 + d m) in powers of m: sum_j q_j sum_i C(j, i) l0^(j-i) d^i m^i
+                        let mut qm = [zero; MAX_POLY];
+                        for (j, &qj) in q.iter().enumerate().take(pp + 1) {
+                            let mut lp = [0.0; MAX_POLY];
+                            binomial_poly(l0, d, j, &mut lp);
+                            for i in 0..=j {
+                                qm[i] += qj * lp[i];
+                            }
+                        }
+                        // times (t_n0 + h m)^k
+                        let mut poly = [zero; MAX_POLY];
+                        for (i, &a) in tp.iter().enumerate().take(kp + 1) {
+                            for (j, &b) in qm.iter().enumerate().take(pp + 1) {
+                                poly[i + j] += b * a;
+                            }
+                        }
+                        let e0 = (self.ph + self.rt * t[n] + self.ra * lim(n, slot)).exp();
+                        let mut amp0 = self.coef * e0 * sign;
+                        let mut rate = self.rt * h + self.ra * d;
+                        // Re(amp z^n) = Re(conj(amp) conj(z)^n): one of each conjugate pair
+                        let conj = rate.im < 0.0;
+                        if conj {
+                            rate = rate.conj();
+                            amp0 = amp0.conj();
+                        }
+                        for (i, &c) in poly.iter().enumerate().take(kp + pp + 1) {
+                            if c == zero {
+                                continue;
+                            }
+                            let c = if conj { c.conj() } else { c };
+                            let base = amp0 * c;
+                            sink.pterms.push(PTerm {
+                                n0: n,
+                                n1: end,
+                                origin: n0,
+                                pow: i as u32,
+                                rate,
+                                amps: sink.amps.len(),
+                            });
+                            sink.amps.extend(slopes.iter().map(|&a| base * a));
+                        }
+                    }
+                }
+                n = end;
+            }
+        }
+    }
+}
+
+/// [`merge`] for the derivative orders' terms: sorted by `(n1, origin, pow)` (a group summed
+/// together), start and rate, equal ones' amplitudes added (in the order they came). The
+/// amplitudes are compacted to the terms' order.
+fn merge_poly(terms: &mut Vec<PTerm>, amps: &mut Vec<Complex64>, n_sel: usize) {
+    let key = |t: &PTerm| {
+        (
+            t.n1,
+            t.origin,
+            t.pow,
+            t.n0,
+            t.rate.re.to_bits(),
+            t.rate.im.to_bits(),
+        )
+    };
+    terms.sort_by_key(key);
+    let mut out: Vec<Complex64> = Vec::with_capacity(amps.len());
+    let mut w = 0;
+    for r in 0..terms.len() {
+        let src = terms[r].amps;
+        if w > 0 && key(&terms[w - 1]) == key(&terms[r]) {
+            let dst = terms[w - 1].amps;
+            for s in 0..n_sel {
+                out[dst + s] += amps[src + s];
+            }
+        } else {
+            terms[w] = terms[r];
+            terms[w].amps = out.len();
+            out.extend_from_slice(&amps[src..src + n_sel]);
+            w += 1;
+        }
+    }
+    terms.truncate(w);
+    *amps = out;
+}
+
+/// `acc[s * n_t + n] += sum Re(amp_s (n - origin)^pow exp(rate (n - n0)))` over the terms
+/// (sorted by [`merge_poly`]): for each group of one `(n1, origin, pow)` and each output, the
+/// terms with a nonzero amplitude by [`sum_group`] into `tmp`, then times `(n - origin)^pow`
+/// once per time (`tmp` is left zero).
+#[allow(clippy::too_many_arguments)]
+fn sum_pterms(
+    terms: &[PTerm],
+    amps: &[Complex64],
+    n_sel: usize,
+    group: &mut Vec<Term>,
+    lanes: &mut Vec<Lanes>,
+    tmp: &mut [f64],
+    acc: &mut [f64],
+) {
+    let n_t = tmp.len();
+    let mut i = 0;
+    while i < terms.len() {
+        let g = (terms[i].n1, terms[i].origin, terms[i].pow);
+        let mut j = i;
+        while j < terms.len() && (terms[j].n1, terms[j].origin, terms[j].pow) == g {
+            j += 1;
+        }
+        let (n1, origin, pow) = g;
+        for s in 0..n_sel {
+            group.clear();
+            group.extend(terms[i..j].iter().filter_map(|t| {
+                let amp = amps[t.amps + s];
+                (amp.norm_sqr() != 0.0).then_some(Term {
+                    n0: t.n0,
+                    n1: t.n1,
+                    rate: t.rate,
+                    amp,
+                })
+            }));
+            if group.is_empty() {
+                continue;
+            }
+            let out = &mut acc[s * n_t..(s + 1) * n_t];
+            if pow == 0 {
+                sum_group_by::<PBLOCK>(group, lanes, out);
+                continue;
+            }
+            sum_group_by::<PBLOCK>(group, lanes, tmp);
+            let g0 = group[0].n0;
+            for (n, (o, x)) in out[g0..n1].iter_mut().zip(&mut tmp[g0..n1]).enumerate() {
+                let m = (g0 + n - origin) as f64;
+                *o += *x * m.powi(pow as i32);
+                *x = 0.0;
+            }
+        }
+        i = j;
+    }
 }
 
 /// The outer map of mode `m` as `(offset, [slope per integral])`, probed at zero and at each
@@ -293,14 +723,16 @@ struct Comp {
     a: f64,
     lo: usize,
     hi: usize,
+    /// The switch to the series, [`SERIES_BELOW`] for `tau^0` (see [`series_below`]).
+    thr: f64,
 }
 
 impl Comp {
     /// Whether the closed form would cancel at the limits `(lo, hi)` and the series is used:
-    /// `|rate_tau (hi - lo)| <` [`SERIES_BELOW`].
+    /// `|rate_tau (hi - lo)| <` `self.thr` ([`SERIES_BELOW`] for the value).
     #[inline]
     fn by_series(&self, lo: f64, hi: f64) -> bool {
-        (self.ra * (hi - lo)).norm_sqr() < SERIES_BELOW * SERIES_BELOW
+        (self.ra * (hi - lo)).norm_sqr() < self.thr * self.thr
     }
 
     /// `int_lo^hi exp(pre + ra tau) dtau` where the closed form would cancel: `exp(pre + ra lo)
@@ -401,7 +833,7 @@ impl Comp {
             // on the run the gap lies between g0 and g1 (to the affinity's tolerance)
             let (ga, gb) = (g0.abs().min(g1.abs()), g0.abs().max(g1.abs()));
             let r2 = self.ra.norm_sqr();
-            let z2 = SERIES_BELOW * SERIES_BELOW;
+            let z2 = self.thr * self.thr;
             if r2 * gb * gb * (1.0 + 1e-9) < z2 || r2 * ga * ga * (1.0 - 1e-9) >= z2 {
                 return n1;
             }
@@ -504,20 +936,25 @@ fn sum_terms(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
 /// [`sum_group_lanes`], compiled for AVX2 where the CPU has it (the same operations in the same
 /// order, no fused multiply-add: the same bits as the baseline build, only wider registers).
 fn sum_group(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
+    sum_group_by::<BLOCK>(terms, lanes, acc);
+}
+
+/// [`sum_group`] restarting every `B` steps (`B` a power of two).
+fn sum_group_by<const B: usize>(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, just checked.
-        unsafe { sum_group_avx2(terms, lanes, acc) };
+        unsafe { sum_group_avx2::<B>(terms, lanes, acc) };
         return;
     }
-    sum_group_lanes(terms, lanes, acc);
+    sum_group_lanes::<B>(terms, lanes, acc);
 }
 
 /// [`sum_group_lanes`] compiled with AVX2 (four `f64` a register).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn sum_group_avx2(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
-    sum_group_lanes(terms, lanes, acc);
+unsafe fn sum_group_avx2<const B: usize>(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
+    sum_group_lanes::<B>(terms, lanes, acc);
 }
 
 /// `z^m` by squaring.
@@ -543,16 +980,16 @@ fn powu(z: Complex64, mut m: usize) -> Complex64 {
 // the lanes are indexed together so that the compiler vectorises the recurrence
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-fn sum_group_lanes(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
+fn sum_group_lanes<const B: usize>(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
     let (g0, n1) = (terms[0].n0, terms[0].n1);
     lanes.clear();
     lanes.resize(terms.len().div_ceil(LANES), Lanes::default());
     for (c, chunk) in lanes.iter_mut().zip(terms.chunks(LANES)) {
         for (l, tm) in chunk.iter().enumerate() {
             let s = tm.rate.exp();
-            let b = powu(s, BLOCK);
+            let b = powu(s, B);
             // the first anchor: at the end of the block the term starts in
-            let a = tm.amp * powu(s, BLOCK - (tm.n0 - g0) % BLOCK);
+            let a = tm.amp * powu(s, B - (tm.n0 - g0) % B);
             c.sr[l] = s.re;
             c.si[l] = s.im;
             c.p[l] = 2.0 * s.re;
@@ -570,10 +1007,10 @@ fn sum_group_lanes(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
             c.start[l] = usize::MAX;
         }
     }
-    let mut bacc = [[0.0f64; LANES]; BLOCK];
+    let mut bacc = [[0.0f64; LANES]; B];
     let mut b0 = g0;
     while b0 < n1 {
-        let b1 = (b0 + BLOCK).min(n1);
+        let b1 = (b0 + B).min(n1);
         let width = b1 - b0;
         for row in &mut bacc[..width] {
             *row = [0.0; LANES];
@@ -843,7 +1280,7 @@ mod tests {
         let (mut wide, mut base) = (vec![0.0; 801], vec![0.0; 801]);
         // the dispatching sum (AVX2 where the CPU has it) and the baseline build
         sum_group(&terms, &mut Vec::new(), &mut wide);
-        sum_group_lanes(&terms, &mut Vec::new(), &mut base);
+        sum_group_lanes::<BLOCK>(&terms, &mut Vec::new(), &mut base);
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&wide), bits(&base));
         assert!(base.iter().any(|&v| v != 0.0));
@@ -922,5 +1359,186 @@ mod tests {
         let mut runs = Vec::new();
         affine_runs(&lims, 8, 2, 0.1, &mut runs);
         assert_eq!(runs, vec![(0, 4), (4, 8)]);
+    }
+
+    /// The smooth road's engine as it declares itself (time-free outputs, mode-free limits).
+    fn smooth_engine() -> Engine {
+        let src = include_str!("../../../model/smooth_road.vbi");
+        Engine::from_source(src, "model/smooth_road.vbi").expect("model compiles")
+    }
+
+    /// The smooth road's model with the span and the speed constants: every output of its
+    /// gradient and Hessian is time-free, so a full request takes the lean path.
+    fn smooth_fixed_span() -> Engine {
+        let src: String = include_str!("../../../model/smooth_road.vbi")
+            .lines()
+            .map(|l| {
+                if l.starts_with("param L ") {
+                    "const L = 40 [m]".to_string()
+                } else if l.starts_with("param v ") {
+                    "const v = 5 [m/s]".to_string()
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        Engine::from_source(&src, "smooth_fixed_span.vbi").expect("model compiles")
+    }
+
+    /// The lean derivative history and the exact one, or `None` where the lean path declines.
+    fn both_derivs(k: &dyn Kernels, req: &Request<'_>) -> (Option<Vec<f64>>, Vec<f64>) {
+        let n = req.times.len() * k.plan().n_outputs(req.order);
+        let mut lean = vec![0.0; n];
+        let got = derivs_into(k, req, &mut LeanWs::default(), &mut lean).map(|r| {
+            r.expect("finite");
+            lean
+        });
+        let mut exact = vec![0.0; n];
+        exact_into(k, req, &mut Workspace::default(), &mut exact).expect("evaluates");
+        if req.wrt.is_some() {
+            super::super::mask_wrt(k.plan(), req, &mut exact);
+        }
+        (got, exact)
+    }
+
+    /// The worst difference of each output column relative to that column's largest value
+    /// (columns that are 0 in `b` must be 0 in `a`).
+    fn worst_by_column(a: &[f64], b: &[f64], n_out: usize) -> f64 {
+        let mut w = 0.0f64;
+        for o in 0..n_out {
+            let col =
+                |d: &[f64]| -> Vec<f64> { d.iter().skip(o).step_by(n_out).copied().collect() };
+            let (ca, cb) = (col(a), col(b));
+            let scale = cb.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if scale == 0.0 {
+                assert!(ca.iter().all(|&v| v == 0.0), "output {o}: not 0");
+                continue;
+            }
+            let wc = worst(&ca, &cb);
+            if wc > 3e-13 {
+                let (mut ti, mut e) = (0, 0.0f64);
+                for (i, (x, y)) in ca.iter().zip(&cb).enumerate() {
+                    if (x - y).abs() > e {
+                        (ti, e) = (i, (x - y).abs());
+                    }
+                }
+                eprintln!(
+                    "  column {o}: {wc:.1e} at {ti} ({:e} vs {:e}, scale {scale:e})",
+                    ca[ti], cb[ti]
+                );
+            }
+            w = w.max(wc);
+        }
+        w
+    }
+
+    #[test]
+    fn the_lean_derivatives_are_the_exact_ones_to_rounding() {
+        let smooth = smooth_engine();
+        let fixed = smooth_fixed_span();
+        let models: [(&dyn Kernels, &str); 4] = [
+            (&smooth, "compiled"),
+            (&smooth.interpreted(), "interpreted"),
+            (&fixed, "fixed span, compiled"),
+            (&fixed.interpreted(), "fixed span, interpreted"),
+        ];
+        // I, E, rho, m_s, m_u; and zeta with two of them
+        let wrts: [&[usize]; 2] = [&[1, 3, 4, 5, 6], &[2, 4, 6]];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        // (t0, h, n): past the exit L/v = 8 s at a grid point and between points, on the span
+        // only, and from before the entry
+        let grids: [(f64, f64, usize); 4] = [
+            (0.0, 0.01, 1001),
+            (0.0, 0.013, 900),
+            (0.0, 0.005, 700),
+            (-0.5, 0.02, 500),
+        ];
+        for (k, what) in models {
+            let plan = k.plan();
+            let names: Vec<&str> = plan.params.iter().map(|q| q.name.as_ref()).collect();
+            let means = plan.means();
+            let full_lean = !names.contains(&"L");
+            let wrt_of = |w: &[usize]| -> Vec<usize> {
+                // the parameters by their place in the smooth road's list
+                let all = ["L", "I", "zeta", "E", "rho", "m_s", "m_u", "v"];
+                w.iter()
+                    .filter_map(|&i| names.iter().position(|n| *n == all[i]))
+                    .collect()
+            };
+            for &(t0, h, n) in &grids {
+                let times: Vec<f64> = (0..n).map(|i| t0 + i as f64 * h).collect();
+                for (modes, draw) in [(1, 0), (10, 1), (25, 2)] {
+                    let p: Vec<f64> = means
+                        .iter()
+                        .map(|&m| {
+                            m * if draw == 0 {
+                                1.0
+                            } else {
+                                0.8 + 0.4 * uniform(&mut state)
+                            }
+                        })
+                        .collect();
+                    for order in [Order::Gradient, Order::Hessian] {
+                        let n_out = plan.n_outputs(order);
+                        let req = Request::new(&p, 13.0, &times, modes).with_order(order);
+                        let (lean, exact) = both_derivs(k, &req);
+                        assert_eq!(lean.is_some(), full_lean, "{what}: full request");
+                        if let Some(lean) = lean {
+                            let w = worst_by_column(&lean, &exact, n_out);
+                            eprintln!("{what} full {order:?} {t0} {h} {modes}: {w:.1e}");
+                            assert!(w < 1e-12, "{what} full {order:?} {t0} {h} {modes}: {w:e}");
+                        }
+                        for wrt in wrts {
+                            let wrt = wrt_of(wrt);
+                            let req = req.with_wrt(&wrt);
+                            let (lean, exact) = both_derivs(k, &req);
+                            let lean = lean.expect("the lean path applies");
+                            let w = worst_by_column(&lean, &exact, n_out);
+                            eprintln!("{what} {wrt:?} {order:?} {t0} {h} {modes}: {w:.1e}");
+                            assert!(
+                                w < 1e-12,
+                                "{what} {wrt:?} {order:?} {t0} {h} {modes}: {w:e}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn what_the_lean_derivatives_do_not_cover_goes_to_the_exact_path() {
+        let k = smooth_engine();
+        let p = k.plan().means();
+        let uniform: Vec<f64> = (0..50).map(|i| i as f64 * 0.1).collect();
+        let wrt = [1, 3, 4];
+        let mut ws = LeanWs::default();
+        let req = Request::new(&p, 20.0, &uniform, 5)
+            .with_order(Order::Gradient)
+            .with_wrt(&wrt);
+        let mut g = vec![0.0; 50 * k.plan().n_outputs(Order::Gradient)];
+        assert!(derivs_into(&k, &req, &mut ws, &mut g).is_some());
+        // not uniform
+        let mut bent = uniform.clone();
+        bent[7] += 0.03;
+        let req_bent = req.with_params(&p);
+        let req_bent = Request {
+            times: &bent,
+            ..req_bent
+        };
+        assert!(derivs_into(&k, &req_bent, &mut ws, &mut g).is_none());
+        // the value, a road, outputs that read t (by L, the full request)
+        assert!(derivs_into(&k, &req.with_order(Order::Value), &mut ws, &mut g).is_none());
+        let road = crate::road::Profile::new(vec![0.3], vec![1e-3], vec![0.2]).expect("valid");
+        assert!(derivs_into(&k, &req.with_road(Some(&road)), &mut ws, &mut g).is_none());
+        let full = Request::new(&p, 20.0, &uniform, 5).with_order(Order::Gradient);
+        assert!(derivs_into(&k, &full, &mut ws, &mut g).is_none());
+        let by_l = [0, 1];
+        assert!(derivs_into(&k, &full.with_wrt(&by_l), &mut ws, &mut g).is_none());
+        // and through evaluate: the non-uniform grid's history is the exact path's
+        let via = crate::evaluate(&k, &req_bent).expect("evaluates");
+        let exact = crate::oracle::evaluate_exact(&k, &req_bent).expect("evaluates");
+        assert_eq!(via.data, exact.data);
     }
 }

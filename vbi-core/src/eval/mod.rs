@@ -1029,6 +1029,9 @@ fn expanded_into(
     if let Some(r) = lean::value_into(k, req, &mut ws.lean, data) {
         return r;
     }
+    if let Some(r) = lean::derivs_into(k, req, &mut ws.lean, data) {
+        return r;
+    }
     exact_into(k, req, ws, data)
 }
 
