@@ -29,10 +29,6 @@ use crate::lower::plan::{Kernels, ModeContext, Order, OscKind};
 /// Steps between two anchors of a recurrence (a power of two).
 const BLOCK: usize = 32;
 
-/// [`BLOCK`] of the derivative orders, whose outputs cancel more (their recurrence's rounding
-/// grows with the steps from an anchor).
-const PBLOCK: usize = 8;
-
 /// Terms evaluated together (lanes of the vectorised recurrence).
 const LANES: usize = 8;
 
@@ -91,9 +87,8 @@ pub(crate) struct LeanWs {
     /// Their terms, and the terms' amplitudes `[term][wanted output]`.
     pterms: Vec<PTerm>,
     amps: Vec<Complex64>,
-    /// One group's terms for one output, and its lane sum before the power of `m`.
-    group: Vec<Term>,
-    tmp: Vec<f64>,
+    /// The shared basis's buffers.
+    basis: BasisWs,
 }
 
 /// The value history of `req` (order 0, no road) into `data`, or `None` where the lean path
@@ -372,17 +367,7 @@ pub(super) fn derivs_into(
         }
     }
     merge_poly(&mut ws.pterms, &mut ws.amps, n_sel);
-    ws.tmp.clear();
-    ws.tmp.resize(n_t, 0.0);
-    sum_pterms(
-        &ws.pterms,
-        &ws.amps,
-        n_sel,
-        &mut ws.group,
-        &mut ws.lanes,
-        &mut ws.tmp,
-        &mut ws.acc,
-    );
+    sum_pterms(&ws.pterms, &ws.amps, n_sel, &mut ws.basis, &mut ws.acc);
     for (ti, row) in data.chunks_exact_mut(n_out).enumerate() {
         row.fill(0.0);
         for (s, &o) in ws.map.sel.iter().enumerate() {
@@ -559,21 +544,35 @@ fn merge_poly(terms: &mut Vec<PTerm>, amps: &mut Vec<Complex64>, n_sel: usize) {
     *amps = out;
 }
 
+/// The buffers of [`sum_pterms`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct BasisWs {
+    /// `(n - origin)^pow` on a group's range.
+    mp: Vec<f64>,
+    /// One term's basis on a block, `s^(n - n0) (n - origin)^pow`, real and imaginary parts.
+    wr: Vec<f64>,
+    wi: Vec<f64>,
+}
+
 /// `acc[s * n_t + n] += sum Re(amp_s (n - origin)^pow exp(rate (n - n0)))` over the terms
-/// (sorted by [`merge_poly`]): for each group of one `(n1, origin, pow)` and each output, the
-/// terms with a nonzero amplitude by [`sum_group`] into `tmp`, then times `(n - origin)^pow`
-/// once per time (`tmp` is left zero).
-#[allow(clippy::too_many_arguments)]
+/// (sorted by [`merge_poly`]), as a shared basis: each term's sequence `w_n = s^(n - n0) (n -
+/// origin)^pow` once, [`BLOCK`] times at a time as `anchor s^j` (the powers `s^j`, `j <
+/// BLOCK`, formed once per term by halving, `s^j = s^(j/2) s^(j - j/2)`; the anchor advanced by
+/// `s^BLOCK`), then each output's `Re(amp_s w_n)`, a product the compiler vectorises over the
+/// times. Every basis value carries the rounding of a few multiplications (no recurrence
+/// accumulates over a block).
 fn sum_pterms(
     terms: &[PTerm],
     amps: &[Complex64],
     n_sel: usize,
-    group: &mut Vec<Term>,
-    lanes: &mut Vec<Lanes>,
-    tmp: &mut [f64],
+    bws: &mut BasisWs,
     acc: &mut [f64],
 ) {
-    let n_t = tmp.len();
+    let n_t = acc.len() / n_sel.max(1);
+    bws.wr.resize(BLOCK, 0.0);
+    bws.wi.resize(BLOCK, 0.0);
+    let mut pr = [0.0f64; BLOCK];
+    let mut pi = [0.0f64; BLOCK];
     let mut i = 0;
     while i < terms.len() {
         let g = (terms[i].n1, terms[i].origin, terms[i].pow);
@@ -582,31 +581,42 @@ fn sum_pterms(
             j += 1;
         }
         let (n1, origin, pow) = g;
-        for s in 0..n_sel {
-            group.clear();
-            group.extend(terms[i..j].iter().filter_map(|t| {
-                let amp = amps[t.amps + s];
-                (amp.norm_sqr() != 0.0).then_some(Term {
-                    n0: t.n0,
-                    n1: t.n1,
-                    rate: t.rate,
-                    amp,
-                })
-            }));
-            if group.is_empty() {
-                continue;
+        let g0 = terms[i].n0;
+        bws.mp.clear();
+        bws.mp
+            .extend((g0..n1).map(|n| ((n - origin) as f64).powi(pow as i32)));
+        for t in &terms[i..j] {
+            let s = t.rate.exp();
+            (pr[0], pi[0]) = (1.0, 0.0);
+            (pr[1], pi[1]) = (s.re, s.im);
+            for q in 2..BLOCK {
+                let (a, b) = (q >> 1, q - (q >> 1));
+                pr[q] = pr[a] * pr[b] - pi[a] * pi[b];
+                pi[q] = pr[a] * pi[b] + pi[a] * pr[b];
             }
-            let out = &mut acc[s * n_t..(s + 1) * n_t];
-            if pow == 0 {
-                sum_group_by::<PBLOCK>(group, lanes, out);
-                continue;
-            }
-            sum_group_by::<PBLOCK>(group, lanes, tmp);
-            let g0 = group[0].n0;
-            for (n, (o, x)) in out[g0..n1].iter_mut().zip(&mut tmp[g0..n1]).enumerate() {
-                let m = (g0 + n - origin) as f64;
-                *o += *x * m.powi(pow as i32);
-                *x = 0.0;
+            let sb = Complex64::new(pr[BLOCK / 2], pi[BLOCK / 2]).powu(2);
+            let amp = &amps[t.amps..t.amps + n_sel];
+            let mut anchor = Complex64::new(1.0, 0.0);
+            let mut b0 = t.n0;
+            while b0 < t.n1 {
+                let w = (t.n1 - b0).min(BLOCK);
+                let mp = &bws.mp[b0 - g0..b0 - g0 + w];
+                let (wr, wi) = (&mut bws.wr[..w], &mut bws.wi[..w]);
+                for q in 0..w {
+                    wr[q] = (anchor.re * pr[q] - anchor.im * pi[q]) * mp[q];
+                    wi[q] = (anchor.re * pi[q] + anchor.im * pr[q]) * mp[q];
+                }
+                for (s, a) in amp.iter().enumerate() {
+                    if a.re == 0.0 && a.im == 0.0 {
+                        continue;
+                    }
+                    let out = &mut acc[s * n_t + b0..s * n_t + b0 + w];
+                    for ((o, x), y) in out.iter_mut().zip(wr.iter()).zip(wi.iter()) {
+                        *o += a.re * x - a.im * y;
+                    }
+                }
+                anchor *= sb;
+                b0 += w;
             }
         }
         i = j;
@@ -936,25 +946,20 @@ fn sum_terms(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
 /// [`sum_group_lanes`], compiled for AVX2 where the CPU has it (the same operations in the same
 /// order, no fused multiply-add: the same bits as the baseline build, only wider registers).
 fn sum_group(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
-    sum_group_by::<BLOCK>(terms, lanes, acc);
-}
-
-/// [`sum_group`] restarting every `B` steps (`B` a power of two).
-fn sum_group_by<const B: usize>(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, just checked.
-        unsafe { sum_group_avx2::<B>(terms, lanes, acc) };
+        unsafe { sum_group_avx2(terms, lanes, acc) };
         return;
     }
-    sum_group_lanes::<B>(terms, lanes, acc);
+    sum_group_lanes(terms, lanes, acc);
 }
 
 /// [`sum_group_lanes`] compiled with AVX2 (four `f64` a register).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn sum_group_avx2<const B: usize>(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
-    sum_group_lanes::<B>(terms, lanes, acc);
+unsafe fn sum_group_avx2(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
+    sum_group_lanes(terms, lanes, acc);
 }
 
 /// `z^m` by squaring.
@@ -980,16 +985,16 @@ fn powu(z: Complex64, mut m: usize) -> Complex64 {
 // the lanes are indexed together so that the compiler vectorises the recurrence
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-fn sum_group_lanes<const B: usize>(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
+fn sum_group_lanes(terms: &[Term], lanes: &mut Vec<Lanes>, acc: &mut [f64]) {
     let (g0, n1) = (terms[0].n0, terms[0].n1);
     lanes.clear();
     lanes.resize(terms.len().div_ceil(LANES), Lanes::default());
     for (c, chunk) in lanes.iter_mut().zip(terms.chunks(LANES)) {
         for (l, tm) in chunk.iter().enumerate() {
             let s = tm.rate.exp();
-            let b = powu(s, B);
+            let b = powu(s, BLOCK);
             // the first anchor: at the end of the block the term starts in
-            let a = tm.amp * powu(s, B - (tm.n0 - g0) % B);
+            let a = tm.amp * powu(s, BLOCK - (tm.n0 - g0) % BLOCK);
             c.sr[l] = s.re;
             c.si[l] = s.im;
             c.p[l] = 2.0 * s.re;
@@ -1007,10 +1012,10 @@ fn sum_group_lanes<const B: usize>(terms: &[Term], lanes: &mut Vec<Lanes>, acc: 
             c.start[l] = usize::MAX;
         }
     }
-    let mut bacc = [[0.0f64; LANES]; B];
+    let mut bacc = [[0.0f64; LANES]; BLOCK];
     let mut b0 = g0;
     while b0 < n1 {
-        let b1 = (b0 + B).min(n1);
+        let b1 = (b0 + BLOCK).min(n1);
         let width = b1 - b0;
         for row in &mut bacc[..width] {
             *row = [0.0; LANES];
@@ -1280,7 +1285,7 @@ mod tests {
         let (mut wide, mut base) = (vec![0.0; 801], vec![0.0; 801]);
         // the dispatching sum (AVX2 where the CPU has it) and the baseline build
         sum_group(&terms, &mut Vec::new(), &mut wide);
-        sum_group_lanes::<BLOCK>(&terms, &mut Vec::new(), &mut base);
+        sum_group_lanes(&terms, &mut Vec::new(), &mut base);
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&wide), bits(&base));
         assert!(base.iter().any(|&v| v != 0.0));
