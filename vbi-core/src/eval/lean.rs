@@ -568,6 +568,37 @@ fn sum_pterms(
     bws: &mut BasisWs,
     acc: &mut [f64],
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, just checked.
+        unsafe { sum_pterms_avx2(terms, amps, n_sel, bws, acc) };
+        return;
+    }
+    sum_pterms_base(terms, amps, n_sel, bws, acc);
+}
+
+/// [`sum_pterms`] compiled with AVX2 (no fused multiply-add: the baseline build's bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sum_pterms_avx2(
+    terms: &[PTerm],
+    amps: &[Complex64],
+    n_sel: usize,
+    bws: &mut BasisWs,
+    acc: &mut [f64],
+) {
+    sum_pterms_base(terms, amps, n_sel, bws, acc);
+}
+
+/// The work of [`sum_pterms`].
+#[inline(always)]
+fn sum_pterms_base(
+    terms: &[PTerm],
+    amps: &[Complex64],
+    n_sel: usize,
+    bws: &mut BasisWs,
+    acc: &mut [f64],
+) {
     let n_t = acc.len() / n_sel.max(1);
     bws.wr.resize(BLOCK, 0.0);
     bws.wi.resize(BLOCK, 0.0);
@@ -602,17 +633,25 @@ fn sum_pterms(
                 let w = (t.n1 - b0).min(BLOCK);
                 let mp = &bws.mp[b0 - g0..b0 - g0 + w];
                 let (wr, wi) = (&mut bws.wr[..w], &mut bws.wi[..w]);
-                for q in 0..w {
-                    wr[q] = (anchor.re * pr[q] - anchor.im * pi[q]) * mp[q];
-                    wi[q] = (anchor.re * pi[q] + anchor.im * pr[q]) * mp[q];
+                let (ar, ai) = (anchor.re, anchor.im);
+                for (((x, y), (&r, &i)), &m) in wr
+                    .iter_mut()
+                    .zip(wi.iter_mut())
+                    .zip(pr[..w].iter().zip(&pi[..w]))
+                    .zip(mp)
+                {
+                    *x = (ar * r - ai * i) * m;
+                    *y = (ar * i + ai * r) * m;
                 }
+                let (wr, wi) = (&*wr, &*wi);
                 for (s, a) in amp.iter().enumerate() {
                     if a.re == 0.0 && a.im == 0.0 {
                         continue;
                     }
+                    let (re, im) = (a.re, a.im);
                     let out = &mut acc[s * n_t + b0..s * n_t + b0 + w];
-                    for ((o, x), y) in out.iter_mut().zip(wr.iter()).zip(wi.iter()) {
-                        *o += a.re * x - a.im * y;
+                    for ((o, &x), &y) in out.iter_mut().zip(wr).zip(wi) {
+                        *o += re * x - im * y;
                     }
                 }
                 anchor *= sb;
