@@ -1,5 +1,6 @@
-//! The lean value-only path: the value history of a smooth road (or the smooth part of a rough
-//! one) on a uniform grid, Monte Carlo's evaluation.
+//! The lean paths: the value history of a smooth road (or the smooth part of a rough one) on a
+//! uniform grid, Monte Carlo's evaluation ([`value_into`]), and the gradient and Hessian
+//! histories of a smooth road whose wanted outputs do not read the time ([`derivs_into`], below).
 //!
 //! It computes what [`super::expanded_into`] computes, arranged for speed. Per mode the
 //! coefficient slots are evaluated once and the outer expressions, which for the value of a
@@ -15,10 +16,27 @@
 //! component's closed form cancels (`|rate_tau (hi - lo)| < 1/2`) its value is the series of
 //! [`exp_poly_integral`], time by time.
 //!
+//! The derivative orders ([`derivs_into`]): where every wanted output (those of
+//! [`Request::with_wrt`], all of them for a full request) is time-free
+//! ([`Kernels::output_time_free`]; for the smooth road, all but the outputs by `L` and `v`), per
+//! mode the wanted outputs are probed as their linear map of the integrals (the exact path's
+//! `OuterMap`). A term `t^k tau^p` of an integral is, on a run where a limit is `tau = l_0 + d
+//! m` and `t = t_0 + h m` (`m` counted from the run's start), the antiderivative `exp(ra tau)
+//! Q_p(tau)` times `t^k`: `sum_i c_i m^i s^m`, `i <= k + p`. So every component gives one term
+//! per power and limit, carrying the amplitudes of all the wanted outputs (the map's slopes
+//! times its coefficient); terms of one piece, power and rate are merged (amplitudes added),
+//! and each term's sequence `w_n = s^m m^i` is formed once, [`BLOCK`] times at a time as an
+//! anchor times a table of the powers `s^j` (no recurrence accumulates within a block), and
+//! added into each output as `Re(amp w_n)` (a product vectorised over the times, compiled for
+//! AVX2 where the CPU has it, without fused multiply-add). Where the closed form cancels
+//! (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is [`exp_poly_integral`], time by
+//! time. The unwanted outputs are 0, as `Request::with_wrt` documents.
+//!
 //! Nothing depends on the summation order but the last bits: the exact path stays the oracle
-//! (`tests` below compare them). Anything the path does not cover (another order, a non-uniform
-//! grid, powers of `t` or `tau` in a term, an outer map that reads `t` or is not affine, a
-//! non-finite result) returns `None` and the caller takes the exact path.
+//! (`tests` below compare them). Anything the paths do not cover (a non-uniform grid, a road
+//! for the derivatives, powers of `t` or `tau` in a value term, a derivative's term with `k + p >
+//! 8`, an outer map that reads `t` or is not affine, a non-finite result) returns
+//! `None` and the caller takes the exact path.
 
 use num_complex::Complex64;
 
@@ -435,16 +453,15 @@ impl Comp {
                 let series = !closed || self.by_series(lim(n, self.lo), lim(n, self.hi));
                 let end = self.switch(n, n1, series, &lim);
                 if series {
-                    for ti in n..end {
+                    for (ti, &tt) in t.iter().enumerate().take(end).skip(n) {
                         let (lo, hi) = (lim(ti, self.lo), lim(ti, self.hi));
                         if lo == hi {
                             continue;
                         }
-                        let v =
-                            exp_poly_integral(tau_pow, self.ra, self.ph + self.rt * t[ti], lo, hi);
+                        let v = exp_poly_integral(tau_pow, self.ra, self.ph + self.rt * tt, lo, hi);
                         let mut re = self.coef.re * v.re - self.coef.im * v.im;
                         for _ in 0..kp {
-                            re *= t[ti];
+                            re *= tt;
                         }
                         for (s, &a) in slopes.iter().enumerate() {
                             if a != 0.0 {

@@ -1009,7 +1009,7 @@ pub fn evaluate_expanded(k: &dyn Kernels, req: &Request<'_>) -> Result<History, 
 
 /// Test oracle, not part of the API: [`evaluate`] of a closed-form model on a smooth road by
 /// the exact path alone (every component's closed form at every time), which the lean
-/// value-only path is tested against.
+/// paths are tested against.
 #[doc(hidden)]
 pub fn evaluate_exact(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseError> {
     check_response_index(req)?;
@@ -1018,7 +1018,8 @@ pub fn evaluate_exact(k: &dyn Kernels, req: &Request<'_>) -> Result<History, Res
     })
 }
 
-/// The evaluation proper: the value on a smooth road by the lean path where it applies
+/// The evaluation proper: the value on a smooth road, and the gradient and Hessian of a
+/// smooth road whose wanted outputs are time-free, by the lean paths where they apply
 /// ([`lean`]), otherwise [`exact_into`].
 fn expanded_into(
     k: &dyn Kernels,
