@@ -1297,13 +1297,62 @@ fn step_value_sized(ws: &mut Work, hh: f64, w: usize) {
 /// no equation reads only those the reported response reads are formed, and only at a step
 /// that ends on a requested time (`report`); nothing else reads them.
 fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    let d = ws.d;
+    let shape = Shape::of(&d);
     if ws.block2 && !ws.generic {
-        return step_value_fused_sized(ws, hh, 2, true, report);
+        // the shapes of the built-in vehicles (`nv, k, nr`: the quarter car's, the sprung
+        // mass's) with every size a constant, so that the loops over them unroll
+        let quarter_car = Shape {
+            w: 2,
+            nv: 4,
+            k: 3,
+            nr: 2,
+            nme: 1,
+        };
+        let sprung_mass = Shape {
+            nv: 2,
+            ..quarter_car
+        };
+        return if shape == quarter_car {
+            step_value_fused_sized(ws, hh, quarter_car, true, report)
+        } else if shape == sprung_mass {
+            step_value_fused_sized(ws, hh, sprung_mass, true, report)
+        } else {
+            step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, true, report)
+        };
     }
-    match ws.d.w {
-        1 => step_value_fused_sized(ws, hh, 1, false, report),
-        2 => step_value_fused_sized(ws, hh, 2, false, report),
-        w => step_value_fused_sized(ws, hh, w, false, report),
+    match d.w {
+        1 => step_value_fused_sized(ws, hh, Shape { w: 1, ..shape }, false, report),
+        2 => step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, false, report),
+        _ => step_value_fused_sized(ws, hh, shape, false, report),
+    }
+}
+
+/// The sizes [`step_value_fused_sized`] loops over, given as constants where the caller knows
+/// them (the same values as [`Dims`]'; only the code generated differs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Shape {
+    /// States of one member.
+    w: usize,
+    /// Global states.
+    nv: usize,
+    /// Mode sums.
+    k: usize,
+    /// Road inputs.
+    nr: usize,
+    /// Member equations.
+    nme: usize,
+}
+
+impl Shape {
+    fn of(d: &Dims) -> Shape {
+        Shape {
+            w: d.w,
+            nv: d.nv,
+            k: d.k,
+            nr: d.nr,
+            nme: d.nme,
+        }
     }
 }
 
@@ -1314,20 +1363,25 @@ fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> 
 fn step_value_fused_sized(
     ws: &mut Work,
     hh: f64,
-    w: usize,
+    shape: Shape,
     block2: bool,
     report: bool,
 ) -> Result<(), String> {
     let d = ws.d;
-    debug_assert_eq!(w, d.w);
+    let Shape { w, nv, k, nr, nme } = shape;
+    debug_assert_eq!(shape, Shape::of(&d));
     debug_assert_eq!(d.nc, 1);
+    debug_assert_eq!(d.ndr, 1);
     debug_assert!(!block2 || (w == 2 && ws.block2));
-    let (nv, k, nb, ncol, cr, nme) = (d.nv, d.k, d.nb(), d.ncol, d.c_road(), d.nme);
+    // the sizes of `Dims` from the shape's (constants where the shape's are)
+    let (nb, cr) = (nv + k, w + nv + k);
+    let ncol = cr + nr + 1;
+    let (sm, mstride) = ((nme + k) * ncol, (nme + k) * ncol);
     let konst = ws.konst[0];
     let [cur, next] = &mut ws.pts;
     let fac = &mut ws.fac;
     let (e, z, gq) = (&mut ws.e, &mut ws.z, &mut ws.y);
-    let road = &next.road[..d.nr];
+    let road = &next.road[..nr];
     // the explicit part of a row at the new time: its road and constant columns (the same
     // operations for every count of road inputs, written out for up to two)
     let forcing = |row: &[f64]| -> f64 {
@@ -1347,8 +1401,7 @@ fn step_value_fused_sized(
         }
         v
     };
-    let g = &next.glob[..d.sg()];
-    let (sm, mstride) = (d.sm(), d.ndr * d.sm());
+    let g = &next.glob[..d.ngr * ncol];
     let mem = &next.mem[..d.modes * mstride];
     // the sums some equation row reads at this time ("active": unknowns of the dense system);
     // the others only feed the responses and are summed once the members are known
