@@ -72,7 +72,7 @@ pub(super) fn gauss_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
 
 /// [`gauss_solve`], inlined into each call with a constant `n` for the common sizes.
 #[inline(always)]
-fn gauss_solve_sized(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
+pub(super) fn gauss_solve_sized(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
     let a = &mut a[..n * n];
     let b = &mut b[..n];
     let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));

@@ -51,7 +51,7 @@ use crate::lower::system::{Coupled, Rate, RoadKind, SystemPlan};
 use crate::road::Profile;
 use crate::symbolic::build::hess_index;
 
-use super::linalg::{gauss_solve, lu_factor, lu_solve};
+use super::linalg::{gauss_solve, gauss_solve_sized, lu_factor, lu_solve};
 
 /// What the columns of the state are.
 #[derive(Clone, Copy, Debug)]
@@ -236,13 +236,9 @@ struct Factor {
     /// the reported response reads, at a step that ends on a requested time (the others are
     /// not summed: nothing reads them).
     want: Vec<usize>,
-    /// [`step_value_fused`] on the common block structure, each member's nonzero coupling
-    /// columns in column order: each one's unknown in the dense system and its coefficient
-    /// (`[mode][nb]`, the first `n_nz[j]` valid; the second pass reads them back).
-    at: Vec<(usize, f64)>,
-    /// [`step_value_fused`] on the common block structure: each coupling column's unknown in
-    /// the dense system at this step (`nb`; an inactive sum's: `usize::MAX`, never kept).
-    unknown: Vec<usize>,
+    /// [`step_value_fused`] on the common block structure: each unknown of the dense system's
+    /// coupling column at this step (the first `nv + active sums` valid, increasing).
+    ucol: Vec<usize>,
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -555,10 +551,8 @@ impl Work {
         self.block2 =
             d.w == 2 && d.nme == 1 && plan.member_rates[..] == [Rate::Next, Rate::Equation(0)];
         self.fac.want.clear();
-        self.fac.at.clear();
-        self.fac.at.resize(d.modes * nb, (0, 0.0));
-        self.fac.unknown.clear();
-        self.fac.unknown.resize(nb, usize::MAX);
+        self.fac.ucol.clear();
+        self.fac.ucol.resize(nb, 0);
         resize(&mut self.cols, d.ncol * d.nc);
         resize(&mut self.e, d.ns * d.nc);
         resize(&mut self.esum, d.k * d.nc);
@@ -1298,34 +1292,113 @@ fn step_value_sized(ws: &mut Work, hh: f64, w: usize) {
 /// that ends on a requested time (`report`); nothing else reads them.
 fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
     let d = ws.d;
-    let shape = Shape::of(&d);
-    if ws.block2 && !ws.generic {
-        // the shapes of the built-in vehicles (`nv, k, nr`: the quarter car's, the sprung
-        // mass's) with every size a constant, so that the loops over them unroll
-        let quarter_car = Shape {
-            w: 2,
-            nv: 4,
-            k: 3,
-            nr: 2,
-            nme: 1,
-        };
-        let sprung_mass = Shape {
-            nv: 2,
-            ..quarter_car
-        };
-        return if shape == quarter_car {
-            step_value_fused_sized(ws, hh, quarter_car, true, report)
-        } else if shape == sprung_mass {
-            step_value_fused_sized(ws, hh, sprung_mass, true, report)
+    let block2 = ws.block2 && !ws.generic;
+    let na = d.nv + active_sums(ws, block2);
+    let shape = Shape::of(&d, na, ws.kin.len());
+    if block2 {
+        return if shape == QUARTER_CAR {
+            step_quarter_car(ws, hh, report)
+        } else if shape == QUARTER_CAR_OFF {
+            step_quarter_car_off(ws, hh, report)
+        } else if shape == SPRUNG_MASS {
+            step_sprung_mass(ws, hh, report)
+        } else if shape == SPRUNG_MASS_OFF {
+            step_sprung_mass_off(ws, hh, report)
         } else {
-            step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, true, report)
+            step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, true, false, report)
         };
     }
     match d.w {
-        1 => step_value_fused_sized(ws, hh, Shape { w: 1, ..shape }, false, report),
-        2 => step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, false, report),
-        _ => step_value_fused_sized(ws, hh, shape, false, report),
+        1 => step_value_fused_sized(ws, hh, Shape { w: 1, ..shape }, false, false, report),
+        2 => step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, false, false, report),
+        _ => step_value_fused_sized(ws, hh, shape, false, false, report),
     }
+}
+
+/// The shapes of the built-in vehicles, the quarter car's and the sprung mass's, the wheel on
+/// the span and off it (no sum active), for [`step_value_fused_sized`] with every size a
+/// constant, so that the loops over them unroll: one function each (inlined into one, they
+/// would share its inlining budget and lose more than they gain).
+const QUARTER_CAR: Shape = Shape {
+    w: 2,
+    nv: 4,
+    k: 3,
+    nr: 2,
+    nme: 1,
+    na: 6,
+    nk: 2,
+};
+const QUARTER_CAR_OFF: Shape = Shape {
+    na: 4,
+    ..QUARTER_CAR
+};
+const SPRUNG_MASS: Shape = Shape {
+    nv: 2,
+    na: 4,
+    nk: 1,
+    ..QUARTER_CAR
+};
+const SPRUNG_MASS_OFF: Shape = Shape {
+    na: 2,
+    ..SPRUNG_MASS
+};
+
+#[inline(never)]
+fn step_quarter_car(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    step_value_fused_sized(ws, hh, QUARTER_CAR, true, true, report)
+}
+
+#[inline(never)]
+fn step_quarter_car_off(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    step_value_fused_sized(ws, hh, QUARTER_CAR_OFF, true, true, report)
+}
+
+#[inline(never)]
+fn step_sprung_mass(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    step_value_fused_sized(ws, hh, SPRUNG_MASS, true, true, report)
+}
+
+#[inline(never)]
+fn step_sprung_mass_off(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    step_value_fused_sized(ws, hh, SPRUNG_MASS_OFF, true, true, report)
+}
+
+/// The sums some equation row reads at the next point ("active": unknowns of the dense system
+/// of [`step_value_fused`]) into `fac.act`, and each sum's unknown into `fac.slot`
+/// (`usize::MAX`: not one); the others only feed the responses and are summed once the
+/// members are known. Returns their count.
+fn active_sums(ws: &mut Work, block2: bool) -> usize {
+    let d = ws.d;
+    let (nv, k, ncol, mstride) = (d.nv, d.k, d.ncol, d.sm());
+    let g = &ws.pts[1].glob[..d.sg()];
+    let mem = &ws.pts[1].mem[..d.modes * mstride];
+    let fac = &mut ws.fac;
+    let cs = d.w + nv;
+    let (act, slot) = (&mut fac.act, &mut fac.slot);
+    act.clear();
+    for m in 0..k {
+        let read = ws
+            .glob_eq
+            .iter()
+            .flatten()
+            .any(|&q| g[q * ncol + cs + m] != 0.0)
+            || if block2 {
+                // the one equation is row 0
+                mem.chunks_exact(mstride).any(|rows| rows[cs + m] != 0.0)
+            } else {
+                mem.chunks_exact(mstride).any(|rows| {
+                    ws.mem_eqs
+                        .iter()
+                        .any(|&(_, q)| rows[q * ncol + cs + m] != 0.0)
+                })
+            };
+        // the dense system's unknown of sum m (`usize::MAX`: not one)
+        slot[m] = if read { nv + act.len() } else { usize::MAX };
+        if read {
+            act.push(m);
+        }
+    }
+    fac.act.len()
 }
 
 /// The sizes [`step_value_fused_sized`] loops over, given as constants where the caller knows
@@ -1342,22 +1415,28 @@ struct Shape {
     nr: usize,
     /// Member equations.
     nme: usize,
+    /// Unknowns of the dense system (`nv` and the active sums) and its kinematic rows.
+    na: usize,
+    nk: usize,
 }
 
 impl Shape {
-    fn of(d: &Dims) -> Shape {
+    fn of(d: &Dims, na: usize, nk: usize) -> Shape {
         Shape {
             w: d.w,
             nv: d.nv,
             k: d.k,
             nr: d.nr,
             nme: d.nme,
+            na,
+            nk,
         }
     }
 }
 
 /// [`step_value_fused`] for members of `w` states (`w == ws.d.w`), inlined with a constant
-/// `w` for the common sizes (see [`factor_sized`]), and with `block2` constant: the
+/// `w` for the common sizes (see [`factor_sized`]) or every size of the `shape` a constant
+/// (`fixed`: then the dense solve is inlined too), and with `block2` constant: the
 /// specialised passes over the modes (`w == 2`) or the generic ones.
 #[inline(always)]
 fn step_value_fused_sized(
@@ -1365,11 +1444,14 @@ fn step_value_fused_sized(
     hh: f64,
     shape: Shape,
     block2: bool,
+    fixed: bool,
     report: bool,
 ) -> Result<(), String> {
     let d = ws.d;
-    let Shape { w, nv, k, nr, nme } = shape;
-    debug_assert_eq!(shape, Shape::of(&d));
+    let Shape {
+        w, nv, k, nr, nme, ..
+    } = shape;
+    debug_assert_eq!(shape, Shape::of(&d, shape.na, ws.kin.len()));
     debug_assert_eq!(d.nc, 1);
     debug_assert_eq!(d.ndr, 1);
     debug_assert!(!block2 || (w == 2 && ws.block2));
@@ -1403,33 +1485,9 @@ fn step_value_fused_sized(
     };
     let g = &next.glob[..d.ngr * ncol];
     let mem = &next.mem[..d.modes * mstride];
-    // the sums some equation row reads at this time ("active": unknowns of the dense system);
-    // the others only feed the responses and are summed once the members are known
     let cs = w + nv;
-    let (act, slot) = (&mut fac.act, &mut fac.slot);
-    act.clear();
-    for m in 0..k {
-        let read = ws
-            .glob_eq
-            .iter()
-            .flatten()
-            .any(|&q| g[q * ncol + cs + m] != 0.0)
-            || if block2 {
-                // the one equation is row 0
-                mem.chunks_exact(mstride).any(|rows| rows[cs + m] != 0.0)
-            } else {
-                mem.chunks_exact(mstride).any(|rows| {
-                    ws.mem_eqs
-                        .iter()
-                        .any(|&(_, q)| rows[q * ncol + cs + m] != 0.0)
-                })
-            };
-        // the dense system's unknown of sum m (`usize::MAX`: not one)
-        slot[m] = if read { nv + act.len() } else { usize::MAX };
-        if read {
-            act.push(m);
-        }
-    }
+    let (act, slot) = (&fac.act, &fac.slot);
+    debug_assert_eq!(shape.na, nv + act.len());
     // the sums no equation reads that the response reads, when it is reported
     let want = &mut fac.want;
     want.clear();
@@ -1440,7 +1498,7 @@ fn step_value_fused_sized(
     // the dense system in `[g; active sums]`: its vehicle rows and right-hand sides; the sums'
     // rows start at zero and get their identity after the modes' parts (every entry is
     // written in one pass: a narrow store read back by a wide load would stall the pipeline)
-    let na = nv + act.len();
+    let na = shape.na;
     // the coupling column (`0..nb`, after the own columns) of each unknown
     let col = |u: usize| if u < nv { u } else { nv + act[u - nv] };
     let m_mat = &mut fac.m[..na * na];
@@ -1476,16 +1534,17 @@ fn step_value_fused_sized(
         let e = &mut e[..ns];
         let z = &mut z[..na];
         let pinv_all = &mut fac.pinv[..d.modes * 4];
-        let at_all = &mut fac.at[..d.modes * nb];
-        let n_nz_all = &mut fac.n_nz[..d.modes];
         let slot = &slot[..k];
         let act = &act[..];
-        // each coupling column's unknown, once per step
-        let unknown = &mut fac.unknown[..nb];
-        for (c, u) in unknown.iter_mut().enumerate() {
-            *u = if c < nv { c } else { slot[c - nv] };
+        // each unknown's coupling column, once per step (increasing: the columns' order)
+        let ucol = &mut fac.ucol[..na];
+        for (u, c) in ucol.iter_mut().enumerate() {
+            *c = col(u);
         }
-        let unknown = &unknown[..];
+        let ucol = &ucol[..];
+        debug_assert!((0..nb).all(|c| c < nv
+            || slot[c - nv] != usize::MAX
+            || mem.chunks_exact(mstride).all(|rows| rows[2 + c] == 0.0)));
         for j in 0..d.modes {
             let rows = &mem[j * mstride..j * mstride + sm];
             let base = nv + j * 2;
@@ -1519,18 +1578,9 @@ fn step_value_fused_sized(
             ];
             nx[base] = y[0];
             nx[base + 1] = y[1];
-            // the coupling columns not zero: each one's unknown in the dense system with its
-            // coefficient (a column of a sum read here is an active sum's), in column order
-            let at = &mut at_all[j * nb..(j + 1) * nb];
-            // (without a branch: every column's entry is stored, and kept by advancing past
-            // it when it is not zero)
-            let mut n_nz = 0;
-            for (&v, &u) in cpl.iter().zip(unknown) {
-                at[n_nz] = (u, v);
-                n_nz += usize::from(v != 0.0);
-            }
-            n_nz_all[j] = n_nz;
-            let at = &at[..n_nz];
+            // the coupling columns of the unknowns (an inactive sum's column is zero: no
+            // equation reads it), in column order; a zero coefficient among them leaves the
+            // entry's bits as they are (`x - alpha 0 = x`: the entries are never `-0`)
             for (ia, &m) in act.iter().enumerate() {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
                 z[nv + ia] += forcing(srow) + (srow[0] * y[0] + srow[1] * y[1]);
@@ -1539,8 +1589,8 @@ fn step_value_fused_sized(
                 for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[2..2 + nv]) {
                     *mc -= b;
                 }
-                for &(u, v) in at {
-                    mrow[u] -= alpha * v;
+                for (mc, &c) in mrow.iter_mut().zip(ucol) {
+                    *mc -= alpha * cpl[c];
                 }
             }
         }
@@ -1647,14 +1697,23 @@ fn step_value_fused_sized(
     }
     rest.clear();
     rest.extend((0..na).filter(|&u| !ws.is_kin[u.min(nv)]));
-    let nr = rest.len();
+    // (its size from the shape: a constant where the shape's are, and the solve inlined)
+    let nred = na - shape.nk;
+    debug_assert_eq!(nred, rest.len());
+    let rest = &rest[..nred];
     for (a, &ra) in rest.iter().enumerate() {
         for (b, &rb) in rest.iter().enumerate() {
-            red[a * nr + b] = m_mat[ra * na + rb];
+            red[a * nred + b] = m_mat[ra * na + rb];
         }
         zr[a] = z[ra];
     }
-    if !gauss_solve(&mut red[..nr * nr], nr, &mut zr[..nr]) {
+    let (red, zr) = (&mut red[..nred * nred], &mut zr[..nred]);
+    let solved = if fixed {
+        gauss_solve_sized(red, nred, zr)
+    } else {
+        gauss_solve(red, nred, zr)
+    };
+    if !solved {
         return Err("step matrix of the vehicle and the mode sums".into());
     }
     for (a, &ra) in rest.iter().enumerate() {
@@ -1689,11 +1748,13 @@ fn step_value_fused_sized(
             let base = nv + j * 2;
             let pinv = &fac.pinv[j * 4..j * 4 + 4];
             let r0 = &rows[..ncol];
-            // `cpl[c] * zf[c]` over the nonzero coupling columns `c`, in column order
-            let at = &fac.at[j * nb..j * nb + fac.n_nz[j]];
+            // `cpl[c] * zf[c]` over the unknowns' coupling columns `c`, in column order (a
+            // zero coefficient adds a zero: the same value, at most the sign of a zero differs
+            // from the sum over the nonzero ones alone)
+            let cpl = &r0[2..2 + nb];
             let mut g1 = -0.0;
-            for &(u, v) in at {
-                g1 += v * zu[u];
+            for (&zu, &c) in zu.iter().zip(&fac.ucol[..na]) {
+                g1 += cpl[c] * zu;
             }
             let x0 = nx[base] + hh * (pinv[1] * g1);
             let x1 = nx[base + 1] + hh * (pinv[3] * g1);
