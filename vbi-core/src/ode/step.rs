@@ -1294,7 +1294,7 @@ fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> 
     let d = ws.d;
     let block2 = ws.block2 && !ws.generic;
     let na = d.nv + active_sums(ws, block2);
-    let shape = Shape::of(&d, na, ws.kin.len());
+    let shape = Shape::of(&d, na, ws.kin.len(), &ws.fac.act);
     if block2 {
         return if shape == QUARTER_CAR {
             step_quarter_car(ws, hh, report)
@@ -1327,6 +1327,7 @@ const QUARTER_CAR: Shape = Shape {
     nme: 1,
     na: 6,
     nk: 2,
+    prefix: true,
 };
 const QUARTER_CAR_OFF: Shape = Shape {
     na: 4,
@@ -1418,11 +1419,15 @@ struct Shape {
     /// Unknowns of the dense system (`nv` and the active sums) and its kinematic rows.
     na: usize,
     nk: usize,
+    /// Whether the active sums are the first ones (`0..na - nv`): then each unknown's
+    /// coupling column is the unknown itself.
+    prefix: bool,
 }
 
 impl Shape {
-    fn of(d: &Dims, na: usize, nk: usize) -> Shape {
+    fn of(d: &Dims, na: usize, nk: usize, act: &[usize]) -> Shape {
         Shape {
+            prefix: act.iter().enumerate().all(|(i, &m)| i == m),
             w: d.w,
             nv: d.nv,
             k: d.k,
@@ -1451,7 +1456,7 @@ fn step_value_fused_sized(
     let Shape {
         w, nv, k, nr, nme, ..
     } = shape;
-    debug_assert_eq!(shape, Shape::of(&d, shape.na, ws.kin.len()));
+    debug_assert_eq!(shape, Shape::of(&d, shape.na, ws.kin.len(), &ws.fac.act));
     debug_assert_eq!(d.nc, 1);
     debug_assert_eq!(d.ndr, 1);
     debug_assert!(!block2 || (w == 2 && ws.block2));
@@ -1589,8 +1594,14 @@ fn step_value_fused_sized(
                 for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[2..2 + nv]) {
                     *mc -= b;
                 }
-                for (mc, &c) in mrow.iter_mut().zip(ucol) {
-                    *mc -= alpha * cpl[c];
+                if shape.prefix {
+                    for (mc, &v) in mrow.iter_mut().zip(&cpl[..na]) {
+                        *mc -= alpha * v;
+                    }
+                } else {
+                    for (mc, &c) in mrow.iter_mut().zip(ucol) {
+                        *mc -= alpha * cpl[c];
+                    }
                 }
             }
         }
@@ -1753,8 +1764,14 @@ fn step_value_fused_sized(
             // from the sum over the nonzero ones alone)
             let cpl = &r0[2..2 + nb];
             let mut g1 = -0.0;
-            for (&zu, &c) in zu.iter().zip(&fac.ucol[..na]) {
-                g1 += cpl[c] * zu;
+            if shape.prefix {
+                for (&zu, &v) in zu.iter().zip(&cpl[..na]) {
+                    g1 += v * zu;
+                }
+            } else {
+                for (&zu, &c) in zu.iter().zip(&fac.ucol[..na]) {
+                    g1 += cpl[c] * zu;
+                }
             }
             let x0 = nx[base] + hh * (pinv[1] * g1);
             let x1 = nx[base + 1] + hh * (pinv[3] * g1);

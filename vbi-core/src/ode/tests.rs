@@ -318,10 +318,21 @@ fn the_specialised_value_step_equals_the_generic_one_bit_for_bit() {
     .expect("the quarter car lowers");
     let generated = crate::Kernels::coupled(&engine).expect("coupled");
     let means = crate::Kernels::plan(&engine).means();
+    let sprung = crate::Engine::from_source(
+        include_str!("../../../model/sprung_mass.vbi"),
+        "sprung_mass.vbi",
+    )
+    .expect("the sprung mass lowers");
+    let sprung_means = crate::Kernels::plan(&sprung).means();
     let double = QuarterCar::new();
     for (name, sys, p) in [
         ("test double", &double as &dyn Coupled, &PAPER[..]),
         ("model/quarter_car.vbi", generated, &means[..]),
+        (
+            "model/sprung_mass.vbi",
+            crate::Kernels::coupled(&sprung).expect("coupled"),
+            &sprung_means[..],
+        ),
     ] {
         let runs = specialised_and_generic(sys, p, 13.0);
         assert!(runs.len() >= 8, "{name}");
