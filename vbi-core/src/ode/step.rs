@@ -1540,7 +1540,15 @@ fn step_value_fused_sized(
         let z = &mut z[..na];
         let pinv_all = &mut fac.pinv[..d.modes * 4];
         let slot = &slot[..k];
-        let act = &act[..];
+        let act = &act[..na - nv];
+        // the active sums' rows of the dense system and their right-hand sides accumulated
+        // over the modes on the stack where they fit (`local`; in registers once the shape is
+        // a constant), then stored: the same operations as in place, from the same zeros
+        const ACC_ROWS: usize = 3;
+        const ACC_COLS: usize = 8;
+        let local = act.len() <= ACC_ROWS && na <= ACC_COLS;
+        let mut macc = [[0.0f64; ACC_COLS]; ACC_ROWS];
+        let mut zacc = [0.0f64; ACC_ROWS];
         // each unknown's coupling column, once per step (increasing: the columns' order)
         let ucol = &mut fac.ucol[..na];
         for (u, c) in ucol.iter_mut().enumerate() {
@@ -1588,9 +1596,18 @@ fn step_value_fused_sized(
             // entry's bits as they are (`x - alpha 0 = x`: the entries are never `-0`)
             for (ia, &m) in act.iter().enumerate() {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
-                z[nv + ia] += forcing(srow) + (srow[0] * y[0] + srow[1] * y[1]);
+                let zi = if local {
+                    &mut zacc[ia]
+                } else {
+                    &mut z[nv + ia]
+                };
+                *zi += forcing(srow) + (srow[0] * y[0] + srow[1] * y[1]);
                 let alpha = hh * (srow[0] * pinv[1] + srow[1] * pinv[3]);
-                let mrow = &mut m_mat[(nv + ia) * na..(nv + ia + 1) * na];
+                let mrow = if local {
+                    &mut macc[ia][..na]
+                } else {
+                    &mut m_mat[(nv + ia) * na..(nv + ia + 1) * na]
+                };
                 for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[2..2 + nv]) {
                     *mc -= b;
                 }
@@ -1603,6 +1620,12 @@ fn step_value_fused_sized(
                         *mc -= alpha * cpl[c];
                     }
                 }
+            }
+        }
+        if local {
+            for (ia, (mrow, &zi)) in macc.iter().zip(&zacc).enumerate().take(act.len()) {
+                m_mat[(nv + ia) * na..(nv + ia + 1) * na].copy_from_slice(&mrow[..na]);
+                z[nv + ia] = zi;
             }
         }
     }
