@@ -51,7 +51,7 @@ use crate::lower::system::{Coupled, Rate, RoadKind, SystemPlan};
 use crate::road::Profile;
 use crate::symbolic::build::hess_index;
 
-use super::linalg::{gauss_solve, lu_factor, lu_solve};
+use super::linalg::{gauss_solve, gauss_solve_sized, lu_factor, lu_solve};
 
 /// What the columns of the state are.
 #[derive(Clone, Copy, Debug)]
@@ -236,13 +236,9 @@ struct Factor {
     /// the reported response reads, at a step that ends on a requested time (the others are
     /// not summed: nothing reads them).
     want: Vec<usize>,
-    /// [`step_value_fused`] on the common block structure, each member's nonzero coupling
-    /// columns in column order: each one's unknown in the dense system and its coefficient
-    /// (`[mode][nb]`, the first `n_nz[j]` valid; the second pass reads them back).
-    at: Vec<(usize, f64)>,
-    /// [`step_value_fused`] on the common block structure: each coupling column's unknown in
-    /// the dense system at this step (`nb`; an inactive sum's: `usize::MAX`, never kept).
-    unknown: Vec<usize>,
+    /// [`step_value_fused`] on the common block structure: each unknown of the dense system's
+    /// coupling column at this step (the first `nv + active sums` valid, increasing).
+    ucol: Vec<usize>,
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -555,10 +551,8 @@ impl Work {
         self.block2 =
             d.w == 2 && d.nme == 1 && plan.member_rates[..] == [Rate::Next, Rate::Equation(0)];
         self.fac.want.clear();
-        self.fac.at.clear();
-        self.fac.at.resize(d.modes * nb, (0, 0.0));
-        self.fac.unknown.clear();
-        self.fac.unknown.resize(nb, usize::MAX);
+        self.fac.ucol.clear();
+        self.fac.ucol.resize(nb, 0);
         resize(&mut self.cols, d.ncol * d.nc);
         resize(&mut self.e, d.ns * d.nc);
         resize(&mut self.esum, d.k * d.nc);
@@ -1297,62 +1291,90 @@ fn step_value_sized(ws: &mut Work, hh: f64, w: usize) {
 /// no equation reads only those the reported response reads are formed, and only at a step
 /// that ends on a requested time (`report`); nothing else reads them.
 fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
-    if ws.block2 && !ws.generic {
-        return step_value_fused_sized(ws, hh, 2, true, report);
+    let d = ws.d;
+    let block2 = ws.block2 && !ws.generic;
+    let na = d.nv + active_sums(ws, block2);
+    let shape = Shape::of(&d, na, ws.kin.len(), &ws.fac.act);
+    if block2 {
+        return if shape == QUARTER_CAR {
+            step_quarter_car(ws, hh, report)
+        } else if shape == QUARTER_CAR_OFF {
+            step_quarter_car_off(ws, hh, report)
+        } else if shape == SPRUNG_MASS {
+            step_sprung_mass(ws, hh, report)
+        } else if shape == SPRUNG_MASS_OFF {
+            step_sprung_mass_off(ws, hh, report)
+        } else {
+            step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, true, false, report)
+        };
     }
-    match ws.d.w {
-        1 => step_value_fused_sized(ws, hh, 1, false, report),
-        2 => step_value_fused_sized(ws, hh, 2, false, report),
-        w => step_value_fused_sized(ws, hh, w, false, report),
+    match d.w {
+        1 => step_value_fused_sized(ws, hh, Shape { w: 1, ..shape }, false, false, report),
+        2 => step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, false, false, report),
+        _ => step_value_fused_sized(ws, hh, shape, false, false, report),
     }
 }
 
-/// [`step_value_fused`] for members of `w` states (`w == ws.d.w`), inlined with a constant
-/// `w` for the common sizes (see [`factor_sized`]), and with `block2` constant: the
-/// specialised passes over the modes (`w == 2`) or the generic ones.
-#[inline(always)]
-fn step_value_fused_sized(
-    ws: &mut Work,
-    hh: f64,
-    w: usize,
-    block2: bool,
-    report: bool,
-) -> Result<(), String> {
+/// The shapes of the built-in vehicles, the quarter car's and the sprung mass's, the wheel on
+/// the span and off it (no sum active), for [`step_value_fused_sized`] with every size a
+/// constant, so that the loops over them unroll: one function each (inlined into one, they
+/// would share its inlining budget and lose more than they gain).
+const QUARTER_CAR: Shape = Shape {
+    w: 2,
+    nv: 4,
+    k: 3,
+    nr: 2,
+    nme: 1,
+    na: 6,
+    nk: 2,
+    prefix: true,
+};
+const QUARTER_CAR_OFF: Shape = Shape {
+    na: 4,
+    ..QUARTER_CAR
+};
+const SPRUNG_MASS: Shape = Shape {
+    nv: 2,
+    na: 4,
+    nk: 1,
+    ..QUARTER_CAR
+};
+const SPRUNG_MASS_OFF: Shape = Shape {
+    na: 2,
+    ..SPRUNG_MASS
+};
+
+#[inline(never)]
+fn step_quarter_car(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    step_value_fused_sized(ws, hh, QUARTER_CAR, true, true, report)
+}
+
+#[inline(never)]
+fn step_quarter_car_off(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    step_value_fused_sized(ws, hh, QUARTER_CAR_OFF, true, true, report)
+}
+
+#[inline(never)]
+fn step_sprung_mass(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    step_value_fused_sized(ws, hh, SPRUNG_MASS, true, true, report)
+}
+
+#[inline(never)]
+fn step_sprung_mass_off(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
+    step_value_fused_sized(ws, hh, SPRUNG_MASS_OFF, true, true, report)
+}
+
+/// The sums some equation row reads at the next point ("active": unknowns of the dense system
+/// of [`step_value_fused`]) into `fac.act`, and each sum's unknown into `fac.slot`
+/// (`usize::MAX`: not one); the others only feed the responses and are summed once the
+/// members are known. Returns their count.
+fn active_sums(ws: &mut Work, block2: bool) -> usize {
     let d = ws.d;
-    debug_assert_eq!(w, d.w);
-    debug_assert_eq!(d.nc, 1);
-    debug_assert!(!block2 || (w == 2 && ws.block2));
-    let (nv, k, nb, ncol, cr, nme) = (d.nv, d.k, d.nb(), d.ncol, d.c_road(), d.nme);
-    let konst = ws.konst[0];
-    let [cur, next] = &mut ws.pts;
+    let (nv, k, ncol, mstride) = (d.nv, d.k, d.ncol, d.sm());
+    let g = &ws.pts[1].glob[..d.sg()];
+    let mem = &ws.pts[1].mem[..d.modes * mstride];
     let fac = &mut ws.fac;
-    let (e, z, gq) = (&mut ws.e, &mut ws.z, &mut ws.y);
-    let road = &next.road[..d.nr];
-    // the explicit part of a row at the new time: its road and constant columns (the same
-    // operations for every count of road inputs, written out for up to two)
-    let forcing = |row: &[f64]| -> f64 {
-        let mut v = row[ncol - 1] * konst;
-        match (&row[cr..cr + road.len()], road) {
-            ([], []) => {}
-            ([c0], [r0]) => v += c0 * r0,
-            ([c0, c1], [r0, r1]) => {
-                v += c0 * r0;
-                v += c1 * r1;
-            }
-            (cs, rs) => {
-                for (c, r) in cs.iter().zip(rs) {
-                    v += c * r;
-                }
-            }
-        }
-        v
-    };
-    let g = &next.glob[..d.sg()];
-    let (sm, mstride) = (d.sm(), d.ndr * d.sm());
-    let mem = &next.mem[..d.modes * mstride];
-    // the sums some equation row reads at this time ("active": unknowns of the dense system);
-    // the others only feed the responses and are summed once the members are known
-    let cs = w + nv;
+    let cs = d.w + nv;
     let (act, slot) = (&mut fac.act, &mut fac.slot);
     act.clear();
     for m in 0..k {
@@ -1377,6 +1399,100 @@ fn step_value_fused_sized(
             act.push(m);
         }
     }
+    fac.act.len()
+}
+
+/// The sizes [`step_value_fused_sized`] loops over, given as constants where the caller knows
+/// them (the same values as [`Dims`]'; only the code generated differs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Shape {
+    /// States of one member.
+    w: usize,
+    /// Global states.
+    nv: usize,
+    /// Mode sums.
+    k: usize,
+    /// Road inputs.
+    nr: usize,
+    /// Member equations.
+    nme: usize,
+    /// Unknowns of the dense system (`nv` and the active sums) and its kinematic rows.
+    na: usize,
+    nk: usize,
+    /// Whether the active sums are the first ones (`0..na - nv`): then each unknown's
+    /// coupling column is the unknown itself.
+    prefix: bool,
+}
+
+impl Shape {
+    fn of(d: &Dims, na: usize, nk: usize, act: &[usize]) -> Shape {
+        Shape {
+            prefix: act.iter().enumerate().all(|(i, &m)| i == m),
+            w: d.w,
+            nv: d.nv,
+            k: d.k,
+            nr: d.nr,
+            nme: d.nme,
+            na,
+            nk,
+        }
+    }
+}
+
+/// [`step_value_fused`] for members of `w` states (`w == ws.d.w`), inlined with a constant
+/// `w` for the common sizes (see [`factor_sized`]) or every size of the `shape` a constant
+/// (`fixed`: then the dense solve is inlined too), and with `block2` constant: the
+/// specialised passes over the modes (`w == 2`) or the generic ones.
+#[inline(always)]
+fn step_value_fused_sized(
+    ws: &mut Work,
+    hh: f64,
+    shape: Shape,
+    block2: bool,
+    fixed: bool,
+    report: bool,
+) -> Result<(), String> {
+    let d = ws.d;
+    let Shape {
+        w, nv, k, nr, nme, ..
+    } = shape;
+    debug_assert_eq!(shape, Shape::of(&d, shape.na, ws.kin.len(), &ws.fac.act));
+    debug_assert_eq!(d.nc, 1);
+    debug_assert_eq!(d.ndr, 1);
+    debug_assert!(!block2 || (w == 2 && ws.block2));
+    // the sizes of `Dims` from the shape's (constants where the shape's are)
+    let (nb, cr) = (nv + k, w + nv + k);
+    let ncol = cr + nr + 1;
+    let (sm, mstride) = ((nme + k) * ncol, (nme + k) * ncol);
+    let konst = ws.konst[0];
+    let [cur, next] = &mut ws.pts;
+    let fac = &mut ws.fac;
+    let (e, z, gq) = (&mut ws.e, &mut ws.z, &mut ws.y);
+    let road = &next.road[..nr];
+    // the explicit part of a row at the new time: its road and constant columns (the same
+    // operations for every count of road inputs, written out for up to two)
+    let forcing = |row: &[f64]| -> f64 {
+        let mut v = row[ncol - 1] * konst;
+        match (&row[cr..cr + road.len()], road) {
+            ([], []) => {}
+            ([c0], [r0]) => v += c0 * r0,
+            ([c0, c1], [r0, r1]) => {
+                v += c0 * r0;
+                v += c1 * r1;
+            }
+            (cs, rs) => {
+                for (c, r) in cs.iter().zip(rs) {
+                    v += c * r;
+                }
+            }
+        }
+        v
+    };
+    let g = &next.glob[..d.ngr * ncol];
+    let mem = &next.mem[..d.modes * mstride];
+    let cs = w + nv;
+    let (act, slot) = (&fac.act, &fac.slot);
+    debug_assert_eq!(shape.na, nv + act.len());
     // the sums no equation reads that the response reads, when it is reported
     let want = &mut fac.want;
     want.clear();
@@ -1387,7 +1503,7 @@ fn step_value_fused_sized(
     // the dense system in `[g; active sums]`: its vehicle rows and right-hand sides; the sums'
     // rows start at zero and get their identity after the modes' parts (every entry is
     // written in one pass: a narrow store read back by a wide load would stall the pipeline)
-    let na = nv + act.len();
+    let na = shape.na;
     // the coupling column (`0..nb`, after the own columns) of each unknown
     let col = |u: usize| if u < nv { u } else { nv + act[u - nv] };
     let m_mat = &mut fac.m[..na * na];
@@ -1423,16 +1539,25 @@ fn step_value_fused_sized(
         let e = &mut e[..ns];
         let z = &mut z[..na];
         let pinv_all = &mut fac.pinv[..d.modes * 4];
-        let at_all = &mut fac.at[..d.modes * nb];
-        let n_nz_all = &mut fac.n_nz[..d.modes];
         let slot = &slot[..k];
-        let act = &act[..];
-        // each coupling column's unknown, once per step
-        let unknown = &mut fac.unknown[..nb];
-        for (c, u) in unknown.iter_mut().enumerate() {
-            *u = if c < nv { c } else { slot[c - nv] };
+        let act = &act[..na - nv];
+        // the active sums' rows of the dense system and their right-hand sides accumulated
+        // over the modes on the stack where they fit (`local`; in registers once the shape is
+        // a constant), then stored: the same operations as in place, from the same zeros
+        const ACC_ROWS: usize = 3;
+        const ACC_COLS: usize = 8;
+        let local = act.len() <= ACC_ROWS && na <= ACC_COLS;
+        let mut macc = [[0.0f64; ACC_COLS]; ACC_ROWS];
+        let mut zacc = [0.0f64; ACC_ROWS];
+        // each unknown's coupling column, once per step (increasing: the columns' order)
+        let ucol = &mut fac.ucol[..na];
+        for (u, c) in ucol.iter_mut().enumerate() {
+            *c = col(u);
         }
-        let unknown = &unknown[..];
+        let ucol = &ucol[..];
+        debug_assert!((0..nb).all(|c| c < nv
+            || slot[c - nv] != usize::MAX
+            || mem.chunks_exact(mstride).all(|rows| rows[2 + c] == 0.0)));
         for j in 0..d.modes {
             let rows = &mem[j * mstride..j * mstride + sm];
             let base = nv + j * 2;
@@ -1466,29 +1591,41 @@ fn step_value_fused_sized(
             ];
             nx[base] = y[0];
             nx[base + 1] = y[1];
-            // the coupling columns not zero: each one's unknown in the dense system with its
-            // coefficient (a column of a sum read here is an active sum's), in column order
-            let at = &mut at_all[j * nb..(j + 1) * nb];
-            // (without a branch: every column's entry is stored, and kept by advancing past
-            // it when it is not zero)
-            let mut n_nz = 0;
-            for (&v, &u) in cpl.iter().zip(unknown) {
-                at[n_nz] = (u, v);
-                n_nz += usize::from(v != 0.0);
-            }
-            n_nz_all[j] = n_nz;
-            let at = &at[..n_nz];
+            // the coupling columns of the unknowns (an inactive sum's column is zero: no
+            // equation reads it), in column order; a zero coefficient among them leaves the
+            // entry's bits as they are (`x - alpha 0 = x`: the entries are never `-0`)
             for (ia, &m) in act.iter().enumerate() {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
-                z[nv + ia] += forcing(srow) + (srow[0] * y[0] + srow[1] * y[1]);
+                let zi = if local {
+                    &mut zacc[ia]
+                } else {
+                    &mut z[nv + ia]
+                };
+                *zi += forcing(srow) + (srow[0] * y[0] + srow[1] * y[1]);
                 let alpha = hh * (srow[0] * pinv[1] + srow[1] * pinv[3]);
-                let mrow = &mut m_mat[(nv + ia) * na..(nv + ia + 1) * na];
+                let mrow = if local {
+                    &mut macc[ia][..na]
+                } else {
+                    &mut m_mat[(nv + ia) * na..(nv + ia + 1) * na]
+                };
                 for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[2..2 + nv]) {
                     *mc -= b;
                 }
-                for &(u, v) in at {
-                    mrow[u] -= alpha * v;
+                if shape.prefix {
+                    for (mc, &v) in mrow.iter_mut().zip(&cpl[..na]) {
+                        *mc -= alpha * v;
+                    }
+                } else {
+                    for (mc, &c) in mrow.iter_mut().zip(ucol) {
+                        *mc -= alpha * cpl[c];
+                    }
                 }
+            }
+        }
+        if local {
+            for (ia, (mrow, &zi)) in macc.iter().zip(&zacc).enumerate().take(act.len()) {
+                m_mat[(nv + ia) * na..(nv + ia + 1) * na].copy_from_slice(&mrow[..na]);
+                z[nv + ia] = zi;
             }
         }
     }
@@ -1594,14 +1731,23 @@ fn step_value_fused_sized(
     }
     rest.clear();
     rest.extend((0..na).filter(|&u| !ws.is_kin[u.min(nv)]));
-    let nr = rest.len();
+    // (its size from the shape: a constant where the shape's are, and the solve inlined)
+    let nred = na - shape.nk;
+    debug_assert_eq!(nred, rest.len());
+    let rest = &rest[..nred];
     for (a, &ra) in rest.iter().enumerate() {
         for (b, &rb) in rest.iter().enumerate() {
-            red[a * nr + b] = m_mat[ra * na + rb];
+            red[a * nred + b] = m_mat[ra * na + rb];
         }
         zr[a] = z[ra];
     }
-    if !gauss_solve(&mut red[..nr * nr], nr, &mut zr[..nr]) {
+    let (red, zr) = (&mut red[..nred * nred], &mut zr[..nred]);
+    let solved = if fixed {
+        gauss_solve_sized(red, nred, zr)
+    } else {
+        gauss_solve(red, nred, zr)
+    };
+    if !solved {
         return Err("step matrix of the vehicle and the mode sums".into());
     }
     for (a, &ra) in rest.iter().enumerate() {
@@ -1636,11 +1782,19 @@ fn step_value_fused_sized(
             let base = nv + j * 2;
             let pinv = &fac.pinv[j * 4..j * 4 + 4];
             let r0 = &rows[..ncol];
-            // `cpl[c] * zf[c]` over the nonzero coupling columns `c`, in column order
-            let at = &fac.at[j * nb..j * nb + fac.n_nz[j]];
+            // `cpl[c] * zf[c]` over the unknowns' coupling columns `c`, in column order (a
+            // zero coefficient adds a zero: the same value, at most the sign of a zero differs
+            // from the sum over the nonzero ones alone)
+            let cpl = &r0[2..2 + nb];
             let mut g1 = -0.0;
-            for &(u, v) in at {
-                g1 += v * zu[u];
+            if shape.prefix {
+                for (&zu, &v) in zu.iter().zip(&cpl[..na]) {
+                    g1 += v * zu;
+                }
+            } else {
+                for (&zu, &c) in zu.iter().zip(&fac.ucol[..na]) {
+                    g1 += cpl[c] * zu;
+                }
             }
             let x0 = nx[base] + hh * (pinv[1] * g1);
             let x1 = nx[base + 1] + hh * (pinv[3] * g1);
