@@ -227,6 +227,8 @@ struct Factor {
     act: Vec<usize>,
     slot: Vec<usize>,
     zf: Vec<f64>,
+    /// [`active_sums`]' scratch: each sum's column bits in the equation rows, or-ed.
+    read: Vec<u64>,
     /// [`step_value_fused`]: the dense system without its kinematic rows, its right-hand
     /// side and the unknowns it keeps.
     red: Vec<f64>,
@@ -1369,37 +1371,70 @@ fn step_sprung_mass_off(ws: &mut Work, hh: f64, report: bool) -> Result<(), Stri
 /// (`usize::MAX`: not one); the others only feed the responses and are summed once the
 /// members are known. Returns their count.
 fn active_sums(ws: &mut Work, block2: bool) -> usize {
+    if block2 && ws.d.k == 3 {
+        active_sums_sized::<3>(ws, true)
+    } else {
+        active_sums_sized::<0>(ws, block2)
+    }
+}
+
+/// [`active_sums`] for `K == k` sums (a constant: the or-ed bits in registers), or any `k`
+/// (`K == 0`: in [`Factor::read`]).
+#[inline(always)]
+fn active_sums_sized<const K: usize>(ws: &mut Work, block2: bool) -> usize {
     let d = ws.d;
-    let (nv, k, ncol, mstride) = (d.nv, d.k, d.ncol, d.sm());
+    debug_assert!(K == 0 || K == d.k);
+    let k = if K > 0 { K } else { d.k };
+    let (ncol, mstride) = (d.ncol, d.sm());
+    let cs = d.w + d.nv;
     let g = &ws.pts[1].glob[..d.sg()];
     let mem = &ws.pts[1].mem[..d.modes * mstride];
     let fac = &mut ws.fac;
-    let cs = d.w + nv;
+    // `read[m]`: the bits, sign shifted out, of sum m's column in every equation row, or-ed:
+    // not zero exactly when some entry `!= 0.0` (a NaN too; `-0.0` is zero), without a branch
+    // per entry
+    let mut acc = [0u64; K];
+    let read: &mut [u64] = if K > 0 {
+        &mut acc
+    } else {
+        fac.read.clear();
+        fac.read.resize(k, 0);
+        &mut fac.read
+    };
+    for &q in ws.glob_eq.iter().flatten() {
+        or_bits(read, &g[q * ncol + cs..q * ncol + cs + k]);
+    }
+    if block2 {
+        // the one equation is row 0
+        for rows in mem.chunks_exact(mstride) {
+            or_bits(read, &rows[cs..cs + k]);
+        }
+    } else {
+        for rows in mem.chunks_exact(mstride) {
+            for &(_, q) in &ws.mem_eqs {
+                or_bits(read, &rows[q * ncol + cs..q * ncol + cs + k]);
+            }
+        }
+    }
     let (act, slot) = (&mut fac.act, &mut fac.slot);
     act.clear();
-    for m in 0..k {
-        let read = ws
-            .glob_eq
-            .iter()
-            .flatten()
-            .any(|&q| g[q * ncol + cs + m] != 0.0)
-            || if block2 {
-                // the one equation is row 0
-                mem.chunks_exact(mstride).any(|rows| rows[cs + m] != 0.0)
-            } else {
-                mem.chunks_exact(mstride).any(|rows| {
-                    ws.mem_eqs
-                        .iter()
-                        .any(|&(_, q)| rows[q * ncol + cs + m] != 0.0)
-                })
-            };
+    for (m, (&r, s)) in read.iter().zip(slot.iter_mut()).enumerate() {
         // the dense system's unknown of sum m (`usize::MAX`: not one)
-        slot[m] = if read { nv + act.len() } else { usize::MAX };
-        if read {
+        *s = if r != 0 { d.nv + act.len() } else { usize::MAX };
+        if r != 0 {
             act.push(m);
         }
     }
-    fac.act.len()
+    act.len()
+}
+
+/// `read[i] |= cols[i]`'s bits with the sign shifted out (not zero exactly when some `cols[i]`
+/// seen is `!= 0.0`).
+#[inline(always)]
+pub(super) fn or_bits(read: &mut [u64], cols: &[f64]) {
+    for (r, &v) in read.iter_mut().zip(cols) {
+        *r |= v.to_bits() << 1;
+    }
 }
 
 /// The sizes [`step_value_fused_sized`] loops over, given as constants where the caller knows

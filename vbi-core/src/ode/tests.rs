@@ -849,3 +849,31 @@ fn value_only_evaluations() {
     }
     assert!(data.iter().all(|v| v.is_finite()));
 }
+
+/// The active-sum scan's test of an entry (its bits, sign shifted out, or-ed) marks exactly the
+/// entries `!= 0.0`: both zeros not, a NaN, a subnormal, an infinity and any other value yes.
+#[test]
+fn or_bits_marks_exactly_the_entries_not_equal_to_zero() {
+    let values = [
+        0.0,
+        -0.0,
+        f64::NAN,
+        -f64::NAN,
+        5e-324,
+        -5e-324,
+        f64::INFINITY,
+        -1.0,
+        3.5,
+    ];
+    for &v in &values {
+        let mut read = [0u64];
+        step::or_bits(&mut read, &[v]);
+        assert_eq!(read[0] != 0, v != 0.0, "{v:?}");
+    }
+    // or-ed over several rows: zero only if every one is a zero
+    let mut read = [0u64; 3];
+    for row in [[0.0, -0.0, 0.0], [-0.0, 0.0, 2.0], [0.0, -0.0, -0.0]] {
+        step::or_bits(&mut read, &row);
+    }
+    assert_eq!(read.map(|r| r != 0), [false, false, true]);
+}
