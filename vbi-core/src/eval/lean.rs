@@ -569,6 +569,76 @@ pub(crate) struct BasisWs {
     /// One term's basis on a block, `s^(n - n0) (n - origin)^pow`, real and imaginary parts.
     wr: Vec<f64>,
     wi: Vec<f64>,
+    /// The outputs a term's amplitudes reach (nonzero), in increasing order.
+    nz: Vec<usize>,
+}
+
+/// `o[k] += Re(a[k] (wr + i wi))` for four outputs (AVX2 where the CPU has it, no fused
+/// multiply-add). Apart, so that the compiler knows the rows do not overlap.
+fn quad(o: [&mut [f64]; 4], a: [Complex64; 4], wr: &[f64], wi: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        let [o0, o1, o2, o3] = o;
+        // SAFETY: the CPU has AVX2, just checked.
+        unsafe { quad_avx2(o0, o1, o2, o3, a, wr, wi) };
+        return;
+    }
+    let [o0, o1, o2, o3] = o;
+    quad_base(o0, o1, o2, o3, a, wr, wi);
+}
+
+/// [`quad`] compiled with AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+unsafe fn quad_avx2(
+    o0: &mut [f64],
+    o1: &mut [f64],
+    o2: &mut [f64],
+    o3: &mut [f64],
+    a: [Complex64; 4],
+    wr: &[f64],
+    wi: &[f64],
+) {
+    quad_base(o0, o1, o2, o3, a, wr, wi);
+}
+
+/// The work of [`quad`].
+#[inline(always)]
+fn quad_base(
+    o0: &mut [f64],
+    o1: &mut [f64],
+    o2: &mut [f64],
+    o3: &mut [f64],
+    a: [Complex64; 4],
+    wr: &[f64],
+    wi: &[f64],
+) {
+    let w = wr
+        .len()
+        .min(wi.len())
+        .min(o0.len())
+        .min(o1.len())
+        .min(o2.len())
+        .min(o3.len());
+    let (o0, o1, o2, o3) = (&mut o0[..w], &mut o1[..w], &mut o2[..w], &mut o3[..w]);
+    let (wr, wi) = (&wr[..w], &wi[..w]);
+    for j in 0..w {
+        let (x, y) = (wr[j], wi[j]);
+        o0[j] += a[0].re * x - a[0].im * y;
+        o1[j] += a[1].re * x - a[1].im * y;
+        o2[j] += a[2].re * x - a[2].im * y;
+        o3[j] += a[3].re * x - a[3].im * y;
+    }
+}
+
+/// The rows `s[0] < s[1] < s[2] < s[3]` of `acc` (`n_t` a row) on `[b0, b0 + w)`, disjoint.
+#[inline(always)]
+fn four_rows(acc: &mut [f64], n_t: usize, b0: usize, w: usize, s: [usize; 4]) -> [&mut [f64]; 4] {
+    let (r0, rest) = acc[s[0] * n_t + b0..].split_at_mut((s[1] - s[0]) * n_t);
+    let (r1, rest) = rest.split_at_mut((s[2] - s[1]) * n_t);
+    let (r2, r3) = rest.split_at_mut((s[3] - s[2]) * n_t);
+    [&mut r0[..w], &mut r1[..w], &mut r2[..w], &mut r3[..w]]
 }
 
 /// `acc[s * n_t + n] += sum Re(amp_s (n - origin)^pow exp(rate (n - n0)))` over the terms
@@ -644,6 +714,13 @@ fn sum_pterms_base(
             }
             let sb = Complex64::new(pr[BLOCK / 2], pi[BLOCK / 2]).powu(2);
             let amp = &amps[t.amps..t.amps + n_sel];
+            bws.nz.clear();
+            bws.nz.extend(
+                amp.iter()
+                    .enumerate()
+                    .filter(|(_, a)| a.re != 0.0 || a.im != 0.0)
+                    .map(|(s, _)| s),
+            );
             let mut anchor = Complex64::new(1.0, 0.0);
             let mut b0 = t.n0;
             while b0 < t.n1 {
@@ -661,11 +738,16 @@ fn sum_pterms_base(
                     *y = (ar * i + ai * r) * m;
                 }
                 let (wr, wi) = (&*wr, &*wi);
-                for (s, a) in amp.iter().enumerate() {
-                    if a.re == 0.0 && a.im == 0.0 {
-                        continue;
-                    }
-                    let (re, im) = (a.re, a.im);
+                // four outputs at a time (the basis loaded once for them; each output's
+                // operations, and so its bits, as one at a time)
+                let mut quads = bws.nz.chunks_exact(4);
+                for q in quads.by_ref() {
+                    let o = four_rows(acc, n_t, b0, w, [q[0], q[1], q[2], q[3]]);
+                    let a = [amp[q[0]], amp[q[1]], amp[q[2]], amp[q[3]]];
+                    quad(o, a, wr, wi);
+                }
+                for &s in quads.remainder() {
+                    let (re, im) = (amp[s].re, amp[s].im);
                     let out = &mut acc[s * n_t + b0..s * n_t + b0 + w];
                     for ((o, &x), &y) in out.iter_mut().zip(wr).zip(wi) {
                         *o += re * x - im * y;
