@@ -28,7 +28,8 @@
 //! and each term's sequence `w_n = s^m m^i` is formed once, [`BLOCK`] times at a time as an
 //! anchor times a table of the powers `s^j` (no recurrence accumulates within a block), and
 //! added into each output as `Re(amp w_n)` (a product vectorised over the times, compiled for
-//! AVX2 where the CPU has it, without fused multiply-add). Where the closed form cancels
+//! AVX2 where the CPU has it, without fused multiply-add; four outputs at a time on one load of
+//! `w_n`, each output's operations in the same order as alone). Where the closed form cancels
 //! (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is [`exp_poly_integral`], time by
 //! time. The unwanted outputs are 0, as `Request::with_wrt` documents.
 //!
