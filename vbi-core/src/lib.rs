@@ -51,7 +51,7 @@
 //!   model language, the symbolic engine, the lowering, the [`Engine`] and (with `codegen`)
 //!   the code generation: what the `model!` macro needs, so that its build of the engine (a
 //!   copy for the host) compiles none of the numerical dependencies.
-//! - `codegen`: the lowered model as Rust source ([`codegen`]).
+//! - `codegen`: the lowered model as Rust source (the module `codegen`).
 
 // Without `numerics`, helpers of the kept modules that only the numerics call are unused.
 #![cfg_attr(not(feature = "numerics"), allow(dead_code, unused_imports))]
