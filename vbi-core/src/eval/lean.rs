@@ -43,7 +43,7 @@ use num_complex::Complex64;
 
 use super::{trig_branch, uniform_step, Request, ResponseError, PROGRESS_EVERY};
 use crate::eval::expint::exp_poly_integral;
-use crate::lower::plan::{Kernels, ModeContext, Order, OscKind};
+use crate::lower::plan::{Kernels, ModeContext, Order, OscKind, Plan};
 
 /// Steps between two anchors of a recurrence (a power of two).
 const BLOCK: usize = 32;
@@ -124,35 +124,7 @@ pub(super) fn value_into(
     }
     let h = uniform_step(req.times)?;
     // the terms (those with a road oscillator vanish on a smooth road)
-    ws.recipes.clear();
-    ws.osc.clear();
-    for (i, int) in plan.integrals_for(Order::Value).iter().enumerate() {
-        for term in int.terms.iter() {
-            if term.osc.iter().any(|o| matches!(o.kind, OscKind::Road(_))) {
-                continue;
-            }
-            if term.t_pow != 0 || term.tau_pow != 0 {
-                return None;
-            }
-            let osc0 = ws.osc.len();
-            ws.osc.extend(term.osc.iter().map(|o| {
-                (
-                    o.kind,
-                    [o.rate_t as usize, o.rate_tau as usize, o.phase as usize],
-                )
-            }));
-            ws.recipes.push(Recipe {
-                integral: i,
-                lo: int.lo as usize,
-                hi: int.hi as usize,
-                coef: term.coef as usize,
-                osc0,
-                osc1: ws.osc.len(),
-                t_pow: 0,
-                tau_pow: 0,
-            });
-        }
-    }
+    recipes(plan, Order::Value, 0, ws)?;
     let n_t = req.times.len();
     let n_int = plan.n_integrals[0];
     let stride = plan.n_limits[0].max(1);
@@ -272,35 +244,7 @@ pub(super) fn derivs_into(
         return None;
     }
     let n_sel = ws.map.sel.len();
-    ws.recipes.clear();
-    ws.osc.clear();
-    for (i, int) in plan.integrals_for(order).iter().enumerate() {
-        for term in int.terms.iter() {
-            if term.osc.iter().any(|o| matches!(o.kind, OscKind::Road(_))) {
-                continue;
-            }
-            if (term.t_pow + term.tau_pow) as usize + 1 > MAX_POLY {
-                return None;
-            }
-            let osc0 = ws.osc.len();
-            ws.osc.extend(term.osc.iter().map(|o| {
-                (
-                    o.kind,
-                    [o.rate_t as usize, o.rate_tau as usize, o.phase as usize],
-                )
-            }));
-            ws.recipes.push(Recipe {
-                integral: i,
-                lo: int.lo as usize,
-                hi: int.hi as usize,
-                coef: term.coef as usize,
-                osc0,
-                osc1: ws.osc.len(),
-                t_pow: term.t_pow,
-                tau_pow: term.tau_pow,
-            });
-        }
-    }
+    recipes(plan, order, MAX_POLY as u32 - 1, ws)?;
     let n_t = req.times.len();
     let n_int = plan.n_integrals[order.index()];
     // the stride of the longest order's slots, as the exact path (`limits` writes in place)
@@ -760,6 +704,42 @@ fn sum_pterms_base(
         }
         i = j;
     }
+}
+
+/// The recipes of `order`'s integrals into `ws.recipes` and `ws.osc`, the terms with a road
+/// oscillator left out (they vanish on a smooth road); `None` if a term's powers of `t` and
+/// `tau` add up to more than `max_pow` (0 for the value's path).
+fn recipes(plan: &Plan, order: Order, max_pow: u32, ws: &mut LeanWs) -> Option<()> {
+    ws.recipes.clear();
+    ws.osc.clear();
+    for (i, int) in plan.integrals_for(order).iter().enumerate() {
+        for term in int.terms.iter() {
+            if term.osc.iter().any(|o| matches!(o.kind, OscKind::Road(_))) {
+                continue;
+            }
+            if term.t_pow + term.tau_pow > max_pow {
+                return None;
+            }
+            let osc0 = ws.osc.len();
+            ws.osc.extend(term.osc.iter().map(|o| {
+                (
+                    o.kind,
+                    [o.rate_t as usize, o.rate_tau as usize, o.phase as usize],
+                )
+            }));
+            ws.recipes.push(Recipe {
+                integral: i,
+                lo: int.lo as usize,
+                hi: int.hi as usize,
+                coef: term.coef as usize,
+                osc0,
+                osc1: ws.osc.len(),
+                t_pow: term.t_pow,
+                tau_pow: term.tau_pow,
+            });
+        }
+    }
+    Some(())
 }
 
 /// The outer map of mode `m` as `(offset, [slope per integral])`, probed at zero and at each
