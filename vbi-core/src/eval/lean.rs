@@ -110,6 +110,42 @@ pub(crate) struct LeanWs {
     basis: BasisWs,
 }
 
+impl LeanWs {
+    /// The uniform grid's times into `t`, `order`'s limit slots at every time into `lims`
+    /// (`stride` apart; one mode's when the kernels say they do not depend on the mode, the
+    /// returned `true`), and the runs on which every limit is affine in the time index. The
+    /// runs depend on the limits alone: they are kept while those stay the same (as they do
+    /// over Monte Carlo's samples when no random parameter moves a limit).
+    fn grid(
+        &mut self,
+        k: &dyn Kernels,
+        req: &Request<'_>,
+        order: Order,
+        stride: usize,
+        h: f64,
+    ) -> bool {
+        let n_t = req.times.len();
+        self.t.clear();
+        self.t
+            .extend((0..n_t).map(|ti| req.times[0] + ti as f64 * h));
+        let mode_free = k.limits_mode_free();
+        let n_lim_modes = if mode_free { 1 } else { req.modes as usize };
+        self.lims.resize(n_lim_modes * n_t * stride, 0.0);
+        for (mi, lims) in self.lims.chunks_exact_mut(n_t * stride).enumerate() {
+            let m = req.mode(mi as f64 + 1.0, None);
+            for (l, &t) in lims.chunks_exact_mut(stride).zip(&self.t) {
+                k.limits(order, &m, t, l);
+            }
+        }
+        if self.runs_lims != self.lims || self.runs_h != h {
+            affine_runs(&self.lims, n_t, stride, h, &mut self.runs);
+            self.runs_lims.clone_from(&self.lims);
+            self.runs_h = h;
+        }
+        mode_free
+    }
+}
+
 /// The value history of `req` (order 0, no road) into `data`, or `None` where the lean path
 /// does not apply (then nothing is reported and the caller takes the exact path).
 pub(super) fn value_into(
@@ -128,27 +164,10 @@ pub(super) fn value_into(
     let n_t = req.times.len();
     let n_int = plan.n_integrals[0];
     let stride = plan.n_limits[0].max(1);
-    ws.t.clear();
-    ws.t.extend((0..n_t).map(|ti| req.times[0] + ti as f64 * h));
-    let mode_free = k.limits_mode_free();
-    let n_lim_modes = if mode_free { 1 } else { req.modes as usize };
-    ws.lims.resize(n_lim_modes * n_t * stride, 0.0);
+    let mode_free = ws.grid(k, req, Order::Value, stride, h);
     ws.c.resize(plan.n_coefs[0].max(1), 0.0);
     ws.ints.resize(n_int.max(1), 0.0);
     ws.out.resize(1, 0.0);
-    for (mi, lims) in ws.lims.chunks_exact_mut(n_t * stride).enumerate() {
-        let m = req.mode(mi as f64 + 1.0, None);
-        for (l, &t) in lims.chunks_exact_mut(stride).zip(&ws.t) {
-            k.limits(Order::Value, &m, t, l);
-        }
-    }
-    // the runs depend on the limits alone: kept while they stay the same (as they do over
-    // Monte Carlo's samples when no random parameter moves a limit)
-    if ws.runs_lims != ws.lims || ws.runs_h != h {
-        affine_runs(&ws.lims, n_t, stride, h, &mut ws.runs);
-        ws.runs_lims.clone_from(&ws.lims);
-        ws.runs_h = h;
-    }
     ws.terms.clear();
     ws.acc.clear();
     ws.acc.resize(n_t, 0.0);
@@ -249,24 +268,9 @@ pub(super) fn derivs_into(
     let n_int = plan.n_integrals[order.index()];
     // the stride of the longest order's slots, as the exact path (`limits` writes in place)
     let stride = plan.n_limits[2].max(plan.n_limits[order.index()]).max(1);
-    ws.t.clear();
-    ws.t.extend((0..n_t).map(|ti| req.times[0] + ti as f64 * h));
-    let mode_free = k.limits_mode_free();
-    let n_lim_modes = if mode_free { 1 } else { req.modes as usize };
-    ws.lims.resize(n_lim_modes * n_t * stride, 0.0);
+    let mode_free = ws.grid(k, req, order, stride, h);
     ws.c.resize(plan.n_coefs[2].max(1), 0.0);
     ws.out.resize(n_out.max(1), 0.0);
-    for (mi, lims) in ws.lims.chunks_exact_mut(n_t * stride).enumerate() {
-        let m = req.mode(mi as f64 + 1.0, None);
-        for (l, &t) in lims.chunks_exact_mut(stride).zip(&ws.t) {
-            k.limits(order, &m, t, l);
-        }
-    }
-    if ws.runs_lims != ws.lims || ws.runs_h != h {
-        affine_runs(&ws.lims, n_t, stride, h, &mut ws.runs);
-        ws.runs_lims.clone_from(&ws.lims);
-        ws.runs_h = h;
-    }
     ws.pterms.clear();
     ws.amps.clear();
     ws.acc.clear();
