@@ -11,7 +11,7 @@ use std::sync::OnceLock;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::output::{write_atomic, write_with};
+use super::output::write_atomic;
 use super::CliError;
 
 /// How a series is drawn.
@@ -227,6 +227,20 @@ fn draw<DB: DrawingBackend>(
     root.present()
 }
 
+/// The PNG file of an 8-bit RGB raster (the `png` crate directly: plotters' own encoder would
+/// bring in the whole `image` crate, its decoders included, for this one call).
+fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, CliError> {
+    let fail = |e: png::EncodingError| CliError::Failure(format!("cannot encode a PNG: {e}"));
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header().map_err(fail)?;
+    writer.write_image_data(rgb).map_err(fail)?;
+    writer.finish().map_err(fail)?;
+    Ok(bytes)
+}
+
 impl Figure {
     fn size(&self) -> (u32, u32) {
         let cols = self.cols.max(1);
@@ -242,9 +256,13 @@ impl Figure {
         register_font()?;
         let size = self.size();
         let png = format!("{base}.png");
-        write_with(&dir.join(&png), |tmp| {
-            draw(BitMapBackend::new(tmp, size).into_drawing_area(), self).map_err(|e| e.to_string())
-        })?;
+        let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+        draw(
+            BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(),
+            self,
+        )
+        .map_err(|e| CliError::Failure(format!("cannot draw {png}: {e}")))?;
+        write_atomic(&dir.join(&png), &encode_png(&rgb, size)?)?;
         let mut svg = String::new();
         draw(
             SVGBackend::with_string(&mut svg, size).into_drawing_area(),

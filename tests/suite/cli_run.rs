@@ -90,6 +90,24 @@ fn readme_first_command_writes_parsable_output() {
     for f in ["moments", "sd_by_parameter"] {
         let png = std::fs::read(out.join(format!("{f}.png"))).expect("png");
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        // a whole RGB raster of the figure's size, with a drawing on it (not one colour)
+        let mut reader = png::Decoder::new(std::io::Cursor::new(&png))
+            .read_info()
+            .expect("a valid PNG");
+        let mut rgb = vec![0; reader.output_buffer_size()];
+        let frame = reader.next_frame(&mut rgb).expect("the PNG's image data");
+        assert_eq!(frame.color_type, png::ColorType::Rgb);
+        assert!(
+            frame.width >= 400 && frame.height >= 300,
+            "{f}.png: {frame:?}"
+        );
+        let rgb = &rgb[..frame.buffer_size()];
+        let distinct: std::collections::HashSet<_> = rgb.chunks(3).collect();
+        assert!(
+            distinct.len() > 10,
+            "{f}.png has {} colours",
+            distinct.len()
+        );
         let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).expect("svg");
         assert!(svg.contains("<svg") && svg.trim_end().ends_with("</svg>"));
     }
