@@ -171,28 +171,8 @@ fn the_formulas_file_passes_its_hand_formulas() {
     }
     assert_eq!(json["tables"].as_array().map(Vec::len), Some(7 * 2 * 4));
 
-    // `vbi audit` without --formulas and --tables: the built-in copies, the built-in model
-    let builtin = audit::run_inputs(
-        &MODEL,
-        audit::Input::Text {
-            text: vbi::cli::tools::PAPER_FORMULAS,
-            name: "model/paper_formulas.vbf",
-        },
-        audit::Input::Text {
-            text: vbi::cli::tools::PAPER_TABLES,
-            name: "model/paper_tables.toml",
-        },
-        &AuditOptions {
-            model: Some(ModelSource {
-                text: SOURCE.to_string(),
-                file: "model/smooth_road.vbi".into(),
-            }),
-            ..options()
-        },
-    )
-    .expect("audit of the built-in inputs runs");
-    assert_eq!(builtin.to_markdown(), r.to_markdown());
-    assert_eq!(builtin.to_json(), r.to_json());
+    // (`vbi audit` without --formulas and --tables, on the built-in copies, gives the same
+    // report: `cli_run::audit_runs_outside_the_repository`)
 
     // the rough-road formulas, against the rough-road model on the audit's road
     let rough = rough_audit();
