@@ -41,7 +41,11 @@ fn worst_difference(generated: &dyn Kernels, engine: &Engine, seed: u64) -> f64 
         };
         for order in Order::ALL {
             for f in SystemFn::ALL {
-                let n = order.n_outputs(p.len()) * sys.n_slots(f);
+                // the angles: values only
+                let n = match f {
+                    SystemFn::Angles => sys.n_slots(f),
+                    _ => order.n_outputs(p.len()) * sys.n_slots(f),
+                };
                 let (mut a, mut b) = (vec![f64::NAN; n], vec![f64::NAN; n]);
                 match f {
                     SystemFn::GlobalRows => {
@@ -55,6 +59,10 @@ fn worst_difference(generated: &dyn Kernels, engine: &Engine, seed: u64) -> f64 
                     SystemFn::RoadArgs => {
                         gen.road_args(order, &m, t, &mut a);
                         int.road_args(order, &m, t, &mut b);
+                    }
+                    SystemFn::Angles => {
+                        gen.angles(order, &m, t, &mut a);
+                        int.angles(order, &m, t, &mut b);
                     }
                 }
                 let scale = b.iter().fold(0.0f64, |s, x| s.max(x.abs()));
@@ -106,6 +114,24 @@ fn the_generated_quarter_car_checks_its_requirements_and_has_no_integrals() {
     assert_eq!(sm::SYSTEM.n_cols(), 2 + 2 + 3 + 2 + 1);
 }
 
+/// The mode shapes `[sin(j a_i), cos(j a_i)]` the member rows read, in the dual numbers of
+/// `env` (its `j`; the angles' roots evaluated in them).
+fn dual_shapes<D: num_dual::DualNum<Primitive = f64> + Copy>(
+    graph: &vbi_core::symbolic::graph::Graph,
+    sys: &vbi_core::LoweredSystem,
+    env: vbi_core::oracle::Env<'_, D>,
+) -> Vec<D> {
+    let j = env.j;
+    let mut it = vbi_core::oracle::Interp::new(graph, env);
+    sys.roots(SystemFn::Angles, Order::Value)
+        .iter()
+        .flat_map(|&a| {
+            let ja = j * it.eval(a);
+            [ja.sin(), ja.cos()]
+        })
+        .collect()
+}
+
 /// The generated gradient and Hessian of every coefficient of the quarter car against dual
 /// numbers: the value rows of the lowered system evaluated by the interpreter in hyper-dual
 /// arithmetic (no symbolic derivative involved), at a point on the span and one after the exit.
@@ -138,13 +164,18 @@ fn generated_coefficient_derivatives_equal_dual_numbers() {
             j,
             road: None,
         };
-        for f in SystemFn::ALL {
+        // the angles have values only (the member rows hold their derivatives)
+        for f in [
+            SystemFn::GlobalRows,
+            SystemFn::MemberRows,
+            SystemFn::RoadArgs,
+        ] {
             let slots = sys.n_slots(f);
             let mut out = vec![0.0; Order::Hessian.n_outputs(n) * slots];
             match f {
                 SystemFn::GlobalRows => gen.global_rows(Order::Hessian, &m, t, &mut out),
                 SystemFn::MemberRows => gen.member_rows(Order::Hessian, &m, t, &mut out),
-                SystemFn::RoadArgs => gen.road_args(Order::Hessian, &m, t, &mut out),
+                _ => gen.road_args(Order::Hessian, &m, t, &mut out),
             }
             let roots = &sys.roots(f, Order::Value)[..slots];
             let scale = out.iter().fold(0.0f64, |s, v| s.max(v.abs())).max(1e-300);
@@ -167,7 +198,9 @@ fn generated_coefficient_derivatives_equal_dual_numbers() {
                     modes: 1,
                     ints: &[],
                 };
-                let mut it = Interp::new(graph, env);
+                // the member rows' mode shapes sin(j a), cos(j a) in dual numbers too
+                let ints = dual_shapes(graph, sys, env.clone());
+                let mut it = Interp::new(graph, Env { ints: &ints, ..env });
                 for (s, &r) in roots.iter().enumerate() {
                     let d = it.eval(r).eps;
                     let g = out[(1 + a) * slots + s];
@@ -194,7 +227,8 @@ fn generated_coefficient_derivatives_equal_dual_numbers() {
                         modes: 1,
                         ints: &[],
                     };
-                    let mut it = Interp::new(graph, env);
+                    let ints = dual_shapes(graph, sys, env.clone());
+                    let mut it = Interp::new(graph, Env { ints: &ints, ..env });
                     let k = 1 + n + a * (a + 1) / 2 + b;
                     for (s, &r) in roots.iter().enumerate() {
                         let d = it.eval(r).eps1eps2;

@@ -474,7 +474,14 @@ fn cached_member_rows_equal_the_uncached_ones_bit_for_bit() {
                 let n = order.n_outputs(p.len()) * plan.n_member_rows() * plan.n_cols();
                 let (mut a, mut b) = (vec![f64::NAN; n], vec![f64::NAN; n]);
                 sys.member_rows(order, &m, t, &mut a);
-                sys.member_rows_cached(order, &m, t, &cache, &mut b);
+                // mode j's shapes, as the integrator computes them for every mode
+                let mut angles = vec![0.0; plan.n_angles];
+                sys.angles(order, &m, t, &mut angles);
+                let n_sh = plan.n_shapes();
+                let mut shapes = vec![0.0; n_sh * j as usize];
+                vbi_core::mode_shapes(&angles, j as usize, &mut shapes);
+                let shapes = &shapes[n_sh * (j as usize - 1)..];
+                sys.member_rows_cached(order, &m, t, &cache, shapes, &mut b);
                 for (k, (u, v)) in a.iter().zip(&b).enumerate() {
                     assert_eq!(
                         u.to_bits(),
@@ -511,7 +518,11 @@ fn coupled_rows_equal_the_generated_and_the_interpreted_ones() {
         };
         for order in Order::ALL {
             for f in SystemFn::ALL {
-                let n = order.n_outputs(p.len()) * sys.n_slots(f);
+                // the angles: values only
+                let n = match f {
+                    SystemFn::Angles => sys.n_slots(f),
+                    _ => order.n_outputs(p.len()) * sys.n_slots(f),
+                };
                 let rows: Vec<Vec<f64>> = kinds
                     .iter()
                     .map(|k| {
@@ -521,6 +532,7 @@ fn coupled_rows_equal_the_generated_and_the_interpreted_ones() {
                             SystemFn::GlobalRows => k.global_rows(order, &m, t, &mut out),
                             SystemFn::MemberRows => k.member_rows(order, &m, t, &mut out),
                             SystemFn::RoadArgs => k.road_args(order, &m, t, &mut out),
+                            SystemFn::Angles => k.angles(order, &m, t, &mut out),
                         }
                         out
                     })

@@ -88,7 +88,7 @@ pub use lower::plan::{
     IntegralPlan, Kernels, ModeContext, Order, OscKind, OscPlan, ParamMeta, Plan, Requirement,
     Road, TermPlan,
 };
-pub use lower::system::{Coupled, Rate, RoadInput, RoadKind, StateMeta, SystemPlan};
+pub use lower::system::{mode_shapes, Coupled, Rate, RoadInput, RoadKind, StateMeta, SystemPlan};
 pub use lower::{LowerError, Lowered};
 #[cfg(feature = "numerics")]
 pub use ode::{DEFAULT_STEP, INTEGRATOR, ROUGH_STEP_FACTOR};

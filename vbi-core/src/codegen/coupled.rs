@@ -52,6 +52,12 @@ fn labels(sys: &LoweredSystem, e: &crate::Engine, f: SystemFn) -> Vec<String> {
             .map(|k| eq_label(&p.member_rates, &p.members, k))
             .chain((1..=sys.sums.len()).map(|k| format!("summand of S{k}")))
             .collect(),
+        SystemFn::Angles => {
+            return sys.roots[SystemFn::Angles as usize]
+                .iter()
+                .map(|&a| format!("angle {}", crate::symbolic::print::text(g, a)))
+                .collect()
+        }
         SystemFn::RoadArgs => {
             return sys
                 .road_args
@@ -153,7 +159,7 @@ fn neg_power(g: &Graph, n: NodeId) -> bool {
 
 /// The time-free parts of a member-rows function (its live `roots`): the nodes the cached
 /// form reads from its cache, in the order of their slots. They are the maximal subexpressions
-/// free of `t` (not leaves), so that each is computed once per mode instead of at every point,
+/// free of `t` and of the mode shapes `shapes` (not leaves), so that each is computed once per mode instead of at every point,
 /// with the same floating-point operations, bit for bit: `emit` writes a node alike wherever it
 /// is, except a negative power inside a product, divided by where it has no `let`, multiplied
 /// by its binding where it has one. So such a power used once stays in the function (its base
@@ -161,10 +167,11 @@ fn neg_power(g: &Graph, n: NodeId) -> bool {
 /// slot of its own wherever it appears, so that it is bound in both functions; the
 /// counterpart `x^-k` a power that stays is computed from stays as well (the power's base is
 /// read from it).
-fn time_free_parts(g: &Graph, t: Option<SymId>, roots: &[NodeId]) -> Vec<NodeId> {
+fn time_free_parts(g: &Graph, t: Option<SymId>, shapes: &[SymId], roots: &[NodeId]) -> Vec<NodeId> {
     let uses = use_counts(g, roots);
     let used = |n: NodeId| uses.get(&n).copied().unwrap_or(0);
-    let free = |n: NodeId| t.is_none_or(|t| !g.depends_on(n, t));
+    // the mode shapes are inputs at each time
+    let free = |n: NodeId| t.is_none_or(|t| !g.depends_on(n, t)) && !g.depends_on_any(n, shapes);
     let leaf = |n: NodeId| matches!(g.node(n), Node::Const(_) | Node::Sym(_));
     // a power that stays: computed from its counterpart `x^-k` (then its base is read from
     // the counterpart's operands), which stays too
@@ -242,6 +249,16 @@ fn cache_body(cx: &Cx<'_>, parts: &[NodeId]) -> Result<(TokenStream, BTreeSet<Sy
     Ok((quote!(#params #ls #(#assigns)*), em.symbols))
 }
 
+/// A member-rows body with one bounds check of its mode shapes `ints` for all its reads
+/// (where the model has some).
+fn shapes_checked(sys: &LoweredSystem, body: TokenStream) -> TokenStream {
+    if sys.shapes.is_empty() {
+        return body;
+    }
+    let n = Literal::usize_unsuffixed(sys.shapes.len());
+    quote!(let ints = &ints[..#n]; #body)
+}
+
 /// `::vbi_core::SystemPlan { ... }` for a `static`.
 fn system_tokens(p: &SystemPlan) -> TokenStream {
     let metas = |ms: &[crate::StateMeta]| {
@@ -276,6 +293,7 @@ fn system_tokens(p: &SystemPlan) -> TokenStream {
         quote!(::std::borrow::Cow::Borrowed(#r))
     });
     let switch = p.switch_params.iter().map(|&i| Literal::u32_unsuffixed(i));
+    let n_angles = Literal::usize_unsuffixed(p.n_angles);
     let late = p.late_sums.iter().map(|&i| Literal::u32_unsuffixed(i));
     let [nge, nme, ns, nra] =
         [p.n_global_eqs, p.n_member_eqs, p.n_sums, p.n_road_args].map(Literal::usize_unsuffixed);
@@ -292,6 +310,7 @@ fn system_tokens(p: &SystemPlan) -> TokenStream {
         responses: ::std::borrow::Cow::Borrowed(&[#(#responses),*]),
         switch_params: ::std::borrow::Cow::Borrowed(&[#(#switch),*]),
         late_sums: ::std::borrow::Cow::Borrowed(&[#(#late),*]),
+        n_angles: #n_angles,
     })
 }
 
@@ -313,7 +332,7 @@ fn member_cached(
     for order in Order::ALL {
         let roots = sys.roots(SystemFn::MemberRows, order);
         let live: Vec<NodeId> = live_roots(g, roots).into_iter().map(|(_, n)| n).collect();
-        let parts = time_free_parts(g, t, &live);
+        let parts = time_free_parts(g, t, &sys.shapes, &live);
         let (cb, syms) = cache_body(cx, &parts)?;
         symbols.extend(syms);
         let preset: HashMap<NodeId, TokenStream> = parts
@@ -325,6 +344,7 @@ fn member_cached(
             })
             .collect();
         let (rb, syms) = body(cx, roots, value_labels, &preset)?;
+        let rb = shapes_checked(sys, rb);
         // one bounds check for all the cache's reads (a check between the sine and the cosine
         // of one angle would keep LLVM from computing them in one `sincos`)
         let n = Literal::usize_unsuffixed(parts.len());
@@ -368,12 +388,14 @@ fn member_cached(
         arg("t", "t", &f64_),
         arg("j", "m.j", &f64_),
         arg("c", "cache", &slice),
+        arg("ints", "shapes", &slice),
         arg("out", "out", &out_ty),
     ];
     let rows_method = [
         ("m", mode_ty.clone()),
         ("t", f64_.clone()),
         ("cache", slice.clone()),
+        ("shapes", slice.clone()),
         ("out", out_ty.clone()),
     ];
     let rows = family(
@@ -384,8 +406,8 @@ fn member_cached(
         &rows_method,
         |orders| {
             format!(
-                "`member_rows` reading its time-free parts from `c` (`member_cache`), {orders}: \
-                 the same values, bit for bit."
+                "`member_rows` reading its time-free parts from `c` (`member_cache`) and the \
+                 mode shapes from `ints`, {orders}: the same values, bit for bit."
             )
         },
     );
@@ -420,6 +442,12 @@ pub(super) fn kernels(cx: &Cx<'_>) -> Result<(TokenStream, BTreeSet<SymId>), Str
         ("t", f64_.clone()),
         ("out", out_ty.clone()),
     ];
+    let member_method = [
+        ("m", mode_ty.clone()),
+        ("t", f64_.clone()),
+        ("shapes", slice.clone()),
+        ("out", out_ty.clone()),
+    ];
     let mut symbols = BTreeSet::new();
     let mut items = Vec::new();
     let mut impls = Vec::new();
@@ -428,27 +456,42 @@ pub(super) fn kernels(cx: &Cx<'_>) -> Result<(TokenStream, BTreeSet<SymId>), Str
         let mut bodies = Vec::new();
         for order in Order::ALL {
             let (b, syms) = body(cx, sys.roots(f, order), &value_labels, &HashMap::new())?;
+            let b = if f == SystemFn::MemberRows {
+                shapes_checked(sys, b)
+            } else {
+                b
+            };
             symbols.extend(syms);
             bodies.push(b);
         }
         let bodies: [TokenStream; 3] = bodies
             .try_into()
             .map_err(|_| "internal: three derivative orders".to_string())?;
-        let (name, what) = match f {
+        let (name, what, method_name) = match f {
             SystemFn::GlobalRows => (
                 "global_rows",
                 "The global rows (the global equations, then the responses) over the columns of \
                  [`SYSTEM`] at time `t`",
+                "global_rows",
             ),
             SystemFn::MemberRows => (
                 "member_rows",
                 "Mode `j`'s member rows (its equations, then the summands of the mode sums) over \
-                 the columns of [`SYSTEM`] at time `t`",
+                 the columns of [`SYSTEM`] at time `t`, given its mode shapes `ints` \
+                 (`sin(j a_i)`, `cos(j a_i)`: `vbi_core::mode_shapes`)",
+                "member_rows_with",
             ),
             SystemFn::RoadArgs => (
                 "road_args",
                 "The road arguments `u_a` (slot `2a`) and their rates `du_a/dt` (slot `2a + 1`) \
                  at time `t`",
+                "road_args",
+            ),
+            SystemFn::Angles => (
+                "angles",
+                "The angles `a_i` of the mode shapes `sin(j a_i)`, `cos(j a_i)` that the member \
+                 rows read, at time `t` (values only)",
+                "angles",
             ),
         };
         let spec = [
@@ -456,16 +499,26 @@ pub(super) fn kernels(cx: &Cx<'_>) -> Result<(TokenStream, BTreeSet<SymId>), Str
             arg("x", "m.x", &f64_),
             arg("t", "t", &f64_),
             arg("j", "m.j", &f64_),
+            arg("ints", "shapes", &slice),
             arg("out", "out", &out_ty),
         ];
-        let fam = family(cx, name, bodies, &spec, &method, |orders| {
+        let meth: &[(&'static str, TokenStream)] = if f == SystemFn::MemberRows {
+            &member_method
+        } else {
+            &method
+        };
+        let fam = family(cx, name, bodies, &spec, meth, |orders| {
             format!(
                 "{what}, {orders}: `out[d * n_slots + slot]`, `slot = row * n_cols + col`, \
                  `d` the value, then the gradient, then the Hessian's lower triangle."
             )
         });
         items.push(fam.items);
-        let (id, params, call) = (quote::format_ident!("{}", name), fam.params, fam.call);
+        let (id, params, call) = (
+            quote::format_ident!("{}", method_name),
+            fam.params,
+            fam.call,
+        );
         impls.push(quote!(fn #id(&self, #params) { #call }));
         if f == SystemFn::MemberRows {
             let (its, ims, syms) = member_cached(cx, sys, &value_labels)?;
@@ -572,9 +625,16 @@ mod tests {
         assert!(text.contains("pub static SYSTEM: ::vbi_core::SystemPlan"));
         assert!(text.contains("impl ::vbi_core::Coupled for Model"));
         let member = function(&text, "member_rows_0");
-        // the contact point's mode shape and slope: one sine and one cosine of one argument
-        assert_eq!(member.matches(".sin()").count(), 2, "{member}");
-        assert_eq!(member.matches(".cos()").count(), 1, "{member}");
+        // the contact point's mode shape and slope read as inputs (`ints`: sin(j a), cos(j a)
+        // by angle addition), the displacement's time-free sine computed
+        assert_eq!(member.matches(".sin()").count(), 1, "{member}");
+        assert_eq!(member.matches(".cos()").count(), 0, "{member}");
+        assert!(
+            member.contains("ints[0]") && member.contains("ints[1]"),
+            "{member}"
+        );
+        let angles = function(&text, "angles");
+        assert!(angles.contains("out[0] = PI * v * t"), "{angles}");
         assert!(member.contains("if 0.0 <= "), "{member}");
         assert!(
             !member.contains("vec!") && !member.contains("Vec"),
@@ -589,8 +649,9 @@ mod tests {
         assert_eq!(cache.matches(".sin()").count(), 1, "{cache}");
         assert!(cache.contains(".sqrt()"), "{cache}");
         assert!(!cache.contains(" t "), "{cache}");
-        assert_eq!(cached.matches(".sin()").count(), 1, "{cached}");
-        assert_eq!(cached.matches(".cos()").count(), 1, "{cached}");
+        assert_eq!(cached.matches(".sin()").count(), 0, "{cached}");
+        assert_eq!(cached.matches(".cos()").count(), 0, "{cached}");
+        assert!(!cache.contains("ints["), "{cache}");
         assert!(
             !cached.contains(".sqrt()") && !cached.contains(".powi("),
             "{cached}"
@@ -605,6 +666,7 @@ mod tests {
             "road_args_0",
             "road_args_1",
             "road_args_2",
+            "angles",
         ] {
             let f = function(&text, name);
             eprintln!(

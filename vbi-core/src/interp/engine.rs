@@ -362,7 +362,7 @@ impl Engine {
                     .map(|(o, p)| size(format!("{name}_{o}"), p)),
             );
         }
-        for (f, ps) in ["global_rows", "member_rows", "road_args"]
+        for (f, ps) in ["global_rows", "member_rows", "road_args", "angles"]
             .iter()
             .zip(&c.system)
         {
@@ -512,8 +512,17 @@ impl Kernels for Engine {
 }
 
 impl Engine {
-    /// Runs one compiled function of a coupled model (or interprets it).
-    fn system_fn(&self, f: SystemFn, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+    /// Runs one compiled function of a coupled model (or interprets it); the member rows read
+    /// the mode's `shapes` (as `ints`).
+    fn system_fn(
+        &self,
+        f: SystemFn,
+        order: Order,
+        m: &ModeContext<'_>,
+        t: f64,
+        shapes: &[f64],
+        out: &mut [f64],
+    ) {
         match self
             .compiled
             .as_ref()
@@ -523,11 +532,11 @@ impl Engine {
                 // coupled models' rows read neither the road (a column) nor the slots
                 let io = Inputs {
                     road: None,
-                    ..inputs(m, t, &[], &[])
+                    ..inputs(m, t, &[], shapes)
                 };
                 ps[order.index()].run(&io, out)
             }
-            None => self.interpreted().system_fn(f, order, m, t, out),
+            None => self.interpreted().system_fn(f, order, m, t, shapes, out),
         }
     }
 }
@@ -546,22 +555,34 @@ static EMPTY_SYSTEM: SystemPlan = SystemPlan {
     switch_params: std::borrow::Cow::Borrowed(&[]),
     late_sums: std::borrow::Cow::Borrowed(&[]),
     responses: std::borrow::Cow::Borrowed(&[]),
+    n_angles: 0,
 };
 
-/// The three row functions of [`Coupled`], each one call of `self.system_fn` (the compiled
+/// The four functions of [`Coupled`], each one call of `self.system_fn` (the compiled
 /// programs' for [`Engine`], the DAG walk's for [`Interpreted`]).
 macro_rules! rows_by_system_fn {
     () => {
         fn global_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-            self.system_fn(SystemFn::GlobalRows, order, m, t, out);
+            self.system_fn(SystemFn::GlobalRows, order, m, t, &[], out);
         }
 
-        fn member_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-            self.system_fn(SystemFn::MemberRows, order, m, t, out);
+        fn member_rows_with(
+            &self,
+            order: Order,
+            m: &ModeContext<'_>,
+            t: f64,
+            shapes: &[f64],
+            out: &mut [f64],
+        ) {
+            self.system_fn(SystemFn::MemberRows, order, m, t, shapes, out);
         }
 
         fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
-            self.system_fn(SystemFn::RoadArgs, order, m, t, out);
+            self.system_fn(SystemFn::RoadArgs, order, m, t, &[], out);
+        }
+
+        fn angles(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+            self.system_fn(SystemFn::Angles, order, m, t, &[], out);
         }
     };
 }
@@ -580,12 +601,20 @@ impl<'e> Interpreted<'e> {
     }
 
     /// Evaluates one function's roots for `order` into `out` (the output layout of
-    /// [`crate::lower::system`]).
-    fn system_fn(&self, f: SystemFn, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+    /// [`crate::lower::system`]), the mode shapes read from `shapes`.
+    fn system_fn(
+        &self,
+        f: SystemFn,
+        order: Order,
+        m: &ModeContext<'_>,
+        t: f64,
+        shapes: &[f64],
+        out: &mut [f64],
+    ) {
         let Some(sys) = &self.0.system else {
             return;
         };
-        let mut it = self.interp(env(m.p, m.x, t, m.j, &[]));
+        let mut it = Interp::new(&self.0.ir.graph, env(m.p, m.x, t, m.j, shapes));
         for (o, &n) in out.iter_mut().zip(sys.roots(f, order)) {
             *o = it.eval(n);
         }

@@ -42,14 +42,18 @@ pub enum SystemFn {
     MemberRows,
     /// [`Coupled::road_args`](super::system::Coupled::road_args): `u_a` and `du_a/dt`.
     RoadArgs,
+    /// [`Coupled::angles`](super::system::Coupled::angles): the mode shapes' angles `a_i`
+    /// (values only, for every order).
+    Angles,
 }
 
 impl SystemFn {
     /// Every function, in the order of the [`Coupled`](super::system::Coupled) trait.
-    pub const ALL: [SystemFn; 3] = [
+    pub const ALL: [SystemFn; 4] = [
         SystemFn::GlobalRows,
         SystemFn::MemberRows,
         SystemFn::RoadArgs,
+        SystemFn::Angles,
     ];
 }
 
@@ -62,7 +66,14 @@ pub struct LoweredSystem {
     pub n_params: usize,
     /// Per function ([`SystemFn`] order): the roots of the Hessian order in output layout
     /// (`out[d * n_slots + slot]`); those of a lower order are a prefix ([`LoweredSystem::roots`]).
-    pub roots: [Vec<NodeId>; 3],
+    /// The member rows' read the mode shapes `sin(j a_i)`, `cos(j a_i)` as the symbols
+    /// [`LoweredSystem::shapes`]; [`SystemFn::Angles`] has the angles' values only.
+    pub roots: [Vec<NodeId>; 4],
+    /// The symbols the member rows' roots read the mode shapes by, `[sin(j a_0), cos(j a_0),
+    /// sin(j a_1), ...]`: `SymKind::IntegralValue(k)` for shape `k` (a coupled model has no
+    /// integrals; code generation and the run-time compiler read them as `ints[k]`, the mode's
+    /// row of [`mode_shapes`](super::system::mode_shapes)).
+    pub shapes: Vec<SymId>,
     /// The global rows with the sums and road inputs as column symbols, one node per row.
     pub global_exprs: Vec<NodeId>,
     /// The member rows (equations, then summands) with column symbols, one node per row.
@@ -83,6 +94,7 @@ impl LoweredSystem {
             SystemFn::GlobalRows => p.n_global_rows() * p.n_cols(),
             SystemFn::MemberRows => p.n_member_rows() * p.n_cols(),
             SystemFn::RoadArgs => 2 * p.n_road_args,
+            SystemFn::Angles => p.n_angles,
         }
     }
 
@@ -485,8 +497,12 @@ pub fn lower_system(ir: &mut ModelIr) -> Result<LoweredSystem, RowError> {
         }
         all
     });
+    let [global_roots, member_roots, road_roots] = roots;
+    let (angles, shapes, member_roots) = mode_shape_inputs(cx.g, cx.j, cx.t, &index, &member_roots);
+    let roots = [global_roots, member_roots, road_roots, angles];
 
     let plan = SystemPlan {
+        n_angles: shapes.len() / 2,
         switch_params: switch_params.into(),
         late_sums: late
             .iter()
@@ -518,7 +534,71 @@ pub fn lower_system(ir: &mut ModelIr) -> Result<LoweredSystem, RowError> {
         columns,
         sums: sums.iter().map(|&(n, _)| n).collect(),
         road_args,
+        shapes,
     })
+}
+
+/// The mode shapes of the member rows' `roots` made inputs: every `sin(j a)` and `cos(j a)`
+/// whose argument is a product of `j` (to the first power) and factors `a` free of `j`, `a`
+/// reading `t` (the time-free ones are computed once per mode anyway), is replaced by a
+/// symbol, so that the integrator computes them for all modes at once by angle addition
+/// ([`mode_shapes`](super::system::mode_shapes)) instead of one `sin_cos` per mode. Returns
+/// the distinct angles `a_i` (first use order), the symbols (`sin(j a_i)`, `cos(j a_i)` for
+/// each: `SymKind::IntegralValue(2 i)`, `(2 i + 1)`) and the roots with them.
+fn mode_shape_inputs(
+    g: &mut Graph,
+    j: SymId,
+    t: SymId,
+    index: &str,
+    roots: &[NodeId],
+) -> (Vec<NodeId>, Vec<SymId>, Vec<NodeId>) {
+    let jn = g.sym(j);
+    let (mut angles, mut syms) = (Vec::new(), Vec::new());
+    let mut map = HashMap::new();
+    for n in g.topo(roots) {
+        let Node::Func(f @ (Func::Sin | Func::Cos), arg) = *g.node(n) else {
+            continue;
+        };
+        if !g.depends_on(arg, t) {
+            continue;
+        }
+        let Node::Mul(xs) = g.node(arg).clone() else {
+            continue;
+        };
+        let rest: Vec<NodeId> = xs.iter().copied().filter(|&x| x != jn).collect();
+        if rest.len() + 1 != xs.len() || rest.iter().any(|&x| g.depends_on(x, j)) {
+            continue;
+        }
+        let a = g.mul(&rest);
+        let i = match angles.iter().position(|&b| b == a) {
+            Some(i) => i,
+            None => {
+                let text = crate::symbolic::print::text(g, a);
+                let k = syms.len();
+                syms.push(
+                    g.add_symbol(format!("sin({index}*({text}))"), SymKind::IntegralValue(k)),
+                );
+                syms.push(g.add_symbol(
+                    format!("cos({index}*({text}))"),
+                    SymKind::IntegralValue(k + 1),
+                ));
+                angles.push(a);
+                angles.len() - 1
+            }
+        };
+        let s = syms[2 * i + usize::from(f == Func::Cos)];
+        let sn = g.sym(s);
+        map.insert(n, sn);
+    }
+    if angles.is_empty() {
+        return (angles, syms, roots.to_vec());
+    }
+    let mut memo = HashMap::new();
+    let roots = roots
+        .iter()
+        .map(|&r| super::replace(g, r, &map, &mut memo))
+        .collect();
+    (angles, syms, roots)
 }
 
 #[cfg(test)]
@@ -674,6 +754,7 @@ mod tests {
             SystemFn::GlobalRows => e.global_rows(order, &m, t, &mut out),
             SystemFn::MemberRows => e.member_rows(order, &m, t, &mut out),
             SystemFn::RoadArgs => e.road_args(order, &m, t, &mut out),
+            SystemFn::Angles => e.angles(order, &m, t, &mut out),
         }
         out
     }
@@ -684,7 +765,12 @@ mod tests {
     fn worst_fd_error(e: &Engine, p: &[f64], t: f64) -> f64 {
         let n = p.len();
         let mut worst: f64 = 0.0;
-        for f in SystemFn::ALL {
+        // the angles have values only (their derivatives are the member rows')
+        for f in [
+            SystemFn::GlobalRows,
+            SystemFn::MemberRows,
+            SystemFn::RoadArgs,
+        ] {
             let slots = e.lowered_system().expect("coupled").n_slots(f);
             let full = eval(e, f, Order::Hessian, p, t);
             assert!(

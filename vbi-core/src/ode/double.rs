@@ -72,6 +72,8 @@ impl QuarterCar {
                 n_road_args: 1,
                 switch_params: std::borrow::Cow::Borrowed(&[]),
                 late_sums: std::borrow::Cow::Borrowed(&[]),
+                // its mode shapes computed directly, in its member rows
+                n_angles: 0,
                 responses: Cow::Owned(vec![Cow::Borrowed("W"), Cow::Borrowed("F_c")]),
             },
         }
@@ -243,7 +245,14 @@ impl Coupled for QuarterCar {
         }
     }
 
-    fn member_rows(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
+    fn member_rows_with(
+        &self,
+        order: Order,
+        m: &ModeContext<'_>,
+        t: f64,
+        _shapes: &[f64],
+        out: &mut [f64],
+    ) {
         let n = self.plan.n_member_rows() * NCOL;
         let (x, j) = (m.x, m.j);
         match order {
@@ -256,6 +265,8 @@ impl Coupled for QuarterCar {
             }
         }
     }
+
+    fn angles(&self, _order: Order, _m: &ModeContext<'_>, _t: f64, _out: &mut [f64]) {}
 
     fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]) {
         match order {

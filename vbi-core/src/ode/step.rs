@@ -47,7 +47,7 @@
 
 use crate::eval::{Request, ResponseError};
 use crate::lower::plan::{ModeContext, Order};
-use crate::lower::system::{Coupled, Rate, RoadKind, SystemPlan};
+use crate::lower::system::{mode_shapes, Coupled, Rate, RoadKind, SystemPlan};
 use crate::road::Profile;
 use crate::symbolic::build::hess_index;
 
@@ -102,6 +102,8 @@ pub(super) struct Dims {
     pub nc: usize,
     /// Parameters.
     pub np: usize,
+    /// The mode shapes' angles ([`SystemPlan::n_angles`]).
+    pub nang: usize,
 }
 
 impl Dims {
@@ -127,6 +129,7 @@ impl Dims {
             ndr,
             nc,
             np,
+            nang: plan.n_angles,
         }
     }
 
@@ -409,6 +412,8 @@ pub(super) struct Work {
     /// The member rows' time-free parts, `[mode][part]` ([`fill_member_cache`], at the start
     /// of every run).
     mcache: Vec<f64>,
+    /// The mode shapes at the point [`eval_rows`] evaluates.
+    shapes: Shapes,
     /// The rows kept by a [`Reuse::Record`] run (not reset by [`Work::setup`]).
     cache: RowCache,
     /// The coarse run's current and next state in [`integrate_extrapolated_value`].
@@ -420,6 +425,10 @@ pub(super) struct Work {
     /// Always take the generic [`step_value_fused`] (tests: the oracle of the specialised
     /// one; not reset by [`Work::setup`]).
     pub(super) generic: bool,
+    /// The mode shapes by `sin_cos(j a)` for every mode instead of [`mode_shapes`]' angle
+    /// addition (tests: the oracle of the recurrence's rounding; not reset by
+    /// [`Work::setup`]).
+    pub(super) direct_shapes: bool,
     /// The response the run reports (its sums are the only ones the specialised step forms
     /// besides those an equation reads).
     resp: usize,
@@ -654,8 +663,51 @@ fn fill_member_cache(
     }
 }
 
+/// The mode shapes of one point: the angles and every mode's `sin(j a_i)`, `cos(j a_i)`.
+#[derive(Clone, Debug, Default)]
+struct Shapes {
+    /// `a_i` ([`Coupled::angles`]).
+    angles: Vec<f64>,
+    /// `[mode][2 i + {0: sin, 1: cos}]` ([`mode_shapes`]).
+    rows: Vec<f64>,
+    /// [`Work::direct_shapes`].
+    direct: bool,
+}
+
+impl Shapes {
+    /// The shapes of every mode at `t`.
+    fn fill(&mut self, sys: &dyn Coupled, req: &Request<'_>, order: Order, d: &Dims, t: f64) {
+        let n = 2 * d.nang;
+        if n == 0 {
+            return;
+        }
+        self.angles.resize(d.nang, 0.0);
+        self.rows.resize(n * d.modes, 0.0);
+        sys.angles(order, &ctx(req, 1), t, &mut self.angles);
+        if self.direct {
+            for (j, row) in self.rows.chunks_exact_mut(n).enumerate() {
+                for (i, &a) in self.angles.iter().enumerate() {
+                    let (s, c) = ((j + 1) as f64 * a).sin_cos();
+                    row[2 * i] = s;
+                    row[2 * i + 1] = c;
+                }
+            }
+        } else {
+            mode_shapes(&self.angles, d.modes, &mut self.rows);
+        }
+    }
+
+    /// Mode `j`'s (0-based) shapes.
+    fn of(&self, d: &Dims, j: usize) -> &[f64] {
+        let n = 2 * d.nang;
+        self.rows.get(j * n..(j + 1) * n).unwrap_or(&[])
+    }
+}
+
 /// Evaluates the rows and road arguments at `t` into `pt`, the member rows from their
-/// time-free parts `cache` ([`fill_member_cache`] for the same `order`).
+/// time-free parts `cache` ([`fill_member_cache`] for the same `order`) and the mode shapes
+/// (into `shapes`).
+#[allow(clippy::too_many_arguments)]
 fn eval_rows(
     sys: &dyn Coupled,
     req: &Request<'_>,
@@ -663,10 +715,12 @@ fn eval_rows(
     d: &Dims,
     t: f64,
     cache: &[f64],
+    shapes: &mut Shapes,
     pt: &mut Point,
 ) {
     pt.t = t;
     sys.global_rows(order, &ctx(req, 1), t, &mut pt.glob);
+    shapes.fill(sys, req, order, d, t);
     let n = d.ndr * d.sm();
     let len = cache.len() / d.modes.max(1);
     for j in 0..d.modes {
@@ -675,6 +729,7 @@ fn eval_rows(
             &ctx(req, j + 1),
             t,
             &cache[j * len..(j + 1) * len],
+            shapes.of(d, j),
             &mut pt.mem[j * n..(j + 1) * n],
         );
     }
@@ -2171,7 +2226,17 @@ fn start(
     ws.sorted
         .sort_unstable_by(|&a, &b| times[a].total_cmp(&times[b]).then(a.cmp(&b)));
     fill_member_cache(sys, req, order, &d, &mut ws.mcache);
-    eval_rows(sys, req, order, &d, 0.0, &ws.mcache, &mut ws.pts[0]);
+    ws.shapes.direct = ws.direct_shapes;
+    eval_rows(
+        sys,
+        req,
+        order,
+        &d,
+        0.0,
+        &ws.mcache,
+        &mut ws.shapes,
+        &mut ws.pts[0],
+    );
     road_inputs(plan, ws, columns, false, true);
     equilibrium(ws).map_err(|what| ResponseError::Singular {
         what,
@@ -2238,7 +2303,16 @@ pub(super) fn integrate(
                 let kept = reuse == Reuse::Replay
                     && ws.cache.fetch(&d, tb, &mut replay_at, &mut ws.pts[1]);
                 if !kept {
-                    eval_rows(sys, req, order, &d, tb, &ws.mcache, &mut ws.pts[1]);
+                    eval_rows(
+                        sys,
+                        req,
+                        order,
+                        &d,
+                        tb,
+                        &ws.mcache,
+                        &mut ws.shapes,
+                        &mut ws.pts[1],
+                    );
                     if reuse == Reuse::Record {
                         ws.cache.push(&ws.pts[1]);
                     }
@@ -2363,7 +2437,16 @@ pub(super) fn integrate_extrapolated_value(
                     if sf <= nf { end(sf, nf) } else { f64::INFINITY },
                 );
                 let tb = ec.min(ef);
-                eval_rows(sys, req, Order::Value, &d, tb, &ws.mcache, &mut ws.pts[1]);
+                eval_rows(
+                    sys,
+                    req,
+                    Order::Value,
+                    &d,
+                    tb,
+                    &ws.mcache,
+                    &mut ws.shapes,
+                    &mut ws.pts[1],
+                );
                 road_inputs(plan, ws, &columns, true, false);
                 if ef == tb {
                     step_value_fused(ws, 0.5 * (tb - tf), tb == u).map_err(|w| singular(w, tb))?;

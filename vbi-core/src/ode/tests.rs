@@ -7,7 +7,7 @@ use super::double::{QuarterCar, NAMES, NP, PAPER};
 use super::*;
 use crate::eval::Order;
 use crate::lower::plan::ModeContext;
-use crate::lower::system::Coupled;
+use crate::lower::system::{mode_shapes, Coupled};
 use crate::road::{Profile, Psd, SynthesisOptions};
 use crate::symbolic::build::hess_index;
 
@@ -876,4 +876,146 @@ fn or_bits_marks_exactly_the_entries_not_equal_to_zero() {
         step::or_bits(&mut read, &row);
     }
     assert_eq!(read.map(|r| r != 0), [false, false, true]);
+}
+
+#[test]
+fn the_mode_shapes_by_angle_addition_stay_within_j_ulps_of_sin_and_cos_for_64_modes() {
+    // the contact point's angles `pi v t / L` over a crossing and past it, and a few others
+    let modes = 64;
+    let mut angles: Vec<f64> = (0..=400)
+        .map(|k| std::f64::consts::PI * k as f64 / 200.0)
+        .collect();
+    angles.extend([1e-9, 1e-3, 0.123456789, 3.0, 7.5, 40.0]);
+    let mut out = vec![0.0; 2 * angles.len() * modes];
+    mode_shapes(&angles, modes, &mut out);
+    let mut worst: f64 = 0.0;
+    for (j, row) in out.chunks_exact(2 * angles.len()).enumerate() {
+        let jf = (j + 1) as f64;
+        for (i, &a) in angles.iter().enumerate() {
+            let (s, c) = (jf * a).sin_cos();
+            // the direct values carry the rounding of `j a` (half an ulp of it), the
+            // recurrence its own: the bound is `j` units of 2.2e-16 beyond that
+            let bound = jf * f64::EPSILON + (jf * a).abs() * f64::EPSILON / 2.0;
+            for (got, want) in [(row[2 * i], s), (row[2 * i + 1], c)] {
+                let err = (got - want).abs();
+                worst = worst.max(err / (jf * f64::EPSILON));
+                assert!(err <= bound, "j {}, a {a}: {got} vs {want}", j + 1);
+            }
+        }
+    }
+    eprintln!("worst error: {worst:.2} j * 2.2e-16");
+    assert!(worst > 0.0, "the recurrence rounds somewhere");
+}
+
+/// The value and first-order runs of `sys` at `p` with the mode shapes by angle addition
+/// and by `sin_cos(j a)` for every mode (`Work::direct_shapes`), every response.
+fn shapes_recurrence_and_direct(sys: &dyn Coupled, p: &[f64]) -> Vec<(Vec<f64>, Vec<f64>, usize)> {
+    let times: Vec<f64> = (0..=180).map(|k| 0.05 * k as f64).collect();
+    let road = test_road();
+    let mut out = Vec::new();
+    for road in [None, Some(&road)] {
+        for resp in 0..sys.system().responses.len() {
+            for order in [Order::Value, Order::Gradient] {
+                let req = Request::new(p, 20.0, &times, 10)
+                    .with_order(order)
+                    .with_road(road)
+                    .with_response(resp);
+                let n_out = order.n_outputs(p.len());
+                let mut got = [
+                    vec![0.0; times.len() * n_out],
+                    vec![0.0; times.len() * n_out],
+                ];
+                for (direct, data) in [false, true].into_iter().zip(&mut got) {
+                    let mut ws = OdeWorkspace::default();
+                    ws.work.direct_shapes = direct;
+                    evaluate_scheme_into(sys, &req, Scheme::Extrapolated, &mut ws, data)
+                        .expect("integrates");
+                }
+                let [rec, direct] = got;
+                out.push((rec, direct, n_out));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_mode_shapes_by_angle_addition_move_the_responses_and_sensitivities_by_rounding_only() {
+    for file in ["quarter_car", "sprung_mass"] {
+        let src = match file {
+            "quarter_car" => include_str!("../../../model/quarter_car.vbi"),
+            _ => include_str!("../../../model/sprung_mass.vbi"),
+        };
+        let engine = crate::Engine::from_source(src, file).expect("lowers");
+        let sys = crate::Kernels::coupled(&engine).expect("coupled");
+        assert_eq!(
+            sys.system().n_angles,
+            1,
+            "{file}: the contact point's angle"
+        );
+        let plan = crate::Kernels::plan(&engine);
+        let p = plan.means();
+        // the speed one ulp up: the angles (and everything else) change in their last bits
+        // only, which shows how much rounding moves each result
+        let iv = plan.params.iter().position(|q| q.name == "v").expect("v");
+        let mut pv = p.clone();
+        pv[iv] *= 1.0 + f64::EPSILON;
+        let at_p = shapes_recurrence_and_direct(sys, &p);
+        let at_pv = shapes_recurrence_and_direct(sys, &pv);
+        let (mut worst_value, mut worst_ratio, mut worst_sd): (f64, f64, f64) = (0.0, 0.0, 0.0);
+        let mut moved = false;
+        for (k, ((rec, direct, n_out), (_, ulp, _))) in at_p.iter().zip(&at_pv).enumerate() {
+            moved |= rec != direct;
+            for c in 0..*n_out {
+                let (a, b, u) = (
+                    column(rec, *n_out, c),
+                    column(direct, *n_out, c),
+                    column(ulp, *n_out, c),
+                );
+                let scale = max_abs(&b);
+                let (by_shapes, by_ulp) = (max_diff(&a, &b), max_diff(&u, &b));
+                if c == 0 {
+                    worst_value = worst_value.max(by_shapes / scale);
+                }
+                // no more than a last bit of the speed moves it (the sensitivities to the
+                // stiff tyre's parameters are small differences of large terms)
+                let ratio = by_shapes / (by_ulp + 1e-13 * scale).max(f64::MIN_POSITIVE);
+                assert!(
+                    ratio <= 10.0,
+                    "{file}, run {k}, column {c}: {by_shapes:e} by the shapes, {by_ulp:e} by \
+                     one ulp of v, scale {scale:e}"
+                );
+                worst_ratio = worst_ratio.max(ratio);
+            }
+            // the displacement's first-order SD over the model's random parameters
+            if *n_out > 1 && k % 4 == 1 {
+                let sd = |data: &[f64]| -> Vec<f64> {
+                    data.chunks(*n_out)
+                        .map(|r| {
+                            let var: f64 = plan
+                                .params
+                                .iter()
+                                .enumerate()
+                                .map(|(i, q)| (r[1 + i] * q.sd).powi(2))
+                                .sum();
+                            var.sqrt()
+                        })
+                        .collect()
+                };
+                let (sa, sb) = (sd(rec), sd(direct));
+                worst_sd = worst_sd.max(max_diff(&sa, &sb) / max_abs(&sb));
+            }
+        }
+        eprintln!(
+            "{file}: recurrence vs direct shapes: values {worst_value:.1e} of their scale, the \
+             displacement's first-order SD {worst_sd:.1e}, every column within {worst_ratio:.2} \
+             times the change by one ulp of v"
+        );
+        assert!(
+            moved,
+            "{file}: the two ways differ somewhere (in the last bits)"
+        );
+        assert!(worst_value < 1e-12, "{file}: values {worst_value:e}");
+        assert!(worst_sd < 1e-12, "{file}: SD {worst_sd:e}");
+    }
 }
