@@ -258,7 +258,10 @@ fn invert_small(p: &mut [f64], w: usize, piv: &mut [usize], inv: &mut [f64]) -> 
         }
         2 => {
             let det = p[0] * p[3] - p[1] * p[2];
-            let scale = p.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            // the largest entry (a NaN entry makes `det` NaN, refused first, so the plain
+            // comparison gives what `f64::max` would)
+            let big = |a: f64, b: f64| if a > b { a } else { b };
+            let scale = big(big(p[0].abs(), p[1].abs()), big(p[2].abs(), p[3].abs()));
             // also rejects NaN
             if det.is_nan() || det.abs() <= 1e-13 * scale * scale {
                 return false;
@@ -422,6 +425,9 @@ pub(super) struct Work {
     /// equation, the rate of `q'` ([`Work::setup`] detects it from the plan); then
     /// [`step_value_fused`] takes its specialised form.
     pub(super) block2: bool,
+    /// Whether the globals are pairs `[y, y']` with `y`'s rate `y'` and `y'`'s an equation
+    /// (the vehicles' displacements and velocities: [`Shape::pairs`]; from the plan).
+    pairs: bool,
     /// Always take the generic [`step_value_fused`] (tests: the oracle of the specialised
     /// one; not reset by [`Work::setup`]).
     pub(super) generic: bool,
@@ -559,6 +565,10 @@ impl Work {
         self.is_kin.push(false);
         self.kin.clear();
         self.kin.extend((0..d.nv).filter(|&i| self.is_kin[i]));
+        self.pairs = d.nv % 2 == 0
+            && (0..d.nv).all(|i| {
+                (self.glob_eq[i].is_none() == (i % 2 == 0)) && self.is_kin[i] == (i % 2 == 0)
+            });
         self.block2 =
             d.w == 2 && d.nme == 1 && plan.member_rates[..] == [Rate::Next, Rate::Equation(0)];
         self.fac.want.clear();
@@ -1351,7 +1361,7 @@ fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> 
     let d = ws.d;
     let block2 = ws.block2 && !ws.generic;
     let na = d.nv + active_sums(ws, block2);
-    let shape = Shape::of(&d, na, ws.kin.len(), &ws.fac.act);
+    let shape = Shape::of(&d, na, ws.kin.len(), &ws.fac.act, ws.pairs);
     if block2 {
         return if shape == QUARTER_CAR {
             step_quarter_car(ws, hh, report)
@@ -1385,6 +1395,7 @@ const QUARTER_CAR: Shape = Shape {
     na: 6,
     nk: 2,
     prefix: true,
+    pairs: true,
 };
 const QUARTER_CAR_OFF: Shape = Shape {
     na: 4,
@@ -1512,11 +1523,16 @@ struct Shape {
     /// Whether the active sums are the first ones (`0..na - nv`): then each unknown's
     /// coupling column is the unknown itself.
     prefix: bool,
+    /// Whether the globals come in pairs `[y, y']`, `y`'s rate the next global ([`Rate::Next`],
+    /// a kinematic row) and `y'`'s an equation ([`Work::pairs`]): then the kinematic rows are
+    /// `0, 2, ...` and the others the odd globals and the sums.
+    pairs: bool,
 }
 
 impl Shape {
-    fn of(d: &Dims, na: usize, nk: usize, act: &[usize]) -> Shape {
+    fn of(d: &Dims, na: usize, nk: usize, act: &[usize], pairs: bool) -> Shape {
         Shape {
+            pairs,
             prefix: act.iter().enumerate().all(|(i, &m)| i == m),
             w: d.w,
             nv: d.nv,
@@ -1546,7 +1562,10 @@ fn step_value_fused_sized(
     let Shape {
         w, nv, k, nr, nme, ..
     } = shape;
-    debug_assert_eq!(shape, Shape::of(&d, shape.na, ws.kin.len(), &ws.fac.act));
+    debug_assert_eq!(
+        shape,
+        Shape::of(&d, shape.na, ws.kin.len(), &ws.fac.act, ws.pairs)
+    );
     debug_assert_eq!(d.nc, 1);
     debug_assert_eq!(d.ndr, 1);
     debug_assert!(!block2 || (w == 2 && ws.block2));
@@ -1595,7 +1614,13 @@ fn step_value_fused_sized(
     // written in one pass: a narrow store read back by a wide load would stall the pipeline)
     let na = shape.na;
     // the coupling column (`0..nb`, after the own columns) of each unknown
-    let col = |u: usize| if u < nv { u } else { nv + act[u - nv] };
+    let col = |u: usize| {
+        if shape.prefix || u < nv {
+            u
+        } else {
+            nv + act[u - nv]
+        }
+    };
     let m_mat = &mut fac.m[..na * na];
     m_mat[nv * na..].fill(0.0);
     let unit = |a: usize, b: usize| if a == b { 1.0 } else { 0.0 };
@@ -1684,7 +1709,10 @@ fn step_value_fused_sized(
             // the coupling columns of the unknowns (an inactive sum's column is zero: no
             // equation reads it), in column order; a zero coefficient among them leaves the
             // entry's bits as they are (`x - alpha 0 = x`: the entries are never `-0`)
-            for (ia, &m) in act.iter().enumerate() {
+            // (the active sums by index where they are the first ones: constants where the
+            // shape is)
+            for ia in 0..na - nv {
+                let m = if shape.prefix { ia } else { act[ia] };
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
                 let zi = if local {
                     &mut zacc[ia]
@@ -1810,24 +1838,49 @@ fn step_value_fused_sized(
     // Gaussian elimination with partial pivoting
     let kin = &ws.kin;
     let (red, zr, rest) = (&mut fac.red, &mut fac.zr, &mut fac.rest);
-    for &i in kin {
+    // (in pairs, the kinematic rows and the others are known from the shape: constants where
+    // it is)
+    let is_kin = |r: usize| {
+        if shape.pairs {
+            r < nv && r % 2 == 0
+        } else {
+            ws.is_kin[r.min(nv)]
+        }
+    };
+    let n_kin = if shape.pairs { nv / 2 } else { kin.len() };
+    for q in 0..n_kin {
+        let i = if shape.pairs { 2 * q } else { kin[q] };
         for r in 0..na {
             let l = m_mat[r * na + i];
-            if l != 0.0 && !ws.is_kin[r.min(nv)] {
+            if l != 0.0 && !is_kin(r) {
                 m_mat[r * na + i + 1] += hh * l;
                 z[r] -= l * z[i];
             }
         }
     }
     rest.clear();
-    rest.extend((0..na).filter(|&u| !ws.is_kin[u.min(nv)]));
+    rest.extend((0..na).filter(|&u| !is_kin(u)));
     // (its size from the shape: a constant where the shape's are, and the solve inlined)
     let nred = na - shape.nk;
     debug_assert_eq!(nred, rest.len());
     let rest = &rest[..nred];
-    for (a, &ra) in rest.iter().enumerate() {
-        for (b, &rb) in rest.iter().enumerate() {
-            red[a * nred + b] = m_mat[ra * na + rb];
+    // the kept unknown `a`: in pairs the odd globals, then the sums
+    let kept = |a: usize| {
+        if shape.pairs {
+            if a < nv / 2 {
+                2 * a + 1
+            } else {
+                nv + a - nv / 2
+            }
+        } else {
+            rest[a]
+        }
+    };
+    debug_assert!((0..nred).all(|a| kept(a) == rest[a]));
+    for a in 0..nred {
+        let ra = kept(a);
+        for b in 0..nred {
+            red[a * nred + b] = m_mat[ra * na + kept(b)];
         }
         zr[a] = z[ra];
     }
@@ -1840,10 +1893,11 @@ fn step_value_fused_sized(
     if !solved {
         return Err("step matrix of the vehicle and the mode sums".into());
     }
-    for (a, &ra) in rest.iter().enumerate() {
-        z[ra] = zr[a];
+    for (a, &zra) in zr.iter().enumerate() {
+        z[kept(a)] = zra;
     }
-    for &i in kin.iter().rev() {
+    for q in (0..n_kin).rev() {
+        let i = if shape.pairs { 2 * q } else { kin[q] };
         z[i] += hh * z[i + 1];
     }
     // `[g; S]` in the coupling columns' order, the inactive sums zero for now (no equation
