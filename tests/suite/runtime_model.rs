@@ -472,7 +472,8 @@ fn cached_member_rows_equal_the_uncached_ones_bit_for_bit() {
                 sys.member_cache(order, &m, &mut cache);
                 assert!(cache.iter().all(|c| c.is_finite()), "{name}: {cache:?}");
                 let n = order.n_outputs(p.len()) * plan.n_member_rows() * plan.n_cols();
-                let (mut a, mut b) = (vec![f64::NAN; n], vec![f64::NAN; n]);
+                // the cached rows leave the identically zero entries to the caller: zeros
+                let (mut a, mut b) = (vec![f64::NAN; n], vec![0.0; n]);
                 sys.member_rows(order, &m, t, &mut a);
                 // mode j's shapes, as the integrator computes them for every mode
                 let mut angles = vec![0.0; plan.n_angles];

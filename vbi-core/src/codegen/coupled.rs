@@ -84,13 +84,15 @@ fn live_roots(g: &Graph, roots: &[NodeId]) -> Vec<(usize, NodeId)> {
         .collect()
 }
 
-/// The body filling `roots` (zeros by one `fill`), and the symbols it reads; the nodes of
-/// `preset` are read from the tokens given (the time-free cache, `c[k]`).
+/// The body filling `roots` (zeros by one `fill`, unless `!zeros`: then the entries that are
+/// identically zero are left as they are), and the symbols it reads; the nodes of `preset`
+/// are read from the tokens given (the time-free cache, `c[k]`).
 fn body(
     cx: &Cx<'_>,
     roots: &[NodeId],
     labels: &[String],
     preset: &HashMap<NodeId, TokenStream>,
+    zeros: bool,
 ) -> Result<(TokenStream, BTreeSet<SymId>), String> {
     let g = &cx.e.ir().graph;
     let live = live_roots(g, roots);
@@ -105,7 +107,7 @@ fn body(
     let params = cx.param_bindings(&em.symbols);
     let ls = lets(&em.lets);
     let n = Literal::usize_unsuffixed(roots.len());
-    let fill = if live.len() < roots.len() {
+    let fill = if zeros && live.len() < roots.len() {
         quote!(out[..#n].fill(0.0);)
     } else {
         quote!()
@@ -343,7 +345,8 @@ fn member_cached(
                 (n, quote!(c[#k]))
             })
             .collect();
-        let (rb, syms) = body(cx, roots, value_labels, &preset)?;
+        // the zeros are the caller's (`Coupled::member_rows_cached`)
+        let (rb, syms) = body(cx, roots, value_labels, &preset, false)?;
         let rb = shapes_checked(sys, rb);
         // one bounds check for all the cache's reads (a check between the sine and the cosine
         // of one angle would keep LLVM from computing them in one `sincos`)
@@ -407,7 +410,9 @@ fn member_cached(
         |orders| {
             format!(
                 "`member_rows` reading its time-free parts from `c` (`member_cache`) and the \
-                 mode shapes from `ints`, {orders}: the same values, bit for bit."
+                 mode shapes from `ints`, {orders}: the same values, bit for bit, except that \
+                 the entries that are identically zero are not written (`out` holds zeros \
+                 there: the caller's)."
             )
         },
     );
@@ -455,7 +460,13 @@ pub(super) fn kernels(cx: &Cx<'_>) -> Result<(TokenStream, BTreeSet<SymId>), Str
         let value_labels = labels(sys, e, f);
         let mut bodies = Vec::new();
         for order in Order::ALL {
-            let (b, syms) = body(cx, sys.roots(f, order), &value_labels, &HashMap::new())?;
+            let (b, syms) = body(
+                cx,
+                sys.roots(f, order),
+                &value_labels,
+                &HashMap::new(),
+                true,
+            )?;
             let b = if f == SystemFn::MemberRows {
                 shapes_checked(sys, b)
             } else {

@@ -211,7 +211,9 @@ pub trait Coupled: Sync {
     /// [`Coupled::member_rows_with`] reading the time-free parts from `cache`, filled by
     /// [`Coupled::member_cache`] for the same `order` and mode context: the same values, bit
     /// for bit (generated code: the same floating-point operations, the time-free ones done
-    /// once).
+    /// once). The entries that are identically zero need not be written: `out` must hold
+    /// zeros there already (the integrator's buffers are zeroed when sized, and every call
+    /// writes the same entries).
     fn member_rows_cached(
         &self,
         order: Order,

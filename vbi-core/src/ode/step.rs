@@ -244,6 +244,11 @@ struct Factor {
     /// [`step_value_fused`] on the common block structure: each unknown of the dense system's
     /// coupling column at this step (the first `nv + active sums` valid, increasing).
     ucol: Vec<usize>,
+    /// [`active_sums`]: the active sums of the last step of the run, as bits (`None`: none yet
+    /// or more than 64 sums), and the [`Shape`] of the step with the index of its specialised
+    /// form (`usize::MAX`: none).
+    mask: Option<u64>,
+    shape: Option<(Shape, usize)>,
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -551,6 +556,8 @@ impl Work {
         self.fac.ppiv.clear();
         self.fac.ppiv.resize(d.w, 0);
         self.fac.act.clear();
+        self.fac.mask = None;
+        self.fac.shape = None;
         self.fac.slot.clear();
         self.fac.slot.resize(d.k, usize::MAX);
         resize(&mut self.fac.zf, nb);
@@ -1360,19 +1367,28 @@ fn step_value_sized(ws: &mut Work, hh: f64, w: usize) {
 fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
     let d = ws.d;
     let block2 = ws.block2 && !ws.generic;
-    let na = d.nv + active_sums(ws, block2);
-    let shape = Shape::of(&d, na, ws.kin.len(), &ws.fac.act, ws.pairs);
+    // the shape and its step decided again only where the active sums changed (the wheel
+    // entering or leaving the span)
+    let (n_act, fresh) = active_sums(ws, block2);
+    let (shape, kind) = match ws.fac.shape {
+        Some(known) if !fresh => known,
+        _ => {
+            let shape = Shape::of(&d, d.nv + n_act, ws.kin.len(), &ws.fac.act, ws.pairs);
+            let kind = [QUARTER_CAR, QUARTER_CAR_OFF, SPRUNG_MASS, SPRUNG_MASS_OFF]
+                .iter()
+                .position(|&s| block2 && s == shape)
+                .unwrap_or(usize::MAX);
+            ws.fac.shape = Some((shape, kind));
+            (shape, kind)
+        }
+    };
     if block2 {
-        return if shape == QUARTER_CAR {
-            step_quarter_car(ws, hh, report)
-        } else if shape == QUARTER_CAR_OFF {
-            step_quarter_car_off(ws, hh, report)
-        } else if shape == SPRUNG_MASS {
-            step_sprung_mass(ws, hh, report)
-        } else if shape == SPRUNG_MASS_OFF {
-            step_sprung_mass_off(ws, hh, report)
-        } else {
-            step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, true, false, report)
+        return match kind {
+            0 => step_quarter_car(ws, hh, report),
+            1 => step_quarter_car_off(ws, hh, report),
+            2 => step_sprung_mass(ws, hh, report),
+            3 => step_sprung_mass_off(ws, hh, report),
+            _ => step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, true, false, report),
         };
     }
     match d.w {
@@ -1435,8 +1451,9 @@ fn step_sprung_mass_off(ws: &mut Work, hh: f64, report: bool) -> Result<(), Stri
 /// The sums some equation row reads at the next point ("active": unknowns of the dense system
 /// of [`step_value_fused`]) into `fac.act`, and each sum's unknown into `fac.slot`
 /// (`usize::MAX`: not one); the others only feed the responses and are summed once the
-/// members are known. Returns their count.
-fn active_sums(ws: &mut Work, block2: bool) -> usize {
+/// members are known. Returns their count and whether they changed since the last call of
+/// the run (`fac.mask`: which sums are active, for up to 64 sums; more are always new).
+fn active_sums(ws: &mut Work, block2: bool) -> (usize, bool) {
     if block2 && ws.d.k == 3 {
         active_sums_sized::<3>(ws, true)
     } else {
@@ -1447,7 +1464,7 @@ fn active_sums(ws: &mut Work, block2: bool) -> usize {
 /// [`active_sums`] for `K == k` sums (a constant: the or-ed bits in registers), or any `k`
 /// (`K == 0`: in [`Factor::read`]).
 #[inline(always)]
-fn active_sums_sized<const K: usize>(ws: &mut Work, block2: bool) -> usize {
+fn active_sums_sized<const K: usize>(ws: &mut Work, block2: bool) -> (usize, bool) {
     let d = ws.d;
     debug_assert!(K == 0 || K == d.k);
     let k = if K > 0 { K } else { d.k };
@@ -1482,6 +1499,15 @@ fn active_sums_sized<const K: usize>(ws: &mut Work, block2: bool) -> usize {
             }
         }
     }
+    let mask = (k <= 64).then(|| {
+        read.iter()
+            .enumerate()
+            .fold(0u64, |b, (m, &r)| b | (u64::from(r != 0) << m))
+    });
+    if mask.is_some() && mask == fac.mask {
+        return (fac.act.len(), false);
+    }
+    fac.mask = mask;
     let (act, slot) = (&mut fac.act, &mut fac.slot);
     act.clear();
     for (m, (&r, s)) in read.iter().zip(slot.iter_mut()).enumerate() {
@@ -1491,7 +1517,7 @@ fn active_sums_sized<const K: usize>(ws: &mut Work, block2: bool) -> usize {
             act.push(m);
         }
     }
-    act.len()
+    (act.len(), true)
 }
 
 /// `read[i] |= cols[i]`'s bits with the sign shifted out (not zero exactly when some `cols[i]`
@@ -2213,6 +2239,40 @@ fn response(ws: &mut Work, resp: usize) {
         ws.pts[0].s[m * nc..(m + 1) * nc].copy_from_slice(acc);
     }
     let pt = &ws.pts[0];
+    if d.nc == 1 {
+        // the value alone (a value-only run): the row times the columns as [`gather`] lays
+        // them out (the own columns zero), the same products summed in the same order as
+        // [`Rows::dot`] with column 0's one split `(0, 0, 1)`, without the copy
+        let row = &pt.glob[(d.nge + resp) * d.ncol..(d.nge + resp + 1) * d.ncol];
+        let (cg, cs, cr) = (d.w, d.w + d.nv, d.c_road());
+        let col = |c: usize| -> f64 {
+            if c < cg {
+                0.0
+            } else if c < cs {
+                pt.x[c - cg]
+            } else if c < cr {
+                pt.s[c - cs]
+            } else if c + 1 < d.ncol {
+                pt.road[c - cr]
+            } else {
+                ws.konst[0]
+            }
+        };
+        let s: f64 = row.iter().enumerate().map(|(c, v)| v * col(c)).sum();
+        let mut acc = 0.0;
+        acc += 1.0 * s;
+        ws.out[0] = acc;
+        #[cfg(debug_assertions)]
+        {
+            // the same bits as by the columns gathered
+            gather(&d, &ws.pts[0], &ws.konst, None, &mut ws.cols);
+            let rows = glob_rows(&d, &ws.pts[0]);
+            let sp = &ws.splits[ws.split_at[0]..ws.split_at[1]];
+            let by_gather = rows.dot(d.nge + resp, &ws.cols, 1, sp);
+            debug_assert_eq!(by_gather.to_bits(), acc.to_bits());
+        }
+        return;
+    }
     gather(&d, pt, &ws.konst, None, &mut ws.cols);
     let rows = glob_rows(&d, pt);
     for c in 0..d.nc {
