@@ -430,7 +430,7 @@ pub(super) struct Work {
     /// equation, the rate of `q'` ([`Work::setup`] detects it from the plan); then
     /// [`step_value_fused`] takes its specialised form.
     pub(super) block2: bool,
-    /// Whether the globals are pairs `[y, y']` with `y`'s rate `y'` and `y'`'s an equation
+    /// Whether the globals are pairs `[y, y']` with `y`'s rate `y'` and `y_q'`'s equation `q`
     /// (the vehicles' displacements and velocities: [`Shape::pairs`]; from the plan).
     pairs: bool,
     /// Always take the generic [`step_value_fused`] (tests: the oracle of the specialised
@@ -574,7 +574,8 @@ impl Work {
         self.kin.extend((0..d.nv).filter(|&i| self.is_kin[i]));
         self.pairs = d.nv % 2 == 0
             && (0..d.nv).all(|i| {
-                (self.glob_eq[i].is_none() == (i % 2 == 0)) && self.is_kin[i] == (i % 2 == 0)
+                let eq = (i % 2 == 1).then_some(i / 2);
+                self.glob_eq[i] == eq && self.is_kin[i] == (i % 2 == 0)
             });
         self.block2 =
             d.w == 2 && d.nme == 1 && plan.member_rates[..] == [Rate::Next, Rate::Equation(0)];
@@ -1650,7 +1651,17 @@ fn step_value_fused_sized(
     let m_mat = &mut fac.m[..na * na];
     m_mat[nv * na..].fill(0.0);
     let unit = |a: usize, b: usize| if a == b { 1.0 } else { 0.0 };
-    for (i, eq) in ws.glob_eq.iter().enumerate() {
+    // global `i`'s equation (in pairs, `y_q'`'s is equation `q`: constants where the shape is)
+    let glob_eq = &ws.glob_eq[..nv];
+    let eq_of = |i: usize| {
+        if shape.pairs {
+            (i % 2 == 1).then_some(i / 2)
+        } else {
+            glob_eq[i]
+        }
+    };
+    for i in 0..nv {
+        let eq = eq_of(i);
         let mrow = &mut m_mat[i * na..(i + 1) * na];
         e[i] = match eq {
             None => {
@@ -1699,9 +1710,14 @@ fn step_value_fused_sized(
         debug_assert!((0..nb).all(|c| c < nv
             || slot[c - nv] != usize::MAX
             || mem.chunks_exact(mstride).all(|rows| rows[2 + c] == 0.0)));
-        for j in 0..d.modes {
-            let rows = &mem[j * mstride..j * mstride + sm];
-            let base = nv + j * 2;
+        // each member's rows, states, rates and block (zipped: no index to check)
+        let members = mem
+            .chunks_exact(mstride)
+            .zip(nx[nv..].chunks_exact_mut(2))
+            .zip(e[nv..].chunks_exact_mut(2))
+            .zip(cx[nv..].chunks_exact(2).zip(cf[nv..].chunks_exact(2)))
+            .zip(pinv_all.chunks_exact_mut(4));
+        for (j, ((((rows, nxj), ej), (cxj, cfj)), pinv_j)) in members.enumerate() {
             // the equation row (the rate of q') and its coupling columns `[B_j C_j]`
             let r0 = &rows[..ncol];
             let cpl = &r0[2..2 + nb];
@@ -1718,20 +1734,17 @@ fn step_value_fused_sized(
             if !invert_small(&mut p, 2, &mut fac.ppiv, &mut pinv) {
                 return Err(format!("step matrix of mode {}", j + 1));
             }
-            pinv_all[j * 4..j * 4 + 4].copy_from_slice(&pinv);
-            e[base] = 0.0;
+            pinv_j.copy_from_slice(&pinv);
+            ej[0] = 0.0;
             let f1 = forcing(r0);
-            e[base + 1] = f1;
-            let rhs = [
-                cx[base] + hh * (cf[base] + 0.0),
-                cx[base + 1] + hh * (cf[base + 1] + f1),
-            ];
+            ej[1] = f1;
+            let rhs = [cxj[0] + hh * (cfj[0] + 0.0), cxj[1] + hh * (cfj[1] + f1)];
             let y = [
                 pinv[0] * rhs[0] + pinv[1] * rhs[1],
                 pinv[2] * rhs[0] + pinv[3] * rhs[1],
             ];
-            nx[base] = y[0];
-            nx[base + 1] = y[1];
+            nxj[0] = y[0];
+            nxj[1] = y[1];
             // the coupling columns of the unknowns (an inactive sum's column is zero: no
             // equation reads it), in column order; a zero coefficient among them leaves the
             // entry's bits as they are (`x - alpha 0 = x`: the entries are never `-0`)
@@ -1947,10 +1960,13 @@ fn step_value_fused_sized(
         // the solution in the dense system's order (`zf` is it in the columns' order)
         let zu = &z[..na];
         let g_now = &zf[..nv];
-        for j in 0..d.modes {
-            let rows = &mem[j * mstride..j * mstride + sm];
-            let base = nv + j * 2;
-            let pinv = &fac.pinv[j * 4..j * 4 + 4];
+        let members = mem
+            .chunks_exact(mstride)
+            .zip(nx[nv..].chunks_exact_mut(2))
+            .zip(nf[nv..].chunks_exact_mut(2))
+            .zip(e[nv..].chunks_exact(2))
+            .zip(fac.pinv[..d.modes * 4].chunks_exact(4));
+        for ((((rows, nxj), nfj), ej), pinv) in members {
             let r0 = &rows[..ncol];
             // `cpl[c] * zf[c]` over the unknowns' coupling columns `c`, in column order (a
             // zero coefficient adds a zero: the same value, at most the sign of a zero differs
@@ -1966,12 +1982,12 @@ fn step_value_fused_sized(
                     g1 += cpl[c] * zu;
                 }
             }
-            let x0 = nx[base] + hh * (pinv[1] * g1);
-            let x1 = nx[base + 1] + hh * (pinv[3] * g1);
-            nx[base] = x0;
-            nx[base + 1] = x1;
-            nf[base] = x1;
-            nf[base + 1] = e[base + 1] + (r0[0] * x0 + r0[1] * x1) + g1;
+            let x0 = nxj[0] + hh * (pinv[1] * g1);
+            let x1 = nxj[1] + hh * (pinv[3] * g1);
+            nxj[0] = x0;
+            nxj[1] = x1;
+            nfj[0] = x1;
+            nfj[1] = ej[1] + (r0[0] * x0 + r0[1] * x1) + g1;
             for &m in &fac.want {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
                 ns_sum[m] +=
@@ -2018,8 +2034,8 @@ fn step_value_fused_sized(
             }
         }
     }
-    for (i, eq) in ws.glob_eq.iter().enumerate() {
-        next.f[i] = match eq {
+    for i in 0..nv {
+        next.f[i] = match eq_of(i) {
             Some(q) => e[i] + dot(&g[q * ncol + w..q * ncol + w + nb], zf),
             None => next.x[i + 1],
         };
