@@ -572,7 +572,7 @@ impl Work {
         self.is_kin.push(false);
         self.kin.clear();
         self.kin.extend((0..d.nv).filter(|&i| self.is_kin[i]));
-        self.pairs = d.nv % 2 == 0
+        self.pairs = d.nv.is_multiple_of(2)
             && (0..d.nv).all(|i| {
                 let eq = (i % 2 == 1).then_some(i / 2);
                 self.glob_eq[i] == eq && self.is_kin[i] == (i % 2 == 0)
@@ -1881,14 +1881,15 @@ fn step_value_fused_sized(
     // it is)
     let is_kin = |r: usize| {
         if shape.pairs {
-            r < nv && r % 2 == 0
+            r < nv && r.is_multiple_of(2)
         } else {
             ws.is_kin[r.min(nv)]
         }
     };
     let n_kin = if shape.pairs { nv / 2 } else { kin.len() };
+    let kin_at = |q: usize| if shape.pairs { 2 * q } else { kin[q] };
     for q in 0..n_kin {
-        let i = if shape.pairs { 2 * q } else { kin[q] };
+        let i = kin_at(q);
         for r in 0..na {
             let l = m_mat[r * na + i];
             if l != 0.0 && !is_kin(r) {
@@ -1936,7 +1937,7 @@ fn step_value_fused_sized(
         z[kept(a)] = zra;
     }
     for q in (0..n_kin).rev() {
-        let i = if shape.pairs { 2 * q } else { kin[q] };
+        let i = kin_at(q);
         z[i] += hh * z[i + 1];
     }
     // `[g; S]` in the coupling columns' order, the inactive sums zero for now (no equation
@@ -2034,9 +2035,9 @@ fn step_value_fused_sized(
             }
         }
     }
-    for i in 0..nv {
-        next.f[i] = match eq_of(i) {
-            Some(q) => e[i] + dot(&g[q * ncol + w..q * ncol + w + nb], zf),
+    for (i, (f, &ei)) in next.f[..nv].iter_mut().zip(&e[..nv]).enumerate() {
+        *f = match eq_of(i) {
+            Some(q) => ei + dot(&g[q * ncol + w..q * ncol + w + nb], zf),
             None => next.x[i + 1],
         };
     }
