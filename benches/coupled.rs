@@ -12,8 +12,8 @@
 //! - `rough_first_order_240`: the rough road, random phases (240 harmonics): first order with
 //!   the exact phase variance;
 //! - `kernels_801/quarter_car`: the generated coefficient kernels alone (value order), the
-//!   global rows, 10 modes' member rows and the road arguments at each of the 801 output
-//!   times: the part of a value-only evaluation no integrator can avoid (one evaluation per
+//!   global rows, the mode shapes' angles and shapes (`vbi_core::mode_shapes`), 10 modes'
+//!   member rows and the road arguments at each of the 801 output times: the part of a value-only evaluation no integrator can avoid (one evaluation per
 //!   output time at least).
 //!
 //! `cargo bench --bench coupled`.
@@ -144,6 +144,9 @@ fn kernels(c: &mut Criterion) {
     let mut glob = vec![0.0; plan.n_global_rows() * plan.n_cols()];
     let mut mem = vec![0.0; g.modes as usize * plan.n_member_rows() * plan.n_cols()];
     let mut args = vec![0.0; 2 * plan.n_road_args];
+    let mut angles = vec![0.0; plan.n_angles];
+    let ns = plan.n_shapes();
+    let mut shapes = vec![0.0; ns * g.modes as usize];
     let mut group = c.benchmark_group("coupled_vs_moving_force");
     group.sample_size(10);
     group.warm_up_time(Duration::from_millis(500));
@@ -158,9 +161,13 @@ fn kernels(c: &mut Criterion) {
                     road: None,
                 };
                 car.global_rows(Order::Value, &ctx(1), t, &mut glob);
+                // the mode shapes of every mode, as the integrator forms them
+                car.angles(Order::Value, &ctx(1), t, &mut angles);
+                vbi_core::mode_shapes(&angles, g.modes as usize, &mut shapes);
                 let n = plan.n_member_rows() * plan.n_cols();
-                for (j, rows) in mem.chunks_mut(n).enumerate() {
-                    car.member_rows(Order::Value, &ctx(j + 1), t, rows);
+                let per_mode = mem.chunks_mut(n).zip(shapes.chunks(ns.max(1)));
+                for (j, (rows, sh)) in per_mode.enumerate() {
+                    car.member_rows_with(Order::Value, &ctx(j + 1), t, sh, rows);
                 }
                 car.road_args(Order::Value, &ctx(1), t, &mut args);
                 black_box((&glob, &mem, &args));
