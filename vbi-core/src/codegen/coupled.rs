@@ -104,11 +104,14 @@ fn body(
         names: &cx.names,
     };
     let em = emit(g, &nodes, &scope)?;
-    let params = cx.param_bindings(&em.symbols);
+    let params = checked_params(cx, &em.symbols);
     let ls = lets(&em.lets);
     let n = Literal::usize_unsuffixed(roots.len());
+    // one bounds check for every entry (the fill's, or its own)
     let fill = if zeros && live.len() < roots.len() {
         quote!(out[..#n].fill(0.0);)
+    } else if !live.is_empty() {
+        quote!(let out = &mut out[..#n];)
     } else {
         quote!()
     };
@@ -234,7 +237,7 @@ fn cache_body(cx: &Cx<'_>, parts: &[NodeId]) -> Result<(TokenStream, BTreeSet<Sy
         names: &cx.names,
     };
     let em = emit(g, parts, &scope)?;
-    let params = cx.param_bindings(&em.symbols);
+    let params = checked_params(cx, &em.symbols);
     let ls = lets(&em.lets);
     // one bounds check for all
     let n = Literal::usize_unsuffixed(parts.len());
@@ -249,6 +252,21 @@ fn cache_body(cx: &Cx<'_>, parts: &[NodeId]) -> Result<(TokenStream, BTreeSet<Sy
         quote!(c[#k] = #o;)
     });
     Ok((quote!(#params #ls #(#assigns)*), em.symbols))
+}
+
+/// The parameters' bindings (`let L = p[0]; ...`) after one bounds check of `p` for all of
+/// them (where some are read).
+fn checked_params(cx: &Cx<'_>, symbols: &BTreeSet<SymId>) -> TokenStream {
+    let g = &cx.e.ir().graph;
+    let reads = symbols
+        .iter()
+        .any(|&s| matches!(g.symbol(s).kind, SymKind::Param(_)));
+    let bindings = cx.param_bindings(symbols);
+    if !reads {
+        return bindings;
+    }
+    let n = Literal::usize_unsuffixed(cx.e.plan().params.len());
+    quote!(let p = &p[..#n]; #bindings)
 }
 
 /// A member-rows body with one bounds check of its mode shapes `ints` for all its reads
