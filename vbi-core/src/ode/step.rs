@@ -47,7 +47,7 @@
 
 use crate::eval::{Request, ResponseError};
 use crate::lower::plan::{ModeContext, Order};
-use crate::lower::system::{Coupled, Rate, RoadKind, SystemPlan};
+use crate::lower::system::{mode_shapes, Coupled, Rate, RoadKind, SystemPlan};
 use crate::road::Profile;
 use crate::symbolic::build::hess_index;
 
@@ -102,6 +102,8 @@ pub(super) struct Dims {
     pub nc: usize,
     /// Parameters.
     pub np: usize,
+    /// The mode shapes' angles ([`SystemPlan::n_angles`]).
+    pub nang: usize,
 }
 
 impl Dims {
@@ -127,6 +129,7 @@ impl Dims {
             ndr,
             nc,
             np,
+            nang: plan.n_angles,
         }
     }
 
@@ -241,6 +244,11 @@ struct Factor {
     /// [`step_value_fused`] on the common block structure: each unknown of the dense system's
     /// coupling column at this step (the first `nv + active sums` valid, increasing).
     ucol: Vec<usize>,
+    /// [`active_sums`]: the active sums of the last step of the run, as bits (`None`: none yet
+    /// or more than 64 sums), and the [`Shape`] of the step with the index of its specialised
+    /// form (`usize::MAX`: none).
+    mask: Option<u64>,
+    shape: Option<(Shape, usize)>,
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -255,7 +263,10 @@ fn invert_small(p: &mut [f64], w: usize, piv: &mut [usize], inv: &mut [f64]) -> 
         }
         2 => {
             let det = p[0] * p[3] - p[1] * p[2];
-            let scale = p.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            // the largest entry (a NaN entry makes `det` NaN, refused first, so the plain
+            // comparison gives what `f64::max` would)
+            let big = |a: f64, b: f64| if a > b { a } else { b };
+            let scale = big(big(p[0].abs(), p[1].abs()), big(p[2].abs(), p[3].abs()));
             // also rejects NaN
             if det.is_nan() || det.abs() <= 1e-13 * scale * scale {
                 return false;
@@ -409,6 +420,8 @@ pub(super) struct Work {
     /// The member rows' time-free parts, `[mode][part]` ([`fill_member_cache`], at the start
     /// of every run).
     mcache: Vec<f64>,
+    /// The mode shapes at the point [`eval_rows`] evaluates.
+    shapes: Shapes,
     /// The rows kept by a [`Reuse::Record`] run (not reset by [`Work::setup`]).
     cache: RowCache,
     /// The coarse run's current and next state in [`integrate_extrapolated_value`].
@@ -417,9 +430,16 @@ pub(super) struct Work {
     /// equation, the rate of `q'` ([`Work::setup`] detects it from the plan); then
     /// [`step_value_fused`] takes its specialised form.
     pub(super) block2: bool,
+    /// Whether the globals are pairs `[y, y']` with `y`'s rate `y'` and `y_q'`'s equation `q`
+    /// (the vehicles' displacements and velocities: [`Shape::pairs`]; from the plan).
+    pairs: bool,
     /// Always take the generic [`step_value_fused`] (tests: the oracle of the specialised
     /// one; not reset by [`Work::setup`]).
     pub(super) generic: bool,
+    /// The mode shapes by `sin_cos(j a)` for every mode instead of [`mode_shapes`]' angle
+    /// addition (tests: the oracle of the recurrence's rounding; not reset by
+    /// [`Work::setup`]).
+    pub(super) direct_shapes: bool,
     /// The response the run reports (its sums are the only ones the specialised step forms
     /// besides those an equation reads).
     resp: usize,
@@ -536,6 +556,8 @@ impl Work {
         self.fac.ppiv.clear();
         self.fac.ppiv.resize(d.w, 0);
         self.fac.act.clear();
+        self.fac.mask = None;
+        self.fac.shape = None;
         self.fac.slot.clear();
         self.fac.slot.resize(d.k, usize::MAX);
         resize(&mut self.fac.zf, nb);
@@ -550,6 +572,11 @@ impl Work {
         self.is_kin.push(false);
         self.kin.clear();
         self.kin.extend((0..d.nv).filter(|&i| self.is_kin[i]));
+        self.pairs = d.nv.is_multiple_of(2)
+            && (0..d.nv).all(|i| {
+                let eq = (i % 2 == 1).then_some(i / 2);
+                self.glob_eq[i] == eq && self.is_kin[i] == (i % 2 == 0)
+            });
         self.block2 =
             d.w == 2 && d.nme == 1 && plan.member_rates[..] == [Rate::Next, Rate::Equation(0)];
         self.fac.want.clear();
@@ -654,8 +681,51 @@ fn fill_member_cache(
     }
 }
 
+/// The mode shapes of one point: the angles and every mode's `sin(j a_i)`, `cos(j a_i)`.
+#[derive(Clone, Debug, Default)]
+struct Shapes {
+    /// `a_i` ([`Coupled::angles`]).
+    angles: Vec<f64>,
+    /// `[mode][2 i + {0: sin, 1: cos}]` ([`mode_shapes`]).
+    rows: Vec<f64>,
+    /// [`Work::direct_shapes`].
+    direct: bool,
+}
+
+impl Shapes {
+    /// The shapes of every mode at `t`.
+    fn fill(&mut self, sys: &dyn Coupled, req: &Request<'_>, order: Order, d: &Dims, t: f64) {
+        let n = 2 * d.nang;
+        if n == 0 {
+            return;
+        }
+        self.angles.resize(d.nang, 0.0);
+        self.rows.resize(n * d.modes, 0.0);
+        sys.angles(order, &ctx(req, 1), t, &mut self.angles);
+        if self.direct {
+            for (j, row) in self.rows.chunks_exact_mut(n).enumerate() {
+                for (i, &a) in self.angles.iter().enumerate() {
+                    let (s, c) = ((j + 1) as f64 * a).sin_cos();
+                    row[2 * i] = s;
+                    row[2 * i + 1] = c;
+                }
+            }
+        } else {
+            mode_shapes(&self.angles, d.modes, &mut self.rows);
+        }
+    }
+
+    /// Mode `j`'s (0-based) shapes.
+    fn of(&self, d: &Dims, j: usize) -> &[f64] {
+        let n = 2 * d.nang;
+        self.rows.get(j * n..(j + 1) * n).unwrap_or(&[])
+    }
+}
+
 /// Evaluates the rows and road arguments at `t` into `pt`, the member rows from their
-/// time-free parts `cache` ([`fill_member_cache`] for the same `order`).
+/// time-free parts `cache` ([`fill_member_cache`] for the same `order`) and the mode shapes
+/// (into `shapes`).
+#[allow(clippy::too_many_arguments)]
 fn eval_rows(
     sys: &dyn Coupled,
     req: &Request<'_>,
@@ -663,10 +733,12 @@ fn eval_rows(
     d: &Dims,
     t: f64,
     cache: &[f64],
+    shapes: &mut Shapes,
     pt: &mut Point,
 ) {
     pt.t = t;
     sys.global_rows(order, &ctx(req, 1), t, &mut pt.glob);
+    shapes.fill(sys, req, order, d, t);
     let n = d.ndr * d.sm();
     let len = cache.len() / d.modes.max(1);
     for j in 0..d.modes {
@@ -675,6 +747,7 @@ fn eval_rows(
             &ctx(req, j + 1),
             t,
             &cache[j * len..(j + 1) * len],
+            shapes.of(d, j),
             &mut pt.mem[j * n..(j + 1) * n],
         );
     }
@@ -1295,19 +1368,28 @@ fn step_value_sized(ws: &mut Work, hh: f64, w: usize) {
 fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> {
     let d = ws.d;
     let block2 = ws.block2 && !ws.generic;
-    let na = d.nv + active_sums(ws, block2);
-    let shape = Shape::of(&d, na, ws.kin.len(), &ws.fac.act);
+    // the shape and its step decided again only where the active sums changed (the wheel
+    // entering or leaving the span)
+    let (n_act, fresh) = active_sums(ws, block2);
+    let (shape, kind) = match ws.fac.shape {
+        Some(known) if !fresh => known,
+        _ => {
+            let shape = Shape::of(&d, d.nv + n_act, ws.kin.len(), &ws.fac.act, ws.pairs);
+            let kind = [QUARTER_CAR, QUARTER_CAR_OFF, SPRUNG_MASS, SPRUNG_MASS_OFF]
+                .iter()
+                .position(|&s| block2 && s == shape)
+                .unwrap_or(usize::MAX);
+            ws.fac.shape = Some((shape, kind));
+            (shape, kind)
+        }
+    };
     if block2 {
-        return if shape == QUARTER_CAR {
-            step_quarter_car(ws, hh, report)
-        } else if shape == QUARTER_CAR_OFF {
-            step_quarter_car_off(ws, hh, report)
-        } else if shape == SPRUNG_MASS {
-            step_sprung_mass(ws, hh, report)
-        } else if shape == SPRUNG_MASS_OFF {
-            step_sprung_mass_off(ws, hh, report)
-        } else {
-            step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, true, false, report)
+        return match kind {
+            0 => step_quarter_car(ws, hh, report),
+            1 => step_quarter_car_off(ws, hh, report),
+            2 => step_sprung_mass(ws, hh, report),
+            3 => step_sprung_mass_off(ws, hh, report),
+            _ => step_value_fused_sized(ws, hh, Shape { w: 2, ..shape }, true, false, report),
         };
     }
     match d.w {
@@ -1330,6 +1412,7 @@ const QUARTER_CAR: Shape = Shape {
     na: 6,
     nk: 2,
     prefix: true,
+    pairs: true,
 };
 const QUARTER_CAR_OFF: Shape = Shape {
     na: 4,
@@ -1369,8 +1452,9 @@ fn step_sprung_mass_off(ws: &mut Work, hh: f64, report: bool) -> Result<(), Stri
 /// The sums some equation row reads at the next point ("active": unknowns of the dense system
 /// of [`step_value_fused`]) into `fac.act`, and each sum's unknown into `fac.slot`
 /// (`usize::MAX`: not one); the others only feed the responses and are summed once the
-/// members are known. Returns their count.
-fn active_sums(ws: &mut Work, block2: bool) -> usize {
+/// members are known. Returns their count and whether they changed since the last call of
+/// the run (`fac.mask`: which sums are active, for up to 64 sums; more are always new).
+fn active_sums(ws: &mut Work, block2: bool) -> (usize, bool) {
     if block2 && ws.d.k == 3 {
         active_sums_sized::<3>(ws, true)
     } else {
@@ -1381,7 +1465,7 @@ fn active_sums(ws: &mut Work, block2: bool) -> usize {
 /// [`active_sums`] for `K == k` sums (a constant: the or-ed bits in registers), or any `k`
 /// (`K == 0`: in [`Factor::read`]).
 #[inline(always)]
-fn active_sums_sized<const K: usize>(ws: &mut Work, block2: bool) -> usize {
+fn active_sums_sized<const K: usize>(ws: &mut Work, block2: bool) -> (usize, bool) {
     let d = ws.d;
     debug_assert!(K == 0 || K == d.k);
     let k = if K > 0 { K } else { d.k };
@@ -1416,6 +1500,15 @@ fn active_sums_sized<const K: usize>(ws: &mut Work, block2: bool) -> usize {
             }
         }
     }
+    let mask = (k <= 64).then(|| {
+        read.iter()
+            .enumerate()
+            .fold(0u64, |b, (m, &r)| b | (u64::from(r != 0) << m))
+    });
+    if mask.is_some() && mask == fac.mask {
+        return (fac.act.len(), false);
+    }
+    fac.mask = mask;
     let (act, slot) = (&mut fac.act, &mut fac.slot);
     act.clear();
     for (m, (&r, s)) in read.iter().zip(slot.iter_mut()).enumerate() {
@@ -1425,7 +1518,7 @@ fn active_sums_sized<const K: usize>(ws: &mut Work, block2: bool) -> usize {
             act.push(m);
         }
     }
-    act.len()
+    (act.len(), true)
 }
 
 /// `read[i] |= cols[i]`'s bits with the sign shifted out (not zero exactly when some `cols[i]`
@@ -1457,11 +1550,16 @@ struct Shape {
     /// Whether the active sums are the first ones (`0..na - nv`): then each unknown's
     /// coupling column is the unknown itself.
     prefix: bool,
+    /// Whether the globals come in pairs `[y, y']`, `y`'s rate the next global ([`Rate::Next`],
+    /// a kinematic row) and `y'`'s an equation ([`Work::pairs`]): then the kinematic rows are
+    /// `0, 2, ...` and the others the odd globals and the sums.
+    pairs: bool,
 }
 
 impl Shape {
-    fn of(d: &Dims, na: usize, nk: usize, act: &[usize]) -> Shape {
+    fn of(d: &Dims, na: usize, nk: usize, act: &[usize], pairs: bool) -> Shape {
         Shape {
+            pairs,
             prefix: act.iter().enumerate().all(|(i, &m)| i == m),
             w: d.w,
             nv: d.nv,
@@ -1491,7 +1589,10 @@ fn step_value_fused_sized(
     let Shape {
         w, nv, k, nr, nme, ..
     } = shape;
-    debug_assert_eq!(shape, Shape::of(&d, shape.na, ws.kin.len(), &ws.fac.act));
+    debug_assert_eq!(
+        shape,
+        Shape::of(&d, shape.na, ws.kin.len(), &ws.fac.act, ws.pairs)
+    );
     debug_assert_eq!(d.nc, 1);
     debug_assert_eq!(d.ndr, 1);
     debug_assert!(!block2 || (w == 2 && ws.block2));
@@ -1540,11 +1641,27 @@ fn step_value_fused_sized(
     // written in one pass: a narrow store read back by a wide load would stall the pipeline)
     let na = shape.na;
     // the coupling column (`0..nb`, after the own columns) of each unknown
-    let col = |u: usize| if u < nv { u } else { nv + act[u - nv] };
+    let col = |u: usize| {
+        if shape.prefix || u < nv {
+            u
+        } else {
+            nv + act[u - nv]
+        }
+    };
     let m_mat = &mut fac.m[..na * na];
     m_mat[nv * na..].fill(0.0);
     let unit = |a: usize, b: usize| if a == b { 1.0 } else { 0.0 };
-    for (i, eq) in ws.glob_eq.iter().enumerate() {
+    // global `i`'s equation (in pairs, `y_q'`'s is equation `q`: constants where the shape is)
+    let glob_eq = &ws.glob_eq[..nv];
+    let eq_of = |i: usize| {
+        if shape.pairs {
+            (i % 2 == 1).then_some(i / 2)
+        } else {
+            glob_eq[i]
+        }
+    };
+    for i in 0..nv {
+        let eq = eq_of(i);
         let mrow = &mut m_mat[i * na..(i + 1) * na];
         e[i] = match eq {
             None => {
@@ -1593,9 +1710,14 @@ fn step_value_fused_sized(
         debug_assert!((0..nb).all(|c| c < nv
             || slot[c - nv] != usize::MAX
             || mem.chunks_exact(mstride).all(|rows| rows[2 + c] == 0.0)));
-        for j in 0..d.modes {
-            let rows = &mem[j * mstride..j * mstride + sm];
-            let base = nv + j * 2;
+        // each member's rows, states, rates and block (zipped: no index to check)
+        let members = mem
+            .chunks_exact(mstride)
+            .zip(nx[nv..].chunks_exact_mut(2))
+            .zip(e[nv..].chunks_exact_mut(2))
+            .zip(cx[nv..].chunks_exact(2).zip(cf[nv..].chunks_exact(2)))
+            .zip(pinv_all.chunks_exact_mut(4));
+        for (j, ((((rows, nxj), ej), (cxj, cfj)), pinv_j)) in members.enumerate() {
             // the equation row (the rate of q') and its coupling columns `[B_j C_j]`
             let r0 = &rows[..ncol];
             let cpl = &r0[2..2 + nb];
@@ -1612,24 +1734,24 @@ fn step_value_fused_sized(
             if !invert_small(&mut p, 2, &mut fac.ppiv, &mut pinv) {
                 return Err(format!("step matrix of mode {}", j + 1));
             }
-            pinv_all[j * 4..j * 4 + 4].copy_from_slice(&pinv);
-            e[base] = 0.0;
+            pinv_j.copy_from_slice(&pinv);
+            ej[0] = 0.0;
             let f1 = forcing(r0);
-            e[base + 1] = f1;
-            let rhs = [
-                cx[base] + hh * (cf[base] + 0.0),
-                cx[base + 1] + hh * (cf[base + 1] + f1),
-            ];
+            ej[1] = f1;
+            let rhs = [cxj[0] + hh * (cfj[0] + 0.0), cxj[1] + hh * (cfj[1] + f1)];
             let y = [
                 pinv[0] * rhs[0] + pinv[1] * rhs[1],
                 pinv[2] * rhs[0] + pinv[3] * rhs[1],
             ];
-            nx[base] = y[0];
-            nx[base + 1] = y[1];
+            nxj[0] = y[0];
+            nxj[1] = y[1];
             // the coupling columns of the unknowns (an inactive sum's column is zero: no
             // equation reads it), in column order; a zero coefficient among them leaves the
             // entry's bits as they are (`x - alpha 0 = x`: the entries are never `-0`)
-            for (ia, &m) in act.iter().enumerate() {
+            // (the active sums by index where they are the first ones: constants where the
+            // shape is)
+            for ia in 0..na - nv {
+                let m = if shape.prefix { ia } else { act[ia] };
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
                 let zi = if local {
                     &mut zacc[ia]
@@ -1755,24 +1877,50 @@ fn step_value_fused_sized(
     // Gaussian elimination with partial pivoting
     let kin = &ws.kin;
     let (red, zr, rest) = (&mut fac.red, &mut fac.zr, &mut fac.rest);
-    for &i in kin {
+    // (in pairs, the kinematic rows and the others are known from the shape: constants where
+    // it is)
+    let is_kin = |r: usize| {
+        if shape.pairs {
+            r < nv && r.is_multiple_of(2)
+        } else {
+            ws.is_kin[r.min(nv)]
+        }
+    };
+    let n_kin = if shape.pairs { nv / 2 } else { kin.len() };
+    let kin_at = |q: usize| if shape.pairs { 2 * q } else { kin[q] };
+    for q in 0..n_kin {
+        let i = kin_at(q);
         for r in 0..na {
             let l = m_mat[r * na + i];
-            if l != 0.0 && !ws.is_kin[r.min(nv)] {
+            if l != 0.0 && !is_kin(r) {
                 m_mat[r * na + i + 1] += hh * l;
                 z[r] -= l * z[i];
             }
         }
     }
     rest.clear();
-    rest.extend((0..na).filter(|&u| !ws.is_kin[u.min(nv)]));
+    rest.extend((0..na).filter(|&u| !is_kin(u)));
     // (its size from the shape: a constant where the shape's are, and the solve inlined)
     let nred = na - shape.nk;
     debug_assert_eq!(nred, rest.len());
     let rest = &rest[..nred];
-    for (a, &ra) in rest.iter().enumerate() {
-        for (b, &rb) in rest.iter().enumerate() {
-            red[a * nred + b] = m_mat[ra * na + rb];
+    // the kept unknown `a`: in pairs the odd globals, then the sums
+    let kept = |a: usize| {
+        if shape.pairs {
+            if a < nv / 2 {
+                2 * a + 1
+            } else {
+                nv + a - nv / 2
+            }
+        } else {
+            rest[a]
+        }
+    };
+    debug_assert!((0..nred).all(|a| kept(a) == rest[a]));
+    for a in 0..nred {
+        let ra = kept(a);
+        for b in 0..nred {
+            red[a * nred + b] = m_mat[ra * na + kept(b)];
         }
         zr[a] = z[ra];
     }
@@ -1785,10 +1933,11 @@ fn step_value_fused_sized(
     if !solved {
         return Err("step matrix of the vehicle and the mode sums".into());
     }
-    for (a, &ra) in rest.iter().enumerate() {
-        z[ra] = zr[a];
+    for (a, &zra) in zr.iter().enumerate() {
+        z[kept(a)] = zra;
     }
-    for &i in kin.iter().rev() {
+    for q in (0..n_kin).rev() {
+        let i = kin_at(q);
         z[i] += hh * z[i + 1];
     }
     // `[g; S]` in the coupling columns' order, the inactive sums zero for now (no equation
@@ -1812,10 +1961,13 @@ fn step_value_fused_sized(
         // the solution in the dense system's order (`zf` is it in the columns' order)
         let zu = &z[..na];
         let g_now = &zf[..nv];
-        for j in 0..d.modes {
-            let rows = &mem[j * mstride..j * mstride + sm];
-            let base = nv + j * 2;
-            let pinv = &fac.pinv[j * 4..j * 4 + 4];
+        let members = mem
+            .chunks_exact(mstride)
+            .zip(nx[nv..].chunks_exact_mut(2))
+            .zip(nf[nv..].chunks_exact_mut(2))
+            .zip(e[nv..].chunks_exact(2))
+            .zip(fac.pinv[..d.modes * 4].chunks_exact(4));
+        for ((((rows, nxj), nfj), ej), pinv) in members {
             let r0 = &rows[..ncol];
             // `cpl[c] * zf[c]` over the unknowns' coupling columns `c`, in column order (a
             // zero coefficient adds a zero: the same value, at most the sign of a zero differs
@@ -1831,12 +1983,12 @@ fn step_value_fused_sized(
                     g1 += cpl[c] * zu;
                 }
             }
-            let x0 = nx[base] + hh * (pinv[1] * g1);
-            let x1 = nx[base + 1] + hh * (pinv[3] * g1);
-            nx[base] = x0;
-            nx[base + 1] = x1;
-            nf[base] = x1;
-            nf[base + 1] = e[base + 1] + (r0[0] * x0 + r0[1] * x1) + g1;
+            let x0 = nxj[0] + hh * (pinv[1] * g1);
+            let x1 = nxj[1] + hh * (pinv[3] * g1);
+            nxj[0] = x0;
+            nxj[1] = x1;
+            nfj[0] = x1;
+            nfj[1] = ej[1] + (r0[0] * x0 + r0[1] * x1) + g1;
             for &m in &fac.want {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
                 ns_sum[m] +=
@@ -1883,9 +2035,9 @@ fn step_value_fused_sized(
             }
         }
     }
-    for (i, eq) in ws.glob_eq.iter().enumerate() {
-        next.f[i] = match eq {
-            Some(q) => e[i] + dot(&g[q * ncol + w..q * ncol + w + nb], zf),
+    for (i, (f, &ei)) in next.f[..nv].iter_mut().zip(&e[..nv]).enumerate() {
+        *f = match eq_of(i) {
+            Some(q) => ei + dot(&g[q * ncol + w..q * ncol + w + nb], zf),
             None => next.x[i + 1],
         };
     }
@@ -2104,6 +2256,40 @@ fn response(ws: &mut Work, resp: usize) {
         ws.pts[0].s[m * nc..(m + 1) * nc].copy_from_slice(acc);
     }
     let pt = &ws.pts[0];
+    if d.nc == 1 {
+        // the value alone (a value-only run): the row times the columns as [`gather`] lays
+        // them out (the own columns zero), the same products summed in the same order as
+        // [`Rows::dot`] with column 0's one split `(0, 0, 1)`, without the copy
+        let row = &pt.glob[(d.nge + resp) * d.ncol..(d.nge + resp + 1) * d.ncol];
+        let (cg, cs, cr) = (d.w, d.w + d.nv, d.c_road());
+        let col = |c: usize| -> f64 {
+            if c < cg {
+                0.0
+            } else if c < cs {
+                pt.x[c - cg]
+            } else if c < cr {
+                pt.s[c - cs]
+            } else if c + 1 < d.ncol {
+                pt.road[c - cr]
+            } else {
+                ws.konst[0]
+            }
+        };
+        let s: f64 = row.iter().enumerate().map(|(c, v)| v * col(c)).sum();
+        let mut acc = 0.0;
+        acc += 1.0 * s;
+        ws.out[0] = acc;
+        #[cfg(debug_assertions)]
+        {
+            // the same bits as by the columns gathered
+            gather(&d, &ws.pts[0], &ws.konst, None, &mut ws.cols);
+            let rows = glob_rows(&d, &ws.pts[0]);
+            let sp = &ws.splits[ws.split_at[0]..ws.split_at[1]];
+            let by_gather = rows.dot(d.nge + resp, &ws.cols, 1, sp);
+            debug_assert_eq!(by_gather.to_bits(), acc.to_bits());
+        }
+        return;
+    }
     gather(&d, pt, &ws.konst, None, &mut ws.cols);
     let rows = glob_rows(&d, pt);
     for c in 0..d.nc {
@@ -2171,7 +2357,17 @@ fn start(
     ws.sorted
         .sort_unstable_by(|&a, &b| times[a].total_cmp(&times[b]).then(a.cmp(&b)));
     fill_member_cache(sys, req, order, &d, &mut ws.mcache);
-    eval_rows(sys, req, order, &d, 0.0, &ws.mcache, &mut ws.pts[0]);
+    ws.shapes.direct = ws.direct_shapes;
+    eval_rows(
+        sys,
+        req,
+        order,
+        &d,
+        0.0,
+        &ws.mcache,
+        &mut ws.shapes,
+        &mut ws.pts[0],
+    );
     road_inputs(plan, ws, columns, false, true);
     equilibrium(ws).map_err(|what| ResponseError::Singular {
         what,
@@ -2238,7 +2434,16 @@ pub(super) fn integrate(
                 let kept = reuse == Reuse::Replay
                     && ws.cache.fetch(&d, tb, &mut replay_at, &mut ws.pts[1]);
                 if !kept {
-                    eval_rows(sys, req, order, &d, tb, &ws.mcache, &mut ws.pts[1]);
+                    eval_rows(
+                        sys,
+                        req,
+                        order,
+                        &d,
+                        tb,
+                        &ws.mcache,
+                        &mut ws.shapes,
+                        &mut ws.pts[1],
+                    );
                     if reuse == Reuse::Record {
                         ws.cache.push(&ws.pts[1]);
                     }
@@ -2363,7 +2568,16 @@ pub(super) fn integrate_extrapolated_value(
                     if sf <= nf { end(sf, nf) } else { f64::INFINITY },
                 );
                 let tb = ec.min(ef);
-                eval_rows(sys, req, Order::Value, &d, tb, &ws.mcache, &mut ws.pts[1]);
+                eval_rows(
+                    sys,
+                    req,
+                    Order::Value,
+                    &d,
+                    tb,
+                    &ws.mcache,
+                    &mut ws.shapes,
+                    &mut ws.pts[1],
+                );
                 road_inputs(plan, ws, &columns, true, false);
                 if ef == tb {
                     step_value_fused(ws, 0.5 * (tb - tf), tb == u).map_err(|w| singular(w, tb))?;
