@@ -154,8 +154,12 @@ const SHARED_POWS: usize = 17;
 /// Eq. B, for `0 <= lo < hi` and `|a (hi - lo)| < T_p`, from `g = [G_0(z), ..., G_p(z)]`
 /// (`z = a (hi - lo)`).
 fn series(p: u32, a: Complex64, pre: Complex64, lo: f64, hi: f64, g: &[Complex64]) -> Complex64 {
+    series_factor(a, pre, lo, hi) * series_sum(p, lo, hi, g)
+}
+
+/// The sum of eq. B ([`series`]), without its factor.
+fn series_sum(p: u32, lo: f64, hi: f64, g: &[Complex64]) -> Complex64 {
     let h = hi - lo;
-    let z = a * h;
     // Σ_k C(p,k) lo^{p-k} h^{k+1} G_k, accumulated with the binomial coefficient updated in
     // place; all coefficients are non-negative.
     let mut sum = Complex64::new(0.0, 0.0);
@@ -167,13 +171,17 @@ fn series(p: u32, a: Complex64, pre: Complex64, lo: f64, hi: f64, g: &[Complex64
         binom = binom * f64::from(p - k) / f64::from(k + 1);
         hk *= h;
     }
-    // exp(pre + a lo), taken at the end where the exponential is larger.
-    let factor = if a.re > 0.0 {
-        exp_affine(pre, a, hi) * (-z).exp()
+    sum
+}
+
+/// The factor of eq. B ([`series`]): `exp(pre + a lo)`, taken at the end where the exponential
+/// is larger.
+fn series_factor(a: Complex64, pre: Complex64, lo: f64, hi: f64) -> Complex64 {
+    if a.re > 0.0 {
+        exp_affine(pre, a, hi) * (-(a * (hi - lo))).exp()
     } else {
         exp_affine(pre, a, lo)
-    };
-    factor * sum
+    }
 }
 
 /// `∫_lo^hi τ^p exp(pre + a τ) dτ` for `0 <= lo < hi`.
@@ -198,8 +206,8 @@ fn nonneg_interval(p: u32, a: Complex64, pre: Complex64, lo: f64, hi: f64) -> Co
 
 /// [`exp_poly_integral`] for every `p` in `0..out.len()`, into `out`: the same numbers (the same
 /// operations for each `p`), with the series' `G_k`, which do not depend on `p`, summed once
-/// for all the powers that take the series. Worth it where several powers share an exponent
-/// and limits (the derivative orders' integrals).
+/// for all the powers that take the series, and its factor `exp(pre + a lo)` formed once. Worth
+/// it where several powers share an exponent and limits (the derivative orders' integrals).
 pub fn exp_poly_integrals(a: Complex64, pre: Complex64, lo: f64, hi: f64, out: &mut [Complex64]) {
     let n = out.len();
     if !(lo >= 0.0 && lo < hi) || n > SHARED_POWS {
@@ -211,17 +219,17 @@ pub fn exp_poly_integrals(a: Complex64, pre: Complex64, lo: f64, hi: f64, out: &
     let z_abs = a.norm() * (hi - lo);
     let z = a * (hi - lo);
     let mut g = [Complex64::new(0.0, 0.0); SHARED_POWS];
-    let mut have_g = false;
+    let mut factor = None;
     for (p, o) in out.iter_mut().enumerate() {
         let p = p as u32;
         *o = if z_abs >= series_threshold(p) {
             antiderivative(p, a, pre, hi) - antiderivative(p, a, pre, lo)
         } else {
-            if !have_g {
+            let f = *factor.get_or_insert_with(|| {
                 series_g(z, &mut g[..n]);
-                have_g = true;
-            }
-            series(p, a, pre, lo, hi, &g[..n])
+                series_factor(a, pre, lo, hi)
+            });
+            f * series_sum(p, lo, hi, &g[..n])
         };
     }
 }

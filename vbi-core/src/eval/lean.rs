@@ -42,7 +42,7 @@
 use num_complex::Complex64;
 
 use super::{trig_branch, uniform_step, Request, ResponseError, PROGRESS_EVERY};
-use crate::eval::expint::exp_poly_integral;
+use crate::eval::expint::{exp_poly_integral, exp_poly_integrals};
 use crate::lower::plan::{Kernels, ModeContext, Order, OscKind, Plan};
 
 /// Steps between two anchors of a recurrence (a power of two).
@@ -99,15 +99,27 @@ pub(crate) struct LeanWs {
     lanes: Vec<Lanes>,
     /// The derivative orders: the wanted outputs' linear map of the integrals at one mode.
     map: super::OuterMap,
-    /// Their slopes by integral, `[integral][wanted output]`.
+    /// Their slopes by mode and integral, `[mode][integral][wanted output]`.
     slopes: Vec<f64>,
     /// Their offsets summed over the modes.
     base: Vec<f64>,
-    /// Their terms, and the terms' amplitudes `[term][wanted output]`.
+    /// Their terms, each term's amplitude before the outputs' slopes (`(base, slope row)`:
+    /// the amplitudes `base * slopes[row]`), and the merged terms' amplitudes `[term][wanted
+    /// output]`.
     pterms: Vec<PTerm>,
+    bases: Vec<(Complex64, usize)>,
     amps: Vec<Complex64>,
+    /// The slopes of the outputs summed directly, `[mode][integral][direct output]`.
+    dslopes: Vec<f64>,
     /// The shared basis's buffers.
     basis: BasisWs,
+    /// The wanted outputs split into those summed directly and their combinations.
+    deps: Deps,
+    /// The derivative orders' series values at one mode.
+    series: SeriesCache,
+    merge: MergeWs,
+    /// The outputs of the row a restricted request does not want.
+    unwanted: Vec<usize>,
 }
 
 impl LeanWs {
@@ -264,45 +276,68 @@ pub(super) fn derivs_into(
     }
     let n_sel = ws.map.sel.len();
     recipes(plan, order, MAX_POLY as u32 - 1, ws)?;
+    let n_pow = ws
+        .recipes
+        .iter()
+        .map(|r| r.tau_pow as usize + 1)
+        .max()
+        .unwrap_or(1);
     let n_t = req.times.len();
     let n_int = plan.n_integrals[order.index()];
     // the stride of the longest order's slots, as the exact path (`limits` writes in place)
     let stride = plan.n_limits[2].max(plan.n_limits[order.index()]).max(1);
     let mode_free = ws.grid(k, req, order, stride, h);
-    ws.c.resize(plan.n_coefs[2].max(1), 0.0);
+    let n_c = plan.n_coefs[2].max(1);
+    let n_modes = req.modes as usize;
+    ws.c.resize(n_modes * n_c, 0.0);
     ws.out.resize(n_out.max(1), 0.0);
-    ws.pterms.clear();
-    ws.amps.clear();
-    ws.acc.clear();
-    ws.acc.resize(n_sel * n_t, 0.0);
+    // every mode's coefficient slots, and its slopes `[mode][integral][wanted output]`
+    ws.slopes.clear();
+    ws.slopes.resize(n_modes * n_int * n_sel, 0.0);
     ws.base.clear();
     ws.base.resize(n_sel, 0.0);
     for mode in 1..=req.modes {
         let m = req.mode(f64::from(mode), None);
-        k.coefficients(order, &m, &mut ws.c);
-        if !ws
-            .map
-            .probe(k, order, &m, ws.t[0], &ws.c, n_int, &mut ws.out)
-        {
+        let c = &mut ws.c[(mode as usize - 1) * n_c..mode as usize * n_c];
+        k.coefficients(order, &m, c);
+        if !ws.map.probe(k, order, &m, ws.t[0], c, n_int, &mut ws.out) {
             return None;
         }
-        ws.slopes.clear();
-        ws.slopes.resize(n_int * n_sel, 0.0);
+        let row0 = (mode as usize - 1) * n_int;
         for r in &ws.map.rows {
             let s = ws.map.sel.binary_search(&r.out).ok()?;
             ws.base[s] += r.b;
             for &(i, a) in &ws.map.entries[r.e0..r.e1] {
-                ws.slopes[i * n_sel + s] = a;
+                ws.slopes[(row0 + i) * n_sel + s] = a;
             }
         }
+    }
+    // the outputs summed directly, the others their combinations; the direct ones' slopes
+    ws.deps.split(n_modes * n_int, &ws.slopes, n_sel);
+    let nd = ws.deps.direct.len();
+    ws.dslopes.clear();
+    ws.dslopes.extend(
+        ws.slopes
+            .chunks_exact(n_sel.max(1))
+            .flat_map(|row| ws.deps.direct.iter().map(|&s| row[s])),
+    );
+    ws.pterms.clear();
+    ws.bases.clear();
+    ws.acc.clear();
+    ws.acc.resize(nd * n_t, 0.0);
+    for mode in 1..=req.modes {
+        let c = &ws.c[(mode as usize - 1) * n_c..mode as usize * n_c];
+        let row0 = (mode as usize - 1) * n_int;
         let mi = if mode_free { 0 } else { mode as usize - 1 };
         let lims = &ws.lims[mi * n_t * stride..(mi + 1) * n_t * stride];
+        ws.series.reset(n_pow, n_t);
         for r in &ws.recipes {
-            let slopes = &ws.slopes[r.integral * n_sel..(r.integral + 1) * n_sel];
+            let row = row0 + r.integral;
+            let slopes = &ws.dslopes[row * nd..(row + 1) * nd];
             if slopes.iter().all(|&a| a == 0.0) {
                 continue;
             }
-            each_component(r, &ws.osc, &ws.c, |coef, rt, ra, ph| {
+            each_component(r, &ws.osc, c, |coef, rt, ra, ph| {
                 let comp = Comp {
                     coef,
                     rt,
@@ -315,17 +350,24 @@ pub(super) fn derivs_into(
                 };
                 let sink = Sink {
                     pterms: &mut ws.pterms,
-                    amps: &mut ws.amps,
+                    bases: &mut ws.bases,
                     acc: &mut ws.acc,
+                    series: &mut ws.series,
                 };
                 comp.add_poly(
                     (r.t_pow, r.tau_pow),
-                    slopes,
+                    (slopes, row),
                     (&ws.t, lims, stride, h),
                     &ws.runs,
                     sink,
                 );
             });
+        }
+        if mode == 1 {
+            // as many terms for each mode
+            let n = ws.pterms.len() * (n_modes - 1);
+            ws.pterms.reserve(n);
+            ws.bases.reserve(n);
         }
         if let Some(report) = req.progress {
             if mode % PROGRESS_EVERY == 0 || mode == req.modes {
@@ -333,23 +375,128 @@ pub(super) fn derivs_into(
             }
         }
     }
-    merge_poly(&mut ws.pterms, &mut ws.amps, n_sel);
-    sum_pterms(&ws.pterms, &ws.amps, n_sel, &mut ws.basis, &mut ws.acc);
-    for (ti, row) in data.chunks_exact_mut(n_out).enumerate() {
-        row.fill(0.0);
-        for (s, &o) in ws.map.sel.iter().enumerate() {
-            row[o] = ws.base[s] + ws.acc[s * n_t + ti];
+    merge_poly(
+        &mut ws.pterms,
+        (&ws.bases, &ws.dslopes),
+        &mut ws.amps,
+        nd,
+        &mut ws.merge,
+    );
+    if nd > 0 {
+        sum_pterms(&ws.pterms, &ws.amps, nd, &mut ws.basis, &mut ws.acc);
+    }
+    // the outputs not wanted (`sel` is increasing)
+    ws.unwanted.clear();
+    let mut next = ws.map.sel.iter().peekable();
+    for o in 0..n_out {
+        if next.next_if(|&&w| w == o).is_none() {
+            ws.unwanted.push(o);
+        }
+    }
+    for row in data.chunks_exact_mut(n_out) {
+        for &o in &ws.unwanted {
+            row[o] = 0.0;
+        }
+    }
+    for (s, &o) in ws.map.sel.iter().enumerate() {
+        let out = data.iter_mut().skip(o).step_by(n_out);
+        ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
+        for (d, x) in out.zip(&ws.basis.mp) {
+            *d = ws.base[s] + x;
         }
     }
     // a non-finite value: the exact path finds it and says where
     data.iter().all(|v| v.is_finite()).then_some(Ok(()))
 }
 
-/// Where [`Comp::add_poly`] puts its terms and its series values (`acc[s * n_t + ti]`).
+/// Where [`Comp::add_poly`] puts its terms and its series values (`acc[s * n_t + ti]`), and
+/// the series values it has computed at this mode.
 struct Sink<'a> {
     pterms: &'a mut Vec<PTerm>,
-    amps: &'a mut Vec<Complex64>,
+    bases: &'a mut Vec<(Complex64, usize)>,
     acc: &'a mut [f64],
+    series: &'a mut SeriesCache,
+}
+
+/// The series integrals `int_lo^hi tau^p exp(pre + ra tau) dtau` of one mode by component
+/// (its rates, phase and limit slots: the integrals of one mode share their oscillators, so
+/// their recipes share components and differ in coefficient and powers), at each time once
+/// for every power `p < np` ([`exp_poly_integrals`]: the same numbers as one power at a time,
+/// the series' `G_k` and exponential formed once).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct SeriesCache {
+    /// `(ra, rt, ph)` bits and the limit slots.
+    keys: Vec<([u64; 6], usize, usize)>,
+    /// `[key][time]`: `(generation, i)`, the values at `vals[i * np..]` where the generation
+    /// is this mode's (so that a new mode forgets them without rewriting the slots).
+    slot: Vec<(u32, u32)>,
+    gen: u32,
+    vals: Vec<Complex64>,
+    np: usize,
+    n_t: usize,
+}
+
+impl SeriesCache {
+    /// Forgets the values (a new mode), `np` powers at `n_t` times.
+    fn reset(&mut self, np: usize, n_t: usize) {
+        self.keys.clear();
+        self.vals.clear();
+        self.np = np;
+        if n_t != self.n_t {
+            self.slot.clear();
+            self.n_t = n_t;
+        }
+        self.gen = self.gen.wrapping_add(1);
+        if self.gen == 0 {
+            self.slot.fill((0, 0));
+            self.gen = 1;
+        }
+    }
+
+    /// The key of `c`'s component.
+    fn key(&mut self, c: &Comp) -> usize {
+        let bits = [
+            c.ra.re.to_bits(),
+            c.ra.im.to_bits(),
+            c.rt.re.to_bits(),
+            c.rt.im.to_bits(),
+            c.ph.re.to_bits(),
+            c.ph.im.to_bits(),
+        ];
+        let key = (bits, c.lo, c.hi);
+        if let Some(k) = self.keys.iter().position(|x| *x == key) {
+            return k;
+        }
+        self.keys.push(key);
+        let n = self.keys.len() * self.n_t;
+        if self.slot.len() < n {
+            self.slot.resize(n, (0, 0));
+        }
+        self.keys.len() - 1
+    }
+
+    /// `int_lo^hi tau^p exp(pre + c.ra tau) dtau` at time `ti` (`pre = c.ph + c.rt t`).
+    #[allow(clippy::too_many_arguments)]
+    fn get(
+        &mut self,
+        key: usize,
+        ti: usize,
+        c: &Comp,
+        pre: Complex64,
+        lo: f64,
+        hi: f64,
+        p: u32,
+    ) -> Complex64 {
+        let np = self.np;
+        let e = &mut self.slot[key * self.n_t + ti];
+        if e.0 != self.gen {
+            let v0 = self.vals.len();
+            *e = (self.gen, (v0 / np) as u32);
+            self.vals.resize(v0 + np, Complex64::new(0.0, 0.0));
+            exp_poly_integrals(c.ra, pre, lo, hi, &mut self.vals[v0..]);
+        }
+        self.vals[e.1 as usize * np + p as usize]
+    }
 }
 
 /// `(t + h m)^k` (`k < MAX_POLY`) as the coefficients of `m^0, m^1, ...`.
@@ -375,7 +522,7 @@ impl Comp {
     fn add_poly(
         &self,
         (t_pow, tau_pow): (u32, u32),
-        slopes: &[f64],
+        (slopes, row): (&[f64], usize),
         (t, lims, stride, h): (&[f64], &[f64], usize, f64),
         runs: &[(usize, usize)],
         sink: Sink<'_>,
@@ -402,12 +549,14 @@ impl Comp {
                 let series = !closed || self.by_series(lim(n, self.lo), lim(n, self.hi));
                 let end = self.switch(n, n1, series, &lim);
                 if series {
+                    let key = sink.series.key(self);
                     for (ti, &tt) in t.iter().enumerate().take(end).skip(n) {
                         let (lo, hi) = (lim(ti, self.lo), lim(ti, self.hi));
                         if lo == hi {
                             continue;
                         }
-                        let v = exp_poly_integral(tau_pow, self.ra, self.ph + self.rt * tt, lo, hi);
+                        let pre = self.ph + self.rt * tt;
+                        let v = sink.series.get(key, ti, self, pre, lo, hi, tau_pow);
                         let mut re = self.coef.re * v.re - self.coef.im * v.im;
                         for _ in 0..kp {
                             re *= tt;
@@ -463,9 +612,9 @@ impl Comp {
                                 origin: n0,
                                 pow: i as u32,
                                 rate,
-                                amps: sink.amps.len(),
+                                amps: sink.bases.len(),
                             });
-                            sink.amps.extend(slopes.iter().map(|&a| base * a));
+                            sink.bases.push((base, row));
                         }
                     }
                 }
@@ -475,39 +624,238 @@ impl Comp {
     }
 }
 
+/// The sort key of [`merge_poly`]: `(n1, origin, pow, n0)` packed (32 bits each; no grid
+/// has `2^32` times), the rate's bits, the term's place.
+type PKey = (u128, u128, usize);
+
 /// [`merge`] for the derivative orders' terms: sorted by `(n1, origin, pow)` (a group summed
-/// together), start and rate, equal ones' amplitudes added (in the order they came). The
-/// amplitudes are compacted to the terms' order.
-fn merge_poly(terms: &mut Vec<PTerm>, amps: &mut Vec<Complex64>, n_sel: usize) {
-    let key = |t: &PTerm| {
-        (
-            t.n1,
-            t.origin,
-            t.pow,
-            t.n0,
-            t.rate.re.to_bits(),
-            t.rate.im.to_bits(),
-        )
+/// together), start and rate, equal ones' amplitudes added (in the order they came: the keys
+/// carry the terms' places). A term's amplitudes are `base * slopes[row * n_sel + s]` (`bases`
+/// by its `amps`); the merged amplitudes go to `amps` (`[term][output]`, the terms' `amps`
+/// renumbered). `scratch` holds the buffers.
+fn merge_poly(
+    terms: &mut Vec<PTerm>,
+    (bases, slopes): (&[(Complex64, usize)], &[f64]),
+    amps: &mut Vec<Complex64>,
+    n_sel: usize,
+    scratch: &mut MergeWs,
+) {
+    let key = |t: &PTerm, i: usize| -> PKey {
+        let g = (t.n1 as u128) << 96
+            | (t.origin as u128) << 64
+            | u128::from(t.pow) << 32
+            | t.n0 as u128;
+        let r = u128::from(t.rate.re.to_bits()) << 64 | u128::from(t.rate.im.to_bits());
+        (g, r, i)
     };
-    terms.sort_by_key(key);
-    let mut out: Vec<Complex64> = Vec::with_capacity(amps.len());
-    let mut w = 0;
-    for r in 0..terms.len() {
-        let src = terms[r].amps;
-        if w > 0 && key(&terms[w - 1]) == key(&terms[r]) {
-            let dst = terms[w - 1].amps;
-            for s in 0..n_sel {
-                out[dst + s] += amps[src + s];
+    scratch.keys.clear();
+    scratch
+        .keys
+        .extend(terms.iter().enumerate().map(|(i, t)| key(t, i)));
+    scratch.keys.sort_unstable();
+    amps.clear();
+    scratch.terms.clear();
+    for (r, &(g, rate, i)) in scratch.keys.iter().enumerate() {
+        let (base, row) = bases[terms[i].amps];
+        let sl = &slopes[row * n_sel..(row + 1) * n_sel];
+        if r > 0 && scratch.keys[r - 1].0 == g && scratch.keys[r - 1].1 == rate {
+            let dst = scratch.terms.last().map_or(0, |t: &PTerm| t.amps);
+            for (s, &a) in sl.iter().enumerate() {
+                amps[dst + s] += base * a;
             }
         } else {
-            terms[w] = terms[r];
-            terms[w].amps = out.len();
-            out.extend_from_slice(&amps[src..src + n_sel]);
-            w += 1;
+            let mut t = terms[i];
+            t.amps = amps.len();
+            scratch.terms.push(t);
+            amps.extend(sl.iter().map(|&a| base * a));
         }
     }
-    terms.truncate(w);
-    *amps = out;
+    std::mem::swap(terms, &mut scratch.terms);
+}
+
+/// The buffers of [`merge_poly`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct MergeWs {
+    keys: Vec<PKey>,
+    terms: Vec<PTerm>,
+}
+
+/// An output counts as a combination of the outputs summed directly where each of its slopes
+/// (by mode and integral) is the combination's to `DEP_TOL` of itself, plus [`DEP_FLOOR`] of
+/// the output's largest (see [`Deps::split`]).
+const DEP_TOL: f64 = 64.0 * f64::EPSILON;
+
+/// The combination's parts, `sum_k |v_k a_k|`, may be at most this many times the slope (plus
+/// the floor): where they cancel more, the output is summed directly.
+const DEP_PARTS: f64 = 16.0;
+
+/// The floor of [`DEP_TOL`]'s test, relative to an output's largest slope (`2^-20`).
+const DEP_FLOOR: f64 = 1.0 / 1_048_576.0;
+
+/// The most outputs the combinations are made of.
+const MAX_BASIS: usize = 16;
+
+/// How a wanted output's sum over the integrals is formed: directly (the `k`-th of
+/// [`Deps::direct`]), or as the combination `sum v acc_direct[k]` of `coefs[c0..c1]` (`(k,
+/// v)`; none: 0).
+#[derive(Clone, Copy, Debug)]
+enum Dep {
+    Direct(usize),
+    Comb(usize, usize),
+}
+
+/// The wanted outputs whose slopes (the outer map's, every mode's) are, to rounding, fixed
+/// linear combinations of those of others: the derivative orders' outputs often are (for the
+/// paper's model every derivative of `W = P / rho H(E I / rho)` by `I`, `E`, `rho`, `m_s` and
+/// `m_u` is a fixed combination of `H`, `H'` and `H''`: of the Hessian's 21 wanted outputs, 5
+/// are summed). Only the direct ones are summed over the terms and the times; each other one
+/// is its combination of their sums, which differs from its own sum by about `(DEP_TOL +
+/// DEP_PARTS eps) sum |slope| |integral|`, the form (and a few times the size) of the direct
+/// sum's own rounding.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Deps {
+    /// The outputs summed directly, in increasing order.
+    direct: Vec<usize>,
+    /// Each wanted output's way.
+    of: Vec<Dep>,
+    coefs: Vec<(usize, f64)>,
+    /// The orthonormal basis (`[basis][row]`) of the first independent direct outputs, the
+    /// direct outputs they are (`qk`) and the triangle `r` (`[row][MAX_BASIS]`) with `direct
+    /// columns = q r`.
+    q: Vec<f64>,
+    qk: Vec<usize>,
+    r: Vec<f64>,
+    res: Vec<f64>,
+    v: Vec<(usize, f64)>,
+}
+
+impl Deps {
+    /// Splits the `n_sel` outputs of the slopes `a` (`[row][output]`, `n_rows` rows), one
+    /// output after the other. One whose slopes are a combination `v` of the direct outputs'
+    /// so far (least squares on an orthonormal basis of the independent ones, or a multiple of
+    /// one outside it) is that combination, where it checks row by row against the direct
+    /// outputs' own slopes: `|a - sum v_k a_k| <= DEP_TOL (|a| + floor)` and `sum |v_k a_k| <=
+    /// DEP_PARTS (|a| + floor)`; any other is summed directly.
+    fn split(&mut self, n_rows: usize, a: &[f64], n_sel: usize) {
+        self.direct.clear();
+        self.of.clear();
+        self.coefs.clear();
+        self.q.clear();
+        self.qk.clear();
+        self.r.clear();
+        self.r.resize(MAX_BASIS * MAX_BASIS, 0.0);
+        let at = |t: usize, s: usize| a[t * n_sel + s];
+        for s in 0..n_sel {
+            let amax = (0..n_rows).fold(0.0f64, |m, t| m.max(at(t, s).abs()));
+            if amax == 0.0 {
+                self.of.push(Dep::Comb(self.coefs.len(), self.coefs.len()));
+                continue;
+            }
+            let floor = DEP_FLOOR * amax;
+            let direct = &self.direct;
+            // whether the combination `v` of the direct outputs is this one's, row by row
+            let fits = |v: &[(usize, f64)]| {
+                v.iter().all(|x| x.1.is_finite())
+                    && (0..n_rows).all(|t| {
+                        let x = at(t, s);
+                        let (mut comb, mut parts) = (0.0, 0.0);
+                        for &(k, vk) in v {
+                            let y = at(t, direct[k]) * vk;
+                            comb += y;
+                            parts += y.abs();
+                        }
+                        let lim = x.abs() + floor;
+                        (x - comb).abs() <= DEP_TOL * lim && parts <= DEP_PARTS * lim
+                    })
+            };
+            let nb = self.qk.len();
+            // the coordinates on the basis (twice: the second pass takes what the first left)
+            let mut c = [0.0f64; MAX_BASIS];
+            self.res.clear();
+            self.res.extend((0..n_rows).map(|t| at(t, s)));
+            for _ in 0..2 {
+                for (k, ck) in c.iter_mut().enumerate().take(nb) {
+                    let q = &self.q[k * n_rows..(k + 1) * n_rows];
+                    let d: f64 = q.iter().zip(&self.res).map(|(x, y)| x * y).sum();
+                    *ck += d;
+                    self.res.iter_mut().zip(q).for_each(|(x, qv)| *x -= d * qv);
+                }
+            }
+            self.v.clear();
+            if nb > 0 {
+                // v from r v = c (upper triangular)
+                let mut v = [0.0f64; MAX_BASIS];
+                for k in (0..nb).rev() {
+                    let mut x = c[k];
+                    for (j, vj) in v.iter().enumerate().take(nb).skip(k + 1) {
+                        x -= self.r[k * MAX_BASIS + j] * vj;
+                    }
+                    v[k] = x / self.r[k * MAX_BASIS + k];
+                }
+                self.v
+                    .extend(v[..nb].iter().enumerate().map(|(k, &vk)| (self.qk[k], vk)));
+                if !fits(&self.v) {
+                    self.v.clear();
+                }
+            }
+            if self.v.is_empty() {
+                // a multiple of a direct output outside the basis (one nearly a combination
+                // of the basis, but not to rounding)
+                let single = (0..direct.len())
+                    .filter(|k| !self.qk.contains(k))
+                    .find_map(|k| {
+                        let p = direct[k];
+                        let (mut ab, mut bb) = (0.0, 0.0);
+                        for t in 0..n_rows {
+                            ab += at(t, s) * at(t, p);
+                            bb += at(t, p) * at(t, p);
+                        }
+                        let v = [(k, ab / bb)];
+                        fits(&v).then_some(v)
+                    });
+                self.v.extend(single.into_iter().flatten());
+            }
+            if !self.v.is_empty() {
+                let c0 = self.coefs.len();
+                self.coefs.extend_from_slice(&self.v);
+                self.of.push(Dep::Comb(c0, self.coefs.len()));
+                continue;
+            }
+            // summed directly, and a basis vector where independent enough
+            let norm = (0..n_rows).map(|t| at(t, s) * at(t, s)).sum::<f64>().sqrt();
+            let rho = self.res.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let k = self.direct.len();
+            self.direct.push(s);
+            self.of.push(Dep::Direct(k));
+            if nb < MAX_BASIS && rho > 1e-8 * norm {
+                for (j, &cj) in c.iter().enumerate().take(nb) {
+                    self.r[j * MAX_BASIS + nb] = cj;
+                }
+                self.r[nb * MAX_BASIS + nb] = rho;
+                self.q.extend(self.res.iter().map(|x| x / rho));
+                self.qk.push(k);
+            }
+        }
+    }
+
+    /// Wanted output `s`'s sum over the integrals at every time into `row`, from the direct
+    /// outputs' sums `acc` (`[direct][time]`, `n_t` a row): its own, or its combination.
+    fn output(&self, s: usize, acc: &[f64], n_t: usize, row: &mut Vec<f64>) {
+        row.clear();
+        let direct = |k: usize| &acc[k * n_t..(k + 1) * n_t];
+        match self.of[s] {
+            Dep::Direct(k) => row.extend_from_slice(direct(k)),
+            Dep::Comb(c0, c1) => match self.coefs[c0..c1].split_first() {
+                None => row.resize(n_t, 0.0),
+                Some((&(k0, v0), rest)) => {
+                    row.extend(direct(k0).iter().map(|x| v0 * x));
+                    for &(k, v) in rest {
+                        row.iter_mut().zip(direct(k)).for_each(|(o, x)| *o += v * x);
+                    }
+                }
+            },
+        }
+    }
 }
 
 /// The buffers of [`sum_pterms`].
@@ -1668,5 +2016,83 @@ mod tests {
         let via = crate::evaluate(&k, &req_bent).expect("evaluates");
         let exact = crate::oracle::evaluate_exact(&k, &req_bent).expect("evaluates");
         assert_eq!(via.data, exact.data);
+    }
+
+    #[test]
+    fn outputs_whose_slopes_are_combinations_are_summed_as_them() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let n_rows = 12;
+        let n_sel = 8;
+        // the slopes `[row][output]`
+        let mut a = vec![0.0; n_rows * n_sel];
+        for t in 0..n_rows {
+            let mut u = || 0.5 + uniform(&mut state);
+            let a0 = u();
+            // in row 3 outputs 0 and 1 nearly cancel in output 5
+            let a1 = if t == 3 { -a0 * (1.0 - 1e-3) } else { u() };
+            let row = &mut a[t * n_sel..(t + 1) * n_sel];
+            row[0] = a0;
+            row[1] = a1;
+            row[2] = a1 * 3.5;
+            row[3] = a0 * 2.0 + a1 * 3.0;
+            // 4 stays 0
+            row[5] = a0 + a1;
+            row[6] = u();
+            // proportional but for 1e-10 in one row: not to rounding
+            row[7] = a0 * -0.25 * if t == 7 { 1.0 + 1e-10 } else { 1.0 };
+        }
+        let mut deps = Deps::default();
+        deps.split(n_rows, &a, n_sel);
+        assert_eq!(deps.direct, [0, 1, 5, 6, 7]);
+        assert!(matches!(deps.of[2], Dep::Comb(..)));
+        assert!(matches!(deps.of[3], Dep::Comb(..)));
+        assert!(matches!(deps.of[4], Dep::Comb(c0, c1) if c0 == c1));
+        // one term per row, its amplitudes `base * slopes`: every output summed, and the
+        // direct ones alone
+        let c = |re: f64, im: f64| Complex64::new(re, im);
+        let n_t = 70;
+        let mut terms = Vec::new();
+        let mut amps = Vec::new();
+        let mut damps = Vec::new();
+        for t in 0..n_rows {
+            let base = c(uniform(&mut state), uniform(&mut state));
+            let row = &a[t * n_sel..(t + 1) * n_sel];
+            amps.extend(row.iter().map(|&x| base * x));
+            damps.extend(deps.direct.iter().map(|&s| base * row[s]));
+            terms.push(PTerm {
+                n0: 0,
+                n1: n_t,
+                origin: 0,
+                pow: (t % 2) as u32,
+                rate: c(-0.01 * uniform(&mut state), 0.3 * uniform(&mut state)),
+                amps: t * n_sel,
+            });
+        }
+        let mut bws = BasisWs::default();
+        let mut all = vec![0.0; n_sel * n_t];
+        sum_pterms(&terms, &amps, n_sel, &mut bws, &mut all);
+        let nd = deps.direct.len();
+        for (i, t) in terms.iter_mut().enumerate() {
+            t.amps = i * nd;
+        }
+        let mut direct = vec![0.0; nd * n_t];
+        sum_pterms(&terms, &damps, nd, &mut bws, &mut direct);
+        let mut got = Vec::new();
+        for s in 0..n_sel {
+            deps.output(s, &direct, n_t, &mut got);
+            let want = &all[s * n_t..(s + 1) * n_t];
+            if deps.direct.contains(&s) {
+                assert_eq!(got, want, "output {s}");
+                continue;
+            }
+            if s == 4 {
+                assert!(got.iter().all(|&v| v == 0.0));
+                continue;
+            }
+            let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (x, y) in got.iter().zip(want) {
+                assert!((x - y).abs() <= 1e-14 * scale, "output {s}: {x} vs {y}");
+            }
+        }
     }
 }

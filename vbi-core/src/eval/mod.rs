@@ -953,11 +953,10 @@ fn mask_wrt(plan: &Plan, req: &Request<'_>, data: &mut [f64]) {
     wrt_outputs(plan.n_params(), req.order, wrt, &mut sel);
     let mut keep = vec![false; n_out];
     sel.iter().for_each(|&m| keep[m] = true);
+    let zero: Vec<usize> = (0..n_out).filter(|&o| !keep[o]).collect();
     for row in data.chunks_exact_mut(n_out) {
-        for (d, &k) in row.iter_mut().zip(&keep) {
-            if !k {
-                *d = 0.0;
-            }
+        for &o in &zero {
+            row[o] = 0.0;
         }
     }
 }
@@ -1372,7 +1371,8 @@ pub(crate) mod declares {
 
     /// `engine`, saying `mode_free` for [`Kernels::limits_mode_free`] and `time_free` for its
     /// value's [`Kernels::outer_time_free`] (the other orders: `false`), whatever the engine
-    /// itself says (for the project's models, as the generated kernels: both `true`).
+    /// itself says (for the project's models, as the generated kernels: both `true`); its
+    /// [`Kernels::output_time_free`] is the engine's.
     pub(crate) struct Declares {
         pub(crate) engine: Engine,
         pub(crate) mode_free: bool,
@@ -1408,6 +1408,9 @@ pub(crate) mod declares {
         }
         fn outer_time_free(&self, order: Order) -> bool {
             self.time_free && order == Order::Value
+        }
+        fn output_time_free(&self, output: usize) -> bool {
+            self.engine.output_time_free(output)
         }
     }
 }
