@@ -20,7 +20,11 @@
 //! [`Request::with_wrt`], all of them for a full request) is time-free
 //! ([`Kernels::output_time_free`]; for the smooth road, all but the outputs by `L` and `v`), per
 //! mode the wanted outputs are probed as their linear map of the integrals (the exact path's
-//! `OuterMap`). A term `t^k tau^p` of an integral is, on a run where a limit is `tau = l_0 + d
+//! `OuterMap`). Outputs whose slopes (every mode's, every integral's) are to rounding a fixed
+//! combination of other outputs' are that combination of their sums ([`Deps`]: checked slope
+//! by slope, to `64 eps` of each, where the combination does not cancel; for the paper's
+//! Hessian by its five random parameters 5 of the 21 outputs are summed, for its gradient 2 of
+//! 6); only the others, the direct outputs, are summed over terms and times. A term `t^k tau^p` of an integral is, on a run where a limit is `tau = l_0 + d
 //! m` and `t = t_0 + h m` (`m` counted from the run's start), the antiderivative `exp(ra tau)
 //! Q_p(tau)` times `t^k`: `sum_i c_i m^i s^m`, `i <= k + p`. So every component gives one term
 //! per power and limit, carrying the amplitudes of all the wanted outputs (the map's slopes
@@ -31,7 +35,9 @@
 //! AVX2 where the CPU has it, without fused multiply-add; four outputs at a time on one load of
 //! `w_n`, each output's operations in the same order as alone). Where the closed form cancels
 //! (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is [`exp_poly_integral`], time by
-//! time. The unwanted outputs are 0, as `Request::with_wrt` documents.
+//! time, once per mode, component and time for all the powers the recipes take (the recipes
+//! of one mode share their components). The unwanted outputs are 0, as `Request::with_wrt`
+//! documents.
 //!
 //! Nothing depends on the summation order but the last bits: the exact path stays the oracle
 //! (`tests` below compare them). Anything the paths do not cover (a non-uniform grid, a road
@@ -624,15 +630,38 @@ impl Comp {
     }
 }
 
-/// The sort key of [`merge_poly`]: `(n1, origin, pow, n0)` packed (32 bits each; no grid
-/// has `2^32` times), the rate's bits, the term's place.
-type PKey = (u128, u128, usize);
+/// The key of [`merge_poly`]: `(n1, origin, pow, n0)` packed (32 bits each; no grid has
+/// `2^32` times) and the rate's bits.
+type PKey = (u128, u128);
 
-/// [`merge`] for the derivative orders' terms: sorted by `(n1, origin, pow)` (a group summed
-/// together), start and rate, equal ones' amplitudes added (in the order they came: the keys
-/// carry the terms' places). A term's amplitudes are `base * slopes[row * n_sel + s]` (`bases`
-/// by its `amps`); the merged amplitudes go to `amps` (`[term][output]`, the terms' `amps`
-/// renumbered). `scratch` holds the buffers.
+/// A multiply-rotate hasher for [`PKey`]s (the keys are bits of rates and indices, not chosen by
+/// an adversary).
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl std::hash::Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7cc1_b727_220a_95);
+    }
+    fn write_u128(&mut self, x: u128) {
+        self.write_u64(x as u64);
+        self.write_u64((x >> 64) as u64);
+    }
+}
+
+/// [`merge`] for the derivative orders' terms: equal ones (the same `(n1, origin, pow)`, start
+/// and rate) merged, their amplitudes added in the order they came, then sorted by that key
+/// (`(n1, origin, pow)` first: a group summed together). A term's amplitudes are `base *
+/// slopes[row * n_sel + s]` (`bases` by its `amps`); the merged amplitudes go to `amps`
+/// (`[term][output]`, the terms' `amps` renumbered). `scratch` holds the buffers.
 fn merge_poly(
     terms: &mut Vec<PTerm>,
     (bases, slopes): (&[(Complex64, usize)], &[f64]),
@@ -640,44 +669,55 @@ fn merge_poly(
     n_sel: usize,
     scratch: &mut MergeWs,
 ) {
-    let key = |t: &PTerm, i: usize| -> PKey {
+    let key = |t: &PTerm| -> PKey {
         let g = (t.n1 as u128) << 96
             | (t.origin as u128) << 64
             | u128::from(t.pow) << 32
             | t.n0 as u128;
         let r = u128::from(t.rate.re.to_bits()) << 64 | u128::from(t.rate.im.to_bits());
-        (g, r, i)
+        (g, r)
     };
-    scratch.keys.clear();
-    scratch
-        .keys
-        .extend(terms.iter().enumerate().map(|(i, t)| key(t, i)));
-    scratch.keys.sort_unstable();
-    amps.clear();
+    scratch.index.clear();
     scratch.terms.clear();
-    for (r, &(g, rate, i)) in scratch.keys.iter().enumerate() {
-        let (base, row) = bases[terms[i].amps];
+    scratch.amps.clear();
+    for t in terms.iter() {
+        let (base, row) = bases[t.amps];
         let sl = &slopes[row * n_sel..(row + 1) * n_sel];
-        if r > 0 && scratch.keys[r - 1].0 == g && scratch.keys[r - 1].1 == rate {
-            let dst = scratch.terms.last().map_or(0, |t: &PTerm| t.amps);
-            for (s, &a) in sl.iter().enumerate() {
-                amps[dst + s] += base * a;
+        let next = scratch.terms.len();
+        let at = *scratch.index.entry(key(t)).or_insert(next);
+        if at < next {
+            let dst = &mut scratch.amps[at * n_sel..(at + 1) * n_sel];
+            for (d, &a) in dst.iter_mut().zip(sl) {
+                *d += base * a;
             }
         } else {
-            let mut t = terms[i];
-            t.amps = amps.len();
-            scratch.terms.push(t);
-            amps.extend(sl.iter().map(|&a| base * a));
+            scratch.terms.push(*t);
+            scratch.amps.extend(sl.iter().map(|&a| base * a));
         }
     }
-    std::mem::swap(terms, &mut scratch.terms);
+    // sorted (the keys are distinct now)
+    scratch.order.clear();
+    scratch.order.extend(0..scratch.terms.len());
+    let merged = &scratch.terms;
+    scratch.order.sort_unstable_by_key(|&i| key(&merged[i]));
+    terms.clear();
+    amps.clear();
+    for &i in &scratch.order {
+        terms.push(PTerm {
+            amps: amps.len(),
+            ..merged[i]
+        });
+        amps.extend_from_slice(&scratch.amps[i * n_sel..(i + 1) * n_sel]);
+    }
 }
 
 /// The buffers of [`merge_poly`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct MergeWs {
-    keys: Vec<PKey>,
+    index: std::collections::HashMap<PKey, usize, std::hash::BuildHasherDefault<KeyHasher>>,
     terms: Vec<PTerm>,
+    amps: Vec<Complex64>,
+    order: Vec<usize>,
 }
 
 /// An output counts as a combination of the outputs summed directly where each of its slopes

@@ -526,6 +526,9 @@ pub struct Workspace {
     ode: crate::ode::OdeWorkspace,
     /// A restricted request's wanted outputs and their linear map of the integrals.
     map: OuterMap,
+    /// Whether the last evaluation left the entries its request does not want at 0 (the lean
+    /// derivatives do), so that `mask_wrt` need not.
+    masked: bool,
 }
 
 /// The wanted outputs of a restricted request ([`Request::with_wrt`]) at one mode, as the
@@ -868,8 +871,11 @@ fn history(
     check_wrt(plan, req)?;
     let n_out = plan.n_outputs(req.order);
     let mut data = vec![0.0; req.times.len() * n_out];
-    fill(&mut Workspace::default(), &mut data)?;
-    mask_wrt(plan, req, &mut data);
+    let mut ws = Workspace::default();
+    fill(&mut ws, &mut data)?;
+    if !ws.masked {
+        mask_wrt(plan, req, &mut data);
+    }
     Ok(History {
         times: req.times.to_vec(),
         order: req.order,
@@ -890,13 +896,16 @@ pub fn evaluate_into(
     data: &mut [f64],
 ) -> Result<(), ResponseError> {
     check_wrt(k.plan(), req)?;
+    ws.masked = false;
     if let Some(sys) = k.coupled() {
         crate::ode::evaluate_into(sys, req, &mut ws.ode, data)?;
     } else {
         check_response_index(req)?;
         superposed_into(k, req, false, ws, data)?;
     }
-    mask_wrt(k.plan(), req, data);
+    if !ws.masked {
+        mask_wrt(k.plan(), req, data);
+    }
     Ok(())
 }
 
@@ -983,6 +992,8 @@ fn superposed_into(
     // the bank first: it refuses too many modes before the smooth part runs over them
     let b = bank::Bank::for_sum(k, req, &ws.bank)?;
     expanded_into(k, &req.with_road(None), ws, data)?;
+    // the road's part fills every entry
+    ws.masked = false;
     let weights: Vec<Complex64> = r
         .harmonics()
         .map(|(_, amp, phase)| Complex64::from_polar(amp, -phase))
@@ -1026,10 +1037,13 @@ fn expanded_into(
     ws: &mut Workspace,
     data: &mut [f64],
 ) -> Result<(), ResponseError> {
+    ws.masked = false;
     if let Some(r) = lean::value_into(k, req, &mut ws.lean, data) {
         return r;
     }
     if let Some(r) = lean::derivs_into(k, req, &mut ws.lean, data) {
+        // the entries a restricted request does not want are 0 already
+        ws.masked = r.is_ok();
         return r;
     }
     exact_into(k, req, ws, data)
