@@ -405,10 +405,10 @@ pub(super) fn derivs_into(
         }
     }
     for (s, &o) in ws.map.sel.iter().enumerate() {
-        let out = data.iter_mut().skip(o).step_by(n_out);
         ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
-        for (d, x) in out.zip(&ws.basis.mp) {
-            *d = ws.base[s] + x;
+        let b = ws.base[s];
+        for (row, x) in data.chunks_exact_mut(n_out).zip(&ws.basis.mp) {
+            row[o] = b + x;
         }
     }
     // a non-finite value: the exact path finds it and says where
