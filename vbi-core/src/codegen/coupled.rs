@@ -314,6 +314,7 @@ fn system_tokens(p: &SystemPlan) -> TokenStream {
     });
     let switch = p.switch_params.iter().map(|&i| Literal::u32_unsuffixed(i));
     let n_angles = Literal::usize_unsuffixed(p.n_angles);
+    let nonzero = p.member_nonzero.iter();
     let late = p.late_sums.iter().map(|&i| Literal::u32_unsuffixed(i));
     let [nge, nme, ns, nra] =
         [p.n_global_eqs, p.n_member_eqs, p.n_sums, p.n_road_args].map(Literal::usize_unsuffixed);
@@ -331,6 +332,7 @@ fn system_tokens(p: &SystemPlan) -> TokenStream {
         switch_params: ::std::borrow::Cow::Borrowed(&[#(#switch),*]),
         late_sums: ::std::borrow::Cow::Borrowed(&[#(#late),*]),
         n_angles: #n_angles,
+        member_nonzero: ::std::borrow::Cow::Borrowed(&[#(#nonzero),*]),
     })
 }
 

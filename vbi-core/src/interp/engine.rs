@@ -556,6 +556,7 @@ static EMPTY_SYSTEM: SystemPlan = SystemPlan {
     late_sums: std::borrow::Cow::Borrowed(&[]),
     responses: std::borrow::Cow::Borrowed(&[]),
     n_angles: 0,
+    member_nonzero: std::borrow::Cow::Borrowed(&[]),
 };
 
 /// The four functions of [`Coupled`], each one call of `self.system_fn` (the compiled

@@ -477,6 +477,13 @@ pub fn lower_system(ir: &mut ModelIr) -> Result<LoweredSystem, RowError> {
     switch_params.sort_unstable();
     switch_params.dedup();
 
+    // the member rows' value coefficients that are identically zero (their derivatives are
+    // too): the fixed-shape step leaves their products out
+    let member_nonzero: Vec<bool> = values[1]
+        .iter()
+        .map(|&n| cx.g.as_const(n) != Some(0.0))
+        .collect();
+
     // derivatives with respect to the parameters, derivative-major
     let roots = values.map(|v| {
         let mut all = v.clone();
@@ -503,6 +510,7 @@ pub fn lower_system(ir: &mut ModelIr) -> Result<LoweredSystem, RowError> {
 
     let plan = SystemPlan {
         n_angles: shapes.len() / 2,
+        member_nonzero: member_nonzero.into(),
         switch_params: switch_params.into(),
         late_sums: late
             .iter()

@@ -101,6 +101,13 @@ pub struct SystemPlan {
     /// [`Coupled::angles`]' `n_angles` angles `a_i` (free of `j`, reading `t`: the contact
     /// point's `j pi v t / L`) as inputs, [`mode_shapes`]' values, not computing them.
     pub n_angles: usize,
+    /// Which value coefficients of the member rows are not identically zero (the symbolic
+    /// row's partial derivative by the column is not the constant 0), `[row][column]`:
+    /// [`n_member_rows`](Self::n_member_rows) times [`n_cols`](Self::n_cols) flags, or empty
+    /// (not known: every entry may be nonzero). The integrator's fixed-shape value step leaves
+    /// out the products with the others (the bridge equation's sprung-mass columns, the
+    /// summands' vehicle columns).
+    pub member_nonzero: Cow<'static, [bool]>,
 }
 
 impl SystemPlan {
@@ -117,6 +124,13 @@ impl SystemPlan {
     /// Rows of [`Coupled::member_rows`]: the member equations, then one summand per sum.
     pub fn n_member_rows(&self) -> usize {
         self.n_member_eqs + self.n_sums
+    }
+
+    /// Whether member row `r`'s value coefficient of column `c` may be nonzero (`false`:
+    /// identically zero, [`member_nonzero`](Self::member_nonzero)).
+    pub fn member_may_read(&self, r: usize, c: usize) -> bool {
+        let n = self.n_cols();
+        self.member_nonzero.len() != self.n_member_rows() * n || self.member_nonzero[r * n + c]
     }
 
     /// The first column of each group: `[own, globals, sums, roads, constant]`.

@@ -74,6 +74,8 @@ impl QuarterCar {
                 late_sums: std::borrow::Cow::Borrowed(&[]),
                 // its mode shapes computed directly, in its member rows
                 n_angles: 0,
+                // its zeros not known: every entry may be nonzero
+                member_nonzero: Cow::Borrowed(&[]),
                 responses: Cow::Owned(vec![Cow::Borrowed("W"), Cow::Borrowed("F_c")]),
             },
         }

@@ -443,6 +443,11 @@ pub(super) struct Work {
     /// The response the run reports (its sums are the only ones the specialised step forms
     /// besides those an equation reads).
     resp: usize,
+    /// The coupling columns (`0..nb`, bit `c`; past 64 always) some member equation may read
+    /// and whether some summand may read a global ([`SystemPlan::member_nonzero`]: the
+    /// others are identically zero; [`Shape::cpl`], [`Shape::sum_glob`]).
+    cpl: u64,
+    sum_glob: bool,
 }
 
 /// `name = value, ...` of the parameters by index (the coupled kernels do not name them).
@@ -467,6 +472,13 @@ fn column_name(d: usize, np: usize) -> String {
 }
 
 impl Work {
+    /// Whether the last fixed-shape value step was one of the built-in vehicles' (every size a
+    /// constant: [`step_value_fused`]'s kinds; tests).
+    #[cfg(test)]
+    pub(super) fn took_fixed_shape(&self) -> bool {
+        matches!(self.fac.shape, Some((_, kind)) if kind < 4)
+    }
+
     /// Sizes the buffers for a run of `plan` with `columns` (reusing the allocations).
     fn setup(&mut self, plan: &SystemPlan, modes: usize, np: usize, columns: &Columns<'_>) {
         let d = Dims::new(plan, modes, np, columns);
@@ -579,6 +591,17 @@ impl Work {
             });
         self.block2 =
             d.w == 2 && d.nme == 1 && plan.member_rates[..] == [Rate::Next, Rate::Equation(0)];
+        // the couplings the lowering knows to be identically zero
+        let mem_eqs = &self.mem_eqs;
+        self.cpl = (0..nb.min(64))
+            .filter(|&c| {
+                mem_eqs
+                    .iter()
+                    .any(|&(_, q)| plan.member_may_read(q, d.w + c))
+            })
+            .fold(0, |m, c| m | 1 << c);
+        self.sum_glob =
+            (0..d.k).any(|m| (0..d.nv).any(|c| plan.member_may_read(d.nme + m, d.w + c)));
         self.fac.want.clear();
         self.fac.ucol.clear();
         self.fac.ucol.resize(nb, 0);
@@ -737,21 +760,26 @@ fn eval_rows(
     pt: &mut Point,
 ) {
     pt.t = t;
-    sys.global_rows(order, &ctx(req, 1), t, &mut pt.glob);
+    let first = ctx(req, 1);
+    sys.global_rows(order, &first, t, &mut pt.glob);
     shapes.fill(sys, req, order, d, t);
     let n = d.ndr * d.sm();
     let len = cache.len() / d.modes.max(1);
+    // one context for every mode, its number counted up (exact: small integers)
+    let mut m = first;
     for j in 0..d.modes {
+        debug_assert_eq!(m.j, (j + 1) as f64);
         sys.member_rows_cached(
             order,
-            &ctx(req, j + 1),
+            &m,
             t,
             &cache[j * len..(j + 1) * len],
             shapes.of(d, j),
             &mut pt.mem[j * n..(j + 1) * n],
         );
+        m.j += 1.0;
     }
-    sys.road_args(order, &ctx(req, 1), t, &mut pt.args);
+    sys.road_args(order, &first, t, &mut pt.args);
 }
 
 /// `r, r', r'', r'''` of the profile at `u`: `r^(n)(u) = sum_k a_k w_k^n cos(w_k u - phi_k +
@@ -1374,7 +1402,7 @@ fn step_value_fused(ws: &mut Work, hh: f64, report: bool) -> Result<(), String> 
     let (shape, kind) = match ws.fac.shape {
         Some(known) if !fresh => known,
         _ => {
-            let shape = Shape::of(&d, d.nv + n_act, ws.kin.len(), &ws.fac.act, ws.pairs);
+            let shape = Shape::of(ws, d.nv + n_act);
             let kind = [QUARTER_CAR, QUARTER_CAR_OFF, SPRUNG_MASS, SPRUNG_MASS_OFF]
                 .iter()
                 .position(|&s| block2 && s == shape)
@@ -1413,6 +1441,9 @@ const QUARTER_CAR: Shape = Shape {
     nk: 2,
     prefix: true,
     pairs: true,
+    // the bridge equation reads `yu, yu'` and the first two sums, no summand the vehicle
+    cpl: 0b11_1100,
+    sum_glob: false,
 };
 const QUARTER_CAR_OFF: Shape = Shape {
     na: 4,
@@ -1422,6 +1453,7 @@ const SPRUNG_MASS: Shape = Shape {
     nv: 2,
     na: 4,
     nk: 1,
+    cpl: 0b1111,
     ..QUARTER_CAR
 };
 const SPRUNG_MASS_OFF: Shape = Shape {
@@ -1554,12 +1586,22 @@ struct Shape {
     /// a kinematic row) and `y'`'s an equation ([`Work::pairs`]): then the kinematic rows are
     /// `0, 2, ...` and the others the odd globals and the sums.
     pairs: bool,
+    /// The coupling columns (`0..nb`) the member equation may read (bit `c`, [`Work::cpl`]):
+    /// the products with the others (identically zero) are left out.
+    cpl: u64,
+    /// Whether some summand may read a global: if not, the summands' global columns are left
+    /// out.
+    sum_glob: bool,
 }
 
 impl Shape {
-    fn of(d: &Dims, na: usize, nk: usize, act: &[usize], pairs: bool) -> Shape {
+    fn of(ws: &Work, na: usize) -> Shape {
+        let (d, act) = (&ws.d, &ws.fac.act);
         Shape {
-            pairs,
+            pairs: ws.pairs,
+            cpl: ws.cpl,
+            sum_glob: ws.sum_glob,
+            nk: ws.kin.len(),
             prefix: act.iter().enumerate().all(|(i, &m)| i == m),
             w: d.w,
             nv: d.nv,
@@ -1567,8 +1609,13 @@ impl Shape {
             nr: d.nr,
             nme: d.nme,
             na,
-            nk,
         }
+    }
+
+    /// Whether the member equation may read coupling column `c` ([`Shape::cpl`]).
+    #[inline(always)]
+    fn reads(&self, c: usize) -> bool {
+        c >= 64 || self.cpl >> c & 1 != 0
     }
 }
 
@@ -1589,10 +1636,7 @@ fn step_value_fused_sized(
     let Shape {
         w, nv, k, nr, nme, ..
     } = shape;
-    debug_assert_eq!(
-        shape,
-        Shape::of(&d, shape.na, ws.kin.len(), &ws.fac.act, ws.pairs)
-    );
+    debug_assert_eq!(shape, Shape::of(ws, shape.na));
     debug_assert_eq!(d.nc, 1);
     debug_assert_eq!(d.ndr, 1);
     debug_assert!(!block2 || (w == 2 && ws.block2));
@@ -1765,16 +1809,26 @@ fn step_value_fused_sized(
                 } else {
                     &mut m_mat[(nv + ia) * na..(nv + ia + 1) * na]
                 };
-                for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[2..2 + nv]) {
-                    *mc -= b;
+                // (the identically zero columns left out: `x - 0 = x`, the entries never `-0`)
+                debug_assert!(shape.sum_glob || srow[2..2 + nv].iter().all(|&b| b == 0.0));
+                if shape.sum_glob {
+                    for (mc, &b) in mrow[..nv].iter_mut().zip(&srow[2..2 + nv]) {
+                        *mc -= b;
+                    }
                 }
                 if shape.prefix {
-                    for (mc, &v) in mrow.iter_mut().zip(&cpl[..na]) {
-                        *mc -= alpha * v;
+                    for (u, (mc, &v)) in mrow.iter_mut().zip(&cpl[..na]).enumerate() {
+                        debug_assert!(shape.reads(u) || v == 0.0);
+                        if shape.reads(u) {
+                            *mc -= alpha * v;
+                        }
                     }
                 } else {
                     for (mc, &c) in mrow.iter_mut().zip(ucol) {
-                        *mc -= alpha * cpl[c];
+                        debug_assert!(shape.reads(c) || cpl[c] == 0.0);
+                        if shape.reads(c) {
+                            *mc -= alpha * cpl[c];
+                        }
                     }
                 }
             }
@@ -1973,14 +2027,19 @@ fn step_value_fused_sized(
             // zero coefficient adds a zero: the same value, at most the sign of a zero differs
             // from the sum over the nonzero ones alone)
             let cpl = &r0[2..2 + nb];
+            // (the identically zero ones left out too)
             let mut g1 = -0.0;
             if shape.prefix {
-                for (&zu, &v) in zu.iter().zip(&cpl[..na]) {
-                    g1 += v * zu;
+                for (u, (&zu, &v)) in zu.iter().zip(&cpl[..na]).enumerate() {
+                    if shape.reads(u) {
+                        g1 += v * zu;
+                    }
                 }
             } else {
                 for (&zu, &c) in zu.iter().zip(&fac.ucol[..na]) {
-                    g1 += cpl[c] * zu;
+                    if shape.reads(c) {
+                        g1 += cpl[c] * zu;
+                    }
                 }
             }
             let x0 = nxj[0] + hh * (pinv[1] * g1);
@@ -1991,8 +2050,15 @@ fn step_value_fused_sized(
             nfj[1] = ej[1] + (r0[0] * x0 + r0[1] * x1) + g1;
             for &m in &fac.want {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
-                ns_sum[m] +=
-                    forcing(srow) + (srow[0] * x0 + srow[1] * x1) + dot(&srow[2..2 + nv], g_now);
+                let own = forcing(srow) + (srow[0] * x0 + srow[1] * x1);
+                // (the summands' global columns left out where they are identically zero: a
+                // sum of zeros added to `own` leaves it, and the sum, which is never `-0`,
+                // as they are)
+                ns_sum[m] += if shape.sum_glob {
+                    own + dot(&srow[2..2 + nv], g_now)
+                } else {
+                    own
+                };
             }
         }
     }

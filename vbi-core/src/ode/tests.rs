@@ -300,6 +300,13 @@ fn specialised_and_generic(sys: &dyn Coupled, p: &[f64], x: f64) -> Vec<(Vec<f64
                     ws.work.generic = generic;
                     evaluate_scheme_into(sys, &req, scheme, &mut ws, data).expect("integrates");
                     assert!(ws.work.block2, "the members are [q, q'] with one equation");
+                    // the models' known zeros make their shapes the built-in ones
+                    let known = !sys.system().member_nonzero.is_empty();
+                    assert_eq!(
+                        ws.work.took_fixed_shape(),
+                        known && !generic,
+                        "the fixed-shape step"
+                    );
                 }
                 let [fast, slow] = got;
                 out.push((fast, slow));
