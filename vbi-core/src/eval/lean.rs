@@ -1949,6 +1949,14 @@ mod tests {
         w
     }
 
+    /// A request of [`the_lean_derivatives_are_the_exact_ones_to_rounding`]: the full one, or
+    /// the one restricted to the first or the second list of parameters.
+    #[derive(Clone, Copy, Debug)]
+    enum Wanted {
+        Full,
+        Wrt(usize),
+    }
+
     #[test]
     fn the_lean_derivatives_are_the_exact_ones_to_rounding() {
         let smooth = smooth_engine();
@@ -1961,19 +1969,38 @@ mod tests {
         ];
         // I, E, rho, m_s, m_u; and zeta with two of them
         let wrts: [&[usize]; 2] = [&[1, 3, 4, 5, 6], &[2, 4, 6]];
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        // (t0, h, n): past the exit L/v = 8 s at a grid point and between points, on the span
-        // only, and from before the entry
+        // (t0, h, n): past the exit L/v = 8 s at a grid point (at the means) and between
+        // points, on the span only, and from before the entry (past the exit at the means)
         let grids: [(f64, f64, usize); 4] = [
             (0.0, 0.01, 1001),
             (0.0, 0.013, 900),
             (0.0, 0.005, 700),
             (-0.5, 0.02, 500),
         ];
-        for (k, what) in models {
+        use Order::{Gradient as G, Hessian as H};
+        use Wanted::{Full, Wrt};
+        // Every model, each order on each model, each grid, 1/10/25 modes (1 at the means,
+        // more at drawn parameters), the full request (the lean path where the span and the
+        // speed are constants, declined where they are parameters) and each restricted one;
+        // not their cross product (the exact path, the oracle, is slow in a debug build):
+        // (model, grid, modes, order, requests)
+        let cases: [(usize, usize, u32, Order, &[Wanted]); 9] = [
+            (0, 0, 1, G, &[Full, Wrt(0)]),
+            (0, 1, 10, H, &[Wrt(1)]),
+            (0, 3, 25, H, &[Wrt(1)]),
+            (1, 3, 1, H, &[Full, Wrt(0)]),
+            (1, 2, 10, G, &[Wrt(1)]),
+            (2, 0, 10, H, &[Full, Wrt(1)]),
+            (2, 2, 25, G, &[Full, Wrt(0)]),
+            (3, 1, 1, G, &[Full, Wrt(1)]),
+            (3, 3, 10, H, &[Full, Wrt(0)]),
+        ];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for (m, g, modes, order, wanted) in cases {
+            let (k, what) = models[m];
+            let (t0, h, n) = grids[g];
             let plan = k.plan();
             let names: Vec<&str> = plan.params.iter().map(|q| q.name.as_ref()).collect();
-            let means = plan.means();
             let full_lean = !names.contains(&"L");
             let wrt_of = |w: &[usize]| -> Vec<usize> {
                 // the parameters by their place in the smooth road's list
@@ -1982,43 +2009,42 @@ mod tests {
                     .filter_map(|&i| names.iter().position(|n| *n == all[i]))
                     .collect()
             };
-            for &(t0, h, n) in &grids {
-                let times: Vec<f64> = (0..n).map(|i| t0 + i as f64 * h).collect();
-                for (modes, draw) in [(1, 0), (10, 1), (25, 2)] {
-                    let p: Vec<f64> = means
-                        .iter()
-                        .map(|&m| {
-                            m * if draw == 0 {
-                                1.0
-                            } else {
-                                0.8 + 0.4 * uniform(&mut state)
-                            }
-                        })
-                        .collect();
-                    for order in [Order::Gradient, Order::Hessian] {
-                        let n_out = plan.n_outputs(order);
-                        let req = Request::new(&p, 13.0, &times, modes).with_order(order);
-                        let (lean, exact) = both_derivs(k, &req);
-                        assert_eq!(lean.is_some(), full_lean, "{what}: full request");
-                        if let Some(lean) = lean {
-                            let w = worst_by_column(&lean, &exact, n_out);
-                            eprintln!("{what} full {order:?} {t0} {h} {modes}: {w:.1e}");
-                            assert!(w < 1e-12, "{what} full {order:?} {t0} {h} {modes}: {w:e}");
-                        }
-                        for wrt in wrts {
-                            let wrt = wrt_of(wrt);
-                            let req = req.with_wrt(&wrt);
-                            let (lean, exact) = both_derivs(k, &req);
-                            let lean = lean.expect("the lean path applies");
-                            let w = worst_by_column(&lean, &exact, n_out);
-                            eprintln!("{what} {wrt:?} {order:?} {t0} {h} {modes}: {w:.1e}");
-                            assert!(
-                                w < 1e-12,
-                                "{what} {wrt:?} {order:?} {t0} {h} {modes}: {w:e}"
-                            );
-                        }
+            let times: Vec<f64> = (0..n).map(|i| t0 + i as f64 * h).collect();
+            let p: Vec<f64> = plan
+                .means()
+                .iter()
+                .map(|&m| {
+                    m * if modes == 1 {
+                        1.0
+                    } else {
+                        0.8 + 0.4 * uniform(&mut state)
                     }
+                })
+                .collect();
+            let n_out = plan.n_outputs(order);
+            let base = Request::new(&p, 13.0, &times, modes).with_order(order);
+            for &want in wanted {
+                let wrt = match want {
+                    Full => None,
+                    Wrt(i) => Some(wrt_of(wrts[i])),
+                };
+                let req = match &wrt {
+                    None => base,
+                    Some(w) => base.with_wrt(w),
+                };
+                let case = format!("{what} {want:?} {wrt:?} {order:?} {t0} {h} {modes}");
+                if wrt.is_none() && !full_lean {
+                    // the outputs read t (by L): the lean path declines the full request
+                    let mut out = vec![0.0; n * n_out];
+                    let got = derivs_into(k, &req, &mut LeanWs::default(), &mut out);
+                    assert!(got.is_none(), "{case}: declined");
+                    continue;
                 }
+                let (lean, exact) = both_derivs(k, &req);
+                let lean = lean.expect("the lean path applies");
+                let w = worst_by_column(&lean, &exact, n_out);
+                eprintln!("{case}: {w:.1e}");
+                assert!(w < 1e-12, "{case}: {w:e}");
             }
         }
     }
