@@ -903,9 +903,6 @@ impl Deps {
 pub(crate) struct BasisWs {
     /// `(n - origin)^pow` on a group's range.
     mp: Vec<f64>,
-    /// One term's basis on a block, `s^(n - n0) (n - origin)^pow`, real and imaginary parts.
-    wr: Vec<f64>,
-    wi: Vec<f64>,
     /// The outputs a term's amplitudes reach (nonzero), in increasing order.
     nz: Vec<usize>,
 }
@@ -984,7 +981,9 @@ fn four_rows(acc: &mut [f64], n_t: usize, b0: usize, w: usize, s: [usize; 4]) ->
 /// BLOCK`, formed once per term by halving, `s^j = s^(j/2) s^(j - j/2)`; the anchor advanced by
 /// `s^BLOCK`), then each output's `Re(amp_s w_n)`, a product the compiler vectorises over the
 /// times. Every basis value carries the rounding of a few multiplications (no recurrence
-/// accumulates over a block).
+/// accumulates over a block). A whole block is formed and multiplied out with its length
+/// known at compile time (fixed arrays: no bounds checks, the loops unrolled), and a power 0
+/// skips its product by 1; only a term's last, partial block takes the general loops.
 fn sum_pterms(
     terms: &[PTerm],
     amps: &[Complex64],
@@ -1024,8 +1023,7 @@ fn sum_pterms_base(
     acc: &mut [f64],
 ) {
     let n_t = acc.len() / n_sel.max(1);
-    bws.wr.resize(BLOCK, 0.0);
-    bws.wi.resize(BLOCK, 0.0);
+    let (mut wr, mut wi) = ([0.0f64; BLOCK], [0.0f64; BLOCK]);
     let mut pr = [0.0f64; BLOCK];
     let mut pi = [0.0f64; BLOCK];
     let mut i = 0;
@@ -1063,18 +1061,34 @@ fn sum_pterms_base(
             while b0 < t.n1 {
                 let w = (t.n1 - b0).min(BLOCK);
                 let mp = &bws.mp[b0 - g0..b0 - g0 + w];
-                let (wr, wi) = (&mut bws.wr[..w], &mut bws.wi[..w]);
                 let (ar, ai) = (anchor.re, anchor.im);
-                for (((x, y), (&r, &i)), &m) in wr
-                    .iter_mut()
-                    .zip(wi.iter_mut())
-                    .zip(pr[..w].iter().zip(&pi[..w]))
-                    .zip(mp)
-                {
-                    *x = (ar * r - ai * i) * m;
-                    *y = (ar * i + ai * r) * m;
+                if w == BLOCK {
+                    // a whole block: the lengths known (no bounds checks, the loops unrolled
+                    // and vectorised); a power 0 multiplies by 1 (the same bits), skipped
+                    let mp: &[f64; BLOCK] = mp.try_into().expect("a block");
+                    if pow == 0 {
+                        for q in 0..BLOCK {
+                            wr[q] = ar * pr[q] - ai * pi[q];
+                            wi[q] = ar * pi[q] + ai * pr[q];
+                        }
+                    } else {
+                        for q in 0..BLOCK {
+                            wr[q] = (ar * pr[q] - ai * pi[q]) * mp[q];
+                            wi[q] = (ar * pi[q] + ai * pr[q]) * mp[q];
+                        }
+                    }
+                } else {
+                    for (((x, y), (&r, &i)), &m) in wr[..w]
+                        .iter_mut()
+                        .zip(wi[..w].iter_mut())
+                        .zip(pr[..w].iter().zip(&pi[..w]))
+                        .zip(mp)
+                    {
+                        *x = (ar * r - ai * i) * m;
+                        *y = (ar * i + ai * r) * m;
+                    }
                 }
-                let (wr, wi) = (&*wr, &*wi);
+                let (wr, wi) = (&wr[..w], &wi[..w]);
                 // four outputs at a time (the basis loaded once for them; each output's
                 // operations, and so its bits, as one at a time)
                 let mut quads = bws.nz.chunks_exact(4);
@@ -1086,6 +1100,16 @@ fn sum_pterms_base(
                 for &s in quads.remainder() {
                     let (re, im) = (amp[s].re, amp[s].im);
                     let out = &mut acc[s * n_t + b0..s * n_t + b0 + w];
+                    if let (Ok(out), Ok(x), Ok(y)) = (
+                        <&mut [f64; BLOCK]>::try_from(&mut *out),
+                        <&[f64; BLOCK]>::try_from(wr),
+                        <&[f64; BLOCK]>::try_from(wi),
+                    ) {
+                        for q in 0..BLOCK {
+                            out[q] += re * x[q] - im * y[q];
+                        }
+                        continue;
+                    }
                     for ((o, &x), &y) in out.iter_mut().zip(wr).zip(wi) {
                         *o += re * x - im * y;
                     }
