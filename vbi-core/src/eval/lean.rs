@@ -903,9 +903,6 @@ impl Deps {
 pub(crate) struct BasisWs {
     /// `(n - origin)^pow` on a group's range.
     mp: Vec<f64>,
-    /// One term's basis on a block, `s^(n - n0) (n - origin)^pow`, real and imaginary parts.
-    wr: Vec<f64>,
-    wi: Vec<f64>,
     /// The outputs a term's amplitudes reach (nonzero), in increasing order.
     nz: Vec<usize>,
 }
@@ -984,7 +981,9 @@ fn four_rows(acc: &mut [f64], n_t: usize, b0: usize, w: usize, s: [usize; 4]) ->
 /// BLOCK`, formed once per term by halving, `s^j = s^(j/2) s^(j - j/2)`; the anchor advanced by
 /// `s^BLOCK`), then each output's `Re(amp_s w_n)`, a product the compiler vectorises over the
 /// times. Every basis value carries the rounding of a few multiplications (no recurrence
-/// accumulates over a block).
+/// accumulates over a block). A whole block is formed and multiplied out with its length
+/// known at compile time (fixed arrays: no bounds checks, the loops unrolled), and a power 0
+/// skips its product by 1; only a term's last, partial block takes the general loops.
 fn sum_pterms(
     terms: &[PTerm],
     amps: &[Complex64],
@@ -1024,8 +1023,7 @@ fn sum_pterms_base(
     acc: &mut [f64],
 ) {
     let n_t = acc.len() / n_sel.max(1);
-    bws.wr.resize(BLOCK, 0.0);
-    bws.wi.resize(BLOCK, 0.0);
+    let (mut wr, mut wi) = ([0.0f64; BLOCK], [0.0f64; BLOCK]);
     let mut pr = [0.0f64; BLOCK];
     let mut pi = [0.0f64; BLOCK];
     let mut i = 0;
@@ -1063,18 +1061,34 @@ fn sum_pterms_base(
             while b0 < t.n1 {
                 let w = (t.n1 - b0).min(BLOCK);
                 let mp = &bws.mp[b0 - g0..b0 - g0 + w];
-                let (wr, wi) = (&mut bws.wr[..w], &mut bws.wi[..w]);
                 let (ar, ai) = (anchor.re, anchor.im);
-                for (((x, y), (&r, &i)), &m) in wr
-                    .iter_mut()
-                    .zip(wi.iter_mut())
-                    .zip(pr[..w].iter().zip(&pi[..w]))
-                    .zip(mp)
-                {
-                    *x = (ar * r - ai * i) * m;
-                    *y = (ar * i + ai * r) * m;
+                if w == BLOCK {
+                    // a whole block: the lengths known (no bounds checks, the loops unrolled
+                    // and vectorised); a power 0 multiplies by 1 (the same bits), skipped
+                    let mp: &[f64; BLOCK] = mp.try_into().expect("a block");
+                    if pow == 0 {
+                        for q in 0..BLOCK {
+                            wr[q] = ar * pr[q] - ai * pi[q];
+                            wi[q] = ar * pi[q] + ai * pr[q];
+                        }
+                    } else {
+                        for q in 0..BLOCK {
+                            wr[q] = (ar * pr[q] - ai * pi[q]) * mp[q];
+                            wi[q] = (ar * pi[q] + ai * pr[q]) * mp[q];
+                        }
+                    }
+                } else {
+                    for (((x, y), (&r, &i)), &m) in wr[..w]
+                        .iter_mut()
+                        .zip(wi[..w].iter_mut())
+                        .zip(pr[..w].iter().zip(&pi[..w]))
+                        .zip(mp)
+                    {
+                        *x = (ar * r - ai * i) * m;
+                        *y = (ar * i + ai * r) * m;
+                    }
                 }
-                let (wr, wi) = (&*wr, &*wi);
+                let (wr, wi) = (&wr[..w], &wi[..w]);
                 // four outputs at a time (the basis loaded once for them; each output's
                 // operations, and so its bits, as one at a time)
                 let mut quads = bws.nz.chunks_exact(4);
@@ -1086,6 +1100,16 @@ fn sum_pterms_base(
                 for &s in quads.remainder() {
                     let (re, im) = (amp[s].re, amp[s].im);
                     let out = &mut acc[s * n_t + b0..s * n_t + b0 + w];
+                    if let (Ok(out), Ok(x), Ok(y)) = (
+                        <&mut [f64; BLOCK]>::try_from(&mut *out),
+                        <&[f64; BLOCK]>::try_from(wr),
+                        <&[f64; BLOCK]>::try_from(wi),
+                    ) {
+                        for q in 0..BLOCK {
+                            out[q] += re * x[q] - im * y[q];
+                        }
+                        continue;
+                    }
                     for ((o, &x), &y) in out.iter_mut().zip(wr).zip(wi) {
                         *o += re * x - im * y;
                     }
@@ -1949,6 +1973,14 @@ mod tests {
         w
     }
 
+    /// A request of [`the_lean_derivatives_are_the_exact_ones_to_rounding`]: the full one, or
+    /// the one restricted to the first or the second list of parameters.
+    #[derive(Clone, Copy, Debug)]
+    enum Wanted {
+        Full,
+        Wrt(usize),
+    }
+
     #[test]
     fn the_lean_derivatives_are_the_exact_ones_to_rounding() {
         let smooth = smooth_engine();
@@ -1961,19 +1993,38 @@ mod tests {
         ];
         // I, E, rho, m_s, m_u; and zeta with two of them
         let wrts: [&[usize]; 2] = [&[1, 3, 4, 5, 6], &[2, 4, 6]];
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        // (t0, h, n): past the exit L/v = 8 s at a grid point and between points, on the span
-        // only, and from before the entry
+        // (t0, h, n): past the exit L/v = 8 s at a grid point (at the means) and between
+        // points, on the span only, and from before the entry (past the exit at the means)
         let grids: [(f64, f64, usize); 4] = [
             (0.0, 0.01, 1001),
             (0.0, 0.013, 900),
             (0.0, 0.005, 700),
             (-0.5, 0.02, 500),
         ];
-        for (k, what) in models {
+        use Order::{Gradient as G, Hessian as H};
+        use Wanted::{Full, Wrt};
+        // Every model, each order on each model, each grid, 1/10/25 modes (1 at the means,
+        // more at drawn parameters), the full request (the lean path where the span and the
+        // speed are constants, declined where they are parameters) and each restricted one;
+        // not their cross product (the exact path, the oracle, is slow in a debug build):
+        // (model, grid, modes, order, requests)
+        let cases: [(usize, usize, u32, Order, &[Wanted]); 9] = [
+            (0, 0, 1, G, &[Full, Wrt(0)]),
+            (0, 1, 10, H, &[Wrt(1)]),
+            (0, 3, 25, H, &[Wrt(1)]),
+            (1, 3, 1, H, &[Full, Wrt(0)]),
+            (1, 2, 10, G, &[Wrt(1)]),
+            (2, 0, 10, H, &[Full, Wrt(1)]),
+            (2, 2, 25, G, &[Full, Wrt(0)]),
+            (3, 1, 1, G, &[Full, Wrt(1)]),
+            (3, 3, 10, H, &[Full, Wrt(0)]),
+        ];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for (m, g, modes, order, wanted) in cases {
+            let (k, what) = models[m];
+            let (t0, h, n) = grids[g];
             let plan = k.plan();
             let names: Vec<&str> = plan.params.iter().map(|q| q.name.as_ref()).collect();
-            let means = plan.means();
             let full_lean = !names.contains(&"L");
             let wrt_of = |w: &[usize]| -> Vec<usize> {
                 // the parameters by their place in the smooth road's list
@@ -1982,43 +2033,42 @@ mod tests {
                     .filter_map(|&i| names.iter().position(|n| *n == all[i]))
                     .collect()
             };
-            for &(t0, h, n) in &grids {
-                let times: Vec<f64> = (0..n).map(|i| t0 + i as f64 * h).collect();
-                for (modes, draw) in [(1, 0), (10, 1), (25, 2)] {
-                    let p: Vec<f64> = means
-                        .iter()
-                        .map(|&m| {
-                            m * if draw == 0 {
-                                1.0
-                            } else {
-                                0.8 + 0.4 * uniform(&mut state)
-                            }
-                        })
-                        .collect();
-                    for order in [Order::Gradient, Order::Hessian] {
-                        let n_out = plan.n_outputs(order);
-                        let req = Request::new(&p, 13.0, &times, modes).with_order(order);
-                        let (lean, exact) = both_derivs(k, &req);
-                        assert_eq!(lean.is_some(), full_lean, "{what}: full request");
-                        if let Some(lean) = lean {
-                            let w = worst_by_column(&lean, &exact, n_out);
-                            eprintln!("{what} full {order:?} {t0} {h} {modes}: {w:.1e}");
-                            assert!(w < 1e-12, "{what} full {order:?} {t0} {h} {modes}: {w:e}");
-                        }
-                        for wrt in wrts {
-                            let wrt = wrt_of(wrt);
-                            let req = req.with_wrt(&wrt);
-                            let (lean, exact) = both_derivs(k, &req);
-                            let lean = lean.expect("the lean path applies");
-                            let w = worst_by_column(&lean, &exact, n_out);
-                            eprintln!("{what} {wrt:?} {order:?} {t0} {h} {modes}: {w:.1e}");
-                            assert!(
-                                w < 1e-12,
-                                "{what} {wrt:?} {order:?} {t0} {h} {modes}: {w:e}"
-                            );
-                        }
+            let times: Vec<f64> = (0..n).map(|i| t0 + i as f64 * h).collect();
+            let p: Vec<f64> = plan
+                .means()
+                .iter()
+                .map(|&m| {
+                    m * if modes == 1 {
+                        1.0
+                    } else {
+                        0.8 + 0.4 * uniform(&mut state)
                     }
+                })
+                .collect();
+            let n_out = plan.n_outputs(order);
+            let base = Request::new(&p, 13.0, &times, modes).with_order(order);
+            for &want in wanted {
+                let wrt = match want {
+                    Full => None,
+                    Wrt(i) => Some(wrt_of(wrts[i])),
+                };
+                let req = match &wrt {
+                    None => base,
+                    Some(w) => base.with_wrt(w),
+                };
+                let case = format!("{what} {want:?} {wrt:?} {order:?} {t0} {h} {modes}");
+                if wrt.is_none() && !full_lean {
+                    // the outputs read t (by L): the lean path declines the full request
+                    let mut out = vec![0.0; n * n_out];
+                    let got = derivs_into(k, &req, &mut LeanWs::default(), &mut out);
+                    assert!(got.is_none(), "{case}: declined");
+                    continue;
                 }
+                let (lean, exact) = both_derivs(k, &req);
+                let lean = lean.expect("the lean path applies");
+                let w = worst_by_column(&lean, &exact, n_out);
+                eprintln!("{case}: {w:.1e}");
+                assert!(w < 1e-12, "{case}: {w:e}");
             }
         }
     }
