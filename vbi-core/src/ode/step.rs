@@ -249,6 +249,27 @@ struct Factor {
     /// form (`usize::MAX`: none).
     mask: Option<u64>,
     shape: Option<(Shape, usize)>,
+    /// [`step_value_fused`] on the common block structure: the members' inverted blocks
+    /// `P_j^-1` of the last step lengths, [`BLOCK_SLOTS`] slots chosen by the bits of `hh`
+    /// ([`block_slot`]), `[slot][mode][BLOCK_LEN]`: `hh`, the two own columns the block was
+    /// formed from, a pad, `P_j^-1`. A block is taken from its slot only where `hh` and the
+    /// own columns are the same bits (the same inputs: the same inverse); the runs' step
+    /// lengths take a few values each (the step ends are rounded times), so most steps find
+    /// every block.
+    blocks: Vec<f64>,
+}
+
+/// The slots of [`Factor::blocks`].
+const BLOCK_SLOTS: usize = 32;
+/// The numbers of one member's entry in [`Factor::blocks`].
+const BLOCK_LEN: usize = 8;
+
+/// The slot of [`Factor::blocks`] for the step half-length `hh` (its bits mixed, so that
+/// lengths that differ in the last bits spread over the slots).
+#[inline(always)]
+fn block_slot(hh: f64) -> usize {
+    (hh.to_bits().wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - BLOCK_SLOTS.trailing_zeros()))
+        as usize
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -565,6 +586,8 @@ impl Work {
         self.fac.n_nz.clear();
         self.fac.n_nz.resize(d.modes, 0);
         resize(&mut self.fac.p, d.w * d.w + 2 * d.w);
+        // every entry's `hh` zero: no step has it (`hh > 0`), so every slot starts empty
+        resize(&mut self.fac.blocks, BLOCK_SLOTS * d.modes * BLOCK_LEN);
         self.fac.ppiv.clear();
         self.fac.ppiv.resize(d.w, 0);
         self.fac.act.clear();
@@ -1725,6 +1748,10 @@ fn step_value_fused_sized(
         z[i] = cur.x[i] + hh * (cur.f[i] + e[i]);
     }
     z[nv..na].fill(0.0);
+    // the members' blocks of this step length's slot ([`Factor::blocks`]; `hh > 0`, finite:
+    // else every block formed again and none taken from the slot)
+    let cacheable = hh > 0.0 && hh.is_finite();
+    let at = block_slot(hh) * d.modes * BLOCK_LEN;
     // first pass: each member's block eliminated
     if block2 {
         // the buffers as local slices, so that their pointers stay in registers (a store
@@ -1734,7 +1761,7 @@ fn step_value_fused_sized(
         let nx = &mut next.x[..ns];
         let e = &mut e[..ns];
         let z = &mut z[..na];
-        let pinv_all = &mut fac.pinv[..d.modes * 4];
+        let blocks = &mut fac.blocks[at..at + d.modes * BLOCK_LEN];
         let slot = &slot[..k];
         let act = &act[..na - nv];
         // the active sums' rows of the dense system and their right-hand sides accumulated
@@ -1760,25 +1787,43 @@ fn step_value_fused_sized(
             .zip(nx[nv..].chunks_exact_mut(2))
             .zip(e[nv..].chunks_exact_mut(2))
             .zip(cx[nv..].chunks_exact(2).zip(cf[nv..].chunks_exact(2)))
-            .zip(pinv_all.chunks_exact_mut(4));
-        for (j, ((((rows, nxj), ej), (cxj, cfj)), pinv_j)) in members.enumerate() {
+            .zip(blocks.chunks_exact_mut(BLOCK_LEN));
+        for (j, ((((rows, nxj), ej), (cxj, cfj)), entry)) in members.enumerate() {
             // the equation row (the rate of q') and its coupling columns `[B_j C_j]`
             let r0 = &rows[..ncol];
             let cpl = &r0[2..2 + nb];
-            // P_j = [[1, -hh], [-hh a_0, 1 - hh a_1]], inverted
-            let mut p = [
-                1.0 - hh * 0.0,
-                0.0 - hh * 1.0,
-                0.0 - hh * r0[0],
-                1.0 - hh * r0[1],
-            ];
-            // inverted in registers, kept for the second pass (read back here from the
-            // stores, it would stall the loads that a wide load of two entries needs)
-            let mut pinv = [0.0; 4];
-            if !invert_small(&mut p, 2, &mut fac.ppiv, &mut pinv) {
-                return Err(format!("step matrix of mode {}", j + 1));
-            }
-            pinv_j.copy_from_slice(&pinv);
+            // P_j = [[1, -hh], [-hh a_0, 1 - hh a_1]], inverted, or its inverse of the same
+            // inputs from the slot (kept there for the second pass too)
+            let bits = |v: f64| v.to_bits();
+            let pinv = if cacheable
+                && bits(entry[0]) == bits(hh)
+                && bits(entry[1]) == bits(r0[0])
+                && bits(entry[2]) == bits(r0[1])
+            {
+                [entry[4], entry[5], entry[6], entry[7]]
+            } else {
+                let mut p = [
+                    1.0 - hh * 0.0,
+                    0.0 - hh * 1.0,
+                    0.0 - hh * r0[0],
+                    1.0 - hh * r0[1],
+                ];
+                let mut pinv = [0.0; 4];
+                if !invert_small(&mut p, 2, &mut fac.ppiv, &mut pinv) {
+                    return Err(format!("step matrix of mode {}", j + 1));
+                }
+                entry.copy_from_slice(&[
+                    if cacheable { hh } else { 0.0 },
+                    r0[0],
+                    r0[1],
+                    0.0,
+                    pinv[0],
+                    pinv[1],
+                    pinv[2],
+                    pinv[3],
+                ]);
+                pinv
+            };
             ej[0] = 0.0;
             let f1 = forcing(r0);
             ej[1] = f1;
@@ -2020,8 +2065,9 @@ fn step_value_fused_sized(
             .zip(nx[nv..].chunks_exact_mut(2))
             .zip(nf[nv..].chunks_exact_mut(2))
             .zip(e[nv..].chunks_exact(2))
-            .zip(fac.pinv[..d.modes * 4].chunks_exact(4));
-        for ((((rows, nxj), nfj), ej), pinv) in members {
+            .zip(fac.blocks[at..at + d.modes * BLOCK_LEN].chunks_exact(BLOCK_LEN));
+        for ((((rows, nxj), nfj), ej), entry) in members {
+            let pinv = &entry[4..8];
             let r0 = &rows[..ncol];
             // `cpl[c] * zf[c]` over the unknowns' coupling columns `c`, in column order (a
             // zero coefficient adds a zero: the same value, at most the sign of a zero differs
