@@ -351,6 +351,7 @@ fn member_cached(
         |n: &'static str, m: &'static str, ty: &TokenStream| -> ArgSpec { (n, m, ty.clone()) };
     let mut symbols = BTreeSet::new();
     let (mut cache_bodies, mut row_bodies, mut lens) = (Vec::new(), Vec::new(), Vec::new());
+    let mut lens_n = Vec::new();
     for order in Order::ALL {
         let roots = sys.roots(SystemFn::MemberRows, order);
         let live: Vec<NodeId> = live_roots(g, roots).into_iter().map(|(_, n)| n).collect();
@@ -380,6 +381,7 @@ fn member_cached(
         cache_bodies.push(cb);
         row_bodies.push(rb);
         lens.push(Literal::usize_unsuffixed(parts.len()));
+        lens_n.push(parts.len());
     }
     let three = |v: Vec<TokenStream>| -> Result<[TokenStream; 3], String> {
         v.try_into()
@@ -440,6 +442,41 @@ fn member_cached(
     let (cp, cc) = (cache.params, cache.call);
     let (rp, rc) = (rows.params, rows.call);
     let items = [cache.items, rows.items];
+    // every mode's rows in one loop per order (the order a constant in each, so that the
+    // dispatch folds and the time's parts are computed once): the same calls as mode by mode
+    let n_shapes = 2 * sys.plan.n_angles;
+    let ns = Literal::usize_unsuffixed(n_shapes);
+    // each mode's slices zipped (no index to check); a mode without time-free parts or
+    // without shapes reads an empty slice, as the mode-by-mode calls do
+    let modes_loop = |o: TokenStream, len: usize| {
+        let lit = Literal::usize_unsuffixed(len);
+        let caches = if len == 0 {
+            quote!(::std::iter::repeat(&all_cache[..0]))
+        } else {
+            quote!(all_cache.chunks_exact(#lit))
+        };
+        let shapes = if n_shapes == 0 {
+            quote!(::std::iter::repeat(&all_shapes[..0]))
+        } else {
+            quote!(all_shapes.chunks_exact(#ns))
+        };
+        quote! {{
+            let order = #o;
+            let mut mj = *first;
+            let slices = all_out.chunks_exact_mut(n).zip(#caches).zip(#shapes).take(modes);
+            for ((out, cache), shapes) in slices {
+                let m = &mj;
+                #rc
+                mj.j += 1.0;
+            }
+        }}
+    };
+    let loops = [
+        modes_loop(quote!(::vbi_core::Order::Value), lens_n[0]),
+        modes_loop(quote!(::vbi_core::Order::Gradient), lens_n[1]),
+        modes_loop(quote!(::vbi_core::Order::Hessian), lens_n[2]),
+    ];
+    let [v0, v1, v2] = &loops;
     let impls = quote! {
         fn member_cache_len(&self, order: ::vbi_core::Order) -> usize {
             match order {
@@ -450,6 +487,27 @@ fn member_cached(
         }
         fn member_cache(&self, #cp) { #cc }
         fn member_rows_cached(&self, #rp) { #rc }
+        #[allow(unused_variables, clippy::too_many_arguments)]
+        fn member_rows_cached_modes(
+            &self,
+            order: ::vbi_core::Order,
+            first: &::vbi_core::ModeContext<'_>,
+            t: f64,
+            modes: usize,
+            all_cache: &[f64],
+            all_shapes: &[f64],
+            all_out: &mut [f64],
+        ) {
+            if modes == 0 || all_out.is_empty() {
+                return;
+            }
+            let n = all_out.len() / modes;
+            match order {
+                ::vbi_core::Order::Value => #v0,
+                ::vbi_core::Order::Gradient => #v1,
+                ::vbi_core::Order::Hessian => #v2,
+            }
+        }
     };
     Ok((quote!(#(#items)*), impls, symbols))
 }

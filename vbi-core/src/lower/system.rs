@@ -239,6 +239,36 @@ pub trait Coupled: Sync {
     ) {
         self.member_rows_with(order, m, t, shapes, out);
     }
+    /// [`Coupled::member_rows_cached`] of `modes` modes at once, the first `m`'s and each next
+    /// one's number `m.j` one more (`+ 1.0`): mode `i`'s (0-based) time-free parts at
+    /// `cache[i * len..(i + 1) * len]` (`len = cache.len() / modes`), its mode shapes at
+    /// `shapes[i * 2 n_angles..]` ([`mode_shapes`]' layout; empty without angles), its rows at
+    /// `out[i * n..(i + 1) * n]` (`n = out.len() / modes`): the same values, bit for bit (the
+    /// generated kernels run one loop, without a call through the trait per mode).
+    #[allow(clippy::too_many_arguments)]
+    fn member_rows_cached_modes(
+        &self,
+        order: Order,
+        m: &ModeContext<'_>,
+        t: f64,
+        modes: usize,
+        cache: &[f64],
+        shapes: &[f64],
+        out: &mut [f64],
+    ) {
+        if modes == 0 {
+            return;
+        }
+        let (len, n) = (cache.len() / modes, out.len() / modes);
+        let ns = 2 * self.system().n_angles;
+        let mut mj = *m;
+        for i in 0..modes {
+            let sh = shapes.get(i * ns..(i + 1) * ns).unwrap_or(&[]);
+            let o = &mut out[i * n..(i + 1) * n];
+            self.member_rows_cached(order, &mj, t, &cache[i * len..(i + 1) * len], sh, o);
+            mj.j += 1.0;
+        }
+    }
     /// For each road argument `a`: `u_a` (slot `2a`) and `du_a/dt` (slot `2a + 1`) at time `t`.
     fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]);
 }

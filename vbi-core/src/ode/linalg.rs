@@ -108,6 +108,70 @@ pub(super) fn gauss_solve_sized(a: &mut [f64], n: usize, b: &mut [f64]) -> bool 
     true
 }
 
+/// [`gauss_solve_sized`] for a constant `N`, in arrays on the stack (no bounds to check, the
+/// rows swapped whole): the same operations in the same order, so the same bits; `a` (row
+/// major, `N x N`) is read, not destroyed.
+#[inline(always)]
+pub(super) fn gauss_solve_fixed<const N: usize>(a: &[f64], b: &mut [f64]) -> bool {
+    let mut m = [[0.0f64; N]; N];
+    for (row, src) in m.iter_mut().zip(a.chunks_exact(N)) {
+        row.copy_from_slice(src);
+    }
+    let b = &mut b[..N];
+    let mut v = [0.0f64; N];
+    v.copy_from_slice(b);
+    // `f64::max` of the entries' magnitudes: the plain comparison gives the same (the
+    // accumulator is never NaN, a NaN entry is passed over by both)
+    let mut scale = 0.0f64;
+    for x in m.iter().flatten() {
+        let x = x.abs();
+        if x > scale {
+            scale = x;
+        }
+    }
+    let tiny = 1e-13 * scale;
+    for i in 0..N {
+        // the pivot of `pivot`
+        let mut p = i;
+        let mut best = m[i][i].abs();
+        for (r, row) in m.iter().enumerate().skip(i + 1) {
+            let x = row[i].abs();
+            if x > best {
+                best = x;
+                p = r;
+            }
+        }
+        if best.is_nan() || best <= tiny {
+            return false;
+        }
+        if p != i {
+            m.swap(i, p);
+            v.swap(i, p);
+        }
+        let (upper, lower) = m.split_at_mut(i + 1);
+        let piv = &upper[i];
+        let inv = 1.0 / piv[i];
+        for (r, row) in lower.iter_mut().enumerate() {
+            let l = row[i] * inv;
+            if l != 0.0 {
+                for c in i + 1..N {
+                    row[c] -= l * piv[c];
+                }
+                v[i + 1 + r] -= l * v[i];
+            }
+        }
+    }
+    for i in (0..N).rev() {
+        let mut x = v[i];
+        for q in i + 1..N {
+            x -= m[i][q] * v[q];
+        }
+        v[i] = x / m[i][i];
+    }
+    b.copy_from_slice(&v);
+    true
+}
+
 /// Solves `A X = B` in place for the columns `lo..hi` of `b` (`b[row * stride + col]`), given
 /// the factors of [`lu_factor`].
 pub(super) fn lu_solve(
@@ -226,6 +290,62 @@ mod tests {
         }
         let mut sing = [1.0, 2.0, 2.0, 4.0];
         assert!(!gauss_solve(&mut sing, 2, &mut [1.0, 1.0]));
+    }
+
+    #[test]
+    fn the_fixed_size_solve_is_the_sized_one_bit_for_bit() {
+        // pseudo-random systems of every fixed size, some with a zero or a NaN entry (pivoting,
+        // zero multipliers, singular), against `gauss_solve_sized`: the same success and bits
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        fn check<const N: usize>(a: &[f64], b: &[f64]) -> bool {
+            let (mut a1, mut b1) = (a.to_vec(), b.to_vec());
+            let ok1 = gauss_solve_sized(&mut a1, N, &mut b1);
+            let mut b2 = b.to_vec();
+            let ok2 = gauss_solve_fixed::<N>(a, &mut b2);
+            assert_eq!(ok1, ok2, "{a:?}");
+            if ok1 {
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&b1), bits(&b2), "{a:?}");
+            }
+            ok1
+        }
+        let (mut solved, mut refused) = (0, 0);
+        for trial in 0..600 {
+            let n = 2 + trial % 3;
+            let mut a: Vec<f64> = (0..n * n).map(|_| next()).collect();
+            let b: Vec<f64> = (0..n).map(|_| next()).collect();
+            match trial % 5 {
+                1 => a[0] = 0.0,
+                2 => a[n] = 0.0,
+                3 if trial % 25 == 3 => a[n + 1] = f64::NAN,
+                4 if trial % 20 == 4 => {
+                    // a singular one: two equal rows
+                    let row: Vec<f64> = a[..n].to_vec();
+                    a[n..2 * n].copy_from_slice(&row);
+                }
+                _ => {}
+            }
+            let ok = match n {
+                2 => check::<2>(&a, &b),
+                3 => check::<3>(&a, &b),
+                _ => check::<4>(&a, &b),
+            };
+            if ok {
+                solved += 1;
+            } else {
+                refused += 1;
+            }
+        }
+        assert!(
+            solved > 500 && refused > 5,
+            "{solved} solved, {refused} refused"
+        );
     }
 
     #[test]

@@ -51,7 +51,7 @@ use crate::lower::system::{mode_shapes, Coupled, Rate, RoadKind, SystemPlan};
 use crate::road::Profile;
 use crate::symbolic::build::hess_index;
 
-use super::linalg::{gauss_solve, gauss_solve_sized, lu_factor, lu_solve};
+use super::linalg::{gauss_solve, gauss_solve_fixed, gauss_solve_sized, lu_factor, lu_solve};
 
 /// What the columns of the state are.
 #[derive(Clone, Copy, Debug)]
@@ -469,6 +469,9 @@ pub(super) struct Work {
     /// others are identically zero; [`Shape::cpl`], [`Shape::sum_glob`]).
     cpl: u64,
     sum_glob: bool,
+    /// Whether some summand may read a road input or the constant column (else the summands'
+    /// forcing is identically zero: [`Shape::sum_forcing`]).
+    sum_forcing: bool,
 }
 
 /// `name = value, ...` of the parameters by index (the coupled kernels do not name them).
@@ -625,6 +628,8 @@ impl Work {
             .fold(0, |m, c| m | 1 << c);
         self.sum_glob =
             (0..d.k).any(|m| (0..d.nv).any(|c| plan.member_may_read(d.nme + m, d.w + c)));
+        self.sum_forcing =
+            (0..d.k).any(|m| (d.c_road()..d.ncol).any(|c| plan.member_may_read(d.nme + m, c)));
         self.fac.want.clear();
         self.fac.ucol.clear();
         self.fac.ucol.resize(nb, 0);
@@ -760,12 +765,6 @@ impl Shapes {
             mode_shapes(&self.angles, d.modes, &mut self.rows);
         }
     }
-
-    /// Mode `j`'s (0-based) shapes.
-    fn of(&self, d: &Dims, j: usize) -> &[f64] {
-        let n = 2 * d.nang;
-        self.rows.get(j * n..(j + 1) * n).unwrap_or(&[])
-    }
 }
 
 /// Evaluates the rows and road arguments at `t` into `pt`, the member rows from their
@@ -786,22 +785,17 @@ fn eval_rows(
     let first = ctx(req, 1);
     sys.global_rows(order, &first, t, &mut pt.glob);
     shapes.fill(sys, req, order, d, t);
+    // every mode at once, its number counted up from the first's (exact: small integers)
     let n = d.ndr * d.sm();
-    let len = cache.len() / d.modes.max(1);
-    // one context for every mode, its number counted up (exact: small integers)
-    let mut m = first;
-    for j in 0..d.modes {
-        debug_assert_eq!(m.j, (j + 1) as f64);
-        sys.member_rows_cached(
-            order,
-            &m,
-            t,
-            &cache[j * len..(j + 1) * len],
-            shapes.of(d, j),
-            &mut pt.mem[j * n..(j + 1) * n],
-        );
-        m.j += 1.0;
-    }
+    sys.member_rows_cached_modes(
+        order,
+        &first,
+        t,
+        d.modes,
+        cache,
+        &shapes.rows[..2 * d.nang * d.modes],
+        &mut pt.mem[..d.modes * n],
+    );
     sys.road_args(order, &first, t, &mut pt.args);
 }
 
@@ -1467,6 +1461,7 @@ const QUARTER_CAR: Shape = Shape {
     // the bridge equation reads `yu, yu'` and the first two sums, no summand the vehicle
     cpl: 0b11_1100,
     sum_glob: false,
+    sum_forcing: false,
 };
 const QUARTER_CAR_OFF: Shape = Shape {
     na: 4,
@@ -1615,6 +1610,9 @@ struct Shape {
     /// Whether some summand may read a global: if not, the summands' global columns are left
     /// out.
     sum_glob: bool,
+    /// Whether some summand may read a road input or the constant column: if not, the
+    /// summands' forcing (identically `+0`) is left out.
+    sum_forcing: bool,
 }
 
 impl Shape {
@@ -1624,6 +1622,7 @@ impl Shape {
             pairs: ws.pairs,
             cpl: ws.cpl,
             sum_glob: ws.sum_glob,
+            sum_forcing: ws.sum_forcing,
             nk: ws.kin.len(),
             prefix: act.iter().enumerate().all(|(i, &m)| i == m),
             w: d.w,
@@ -1847,7 +1846,16 @@ fn step_value_fused_sized(
                 } else {
                     &mut z[nv + ia]
                 };
-                *zi += forcing(srow) + (srow[0] * y[0] + srow[1] * y[1]);
+                // (a summand's forcing left out where it is identically zero: `+0 + a` and `a`
+                // differ only where `a` is `-0`, and adding either to `zi`, which starts at
+                // `+0` and so is never `-0`, gives the same)
+                debug_assert!(shape.sum_forcing || srow[cr..].iter().all(|&b| b == 0.0));
+                let own = srow[0] * y[0] + srow[1] * y[1];
+                *zi += if shape.sum_forcing {
+                    forcing(srow) + own
+                } else {
+                    own
+                };
                 let alpha = hh * (srow[0] * pinv[1] + srow[1] * pinv[3]);
                 let mrow = if local {
                     &mut macc[ia][..na]
@@ -1997,12 +2005,15 @@ fn step_value_fused_sized(
             }
         }
     }
-    rest.clear();
-    rest.extend((0..na).filter(|&u| !is_kin(u)));
-    // (its size from the shape: a constant where the shape's are, and the solve inlined)
+    // (its size from the shape: a constant where the shape's are, and the solve inlined; in
+    // pairs the kept unknowns known from the shape too)
     let nred = na - shape.nk;
-    debug_assert_eq!(nred, rest.len());
-    let rest = &rest[..nred];
+    rest.clear();
+    if !shape.pairs || cfg!(debug_assertions) {
+        rest.extend((0..na).filter(|&u| !is_kin(u)));
+        debug_assert_eq!(nred, rest.len());
+    }
+    let rest = &rest[..if shape.pairs { 0 } else { nred }];
     // the kept unknown `a`: in pairs the odd globals, then the sums
     let kept = |a: usize| {
         if shape.pairs {
@@ -2015,7 +2026,7 @@ fn step_value_fused_sized(
             rest[a]
         }
     };
-    debug_assert!((0..nred).all(|a| kept(a) == rest[a]));
+    debug_assert!((0..nred).all(|a| kept(a) == (0..na).filter(|&u| !is_kin(u)).nth(a).unwrap()));
     for a in 0..nred {
         let ra = kept(a);
         for b in 0..nred {
@@ -2025,7 +2036,12 @@ fn step_value_fused_sized(
     }
     let (red, zr) = (&mut red[..nred * nred], &mut zr[..nred]);
     let solved = if fixed {
-        gauss_solve_sized(red, nred, zr)
+        match nred {
+            2 => gauss_solve_fixed::<2>(red, zr),
+            3 => gauss_solve_fixed::<3>(red, zr),
+            4 => gauss_solve_fixed::<4>(red, zr),
+            _ => gauss_solve_sized(red, nred, zr),
+        }
     } else {
         gauss_solve(red, nred, zr)
     };
@@ -2096,7 +2112,13 @@ fn step_value_fused_sized(
             nfj[1] = ej[1] + (r0[0] * x0 + r0[1] * x1) + g1;
             for &m in &fac.want {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
-                let own = forcing(srow) + (srow[0] * x0 + srow[1] * x1);
+                // (the forcing left out where it is identically zero, as in the first pass: the
+                // sum starts at `+0`)
+                let own = if shape.sum_forcing {
+                    forcing(srow) + (srow[0] * x0 + srow[1] * x1)
+                } else {
+                    srow[0] * x0 + srow[1] * x1
+                };
                 // (the summands' global columns left out where they are identically zero: a
                 // sum of zeros added to `own` leaves it, and the sum, which is never `-0`,
                 // as they are)
@@ -2374,20 +2396,32 @@ fn response(ws: &mut Work, resp: usize) {
         // [`Rows::dot`] with column 0's one split `(0, 0, 1)`, without the copy
         let row = &pt.glob[(d.nge + resp) * d.ncol..(d.nge + resp + 1) * d.ncol];
         let (cg, cs, cr) = (d.w, d.w + d.nv, d.c_road());
-        let col = |c: usize| -> f64 {
-            if c < cg {
-                0.0
-            } else if c < cs {
-                pt.x[c - cg]
-            } else if c < cr {
-                pt.s[c - cs]
-            } else if c + 1 < d.ncol {
-                pt.road[c - cr]
-            } else {
-                ws.konst[0]
-            }
+        // the columns laid out on the stack where they fit (the same values: the products and
+        // their sum unchanged), without a branch per column
+        const FEW: usize = 32;
+        let s: f64 = if d.ncol <= FEW {
+            let mut cols = [0.0f64; FEW];
+            cols[cg..cs].copy_from_slice(&pt.x[..d.nv]);
+            cols[cs..cr].copy_from_slice(&pt.s[..d.k]);
+            cols[cr..d.ncol - 1].copy_from_slice(&pt.road[..d.nr]);
+            cols[d.ncol - 1] = ws.konst[0];
+            row.iter().zip(&cols[..d.ncol]).map(|(v, c)| v * c).sum()
+        } else {
+            let col = |c: usize| -> f64 {
+                if c < cg {
+                    0.0
+                } else if c < cs {
+                    pt.x[c - cg]
+                } else if c < cr {
+                    pt.s[c - cs]
+                } else if c + 1 < d.ncol {
+                    pt.road[c - cr]
+                } else {
+                    ws.konst[0]
+                }
+            };
+            row.iter().enumerate().map(|(c, v)| v * col(c)).sum()
         };
-        let s: f64 = row.iter().enumerate().map(|(c, v)| v * col(c)).sum();
         let mut acc = 0.0;
         acc += 1.0 * s;
         ws.out[0] = acc;
@@ -2747,6 +2781,15 @@ fn check_finite(
     t: f64,
     p: &[f64],
 ) -> Result<(), ResponseError> {
+    // all finite, the common case: the exponents' bits or-ed (no branch per entry)
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    let non_finite = |v: &[f64]| {
+        v.iter()
+            .fold(0u64, |b, x| b | u64::from(x.to_bits() & EXP == EXP))
+    };
+    if non_finite(&ws.out) | non_finite(&ws.pts[0].x) == 0 {
+        return Ok(());
+    }
     let bad_out = ws.out.iter().position(|v| !v.is_finite());
     let bad_state = ws.pts[0].x.iter().position(|v| !v.is_finite());
     let output = match (bad_out, bad_state) {
