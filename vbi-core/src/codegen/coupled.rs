@@ -423,6 +423,7 @@ fn member_cached(
         ("shapes", slice.clone()),
         ("out", out_ty.clone()),
     ];
+    let inline_bodies = row_bodies.clone();
     let rows = family(
         cx,
         "member_rows_cached",
@@ -442,13 +443,14 @@ fn member_cached(
     let (cp, cc) = (cache.params, cache.call);
     let (rp, rc) = (rows.params, rows.call);
     let items = [cache.items, rows.items];
-    // every mode's rows in one loop per order (the order a constant in each, so that the
-    // dispatch folds and the time's parts are computed once): the same calls as mode by mode
+    // every mode's rows in one loop per order, the body of `member_rows_cached_N` written in
+    // it (so that the parts of the time alone are computed once): the same operations on the
+    // same inputs as mode by mode
     let n_shapes = 2 * sys.plan.n_angles;
     let ns = Literal::usize_unsuffixed(n_shapes);
     // each mode's slices zipped (no index to check); a mode without time-free parts or
     // without shapes reads an empty slice, as the mode-by-mode calls do
-    let modes_loop = |o: TokenStream, len: usize| {
+    let modes_loop = |body: &TokenStream, len: usize| {
         let lit = Literal::usize_unsuffixed(len);
         let caches = if len == 0 {
             quote!(::std::iter::repeat(&all_cache[..0]))
@@ -461,20 +463,19 @@ fn member_cached(
             quote!(all_shapes.chunks_exact(#ns))
         };
         quote! {{
-            let order = #o;
-            let mut mj = *first;
+            let (p, x) = (first.p, first.x);
+            let mut j = first.j;
             let slices = all_out.chunks_exact_mut(n).zip(#caches).zip(#shapes).take(modes);
-            for ((out, cache), shapes) in slices {
-                let m = &mj;
-                #rc
-                mj.j += 1.0;
+            for ((out, c), ints) in slices {
+                { #body }
+                j += 1.0;
             }
         }}
     };
     let loops = [
-        modes_loop(quote!(::vbi_core::Order::Value), lens_n[0]),
-        modes_loop(quote!(::vbi_core::Order::Gradient), lens_n[1]),
-        modes_loop(quote!(::vbi_core::Order::Hessian), lens_n[2]),
+        modes_loop(&inline_bodies[0], lens_n[0]),
+        modes_loop(&inline_bodies[1], lens_n[1]),
+        modes_loop(&inline_bodies[2], lens_n[2]),
     ];
     let [v0, v1, v2] = &loops;
     let impls = quote! {
@@ -487,7 +488,7 @@ fn member_cached(
         }
         fn member_cache(&self, #cp) { #cc }
         fn member_rows_cached(&self, #rp) { #rc }
-        #[allow(unused_variables, clippy::too_many_arguments)]
+        #[allow(unused_variables, unused_assignments, clippy::too_many_arguments)]
         fn member_rows_cached_modes(
             &self,
             order: ::vbi_core::Order,

@@ -113,6 +113,36 @@ pub(super) fn gauss_solve_sized(a: &mut [f64], n: usize, b: &mut [f64]) -> bool 
 /// major, `N x N`) is read, not destroyed.
 #[inline(always)]
 pub(super) fn gauss_solve_fixed<const N: usize>(a: &[f64], b: &mut [f64]) -> bool {
+    let tiny = 1e-13 * max_abs(0.0, &a[..N * N]);
+    gauss_solve_fixed_from::<N, 0>(a, b, tiny)
+}
+
+/// The largest of `start` and the magnitudes of `a`, as [`gauss_solve_sized`]' `f64::max`
+/// fold computes it from `start = 0` (the plain comparison gives the same: the accumulator is
+/// never NaN, a NaN entry is passed over by both; the maximum is exact, so any split of the
+/// entries gives it too).
+#[inline(always)]
+pub(super) fn max_abs(start: f64, a: &[f64]) -> f64 {
+    let mut scale = start;
+    for x in a {
+        let x = x.abs();
+        if x > scale {
+            scale = x;
+        }
+    }
+    scale
+}
+
+/// [`gauss_solve_fixed`] from elimination step `FROM` on (the steps before it done by the
+/// caller: their pivots found, rows swapped and eliminated, `b` updated), with the threshold
+/// `tiny` of the matrix's entries before the first step (`FROM` a constant too, so that the
+/// loops unroll).
+#[inline(always)]
+pub(super) fn gauss_solve_fixed_from<const N: usize, const FROM: usize>(
+    a: &[f64],
+    b: &mut [f64],
+    tiny: f64,
+) -> bool {
     let mut m = [[0.0f64; N]; N];
     for (row, src) in m.iter_mut().zip(a.chunks_exact(N)) {
         row.copy_from_slice(src);
@@ -120,17 +150,7 @@ pub(super) fn gauss_solve_fixed<const N: usize>(a: &[f64], b: &mut [f64]) -> boo
     let b = &mut b[..N];
     let mut v = [0.0f64; N];
     v.copy_from_slice(b);
-    // `f64::max` of the entries' magnitudes: the plain comparison gives the same (the
-    // accumulator is never NaN, a NaN entry is passed over by both)
-    let mut scale = 0.0f64;
-    for x in m.iter().flatten() {
-        let x = x.abs();
-        if x > scale {
-            scale = x;
-        }
-    }
-    let tiny = 1e-13 * scale;
-    for i in 0..N {
+    for i in FROM..N {
         // the pivot of `pivot`
         let mut p = i;
         let mut best = m[i][i].abs();

@@ -51,7 +51,10 @@ use crate::lower::system::{mode_shapes, Coupled, Rate, RoadKind, SystemPlan};
 use crate::road::Profile;
 use crate::symbolic::build::hess_index;
 
-use super::linalg::{gauss_solve, gauss_solve_fixed, gauss_solve_sized, lu_factor, lu_solve};
+use super::linalg::{
+    gauss_solve, gauss_solve_fixed, gauss_solve_fixed_from, gauss_solve_sized, lu_factor, lu_solve,
+    max_abs,
+};
 
 /// What the columns of the state are.
 #[derive(Clone, Copy, Debug)]
@@ -257,6 +260,95 @@ struct Factor {
     /// lengths take a few values each (the step ends are rounded times), so most steps find
     /// every block.
     blocks: Vec<f64>,
+    /// [`step_value_fused`]'s fixed shapes in pairs: the vehicle's part of the dense system of
+    /// the last step lengths, [`BLOCK_SLOTS`] slots as [`Factor::blocks`]' ([`Vehicle`]).
+    vehicle: Vec<Vehicle>,
+    /// The steps that took the members' blocks and the vehicle's part from their slots
+    /// (tests: the paths the bit-for-bit tests must cover; not reset by [`Work::setup`]).
+    #[cfg(test)]
+    hits: [usize; 2],
+}
+
+/// The most vehicle rows (odd globals) of the reduced dense system, its size, kinematic rows
+/// and coupling entries of the vehicle's equations a [`Vehicle`] holds.
+const VEH_ROWS: usize = 2;
+const VEH_RED: usize = 4;
+const VEH_KIN: usize = 2;
+const VEH_KEY: usize = 16;
+
+/// The vehicle's rows of the dense system of [`step_value_fused`] (the fixed shapes, in
+/// pairs), from the inputs they are formed from: the step half-length `hh`, the number of
+/// unknowns and the coupling columns of the vehicle's equation rows (as bits: the same bits,
+/// the same rows). They are the same at every step with those inputs, and so is the part of
+/// the elimination that only they enter: the kinematic rows' multipliers in them, and the
+/// first steps of the Gaussian elimination while the sums' rows are zero in the pivot column
+/// (every sum row's multiplier zero: the rows and the pivots the vehicle's alone).
+#[derive(Clone, Copy, Debug, Default)]
+struct Vehicle {
+    /// `hh`'s bits (0: an empty slot; `hh > 0`), the unknowns, the coupling entries.
+    hh: u64,
+    na: usize,
+    key: [u64; VEH_KEY],
+    /// Each vehicle row's entry in each kinematic column (its multiplier there).
+    kl: [[f64; VEH_KIN]; VEH_ROWS],
+    /// The vehicle rows of the reduced system after `s` elimination steps, `pre[s]`.
+    pre: [[[f64; VEH_RED]; VEH_ROWS]; VEH_ROWS + 1],
+    /// The largest magnitude of their entries before the first step ([`max_abs`]).
+    scale: f64,
+    /// The steps recorded (each pivot finite, its inverse too): step `i`'s pivot row, the
+    /// pivot's magnitude and each later vehicle row's multiplier.
+    steps: usize,
+    piv: [usize; VEH_ROWS],
+    best: [f64; VEH_ROWS],
+    l: [[f64; VEH_ROWS]; VEH_ROWS],
+}
+
+impl Vehicle {
+    /// The elimination steps of the `nv` vehicle rows `rows` (`n` columns each, `pre[0]`)
+    /// alone, recorded as far as each pivot and its inverse are finite and nonzero (the
+    /// operations of [`gauss_solve_fixed`] on those rows, the sums' rows zero in the pivot
+    /// columns).
+    fn record(&mut self, nv: usize, n: usize) {
+        let mut a = self.pre[0];
+        self.scale = a[..nv].iter().fold(0.0, |m, row| max_abs(m, &row[..n]));
+        self.steps = 0;
+        for i in 0..nv {
+            let mut p = i;
+            let mut best = a[i][i].abs();
+            for (r, row) in a.iter().enumerate().take(nv).skip(i + 1) {
+                let x = row[i].abs();
+                if x > best {
+                    best = x;
+                    p = r;
+                }
+            }
+            if best.is_nan() || best <= 0.0 {
+                return;
+            }
+            if p != i {
+                a.swap(i, p);
+            }
+            let inv = 1.0 / a[i][i];
+            if !inv.is_finite() {
+                return;
+            }
+            let (upper, lower) = a.split_at_mut(i + 1);
+            let piv = &upper[i];
+            for (r, row) in lower.iter_mut().enumerate().take(nv - i - 1) {
+                let l = row[i] * inv;
+                self.l[i][i + 1 + r] = l;
+                if l != 0.0 {
+                    for c in i + 1..n {
+                        row[c] -= l * piv[c];
+                    }
+                }
+            }
+            self.piv[i] = p;
+            self.best[i] = best;
+            self.pre[i + 1] = a;
+            self.steps = i + 1;
+        }
+    }
 }
 
 /// The slots of [`Factor::blocks`].
@@ -503,6 +595,13 @@ impl Work {
         matches!(self.fac.shape, Some((_, kind)) if kind < 4)
     }
 
+    /// The value steps that took the members' inverted blocks and the vehicle's part of the
+    /// dense system from their slots (tests).
+    #[cfg(test)]
+    pub(super) fn slot_hits(&self) -> [usize; 2] {
+        self.fac.hits
+    }
+
     /// Sizes the buffers for a run of `plan` with `columns` (reusing the allocations).
     fn setup(&mut self, plan: &SystemPlan, modes: usize, np: usize, columns: &Columns<'_>) {
         let d = Dims::new(plan, modes, np, columns);
@@ -591,6 +690,8 @@ impl Work {
         resize(&mut self.fac.p, d.w * d.w + 2 * d.w);
         // every entry's `hh` zero: no step has it (`hh > 0`), so every slot starts empty
         resize(&mut self.fac.blocks, BLOCK_SLOTS * d.modes * BLOCK_LEN);
+        self.fac.vehicle.clear();
+        self.fac.vehicle.resize(BLOCK_SLOTS, Vehicle::default());
         self.fac.ppiv.clear();
         self.fac.ppiv.resize(d.w, 0);
         self.fac.act.clear();
@@ -1716,6 +1817,7 @@ fn step_value_fused_sized(
     };
     let m_mat = &mut fac.m[..na * na];
     m_mat[nv * na..].fill(0.0);
+    let fac_vehicle = &mut fac.vehicle;
     let unit = |a: usize, b: usize| if a == b { 1.0 } else { 0.0 };
     // global `i`'s equation (in pairs, `y_q'`'s is equation `q`: constants where the shape is)
     let glob_eq = &ws.glob_eq[..nv];
@@ -1726,25 +1828,64 @@ fn step_value_fused_sized(
             glob_eq[i]
         }
     };
+    // the vehicle's part of the dense system from the slot of this step's inputs where it is
+    // there ([`Vehicle`]: the fixed shapes in pairs, their sizes within its arrays)
+    let nred = na - shape.nk;
+    let nveh = nv / 2;
+    let vcache = fixed
+        && shape.pairs
+        && shape.prefix
+        && hh > 0.0
+        && hh.is_finite()
+        && nveh <= VEH_ROWS
+        && shape.nk <= VEH_KIN
+        && (2..=VEH_RED).contains(&nred)
+        && nveh * nb <= VEH_KEY;
+    let mut vkey = [0u64; VEH_KEY];
+    if vcache {
+        for q in 0..nveh {
+            for c in 0..nb {
+                vkey[q * nb + c] = g[q * ncol + w + c].to_bits();
+            }
+        }
+    }
+    let vslot = block_slot(hh);
+    let veh = &mut fac_vehicle[vslot];
+    let hit = vcache && veh.hh == hh.to_bits() && veh.na == na && veh.key == vkey;
+    #[cfg(test)]
+    {
+        fac.hits[1] += usize::from(hit);
+    }
+    if vcache && !hit {
+        // emptied while it is formed again (its inputs set once it is)
+        veh.hh = 0;
+    }
+    // (local slices: their pointers and lengths in registers)
+    let (cxv, cfv) = (&cur.x[..nv], &cur.f[..nv]);
+    let (ev, zv) = (&mut e[..nv], &mut z[..nv]);
     for i in 0..nv {
         let eq = eq_of(i);
         let mrow = &mut m_mat[i * na..(i + 1) * na];
-        e[i] = match eq {
+        ev[i] = match eq {
             None => {
-                for (c, mc) in mrow.iter_mut().enumerate() {
-                    *mc = unit(c, i) - hh * unit(c, i + 1);
+                if !hit {
+                    for (c, mc) in mrow.iter_mut().enumerate() {
+                        *mc = unit(c, i) - hh * unit(c, i + 1);
+                    }
                 }
                 0.0
             }
             Some(q) => {
                 let row = &g[q * ncol..(q + 1) * ncol];
-                for (u, mc) in mrow.iter_mut().enumerate() {
-                    *mc = unit(u, i) - hh * row[w + col(u)];
+                if !hit {
+                    for (u, mc) in mrow.iter_mut().enumerate() {
+                        *mc = unit(u, i) - hh * row[w + col(u)];
+                    }
                 }
                 forcing(row)
             }
         };
-        z[i] = cur.x[i] + hh * (cur.f[i] + e[i]);
+        zv[i] = cxv[i] + hh * (cfv[i] + ev[i]);
     }
     z[nv..na].fill(0.0);
     // the members' blocks of this step length's slot ([`Factor::blocks`]; `hh > 0`, finite:
@@ -1799,6 +1940,10 @@ fn step_value_fused_sized(
                 && bits(entry[1]) == bits(r0[0])
                 && bits(entry[2]) == bits(r0[1])
             {
+                #[cfg(test)]
+                {
+                    fac.hits[0] += 1;
+                }
                 [entry[4], entry[5], entry[6], entry[7]]
             } else {
                 let mut p = [
@@ -1994,20 +2139,31 @@ fn step_value_fused_sized(
         }
     };
     let n_kin = if shape.pairs { nv / 2 } else { kin.len() };
+    let z = &mut z[..na];
     let kin_at = |q: usize| if shape.pairs { 2 * q } else { kin[q] };
     for q in 0..n_kin {
         let i = kin_at(q);
         for r in 0..na {
-            let l = m_mat[r * na + i];
+            // (a vehicle row's multiplier from the slot, its entries not formed)
+            let vrow = vcache && r < nv && !is_kin(r);
+            let l = if hit && vrow {
+                veh.kl[r / 2][q]
+            } else {
+                m_mat[r * na + i]
+            };
+            if vcache && !hit && vrow {
+                veh.kl[r / 2][q] = l;
+            }
             if l != 0.0 && !is_kin(r) {
-                m_mat[r * na + i + 1] += hh * l;
+                if !(hit && vrow) {
+                    m_mat[r * na + i + 1] += hh * l;
+                }
                 z[r] -= l * z[i];
             }
         }
     }
     // (its size from the shape: a constant where the shape's are, and the solve inlined; in
     // pairs the kept unknowns known from the shape too)
-    let nred = na - shape.nk;
     rest.clear();
     if !shape.pairs || cfg!(debug_assertions) {
         rest.extend((0..na).filter(|&u| !is_kin(u)));
@@ -2027,15 +2183,70 @@ fn step_value_fused_sized(
         }
     };
     debug_assert!((0..nred).all(|a| kept(a) == (0..na).filter(|&u| !is_kin(u)).nth(a).unwrap()));
+    let (red, zr) = (&mut red[..nred * nred], &mut zr[..nred]);
     for a in 0..nred {
         let ra = kept(a);
-        for b in 0..nred {
-            red[a * nred + b] = m_mat[ra * na + kept(b)];
+        if !(hit && a < nveh) {
+            for b in 0..nred {
+                red[a * nred + b] = m_mat[ra * na + kept(b)];
+            }
         }
         zr[a] = z[ra];
     }
-    let (red, zr) = (&mut red[..nred * nred], &mut zr[..nred]);
-    let solved = if fixed {
+    let solved = if hit {
+        // the threshold of the whole matrix (the vehicle's entries' part kept), the steps the
+        // vehicle's rows alone take (the sums' rows zero in their pivot columns), their
+        // right-hand sides, then the rest of the elimination from the rows after them
+        let scale = max_abs(veh.scale, &red[nveh * nred..]);
+        let tiny = 1e-13 * scale;
+        let mut from = 0;
+        while from < veh.steps && (nveh..nred).all(|a| red[a * nred + from] == 0.0) {
+            from += 1;
+        }
+        let mut singular = false;
+        for i in 0..from {
+            if veh.best[i] <= tiny {
+                singular = true;
+                break;
+            }
+            let p = veh.piv[i];
+            if p != i {
+                zr.swap(i, p);
+            }
+            for r in i + 1..nveh {
+                let l = veh.l[i][r];
+                if l != 0.0 {
+                    zr[r] -= l * zr[i];
+                }
+            }
+        }
+        for (a, row) in veh.pre[from].iter().enumerate().take(nveh) {
+            red[a * nred..(a + 1) * nred].copy_from_slice(&row[..nred]);
+        }
+        !singular
+            && match (nred, from) {
+                (2, 0) => gauss_solve_fixed_from::<2, 0>(red, zr, tiny),
+                (2, 1) => gauss_solve_fixed_from::<2, 1>(red, zr, tiny),
+                (2, _) => gauss_solve_fixed_from::<2, 2>(red, zr, tiny),
+                (3, 0) => gauss_solve_fixed_from::<3, 0>(red, zr, tiny),
+                (3, 1) => gauss_solve_fixed_from::<3, 1>(red, zr, tiny),
+                (3, _) => gauss_solve_fixed_from::<3, 2>(red, zr, tiny),
+                (_, 0) => gauss_solve_fixed_from::<4, 0>(red, zr, tiny),
+                (_, 1) => gauss_solve_fixed_from::<4, 1>(red, zr, tiny),
+                (_, _) => gauss_solve_fixed_from::<4, 2>(red, zr, tiny),
+            }
+    } else if fixed {
+        if vcache {
+            // this step's inputs' vehicle part into the slot
+            veh.hh = hh.to_bits();
+            veh.na = na;
+            veh.key = vkey;
+            for a in 0..nveh {
+                veh.pre[0][a][..nred].copy_from_slice(&red[a * nred..(a + 1) * nred]);
+                veh.pre[0][a][nred..].fill(0.0);
+            }
+            veh.record(nveh, nred);
+        }
         match nred {
             2 => gauss_solve_fixed::<2>(red, zr),
             3 => gauss_solve_fixed::<3>(red, zr),

@@ -307,6 +307,11 @@ fn specialised_and_generic(sys: &dyn Coupled, p: &[f64], x: f64) -> Vec<(Vec<f64
                         known && !generic,
                         "the fixed-shape step"
                     );
+                    // the specialised step took the blocks and (fixed shapes) the vehicle's
+                    // part from their slots at some steps (the paths compared here)
+                    let [blocks, vehicle] = ws.work.slot_hits();
+                    assert_eq!(blocks > 0, !generic, "members' blocks from their slots");
+                    assert_eq!(vehicle > 0, known && !generic, "the vehicle's part");
                 }
                 let [fast, slow] = got;
                 out.push((fast, slow));
