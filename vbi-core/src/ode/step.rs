@@ -556,6 +556,10 @@ pub(super) struct Work {
     /// The response the run reports (its sums are the only ones the specialised step forms
     /// besides those an equation reads).
     resp: usize,
+    /// Whether the next [`step_value_fused`] is at the point of the last one, its rows the
+    /// same ([`integrate_extrapolated_value`]'s coarse step after the fine one): then the
+    /// active sums are those found then ([`active_sums`]).
+    same_rows: bool,
     /// The coupling columns (`0..nb`, bit `c`; past 64 always) some member equation may read
     /// and whether some summand may read a global ([`SystemPlan::member_nonzero`]: the
     /// others are identically zero; [`Shape::cpl`], [`Shape::sum_glob`]).
@@ -564,6 +568,9 @@ pub(super) struct Work {
     /// Whether some summand may read a road input or the constant column (else the summands'
     /// forcing is identically zero: [`Shape::sum_forcing`]).
     sum_forcing: bool,
+    /// The sums whose summand may read the member's second own column (bit `m`; past 64
+    /// always; [`Shape::sum_vel`]).
+    sum_vel: u64,
 }
 
 /// `name = value, ...` of the parameters by index (the coupled kernels do not name them).
@@ -606,6 +613,7 @@ impl Work {
     fn setup(&mut self, plan: &SystemPlan, modes: usize, np: usize, columns: &Columns<'_>) {
         let d = Dims::new(plan, modes, np, columns);
         self.d = d;
+        self.same_rows = false;
         let eq = |r: &Rate| match *r {
             Rate::Next => None,
             Rate::Equation(e) => Some(e as usize),
@@ -731,6 +739,9 @@ impl Work {
             (0..d.k).any(|m| (0..d.nv).any(|c| plan.member_may_read(d.nme + m, d.w + c)));
         self.sum_forcing =
             (0..d.k).any(|m| (d.c_road()..d.ncol).any(|c| plan.member_may_read(d.nme + m, c)));
+        self.sum_vel = (0..d.k.min(64))
+            .filter(|&m| d.w < 2 || plan.member_may_read(d.nme + m, 1))
+            .fold(0, |b, m| b | 1 << m);
         self.fac.want.clear();
         self.fac.ucol.clear();
         self.fac.ucol.resize(nb, 0);
@@ -1563,6 +1574,9 @@ const QUARTER_CAR: Shape = Shape {
     cpl: 0b11_1100,
     sum_glob: false,
     sum_forcing: false,
+    // the first and third summands (`phi_j q_j`, the response's `sin(j pi x / L) q_j`) do not
+    // read `q_j'`
+    sum_vel: 0b010,
 };
 const QUARTER_CAR_OFF: Shape = Shape {
     na: 4,
@@ -1606,6 +1620,10 @@ fn step_sprung_mass_off(ws: &mut Work, hh: f64, report: bool) -> Result<(), Stri
 /// members are known. Returns their count and whether they changed since the last call of
 /// the run (`fac.mask`: which sums are active, for up to 64 sums; more are always new).
 fn active_sums(ws: &mut Work, block2: bool) -> (usize, bool) {
+    if ws.same_rows {
+        // the rows of the last call: the same sums, known
+        return (ws.fac.act.len(), false);
+    }
     if block2 && ws.d.k == 3 {
         active_sums_sized::<3>(ws, true)
     } else {
@@ -1714,6 +1732,9 @@ struct Shape {
     /// Whether some summand may read a road input or the constant column: if not, the
     /// summands' forcing (identically `+0`) is left out.
     sum_forcing: bool,
+    /// The sums whose summand may read the member's second own column (bit `m`,
+    /// [`Work::sum_vel`]): the others' products with it (identically zero) are left out.
+    sum_vel: u64,
 }
 
 impl Shape {
@@ -1724,6 +1745,7 @@ impl Shape {
             cpl: ws.cpl,
             sum_glob: ws.sum_glob,
             sum_forcing: ws.sum_forcing,
+            sum_vel: ws.sum_vel,
             nk: ws.kin.len(),
             prefix: act.iter().enumerate().all(|(i, &m)| i == m),
             w: d.w,
@@ -1733,6 +1755,12 @@ impl Shape {
             nme: d.nme,
             na,
         }
+    }
+
+    /// Whether summand `m` may read the member's second own column ([`Shape::sum_vel`]).
+    #[inline(always)]
+    fn sum_reads_vel(&self, m: usize) -> bool {
+        m >= 64 || self.sum_vel >> m & 1 != 0
     }
 
     /// Whether the member equation may read coupling column `c` ([`Shape::cpl`]).
@@ -1995,13 +2023,27 @@ fn step_value_fused_sized(
                 // differ only where `a` is `-0`, and adding either to `zi`, which starts at
                 // `+0` and so is never `-0`, gives the same)
                 debug_assert!(shape.sum_forcing || srow[cr..].iter().all(|&b| b == 0.0));
-                let own = srow[0] * y[0] + srow[1] * y[1];
+                // (and its product with `q_j'` where that is identically zero: `a + 0` and `a`
+                // differ only where `a` is `-0`, which neither `zi` nor the matrix entries
+                // the coefficient `alpha` enters ever are, so the same bits)
+                let vel = shape.sum_reads_vel(m);
+                debug_assert!(vel || srow[1] == 0.0);
+                let own = if vel {
+                    srow[0] * y[0] + srow[1] * y[1]
+                } else {
+                    srow[0] * y[0]
+                };
                 *zi += if shape.sum_forcing {
                     forcing(srow) + own
                 } else {
                     own
                 };
-                let alpha = hh * (srow[0] * pinv[1] + srow[1] * pinv[3]);
+                let alpha = hh
+                    * if vel {
+                        srow[0] * pinv[1] + srow[1] * pinv[3]
+                    } else {
+                        srow[0] * pinv[1]
+                    };
                 let mrow = if local {
                     &mut macc[ia][..na]
                 } else {
@@ -2325,7 +2367,14 @@ fn step_value_fused_sized(
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
                 // (the forcing left out where it is identically zero, as in the first pass: the
                 // sum starts at `+0`)
-                let own = if shape.sum_forcing {
+                let own = if !shape.sum_reads_vel(m) {
+                    debug_assert!(srow[1] == 0.0);
+                    if shape.sum_forcing {
+                        forcing(srow) + srow[0] * x0
+                    } else {
+                        srow[0] * x0
+                    }
+                } else if shape.sum_forcing {
                     forcing(srow) + (srow[0] * x0 + srow[1] * x1)
                 } else {
                     srow[0] * x0 + srow[1] * x1
@@ -2944,7 +2993,10 @@ pub(super) fn integrate_extrapolated_value(
                     let [c0, c1] = &mut ws.coarse;
                     c0.swap_with(&mut ws.pts[0]);
                     c1.swap_with(&mut ws.pts[1]);
+                    // (at a point the fine run stepped to, its rows' active sums known)
+                    ws.same_rows = ef == tb;
                     let stepped = step_value_fused(ws, 0.5 * (tb - tc), tb == u);
+                    ws.same_rows = false;
                     let [c0, c1] = &mut ws.coarse;
                     c0.swap_with(&mut ws.pts[0]);
                     c1.swap_with(&mut ws.pts[1]);
