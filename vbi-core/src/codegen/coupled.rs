@@ -351,6 +351,7 @@ fn member_cached(
         |n: &'static str, m: &'static str, ty: &TokenStream| -> ArgSpec { (n, m, ty.clone()) };
     let mut symbols = BTreeSet::new();
     let (mut cache_bodies, mut row_bodies, mut lens) = (Vec::new(), Vec::new(), Vec::new());
+    let mut lens_n = Vec::new();
     for order in Order::ALL {
         let roots = sys.roots(SystemFn::MemberRows, order);
         let live: Vec<NodeId> = live_roots(g, roots).into_iter().map(|(_, n)| n).collect();
@@ -380,6 +381,7 @@ fn member_cached(
         cache_bodies.push(cb);
         row_bodies.push(rb);
         lens.push(Literal::usize_unsuffixed(parts.len()));
+        lens_n.push(parts.len());
     }
     let three = |v: Vec<TokenStream>| -> Result<[TokenStream; 3], String> {
         v.try_into()
@@ -421,6 +423,7 @@ fn member_cached(
         ("shapes", slice.clone()),
         ("out", out_ty.clone()),
     ];
+    let inline_bodies = row_bodies.clone();
     let rows = family(
         cx,
         "member_rows_cached",
@@ -440,6 +443,41 @@ fn member_cached(
     let (cp, cc) = (cache.params, cache.call);
     let (rp, rc) = (rows.params, rows.call);
     let items = [cache.items, rows.items];
+    // every mode's rows in one loop per order, the body of `member_rows_cached_N` written in
+    // it (so that the parts of the time alone are computed once): the same operations on the
+    // same inputs as mode by mode
+    let n_shapes = 2 * sys.plan.n_angles;
+    let ns = Literal::usize_unsuffixed(n_shapes);
+    // each mode's slices zipped (no index to check); a mode without time-free parts or
+    // without shapes reads an empty slice, as the mode-by-mode calls do
+    let modes_loop = |body: &TokenStream, len: usize| {
+        let lit = Literal::usize_unsuffixed(len);
+        let caches = if len == 0 {
+            quote!(::std::iter::repeat(&all_cache[..0]))
+        } else {
+            quote!(all_cache.chunks_exact(#lit))
+        };
+        let shapes = if n_shapes == 0 {
+            quote!(::std::iter::repeat(&all_shapes[..0]))
+        } else {
+            quote!(all_shapes.chunks_exact(#ns))
+        };
+        quote! {{
+            let (p, x) = (first.p, first.x);
+            let mut j = first.j;
+            let slices = all_out.chunks_exact_mut(n).zip(#caches).zip(#shapes).take(modes);
+            for ((out, c), ints) in slices {
+                { #body }
+                j += 1.0;
+            }
+        }}
+    };
+    let loops = [
+        modes_loop(&inline_bodies[0], lens_n[0]),
+        modes_loop(&inline_bodies[1], lens_n[1]),
+        modes_loop(&inline_bodies[2], lens_n[2]),
+    ];
+    let [v0, v1, v2] = &loops;
     let impls = quote! {
         fn member_cache_len(&self, order: ::vbi_core::Order) -> usize {
             match order {
@@ -450,6 +488,27 @@ fn member_cached(
         }
         fn member_cache(&self, #cp) { #cc }
         fn member_rows_cached(&self, #rp) { #rc }
+        #[allow(unused_variables, unused_assignments, clippy::too_many_arguments)]
+        fn member_rows_cached_modes(
+            &self,
+            order: ::vbi_core::Order,
+            first: &::vbi_core::ModeContext<'_>,
+            t: f64,
+            modes: usize,
+            all_cache: &[f64],
+            all_shapes: &[f64],
+            all_out: &mut [f64],
+        ) {
+            if modes == 0 || all_out.is_empty() {
+                return;
+            }
+            let n = all_out.len() / modes;
+            match order {
+                ::vbi_core::Order::Value => #v0,
+                ::vbi_core::Order::Gradient => #v1,
+                ::vbi_core::Order::Hessian => #v2,
+            }
+        }
     };
     Ok((quote!(#(#items)*), impls, symbols))
 }

@@ -51,7 +51,10 @@ use crate::lower::system::{mode_shapes, Coupled, Rate, RoadKind, SystemPlan};
 use crate::road::Profile;
 use crate::symbolic::build::hess_index;
 
-use super::linalg::{gauss_solve, gauss_solve_sized, lu_factor, lu_solve};
+use super::linalg::{
+    gauss_solve, gauss_solve_fixed, gauss_solve_fixed_from, gauss_solve_sized, lu_factor, lu_solve,
+    max_abs,
+};
 
 /// What the columns of the state are.
 #[derive(Clone, Copy, Debug)]
@@ -249,6 +252,116 @@ struct Factor {
     /// form (`usize::MAX`: none).
     mask: Option<u64>,
     shape: Option<(Shape, usize)>,
+    /// [`step_value_fused`] on the common block structure: the members' inverted blocks
+    /// `P_j^-1` of the last step lengths, [`BLOCK_SLOTS`] slots chosen by the bits of `hh`
+    /// ([`block_slot`]), `[slot][mode][BLOCK_LEN]`: `hh`, the two own columns the block was
+    /// formed from, a pad, `P_j^-1`. A block is taken from its slot only where `hh` and the
+    /// own columns are the same bits (the same inputs: the same inverse); the runs' step
+    /// lengths take a few values each (the step ends are rounded times), so most steps find
+    /// every block.
+    blocks: Vec<f64>,
+    /// [`step_value_fused`]'s fixed shapes in pairs: the vehicle's part of the dense system of
+    /// the last step lengths, [`BLOCK_SLOTS`] slots as [`Factor::blocks`]' ([`Vehicle`]).
+    vehicle: Vec<Vehicle>,
+    /// The steps that took the members' blocks and the vehicle's part from their slots
+    /// (tests: the paths the bit-for-bit tests must cover; not reset by [`Work::setup`]).
+    #[cfg(test)]
+    hits: [usize; 2],
+}
+
+/// The most vehicle rows (odd globals) of the reduced dense system, its size, kinematic rows
+/// and coupling entries of the vehicle's equations a [`Vehicle`] holds.
+const VEH_ROWS: usize = 2;
+const VEH_RED: usize = 4;
+const VEH_KIN: usize = 2;
+const VEH_KEY: usize = 16;
+
+/// The vehicle's rows of the dense system of [`step_value_fused`] (the fixed shapes, in
+/// pairs), from the inputs they are formed from: the step half-length `hh`, the number of
+/// unknowns and the coupling columns of the vehicle's equation rows (as bits: the same bits,
+/// the same rows). They are the same at every step with those inputs, and so is the part of
+/// the elimination that only they enter: the kinematic rows' multipliers in them, and the
+/// first steps of the Gaussian elimination while the sums' rows are zero in the pivot column
+/// (every sum row's multiplier zero: the rows and the pivots the vehicle's alone).
+#[derive(Clone, Copy, Debug, Default)]
+struct Vehicle {
+    /// `hh`'s bits (0: an empty slot; `hh > 0`), the unknowns, the coupling entries.
+    hh: u64,
+    na: usize,
+    key: [u64; VEH_KEY],
+    /// Each vehicle row's entry in each kinematic column (its multiplier there).
+    kl: [[f64; VEH_KIN]; VEH_ROWS],
+    /// The vehicle rows of the reduced system after `s` elimination steps, `pre[s]`.
+    pre: [[[f64; VEH_RED]; VEH_ROWS]; VEH_ROWS + 1],
+    /// The largest magnitude of their entries before the first step ([`max_abs`]).
+    scale: f64,
+    /// The steps recorded (each pivot finite, its inverse too): step `i`'s pivot row, the
+    /// pivot's magnitude and each later vehicle row's multiplier.
+    steps: usize,
+    piv: [usize; VEH_ROWS],
+    best: [f64; VEH_ROWS],
+    l: [[f64; VEH_ROWS]; VEH_ROWS],
+}
+
+impl Vehicle {
+    /// The elimination steps of the `nv` vehicle rows `rows` (`n` columns each, `pre[0]`)
+    /// alone, recorded as far as each pivot and its inverse are finite and nonzero (the
+    /// operations of [`gauss_solve_fixed`] on those rows, the sums' rows zero in the pivot
+    /// columns).
+    fn record(&mut self, nv: usize, n: usize) {
+        let mut a = self.pre[0];
+        self.scale = a[..nv].iter().fold(0.0, |m, row| max_abs(m, &row[..n]));
+        self.steps = 0;
+        for i in 0..nv {
+            let mut p = i;
+            let mut best = a[i][i].abs();
+            for (r, row) in a.iter().enumerate().take(nv).skip(i + 1) {
+                let x = row[i].abs();
+                if x > best {
+                    best = x;
+                    p = r;
+                }
+            }
+            if best.is_nan() || best <= 0.0 {
+                return;
+            }
+            if p != i {
+                a.swap(i, p);
+            }
+            let inv = 1.0 / a[i][i];
+            if !inv.is_finite() {
+                return;
+            }
+            let (upper, lower) = a.split_at_mut(i + 1);
+            let piv = &upper[i];
+            for (r, row) in lower.iter_mut().enumerate().take(nv - i - 1) {
+                let l = row[i] * inv;
+                self.l[i][i + 1 + r] = l;
+                if l != 0.0 {
+                    for c in i + 1..n {
+                        row[c] -= l * piv[c];
+                    }
+                }
+            }
+            self.piv[i] = p;
+            self.best[i] = best;
+            self.pre[i + 1] = a;
+            self.steps = i + 1;
+        }
+    }
+}
+
+/// The slots of [`Factor::blocks`].
+const BLOCK_SLOTS: usize = 32;
+/// The numbers of one member's entry in [`Factor::blocks`].
+const BLOCK_LEN: usize = 8;
+
+/// The slot of [`Factor::blocks`] for the step half-length `hh` (its bits mixed, so that
+/// lengths that differ in the last bits spread over the slots).
+#[inline(always)]
+fn block_slot(hh: f64) -> usize {
+    (hh.to_bits().wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - BLOCK_SLOTS.trailing_zeros()))
+        as usize
 }
 
 /// `inv = P^-1` for a small `w x w` block `p` (destroyed): closed forms for `w <= 2`, else an
@@ -443,11 +556,21 @@ pub(super) struct Work {
     /// The response the run reports (its sums are the only ones the specialised step forms
     /// besides those an equation reads).
     resp: usize,
+    /// Whether the next [`step_value_fused`] is at the point of the last one, its rows the
+    /// same ([`integrate_extrapolated_value`]'s coarse step after the fine one): then the
+    /// active sums are those found then ([`active_sums`]).
+    same_rows: bool,
     /// The coupling columns (`0..nb`, bit `c`; past 64 always) some member equation may read
     /// and whether some summand may read a global ([`SystemPlan::member_nonzero`]: the
     /// others are identically zero; [`Shape::cpl`], [`Shape::sum_glob`]).
     cpl: u64,
     sum_glob: bool,
+    /// Whether some summand may read a road input or the constant column (else the summands'
+    /// forcing is identically zero: [`Shape::sum_forcing`]).
+    sum_forcing: bool,
+    /// The sums whose summand may read the member's second own column (bit `m`; past 64
+    /// always; [`Shape::sum_vel`]).
+    sum_vel: u64,
 }
 
 /// `name = value, ...` of the parameters by index (the coupled kernels do not name them).
@@ -479,10 +602,18 @@ impl Work {
         matches!(self.fac.shape, Some((_, kind)) if kind < 4)
     }
 
+    /// The value steps that took the members' inverted blocks and the vehicle's part of the
+    /// dense system from their slots (tests).
+    #[cfg(test)]
+    pub(super) fn slot_hits(&self) -> [usize; 2] {
+        self.fac.hits
+    }
+
     /// Sizes the buffers for a run of `plan` with `columns` (reusing the allocations).
     fn setup(&mut self, plan: &SystemPlan, modes: usize, np: usize, columns: &Columns<'_>) {
         let d = Dims::new(plan, modes, np, columns);
         self.d = d;
+        self.same_rows = false;
         let eq = |r: &Rate| match *r {
             Rate::Next => None,
             Rate::Equation(e) => Some(e as usize),
@@ -565,6 +696,10 @@ impl Work {
         self.fac.n_nz.clear();
         self.fac.n_nz.resize(d.modes, 0);
         resize(&mut self.fac.p, d.w * d.w + 2 * d.w);
+        // every entry's `hh` zero: no step has it (`hh > 0`), so every slot starts empty
+        resize(&mut self.fac.blocks, BLOCK_SLOTS * d.modes * BLOCK_LEN);
+        self.fac.vehicle.clear();
+        self.fac.vehicle.resize(BLOCK_SLOTS, Vehicle::default());
         self.fac.ppiv.clear();
         self.fac.ppiv.resize(d.w, 0);
         self.fac.act.clear();
@@ -602,6 +737,11 @@ impl Work {
             .fold(0, |m, c| m | 1 << c);
         self.sum_glob =
             (0..d.k).any(|m| (0..d.nv).any(|c| plan.member_may_read(d.nme + m, d.w + c)));
+        self.sum_forcing =
+            (0..d.k).any(|m| (d.c_road()..d.ncol).any(|c| plan.member_may_read(d.nme + m, c)));
+        self.sum_vel = (0..d.k.min(64))
+            .filter(|&m| d.w < 2 || plan.member_may_read(d.nme + m, 1))
+            .fold(0, |b, m| b | 1 << m);
         self.fac.want.clear();
         self.fac.ucol.clear();
         self.fac.ucol.resize(nb, 0);
@@ -737,12 +877,6 @@ impl Shapes {
             mode_shapes(&self.angles, d.modes, &mut self.rows);
         }
     }
-
-    /// Mode `j`'s (0-based) shapes.
-    fn of(&self, d: &Dims, j: usize) -> &[f64] {
-        let n = 2 * d.nang;
-        self.rows.get(j * n..(j + 1) * n).unwrap_or(&[])
-    }
 }
 
 /// Evaluates the rows and road arguments at `t` into `pt`, the member rows from their
@@ -763,22 +897,17 @@ fn eval_rows(
     let first = ctx(req, 1);
     sys.global_rows(order, &first, t, &mut pt.glob);
     shapes.fill(sys, req, order, d, t);
+    // every mode at once, its number counted up from the first's (exact: small integers)
     let n = d.ndr * d.sm();
-    let len = cache.len() / d.modes.max(1);
-    // one context for every mode, its number counted up (exact: small integers)
-    let mut m = first;
-    for j in 0..d.modes {
-        debug_assert_eq!(m.j, (j + 1) as f64);
-        sys.member_rows_cached(
-            order,
-            &m,
-            t,
-            &cache[j * len..(j + 1) * len],
-            shapes.of(d, j),
-            &mut pt.mem[j * n..(j + 1) * n],
-        );
-        m.j += 1.0;
-    }
+    sys.member_rows_cached_modes(
+        order,
+        &first,
+        t,
+        d.modes,
+        cache,
+        &shapes.rows[..2 * d.nang * d.modes],
+        &mut pt.mem[..d.modes * n],
+    );
     sys.road_args(order, &first, t, &mut pt.args);
 }
 
@@ -1444,6 +1573,10 @@ const QUARTER_CAR: Shape = Shape {
     // the bridge equation reads `yu, yu'` and the first two sums, no summand the vehicle
     cpl: 0b11_1100,
     sum_glob: false,
+    sum_forcing: false,
+    // the first and third summands (`phi_j q_j`, the response's `sin(j pi x / L) q_j`) do not
+    // read `q_j'`
+    sum_vel: 0b010,
 };
 const QUARTER_CAR_OFF: Shape = Shape {
     na: 4,
@@ -1487,6 +1620,10 @@ fn step_sprung_mass_off(ws: &mut Work, hh: f64, report: bool) -> Result<(), Stri
 /// members are known. Returns their count and whether they changed since the last call of
 /// the run (`fac.mask`: which sums are active, for up to 64 sums; more are always new).
 fn active_sums(ws: &mut Work, block2: bool) -> (usize, bool) {
+    if ws.same_rows {
+        // the rows of the last call: the same sums, known
+        return (ws.fac.act.len(), false);
+    }
     if block2 && ws.d.k == 3 {
         active_sums_sized::<3>(ws, true)
     } else {
@@ -1592,6 +1729,12 @@ struct Shape {
     /// Whether some summand may read a global: if not, the summands' global columns are left
     /// out.
     sum_glob: bool,
+    /// Whether some summand may read a road input or the constant column: if not, the
+    /// summands' forcing (identically `+0`) is left out.
+    sum_forcing: bool,
+    /// The sums whose summand may read the member's second own column (bit `m`,
+    /// [`Work::sum_vel`]): the others' products with it (identically zero) are left out.
+    sum_vel: u64,
 }
 
 impl Shape {
@@ -1601,6 +1744,8 @@ impl Shape {
             pairs: ws.pairs,
             cpl: ws.cpl,
             sum_glob: ws.sum_glob,
+            sum_forcing: ws.sum_forcing,
+            sum_vel: ws.sum_vel,
             nk: ws.kin.len(),
             prefix: act.iter().enumerate().all(|(i, &m)| i == m),
             w: d.w,
@@ -1610,6 +1755,12 @@ impl Shape {
             nme: d.nme,
             na,
         }
+    }
+
+    /// Whether summand `m` may read the member's second own column ([`Shape::sum_vel`]).
+    #[inline(always)]
+    fn sum_reads_vel(&self, m: usize) -> bool {
+        m >= 64 || self.sum_vel >> m & 1 != 0
     }
 
     /// Whether the member equation may read coupling column `c` ([`Shape::cpl`]).
@@ -1694,6 +1845,7 @@ fn step_value_fused_sized(
     };
     let m_mat = &mut fac.m[..na * na];
     m_mat[nv * na..].fill(0.0);
+    let fac_vehicle = &mut fac.vehicle;
     let unit = |a: usize, b: usize| if a == b { 1.0 } else { 0.0 };
     // global `i`'s equation (in pairs, `y_q'`'s is equation `q`: constants where the shape is)
     let glob_eq = &ws.glob_eq[..nv];
@@ -1704,27 +1856,70 @@ fn step_value_fused_sized(
             glob_eq[i]
         }
     };
+    // the vehicle's part of the dense system from the slot of this step's inputs where it is
+    // there ([`Vehicle`]: the fixed shapes in pairs, their sizes within its arrays)
+    let nred = na - shape.nk;
+    let nveh = nv / 2;
+    let vcache = fixed
+        && shape.pairs
+        && shape.prefix
+        && hh > 0.0
+        && hh.is_finite()
+        && nveh <= VEH_ROWS
+        && shape.nk <= VEH_KIN
+        && (2..=VEH_RED).contains(&nred)
+        && nveh * nb <= VEH_KEY;
+    let mut vkey = [0u64; VEH_KEY];
+    if vcache {
+        for q in 0..nveh {
+            for c in 0..nb {
+                vkey[q * nb + c] = g[q * ncol + w + c].to_bits();
+            }
+        }
+    }
+    let vslot = block_slot(hh);
+    let veh = &mut fac_vehicle[vslot];
+    let hit = vcache && veh.hh == hh.to_bits() && veh.na == na && veh.key == vkey;
+    #[cfg(test)]
+    {
+        fac.hits[1] += usize::from(hit);
+    }
+    if vcache && !hit {
+        // emptied while it is formed again (its inputs set once it is)
+        veh.hh = 0;
+    }
+    // (local slices: their pointers and lengths in registers)
+    let (cxv, cfv) = (&cur.x[..nv], &cur.f[..nv]);
+    let (ev, zv) = (&mut e[..nv], &mut z[..nv]);
     for i in 0..nv {
         let eq = eq_of(i);
         let mrow = &mut m_mat[i * na..(i + 1) * na];
-        e[i] = match eq {
+        ev[i] = match eq {
             None => {
-                for (c, mc) in mrow.iter_mut().enumerate() {
-                    *mc = unit(c, i) - hh * unit(c, i + 1);
+                if !hit {
+                    for (c, mc) in mrow.iter_mut().enumerate() {
+                        *mc = unit(c, i) - hh * unit(c, i + 1);
+                    }
                 }
                 0.0
             }
             Some(q) => {
                 let row = &g[q * ncol..(q + 1) * ncol];
-                for (u, mc) in mrow.iter_mut().enumerate() {
-                    *mc = unit(u, i) - hh * row[w + col(u)];
+                if !hit {
+                    for (u, mc) in mrow.iter_mut().enumerate() {
+                        *mc = unit(u, i) - hh * row[w + col(u)];
+                    }
                 }
                 forcing(row)
             }
         };
-        z[i] = cur.x[i] + hh * (cur.f[i] + e[i]);
+        zv[i] = cxv[i] + hh * (cfv[i] + ev[i]);
     }
     z[nv..na].fill(0.0);
+    // the members' blocks of this step length's slot ([`Factor::blocks`]; `hh > 0`, finite:
+    // else every block formed again and none taken from the slot)
+    let cacheable = hh > 0.0 && hh.is_finite();
+    let at = block_slot(hh) * d.modes * BLOCK_LEN;
     // first pass: each member's block eliminated
     if block2 {
         // the buffers as local slices, so that their pointers stay in registers (a store
@@ -1734,7 +1929,7 @@ fn step_value_fused_sized(
         let nx = &mut next.x[..ns];
         let e = &mut e[..ns];
         let z = &mut z[..na];
-        let pinv_all = &mut fac.pinv[..d.modes * 4];
+        let blocks = &mut fac.blocks[at..at + d.modes * BLOCK_LEN];
         let slot = &slot[..k];
         let act = &act[..na - nv];
         // the active sums' rows of the dense system and their right-hand sides accumulated
@@ -1760,25 +1955,47 @@ fn step_value_fused_sized(
             .zip(nx[nv..].chunks_exact_mut(2))
             .zip(e[nv..].chunks_exact_mut(2))
             .zip(cx[nv..].chunks_exact(2).zip(cf[nv..].chunks_exact(2)))
-            .zip(pinv_all.chunks_exact_mut(4));
-        for (j, ((((rows, nxj), ej), (cxj, cfj)), pinv_j)) in members.enumerate() {
+            .zip(blocks.chunks_exact_mut(BLOCK_LEN));
+        for (j, ((((rows, nxj), ej), (cxj, cfj)), entry)) in members.enumerate() {
             // the equation row (the rate of q') and its coupling columns `[B_j C_j]`
             let r0 = &rows[..ncol];
             let cpl = &r0[2..2 + nb];
-            // P_j = [[1, -hh], [-hh a_0, 1 - hh a_1]], inverted
-            let mut p = [
-                1.0 - hh * 0.0,
-                0.0 - hh * 1.0,
-                0.0 - hh * r0[0],
-                1.0 - hh * r0[1],
-            ];
-            // inverted in registers, kept for the second pass (read back here from the
-            // stores, it would stall the loads that a wide load of two entries needs)
-            let mut pinv = [0.0; 4];
-            if !invert_small(&mut p, 2, &mut fac.ppiv, &mut pinv) {
-                return Err(format!("step matrix of mode {}", j + 1));
-            }
-            pinv_j.copy_from_slice(&pinv);
+            // P_j = [[1, -hh], [-hh a_0, 1 - hh a_1]], inverted, or its inverse of the same
+            // inputs from the slot (kept there for the second pass too)
+            let bits = |v: f64| v.to_bits();
+            let pinv = if cacheable
+                && bits(entry[0]) == bits(hh)
+                && bits(entry[1]) == bits(r0[0])
+                && bits(entry[2]) == bits(r0[1])
+            {
+                #[cfg(test)]
+                {
+                    fac.hits[0] += 1;
+                }
+                [entry[4], entry[5], entry[6], entry[7]]
+            } else {
+                let mut p = [
+                    1.0 - hh * 0.0,
+                    0.0 - hh * 1.0,
+                    0.0 - hh * r0[0],
+                    1.0 - hh * r0[1],
+                ];
+                let mut pinv = [0.0; 4];
+                if !invert_small(&mut p, 2, &mut fac.ppiv, &mut pinv) {
+                    return Err(format!("step matrix of mode {}", j + 1));
+                }
+                entry.copy_from_slice(&[
+                    if cacheable { hh } else { 0.0 },
+                    r0[0],
+                    r0[1],
+                    0.0,
+                    pinv[0],
+                    pinv[1],
+                    pinv[2],
+                    pinv[3],
+                ]);
+                pinv
+            };
             ej[0] = 0.0;
             let f1 = forcing(r0);
             ej[1] = f1;
@@ -1802,8 +2019,31 @@ fn step_value_fused_sized(
                 } else {
                     &mut z[nv + ia]
                 };
-                *zi += forcing(srow) + (srow[0] * y[0] + srow[1] * y[1]);
-                let alpha = hh * (srow[0] * pinv[1] + srow[1] * pinv[3]);
+                // (a summand's forcing left out where it is identically zero: `+0 + a` and `a`
+                // differ only where `a` is `-0`, and adding either to `zi`, which starts at
+                // `+0` and so is never `-0`, gives the same)
+                debug_assert!(shape.sum_forcing || srow[cr..].iter().all(|&b| b == 0.0));
+                // (and its product with `q_j'` where that is identically zero: `a + 0` and `a`
+                // differ only where `a` is `-0`, which neither `zi` nor the matrix entries
+                // the coefficient `alpha` enters ever are, so the same bits)
+                let vel = shape.sum_reads_vel(m);
+                debug_assert!(vel || srow[1] == 0.0);
+                let own = if vel {
+                    srow[0] * y[0] + srow[1] * y[1]
+                } else {
+                    srow[0] * y[0]
+                };
+                *zi += if shape.sum_forcing {
+                    forcing(srow) + own
+                } else {
+                    own
+                };
+                let alpha = hh
+                    * if vel {
+                        srow[0] * pinv[1] + srow[1] * pinv[3]
+                    } else {
+                        srow[0] * pinv[1]
+                    };
                 let mrow = if local {
                     &mut macc[ia][..na]
                 } else {
@@ -1941,23 +2181,37 @@ fn step_value_fused_sized(
         }
     };
     let n_kin = if shape.pairs { nv / 2 } else { kin.len() };
+    let z = &mut z[..na];
     let kin_at = |q: usize| if shape.pairs { 2 * q } else { kin[q] };
     for q in 0..n_kin {
         let i = kin_at(q);
         for r in 0..na {
-            let l = m_mat[r * na + i];
+            // (a vehicle row's multiplier from the slot, its entries not formed)
+            let vrow = vcache && r < nv && !is_kin(r);
+            let l = if hit && vrow {
+                veh.kl[r / 2][q]
+            } else {
+                m_mat[r * na + i]
+            };
+            if vcache && !hit && vrow {
+                veh.kl[r / 2][q] = l;
+            }
             if l != 0.0 && !is_kin(r) {
-                m_mat[r * na + i + 1] += hh * l;
+                if !(hit && vrow) {
+                    m_mat[r * na + i + 1] += hh * l;
+                }
                 z[r] -= l * z[i];
             }
         }
     }
+    // (its size from the shape: a constant where the shape's are, and the solve inlined; in
+    // pairs the kept unknowns known from the shape too)
     rest.clear();
-    rest.extend((0..na).filter(|&u| !is_kin(u)));
-    // (its size from the shape: a constant where the shape's are, and the solve inlined)
-    let nred = na - shape.nk;
-    debug_assert_eq!(nred, rest.len());
-    let rest = &rest[..nred];
+    if !shape.pairs || cfg!(debug_assertions) {
+        rest.extend((0..na).filter(|&u| !is_kin(u)));
+        debug_assert_eq!(nred, rest.len());
+    }
+    let rest = &rest[..if shape.pairs { 0 } else { nred }];
     // the kept unknown `a`: in pairs the odd globals, then the sums
     let kept = |a: usize| {
         if shape.pairs {
@@ -1970,17 +2224,77 @@ fn step_value_fused_sized(
             rest[a]
         }
     };
-    debug_assert!((0..nred).all(|a| kept(a) == rest[a]));
+    debug_assert!((0..nred).all(|a| kept(a) == (0..na).filter(|&u| !is_kin(u)).nth(a).unwrap()));
+    let (red, zr) = (&mut red[..nred * nred], &mut zr[..nred]);
     for a in 0..nred {
         let ra = kept(a);
-        for b in 0..nred {
-            red[a * nred + b] = m_mat[ra * na + kept(b)];
+        if !(hit && a < nveh) {
+            for b in 0..nred {
+                red[a * nred + b] = m_mat[ra * na + kept(b)];
+            }
         }
         zr[a] = z[ra];
     }
-    let (red, zr) = (&mut red[..nred * nred], &mut zr[..nred]);
-    let solved = if fixed {
-        gauss_solve_sized(red, nred, zr)
+    let solved = if hit {
+        // the threshold of the whole matrix (the vehicle's entries' part kept), the steps the
+        // vehicle's rows alone take (the sums' rows zero in their pivot columns), their
+        // right-hand sides, then the rest of the elimination from the rows after them
+        let scale = max_abs(veh.scale, &red[nveh * nred..]);
+        let tiny = 1e-13 * scale;
+        let mut from = 0;
+        while from < veh.steps && (nveh..nred).all(|a| red[a * nred + from] == 0.0) {
+            from += 1;
+        }
+        let mut singular = false;
+        for i in 0..from {
+            if veh.best[i] <= tiny {
+                singular = true;
+                break;
+            }
+            let p = veh.piv[i];
+            if p != i {
+                zr.swap(i, p);
+            }
+            for r in i + 1..nveh {
+                let l = veh.l[i][r];
+                if l != 0.0 {
+                    zr[r] -= l * zr[i];
+                }
+            }
+        }
+        for (a, row) in veh.pre[from].iter().enumerate().take(nveh) {
+            red[a * nred..(a + 1) * nred].copy_from_slice(&row[..nred]);
+        }
+        !singular
+            && match (nred, from) {
+                (2, 0) => gauss_solve_fixed_from::<2, 0>(red, zr, tiny),
+                (2, 1) => gauss_solve_fixed_from::<2, 1>(red, zr, tiny),
+                (2, _) => gauss_solve_fixed_from::<2, 2>(red, zr, tiny),
+                (3, 0) => gauss_solve_fixed_from::<3, 0>(red, zr, tiny),
+                (3, 1) => gauss_solve_fixed_from::<3, 1>(red, zr, tiny),
+                (3, _) => gauss_solve_fixed_from::<3, 2>(red, zr, tiny),
+                (_, 0) => gauss_solve_fixed_from::<4, 0>(red, zr, tiny),
+                (_, 1) => gauss_solve_fixed_from::<4, 1>(red, zr, tiny),
+                (_, _) => gauss_solve_fixed_from::<4, 2>(red, zr, tiny),
+            }
+    } else if fixed {
+        if vcache {
+            // this step's inputs' vehicle part into the slot
+            veh.hh = hh.to_bits();
+            veh.na = na;
+            veh.key = vkey;
+            for a in 0..nveh {
+                veh.pre[0][a][..nred].copy_from_slice(&red[a * nred..(a + 1) * nred]);
+                veh.pre[0][a][nred..].fill(0.0);
+            }
+            veh.record(nveh, nred);
+        }
+        match nred {
+            2 => gauss_solve_fixed::<2>(red, zr),
+            3 => gauss_solve_fixed::<3>(red, zr),
+            4 => gauss_solve_fixed::<4>(red, zr),
+            _ => gauss_solve_sized(red, nred, zr),
+        }
     } else {
         gauss_solve(red, nred, zr)
     };
@@ -2020,8 +2334,9 @@ fn step_value_fused_sized(
             .zip(nx[nv..].chunks_exact_mut(2))
             .zip(nf[nv..].chunks_exact_mut(2))
             .zip(e[nv..].chunks_exact(2))
-            .zip(fac.pinv[..d.modes * 4].chunks_exact(4));
-        for ((((rows, nxj), nfj), ej), pinv) in members {
+            .zip(fac.blocks[at..at + d.modes * BLOCK_LEN].chunks_exact(BLOCK_LEN));
+        for ((((rows, nxj), nfj), ej), entry) in members {
+            let pinv = &entry[4..8];
             let r0 = &rows[..ncol];
             // `cpl[c] * zf[c]` over the unknowns' coupling columns `c`, in column order (a
             // zero coefficient adds a zero: the same value, at most the sign of a zero differs
@@ -2050,7 +2365,20 @@ fn step_value_fused_sized(
             nfj[1] = ej[1] + (r0[0] * x0 + r0[1] * x1) + g1;
             for &m in &fac.want {
                 let srow = &rows[(nme + m) * ncol..(nme + m + 1) * ncol];
-                let own = forcing(srow) + (srow[0] * x0 + srow[1] * x1);
+                // (the forcing left out where it is identically zero, as in the first pass: the
+                // sum starts at `+0`)
+                let own = if !shape.sum_reads_vel(m) {
+                    debug_assert!(srow[1] == 0.0);
+                    if shape.sum_forcing {
+                        forcing(srow) + srow[0] * x0
+                    } else {
+                        srow[0] * x0
+                    }
+                } else if shape.sum_forcing {
+                    forcing(srow) + (srow[0] * x0 + srow[1] * x1)
+                } else {
+                    srow[0] * x0 + srow[1] * x1
+                };
                 // (the summands' global columns left out where they are identically zero: a
                 // sum of zeros added to `own` leaves it, and the sum, which is never `-0`,
                 // as they are)
@@ -2328,20 +2656,32 @@ fn response(ws: &mut Work, resp: usize) {
         // [`Rows::dot`] with column 0's one split `(0, 0, 1)`, without the copy
         let row = &pt.glob[(d.nge + resp) * d.ncol..(d.nge + resp + 1) * d.ncol];
         let (cg, cs, cr) = (d.w, d.w + d.nv, d.c_road());
-        let col = |c: usize| -> f64 {
-            if c < cg {
-                0.0
-            } else if c < cs {
-                pt.x[c - cg]
-            } else if c < cr {
-                pt.s[c - cs]
-            } else if c + 1 < d.ncol {
-                pt.road[c - cr]
-            } else {
-                ws.konst[0]
-            }
+        // the columns laid out on the stack where they fit (the same values: the products and
+        // their sum unchanged), without a branch per column
+        const FEW: usize = 32;
+        let s: f64 = if d.ncol <= FEW {
+            let mut cols = [0.0f64; FEW];
+            cols[cg..cs].copy_from_slice(&pt.x[..d.nv]);
+            cols[cs..cr].copy_from_slice(&pt.s[..d.k]);
+            cols[cr..d.ncol - 1].copy_from_slice(&pt.road[..d.nr]);
+            cols[d.ncol - 1] = ws.konst[0];
+            row.iter().zip(&cols[..d.ncol]).map(|(v, c)| v * c).sum()
+        } else {
+            let col = |c: usize| -> f64 {
+                if c < cg {
+                    0.0
+                } else if c < cs {
+                    pt.x[c - cg]
+                } else if c < cr {
+                    pt.s[c - cs]
+                } else if c + 1 < d.ncol {
+                    pt.road[c - cr]
+                } else {
+                    ws.konst[0]
+                }
+            };
+            row.iter().enumerate().map(|(c, v)| v * col(c)).sum()
         };
-        let s: f64 = row.iter().enumerate().map(|(c, v)| v * col(c)).sum();
         let mut acc = 0.0;
         acc += 1.0 * s;
         ws.out[0] = acc;
@@ -2653,7 +2993,10 @@ pub(super) fn integrate_extrapolated_value(
                     let [c0, c1] = &mut ws.coarse;
                     c0.swap_with(&mut ws.pts[0]);
                     c1.swap_with(&mut ws.pts[1]);
+                    // (at a point the fine run stepped to, its rows' active sums known)
+                    ws.same_rows = ef == tb;
                     let stepped = step_value_fused(ws, 0.5 * (tb - tc), tb == u);
+                    ws.same_rows = false;
                     let [c0, c1] = &mut ws.coarse;
                     c0.swap_with(&mut ws.pts[0]);
                     c1.swap_with(&mut ws.pts[1]);
@@ -2701,6 +3044,15 @@ fn check_finite(
     t: f64,
     p: &[f64],
 ) -> Result<(), ResponseError> {
+    // all finite, the common case: the exponents' bits or-ed (no branch per entry)
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    let non_finite = |v: &[f64]| {
+        v.iter()
+            .fold(0u64, |b, x| b | u64::from(x.to_bits() & EXP == EXP))
+    };
+    if non_finite(&ws.out) | non_finite(&ws.pts[0].x) == 0 {
+        return Ok(());
+    }
     let bad_out = ws.out.iter().position(|v| !v.is_finite());
     let bad_state = ws.pts[0].x.iter().position(|v| !v.is_finite());
     let output = match (bad_out, bad_state) {
