@@ -54,6 +54,11 @@ use crate::lower::plan::{Kernels, ModeContext, Order, OscKind, Plan};
 /// Steps between two anchors of a recurrence (a power of two).
 const BLOCK: usize = 32;
 
+/// Steps between two anchors of the derivative orders' basis (a power of two): no recurrence
+/// runs within a block, so a longer one costs no accuracy, and its fixed costs are spread
+/// over more times.
+const PBLOCK: usize = 64;
+
 /// Terms evaluated together (lanes of the vectorised recurrence).
 const LANES: usize = 8;
 
@@ -109,11 +114,8 @@ pub(crate) struct LeanWs {
     slopes: Vec<f64>,
     /// Their offsets summed over the modes.
     base: Vec<f64>,
-    /// Their terms, each term's amplitude before the outputs' slopes (`(base, slope row)`:
-    /// the amplitudes `base * slopes[row]`), and the merged terms' amplitudes `[term][wanted
-    /// output]`.
+    /// Their terms and the terms' amplitudes `[term][direct output]`.
     pterms: Vec<PTerm>,
-    bases: Vec<(Complex64, usize)>,
     amps: Vec<Complex64>,
     /// The slopes of the outputs summed directly, `[mode][integral][direct output]`.
     dslopes: Vec<f64>,
@@ -328,7 +330,7 @@ pub(super) fn derivs_into(
             .flat_map(|row| ws.deps.direct.iter().map(|&s| row[s])),
     );
     ws.pterms.clear();
-    ws.bases.clear();
+    ws.amps.clear();
     ws.acc.clear();
     ws.acc.resize(nd * n_t, 0.0);
     for mode in 1..=req.modes {
@@ -337,6 +339,7 @@ pub(super) fn derivs_into(
         let mi = if mode_free { 0 } else { mode as usize - 1 };
         let lims = &ws.lims[mi * n_t * stride..(mi + 1) * n_t * stride];
         ws.series.reset(n_pow, n_t);
+        let from = ws.pterms.len();
         for r in &ws.recipes {
             let row = row0 + r.integral;
             let slopes = &ws.dslopes[row * nd..(row + 1) * nd];
@@ -356,13 +359,14 @@ pub(super) fn derivs_into(
                 };
                 let sink = Sink {
                     pterms: &mut ws.pterms,
-                    bases: &mut ws.bases,
+                    amps: &mut ws.amps,
+                    from,
                     acc: &mut ws.acc,
                     series: &mut ws.series,
                 };
                 comp.add_poly(
                     (r.t_pow, r.tau_pow),
-                    (slopes, row),
+                    slopes,
                     (&ws.t, lims, stride, h),
                     &ws.runs,
                     sink,
@@ -373,7 +377,7 @@ pub(super) fn derivs_into(
             // as many terms for each mode
             let n = ws.pterms.len() * (n_modes - 1);
             ws.pterms.reserve(n);
-            ws.bases.reserve(n);
+            ws.amps.reserve(n * nd);
         }
         if let Some(report) = req.progress {
             if mode % PROGRESS_EVERY == 0 || mode == req.modes {
@@ -381,13 +385,7 @@ pub(super) fn derivs_into(
             }
         }
     }
-    merge_poly(
-        &mut ws.pterms,
-        (&ws.bases, &ws.dslopes),
-        &mut ws.amps,
-        nd,
-        &mut ws.merge,
-    );
+    merge_poly(&mut ws.pterms, &mut ws.amps, nd, &mut ws.merge);
     if nd > 0 {
         sum_pterms(&ws.pterms, &ws.amps, nd, &mut ws.basis, &mut ws.acc);
     }
@@ -415,13 +413,42 @@ pub(super) fn derivs_into(
     data.iter().all(|v| v.is_finite()).then_some(Ok(()))
 }
 
-/// Where [`Comp::add_poly`] puts its terms and its series values (`acc[s * n_t + ti]`), and
-/// the series values it has computed at this mode.
+/// Where [`Comp::add_poly`] puts its terms (their amplitudes in `amps`; a term equal to one of
+/// this mode's, those from `from`, adds its amplitudes to that one's) and its series values
+/// (`acc[s * n_t + ti]`), and the series values it has computed at this mode.
 struct Sink<'a> {
     pterms: &'a mut Vec<PTerm>,
-    bases: &'a mut Vec<(Complex64, usize)>,
+    amps: &'a mut Vec<Complex64>,
+    from: usize,
     acc: &'a mut [f64],
     series: &'a mut SeriesCache,
+}
+
+impl Sink<'_> {
+    /// Term `t` with the amplitudes `base * slopes[s]`: added to an equal term of this mode
+    /// (the same range, origin, power and rate), otherwise a new one.
+    fn add(&mut self, t: PTerm, base: Complex64, slopes: &[f64]) {
+        let same = |u: &&PTerm| {
+            (u.n0, u.n1, u.origin, u.pow) == (t.n0, t.n1, t.origin, t.pow)
+                && u.rate.re.to_bits() == t.rate.re.to_bits()
+                && u.rate.im.to_bits() == t.rate.im.to_bits()
+        };
+        match self.pterms[self.from..].iter().find(same) {
+            Some(u) => {
+                let dst = &mut self.amps[u.amps..u.amps + slopes.len()];
+                for (d, &a) in dst.iter_mut().zip(slopes) {
+                    *d += base * a;
+                }
+            }
+            None => {
+                self.pterms.push(PTerm {
+                    amps: self.amps.len(),
+                    ..t
+                });
+                self.amps.extend(slopes.iter().map(|&a| base * a));
+            }
+        }
+    }
 }
 
 /// The series integrals `int_lo^hi tau^p exp(pre + ra tau) dtau` of one mode by component
@@ -528,10 +555,10 @@ impl Comp {
     fn add_poly(
         &self,
         (t_pow, tau_pow): (u32, u32),
-        (slopes, row): (&[f64], usize),
+        slopes: &[f64],
         (t, lims, stride, h): (&[f64], &[f64], usize, f64),
         runs: &[(usize, usize)],
-        sink: Sink<'_>,
+        mut sink: Sink<'_>,
     ) {
         let n_t = t.len();
         let lim = |n: usize, s: usize| lims[n * stride + s];
@@ -611,16 +638,15 @@ impl Comp {
                                 continue;
                             }
                             let c = if conj { c.conj() } else { c };
-                            let base = amp0 * c;
-                            sink.pterms.push(PTerm {
+                            let term = PTerm {
                                 n0: n,
                                 n1: end,
                                 origin: n0,
                                 pow: i as u32,
                                 rate,
-                                amps: sink.bases.len(),
-                            });
-                            sink.bases.push((base, row));
+                                amps: 0,
+                            };
+                            sink.add(term, amp0 * c, slopes);
                         }
                     }
                 }
@@ -630,94 +656,108 @@ impl Comp {
     }
 }
 
-/// The key of [`merge_poly`]: `(n1, origin, pow, n0)` packed (32 bits each; no grid has
-/// `2^32` times) and the rate's bits.
-type PKey = (u128, u128);
+/// The key of [`merge_poly`]: `(n1, origin, n0)` packed (32 bits each; no grid has `2^32`
+/// times), the rate's bits and the power.
+type PKey = (u128, u128, u32);
 
-/// A multiply-rotate hasher for [`PKey`]s (the keys are bits of rates and indices, not chosen by
-/// an adversary).
-#[derive(Default)]
-struct KeyHasher(u64);
+/// The key of a term's rate group in [`merge_poly`]: `(n1, origin)` packed and the rate's bits.
+type RKey = (u128, u128);
 
-impl std::hash::Hasher for KeyHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(u64::from(b));
-        }
-    }
-    fn write_u64(&mut self, x: u64) {
-        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x517c_c1b7_2722_0a95);
-    }
-    fn write_u128(&mut self, x: u128) {
-        self.write_u64(x as u64);
-        self.write_u64((x >> 64) as u64);
-    }
-}
-
-/// [`merge`] for the derivative orders' terms: equal ones (the same `(n1, origin, pow)`, start
-/// and rate) merged, their amplitudes added in the order they came, then sorted by that key
-/// (`(n1, origin, pow)` first: a group summed together). A term's amplitudes are `base *
-/// slopes[row * n_sel + s]` (`bases` by its `amps`); the merged amplitudes go to `amps`
-/// (`[term][output]`, the terms' `amps` renumbered). `scratch` holds the buffers.
+/// [`merge`] for the derivative orders' terms (each mode's equal ones merged already, by
+/// [`Sink::add`]). The terms of one run end and rate (any power) are first given one start, the
+/// latest of theirs `n0'`: a term from an earlier `n0` becomes the short term on `[n0, n0')`
+/// and the rest, from `n0'` with its amplitudes times `exp(rate (n0' - n0))` (so that the terms
+/// of a rate, which start where their components' series end, share one basis in
+/// [`sum_pterms`]). Then the terms are sorted by key (the same `(n1, origin, n0)`, rate and
+/// power) and the order they came, equal ones merged (their amplitudes added in that order),
+/// in the key's order: the terms of one `(n1, origin)` together, within them those of one
+/// start and rate (a rate group), powers increasing. The amplitudes are `amps[term][output]`
+/// (`n_sel` a term, the terms' `amps` renumbered). `scratch` holds the buffers.
 fn merge_poly(
     terms: &mut Vec<PTerm>,
-    (bases, slopes): (&[(Complex64, usize)], &[f64]),
     amps: &mut Vec<Complex64>,
     n_sel: usize,
     scratch: &mut MergeWs,
 ) {
+    let bits = |t: &PTerm| u128::from(t.rate.re.to_bits()) << 64 | u128::from(t.rate.im.to_bits());
+    let rkey = |t: &PTerm| -> RKey { ((t.n1 as u128) << 64 | (t.origin as u128) << 32, bits(t)) };
     let key = |t: &PTerm| -> PKey {
-        let g = (t.n1 as u128) << 96
-            | (t.origin as u128) << 64
-            | u128::from(t.pow) << 32
-            | t.n0 as u128;
-        let r = u128::from(t.rate.re.to_bits()) << 64 | u128::from(t.rate.im.to_bits());
-        (g, r)
+        let g = (t.n1 as u128) << 64 | (t.origin as u128) << 32 | t.n0 as u128;
+        (g, bits(t), t.pow)
     };
-    scratch.index.clear();
-    scratch.terms.clear();
-    scratch.amps.clear();
-    for t in terms.iter() {
-        let (base, row) = bases[t.amps];
-        let sl = &slopes[row * n_sel..(row + 1) * n_sel];
-        let next = scratch.terms.len();
-        let at = *scratch.index.entry(key(t)).or_insert(next);
-        if at < next {
-            let dst = &mut scratch.amps[at * n_sel..(at + 1) * n_sel];
-            for (d, &a) in dst.iter_mut().zip(sl) {
-                *d += base * a;
-            }
+    // the latest start of each rate group (the terms sorted by group)
+    scratch.groups.clear();
+    scratch
+        .groups
+        .extend(terms.iter().enumerate().map(|(i, t)| (rkey(t), t.n0, i)));
+    scratch.groups.sort_unstable();
+    scratch.start.clear();
+    scratch.start.resize(terms.len(), 0);
+    for g in scratch.groups.chunk_by(|x, y| x.0 == y.0) {
+        let n0 = g[g.len() - 1].1;
+        g.iter().for_each(|x| scratch.start[x.2] = n0);
+    }
+    // the terms from their group's start (and the short ones before it), in the order they
+    // came (`(term, its amplitudes' factor)`), then sorted by key and that order
+    scratch.items.clear();
+    for (i, t) in terms.iter().enumerate() {
+        let n0 = scratch.start[i];
+        if t.n0 < n0 {
+            scratch.items.push((PTerm { n1: n0, ..*t }, None));
+            let shift = (t.rate * (n0 - t.n0) as f64).exp();
+            scratch.items.push((PTerm { n0, ..*t }, Some(shift)));
         } else {
-            scratch.terms.push(*t);
-            scratch.amps.extend(sl.iter().map(|&a| base * a));
+            scratch.items.push((*t, None));
         }
     }
-    // sorted (the keys are distinct now)
     scratch.order.clear();
-    scratch.order.extend(0..scratch.terms.len());
-    let merged = &scratch.terms;
-    scratch.order.sort_unstable_by_key(|&i| key(&merged[i]));
-    terms.clear();
-    amps.clear();
-    for &i in &scratch.order {
-        terms.push(PTerm {
-            amps: amps.len(),
-            ..merged[i]
-        });
-        amps.extend_from_slice(&scratch.amps[i * n_sel..(i + 1) * n_sel]);
+    scratch.order.extend(
+        scratch
+            .items
+            .iter()
+            .enumerate()
+            .map(|(i, x)| (key(&x.0), i)),
+    );
+    scratch.order.sort_unstable();
+    scratch.terms.clear();
+    scratch.amps.clear();
+    let mut last = None;
+    for &(k, i) in &scratch.order {
+        let (t, f) = scratch.items[i];
+        let src = &amps[t.amps..t.amps + n_sel];
+        let f = |a: Complex64| f.map_or(a, |f| a * f);
+        if last == Some(k) {
+            let at = scratch.amps.len() - n_sel;
+            for (d, &a) in scratch.amps[at..].iter_mut().zip(src) {
+                *d += f(a);
+            }
+        } else {
+            scratch.terms.push(PTerm {
+                amps: scratch.amps.len(),
+                ..t
+            });
+            scratch.amps.extend(src.iter().map(|&a| f(a)));
+            last = Some(k);
+        }
     }
+    std::mem::swap(terms, &mut scratch.terms);
+    std::mem::swap(amps, &mut scratch.amps);
 }
 
 /// The buffers of [`merge_poly`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct MergeWs {
-    index: std::collections::HashMap<PKey, usize, std::hash::BuildHasherDefault<KeyHasher>>,
+    /// `(rate group, n0, term)`.
+    groups: Vec<(RKey, usize, usize)>,
+    /// Each term's group's start.
+    start: Vec<usize>,
+    /// The terms from their group's start and the short ones before, with their amplitudes'
+    /// factor.
+    items: Vec<(PTerm, Option<Complex64>)>,
+    /// `(key, item)`, sorted.
+    order: Vec<(PKey, usize)>,
     terms: Vec<PTerm>,
     amps: Vec<Complex64>,
-    order: Vec<usize>,
 }
 
 /// An output counts as a combination of the outputs summed directly where each of its slopes
@@ -901,89 +941,24 @@ impl Deps {
 /// The buffers of [`sum_pterms`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct BasisWs {
-    /// `(n - origin)^pow` on a group's range.
+    /// `(n - origin)^pow` on a group's range, `[pow][n]`.
     mp: Vec<f64>,
-    /// The outputs a term's amplitudes reach (nonzero), in increasing order.
+    /// The outputs a rate group's amplitudes reach (nonzero), in increasing order.
     nz: Vec<usize>,
 }
 
-/// `o[k] += Re(a[k] (wr + i wi))` for four outputs (AVX2 where the CPU has it, no fused
-/// multiply-add). Apart, so that the compiler knows the rows do not overlap.
-fn quad(o: [&mut [f64]; 4], a: [Complex64; 4], wr: &[f64], wi: &[f64]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        let [o0, o1, o2, o3] = o;
-        // SAFETY: the CPU has AVX2, just checked.
-        unsafe { quad_avx2(o0, o1, o2, o3, a, wr, wi) };
-        return;
-    }
-    let [o0, o1, o2, o3] = o;
-    quad_base(o0, o1, o2, o3, a, wr, wi);
-}
-
-/// [`quad`] compiled with AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline(never)]
-unsafe fn quad_avx2(
-    o0: &mut [f64],
-    o1: &mut [f64],
-    o2: &mut [f64],
-    o3: &mut [f64],
-    a: [Complex64; 4],
-    wr: &[f64],
-    wi: &[f64],
-) {
-    quad_base(o0, o1, o2, o3, a, wr, wi);
-}
-
-/// The work of [`quad`].
-#[inline(always)]
-fn quad_base(
-    o0: &mut [f64],
-    o1: &mut [f64],
-    o2: &mut [f64],
-    o3: &mut [f64],
-    a: [Complex64; 4],
-    wr: &[f64],
-    wi: &[f64],
-) {
-    let w = wr
-        .len()
-        .min(wi.len())
-        .min(o0.len())
-        .min(o1.len())
-        .min(o2.len())
-        .min(o3.len());
-    let (o0, o1, o2, o3) = (&mut o0[..w], &mut o1[..w], &mut o2[..w], &mut o3[..w]);
-    let (wr, wi) = (&wr[..w], &wi[..w]);
-    for j in 0..w {
-        let (x, y) = (wr[j], wi[j]);
-        o0[j] += a[0].re * x - a[0].im * y;
-        o1[j] += a[1].re * x - a[1].im * y;
-        o2[j] += a[2].re * x - a[2].im * y;
-        o3[j] += a[3].re * x - a[3].im * y;
-    }
-}
-
-/// The rows `s[0] < s[1] < s[2] < s[3]` of `acc` (`n_t` a row) on `[b0, b0 + w)`, disjoint.
-#[inline(always)]
-fn four_rows(acc: &mut [f64], n_t: usize, b0: usize, w: usize, s: [usize; 4]) -> [&mut [f64]; 4] {
-    let (r0, rest) = acc[s[0] * n_t + b0..].split_at_mut((s[1] - s[0]) * n_t);
-    let (r1, rest) = rest.split_at_mut((s[2] - s[1]) * n_t);
-    let (r2, r3) = rest.split_at_mut((s[3] - s[2]) * n_t);
-    [&mut r0[..w], &mut r1[..w], &mut r2[..w], &mut r3[..w]]
-}
-
 /// `acc[s * n_t + n] += sum Re(amp_s (n - origin)^pow exp(rate (n - n0)))` over the terms
-/// (sorted by [`merge_poly`]), as a shared basis: each term's sequence `w_n = s^(n - n0) (n -
-/// origin)^pow` once, [`BLOCK`] times at a time as `anchor s^j` (the powers `s^j`, `j <
-/// BLOCK`, formed once per term by halving, `s^j = s^(j/2) s^(j - j/2)`; the anchor advanced by
-/// `s^BLOCK`), then each output's `Re(amp_s w_n)`, a product the compiler vectorises over the
+/// (sorted by [`merge_poly`]), as a shared basis: each rate group's sequence `w_n = s^(n -
+/// n0)` once, [`PBLOCK`] times at a time as `anchor s^j` (the powers `s^j`, `j < PBLOCK`, formed
+/// once per group by halving, `s^j = s^(j/2) s^(j - j/2)`; the anchor advanced by
+/// `s^PBLOCK`), each of its powers' `w_n (n - origin)^pow` from it, then each output's `sum
+/// Re(amp_s w_n (n - origin)^pow)` over the group's powers, added to the output once (the
+/// powers' products in registers, in increasing power), a loop the compiler vectorises over the
 /// times. Every basis value carries the rounding of a few multiplications (no recurrence
 /// accumulates over a block). A whole block is formed and multiplied out with its length
-/// known at compile time (fixed arrays: no bounds checks, the loops unrolled), and a power 0
-/// skips its product by 1; only a term's last, partial block takes the general loops.
+/// known at compile time (fixed arrays: no bounds checks, the loops unrolled, the powers'
+/// count too for up to three), and a power 0 skips its product by 1; only a group's last,
+/// partial block takes the general loops (the same operations, so the same bits).
 fn sum_pterms(
     terms: &[PTerm],
     amps: &[Complex64],
@@ -1013,6 +988,56 @@ unsafe fn sum_pterms_avx2(
     sum_pterms_base(terms, amps, n_sel, bws, acc);
 }
 
+/// One output's block: `out[q] += sum_k Re(a[k] (br[q] + i bi[q]) m[k][q])`, the `N` powers'
+/// products added in turn to the output's value, the block's length and `N` known; with `Z`
+/// the first power is 0 (its product by 1 skipped: the same bits).
+#[inline(always)]
+fn block_out<const N: usize, const Z: bool>(
+    out: &mut [f64; PBLOCK],
+    a: [Complex64; N],
+    (br, bi): (&[f64; PBLOCK], &[f64; PBLOCK]),
+    m: [&[f64; PBLOCK]; N],
+) {
+    for q in 0..PBLOCK {
+        let mut o = out[q];
+        for k in 0..N {
+            let (x, y) = if Z && k == 0 {
+                (br[q], bi[q])
+            } else {
+                (br[q] * m[k][q], bi[q] * m[k][q])
+            };
+            o += a[k].re * x - a[k].im * y;
+        }
+        out[q] = o;
+    }
+}
+
+/// [`block_out`] for any block length and count of powers: the same operations.
+#[inline(always)]
+fn block_any<'m>(
+    out: &mut [f64],
+    group: &[PTerm],
+    amps: &[Complex64],
+    o: usize,
+    (br, bi): (&[f64; PBLOCK], &[f64; PBLOCK]),
+    mp: &impl Fn(u32) -> &'m [f64],
+) {
+    for (q, v) in out.iter_mut().enumerate() {
+        let mut x = *v;
+        for t in group {
+            let a = amps[t.amps + o];
+            let (r, i) = if t.pow == 0 {
+                (br[q], bi[q])
+            } else {
+                let m = mp(t.pow)[q];
+                (br[q] * m, bi[q] * m)
+            };
+            x += a.re * r - a.im * i;
+        }
+        *v = x;
+    }
+}
+
 /// The work of [`sum_pterms`].
 #[inline(always)]
 fn sum_pterms_base(
@@ -1023,95 +1048,127 @@ fn sum_pterms_base(
     acc: &mut [f64],
 ) {
     let n_t = acc.len() / n_sel.max(1);
-    let (mut wr, mut wi) = ([0.0f64; BLOCK], [0.0f64; BLOCK]);
-    let mut pr = [0.0f64; BLOCK];
-    let mut pi = [0.0f64; BLOCK];
+    // the powers of the step and the block's basis
+    let (mut pr, mut pi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
+    let (mut br, mut bi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
     let mut i = 0;
     while i < terms.len() {
-        let g = (terms[i].n1, terms[i].origin, terms[i].pow);
+        // the terms of one run end and origin: their powers of `n - origin`
+        let (n1, origin) = (terms[i].n1, terms[i].origin);
         let mut j = i;
-        while j < terms.len() && (terms[j].n1, terms[j].origin, terms[j].pow) == g {
+        while j < terms.len() && (terms[j].n1, terms[j].origin) == (n1, origin) {
             j += 1;
         }
-        let (n1, origin, pow) = g;
-        let g0 = terms[i].n0;
+        let g0 = terms[i..j].iter().map(|t| t.n0).min().unwrap_or(n1);
+        let len = n1 - g0;
+        let np = terms[i..j]
+            .iter()
+            .map(|t| t.pow as usize + 1)
+            .max()
+            .unwrap_or(1);
         bws.mp.clear();
-        bws.mp
-            .extend((g0..n1).map(|n| ((n - origin) as f64).powi(pow as i32)));
-        for t in &terms[i..j] {
-            let s = t.rate.exp();
+        for p in 0..np {
+            // exact: `powi` by 0 and 1 (the same numbers), then by squaring
+            bws.mp.extend((g0..n1).map(|n| match p {
+                0 => 1.0,
+                1 => (n - origin) as f64,
+                _ => ((n - origin) as f64).powi(p as i32),
+            }));
+        }
+        let mut a = i;
+        while a < j {
+            // a rate group: one start and rate, its powers
+            let (n0, rate) = (terms[a].n0, terms[a].rate);
+            let same = |t: &PTerm| {
+                t.n0 == n0
+                    && t.rate.re.to_bits() == rate.re.to_bits()
+                    && t.rate.im.to_bits() == rate.im.to_bits()
+            };
+            let mut b = a + 1;
+            while b < j && b - a < MAX_POLY && same(&terms[b]) {
+                b += 1;
+            }
+            let group = &terms[a..b];
+            a = b;
+            let s = rate.exp();
             (pr[0], pi[0]) = (1.0, 0.0);
             (pr[1], pi[1]) = (s.re, s.im);
-            for q in 2..BLOCK {
+            for q in 2..PBLOCK.min(n1 - n0) {
                 let (a, b) = (q >> 1, q - (q >> 1));
                 pr[q] = pr[a] * pr[b] - pi[a] * pi[b];
                 pi[q] = pr[a] * pi[b] + pi[a] * pr[b];
             }
-            let sb = Complex64::new(pr[BLOCK / 2], pi[BLOCK / 2]).powu(2);
-            let amp = &amps[t.amps..t.amps + n_sel];
+            let sb = Complex64::new(pr[PBLOCK / 2], pi[PBLOCK / 2]).powu(2);
             bws.nz.clear();
-            bws.nz.extend(
-                amp.iter()
-                    .enumerate()
-                    .filter(|(_, a)| a.re != 0.0 || a.im != 0.0)
-                    .map(|(s, _)| s),
-            );
+            bws.nz.extend((0..n_sel).filter(|&o| {
+                group.iter().any(|t| {
+                    let a = amps[t.amps + o];
+                    a.re != 0.0 || a.im != 0.0
+                })
+            }));
             let mut anchor = Complex64::new(1.0, 0.0);
-            let mut b0 = t.n0;
-            while b0 < t.n1 {
-                let w = (t.n1 - b0).min(BLOCK);
-                let mp = &bws.mp[b0 - g0..b0 - g0 + w];
+            let mut b0 = n0;
+            while b0 < n1 {
+                let w = (n1 - b0).min(PBLOCK);
+                let off = b0 - g0;
                 let (ar, ai) = (anchor.re, anchor.im);
-                if w == BLOCK {
+                let mp = |p: u32| &bws.mp[p as usize * len + off..p as usize * len + off + w];
+                if w == PBLOCK {
                     // a whole block: the lengths known (no bounds checks, the loops unrolled
                     // and vectorised); a power 0 multiplies by 1 (the same bits), skipped
-                    let mp: &[f64; BLOCK] = mp.try_into().expect("a block");
-                    if pow == 0 {
-                        for q in 0..BLOCK {
-                            wr[q] = ar * pr[q] - ai * pi[q];
-                            wi[q] = ar * pi[q] + ai * pr[q];
-                        }
-                    } else {
-                        for q in 0..BLOCK {
-                            wr[q] = (ar * pr[q] - ai * pi[q]) * mp[q];
-                            wi[q] = (ar * pi[q] + ai * pr[q]) * mp[q];
+                    for q in 0..PBLOCK {
+                        br[q] = ar * pr[q] - ai * pi[q];
+                        bi[q] = ar * pi[q] + ai * pr[q];
+                    }
+                    let m = |k: usize| -> &[f64; PBLOCK] {
+                        mp(group[k].pow).try_into().expect("a block")
+                    };
+                    let z = group[0].pow == 0;
+                    let b = (&br, &bi);
+                    for &o in &bws.nz {
+                        let out: &mut [f64; PBLOCK] = (&mut acc[o * n_t + b0..o * n_t + b0 + w])
+                            .try_into()
+                            .expect("a block");
+                        let amp = |k: usize| amps[group[k].amps + o];
+                        match (group.len(), z) {
+                            (1, true) => block_out::<1, true>(out, [amp(0)], b, [m(0)]),
+                            (1, false) => block_out::<1, false>(out, [amp(0)], b, [m(0)]),
+                            (2, true) => {
+                                block_out::<2, true>(out, [amp(0), amp(1)], b, [m(0), m(1)]);
+                            }
+                            (2, false) => {
+                                block_out::<2, false>(out, [amp(0), amp(1)], b, [m(0), m(1)]);
+                            }
+                            (3, true) => block_out::<3, true>(
+                                out,
+                                [amp(0), amp(1), amp(2)],
+                                b,
+                                [m(0), m(1), m(2)],
+                            ),
+                            (3, false) => block_out::<3, false>(
+                                out,
+                                [amp(0), amp(1), amp(2)],
+                                b,
+                                [m(0), m(1), m(2)],
+                            ),
+                            _ => block_any(out, group, amps, o, b, &mp),
                         }
                     }
                 } else {
-                    for (((x, y), (&r, &i)), &m) in wr[..w]
-                        .iter_mut()
-                        .zip(wi[..w].iter_mut())
-                        .zip(pr[..w].iter().zip(&pi[..w]))
-                        .zip(mp)
-                    {
-                        *x = (ar * r - ai * i) * m;
-                        *y = (ar * i + ai * r) * m;
+                    // the last, partial block: the same operations
+                    for q in 0..w {
+                        br[q] = ar * pr[q] - ai * pi[q];
+                        bi[q] = ar * pi[q] + ai * pr[q];
                     }
-                }
-                let (wr, wi) = (&wr[..w], &wi[..w]);
-                // four outputs at a time (the basis loaded once for them; each output's
-                // operations, and so its bits, as one at a time)
-                let mut quads = bws.nz.chunks_exact(4);
-                for q in quads.by_ref() {
-                    let o = four_rows(acc, n_t, b0, w, [q[0], q[1], q[2], q[3]]);
-                    let a = [amp[q[0]], amp[q[1]], amp[q[2]], amp[q[3]]];
-                    quad(o, a, wr, wi);
-                }
-                for &s in quads.remainder() {
-                    let (re, im) = (amp[s].re, amp[s].im);
-                    let out = &mut acc[s * n_t + b0..s * n_t + b0 + w];
-                    if let (Ok(out), Ok(x), Ok(y)) = (
-                        <&mut [f64; BLOCK]>::try_from(&mut *out),
-                        <&[f64; BLOCK]>::try_from(wr),
-                        <&[f64; BLOCK]>::try_from(wi),
-                    ) {
-                        for q in 0..BLOCK {
-                            out[q] += re * x[q] - im * y[q];
-                        }
-                        continue;
-                    }
-                    for ((o, &x), &y) in out.iter_mut().zip(wr).zip(wi) {
-                        *o += re * x - im * y;
+                    for &o in &bws.nz {
+                        block_any(
+                            &mut acc[o * n_t + b0..o * n_t + b0 + w],
+                            group,
+                            amps,
+                            o,
+                            (&br, &bi),
+                            &mp,
+                        );
                     }
                 }
                 anchor *= sb;
