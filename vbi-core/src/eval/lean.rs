@@ -1012,32 +1012,6 @@ fn block_out<const N: usize, const Z: bool>(
     }
 }
 
-/// [`block_out`] for any block length and count of powers: the same operations.
-#[inline(always)]
-fn block_any<'m>(
-    out: &mut [f64],
-    group: &[PTerm],
-    amps: &[Complex64],
-    o: usize,
-    (br, bi): (&[f64; PBLOCK], &[f64; PBLOCK]),
-    mp: &impl Fn(u32) -> &'m [f64],
-) {
-    for (q, v) in out.iter_mut().enumerate() {
-        let mut x = *v;
-        for t in group {
-            let a = amps[t.amps + o];
-            let (r, i) = if t.pow == 0 {
-                (br[q], bi[q])
-            } else {
-                let m = mp(t.pow)[q];
-                (br[q] * m, bi[q] * m)
-            };
-            x += a.re * r - a.im * i;
-        }
-        *v = x;
-    }
-}
-
 /// The work of [`sum_pterms`].
 #[inline(always)]
 fn sum_pterms_base(
@@ -1051,6 +1025,7 @@ fn sum_pterms_base(
     // the powers of the step and the block's basis
     let (mut pr, mut pi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
     let (mut br, mut bi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
+    let mut tmp = [0.0f64; PBLOCK];
     let mut i = 0;
     while i < terms.len() {
         // the terms of one run end and origin: their powers of `n - origin`
@@ -1060,7 +1035,8 @@ fn sum_pterms_base(
             j += 1;
         }
         let g0 = terms[i..j].iter().map(|t| t.n0).min().unwrap_or(n1);
-        let len = n1 - g0;
+        // a row of `mp` a power, padded by a block (the last block's tail)
+        let row = n1 - g0 + PBLOCK;
         let np = terms[i..j]
             .iter()
             .map(|t| t.pow as usize + 1)
@@ -1074,6 +1050,7 @@ fn sum_pterms_base(
                 1 => (n - origin) as f64,
                 _ => ((n - origin) as f64).powi(p as i32),
             }));
+            bws.mp.extend([0.0; PBLOCK]);
         }
         let mut a = i;
         while a < j {
@@ -1112,63 +1089,72 @@ fn sum_pterms_base(
                 let w = (n1 - b0).min(PBLOCK);
                 let off = b0 - g0;
                 let (ar, ai) = (anchor.re, anchor.im);
-                let mp = |p: u32| &bws.mp[p as usize * len + off..p as usize * len + off + w];
-                if w == PBLOCK {
-                    // a whole block: the lengths known (no bounds checks, the loops unrolled
-                    // and vectorised); a power 0 multiplies by 1 (the same bits), skipped
-                    for q in 0..PBLOCK {
-                        br[q] = ar * pr[q] - ai * pi[q];
-                        bi[q] = ar * pi[q] + ai * pr[q];
+                // the whole block (the lengths known: no bounds checks, the loops unrolled and
+                // vectorised); a power 0 multiplies by 1 (the same bits), skipped; the last,
+                // partial block as a whole one, its tail dropped (the same operations)
+                for q in 0..PBLOCK {
+                    br[q] = ar * pr[q] - ai * pi[q];
+                    bi[q] = ar * pi[q] + ai * pr[q];
+                }
+                let m = |k: usize| -> &[f64; PBLOCK] {
+                    let at = group[k].pow as usize * row + off;
+                    bws.mp[at..at + PBLOCK].try_into().expect("a block")
+                };
+                let z = group[0].pow == 0;
+                let b = (&br, &bi);
+                for &o in &bws.nz {
+                    let amp = |k: usize| amps[group[k].amps + o];
+                    // (a macro, not a closure: a closure is compiled apart, without AVX2)
+                    macro_rules! run {
+                        ($out:expr) => {{
+                            let out: &mut [f64; PBLOCK] = $out;
+                            match (group.len(), z) {
+                                (1, true) => block_out::<1, true>(out, [amp(0)], b, [m(0)]),
+                                (1, false) => block_out::<1, false>(out, [amp(0)], b, [m(0)]),
+                                (2, true) => {
+                                    block_out::<2, true>(out, [amp(0), amp(1)], b, [m(0), m(1)])
+                                }
+                                (2, false) => {
+                                    block_out::<2, false>(out, [amp(0), amp(1)], b, [m(0), m(1)]);
+                                }
+                                (3, true) => block_out::<3, true>(
+                                    out,
+                                    [amp(0), amp(1), amp(2)],
+                                    b,
+                                    [m(0), m(1), m(2)],
+                                ),
+                                (3, false) => block_out::<3, false>(
+                                    out,
+                                    [amp(0), amp(1), amp(2)],
+                                    b,
+                                    [m(0), m(1), m(2)],
+                                ),
+                                (n, _) => {
+                                    for q in 0..PBLOCK {
+                                        let mut v = out[q];
+                                        for k in 0..n {
+                                            let (a, m) = (amp(k), m(k)[q]);
+                                            let (x, y) = if group[k].pow == 0 {
+                                                (br[q], bi[q])
+                                            } else {
+                                                (br[q] * m, bi[q] * m)
+                                            };
+                                            v += a.re * x - a.im * y;
+                                        }
+                                        out[q] = v;
+                                    }
+                                }
+                            }
+                        }};
                     }
-                    let m = |k: usize| -> &[f64; PBLOCK] {
-                        mp(group[k].pow).try_into().expect("a block")
-                    };
-                    let z = group[0].pow == 0;
-                    let b = (&br, &bi);
-                    for &o in &bws.nz {
-                        let out: &mut [f64; PBLOCK] = (&mut acc[o * n_t + b0..o * n_t + b0 + w])
-                            .try_into()
-                            .expect("a block");
-                        let amp = |k: usize| amps[group[k].amps + o];
-                        match (group.len(), z) {
-                            (1, true) => block_out::<1, true>(out, [amp(0)], b, [m(0)]),
-                            (1, false) => block_out::<1, false>(out, [amp(0)], b, [m(0)]),
-                            (2, true) => {
-                                block_out::<2, true>(out, [amp(0), amp(1)], b, [m(0), m(1)]);
-                            }
-                            (2, false) => {
-                                block_out::<2, false>(out, [amp(0), amp(1)], b, [m(0), m(1)]);
-                            }
-                            (3, true) => block_out::<3, true>(
-                                out,
-                                [amp(0), amp(1), amp(2)],
-                                b,
-                                [m(0), m(1), m(2)],
-                            ),
-                            (3, false) => block_out::<3, false>(
-                                out,
-                                [amp(0), amp(1), amp(2)],
-                                b,
-                                [m(0), m(1), m(2)],
-                            ),
-                            _ => block_any(out, group, amps, o, b, &mp),
+                    let dst = &mut acc[o * n_t + b0..o * n_t + b0 + w];
+                    match <&mut [f64; PBLOCK]>::try_from(&mut *dst) {
+                        Ok(out) => run!(out),
+                        Err(_) => {
+                            tmp[..w].copy_from_slice(dst);
+                            run!(&mut tmp);
+                            dst.copy_from_slice(&tmp[..w]);
                         }
-                    }
-                } else {
-                    // the last, partial block: the same operations
-                    for q in 0..w {
-                        br[q] = ar * pr[q] - ai * pi[q];
-                        bi[q] = ar * pi[q] + ai * pr[q];
-                    }
-                    for &o in &bws.nz {
-                        block_any(
-                            &mut acc[o * n_t + b0..o * n_t + b0 + w],
-                            group,
-                            amps,
-                            o,
-                            (&br, &bi),
-                            &mp,
-                        );
                     }
                 }
                 anchor *= sb;
