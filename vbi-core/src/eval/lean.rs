@@ -24,20 +24,25 @@
 //! combination of other outputs' are that combination of their sums ([`Deps`]: checked slope
 //! by slope, to `64 eps` of each, where the combination does not cancel; for the paper's
 //! Hessian by its five random parameters 5 of the 21 outputs are summed, for its gradient 2 of
-//! 6); only the others, the direct outputs, are summed over terms and times. A term `t^k tau^p` of an integral is, on a run where a limit is `tau = l_0 + d
-//! m` and `t = t_0 + h m` (`m` counted from the run's start), the antiderivative `exp(ra tau)
-//! Q_p(tau)` times `t^k`: `sum_i c_i m^i s^m`, `i <= k + p`. So every component gives one term
-//! per power and limit, carrying the amplitudes of all the wanted outputs (the map's slopes
-//! times its coefficient); terms of one piece, power and rate are merged (amplitudes added),
-//! and each term's sequence `w_n = s^m m^i` is formed once, [`BLOCK`] times at a time as an
-//! anchor times a table of the powers `s^j` (no recurrence accumulates within a block), and
-//! added into each output as `Re(amp w_n)` (a product vectorised over the times, compiled for
-//! AVX2 where the CPU has it, without fused multiply-add; four outputs at a time on one load of
-//! `w_n`, each output's operations in the same order as alone). Where the closed form cancels
-//! (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is [`exp_poly_integral`], time by
-//! time, once per mode, component and time for all the powers the recipes take (the recipes
-//! of one mode share their components). The unwanted outputs are 0, as `Request::with_wrt`
-//! documents.
+//! 6); only the others, the direct outputs, are summed over terms and times. A term `t^k tau^p`
+//! of an integral is, on a run where a limit is `tau = l_0 + d m` and `t = t_0 + h m` (`m`
+//! counted from the run's start), the antiderivative `exp(ra tau) Q_p(tau)` times `t^k`: `sum_i
+//! c_i m^i s^m`, `i <= k + p`. So every component gives one term per power and limit, carrying
+//! the amplitudes of all the wanted outputs (the map's slopes times its coefficient); terms of
+//! one piece, power and rate are merged (amplitudes added in the order they came: a mode's as
+//! they come, then across modes by a sort of the keys). The
+//! terms of one rate, whatever their power, are given one start (the latest of theirs, where the
+//! last of their components' series ends: a term from an earlier start keeps the steps before it
+//! as a short term of its own), so that each rate's sequence `w_n = s^m` is formed once,
+//! [`PBLOCK`] times at a time as an anchor times a table of the powers `s^j` (no recurrence
+//! accumulates within a block), its powers' `w_n m^i` from it, and each output takes `sum_i
+//! Re(amp_i w_n m^i)` over the rate's powers in one pass over the block (a loop vectorised over
+//! the times, compiled for AVX2 where the CPU has it, without fused multiply-add; the last,
+//! partial block taken as a whole one and its tail dropped, the same operations). Where the
+//! closed form cancels (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is
+//! [`exp_poly_integral`], time by time, once per mode, component and time for all the powers
+//! the recipes take (the recipes of one mode share their components). The unwanted outputs are
+//! 0, as `Request::with_wrt` documents.
 //!
 //! Nothing depends on the summation order but the last bits: the exact path stays the oracle
 //! (`tests` below compare them). Anything the paths do not cover (a non-uniform grid, a road
@@ -126,7 +131,9 @@ pub(crate) struct LeanWs {
     /// The derivative orders' series values at one mode.
     series: SeriesCache,
     merge: MergeWs,
-    /// The outputs of the row a restricted request does not want.
+    /// The wanted outputs' values, `[wanted output][time]`, and the outputs of the row a
+    /// restricted request does not want.
+    cols: Vec<f64>,
     unwanted: Vec<usize>,
 }
 
@@ -389,6 +396,13 @@ pub(super) fn derivs_into(
     if nd > 0 {
         sum_pterms(&ws.pterms, &ws.amps, nd, &mut ws.basis, &mut ws.acc);
     }
+    // the wanted outputs' columns, then the rows in one pass (the outputs not wanted 0)
+    ws.cols.clear();
+    for s in 0..n_sel {
+        ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
+        let b = ws.base[s];
+        ws.cols.extend(ws.basis.mp.iter().map(|x| b + x));
+    }
     // the outputs not wanted (`sel` is increasing)
     ws.unwanted.clear();
     let mut next = ws.map.sel.iter().peekable();
@@ -397,20 +411,17 @@ pub(super) fn derivs_into(
             ws.unwanted.push(o);
         }
     }
-    for row in data.chunks_exact_mut(n_out) {
+    for (ti, row) in data.chunks_exact_mut(n_out).enumerate() {
         for &o in &ws.unwanted {
             row[o] = 0.0;
         }
-    }
-    for (s, &o) in ws.map.sel.iter().enumerate() {
-        ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
-        let b = ws.base[s];
-        for (row, x) in data.chunks_exact_mut(n_out).zip(&ws.basis.mp) {
-            row[o] = b + x;
+        for (s, &o) in ws.map.sel.iter().enumerate() {
+            row[o] = ws.cols[s * n_t + ti];
         }
     }
     // a non-finite value: the exact path finds it and says where
-    data.iter().all(|v| v.is_finite()).then_some(Ok(()))
+    let finite = ws.cols.iter().fold(true, |ok, v| ok & v.is_finite());
+    finite.then_some(Ok(()))
 }
 
 /// Where [`Comp::add_poly`] puts its terms (their amplitudes in `amps`; a term equal to one of
