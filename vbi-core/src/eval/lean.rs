@@ -1881,6 +1881,76 @@ mod tests {
     }
 
     #[test]
+    fn the_derivatives_basis_is_the_direct_sum_and_its_avx2_build_the_baseline_bits() {
+        // rate groups of one to four powers (each dispatch of the block), short and long
+        // ranges, partial blocks, two origins; sorted as `merge_poly` leaves them
+        let c = |re: f64, im: f64| Complex64::new(re, im);
+        let (n_t, n_sel) = (300, 3);
+        let mut state = 0x1234_5678_9abc_def1u64;
+        let mut terms = Vec::new();
+        let mut amps = Vec::new();
+        for (g, &(n0, n1, origin, pows)) in [
+            (0, 300, 0, &[0u32][..]),
+            (0, 300, 0, &[0, 1]),
+            (5, 300, 0, &[1, 2]),
+            (7, 300, 0, &[0, 1, 2]),
+            (7, 300, 0, &[0, 1, 2, 3]),
+            (3, 9, 3, &[1]),
+            (100, 230, 100, &[0, 2]),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let rate = c(-0.002 * (g as f64 + 1.0), 0.05 + 0.07 * g as f64);
+            for &pow in pows {
+                terms.push(PTerm {
+                    n0,
+                    n1,
+                    origin,
+                    pow,
+                    rate,
+                    amps: amps.len(),
+                });
+                for o in 0..n_sel {
+                    // one output not reached by the second group
+                    let a = if g == 1 && o == 2 {
+                        c(0.0, 0.0)
+                    } else {
+                        c(uniform(&mut state) - 0.5, uniform(&mut state) - 0.5)
+                    };
+                    amps.push(a * 1e-3f64.powi(pow as i32));
+                }
+            }
+        }
+        let key = |t: &PTerm| (t.n1, t.origin, t.n0);
+        terms.sort_by_key(key);
+        let mut bws = BasisWs::default();
+        let (mut wide, mut base) = (vec![0.0; n_sel * n_t], vec![0.0; n_sel * n_t]);
+        sum_pterms(&terms, &amps, n_sel, &mut bws, &mut wide);
+        sum_pterms_base(&terms, &amps, n_sel, &mut bws, &mut base);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&wide), bits(&base));
+        for o in 0..n_sel {
+            for n in 0..n_t {
+                let mut want = 0.0;
+                let mut scale = 0.0;
+                for t in terms.iter().filter(|t| (t.n0..t.n1).contains(&n)) {
+                    let m = (n - t.origin) as f64;
+                    let w = (t.rate * (n - t.n0) as f64).exp() * m.powi(t.pow as i32);
+                    let v = (amps[t.amps + o] * w).re;
+                    want += v;
+                    scale += v.abs();
+                }
+                let got = base[o * n_t + n];
+                assert!(
+                    (got - want).abs() <= 1e-13 * scale.max(1e-300),
+                    "output {o} at {n}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn the_runs_are_found_again_when_the_limits_move() {
         // L / v, the exit, moves with v: the lean value follows the exact one on both grids
         let k = smooth(true);
