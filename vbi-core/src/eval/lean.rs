@@ -24,20 +24,25 @@
 //! combination of other outputs' are that combination of their sums ([`Deps`]: checked slope
 //! by slope, to `64 eps` of each, where the combination does not cancel; for the paper's
 //! Hessian by its five random parameters 5 of the 21 outputs are summed, for its gradient 2 of
-//! 6); only the others, the direct outputs, are summed over terms and times. A term `t^k tau^p` of an integral is, on a run where a limit is `tau = l_0 + d
-//! m` and `t = t_0 + h m` (`m` counted from the run's start), the antiderivative `exp(ra tau)
-//! Q_p(tau)` times `t^k`: `sum_i c_i m^i s^m`, `i <= k + p`. So every component gives one term
-//! per power and limit, carrying the amplitudes of all the wanted outputs (the map's slopes
-//! times its coefficient); terms of one piece, power and rate are merged (amplitudes added),
-//! and each term's sequence `w_n = s^m m^i` is formed once, [`BLOCK`] times at a time as an
-//! anchor times a table of the powers `s^j` (no recurrence accumulates within a block), and
-//! added into each output as `Re(amp w_n)` (a product vectorised over the times, compiled for
-//! AVX2 where the CPU has it, without fused multiply-add; four outputs at a time on one load of
-//! `w_n`, each output's operations in the same order as alone). Where the closed form cancels
-//! (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is [`exp_poly_integral`], time by
-//! time, once per mode, component and time for all the powers the recipes take (the recipes
-//! of one mode share their components). The unwanted outputs are 0, as `Request::with_wrt`
-//! documents.
+//! 6); only the others, the direct outputs, are summed over terms and times. A term `t^k tau^p`
+//! of an integral is, on a run where a limit is `tau = l_0 + d m` and `t = t_0 + h m` (`m`
+//! counted from the run's start), the antiderivative `exp(ra tau) Q_p(tau)` times `t^k`: `sum_i
+//! c_i m^i s^m`, `i <= k + p`. So every component gives one term per power and limit, carrying
+//! the amplitudes of all the wanted outputs (the map's slopes times its coefficient); terms of
+//! one piece, power and rate are merged (amplitudes added in the order they came: a mode's as
+//! they come, then across modes by a sort of the keys). The
+//! terms of one rate, whatever their power, are given one start (the latest of theirs, where the
+//! last of their components' series ends: a term from an earlier start keeps the steps before it
+//! as a short term of its own), so that each rate's sequence `w_n = s^m` is formed once,
+//! [`PBLOCK`] times at a time as an anchor times a table of the powers `s^j` (no recurrence
+//! accumulates within a block), its powers' `w_n m^i` from it, and each output takes `sum_i
+//! Re(amp_i w_n m^i)` over the rate's powers in one pass over the block (a loop vectorised over
+//! the times, compiled for AVX2 where the CPU has it, without fused multiply-add; the last,
+//! partial block taken as a whole one and its tail dropped, the same operations). Where the
+//! closed form cancels (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is
+//! [`exp_poly_integral`], time by time, once per mode, component and time for all the powers
+//! the recipes take (the recipes of one mode share their components). The unwanted outputs are
+//! 0, as `Request::with_wrt` documents.
 //!
 //! Nothing depends on the summation order but the last bits: the exact path stays the oracle
 //! (`tests` below compare them). Anything the paths do not cover (a non-uniform grid, a road
@@ -53,6 +58,11 @@ use crate::lower::plan::{Kernels, ModeContext, Order, OscKind, Plan};
 
 /// Steps between two anchors of a recurrence (a power of two).
 const BLOCK: usize = 32;
+
+/// Steps between two anchors of the derivative orders' basis (a power of two): no recurrence
+/// runs within a block, so a longer one costs no accuracy, and its fixed costs are spread
+/// over more times.
+const PBLOCK: usize = 64;
 
 /// Terms evaluated together (lanes of the vectorised recurrence).
 const LANES: usize = 8;
@@ -109,11 +119,8 @@ pub(crate) struct LeanWs {
     slopes: Vec<f64>,
     /// Their offsets summed over the modes.
     base: Vec<f64>,
-    /// Their terms, each term's amplitude before the outputs' slopes (`(base, slope row)`:
-    /// the amplitudes `base * slopes[row]`), and the merged terms' amplitudes `[term][wanted
-    /// output]`.
+    /// Their terms and the terms' amplitudes `[term][direct output]`.
     pterms: Vec<PTerm>,
-    bases: Vec<(Complex64, usize)>,
     amps: Vec<Complex64>,
     /// The slopes of the outputs summed directly, `[mode][integral][direct output]`.
     dslopes: Vec<f64>,
@@ -124,7 +131,9 @@ pub(crate) struct LeanWs {
     /// The derivative orders' series values at one mode.
     series: SeriesCache,
     merge: MergeWs,
-    /// The outputs of the row a restricted request does not want.
+    /// The wanted outputs' values, `[wanted output][time]`, and the outputs of the row a
+    /// restricted request does not want.
+    cols: Vec<f64>,
     unwanted: Vec<usize>,
 }
 
@@ -328,7 +337,7 @@ pub(super) fn derivs_into(
             .flat_map(|row| ws.deps.direct.iter().map(|&s| row[s])),
     );
     ws.pterms.clear();
-    ws.bases.clear();
+    ws.amps.clear();
     ws.acc.clear();
     ws.acc.resize(nd * n_t, 0.0);
     for mode in 1..=req.modes {
@@ -337,6 +346,7 @@ pub(super) fn derivs_into(
         let mi = if mode_free { 0 } else { mode as usize - 1 };
         let lims = &ws.lims[mi * n_t * stride..(mi + 1) * n_t * stride];
         ws.series.reset(n_pow, n_t);
+        let from = ws.pterms.len();
         for r in &ws.recipes {
             let row = row0 + r.integral;
             let slopes = &ws.dslopes[row * nd..(row + 1) * nd];
@@ -356,13 +366,14 @@ pub(super) fn derivs_into(
                 };
                 let sink = Sink {
                     pterms: &mut ws.pterms,
-                    bases: &mut ws.bases,
+                    amps: &mut ws.amps,
+                    from,
                     acc: &mut ws.acc,
                     series: &mut ws.series,
                 };
                 comp.add_poly(
                     (r.t_pow, r.tau_pow),
-                    (slopes, row),
+                    slopes,
                     (&ws.t, lims, stride, h),
                     &ws.runs,
                     sink,
@@ -373,7 +384,7 @@ pub(super) fn derivs_into(
             // as many terms for each mode
             let n = ws.pterms.len() * (n_modes - 1);
             ws.pterms.reserve(n);
-            ws.bases.reserve(n);
+            ws.amps.reserve(n * nd);
         }
         if let Some(report) = req.progress {
             if mode % PROGRESS_EVERY == 0 || mode == req.modes {
@@ -381,15 +392,16 @@ pub(super) fn derivs_into(
             }
         }
     }
-    merge_poly(
-        &mut ws.pterms,
-        (&ws.bases, &ws.dslopes),
-        &mut ws.amps,
-        nd,
-        &mut ws.merge,
-    );
+    merge_poly(&mut ws.pterms, &mut ws.amps, nd, &mut ws.merge);
     if nd > 0 {
         sum_pterms(&ws.pterms, &ws.amps, nd, &mut ws.basis, &mut ws.acc);
+    }
+    // the wanted outputs' columns, then the rows in one pass (the outputs not wanted 0)
+    ws.cols.clear();
+    for s in 0..n_sel {
+        ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
+        let b = ws.base[s];
+        ws.cols.extend(ws.basis.mp.iter().map(|x| b + x));
     }
     // the outputs not wanted (`sel` is increasing)
     ws.unwanted.clear();
@@ -399,29 +411,55 @@ pub(super) fn derivs_into(
             ws.unwanted.push(o);
         }
     }
-    for row in data.chunks_exact_mut(n_out) {
+    for (ti, row) in data.chunks_exact_mut(n_out).enumerate() {
         for &o in &ws.unwanted {
             row[o] = 0.0;
         }
-    }
-    for (s, &o) in ws.map.sel.iter().enumerate() {
-        ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
-        let b = ws.base[s];
-        for (row, x) in data.chunks_exact_mut(n_out).zip(&ws.basis.mp) {
-            row[o] = b + x;
+        for (s, &o) in ws.map.sel.iter().enumerate() {
+            row[o] = ws.cols[s * n_t + ti];
         }
     }
     // a non-finite value: the exact path finds it and says where
-    data.iter().all(|v| v.is_finite()).then_some(Ok(()))
+    let finite = ws.cols.iter().fold(true, |ok, v| ok & v.is_finite());
+    finite.then_some(Ok(()))
 }
 
-/// Where [`Comp::add_poly`] puts its terms and its series values (`acc[s * n_t + ti]`), and
-/// the series values it has computed at this mode.
+/// Where [`Comp::add_poly`] puts its terms (their amplitudes in `amps`; a term equal to one of
+/// this mode's, those from `from`, adds its amplitudes to that one's) and its series values
+/// (`acc[s * n_t + ti]`), and the series values it has computed at this mode.
 struct Sink<'a> {
     pterms: &'a mut Vec<PTerm>,
-    bases: &'a mut Vec<(Complex64, usize)>,
+    amps: &'a mut Vec<Complex64>,
+    from: usize,
     acc: &'a mut [f64],
     series: &'a mut SeriesCache,
+}
+
+impl Sink<'_> {
+    /// Term `t` with the amplitudes `base * slopes[s]`: added to an equal term of this mode
+    /// (the same range, origin, power and rate), otherwise a new one.
+    fn add(&mut self, t: PTerm, base: Complex64, slopes: &[f64]) {
+        let same = |u: &&PTerm| {
+            (u.n0, u.n1, u.origin, u.pow) == (t.n0, t.n1, t.origin, t.pow)
+                && u.rate.re.to_bits() == t.rate.re.to_bits()
+                && u.rate.im.to_bits() == t.rate.im.to_bits()
+        };
+        match self.pterms[self.from..].iter().find(same) {
+            Some(u) => {
+                let dst = &mut self.amps[u.amps..u.amps + slopes.len()];
+                for (d, &a) in dst.iter_mut().zip(slopes) {
+                    *d += base * a;
+                }
+            }
+            None => {
+                self.pterms.push(PTerm {
+                    amps: self.amps.len(),
+                    ..t
+                });
+                self.amps.extend(slopes.iter().map(|&a| base * a));
+            }
+        }
+    }
 }
 
 /// The series integrals `int_lo^hi tau^p exp(pre + ra tau) dtau` of one mode by component
@@ -528,10 +566,10 @@ impl Comp {
     fn add_poly(
         &self,
         (t_pow, tau_pow): (u32, u32),
-        (slopes, row): (&[f64], usize),
+        slopes: &[f64],
         (t, lims, stride, h): (&[f64], &[f64], usize, f64),
         runs: &[(usize, usize)],
-        sink: Sink<'_>,
+        mut sink: Sink<'_>,
     ) {
         let n_t = t.len();
         let lim = |n: usize, s: usize| lims[n * stride + s];
@@ -611,16 +649,15 @@ impl Comp {
                                 continue;
                             }
                             let c = if conj { c.conj() } else { c };
-                            let base = amp0 * c;
-                            sink.pterms.push(PTerm {
+                            let term = PTerm {
                                 n0: n,
                                 n1: end,
                                 origin: n0,
                                 pow: i as u32,
                                 rate,
-                                amps: sink.bases.len(),
-                            });
-                            sink.bases.push((base, row));
+                                amps: 0,
+                            };
+                            sink.add(term, amp0 * c, slopes);
                         }
                     }
                 }
@@ -630,94 +667,108 @@ impl Comp {
     }
 }
 
-/// The key of [`merge_poly`]: `(n1, origin, pow, n0)` packed (32 bits each; no grid has
-/// `2^32` times) and the rate's bits.
-type PKey = (u128, u128);
+/// The key of [`merge_poly`]: `(n1, origin, n0)` packed (32 bits each; no grid has `2^32`
+/// times), the rate's bits and the power.
+type PKey = (u128, u128, u32);
 
-/// A multiply-rotate hasher for [`PKey`]s (the keys are bits of rates and indices, not chosen by
-/// an adversary).
-#[derive(Default)]
-struct KeyHasher(u64);
+/// The key of a term's rate group in [`merge_poly`]: `(n1, origin)` packed and the rate's bits.
+type RKey = (u128, u128);
 
-impl std::hash::Hasher for KeyHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(u64::from(b));
-        }
-    }
-    fn write_u64(&mut self, x: u64) {
-        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x517c_c1b7_2722_0a95);
-    }
-    fn write_u128(&mut self, x: u128) {
-        self.write_u64(x as u64);
-        self.write_u64((x >> 64) as u64);
-    }
-}
-
-/// [`merge`] for the derivative orders' terms: equal ones (the same `(n1, origin, pow)`, start
-/// and rate) merged, their amplitudes added in the order they came, then sorted by that key
-/// (`(n1, origin, pow)` first: a group summed together). A term's amplitudes are `base *
-/// slopes[row * n_sel + s]` (`bases` by its `amps`); the merged amplitudes go to `amps`
-/// (`[term][output]`, the terms' `amps` renumbered). `scratch` holds the buffers.
+/// [`merge`] for the derivative orders' terms (each mode's equal ones merged already, by
+/// [`Sink::add`]). The terms of one run end and rate (any power) are first given one start, the
+/// latest of theirs `n0'`: a term from an earlier `n0` becomes the short term on `[n0, n0')`
+/// and the rest, from `n0'` with its amplitudes times `exp(rate (n0' - n0))` (so that the terms
+/// of a rate, which start where their components' series end, share one basis in
+/// [`sum_pterms`]). Then the terms are sorted by key (the same `(n1, origin, n0)`, rate and
+/// power) and the order they came, equal ones merged (their amplitudes added in that order),
+/// in the key's order: the terms of one `(n1, origin)` together, within them those of one
+/// start and rate (a rate group), powers increasing. The amplitudes are `amps[term][output]`
+/// (`n_sel` a term, the terms' `amps` renumbered). `scratch` holds the buffers.
 fn merge_poly(
     terms: &mut Vec<PTerm>,
-    (bases, slopes): (&[(Complex64, usize)], &[f64]),
     amps: &mut Vec<Complex64>,
     n_sel: usize,
     scratch: &mut MergeWs,
 ) {
+    let bits = |t: &PTerm| u128::from(t.rate.re.to_bits()) << 64 | u128::from(t.rate.im.to_bits());
+    let rkey = |t: &PTerm| -> RKey { ((t.n1 as u128) << 64 | (t.origin as u128) << 32, bits(t)) };
     let key = |t: &PTerm| -> PKey {
-        let g = (t.n1 as u128) << 96
-            | (t.origin as u128) << 64
-            | u128::from(t.pow) << 32
-            | t.n0 as u128;
-        let r = u128::from(t.rate.re.to_bits()) << 64 | u128::from(t.rate.im.to_bits());
-        (g, r)
+        let g = (t.n1 as u128) << 64 | (t.origin as u128) << 32 | t.n0 as u128;
+        (g, bits(t), t.pow)
     };
-    scratch.index.clear();
-    scratch.terms.clear();
-    scratch.amps.clear();
-    for t in terms.iter() {
-        let (base, row) = bases[t.amps];
-        let sl = &slopes[row * n_sel..(row + 1) * n_sel];
-        let next = scratch.terms.len();
-        let at = *scratch.index.entry(key(t)).or_insert(next);
-        if at < next {
-            let dst = &mut scratch.amps[at * n_sel..(at + 1) * n_sel];
-            for (d, &a) in dst.iter_mut().zip(sl) {
-                *d += base * a;
-            }
+    // the latest start of each rate group (the terms sorted by group)
+    scratch.groups.clear();
+    scratch
+        .groups
+        .extend(terms.iter().enumerate().map(|(i, t)| (rkey(t), t.n0, i)));
+    scratch.groups.sort_unstable();
+    scratch.start.clear();
+    scratch.start.resize(terms.len(), 0);
+    for g in scratch.groups.chunk_by(|x, y| x.0 == y.0) {
+        let n0 = g[g.len() - 1].1;
+        g.iter().for_each(|x| scratch.start[x.2] = n0);
+    }
+    // the terms from their group's start (and the short ones before it), in the order they
+    // came (`(term, its amplitudes' factor)`), then sorted by key and that order
+    scratch.items.clear();
+    for (i, t) in terms.iter().enumerate() {
+        let n0 = scratch.start[i];
+        if t.n0 < n0 {
+            scratch.items.push((PTerm { n1: n0, ..*t }, None));
+            let shift = (t.rate * (n0 - t.n0) as f64).exp();
+            scratch.items.push((PTerm { n0, ..*t }, Some(shift)));
         } else {
-            scratch.terms.push(*t);
-            scratch.amps.extend(sl.iter().map(|&a| base * a));
+            scratch.items.push((*t, None));
         }
     }
-    // sorted (the keys are distinct now)
     scratch.order.clear();
-    scratch.order.extend(0..scratch.terms.len());
-    let merged = &scratch.terms;
-    scratch.order.sort_unstable_by_key(|&i| key(&merged[i]));
-    terms.clear();
-    amps.clear();
-    for &i in &scratch.order {
-        terms.push(PTerm {
-            amps: amps.len(),
-            ..merged[i]
-        });
-        amps.extend_from_slice(&scratch.amps[i * n_sel..(i + 1) * n_sel]);
+    scratch.order.extend(
+        scratch
+            .items
+            .iter()
+            .enumerate()
+            .map(|(i, x)| (key(&x.0), i)),
+    );
+    scratch.order.sort_unstable();
+    scratch.terms.clear();
+    scratch.amps.clear();
+    let mut last = None;
+    for &(k, i) in &scratch.order {
+        let (t, f) = scratch.items[i];
+        let src = &amps[t.amps..t.amps + n_sel];
+        let f = |a: Complex64| f.map_or(a, |f| a * f);
+        if last == Some(k) {
+            let at = scratch.amps.len() - n_sel;
+            for (d, &a) in scratch.amps[at..].iter_mut().zip(src) {
+                *d += f(a);
+            }
+        } else {
+            scratch.terms.push(PTerm {
+                amps: scratch.amps.len(),
+                ..t
+            });
+            scratch.amps.extend(src.iter().map(|&a| f(a)));
+            last = Some(k);
+        }
     }
+    std::mem::swap(terms, &mut scratch.terms);
+    std::mem::swap(amps, &mut scratch.amps);
 }
 
 /// The buffers of [`merge_poly`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct MergeWs {
-    index: std::collections::HashMap<PKey, usize, std::hash::BuildHasherDefault<KeyHasher>>,
+    /// `(rate group, n0, term)`.
+    groups: Vec<(RKey, usize, usize)>,
+    /// Each term's group's start.
+    start: Vec<usize>,
+    /// The terms from their group's start and the short ones before, with their amplitudes'
+    /// factor.
+    items: Vec<(PTerm, Option<Complex64>)>,
+    /// `(key, item)`, sorted.
+    order: Vec<(PKey, usize)>,
     terms: Vec<PTerm>,
     amps: Vec<Complex64>,
-    order: Vec<usize>,
 }
 
 /// An output counts as a combination of the outputs summed directly where each of its slopes
@@ -901,89 +952,24 @@ impl Deps {
 /// The buffers of [`sum_pterms`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct BasisWs {
-    /// `(n - origin)^pow` on a group's range.
+    /// `(n - origin)^pow` on a group's range, `[pow][n]`.
     mp: Vec<f64>,
-    /// The outputs a term's amplitudes reach (nonzero), in increasing order.
+    /// The outputs a rate group's amplitudes reach (nonzero), in increasing order.
     nz: Vec<usize>,
 }
 
-/// `o[k] += Re(a[k] (wr + i wi))` for four outputs (AVX2 where the CPU has it, no fused
-/// multiply-add). Apart, so that the compiler knows the rows do not overlap.
-fn quad(o: [&mut [f64]; 4], a: [Complex64; 4], wr: &[f64], wi: &[f64]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        let [o0, o1, o2, o3] = o;
-        // SAFETY: the CPU has AVX2, just checked.
-        unsafe { quad_avx2(o0, o1, o2, o3, a, wr, wi) };
-        return;
-    }
-    let [o0, o1, o2, o3] = o;
-    quad_base(o0, o1, o2, o3, a, wr, wi);
-}
-
-/// [`quad`] compiled with AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline(never)]
-unsafe fn quad_avx2(
-    o0: &mut [f64],
-    o1: &mut [f64],
-    o2: &mut [f64],
-    o3: &mut [f64],
-    a: [Complex64; 4],
-    wr: &[f64],
-    wi: &[f64],
-) {
-    quad_base(o0, o1, o2, o3, a, wr, wi);
-}
-
-/// The work of [`quad`].
-#[inline(always)]
-fn quad_base(
-    o0: &mut [f64],
-    o1: &mut [f64],
-    o2: &mut [f64],
-    o3: &mut [f64],
-    a: [Complex64; 4],
-    wr: &[f64],
-    wi: &[f64],
-) {
-    let w = wr
-        .len()
-        .min(wi.len())
-        .min(o0.len())
-        .min(o1.len())
-        .min(o2.len())
-        .min(o3.len());
-    let (o0, o1, o2, o3) = (&mut o0[..w], &mut o1[..w], &mut o2[..w], &mut o3[..w]);
-    let (wr, wi) = (&wr[..w], &wi[..w]);
-    for j in 0..w {
-        let (x, y) = (wr[j], wi[j]);
-        o0[j] += a[0].re * x - a[0].im * y;
-        o1[j] += a[1].re * x - a[1].im * y;
-        o2[j] += a[2].re * x - a[2].im * y;
-        o3[j] += a[3].re * x - a[3].im * y;
-    }
-}
-
-/// The rows `s[0] < s[1] < s[2] < s[3]` of `acc` (`n_t` a row) on `[b0, b0 + w)`, disjoint.
-#[inline(always)]
-fn four_rows(acc: &mut [f64], n_t: usize, b0: usize, w: usize, s: [usize; 4]) -> [&mut [f64]; 4] {
-    let (r0, rest) = acc[s[0] * n_t + b0..].split_at_mut((s[1] - s[0]) * n_t);
-    let (r1, rest) = rest.split_at_mut((s[2] - s[1]) * n_t);
-    let (r2, r3) = rest.split_at_mut((s[3] - s[2]) * n_t);
-    [&mut r0[..w], &mut r1[..w], &mut r2[..w], &mut r3[..w]]
-}
-
 /// `acc[s * n_t + n] += sum Re(amp_s (n - origin)^pow exp(rate (n - n0)))` over the terms
-/// (sorted by [`merge_poly`]), as a shared basis: each term's sequence `w_n = s^(n - n0) (n -
-/// origin)^pow` once, [`BLOCK`] times at a time as `anchor s^j` (the powers `s^j`, `j <
-/// BLOCK`, formed once per term by halving, `s^j = s^(j/2) s^(j - j/2)`; the anchor advanced by
-/// `s^BLOCK`), then each output's `Re(amp_s w_n)`, a product the compiler vectorises over the
+/// (sorted by [`merge_poly`]), as a shared basis: each rate group's sequence `w_n = s^(n -
+/// n0)` once, [`PBLOCK`] times at a time as `anchor s^j` (the powers `s^j`, `j < PBLOCK`, formed
+/// once per group by halving, `s^j = s^(j/2) s^(j - j/2)`; the anchor advanced by
+/// `s^PBLOCK`), each of its powers' `w_n (n - origin)^pow` from it, then each output's `sum
+/// Re(amp_s w_n (n - origin)^pow)` over the group's powers, added to the output once (the
+/// powers' products in registers, in increasing power), a loop the compiler vectorises over the
 /// times. Every basis value carries the rounding of a few multiplications (no recurrence
 /// accumulates over a block). A whole block is formed and multiplied out with its length
-/// known at compile time (fixed arrays: no bounds checks, the loops unrolled), and a power 0
-/// skips its product by 1; only a term's last, partial block takes the general loops.
+/// known at compile time (fixed arrays: no bounds checks, the loops unrolled, the powers'
+/// count too for up to three), and a power 0 skips its product by 1; only a group's last,
+/// partial block takes the general loops (the same operations, so the same bits).
 fn sum_pterms(
     terms: &[PTerm],
     amps: &[Complex64],
@@ -1013,6 +999,30 @@ unsafe fn sum_pterms_avx2(
     sum_pterms_base(terms, amps, n_sel, bws, acc);
 }
 
+/// One output's block: `out[q] += sum_k Re(a[k] (br[q] + i bi[q]) m[k][q])`, the `N` powers'
+/// products added in turn to the output's value, the block's length and `N` known; with `Z`
+/// the first power is 0 (its product by 1 skipped: the same bits).
+#[inline(always)]
+fn block_out<const N: usize, const Z: bool>(
+    out: &mut [f64; PBLOCK],
+    a: [Complex64; N],
+    (br, bi): (&[f64; PBLOCK], &[f64; PBLOCK]),
+    m: [&[f64; PBLOCK]; N],
+) {
+    for q in 0..PBLOCK {
+        let mut o = out[q];
+        for k in 0..N {
+            let (x, y) = if Z && k == 0 {
+                (br[q], bi[q])
+            } else {
+                (br[q] * m[k][q], bi[q] * m[k][q])
+            };
+            o += a[k].re * x - a[k].im * y;
+        }
+        out[q] = o;
+    }
+}
+
 /// The work of [`sum_pterms`].
 #[inline(always)]
 fn sum_pterms_base(
@@ -1023,95 +1033,139 @@ fn sum_pterms_base(
     acc: &mut [f64],
 ) {
     let n_t = acc.len() / n_sel.max(1);
-    let (mut wr, mut wi) = ([0.0f64; BLOCK], [0.0f64; BLOCK]);
-    let mut pr = [0.0f64; BLOCK];
-    let mut pi = [0.0f64; BLOCK];
+    // the powers of the step and the block's basis
+    let (mut pr, mut pi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
+    let (mut br, mut bi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
+    let mut tmp = [0.0f64; PBLOCK];
     let mut i = 0;
     while i < terms.len() {
-        let g = (terms[i].n1, terms[i].origin, terms[i].pow);
+        // the terms of one run end and origin: their powers of `n - origin`
+        let (n1, origin) = (terms[i].n1, terms[i].origin);
         let mut j = i;
-        while j < terms.len() && (terms[j].n1, terms[j].origin, terms[j].pow) == g {
+        while j < terms.len() && (terms[j].n1, terms[j].origin) == (n1, origin) {
             j += 1;
         }
-        let (n1, origin, pow) = g;
-        let g0 = terms[i].n0;
+        let g0 = terms[i..j].iter().map(|t| t.n0).min().unwrap_or(n1);
+        // a row of `mp` a power, padded by a block (the last block's tail)
+        let row = n1 - g0 + PBLOCK;
+        let np = terms[i..j]
+            .iter()
+            .map(|t| t.pow as usize + 1)
+            .max()
+            .unwrap_or(1);
         bws.mp.clear();
-        bws.mp
-            .extend((g0..n1).map(|n| ((n - origin) as f64).powi(pow as i32)));
-        for t in &terms[i..j] {
-            let s = t.rate.exp();
+        for p in 0..np {
+            // exact: `powi` by 0 and 1 (the same numbers), then by squaring
+            bws.mp.extend((g0..n1).map(|n| match p {
+                0 => 1.0,
+                1 => (n - origin) as f64,
+                _ => ((n - origin) as f64).powi(p as i32),
+            }));
+            bws.mp.extend([0.0; PBLOCK]);
+        }
+        let mut a = i;
+        while a < j {
+            // a rate group: one start and rate, its powers
+            let (n0, rate) = (terms[a].n0, terms[a].rate);
+            let same = |t: &PTerm| {
+                t.n0 == n0
+                    && t.rate.re.to_bits() == rate.re.to_bits()
+                    && t.rate.im.to_bits() == rate.im.to_bits()
+            };
+            let mut b = a + 1;
+            while b < j && b - a < MAX_POLY && same(&terms[b]) {
+                b += 1;
+            }
+            let group = &terms[a..b];
+            a = b;
+            let s = rate.exp();
             (pr[0], pi[0]) = (1.0, 0.0);
             (pr[1], pi[1]) = (s.re, s.im);
-            for q in 2..BLOCK {
+            for q in 2..PBLOCK.min(n1 - n0) {
                 let (a, b) = (q >> 1, q - (q >> 1));
                 pr[q] = pr[a] * pr[b] - pi[a] * pi[b];
                 pi[q] = pr[a] * pi[b] + pi[a] * pr[b];
             }
-            let sb = Complex64::new(pr[BLOCK / 2], pi[BLOCK / 2]).powu(2);
-            let amp = &amps[t.amps..t.amps + n_sel];
+            let sb = Complex64::new(pr[PBLOCK / 2], pi[PBLOCK / 2]).powu(2);
             bws.nz.clear();
-            bws.nz.extend(
-                amp.iter()
-                    .enumerate()
-                    .filter(|(_, a)| a.re != 0.0 || a.im != 0.0)
-                    .map(|(s, _)| s),
-            );
+            bws.nz.extend((0..n_sel).filter(|&o| {
+                group.iter().any(|t| {
+                    let a = amps[t.amps + o];
+                    a.re != 0.0 || a.im != 0.0
+                })
+            }));
             let mut anchor = Complex64::new(1.0, 0.0);
-            let mut b0 = t.n0;
-            while b0 < t.n1 {
-                let w = (t.n1 - b0).min(BLOCK);
-                let mp = &bws.mp[b0 - g0..b0 - g0 + w];
+            let mut b0 = n0;
+            while b0 < n1 {
+                let w = (n1 - b0).min(PBLOCK);
+                let off = b0 - g0;
                 let (ar, ai) = (anchor.re, anchor.im);
-                if w == BLOCK {
-                    // a whole block: the lengths known (no bounds checks, the loops unrolled
-                    // and vectorised); a power 0 multiplies by 1 (the same bits), skipped
-                    let mp: &[f64; BLOCK] = mp.try_into().expect("a block");
-                    if pow == 0 {
-                        for q in 0..BLOCK {
-                            wr[q] = ar * pr[q] - ai * pi[q];
-                            wi[q] = ar * pi[q] + ai * pr[q];
-                        }
-                    } else {
-                        for q in 0..BLOCK {
-                            wr[q] = (ar * pr[q] - ai * pi[q]) * mp[q];
-                            wi[q] = (ar * pi[q] + ai * pr[q]) * mp[q];
-                        }
-                    }
-                } else {
-                    for (((x, y), (&r, &i)), &m) in wr[..w]
-                        .iter_mut()
-                        .zip(wi[..w].iter_mut())
-                        .zip(pr[..w].iter().zip(&pi[..w]))
-                        .zip(mp)
-                    {
-                        *x = (ar * r - ai * i) * m;
-                        *y = (ar * i + ai * r) * m;
-                    }
+                // the whole block (the lengths known: no bounds checks, the loops unrolled and
+                // vectorised); a power 0 multiplies by 1 (the same bits), skipped; the last,
+                // partial block as a whole one, its tail dropped (the same operations)
+                for q in 0..PBLOCK {
+                    br[q] = ar * pr[q] - ai * pi[q];
+                    bi[q] = ar * pi[q] + ai * pr[q];
                 }
-                let (wr, wi) = (&wr[..w], &wi[..w]);
-                // four outputs at a time (the basis loaded once for them; each output's
-                // operations, and so its bits, as one at a time)
-                let mut quads = bws.nz.chunks_exact(4);
-                for q in quads.by_ref() {
-                    let o = four_rows(acc, n_t, b0, w, [q[0], q[1], q[2], q[3]]);
-                    let a = [amp[q[0]], amp[q[1]], amp[q[2]], amp[q[3]]];
-                    quad(o, a, wr, wi);
-                }
-                for &s in quads.remainder() {
-                    let (re, im) = (amp[s].re, amp[s].im);
-                    let out = &mut acc[s * n_t + b0..s * n_t + b0 + w];
-                    if let (Ok(out), Ok(x), Ok(y)) = (
-                        <&mut [f64; BLOCK]>::try_from(&mut *out),
-                        <&[f64; BLOCK]>::try_from(wr),
-                        <&[f64; BLOCK]>::try_from(wi),
-                    ) {
-                        for q in 0..BLOCK {
-                            out[q] += re * x[q] - im * y[q];
-                        }
-                        continue;
+                let m = |k: usize| -> &[f64; PBLOCK] {
+                    let at = group[k].pow as usize * row + off;
+                    bws.mp[at..at + PBLOCK].try_into().expect("a block")
+                };
+                let z = group[0].pow == 0;
+                let b = (&br, &bi);
+                for &o in &bws.nz {
+                    let amp = |k: usize| amps[group[k].amps + o];
+                    // (a macro, not a closure: a closure is compiled apart, without AVX2)
+                    macro_rules! run {
+                        ($out:expr) => {{
+                            let out: &mut [f64; PBLOCK] = $out;
+                            match (group.len(), z) {
+                                (1, true) => block_out::<1, true>(out, [amp(0)], b, [m(0)]),
+                                (1, false) => block_out::<1, false>(out, [amp(0)], b, [m(0)]),
+                                (2, true) => {
+                                    block_out::<2, true>(out, [amp(0), amp(1)], b, [m(0), m(1)])
+                                }
+                                (2, false) => {
+                                    block_out::<2, false>(out, [amp(0), amp(1)], b, [m(0), m(1)]);
+                                }
+                                (3, true) => block_out::<3, true>(
+                                    out,
+                                    [amp(0), amp(1), amp(2)],
+                                    b,
+                                    [m(0), m(1), m(2)],
+                                ),
+                                (3, false) => block_out::<3, false>(
+                                    out,
+                                    [amp(0), amp(1), amp(2)],
+                                    b,
+                                    [m(0), m(1), m(2)],
+                                ),
+                                (n, _) => {
+                                    for q in 0..PBLOCK {
+                                        let mut v = out[q];
+                                        for k in 0..n {
+                                            let (a, m) = (amp(k), m(k)[q]);
+                                            let (x, y) = if group[k].pow == 0 {
+                                                (br[q], bi[q])
+                                            } else {
+                                                (br[q] * m, bi[q] * m)
+                                            };
+                                            v += a.re * x - a.im * y;
+                                        }
+                                        out[q] = v;
+                                    }
+                                }
+                            }
+                        }};
                     }
-                    for ((o, &x), &y) in out.iter_mut().zip(wr).zip(wi) {
-                        *o += re * x - im * y;
+                    let dst = &mut acc[o * n_t + b0..o * n_t + b0 + w];
+                    match <&mut [f64; PBLOCK]>::try_from(&mut *dst) {
+                        Ok(out) => run!(out),
+                        Err(_) => {
+                            tmp[..w].copy_from_slice(dst);
+                            run!(&mut tmp);
+                            dst.copy_from_slice(&tmp[..w]);
+                        }
                     }
                 }
                 anchor *= sb;
@@ -1824,6 +1878,76 @@ mod tests {
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&wide), bits(&base));
         assert!(base.iter().any(|&v| v != 0.0));
+    }
+
+    #[test]
+    fn the_derivatives_basis_is_the_direct_sum_and_its_avx2_build_the_baseline_bits() {
+        // rate groups of one to four powers (each dispatch of the block), short and long
+        // ranges, partial blocks, two origins; sorted as `merge_poly` leaves them
+        let c = |re: f64, im: f64| Complex64::new(re, im);
+        let (n_t, n_sel) = (300, 3);
+        let mut state = 0x1234_5678_9abc_def1u64;
+        let mut terms = Vec::new();
+        let mut amps = Vec::new();
+        for (g, &(n0, n1, origin, pows)) in [
+            (0, 300, 0, &[0u32][..]),
+            (0, 300, 0, &[0, 1]),
+            (5, 300, 0, &[1, 2]),
+            (7, 300, 0, &[0, 1, 2]),
+            (7, 300, 0, &[0, 1, 2, 3]),
+            (3, 9, 3, &[1]),
+            (100, 230, 100, &[0, 2]),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let rate = c(-0.002 * (g as f64 + 1.0), 0.05 + 0.07 * g as f64);
+            for &pow in pows {
+                terms.push(PTerm {
+                    n0,
+                    n1,
+                    origin,
+                    pow,
+                    rate,
+                    amps: amps.len(),
+                });
+                for o in 0..n_sel {
+                    // one output not reached by the second group
+                    let a = if g == 1 && o == 2 {
+                        c(0.0, 0.0)
+                    } else {
+                        c(uniform(&mut state) - 0.5, uniform(&mut state) - 0.5)
+                    };
+                    amps.push(a * 1e-3f64.powi(pow as i32));
+                }
+            }
+        }
+        let key = |t: &PTerm| (t.n1, t.origin, t.n0);
+        terms.sort_by_key(key);
+        let mut bws = BasisWs::default();
+        let (mut wide, mut base) = (vec![0.0; n_sel * n_t], vec![0.0; n_sel * n_t]);
+        sum_pterms(&terms, &amps, n_sel, &mut bws, &mut wide);
+        sum_pterms_base(&terms, &amps, n_sel, &mut bws, &mut base);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&wide), bits(&base));
+        for o in 0..n_sel {
+            for n in 0..n_t {
+                let mut want = 0.0;
+                let mut scale = 0.0;
+                for t in terms.iter().filter(|t| (t.n0..t.n1).contains(&n)) {
+                    let m = (n - t.origin) as f64;
+                    let w = (t.rate * (n - t.n0) as f64).exp() * m.powi(t.pow as i32);
+                    let v = (amps[t.amps + o] * w).re;
+                    want += v;
+                    scale += v.abs();
+                }
+                let got = base[o * n_t + n];
+                assert!(
+                    (got - want).abs() <= 1e-13 * scale.max(1e-300),
+                    "output {o} at {n}: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]
