@@ -1477,21 +1477,36 @@ fn expm1(z: Complex64) -> Complex64 {
 /// recurrence's exponent is the direct one to rounding.
 fn affine_runs(lims: &[f64], n_t: usize, stride: usize, h: f64, runs: &mut Vec<(usize, usize)>) {
     runs.clear();
-    let fits = |n0: usize, n: usize| {
-        lims.chunks_exact(n_t * stride).all(|md| {
-            (0..stride).all(|s| {
-                let l = |m: usize| md[m * stride + s];
-                let d = l(n0 + 1) - l(n0);
-                let tol = 1e-12 * h + 8.0 * f64::EPSILON * l(n).abs().max(l(n0).abs());
-                (l(n) - l(n0) - (n - n0) as f64 * d).abs() <= tol
-            })
-        })
-    };
+    let th = 1e-12 * h;
     let mut n0 = 0;
     while n0 < n_t {
-        let mut n1 = (n0 + 2).min(n_t);
-        while n1 < n_t && fits(n0, n1) {
-            n1 += 1;
+        // the run from `n0` ends at the first time at which a slot of a mode leaves its line
+        // through `n0` and `n0 + 1`: slot by slot along the times, each no further than the
+        // end found so far
+        let mut n1 = n_t;
+        for md in lims.chunks_exact(n_t * stride) {
+            for s in 0..stride {
+                if n0 + 2 >= n1 {
+                    break;
+                }
+                let l0 = md[n0 * stride + s];
+                let d = md[(n0 + 1) * stride + s] - l0;
+                // the tolerance `th + 8 eps max(|l(n)|, |l(n0)|)` as the larger of the two
+                // (rounding is monotone; a NaN is off the line either way)
+                let tol0 = th + 8.0 * f64::EPSILON * l0.abs();
+                // `n - n0`, exact
+                let mut k = 2.0;
+                for n in n0 + 2..n1 {
+                    let ln = md[n * stride + s];
+                    let off = (ln - l0 - k * d).abs();
+                    let on_line = (off <= tol0) | (off <= th + 8.0 * f64::EPSILON * ln.abs());
+                    if !on_line {
+                        n1 = n;
+                        break;
+                    }
+                    k += 1.0;
+                }
+            }
         }
         runs.push((n0, n1));
         n0 = n1;
@@ -2023,6 +2038,64 @@ mod tests {
         let mut runs = Vec::new();
         affine_runs(&lims, 8, 2, 0.1, &mut runs);
         assert_eq!(runs, vec![(0, 4), (4, 8)]);
+    }
+
+    /// The runs as the first, slot-by-slot, short-circuiting search found them.
+    fn affine_runs_by_slot(lims: &[f64], n_t: usize, stride: usize, h: f64) -> Vec<(usize, usize)> {
+        let fits = |n0: usize, n: usize| {
+            lims.chunks_exact(n_t * stride).all(|md| {
+                (0..stride).all(|s| {
+                    let l = |m: usize| md[m * stride + s];
+                    let d = l(n0 + 1) - l(n0);
+                    let tol = 1e-12 * h + 8.0 * f64::EPSILON * l(n).abs().max(l(n0).abs());
+                    (l(n) - l(n0) - (n - n0) as f64 * d).abs() <= tol
+                })
+            })
+        };
+        let (mut runs, mut n0) = (Vec::new(), 0);
+        while n0 < n_t {
+            let mut n1 = (n0 + 2).min(n_t);
+            while n1 < n_t && fits(n0, n1) {
+                n1 += 1;
+            }
+            runs.push((n0, n1));
+            n0 = n1;
+        }
+        runs
+    }
+
+    #[test]
+    fn the_runs_are_those_of_the_slot_by_slot_search() {
+        // three modes of three slots: kinks at times that differ by slot and mode, a slope a
+        // few ulps off at some times, a NaN, short grids
+        let mut state = 7u64;
+        for n_t in [1usize, 2, 3, 40, 201] {
+            for stride in [1usize, 3] {
+                for n_modes in [1usize, 3] {
+                    let h = 0.01;
+                    let mut lims = vec![0.0; n_modes * n_t * stride];
+                    for (i, l) in lims.iter_mut().enumerate() {
+                        let (mi, rest) = (i / (n_t * stride), i % (n_t * stride));
+                        let (ti, sl) = (rest / stride, rest % stride);
+                        let t = ti as f64 * h;
+                        let kink = 0.05 + 0.37 * sl as f64 + 0.11 * mi as f64;
+                        *l = (2.5 * t).min(kink) - 0.3 * t;
+                        if uniform(&mut state) < 0.02 {
+                            *l *= 1.0 + 4.0 * f64::EPSILON * (uniform(&mut state) - 0.5);
+                        }
+                        if uniform(&mut state) < 0.002 {
+                            *l = f64::NAN;
+                        } else if uniform(&mut state) < 0.002 {
+                            *l = f64::INFINITY;
+                        }
+                    }
+                    let mut runs = Vec::new();
+                    affine_runs(&lims, n_t, stride, h, &mut runs);
+                    let want = affine_runs_by_slot(&lims, n_t, stride, h);
+                    assert_eq!(runs, want, "{n_t} times, {stride} slots, {n_modes} modes");
+                }
+            }
+        }
     }
 
     /// The smooth road's engine as it declares itself (time-free outputs, mode-free limits).
