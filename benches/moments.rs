@@ -175,7 +175,7 @@ fn evaluation_by_modes(c: &mut Criterion) {
 }
 
 /// Monte Carlo's cost against the number of samples (the paper's case, 100 to 10^6 samples;
-/// the yardstick beside it to 10^5): linear, the statistics streamed (README, Benchmarks; the
+/// the yardstick beside it to 10^5): linear, the statistics streamed (docs/performance.md; the
 /// 10^6 point takes some minutes). `cargo bench --bench moments -- '^samples/'`, then
 /// `cargo run --release --example scaling` for the slopes and the figure.
 fn scaling_samples(c: &mut Criterion) {
