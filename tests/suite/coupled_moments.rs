@@ -277,3 +277,65 @@ fn bad_input_to_a_coupled_vehicle_is_a_clear_error() {
     .to_string();
     assert!(e.contains("response"), "{e}");
 }
+
+/// A request restricted to some parameters (`with_wrt`, as first and second order ask) gives
+/// the full request's wanted outputs bit for bit and 0 for the others: the integration's
+/// restricted columns are the same arithmetic as the full run's. Both vehicles, compiled and
+/// the run-time Engine, gradient and Hessian, smooth road and a profile, the parameters in
+/// order and out of order with a repeat.
+#[test]
+fn restricted_coupled_derivatives_equal_the_full_ones_bit_for_bit() {
+    let times: Vec<f64> = (0..=24).map(|k| f64::from(k) * 0.1).collect();
+    let road =
+        vbi_core::road::Profile::synthesize(&Psd::paper(), &SynthesisOptions::for_span(40.0, 11))
+            .expect("road");
+    for (name, compiled) in models() {
+        let e = engine(&format!("model/{name}.vbi"));
+        let n = compiled.plan().n_params();
+        let p = compiled.plan().means();
+        let wrts: [Vec<usize>; 2] = [
+            [1, 3, 4, 5, 6].into_iter().filter(|&i| i < n).collect(),
+            vec![n - 1, 2, 0, 2],
+        ];
+        for (kind, k) in [("compiled", compiled), ("engine", &e as &dyn Kernels)] {
+            for order in [Order::Gradient, Order::Hessian] {
+                for rough in [false, true] {
+                    let base = Request::new(&p, 20.0, &times, 4)
+                        .with_order(order)
+                        .with_road(rough.then_some(&road));
+                    let full = evaluate(k, &base).expect("evaluates");
+                    for wrt in &wrts {
+                        let got = evaluate(k, &base.with_wrt(wrt)).expect("evaluates");
+                        let want = |m: usize| {
+                            let by = |i: usize| wrt.contains(&i);
+                            if m == 0 {
+                                return true;
+                            }
+                            if m <= n {
+                                return by(m - 1);
+                            }
+                            (0..n).any(|a| {
+                                (0..=a).any(|b| by(a) && by(b) && m == 1 + n + a * (a + 1) / 2 + b)
+                            })
+                        };
+                        let case = format!("{name} {kind} {order:?} rough {rough} {wrt:?}");
+                        assert_eq!(got.n_out, full.n_out, "{case}");
+                        let mut nonzero = 0;
+                        for t in 0..times.len() {
+                            for m in 0..full.n_out {
+                                let (x, y) = (got.row(t)[m], full.row(t)[m]);
+                                if want(m) {
+                                    assert_eq!(x.to_bits(), y.to_bits(), "{case}: {m} at {t}");
+                                    nonzero += usize::from(m > 0 && x != 0.0);
+                                } else {
+                                    assert_eq!(x, 0.0, "{case}: {m} at {t} not wanted");
+                                }
+                            }
+                        }
+                        assert!(nonzero > times.len(), "{case}: derivatives computed");
+                    }
+                }
+            }
+        }
+    }
+}

@@ -81,6 +81,8 @@ pub(crate) struct OdeWorkspace {
     work: Work,
     /// The coarse run of [`Scheme::Extrapolated`].
     coarse: Vec<f64>,
+    /// The outputs a restricted request wants ([`crate::eval::wrt_outputs`]).
+    sel: Vec<usize>,
 }
 
 /// The largest step of a request, checked, after the times, the response and the modes.
@@ -184,11 +186,33 @@ pub(crate) fn evaluate_scheme_into(
         "evaluate_into: a buffer of {} for {need} outputs",
         data.len()
     );
+    let OdeWorkspace { work, coarse, sel } = ws;
+    // a request restricted to some parameters integrates its wanted outputs only (each the
+    // same arithmetic as in the full run: the same bits), the others 0
+    let restricted = match req.wrt {
+        Some(wrt) if req.order != crate::lower::plan::Order::Value => {
+            crate::eval::wrt_outputs(req.params.len(), req.order, wrt, sel);
+            data[..need].fill(0.0);
+            true
+        }
+        _ => false,
+    };
+    let sel: &[usize] = sel;
     let columns = Columns::Derivatives {
         order: req.order,
         road: req.road,
+        outputs: restricted.then_some(sel),
     };
-    let OdeWorkspace { work, coarse } = ws;
+    // the run's columns of request time `i` into its row of `data`
+    let put = |data: &mut [f64], i: usize, out: &[f64]| {
+        let row = &mut data[i * n_out..(i + 1) * n_out];
+        if restricted {
+            sel.iter().zip(out).for_each(|(&o, &v)| row[o] = v);
+        } else {
+            row.copy_from_slice(out);
+        }
+    };
+    let nk = if restricted { sel.len() } else { n_out };
     // one trapezoidal run at step `h` into `sink`
     let mut run = |h: f64,
                    sink: &mut dyn FnMut(usize, &[f64]),
@@ -207,7 +231,7 @@ pub(crate) fn evaluate_scheme_into(
     match scheme {
         Scheme::Trapezoid => run(
             h,
-            &mut |i, out| data[i * n_out..(i + 1) * n_out].copy_from_slice(out),
+            &mut |i, out| put(data, i, out),
             req.progress.map(|p| p as &dyn Fn(usize, usize)),
             Reuse::Off,
         ),
@@ -225,7 +249,7 @@ pub(crate) fn evaluate_scheme_into(
             )
         }
         Scheme::Extrapolated => {
-            coarse.resize(need, 0.0);
+            coarse.resize(req.times.len() * nk, 0.0);
             // the coarse run is a third of the steps: report both as one count
             let (first, second) = (
                 |d: usize, n: usize| report(req, d, 3 * n),
@@ -233,7 +257,7 @@ pub(crate) fn evaluate_scheme_into(
             );
             run(
                 h,
-                &mut |i, out| coarse[i * n_out..(i + 1) * n_out].copy_from_slice(out),
+                &mut |i, out| coarse[i * nk..(i + 1) * nk].copy_from_slice(out),
                 req.progress.map(|_| &first as &dyn Fn(usize, usize)),
                 Reuse::Record,
             )?;
@@ -241,9 +265,15 @@ pub(crate) fn evaluate_scheme_into(
                 h / 2.0,
                 &mut |i, out| {
                     let row = &mut data[i * n_out..(i + 1) * n_out];
-                    let c = &coarse[i * n_out..(i + 1) * n_out];
-                    for ((d, &fine), &c) in row.iter_mut().zip(out).zip(c) {
-                        *d = (4.0 * fine - c) / 3.0;
+                    let c = &coarse[i * nk..(i + 1) * nk];
+                    if restricted {
+                        for ((&o, &fine), &c) in sel.iter().zip(out).zip(c) {
+                            row[o] = (4.0 * fine - c) / 3.0;
+                        }
+                    } else {
+                        for ((d, &fine), &c) in row.iter_mut().zip(out).zip(c) {
+                            *d = (4.0 * fine - c) / 3.0;
+                        }
                     }
                 },
                 req.progress.map(|_| &second as &dyn Fn(usize, usize)),

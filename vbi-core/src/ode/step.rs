@@ -8,7 +8,10 @@
 //! (`x[var * nc + col]`):
 //!
 //! - derivatives ([`Columns::Derivatives`]): column 0 the value, `1..=n` the gradient, then the
-//!   Hessian's lower triangle ([`hess_index`]), the layout of the coefficient rows;
+//!   Hessian's lower triangle ([`hess_index`]), the layout of the coefficient rows; for a
+//!   request restricted to some parameters ([`Request::with_wrt`]) only its wanted outputs, the
+//!   same layout over those parameters (column `c` the rows' entry [`Work::ent`]`[c]`), each
+//!   column the same arithmetic as in the full run;
 //! - harmonics ([`Columns::Harmonics`]): columns `2h, 2h + 1` the real and imaginary parts of the
 //!   response to the unit road harmonic `exp(i w_h u)`; the rows are real, so each part is a
 //!   real right-hand side of its own.
@@ -65,6 +68,9 @@ pub(super) enum Columns<'a> {
         order: Order,
         /// The road profile (`None`: smooth).
         road: Option<&'a Profile>,
+        /// The outputs integrated ([`crate::eval::wrt_outputs`] of a restricted request,
+        /// increasing; `None`: all of `order`): column `c` is output `outputs[c]`.
+        outputs: Option<&'a [usize]>,
     },
     /// The real and imaginary parts of the responses to the unit harmonics `exp(i w u)`, no
     /// constant forcing, value only.
@@ -103,17 +109,28 @@ pub(super) struct Dims {
     pub ndr: usize,
     /// Columns of every state, sum and road input (see the module docs).
     pub nc: usize,
-    /// Parameters.
+    /// Parameters (of the rows' derivative entries).
     pub np: usize,
+    /// Gradient columns (`np`, or the restricted request's parameters).
+    pub ng: usize,
     /// The mode shapes' angles ([`SystemPlan::n_angles`]).
     pub nang: usize,
 }
 
 impl Dims {
     fn new(plan: &SystemPlan, modes: usize, np: usize, columns: &Columns<'_>) -> Dims {
-        let (ndr, nc) = match columns {
-            Columns::Derivatives { order, .. } => (order.n_outputs(np), order.n_outputs(np)),
-            Columns::Harmonics { w } => (1, 2 * w.len()),
+        let (ndr, nc, ng) = match columns {
+            Columns::Derivatives {
+                order,
+                outputs: Some(sel),
+                ..
+            } => (
+                order.n_outputs(np),
+                sel.len(),
+                sel.iter().filter(|&&o| (1..=np).contains(&o)).count(),
+            ),
+            Columns::Derivatives { order, .. } => (order.n_outputs(np), order.n_outputs(np), np),
+            Columns::Harmonics { w } => (1, 2 * w.len(), 0),
         };
         let (nv, w) = (plan.globals.len(), plan.members.len());
         Dims {
@@ -132,6 +149,7 @@ impl Dims {
             ndr,
             nc,
             np,
+            ng,
             nang: plan.n_angles,
         }
     }
@@ -504,6 +522,9 @@ pub(super) struct Work {
     /// `splits[split_at[d]..split_at[d + 1]]`.
     splits: Vec<(usize, usize, f64)>,
     split_at: Vec<usize>,
+    /// The derivative entry of the rows each column is (`[col]`: the identity but for a
+    /// restricted request, [`Columns::Derivatives`]' `outputs`).
+    ent: Vec<usize>,
     /// The constant column's value in each column (1 for the value, else 0).
     konst: Vec<f64>,
     /// The column ranges solved one after the other.
@@ -636,23 +657,33 @@ impl Work {
         self.late.extend(plan.late_sums.iter().map(|&m| m as usize));
         self.splits.clear();
         self.split_at.clear();
+        self.ent.clear();
+        match columns {
+            Columns::Derivatives {
+                outputs: Some(sel), ..
+            } => self.ent.extend_from_slice(sel),
+            _ => self.ent.extend(0..d.nc),
+        }
         match columns {
             Columns::Derivatives { .. } => {
-                let n = d.np;
+                // the columns' own parameters `0..ng`, each the rows' parameter
+                // `ent[1 + i] - 1`: the splits' row entries by `ent`, their columns as they are
+                let n = d.ng;
+                let ent = &self.ent;
                 for c in 0..d.nc {
                     self.split_at.push(self.splits.len());
                     if c == 0 {
                         self.splits.push((0, 0, 1.0));
                     } else if c <= n {
-                        self.splits.extend([(c, 0, 1.0), (0, c, 1.0)]);
+                        self.splits.extend([(ent[c], 0, 1.0), (0, c, 1.0)]);
                     } else {
                         let (i, k) = hess_pair(c - 1 - n);
-                        self.splits.push((c, 0, 1.0));
+                        self.splits.push((ent[c], 0, 1.0));
                         if i == k {
-                            self.splits.push((1 + i, 1 + i, 2.0));
+                            self.splits.push((ent[1 + i], 1 + i, 2.0));
                         } else {
                             self.splits
-                                .extend([(1 + i, 1 + k, 1.0), (1 + k, 1 + i, 1.0)]);
+                                .extend([(ent[1 + i], 1 + k, 1.0), (ent[1 + k], 1 + i, 1.0)]);
                         }
                         self.splits.push((0, c, 1.0));
                     }
@@ -672,11 +703,11 @@ impl Work {
             Columns::Derivatives { order, .. } => {
                 self.konst[0] = 1.0;
                 self.levels.push((0, 1));
-                if *order >= Order::Gradient {
-                    self.levels.push((1, 1 + d.np));
+                if *order >= Order::Gradient && d.ng > 0 {
+                    self.levels.push((1, 1 + d.ng));
                 }
-                if *order >= Order::Hessian {
-                    self.levels.push((1 + d.np, d.nc));
+                if *order >= Order::Hessian && d.ng > 0 {
+                    self.levels.push((1 + d.ng, d.nc));
                 }
             }
             Columns::Harmonics { .. } => self.levels.push((0, d.nc)),
@@ -926,21 +957,22 @@ pub(super) fn profile_derivatives(road: &Profile, u: f64) -> [f64; 4] {
     r
 }
 
-/// The columns of `f(u)` from the columns of `u` (`u(b)`) and `[f, f', f'']` at `u`'s value:
-/// value `f`, gradient `f' u_i`, Hessian `f'' u_i u_k + f' u_ik`.
-fn compose(f: [f64; 3], u: impl Fn(usize) -> f64, np: usize, out: &mut [f64]) {
+/// The columns of `f(u)` from the derivative entries of `u` (`u(b)`) and `[f, f', f'']` at
+/// `u`'s value: value `f`, gradient `f' u_i`, Hessian `f'' u_i u_k + f' u_ik`, for the `ng`
+/// parameters of the columns, column `c` the entry `ent[c]` ([`Work::ent`]).
+fn compose(f: [f64; 3], u: impl Fn(usize) -> f64, ent: &[usize], ng: usize, out: &mut [f64]) {
     let nc = out.len();
     out[0] = f[0];
     if nc > 1 {
-        for i in 0..np {
-            out[1 + i] = f[1] * u(1 + i);
+        for i in 0..ng {
+            out[1 + i] = f[1] * u(ent[1 + i]);
         }
     }
-    if nc > 1 + np {
-        for i in 0..np {
+    if nc > 1 + ng {
+        for i in 0..ng {
             for k in 0..=i {
-                let h = 1 + np + hess_index(i, k);
-                out[h] = f[2] * u(1 + i) * u(1 + k) + f[1] * u(h);
+                let h = 1 + ng + hess_index(i, k);
+                out[h] = f[2] * u(ent[1 + i]) * u(ent[1 + k]) + f[1] * u(ent[h]);
             }
         }
     }
@@ -978,10 +1010,10 @@ fn road_inputs(
                 let ud = |b: usize| args[b * stride + 2 * a + 1];
                 let r = profile_derivatives(prof, u(0));
                 match input.kind {
-                    RoadKind::Elevation => compose([r[0], r[1], r[2]], u, d.np, out),
+                    RoadKind::Elevation => compose([r[0], r[1], r[2]], u, &ws.ent, d.ng, out),
                     RoadKind::Rate => {
                         let q = &mut ws.tmp[..nc];
-                        compose([r[1], r[2], r[3]], u, d.np, q);
+                        compose([r[1], r[2], r[3]], u, &ws.ent, d.ng, q);
                         for (c, o) in out.iter_mut().enumerate() {
                             *o = ws.splits[ws.split_at[c]..ws.split_at[c + 1]]
                                 .iter()
@@ -1329,7 +1361,7 @@ fn explicit(ws: &mut Work, harmonics: bool, (lo, hi): (usize, usize)) {
         }
         return;
     }
-    if lo == 1 && hi == 1 + d.np {
+    if lo == 1 && hi == 1 + d.ng {
         gradient_explicit(ws);
         return;
     }
@@ -2462,9 +2494,10 @@ fn gradient_explicit(ws: &mut Work) {
         }
         v[ncol - 1] = 1.0;
     };
+    let ent = &ws.ent;
     let one = |rows: &Rows<'_>, r: usize, v: &[f64], out: &mut [f64]| {
-        for (c, o) in (1..=d.np).zip(out.iter_mut()) {
-            let start = c * rows.stride + r * ncol;
+        for (c, o) in (1..=d.ng).zip(out.iter_mut()) {
+            let start = ent[c] * rows.stride + r * ncol;
             let row = &rows.rows[start..start + ncol];
             let mut s: f64 = row.iter().zip(v).map(|(a, b)| a * b).sum();
             for i in 0..d.nr {
@@ -2481,7 +2514,7 @@ fn gradient_explicit(ws: &mut Work) {
         let rows = mem_rows(&d, pt, j);
         for (r, eq) in ws.mem_eq.iter().enumerate() {
             let q = d.mvar(j, r) * nc;
-            let out = &mut ws.e[q + 1..q + 1 + d.np];
+            let out = &mut ws.e[q + 1..q + 1 + d.ng];
             out.fill(0.0);
             if let Some(e) = eq {
                 one(&rows, *e, v, out);
@@ -2492,14 +2525,14 @@ fn gradient_explicit(ws: &mut Work) {
                 &rows,
                 d.nme + m,
                 v,
-                &mut ws.esum[m * nc + 1..m * nc + 1 + d.np],
+                &mut ws.esum[m * nc + 1..m * nc + 1 + d.ng],
             );
         }
     }
     value_cols(v, None);
     let rows = glob_rows(&d, pt);
     for (i, eq) in ws.glob_eq.iter().enumerate() {
-        let out = &mut ws.e[i * nc + 1..i * nc + 1 + d.np];
+        let out = &mut ws.e[i * nc + 1..i * nc + 1 + d.ng];
         out.fill(0.0);
         if let Some(e) = eq {
             one(&rows, *e, v, out);
@@ -2812,7 +2845,7 @@ pub(super) fn integrate(
     };
     let harmonics = matches!(columns, Columns::Harmonics { .. });
     // a value-only run takes the fused step; the others factor once for every level
-    let value_only = !harmonics && d.nc == 1;
+    let value_only = !harmonics && d.nc == 1 && d.ndr == 1;
     let singular = |what: String, t: f64| ResponseError::Singular {
         what,
         t,
@@ -2930,6 +2963,7 @@ pub(super) fn integrate_extrapolated_value(
     let columns = Columns::Derivatives {
         order: Order::Value,
         road,
+        outputs: None,
     };
     ws.setup(plan, req.modes as usize, req.params.len(), &columns);
     ws.resp = req.response;
@@ -3057,7 +3091,7 @@ fn check_finite(
     let bad_state = ws.pts[0].x.iter().position(|v| !v.is_finite());
     let output = match (bad_out, bad_state) {
         (None, None) => return Ok(()),
-        (Some(c), _) => name_of(columns, c, d.np),
+        (Some(c), _) => name_of(columns, ws.ent[c], d.np),
         (None, Some(q)) => {
             let (v, c) = (q / d.nc, q % d.nc);
             let state = if v < d.nv {
@@ -3066,7 +3100,7 @@ fn check_finite(
                 let (j, r) = ((v - d.nv) / d.w, (v - d.nv) % d.w);
                 format!("{} (mode {})", plan.members[r].name, j + 1)
             };
-            format!("{} of the state {state}", name_of(columns, c, d.np))
+            format!("{} of the state {state}", name_of(columns, ws.ent[c], d.np))
         }
     };
     Err(ResponseError::NotFiniteResult {
