@@ -525,6 +525,12 @@ pub(super) struct Work {
     /// The derivative entry of the rows each column is (`[col]`: the identity but for a
     /// restricted request, [`Columns::Derivatives`]' `outputs`).
     ent: Vec<usize>,
+    /// The columns of each member row that may be nonzero ([`SystemPlan::member_may_read`];
+    /// every column if not known), row `r`'s at `mem_nz[mem_nz_at[r]..mem_nz_at[r + 1]]`,
+    /// increasing: the derivative levels' products with the others are `+-0`, left out
+    /// ([`Rows::dot_nz`]).
+    mem_nz: Vec<usize>,
+    mem_nz_at: Vec<usize>,
     /// The constant column's value in each column (1 for the value, else 0).
     konst: Vec<f64>,
     /// The column ranges solved one after the other.
@@ -697,6 +703,14 @@ impl Work {
             }
         }
         self.split_at.push(self.splits.len());
+        self.mem_nz.clear();
+        self.mem_nz_at.clear();
+        for r in 0..d.nmr {
+            self.mem_nz_at.push(self.mem_nz.len());
+            self.mem_nz
+                .extend((0..d.ncol).filter(|&c| plan.member_may_read(r, c)));
+        }
+        self.mem_nz_at.push(self.mem_nz.len());
         resize(&mut self.konst, d.nc);
         self.levels.clear();
         match columns {
@@ -819,6 +833,26 @@ impl Rows<'_> {
             let row = &self.rows[start..start + n];
             let col = &cols[b * n..(b + 1) * n];
             let s: f64 = row.iter().zip(col).map(|(v, c)| v * c).sum();
+            acc += f * s;
+        }
+        acc
+    }
+
+    /// [`Rows::dot`] over the columns `nz` only, the others' entries zero in every derivative
+    /// (identically zero coefficients, [`Work::mem_nz`]): their products are `+-0`, so each
+    /// partial sum is the same but for the sign of a zero, and the result, added to the `+0`
+    /// the sum starts from, the same bits (the state finite: an infinite or NaN state is
+    /// reported at the next output time all the same).
+    #[inline]
+    fn dot_nz(&self, r: usize, cols: &[f64], nz: &[usize], splits: &[(usize, usize, f64)]) -> f64 {
+        let n = self.ncol;
+        let mut acc = 0.0;
+        for &(a, b, f) in splits {
+            let start = a * self.stride + r * n;
+            let row = &self.rows[start..start + n];
+            let col = &cols[b * n..(b + 1) * n];
+            debug_assert!((0..n).all(|c| nz.contains(&c) || row[c] == 0.0));
+            let s: f64 = nz.iter().map(|&c| row[c] * col[c]).sum();
             acc += f * s;
         }
         acc
@@ -1368,13 +1402,14 @@ fn explicit(ws: &mut Work, harmonics: bool, (lo, hi): (usize, usize)) {
     for j in 0..d.modes {
         gather(&d, pt, &ws.konst, Some(j), &mut ws.cols);
         let rows = mem_rows(&d, pt, j);
+        let nz = |r: usize| &ws.mem_nz[ws.mem_nz_at[r]..ws.mem_nz_at[r + 1]];
         for (r, eq) in ws.mem_eq.iter().enumerate() {
             let v = d.mvar(j, r);
             for c in lo..hi {
                 ws.e[v * nc + c] = match eq {
                     Some(e) => {
                         let sp = &ws.splits[ws.split_at[c]..ws.split_at[c + 1]];
-                        rows.dot(*e, &ws.cols, nc, sp)
+                        rows.dot_nz(*e, &ws.cols, nz(*e), sp)
                     }
                     None => 0.0,
                 };
@@ -1383,7 +1418,7 @@ fn explicit(ws: &mut Work, harmonics: bool, (lo, hi): (usize, usize)) {
         for m in 0..d.k {
             for c in lo..hi {
                 let sp = &ws.splits[ws.split_at[c]..ws.split_at[c + 1]];
-                ws.esum[m * nc + c] += rows.dot(d.nme + m, &ws.cols, nc, sp);
+                ws.esum[m * nc + c] += rows.dot_nz(d.nme + m, &ws.cols, nz(d.nme + m), sp);
             }
         }
     }
@@ -2495,11 +2530,19 @@ fn gradient_explicit(ws: &mut Work) {
         v[ncol - 1] = 1.0;
     };
     let ent = &ws.ent;
-    let one = |rows: &Rows<'_>, r: usize, v: &[f64], out: &mut [f64]| {
+    // `nz`: the columns of row `r` that may be nonzero (the others' products `+-0`, left out
+    // as in [`Rows::dot_nz`]: `out` starts from `+0`, so the same bits)
+    let one = |rows: &Rows<'_>, r: usize, nz: Option<&[usize]>, v: &[f64], out: &mut [f64]| {
         for (c, o) in (1..=d.ng).zip(out.iter_mut()) {
             let start = ent[c] * rows.stride + r * ncol;
             let row = &rows.rows[start..start + ncol];
-            let mut s: f64 = row.iter().zip(v).map(|(a, b)| a * b).sum();
+            let mut s: f64 = match nz {
+                Some(nz) => {
+                    debug_assert!((0..ncol).all(|c| nz.contains(&c) || row[c] == 0.0));
+                    nz.iter().map(|&c| row[c] * v[c]).sum()
+                }
+                None => row.iter().zip(v).map(|(a, b)| a * b).sum(),
+            };
             for i in 0..d.nr {
                 let coef = rows.val(r, cr + i);
                 if coef != 0.0 {
@@ -2509,6 +2552,8 @@ fn gradient_explicit(ws: &mut Work) {
             *o += s;
         }
     };
+    let (mem_nz, mem_nz_at) = (&ws.mem_nz, &ws.mem_nz_at);
+    let nz = |r: usize| &mem_nz[mem_nz_at[r]..mem_nz_at[r + 1]];
     for j in 0..d.modes {
         value_cols(v, Some(j));
         let rows = mem_rows(&d, pt, j);
@@ -2517,13 +2562,14 @@ fn gradient_explicit(ws: &mut Work) {
             let out = &mut ws.e[q + 1..q + 1 + d.ng];
             out.fill(0.0);
             if let Some(e) = eq {
-                one(&rows, *e, v, out);
+                one(&rows, *e, Some(nz(*e)), v, out);
             }
         }
         for m in 0..d.k {
             one(
                 &rows,
                 d.nme + m,
+                Some(nz(d.nme + m)),
                 v,
                 &mut ws.esum[m * nc + 1..m * nc + 1 + d.ng],
             );
@@ -2535,7 +2581,7 @@ fn gradient_explicit(ws: &mut Work) {
         let out = &mut ws.e[i * nc + 1..i * nc + 1 + d.ng];
         out.fill(0.0);
         if let Some(e) = eq {
-            one(&rows, *e, v, out);
+            one(&rows, *e, None, v, out);
         }
     }
 }
