@@ -111,26 +111,20 @@ pub(super) struct Dims {
     pub nc: usize,
     /// Parameters (of the rows' derivative entries).
     pub np: usize,
-    /// Gradient columns (`np`, or the restricted request's parameters).
-    pub ng: usize,
     /// The mode shapes' angles ([`SystemPlan::n_angles`]).
     pub nang: usize,
 }
 
 impl Dims {
     fn new(plan: &SystemPlan, modes: usize, np: usize, columns: &Columns<'_>) -> Dims {
-        let (ndr, nc, ng) = match columns {
+        let (ndr, nc) = match columns {
             Columns::Derivatives {
                 order,
                 outputs: Some(sel),
                 ..
-            } => (
-                order.n_outputs(np),
-                sel.len(),
-                sel.iter().filter(|&&o| (1..=np).contains(&o)).count(),
-            ),
-            Columns::Derivatives { order, .. } => (order.n_outputs(np), order.n_outputs(np), np),
-            Columns::Harmonics { w } => (1, 2 * w.len(), 0),
+            } => (order.n_outputs(np), sel.len()),
+            Columns::Derivatives { order, .. } => (order.n_outputs(np), order.n_outputs(np)),
+            Columns::Harmonics { w } => (1, 2 * w.len()),
         };
         let (nv, w) = (plan.globals.len(), plan.members.len());
         Dims {
@@ -149,7 +143,6 @@ impl Dims {
             ndr,
             nc,
             np,
-            ng,
             nang: plan.n_angles,
         }
     }
@@ -525,6 +518,9 @@ pub(super) struct Work {
     /// The derivative entry of the rows each column is (`[col]`: the identity but for a
     /// restricted request, [`Columns::Derivatives`]' `outputs`).
     ent: Vec<usize>,
+    /// Gradient columns (`np`, or the restricted request's parameters; not in [`Dims`], which
+    /// is copied at every step and stays small).
+    ng: usize,
     /// The columns of each member row that may be nonzero ([`SystemPlan::member_may_read`];
     /// every column if not known), row `r`'s at `mem_nz[mem_nz_at[r]..mem_nz_at[r + 1]]`,
     /// increasing: the derivative levels' products with the others are `+-0`, left out
@@ -640,6 +636,13 @@ impl Work {
     fn setup(&mut self, plan: &SystemPlan, modes: usize, np: usize, columns: &Columns<'_>) {
         let d = Dims::new(plan, modes, np, columns);
         self.d = d;
+        self.ng = match columns {
+            Columns::Derivatives {
+                outputs: Some(sel), ..
+            } => sel.iter().filter(|&&o| (1..=np).contains(&o)).count(),
+            Columns::Derivatives { .. } => np,
+            Columns::Harmonics { .. } => 0,
+        };
         self.same_rows = false;
         let eq = |r: &Rate| match *r {
             Rate::Next => None,
@@ -674,7 +677,7 @@ impl Work {
             Columns::Derivatives { .. } => {
                 // the columns' own parameters `0..ng`, each the rows' parameter
                 // `ent[1 + i] - 1`: the splits' row entries by `ent`, their columns as they are
-                let n = d.ng;
+                let n = self.ng;
                 let ent = &self.ent;
                 for c in 0..d.nc {
                     self.split_at.push(self.splits.len());
@@ -717,11 +720,11 @@ impl Work {
             Columns::Derivatives { order, .. } => {
                 self.konst[0] = 1.0;
                 self.levels.push((0, 1));
-                if *order >= Order::Gradient && d.ng > 0 {
-                    self.levels.push((1, 1 + d.ng));
+                if *order >= Order::Gradient && self.ng > 0 {
+                    self.levels.push((1, 1 + self.ng));
                 }
-                if *order >= Order::Hessian && d.ng > 0 {
-                    self.levels.push((1 + d.ng, d.nc));
+                if *order >= Order::Hessian && self.ng > 0 {
+                    self.levels.push((1 + self.ng, d.nc));
                 }
             }
             Columns::Harmonics { .. } => self.levels.push((0, d.nc)),
@@ -1044,10 +1047,10 @@ fn road_inputs(
                 let ud = |b: usize| args[b * stride + 2 * a + 1];
                 let r = profile_derivatives(prof, u(0));
                 match input.kind {
-                    RoadKind::Elevation => compose([r[0], r[1], r[2]], u, &ws.ent, d.ng, out),
+                    RoadKind::Elevation => compose([r[0], r[1], r[2]], u, &ws.ent, ws.ng, out),
                     RoadKind::Rate => {
                         let q = &mut ws.tmp[..nc];
-                        compose([r[1], r[2], r[3]], u, &ws.ent, d.ng, q);
+                        compose([r[1], r[2], r[3]], u, &ws.ent, ws.ng, q);
                         for (c, o) in out.iter_mut().enumerate() {
                             *o = ws.splits[ws.split_at[c]..ws.split_at[c + 1]]
                                 .iter()
@@ -1395,7 +1398,7 @@ fn explicit(ws: &mut Work, harmonics: bool, (lo, hi): (usize, usize)) {
         }
         return;
     }
-    if lo == 1 && hi == 1 + d.ng {
+    if lo == 1 && hi == 1 + ws.ng {
         gradient_explicit(ws);
         return;
     }
@@ -2529,11 +2532,11 @@ fn gradient_explicit(ws: &mut Work) {
         }
         v[ncol - 1] = 1.0;
     };
-    let ent = &ws.ent;
+    let (ent, ng) = (&ws.ent, ws.ng);
     // `nz`: the columns of row `r` that may be nonzero (the others' products `+-0`, left out
     // as in [`Rows::dot_nz`]: `out` starts from `+0`, so the same bits)
     let one = |rows: &Rows<'_>, r: usize, nz: Option<&[usize]>, v: &[f64], out: &mut [f64]| {
-        for (c, o) in (1..=d.ng).zip(out.iter_mut()) {
+        for (c, o) in (1..=ng).zip(out.iter_mut()) {
             let start = ent[c] * rows.stride + r * ncol;
             let row = &rows.rows[start..start + ncol];
             let mut s: f64 = match nz {
@@ -2559,7 +2562,7 @@ fn gradient_explicit(ws: &mut Work) {
         let rows = mem_rows(&d, pt, j);
         for (r, eq) in ws.mem_eq.iter().enumerate() {
             let q = d.mvar(j, r) * nc;
-            let out = &mut ws.e[q + 1..q + 1 + d.ng];
+            let out = &mut ws.e[q + 1..q + 1 + ng];
             out.fill(0.0);
             if let Some(e) = eq {
                 one(&rows, *e, Some(nz(*e)), v, out);
@@ -2571,14 +2574,14 @@ fn gradient_explicit(ws: &mut Work) {
                 d.nme + m,
                 Some(nz(d.nme + m)),
                 v,
-                &mut ws.esum[m * nc + 1..m * nc + 1 + d.ng],
+                &mut ws.esum[m * nc + 1..m * nc + 1 + ng],
             );
         }
     }
     value_cols(v, None);
     let rows = glob_rows(&d, pt);
     for (i, eq) in ws.glob_eq.iter().enumerate() {
-        let out = &mut ws.e[i * nc + 1..i * nc + 1 + d.ng];
+        let out = &mut ws.e[i * nc + 1..i * nc + 1 + ng];
         out.fill(0.0);
         if let Some(e) = eq {
             one(&rows, *e, None, v, out);
