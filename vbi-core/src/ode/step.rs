@@ -8,7 +8,10 @@
 //! (`x[var * nc + col]`):
 //!
 //! - derivatives ([`Columns::Derivatives`]): column 0 the value, `1..=n` the gradient, then the
-//!   Hessian's lower triangle ([`hess_index`]), the layout of the coefficient rows;
+//!   Hessian's lower triangle ([`hess_index`]), the layout of the coefficient rows; for a
+//!   request restricted to some parameters ([`Request::with_wrt`]) only its wanted outputs, the
+//!   same layout over those parameters (column `c` the rows' entry [`Work::ent`]`[c]`), each
+//!   column the same arithmetic as in the full run;
 //! - harmonics ([`Columns::Harmonics`]): columns `2h, 2h + 1` the real and imaginary parts of the
 //!   response to the unit road harmonic `exp(i w_h u)`; the rows are real, so each part is a
 //!   real right-hand side of its own.
@@ -65,6 +68,9 @@ pub(super) enum Columns<'a> {
         order: Order,
         /// The road profile (`None`: smooth).
         road: Option<&'a Profile>,
+        /// The outputs integrated ([`crate::eval::wrt_outputs`] of a restricted request,
+        /// increasing; `None`: all of `order`): column `c` is output `outputs[c]`.
+        outputs: Option<&'a [usize]>,
     },
     /// The real and imaginary parts of the responses to the unit harmonics `exp(i w u)`, no
     /// constant forcing, value only.
@@ -103,7 +109,7 @@ pub(super) struct Dims {
     pub ndr: usize,
     /// Columns of every state, sum and road input (see the module docs).
     pub nc: usize,
-    /// Parameters.
+    /// Parameters (of the rows' derivative entries).
     pub np: usize,
     /// The mode shapes' angles ([`SystemPlan::n_angles`]).
     pub nang: usize,
@@ -112,6 +118,11 @@ pub(super) struct Dims {
 impl Dims {
     fn new(plan: &SystemPlan, modes: usize, np: usize, columns: &Columns<'_>) -> Dims {
         let (ndr, nc) = match columns {
+            Columns::Derivatives {
+                order,
+                outputs: Some(sel),
+                ..
+            } => (order.n_outputs(np), sel.len()),
             Columns::Derivatives { order, .. } => (order.n_outputs(np), order.n_outputs(np)),
             Columns::Harmonics { w } => (1, 2 * w.len()),
         };
@@ -504,6 +515,18 @@ pub(super) struct Work {
     /// `splits[split_at[d]..split_at[d + 1]]`.
     splits: Vec<(usize, usize, f64)>,
     split_at: Vec<usize>,
+    /// The derivative entry of the rows each column is (`[col]`: the identity but for a
+    /// restricted request, [`Columns::Derivatives`]' `outputs`).
+    ent: Vec<usize>,
+    /// Gradient columns (`np`, or the restricted request's parameters; not in [`Dims`], which
+    /// is copied at every step and stays small).
+    ng: usize,
+    /// The columns of each member row that may be nonzero ([`SystemPlan::member_may_read`];
+    /// every column if not known), row `r`'s at `mem_nz[mem_nz_at[r]..mem_nz_at[r + 1]]`,
+    /// increasing: the derivative levels' products with the others are `+-0`, left out
+    /// ([`Rows::dot_nz`]).
+    mem_nz: Vec<usize>,
+    mem_nz_at: Vec<usize>,
     /// The constant column's value in each column (1 for the value, else 0).
     konst: Vec<f64>,
     /// The column ranges solved one after the other.
@@ -613,6 +636,13 @@ impl Work {
     fn setup(&mut self, plan: &SystemPlan, modes: usize, np: usize, columns: &Columns<'_>) {
         let d = Dims::new(plan, modes, np, columns);
         self.d = d;
+        self.ng = match columns {
+            Columns::Derivatives {
+                outputs: Some(sel), ..
+            } => sel.iter().filter(|&&o| (1..=np).contains(&o)).count(),
+            Columns::Derivatives { .. } => np,
+            Columns::Harmonics { .. } => 0,
+        };
         self.same_rows = false;
         let eq = |r: &Rate| match *r {
             Rate::Next => None,
@@ -636,23 +666,33 @@ impl Work {
         self.late.extend(plan.late_sums.iter().map(|&m| m as usize));
         self.splits.clear();
         self.split_at.clear();
+        self.ent.clear();
+        match columns {
+            Columns::Derivatives {
+                outputs: Some(sel), ..
+            } => self.ent.extend_from_slice(sel),
+            _ => self.ent.extend(0..d.nc),
+        }
         match columns {
             Columns::Derivatives { .. } => {
-                let n = d.np;
+                // the columns' own parameters `0..ng`, each the rows' parameter
+                // `ent[1 + i] - 1`: the splits' row entries by `ent`, their columns as they are
+                let n = self.ng;
+                let ent = &self.ent;
                 for c in 0..d.nc {
                     self.split_at.push(self.splits.len());
                     if c == 0 {
                         self.splits.push((0, 0, 1.0));
                     } else if c <= n {
-                        self.splits.extend([(c, 0, 1.0), (0, c, 1.0)]);
+                        self.splits.extend([(ent[c], 0, 1.0), (0, c, 1.0)]);
                     } else {
                         let (i, k) = hess_pair(c - 1 - n);
-                        self.splits.push((c, 0, 1.0));
+                        self.splits.push((ent[c], 0, 1.0));
                         if i == k {
-                            self.splits.push((1 + i, 1 + i, 2.0));
+                            self.splits.push((ent[1 + i], 1 + i, 2.0));
                         } else {
                             self.splits
-                                .extend([(1 + i, 1 + k, 1.0), (1 + k, 1 + i, 1.0)]);
+                                .extend([(ent[1 + i], 1 + k, 1.0), (ent[1 + k], 1 + i, 1.0)]);
                         }
                         self.splits.push((0, c, 1.0));
                     }
@@ -666,17 +706,25 @@ impl Work {
             }
         }
         self.split_at.push(self.splits.len());
+        self.mem_nz.clear();
+        self.mem_nz_at.clear();
+        for r in 0..d.nmr {
+            self.mem_nz_at.push(self.mem_nz.len());
+            self.mem_nz
+                .extend((0..d.ncol).filter(|&c| plan.member_may_read(r, c)));
+        }
+        self.mem_nz_at.push(self.mem_nz.len());
         resize(&mut self.konst, d.nc);
         self.levels.clear();
         match columns {
             Columns::Derivatives { order, .. } => {
                 self.konst[0] = 1.0;
                 self.levels.push((0, 1));
-                if *order >= Order::Gradient {
-                    self.levels.push((1, 1 + d.np));
+                if *order >= Order::Gradient && self.ng > 0 {
+                    self.levels.push((1, 1 + self.ng));
                 }
-                if *order >= Order::Hessian {
-                    self.levels.push((1 + d.np, d.nc));
+                if *order >= Order::Hessian && self.ng > 0 {
+                    self.levels.push((1 + self.ng, d.nc));
                 }
             }
             Columns::Harmonics { .. } => self.levels.push((0, d.nc)),
@@ -788,6 +836,26 @@ impl Rows<'_> {
             let row = &self.rows[start..start + n];
             let col = &cols[b * n..(b + 1) * n];
             let s: f64 = row.iter().zip(col).map(|(v, c)| v * c).sum();
+            acc += f * s;
+        }
+        acc
+    }
+
+    /// [`Rows::dot`] over the columns `nz` only, the others' entries zero in every derivative
+    /// (identically zero coefficients, [`Work::mem_nz`]): their products are `+-0`, so each
+    /// partial sum is the same but for the sign of a zero, and the result, added to the `+0`
+    /// the sum starts from, the same bits (the state finite: an infinite or NaN state is
+    /// reported at the next output time all the same).
+    #[inline]
+    fn dot_nz(&self, r: usize, cols: &[f64], nz: &[usize], splits: &[(usize, usize, f64)]) -> f64 {
+        let n = self.ncol;
+        let mut acc = 0.0;
+        for &(a, b, f) in splits {
+            let start = a * self.stride + r * n;
+            let row = &self.rows[start..start + n];
+            let col = &cols[b * n..(b + 1) * n];
+            debug_assert!((0..n).all(|c| nz.contains(&c) || row[c] == 0.0));
+            let s: f64 = nz.iter().map(|&c| row[c] * col[c]).sum();
             acc += f * s;
         }
         acc
@@ -926,21 +994,22 @@ pub(super) fn profile_derivatives(road: &Profile, u: f64) -> [f64; 4] {
     r
 }
 
-/// The columns of `f(u)` from the columns of `u` (`u(b)`) and `[f, f', f'']` at `u`'s value:
-/// value `f`, gradient `f' u_i`, Hessian `f'' u_i u_k + f' u_ik`.
-fn compose(f: [f64; 3], u: impl Fn(usize) -> f64, np: usize, out: &mut [f64]) {
+/// The columns of `f(u)` from the derivative entries of `u` (`u(b)`) and `[f, f', f'']` at
+/// `u`'s value: value `f`, gradient `f' u_i`, Hessian `f'' u_i u_k + f' u_ik`, for the `ng`
+/// parameters of the columns, column `c` the entry `ent[c]` ([`Work::ent`]).
+fn compose(f: [f64; 3], u: impl Fn(usize) -> f64, ent: &[usize], ng: usize, out: &mut [f64]) {
     let nc = out.len();
     out[0] = f[0];
     if nc > 1 {
-        for i in 0..np {
-            out[1 + i] = f[1] * u(1 + i);
+        for i in 0..ng {
+            out[1 + i] = f[1] * u(ent[1 + i]);
         }
     }
-    if nc > 1 + np {
-        for i in 0..np {
+    if nc > 1 + ng {
+        for i in 0..ng {
             for k in 0..=i {
-                let h = 1 + np + hess_index(i, k);
-                out[h] = f[2] * u(1 + i) * u(1 + k) + f[1] * u(h);
+                let h = 1 + ng + hess_index(i, k);
+                out[h] = f[2] * u(ent[1 + i]) * u(ent[1 + k]) + f[1] * u(ent[h]);
             }
         }
     }
@@ -978,10 +1047,10 @@ fn road_inputs(
                 let ud = |b: usize| args[b * stride + 2 * a + 1];
                 let r = profile_derivatives(prof, u(0));
                 match input.kind {
-                    RoadKind::Elevation => compose([r[0], r[1], r[2]], u, d.np, out),
+                    RoadKind::Elevation => compose([r[0], r[1], r[2]], u, &ws.ent, ws.ng, out),
                     RoadKind::Rate => {
                         let q = &mut ws.tmp[..nc];
-                        compose([r[1], r[2], r[3]], u, d.np, q);
+                        compose([r[1], r[2], r[3]], u, &ws.ent, ws.ng, q);
                         for (c, o) in out.iter_mut().enumerate() {
                             *o = ws.splits[ws.split_at[c]..ws.split_at[c + 1]]
                                 .iter()
@@ -1329,20 +1398,21 @@ fn explicit(ws: &mut Work, harmonics: bool, (lo, hi): (usize, usize)) {
         }
         return;
     }
-    if lo == 1 && hi == 1 + d.np {
+    if lo == 1 && hi == 1 + ws.ng {
         gradient_explicit(ws);
         return;
     }
     for j in 0..d.modes {
         gather(&d, pt, &ws.konst, Some(j), &mut ws.cols);
         let rows = mem_rows(&d, pt, j);
+        let nz = |r: usize| &ws.mem_nz[ws.mem_nz_at[r]..ws.mem_nz_at[r + 1]];
         for (r, eq) in ws.mem_eq.iter().enumerate() {
             let v = d.mvar(j, r);
             for c in lo..hi {
                 ws.e[v * nc + c] = match eq {
                     Some(e) => {
                         let sp = &ws.splits[ws.split_at[c]..ws.split_at[c + 1]];
-                        rows.dot(*e, &ws.cols, nc, sp)
+                        rows.dot_nz(*e, &ws.cols, nz(*e), sp)
                     }
                     None => 0.0,
                 };
@@ -1351,7 +1421,7 @@ fn explicit(ws: &mut Work, harmonics: bool, (lo, hi): (usize, usize)) {
         for m in 0..d.k {
             for c in lo..hi {
                 let sp = &ws.splits[ws.split_at[c]..ws.split_at[c + 1]];
-                ws.esum[m * nc + c] += rows.dot(d.nme + m, &ws.cols, nc, sp);
+                ws.esum[m * nc + c] += rows.dot_nz(d.nme + m, &ws.cols, nz(d.nme + m), sp);
             }
         }
     }
@@ -2462,11 +2532,20 @@ fn gradient_explicit(ws: &mut Work) {
         }
         v[ncol - 1] = 1.0;
     };
-    let one = |rows: &Rows<'_>, r: usize, v: &[f64], out: &mut [f64]| {
-        for (c, o) in (1..=d.np).zip(out.iter_mut()) {
-            let start = c * rows.stride + r * ncol;
+    let (ent, ng) = (&ws.ent, ws.ng);
+    // `nz`: the columns of row `r` that may be nonzero (the others' products `+-0`, left out
+    // as in [`Rows::dot_nz`]: `out` starts from `+0`, so the same bits)
+    let one = |rows: &Rows<'_>, r: usize, nz: Option<&[usize]>, v: &[f64], out: &mut [f64]| {
+        for (c, o) in (1..=ng).zip(out.iter_mut()) {
+            let start = ent[c] * rows.stride + r * ncol;
             let row = &rows.rows[start..start + ncol];
-            let mut s: f64 = row.iter().zip(v).map(|(a, b)| a * b).sum();
+            let mut s: f64 = match nz {
+                Some(nz) => {
+                    debug_assert!((0..ncol).all(|c| nz.contains(&c) || row[c] == 0.0));
+                    nz.iter().map(|&c| row[c] * v[c]).sum()
+                }
+                None => row.iter().zip(v).map(|(a, b)| a * b).sum(),
+            };
             for i in 0..d.nr {
                 let coef = rows.val(r, cr + i);
                 if coef != 0.0 {
@@ -2476,33 +2555,36 @@ fn gradient_explicit(ws: &mut Work) {
             *o += s;
         }
     };
+    let (mem_nz, mem_nz_at) = (&ws.mem_nz, &ws.mem_nz_at);
+    let nz = |r: usize| &mem_nz[mem_nz_at[r]..mem_nz_at[r + 1]];
     for j in 0..d.modes {
         value_cols(v, Some(j));
         let rows = mem_rows(&d, pt, j);
         for (r, eq) in ws.mem_eq.iter().enumerate() {
             let q = d.mvar(j, r) * nc;
-            let out = &mut ws.e[q + 1..q + 1 + d.np];
+            let out = &mut ws.e[q + 1..q + 1 + ng];
             out.fill(0.0);
             if let Some(e) = eq {
-                one(&rows, *e, v, out);
+                one(&rows, *e, Some(nz(*e)), v, out);
             }
         }
         for m in 0..d.k {
             one(
                 &rows,
                 d.nme + m,
+                Some(nz(d.nme + m)),
                 v,
-                &mut ws.esum[m * nc + 1..m * nc + 1 + d.np],
+                &mut ws.esum[m * nc + 1..m * nc + 1 + ng],
             );
         }
     }
     value_cols(v, None);
     let rows = glob_rows(&d, pt);
     for (i, eq) in ws.glob_eq.iter().enumerate() {
-        let out = &mut ws.e[i * nc + 1..i * nc + 1 + d.np];
+        let out = &mut ws.e[i * nc + 1..i * nc + 1 + ng];
         out.fill(0.0);
         if let Some(e) = eq {
-            one(&rows, *e, v, out);
+            one(&rows, *e, None, v, out);
         }
     }
 }
@@ -2812,7 +2894,7 @@ pub(super) fn integrate(
     };
     let harmonics = matches!(columns, Columns::Harmonics { .. });
     // a value-only run takes the fused step; the others factor once for every level
-    let value_only = !harmonics && d.nc == 1;
+    let value_only = !harmonics && d.nc == 1 && d.ndr == 1;
     let singular = |what: String, t: f64| ResponseError::Singular {
         what,
         t,
@@ -2930,6 +3012,7 @@ pub(super) fn integrate_extrapolated_value(
     let columns = Columns::Derivatives {
         order: Order::Value,
         road,
+        outputs: None,
     };
     ws.setup(plan, req.modes as usize, req.params.len(), &columns);
     ws.resp = req.response;
@@ -3057,7 +3140,7 @@ fn check_finite(
     let bad_state = ws.pts[0].x.iter().position(|v| !v.is_finite());
     let output = match (bad_out, bad_state) {
         (None, None) => return Ok(()),
-        (Some(c), _) => name_of(columns, c, d.np),
+        (Some(c), _) => name_of(columns, ws.ent[c], d.np),
         (None, Some(q)) => {
             let (v, c) = (q / d.nc, q % d.nc);
             let state = if v < d.nv {
@@ -3066,7 +3149,7 @@ fn check_finite(
                 let (j, r) = ((v - d.nv) / d.w, (v - d.nv) % d.w);
                 format!("{} (mode {})", plan.members[r].name, j + 1)
             };
-            format!("{} of the state {state}", name_of(columns, c, d.np))
+            format!("{} of the state {state}", name_of(columns, ws.ent[c], d.np))
         }
     };
     Err(ResponseError::NotFiniteResult {
