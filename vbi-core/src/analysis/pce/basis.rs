@@ -199,46 +199,42 @@ pub fn total_degree_terms(n: usize, k: u32) -> usize {
 mod tests {
     use super::*;
 
-    #[test]
-    fn hermite_is_orthonormal_under_gauss_hermite() {
-        let (x, w) = super::super::quadrature::gauss_hermite(12);
-        let mut p = vec![0.0; 8];
-        let mut gram = [[0.0; 8]; 8];
+    /// The Gram matrix of `germ`'s first `n` polynomials under the rule `(x, w)`, each weight
+    /// scaled by `scale` (the rule's weights over the germ's density), is the identity to 1e-12.
+    fn assert_orthonormal(germ: Germ, (x, w): (Vec<f64>, Vec<f64>), scale: f64, n: usize) {
+        let mut p = vec![0.0; n];
+        let mut gram = vec![vec![0.0; n]; n];
         for (xi, wi) in x.iter().zip(&w) {
-            Germ::Hermite.eval(*xi, &mut p, None);
+            germ.eval(*xi, &mut p, None);
             for (a, row) in gram.iter_mut().enumerate() {
                 for (b, g) in row.iter_mut().enumerate() {
-                    *g += wi * p[a] * p[b];
+                    *g += scale * wi * p[a] * p[b];
                 }
             }
         }
         for (a, row) in gram.iter().enumerate() {
             for (b, g) in row.iter().enumerate() {
                 let want = if a == b { 1.0 } else { 0.0 };
-                assert!((g - want).abs() < 1e-12, "{a} {b} {g}");
+                assert!((g - want).abs() < 1e-12, "{germ:?} {a} {b} {g}");
             }
         }
     }
 
     #[test]
+    fn hermite_is_orthonormal_under_gauss_hermite() {
+        assert_orthonormal(
+            Germ::Hermite,
+            super::super::quadrature::gauss_hermite(12),
+            1.0,
+            8,
+        );
+    }
+
+    #[test]
     fn legendre_is_orthonormal_and_its_derivative_matches_differences() {
-        let (x, w) = crate::numerics::quad::gauss_legendre(10);
-        let mut p = vec![0.0; 7];
-        let mut gram = [[0.0; 7]; 7];
-        for (xi, wi) in x.iter().zip(&w) {
-            Germ::Legendre.eval(*xi, &mut p, None);
-            for (a, row) in gram.iter_mut().enumerate() {
-                for (b, g) in row.iter_mut().enumerate() {
-                    *g += 0.5 * wi * p[a] * p[b];
-                }
-            }
-        }
-        for (a, row) in gram.iter().enumerate() {
-            for (b, g) in row.iter().enumerate() {
-                let want = if a == b { 1.0 } else { 0.0 };
-                assert!((g - want).abs() < 1e-12, "{a} {b} {g}");
-            }
-        }
+        // the rule's weights sum to 2 over [-1, 1], the uniform density is 1/2
+        let rule = crate::numerics::quad::gauss_legendre(10);
+        assert_orthonormal(Germ::Legendre, rule, 0.5, 7);
         for germ in [Germ::Legendre, Germ::Hermite] {
             let (mut d, mut lo, mut hi, mut dummy) =
                 (vec![0.0; 7], vec![0.0; 7], vec![0.0; 7], vec![0.0; 7]);
