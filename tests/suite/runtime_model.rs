@@ -445,17 +445,24 @@ fn closed_form_slot_functions_equal_the_generated_and_the_interpreted_ones() {
 
 /// The generated member rows from their time-free cache (`member_cache` once per mode, then
 /// `member_rows_cached` at each time: the integrator's path) equal the uncached rows bit for
-/// bit, for both coupled models, every order, at random points; and the run-time Engine (the
-/// trait's default: no cache) gives the uncached rows.
+/// bit, for both coupled models, every order, at random points, generated and run-time Engine
+/// alike; and the Engine caches the generated kernels' parts (within 1e-12) and leaves the same
+/// identically zero entries unwritten.
 #[test]
 fn cached_member_rows_equal_the_uncached_ones_bit_for_bit() {
-    let models: [(&dyn Kernels, &str); 2] = [
+    let (car_e, sprung_e) = (car(), engine(sprung_mass::SOURCE, "model/sprung_mass.vbi"));
+    let models: [(&dyn Kernels, &str); 4] = [
         (&quarter_car::MODEL, "quarter car"),
+        (&car_e, "quarter car, Engine"),
         (&sprung_mass::MODEL, "sprung mass"),
+        (&sprung_e, "sprung mass, Engine"),
     ];
+    // per model: the cache's values and which entries the cached rows write, point by point
+    let mut seen: Vec<(Vec<Vec<f64>>, Vec<Vec<bool>>)> = Vec::new();
     for (model, name) in models {
         let sys = model.coupled().expect("coupled");
         let plan = sys.system();
+        let (mut caches, mut written) = (Vec::new(), Vec::new());
         let mut state = 0x2545_f491_4f6c_dd1d;
         for _ in 0..20 {
             let (p, t, x, j) = random_point(model.plan(), &mut state);
@@ -490,11 +497,43 @@ fn cached_member_rows_equal_the_uncached_ones_bit_for_bit() {
                         "{name}, {order:?}, entry {k}: {u:e} uncached, {v:e} cached (t = {t}, j = {j})"
                     );
                 }
+                // which entries are written: NaN left where the rows write nothing, and those
+                // are zero uncached
+                let mut c = vec![f64::NAN; n];
+                sys.member_rows_cached(order, &m, t, &cache, shapes, &mut c);
+                for (k, (u, v)) in a.iter().zip(&c).enumerate() {
+                    assert!(
+                        !v.is_nan() || *u == 0.0,
+                        "{name}, {order:?}, entry {k}: {u:e} not written"
+                    );
+                }
+                caches.push(cache);
+                written.push(c.iter().map(|v| !v.is_nan()).collect::<Vec<bool>>());
             }
         }
+        seen.push((caches, written));
     }
-    let e = car();
-    assert_eq!(e.member_cache_len(Order::Value), 0, "the Engine: no cache");
+    // the Engine caches what the generated kernels cache (the same parts, `lower::cache`),
+    // and leaves the same identically zero entries unwritten
+    for (k, name) in [(0, "quarter car"), (2, "sprung mass")] {
+        let ((gc, gw), (ec, ew)) = (&seen[k], &seen[k + 1]);
+        assert_eq!(
+            gw, ew,
+            "{name}: the Engine writes the generated kernels' entries"
+        );
+        for (a, b) in gc.iter().zip(ec) {
+            assert_eq!(a.len(), b.len(), "{name}: the cache's length");
+            let w = a
+                .iter()
+                .zip(b)
+                .map(|(u, v)| (u - v).abs() / u.abs().max(1e-300))
+                .fold(0.0, f64::max);
+            assert!(
+                w <= TOL,
+                "{name}: the Engine's cache {b:?} vs the generated {a:?}"
+            );
+        }
+    }
 }
 
 #[test]

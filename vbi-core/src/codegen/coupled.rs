@@ -16,10 +16,11 @@ use quote::quote;
 
 use super::emit::{emit, Scope};
 use super::module::{family, lets, ArgSpec, Cx};
+use crate::lower::cache::member_time_free_parts;
 use crate::lower::coupled::{LoweredSystem, SystemFn};
 use crate::lower::plan::Order;
 use crate::lower::system::{Rate, RoadKind, SystemPlan};
-use crate::symbolic::graph::{Graph, Node, NodeId, SymId, SymKind};
+use crate::symbolic::graph::{Graph, NodeId, SymId, SymKind};
 
 /// `[row label, ...]` and `[column label, ...]` of the value block, for comments.
 fn labels(sys: &LoweredSystem, e: &crate::Engine, f: SystemFn) -> Vec<String> {
@@ -122,108 +123,6 @@ fn body(
         quote!(#c out[#k] = #o;)
     });
     Ok((quote!(#params #ls #fill #(#assigns)*), em.symbols))
-}
-
-/// The operands [`emit`] computes node `n` from (a `within` from its three, `x^-k` and `c*X`
-/// from their counterparts, anything else from its children).
-fn emit_kids(g: &Graph, n: NodeId) -> Vec<NodeId> {
-    match (g.as_within(n), g.counterpart(n)) {
-        (Some((u, lo, hi)), _) => vec![u, lo, hi],
-        (None, Some(c)) => vec![c],
-        (None, None) => g.children(n),
-    }
-}
-
-/// How many times [`emit`] counts each node used when it emits `roots` with nothing preset
-/// (a node used more than once is bound by a `let`).
-fn use_counts(g: &Graph, roots: &[NodeId]) -> HashMap<NodeId, usize> {
-    let mut uses: HashMap<NodeId, usize> = HashMap::new();
-    for &r in roots {
-        *uses.entry(r).or_default() += 1;
-    }
-    let mut seen = BTreeSet::new();
-    let mut stack = roots.to_vec();
-    while let Some(n) = stack.pop() {
-        if !seen.insert(n) {
-            continue;
-        }
-        for k in emit_kids(g, n) {
-            *uses.entry(k).or_default() += 1;
-            stack.push(k);
-        }
-    }
-    uses
-}
-
-/// `x^k` for a negative integer `k >= -64`: [`emit`] divides by `x^-k` where such a factor of a
-/// product is not bound by a `let`, and multiplies by its binding where it is.
-fn neg_power(g: &Graph, n: NodeId) -> bool {
-    matches!(g.node(n), Node::Pow(_, e)
-        if g.as_const(*e).is_some_and(|c| c < 0.0 && c.fract() == 0.0 && c >= -64.0))
-}
-
-/// The time-free parts of a member-rows function (its live `roots`): the nodes the cached
-/// form reads from its cache, in the order of their slots. They are the maximal subexpressions
-/// free of `t` and of the mode shapes `shapes` (not leaves), so that each is computed once per mode instead of at every point,
-/// with the same floating-point operations, bit for bit: `emit` writes a node alike wherever it
-/// is, except a negative power inside a product, divided by where it has no `let`, multiplied
-/// by its binding where it has one. So such a power used once stays in the function (its base
-/// may be cached), and one used more than once (bound in the uncached function) is a cache
-/// slot of its own wherever it appears, so that it is bound in both functions; the
-/// counterpart `x^-k` a power that stays is computed from stays as well (the power's base is
-/// read from it).
-fn time_free_parts(g: &Graph, t: Option<SymId>, shapes: &[SymId], roots: &[NodeId]) -> Vec<NodeId> {
-    let uses = use_counts(g, roots);
-    let used = |n: NodeId| uses.get(&n).copied().unwrap_or(0);
-    // the mode shapes are inputs at each time
-    let free = |n: NodeId| t.is_none_or(|t| !g.depends_on(n, t)) && !g.depends_on_any(n, shapes);
-    let leaf = |n: NodeId| matches!(g.node(n), Node::Const(_) | Node::Sym(_));
-    // a power that stays: computed from its counterpart `x^-k` (then its base is read from
-    // the counterpart's operands), which stays too
-    let stays = |n: NodeId| neg_power(g, n) && used(n) <= 1;
-    let kept: BTreeSet<NodeId> = uses
-        .keys()
-        .filter(|&&n| stays(n))
-        .filter_map(|&n| g.counterpart(n))
-        .collect();
-    let mut parts = Vec::new();
-    let mut chosen = BTreeSet::new();
-    let mut seen = BTreeSet::new();
-    let mut stack: Vec<NodeId> = roots.iter().rev().copied().collect();
-    while let Some(n) = stack.pop() {
-        if leaf(n) || !seen.insert(n) {
-            continue;
-        }
-        if free(n) && !stays(n) && !kept.contains(&n) {
-            if chosen.insert(n) {
-                parts.push(n);
-            }
-            continue;
-        }
-        stack.extend(emit_kids(g, n).into_iter().rev());
-    }
-    // the shared negative powers inside the cached parts: slots too, so that the cache
-    // function binds them as the uncached one does
-    let mut inner = BTreeSet::new();
-    let mut stack: Vec<NodeId> = parts.iter().flat_map(|&n| emit_kids(g, n)).collect();
-    while let Some(n) = stack.pop() {
-        if leaf(n) || !inner.insert(n) {
-            continue;
-        }
-        if neg_power(g, n) && used(n) > 1 && chosen.insert(n) {
-            parts.push(n);
-        }
-        stack.extend(emit_kids(g, n));
-    }
-    parts
-}
-
-/// The input `t`, if the model has one.
-fn time_symbol(g: &Graph) -> Option<SymId> {
-    g.symbols()
-        .iter()
-        .position(|s| matches!(s.kind, SymKind::Input) && s.name == "t")
-        .map(|i| SymId(i as u32))
 }
 
 /// The cache function's body: `c[k]` = the time-free part `k`.
@@ -344,7 +243,6 @@ fn member_cached(
     value_labels: &[String],
 ) -> Result<(TokenStream, TokenStream, BTreeSet<SymId>), String> {
     let g = &cx.e.ir().graph;
-    let t = time_symbol(g);
     let (slice, f64_, out_ty) = (quote!(&[f64]), quote!(f64), quote!(&mut [f64]));
     let mode_ty = quote!(&::vbi_core::ModeContext<'_>);
     let arg =
@@ -354,8 +252,8 @@ fn member_cached(
     let mut lens_n = Vec::new();
     for order in Order::ALL {
         let roots = sys.roots(SystemFn::MemberRows, order);
-        let live: Vec<NodeId> = live_roots(g, roots).into_iter().map(|(_, n)| n).collect();
-        let parts = time_free_parts(g, t, &sys.shapes, &live);
+        // the parts the run-time Engine caches too (`lower::cache`)
+        let parts = member_time_free_parts(g, sys, order);
         let (cb, syms) = cache_body(cx, &parts)?;
         symbols.extend(syms);
         let preset: HashMap<NodeId, TokenStream> = parts

@@ -9,6 +9,7 @@ use std::collections::HashMap;
 
 use crate::interp::dual::{Env, Interp};
 use crate::interp::program::{Inputs, Program, Scope, Uncompiled};
+use crate::lower::cache::member_time_free_parts;
 use crate::lower::coupled::{self, LoweredSystem, SystemFn};
 use crate::lower::plan::{
     IntegralPlan, Kernels, ModeContext, Order, OscPlan, ParamMeta, Plan, Requirement, TermPlan,
@@ -17,7 +18,7 @@ use crate::lower::system::{Coupled, SystemPlan};
 use crate::lower::{self, LowerError, Lowered};
 use crate::symbolic::build::{self, Derived, ModelIr};
 use crate::symbolic::diff::Differ;
-use crate::symbolic::graph::{Node, NodeId, SymId, SymKind};
+use crate::symbolic::graph::{Graph, Node, NodeId, SymId, SymKind};
 use crate::syntax::ast::CmpOp;
 use crate::syntax::ast::Diagnostics;
 
@@ -72,6 +73,57 @@ pub(crate) struct Compiled {
     outer: [Program; 3],
     /// A coupled model's functions, `[SystemFn as usize][order]` (empty otherwise).
     system: Vec<[Program; 3]>,
+    /// A coupled model's member rows split into their time-free parts and the rest (`None`
+    /// for a closed-form model).
+    member: Option<Box<MemberCache>>,
+}
+
+/// The member rows' cached form, per derivative order: the time-free parts
+/// ([`crate::lower::cache::member_time_free_parts`], the nodes the generated kernels cache)
+/// computed once per mode, and the rows reading them as presets (`c[k]`), the identically zero
+/// entries not written.
+#[derive(Clone, Debug)]
+struct MemberCache {
+    /// The number of parts.
+    len: [usize; 3],
+    /// `cache[k]` = part `k` (reads `p`, `x`, `j`).
+    cache: [Program; 3],
+    /// The rows, reading the parts from `c` and the mode shapes from `ints`.
+    rows: [Program; 3],
+}
+
+impl MemberCache {
+    fn new(g: &Graph, sys: &LoweredSystem) -> Result<Self, Uncompiled> {
+        let mut len = [0; 3];
+        let mut cache = Vec::new();
+        let mut rows = Vec::new();
+        for (o, order) in Order::ALL.into_iter().enumerate() {
+            let parts = member_time_free_parts(g, sys, order);
+            len[o] = parts.len();
+            cache.push(Program::compile(g, &parts, Scope::default())?);
+            let preset: HashMap<NodeId, usize> =
+                parts.iter().enumerate().map(|(k, &n)| (n, k)).collect();
+            let scope = Scope {
+                preset: Some(&preset),
+                skip_zeros: true,
+                ..Scope::default()
+            };
+            rows.push(Program::compile(
+                g,
+                sys.roots(SystemFn::MemberRows, order),
+                scope,
+            )?);
+        }
+        let three = |v: Vec<Program>| -> Result<[Program; 3], Uncompiled> {
+            v.try_into()
+                .map_err(|_| Uncompiled("three derivative orders".into()))
+        };
+        Ok(MemberCache {
+            len,
+            cache: three(cache)?,
+            rows: three(rows)?,
+        })
+    }
 }
 
 impl Compiled {
@@ -102,7 +154,7 @@ impl Compiled {
             let scope = Scope {
                 preset: Some(&preset),
                 split: Some(&split),
-                zero_fill: false,
+                ..Scope::default()
             };
             Program::compile(g, &lw.outer[..lw.n_outer[o]], scope)
         })?;
@@ -121,12 +173,16 @@ impl Compiled {
                     .collect::<Result<_, _>>()?
             }
         };
+        let member = sys
+            .map(|sys| MemberCache::new(g, sys).map(Box::new))
+            .transpose()?;
         Ok(Compiled {
             check,
             coefs,
             limits,
             outer,
             system,
+            member,
         })
     }
 }
@@ -588,12 +644,57 @@ macro_rules! rows_by_system_fn {
     };
 }
 
+impl Engine {
+    /// The member rows' cached form, where the rows are compiled.
+    fn member_cached(&self) -> Option<&MemberCache> {
+        self.compiled.as_ref().and_then(|k| k.member.as_deref())
+    }
+}
+
 impl Coupled for Engine {
     fn system(&self) -> &SystemPlan {
         self.system.as_ref().map_or(&EMPTY_SYSTEM, |s| &s.plan)
     }
 
     rows_by_system_fn!();
+
+    /// The number of time-free parts (those the generated kernels cache: the same nodes); 0
+    /// when the rows are interpreted (then the cached rows are the uncached ones).
+    fn member_cache_len(&self, order: Order) -> usize {
+        self.member_cached().map_or(0, |mc| mc.len[order.index()])
+    }
+
+    fn member_cache(&self, order: Order, m: &ModeContext<'_>, cache: &mut [f64]) {
+        if let Some(mc) = self.member_cached() {
+            // the parts read neither `t` nor the road nor the mode shapes
+            let io = Inputs {
+                road: None,
+                ..inputs(m, f64::NAN, &[], &[])
+            };
+            mc.cache[order.index()].run(&io, cache);
+        }
+    }
+
+    fn member_rows_cached(
+        &self,
+        order: Order,
+        m: &ModeContext<'_>,
+        t: f64,
+        cache: &[f64],
+        shapes: &[f64],
+        out: &mut [f64],
+    ) {
+        match self.member_cached() {
+            Some(mc) => {
+                let io = Inputs {
+                    road: None,
+                    ..inputs(m, t, cache, shapes)
+                };
+                mc.rows[order.index()].run(&io, out)
+            }
+            None => self.member_rows_with(order, m, t, shapes, out),
+        }
+    }
 }
 
 impl<'e> Interpreted<'e> {

@@ -233,6 +233,9 @@ pub struct Scope<'a> {
     pub split: Option<&'a HashMap<NodeId, (usize, Vec<NodeId>)>>,
     /// Zero `out[..roots.len()]` once and store only the roots that are not the constant 0.
     pub zero_fill: bool,
+    /// Store only the roots that are not the constant 0 and leave the others as they are (the
+    /// caller's zeros: [`crate::Coupled::member_rows_cached`]).
+    pub skip_zeros: bool,
 }
 
 /// An input scalar of a call.
@@ -623,7 +626,10 @@ impl<'g, 's> Gen<'g, 's> {
             .iter()
             .copied()
             .enumerate()
-            .filter(|&(_, n)| !(self.scope.zero_fill && g.as_const(n) == Some(0.0)))
+            .filter(|&(_, n)| {
+                let skip = self.scope.zero_fill || self.scope.skip_zeros;
+                !(skip && g.as_const(n) == Some(0.0))
+            })
             .collect();
         let mut stack: Vec<(NodeId, bool)> = live.iter().rev().map(|&(_, r)| (r, false)).collect();
         for &(_, r) in &live {

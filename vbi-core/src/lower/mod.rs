@@ -17,6 +17,7 @@
 //! Everything is ordered by derivative order (value, then gradient, then Hessian), so that the
 //! slots an order needs are a prefix of the slots of the next one.
 
+pub mod cache;
 pub mod coupled;
 pub mod plan;
 pub mod system;
