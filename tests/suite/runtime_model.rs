@@ -447,7 +447,8 @@ fn closed_form_slot_functions_equal_the_generated_and_the_interpreted_ones() {
 /// `member_rows_cached` at each time: the integrator's path) equal the uncached rows bit for
 /// bit, for both coupled models, every order, at random points, generated and run-time Engine
 /// alike; and the Engine caches the generated kernels' parts (within 1e-12) and leaves the same
-/// identically zero entries unwritten.
+/// identically zero entries unwritten; all modes' rows in one call
+/// (`member_rows_cached_modes`) are each mode's alone.
 #[test]
 fn cached_member_rows_equal_the_uncached_ones_bit_for_bit() {
     let (car_e, sprung_e) = (car(), engine(sprung_mass::SOURCE, "model/sprung_mass.vbi"));
@@ -507,6 +508,58 @@ fn cached_member_rows_equal_the_uncached_ones_bit_for_bit() {
                         "{name}, {order:?}, entry {k}: {u:e} not written"
                     );
                 }
+                // modes 1..=j in one call, as the integrator asks: each mode's rows as alone
+                let modes = j as usize;
+                let all_shapes = {
+                    let mut v = vec![0.0; n_sh * modes];
+                    vbi_core::mode_shapes(&angles, modes, &mut v);
+                    v
+                };
+                let (mut all_cache, mut one_by_one) =
+                    (vec![0.0; len * modes], vec![0.0; n * modes]);
+                for i in 0..modes {
+                    let mi = ModeContext {
+                        j: (i + 1) as f64,
+                        ..m
+                    };
+                    let ci = &mut all_cache[i * len..(i + 1) * len];
+                    sys.member_cache(order, &mi, ci);
+                    let sh = &all_shapes[i * n_sh..(i + 1) * n_sh];
+                    let o = &mut one_by_one[i * n..(i + 1) * n];
+                    sys.member_rows_cached(
+                        order,
+                        &mi,
+                        t,
+                        &all_cache[i * len..(i + 1) * len],
+                        sh,
+                        o,
+                    );
+                }
+                let mut at_once = vec![0.0; n * modes];
+                let m1 = ModeContext { j: 1.0, ..m };
+                sys.member_rows_cached_modes(
+                    order,
+                    &m1,
+                    t,
+                    modes,
+                    &all_cache,
+                    &all_shapes,
+                    &mut at_once,
+                );
+                for (k, (u, v)) in one_by_one.iter().zip(&at_once).enumerate() {
+                    assert_eq!(
+                        u.to_bits(),
+                        v.to_bits(),
+                        "{name}, {order:?}, mode {}, entry {}: {u:e} alone, {v:e} with the others",
+                        k / n + 1,
+                        k % n
+                    );
+                }
+                assert_eq!(
+                    &at_once[(modes - 1) * n..],
+                    &b[..],
+                    "{name}: mode {j} as alone"
+                );
                 caches.push(cache);
                 written.push(c.iter().map(|v| !v.is_nan()).collect::<Vec<bool>>());
             }
@@ -632,6 +685,7 @@ fn every_model_file_compiles_and_the_sprung_mass_agrees() {
     ] {
         let e = vbi_test_utils::engine(file);
         assert!(e.is_compiled(), "{file}");
+        eprintln!("TMPSIZES {file}: {:?}", e.program_sizes());
         assert!(e
             .program_sizes()
             .iter()

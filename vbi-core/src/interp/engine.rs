@@ -106,6 +106,7 @@ impl MemberCache {
             let scope = Scope {
                 preset: Some(&preset),
                 skip_zeros: true,
+                hoist_mode_free: true,
                 ..Scope::default()
             };
             rows.push(Program::compile(
@@ -428,6 +429,18 @@ impl Engine {
                     .map(|(o, p)| size(format!("{f}_{o}"), p)),
             );
         }
+        if let Some(mc) = &c.member {
+            for (name, ps) in [
+                ("member_cache", &mc.cache),
+                ("member_rows_cached", &mc.rows),
+            ] {
+                v.extend(
+                    ps.iter()
+                        .enumerate()
+                        .map(|(o, p)| size(format!("{name}_{o}"), p)),
+                );
+            }
+        }
         v
     }
 }
@@ -693,6 +706,45 @@ impl Coupled for Engine {
                 mc.rows[order.index()].run(&io, out)
             }
             None => self.member_rows_with(order, m, t, shapes, out),
+        }
+    }
+
+    /// One call of the rows program for all the modes: what reads neither the mode number nor
+    /// the cache nor the shapes (functions of `t` alone, ...) computed once, the register file
+    /// taken once; the same values as mode by mode.
+    fn member_rows_cached_modes(
+        &self,
+        order: Order,
+        m: &ModeContext<'_>,
+        t: f64,
+        modes: usize,
+        cache: &[f64],
+        shapes: &[f64],
+        out: &mut [f64],
+    ) {
+        match self.member_cached() {
+            Some(mc) => {
+                let io = Inputs {
+                    road: None,
+                    ..inputs(m, t, &[], &[])
+                };
+                let n_shapes = self.system().n_shapes();
+                mc.rows[order.index()].run_modes(&io, modes, cache, shapes, n_shapes, out)
+            }
+            None => {
+                // the trait's default: mode by mode
+                if modes == 0 {
+                    return;
+                }
+                let n = out.len() / modes;
+                let ns = self.system().n_shapes();
+                let mut mj = *m;
+                for i in 0..modes {
+                    let sh = shapes.get(i * ns..(i + 1) * ns).unwrap_or(&[]);
+                    self.member_rows_with(order, &mj, t, sh, &mut out[i * n..(i + 1) * n]);
+                    mj.j += 1.0;
+                }
+            }
         }
     }
 }

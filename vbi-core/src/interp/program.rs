@@ -220,6 +220,10 @@ pub struct Program {
     zero_fill: bool,
     /// The registers used (constants included).
     n_regs: usize,
+    /// The number of instructions at the start of `code` that read neither `j` nor `c` nor
+    /// `ints` (only with [`Scope::hoist_mode_free`]; 0 otherwise): [`Program::run_modes`]
+    /// computes them once for every mode.
+    n_fixed: usize,
 }
 
 /// How a function's roots are evaluated: which nodes are read from coefficient slots, which sums
@@ -236,6 +240,10 @@ pub struct Scope<'a> {
     /// Store only the roots that are not the constant 0 and leave the others as they are (the
     /// caller's zeros: [`crate::Coupled::member_rows_cached`]).
     pub skip_zeros: bool,
+    /// Compute first what reads neither `j` nor `c` nor `ints` (the parameters, `x`, `t` and
+    /// constants only) and keep those registers, so that [`Program::run_modes`] computes them
+    /// once for all modes (the same operations on the same values).
+    pub hoist_mode_free: bool,
 }
 
 /// An input scalar of a call.
@@ -302,20 +310,79 @@ impl Program {
         if self.stores.is_empty() {
             return;
         }
-        REGS.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut slot) => {
-                let regs = slot.get_or_insert_with(new_regs);
-                self.exec(io, regs, out);
-            }
-            // not reentrant in practice; a fresh file keeps it correct if it ever were
-            Err(_) => self.exec(io, &mut new_regs(), out),
+        with_regs(|regs| {
+            self.start(io, regs);
+            self.exec_mode(io, regs, out);
         });
     }
 
-    fn exec(&self, io: &Inputs<'_>, r: &mut Regs, out: &mut [f64]) {
+    /// [`Program::run`] for `modes` modes at once, the inputs of the first `first` and each
+    /// next one's `j` one more (`+ 1.0`): mode `i`'s `c` at `c[i * len..(i + 1) * len]` (`len =
+    /// c.len() / modes`), its `ints` at `ints[i * n_ints..(i + 1) * n_ints]` (empty where there
+    /// are not so many), its roots at `out[i * n..(i + 1) * n]` (`n = out.len() / modes`). The
+    /// instructions reading none of these ([`Scope::hoist_mode_free`]) run once: the values
+    /// are those of `modes` calls of [`Program::run`], bit for bit.
+    pub fn run_modes(
+        &self,
+        first: &Inputs<'_>,
+        modes: usize,
+        c: &[f64],
+        ints: &[f64],
+        n_ints: usize,
+        out: &mut [f64],
+    ) {
+        if modes == 0 {
+            return;
+        }
+        let (len, n) = (c.len() / modes, out.len() / modes);
+        if self.zero_fill {
+            let k = self.n_out.min(n);
+            for o in out.chunks_exact_mut(n.max(1)).take(modes) {
+                o[..k].fill(0.0);
+            }
+        }
+        if self.stores.is_empty() {
+            return;
+        }
+        with_regs(|regs| {
+            self.start(first, regs);
+            let mut j = first.j;
+            for i in 0..modes {
+                let io = Inputs {
+                    j,
+                    c: &c[i * len..(i + 1) * len],
+                    ints: ints.get(i * n_ints..(i + 1) * n_ints).unwrap_or(&[]),
+                    ..*first
+                };
+                self.exec_mode(&io, regs, &mut out[i * n..(i + 1) * n]);
+                j += 1.0;
+            }
+        });
+    }
+
+    /// The constants, the loads of `p`, `x` and `t`, and the instructions reading nothing else
+    /// (the first [`Program::n_fixed`]).
+    fn start(&self, io: &Inputs<'_>, r: &mut Regs) {
         r[..self.consts.len()].copy_from_slice(&self.consts);
         for &(d, i) in &self.params {
             r[usize::from(d)] = io.p[i as usize];
+        }
+        for &(d, s) in &self.xtj {
+            match s {
+                Scalar::X => r[usize::from(d)] = io.x,
+                Scalar::T => r[usize::from(d)] = io.t,
+                Scalar::J => {}
+            }
+        }
+        self.exec_code(&self.code[..self.n_fixed], io, r);
+    }
+
+    /// The loads of `j`, `c` and `ints`, the rest of the code, and the stores.
+    fn exec_mode(&self, io: &Inputs<'_>, r: &mut Regs, out: &mut [f64]) {
+        for &(d, s) in &self.xtj {
+            if s == Scalar::J {
+                r[usize::from(d)] = io.j;
+            }
         }
         for &(d, k) in &self.coefs {
             r[usize::from(d)] = io.c[k as usize];
@@ -323,14 +390,16 @@ impl Program {
         for &(d, k) in &self.ints {
             r[usize::from(d)] = io.ints[k as usize];
         }
-        for &(d, s) in &self.xtj {
-            r[usize::from(d)] = match s {
-                Scalar::X => io.x,
-                Scalar::T => io.t,
-                Scalar::J => io.j,
-            };
+        self.exec_code(&self.code[self.n_fixed..], io, r);
+        for &(k, a) in &self.stores {
+            if let Some(o) = out.get_mut(k as usize) {
+                *o = r[usize::from(a)];
+            }
         }
-        for ins in &self.code {
+    }
+
+    fn exec_code(&self, code: &[Ins<u16>], io: &Inputs<'_>, r: &mut Regs) {
+        for ins in code {
             match *ins {
                 // loads and stores are taken out of the code
                 Ins::Param(..) | Ins::X(_) | Ins::T(_) | Ins::J(_) | Ins::Coef(..) => {}
@@ -377,12 +446,16 @@ impl Program {
                 }
             }
         }
-        for &(k, a) in &self.stores {
-            if let Some(o) = out.get_mut(k as usize) {
-                *o = r[usize::from(a)];
-            }
-        }
     }
+}
+
+/// Runs `f` on this thread's register file.
+fn with_regs(f: impl FnOnce(&mut Regs)) {
+    REGS.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut slot) => f(slot.get_or_insert_with(new_regs)),
+        // not reentrant in practice; a fresh file keeps it correct if it ever were
+        Err(_) => f(&mut new_regs()),
+    });
 }
 
 /// `x^n` as the generated code computes it: small powers as the products a compiler expands
@@ -458,6 +531,38 @@ fn fuse(code: Vec<Ins<u32>>) -> Vec<Ins<u32>> {
         .zip(gone)
         .filter_map(|(ins, g)| (!g).then_some(ins))
         .collect()
+}
+
+/// `code` with the instructions that read neither `j` nor `c` nor `ints` (loads of `p`, `x`,
+/// `t`, and arithmetic on those and on constants) first, each part in its order, and the
+/// registers they write. Single assignment: an instruction reads only registers written
+/// before it, so the order stays valid and the values are the same.
+fn mode_free_first(
+    code: Vec<Ins<u32>>,
+    consts: &HashMap<u32, f64>,
+) -> (Vec<Ins<u32>>, HashSet<u32>) {
+    let mut fixed: HashSet<u32> = HashSet::new();
+    let (mut first, mut rest) = (Vec::new(), Vec::new());
+    for ins in code {
+        let free = match ins {
+            Ins::Param(..) | Ins::X(_) | Ins::T(_) => true,
+            Ins::J(_) | Ins::Coef(..) | Ins::Int(..) | Ins::Store(..) => false,
+            _ => {
+                let mut all = true;
+                ins.reads(&mut |r| all &= fixed.contains(&r) || consts.contains_key(&r));
+                all
+            }
+        };
+        match (free, ins.dest()) {
+            (true, Some(d)) => {
+                fixed.insert(d);
+                first.push(ins);
+            }
+            _ => rest.push(ins),
+        }
+    }
+    first.extend(rest);
+    (first, fixed)
 }
 
 /// The code generator: virtual registers, one per value.
@@ -701,6 +806,13 @@ impl<'g, 's> Gen<'g, 's> {
             .filter_map(|(ins, k)| k.then_some(ins))
             .collect();
         let code = fuse(code);
+        // what reads neither `j` nor `c` nor `ints` first (single assignment: such an
+        // instruction reads only what is computed before it), those registers kept to the end
+        let (code, fixed) = if self.scope.hoist_mode_free {
+            mode_free_first(code, &self.consts)
+        } else {
+            (code, HashSet::new())
+        };
         // constants actually read, in increasing register order
         let mut read: HashSet<u32> = HashSet::new();
         for ins in &code {
@@ -743,6 +855,7 @@ impl<'g, 's> Gen<'g, 's> {
             n_out,
             zero_fill: self.scope.zero_fill,
             n_regs: 0,
+            n_fixed: 0,
         };
         for (i, ins) in code.iter().enumerate() {
             // operands read for the last time free their registers before the destination is
@@ -757,7 +870,8 @@ impl<'g, 's> Gen<'g, 's> {
                 let p = *phys
                     .get(&r)
                     .ok_or_else(|| Uncompiled(format!("register {r} read before written")))?;
-                if last.get(&r) == Some(&i) && !self.consts.contains_key(&r) {
+                if last.get(&r) == Some(&i) && !self.consts.contains_key(&r) && !fixed.contains(&r)
+                {
                     free.push(p);
                 }
             }
@@ -780,7 +894,12 @@ impl<'g, 's> Gen<'g, 's> {
                 Ins::T(d) => prog.xtj.push((d, Scalar::T)),
                 Ins::J(d) => prog.xtj.push((d, Scalar::J)),
                 Ins::Store(k, a) => prog.stores.push((k, a)),
-                other => prog.code.push(other),
+                other => {
+                    if ins.dest().is_some_and(|d| fixed.contains(&d)) {
+                        prog.n_fixed += 1;
+                    }
+                    prog.code.push(other)
+                }
             }
         }
         prog.n_regs = top;
