@@ -685,7 +685,6 @@ fn every_model_file_compiles_and_the_sprung_mass_agrees() {
     ] {
         let e = vbi_test_utils::engine(file);
         assert!(e.is_compiled(), "{file}");
-        eprintln!("TMPSIZES {file}: {:?}", e.program_sizes());
         assert!(e
             .program_sizes()
             .iter()
