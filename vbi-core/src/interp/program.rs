@@ -36,6 +36,72 @@ pub const N_REGS: usize = 1 << 16;
 /// A register file, one per thread.
 type Regs = [f64; N_REGS];
 
+/// The modes [`Program::run_modes`] computes side by side: each register holds one value per
+/// mode (a lane), each instruction is decoded once for them all.
+const LANES: usize = 8;
+
+/// One register of [`Program::run_modes`]: a value per mode.
+type Lane = [f64; LANES];
+
+/// A register file of lanes, one per thread.
+type LaneRegs = [Lane; N_REGS];
+
+/// What a register holds: one value ([`Program::run`]) or one per mode ([`Lane`]); every
+/// operation is the scalar one, lane by lane (the same roundings).
+trait Val: Copy {
+    fn splat(x: f64) -> Self;
+    fn map(self, f: impl Fn(f64) -> f64) -> Self;
+    fn zip(self, b: Self, f: impl Fn(f64, f64) -> f64) -> Self;
+    fn zip3(self, b: Self, c: Self, f: impl Fn(f64, f64, f64) -> f64) -> Self;
+    fn zip4(self, b: Self, x: Self, y: Self, f: impl Fn(f64, f64, f64, f64) -> f64) -> Self;
+}
+
+impl Val for f64 {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        f(self)
+    }
+    #[inline(always)]
+    fn zip(self, b: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        f(self, b)
+    }
+    #[inline(always)]
+    fn zip3(self, b: Self, c: Self, f: impl Fn(f64, f64, f64) -> f64) -> Self {
+        f(self, b, c)
+    }
+    #[inline(always)]
+    fn zip4(self, b: Self, x: Self, y: Self, f: impl Fn(f64, f64, f64, f64) -> f64) -> Self {
+        f(self, b, x, y)
+    }
+}
+
+impl Val for Lane {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        [x; LANES]
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        self.map(f)
+    }
+    #[inline(always)]
+    fn zip(self, b: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        std::array::from_fn(|l| f(self[l], b[l]))
+    }
+    #[inline(always)]
+    fn zip3(self, b: Self, c: Self, f: impl Fn(f64, f64, f64) -> f64) -> Self {
+        std::array::from_fn(|l| f(self[l], b[l], c[l]))
+    }
+    #[inline(always)]
+    fn zip4(self, b: Self, x: Self, y: Self, f: impl Fn(f64, f64, f64, f64) -> f64) -> Self {
+        std::array::from_fn(|l| f(self[l], b[l], x[l], y[l]))
+    }
+}
+
 /// One instruction over registers `R` (`u32` virtual registers while compiling, `u16` after
 /// register allocation). `d` is the destination; loads read the call's inputs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -260,6 +326,23 @@ pub struct Uncompiled(pub String);
 
 thread_local! {
     static REGS: RefCell<Option<Box<Regs>>> = const { RefCell::new(None) };
+    static LANE_REGS: RefCell<Option<Box<LaneRegs>>> = const { RefCell::new(None) };
+}
+
+/// A zeroed register file of lanes on the heap (the pages are touched only where used).
+fn new_lane_regs() -> Box<LaneRegs> {
+    vec![[0.0; LANES]; N_REGS]
+        .into_boxed_slice()
+        .try_into()
+        .unwrap_or_else(|_| unreachable!("a boxed slice of N_REGS lanes"))
+}
+
+/// Runs `f` on this thread's register file of lanes.
+fn with_lane_regs(f: impl FnOnce(&mut LaneRegs)) {
+    LANE_REGS.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut slot) => f(slot.get_or_insert_with(new_lane_regs)),
+        Err(_) => f(&mut new_lane_regs()),
+    });
 }
 
 /// A zeroed register file on the heap (built without a large value on the stack).
@@ -310,9 +393,25 @@ impl Program {
         if self.stores.is_empty() {
             return;
         }
-        with_regs(|regs| {
-            self.start(io, regs);
-            self.exec_mode(io, regs, out);
+        with_regs(|r| {
+            self.start(io, r);
+            for &(d, s) in &self.xtj {
+                if s == Scalar::J {
+                    r[usize::from(d)] = io.j;
+                }
+            }
+            for &(d, k) in &self.coefs {
+                r[usize::from(d)] = io.c[k as usize];
+            }
+            for &(d, k) in &self.ints {
+                r[usize::from(d)] = io.ints[k as usize];
+            }
+            exec_code(&self.code[self.n_fixed..], io.road, r);
+            for &(k, a) in &self.stores {
+                if let Some(o) = out.get_mut(k as usize) {
+                    *o = r[usize::from(a)];
+                }
+            }
         });
     }
 
@@ -320,8 +419,10 @@ impl Program {
     /// next one's `j` one more (`+ 1.0`): mode `i`'s `c` at `c[i * len..(i + 1) * len]` (`len =
     /// c.len() / modes`), its `ints` at `ints[i * n_ints..(i + 1) * n_ints]` (empty where there
     /// are not so many), its roots at `out[i * n..(i + 1) * n]` (`n = out.len() / modes`). The
-    /// instructions reading none of these ([`Scope::hoist_mode_free`]) run once: the values
-    /// are those of `modes` calls of [`Program::run`], bit for bit.
+    /// modes are computed [`LANES`] side by side (each instruction decoded once for them, every
+    /// lane the scalar operation), and the instructions reading none of `j`, `c`, `ints`
+    /// ([`Scope::hoist_mode_free`]) once for all: the values are those of `modes` calls of
+    /// [`Program::run`], bit for bit.
     pub fn run_modes(
         &self,
         first: &Inputs<'_>,
@@ -337,113 +438,134 @@ impl Program {
         let (len, n) = (c.len() / modes, out.len() / modes);
         if self.zero_fill {
             let k = self.n_out.min(n);
-            for o in out.chunks_exact_mut(n.max(1)).take(modes) {
-                o[..k].fill(0.0);
+            for i in 0..modes {
+                out[i * n..i * n + k].fill(0.0);
             }
         }
         if self.stores.is_empty() {
             return;
         }
-        with_regs(|regs| {
-            self.start(first, regs);
+        with_lane_regs(|r| {
+            self.start(first, r);
             let mut j = first.j;
-            for i in 0..modes {
-                let io = Inputs {
-                    j,
-                    c: &c[i * len..(i + 1) * len],
-                    ints: ints.get(i * n_ints..(i + 1) * n_ints).unwrap_or(&[]),
-                    ..*first
-                };
-                self.exec_mode(&io, regs, &mut out[i * n..(i + 1) * n]);
-                j += 1.0;
+            for block in (0..modes).step_by(LANES) {
+                let lanes = LANES.min(modes - block);
+                let mut js = [j; LANES];
+                for jl in js.iter_mut().take(lanes) {
+                    *jl = j;
+                    j += 1.0;
+                }
+                for &(d, s) in &self.xtj {
+                    if s == Scalar::J {
+                        r[usize::from(d)] = js;
+                    }
+                }
+                for &(d, k) in &self.coefs {
+                    let k = k as usize;
+                    let reg = &mut r[usize::from(d)];
+                    for (l, v) in reg.iter_mut().enumerate().take(lanes) {
+                        *v = c[(block + l) * len..(block + l + 1) * len][k];
+                    }
+                }
+                for &(d, k) in &self.ints {
+                    let k = k as usize;
+                    let reg = &mut r[usize::from(d)];
+                    for (l, v) in reg.iter_mut().enumerate().take(lanes) {
+                        let m = block + l;
+                        *v = ints.get(m * n_ints..(m + 1) * n_ints).unwrap_or(&[])[k];
+                    }
+                }
+                exec_code(&self.code[self.n_fixed..], first.road, r);
+                for (l, o) in out[block * n..(block + lanes) * n]
+                    .chunks_exact_mut(n.max(1))
+                    .enumerate()
+                {
+                    for &(k, a) in &self.stores {
+                        if let Some(o) = o.get_mut(k as usize) {
+                            *o = r[usize::from(a)][l];
+                        }
+                    }
+                }
             }
         });
     }
 
     /// The constants, the loads of `p`, `x` and `t`, and the instructions reading nothing else
     /// (the first [`Program::n_fixed`]).
-    fn start(&self, io: &Inputs<'_>, r: &mut Regs) {
-        r[..self.consts.len()].copy_from_slice(&self.consts);
+    fn start<V: Val>(&self, io: &Inputs<'_>, r: &mut [V; N_REGS]) {
+        for (reg, &c) in r.iter_mut().zip(&self.consts) {
+            *reg = V::splat(c);
+        }
         for &(d, i) in &self.params {
-            r[usize::from(d)] = io.p[i as usize];
+            r[usize::from(d)] = V::splat(io.p[i as usize]);
         }
         for &(d, s) in &self.xtj {
             match s {
-                Scalar::X => r[usize::from(d)] = io.x,
-                Scalar::T => r[usize::from(d)] = io.t,
+                Scalar::X => r[usize::from(d)] = V::splat(io.x),
+                Scalar::T => r[usize::from(d)] = V::splat(io.t),
                 Scalar::J => {}
             }
         }
-        self.exec_code(&self.code[..self.n_fixed], io, r);
+        exec_code(&self.code[..self.n_fixed], io.road, r);
     }
+}
 
-    /// The loads of `j`, `c` and `ints`, the rest of the code, and the stores.
-    fn exec_mode(&self, io: &Inputs<'_>, r: &mut Regs, out: &mut [f64]) {
-        for &(d, s) in &self.xtj {
-            if s == Scalar::J {
-                r[usize::from(d)] = io.j;
+/// Runs `code` on the register file `r` (of values or of lanes).
+fn exec_code<V: Val>(code: &[Ins<u16>], road: Road<'_>, r: &mut [V; N_REGS]) {
+    let g = |r: &[V; N_REGS], a: u16| r[usize::from(a)];
+    for ins in code {
+        match *ins {
+            // loads and stores are taken out of the code
+            Ins::Param(..) | Ins::X(_) | Ins::T(_) | Ins::J(_) | Ins::Coef(..) => {}
+            Ins::Int(..) | Ins::Store(..) => {}
+            Ins::AddMul(d, a, b, c) => {
+                r[usize::from(d)] = g(r, a).zip3(g(r, b), g(r, c), |a, b, c| a + b * c)
             }
-        }
-        for &(d, k) in &self.coefs {
-            r[usize::from(d)] = io.c[k as usize];
-        }
-        for &(d, k) in &self.ints {
-            r[usize::from(d)] = io.ints[k as usize];
-        }
-        self.exec_code(&self.code[self.n_fixed..], io, r);
-        for &(k, a) in &self.stores {
-            if let Some(o) = out.get_mut(k as usize) {
-                *o = r[usize::from(a)];
+            Ins::SubMul(d, a, b, c) => {
+                r[usize::from(d)] = g(r, a).zip3(g(r, b), g(r, c), |a, b, c| a - b * c)
             }
-        }
-    }
-
-    fn exec_code(&self, code: &[Ins<u16>], io: &Inputs<'_>, r: &mut Regs) {
-        for ins in code {
-            match *ins {
-                // loads and stores are taken out of the code
-                Ins::Param(..) | Ins::X(_) | Ins::T(_) | Ins::J(_) | Ins::Coef(..) => {}
-                Ins::Int(..) | Ins::Store(..) => {}
-                Ins::AddMul(d, a, b, c) => {
-                    r[usize::from(d)] = r[usize::from(a)] + r[usize::from(b)] * r[usize::from(c)]
-                }
-                Ins::SubMul(d, a, b, c) => {
-                    r[usize::from(d)] = r[usize::from(a)] - r[usize::from(b)] * r[usize::from(c)]
-                }
-                Ins::Mul3(d, a, b, c) => {
-                    r[usize::from(d)] = r[usize::from(a)] * r[usize::from(b)] * r[usize::from(c)]
-                }
-                Ins::Add(d, a, b) => r[usize::from(d)] = r[usize::from(a)] + r[usize::from(b)],
-                Ins::Sub(d, a, b) => r[usize::from(d)] = r[usize::from(a)] - r[usize::from(b)],
-                Ins::Mul(d, a, b) => r[usize::from(d)] = r[usize::from(a)] * r[usize::from(b)],
-                Ins::Div(d, a, b) => r[usize::from(d)] = r[usize::from(a)] / r[usize::from(b)],
-                Ins::Neg(d, a) => r[usize::from(d)] = -r[usize::from(a)],
-                Ins::Recip(d, a) => r[usize::from(d)] = r[usize::from(a)].recip(),
-                Ins::Sqrt(d, a) => r[usize::from(d)] = r[usize::from(a)].sqrt(),
-                Ins::Powi(d, a, n) => r[usize::from(d)] = powi(r[usize::from(a)], n),
-                Ins::Powf(d, a, b) => r[usize::from(d)] = r[usize::from(a)].powf(r[usize::from(b)]),
-                Ins::Sin(d, a) => r[usize::from(d)] = r[usize::from(a)].sin(),
-                Ins::Cos(d, a) => r[usize::from(d)] = r[usize::from(a)].cos(),
-                Ins::Exp(d, a) => r[usize::from(d)] = r[usize::from(a)].exp(),
-                Ins::Ln(d, a) => r[usize::from(d)] = r[usize::from(a)].ln(),
-                Ins::Road(d, n, a) => {
-                    r[usize::from(d)] = crate::road::derivative(io.road, n, r[usize::from(a)])
-                }
-                Ins::Select(d, a, b, x, y) => {
-                    r[usize::from(d)] = if r[usize::from(a)] <= r[usize::from(b)] {
-                        r[usize::from(x)]
-                    } else {
-                        r[usize::from(y)]
-                    }
-                }
-                Ins::Within(d, u, lo, hi) => {
-                    let u = r[usize::from(u)];
-                    r[usize::from(d)] = if r[usize::from(lo)] <= u && u <= r[usize::from(hi)] {
+            Ins::Mul3(d, a, b, c) => {
+                r[usize::from(d)] = g(r, a).zip3(g(r, b), g(r, c), |a, b, c| a * b * c)
+            }
+            Ins::Add(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), |a, b| a + b),
+            Ins::Sub(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), |a, b| a - b),
+            Ins::Mul(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), |a, b| a * b),
+            Ins::Div(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), |a, b| a / b),
+            Ins::Neg(d, a) => r[usize::from(d)] = g(r, a).map(|a| -a),
+            Ins::Recip(d, a) => r[usize::from(d)] = g(r, a).map(f64::recip),
+            Ins::Sqrt(d, a) => r[usize::from(d)] = g(r, a).map(f64::sqrt),
+            Ins::Powi(d, a, n) => r[usize::from(d)] = g(r, a).map(|a| powi(a, n)),
+            Ins::Powf(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), f64::powf),
+            Ins::Sin(d, a) => r[usize::from(d)] = g(r, a).map(f64::sin),
+            Ins::Cos(d, a) => r[usize::from(d)] = g(r, a).map(f64::cos),
+            Ins::Exp(d, a) => r[usize::from(d)] = g(r, a).map(f64::exp),
+            Ins::Ln(d, a) => r[usize::from(d)] = g(r, a).map(f64::ln),
+            Ins::Road(d, n, a) => {
+                r[usize::from(d)] = g(r, a).map(|a| crate::road::derivative(road, n, a))
+            }
+            Ins::Select(d, a, b, x, y) => {
+                r[usize::from(d)] =
+                    g(r, a).zip4(
+                        g(r, b),
+                        g(r, x),
+                        g(r, y),
+                        |a, b, x, y| {
+                            if a <= b {
+                                x
+                            } else {
+                                y
+                            }
+                        },
+                    )
+            }
+            Ins::Within(d, u, lo, hi) => {
+                r[usize::from(d)] = g(r, u).zip3(g(r, lo), g(r, hi), |u, lo, hi| {
+                    if lo <= u && u <= hi {
                         1.0
                     } else {
                         0.0
                     }
-                }
+                })
             }
         }
     }
