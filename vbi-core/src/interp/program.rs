@@ -460,19 +460,16 @@ impl Program {
                         r[usize::from(d)] = js;
                     }
                 }
-                for &(d, k) in &self.coefs {
-                    let k = k as usize;
-                    let reg = &mut r[usize::from(d)];
-                    for (l, v) in reg.iter_mut().enumerate().take(lanes) {
-                        *v = c[(block + l) * len..(block + l + 1) * len][k];
+                // lane by lane: one slice of each mode's cache and shapes
+                for l in 0..lanes {
+                    let m = block + l;
+                    let cm = &c[m * len..(m + 1) * len];
+                    for &(d, k) in &self.coefs {
+                        r[usize::from(d)][l] = cm[k as usize];
                     }
-                }
-                for &(d, k) in &self.ints {
-                    let k = k as usize;
-                    let reg = &mut r[usize::from(d)];
-                    for (l, v) in reg.iter_mut().enumerate().take(lanes) {
-                        let m = block + l;
-                        *v = ints.get(m * n_ints..(m + 1) * n_ints).unwrap_or(&[])[k];
+                    let im = ints.get(m * n_ints..(m + 1) * n_ints).unwrap_or(&[]);
+                    for &(d, k) in &self.ints {
+                        r[usize::from(d)][l] = im[k as usize];
                     }
                 }
                 exec_code(&self.code[self.n_fixed..], first.road, r);
