@@ -443,6 +443,9 @@ fn closed_form_slot_functions_equal_the_generated_and_the_interpreted_ones() {
     }
 }
 
+/// Which entries of the rows one call writes.
+type Written = Vec<bool>;
+
 /// The generated member rows from their time-free cache (`member_cache` once per mode, then
 /// `member_rows_cached` at each time: the integrator's path) equal the uncached rows bit for
 /// bit, for both coupled models, every order, at random points, generated and run-time Engine
@@ -459,7 +462,7 @@ fn cached_member_rows_equal_the_uncached_ones_bit_for_bit() {
         (&sprung_e, "sprung mass, Engine"),
     ];
     // per model: the cache's values and which entries the cached rows write, point by point
-    let mut seen: Vec<(Vec<Vec<f64>>, Vec<Vec<bool>>)> = Vec::new();
+    let mut seen: Vec<(Vec<Vec<f64>>, Vec<Written>)> = Vec::new();
     for (model, name) in models {
         let sys = model.coupled().expect("coupled");
         let plan = sys.system();
@@ -561,7 +564,7 @@ fn cached_member_rows_equal_the_uncached_ones_bit_for_bit() {
                     "{name}: mode {j} as alone"
                 );
                 caches.push(cache);
-                written.push(c.iter().map(|v| !v.is_nan()).collect::<Vec<bool>>());
+                written.push(c.iter().map(|v| !v.is_nan()).collect::<Written>());
             }
         }
         seen.push((caches, written));

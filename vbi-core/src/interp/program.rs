@@ -19,6 +19,11 @@
 //! one: the generated code evaluates a branch used once only when it is taken, which saves
 //! work but gives the same value.
 //!
+//! [`Program::run_modes`] runs a coupled model's member rows for many modes in one call: the
+//! instructions that read neither `j` nor the cache nor the mode shapes once
+//! ([`Scope::hoist_mode_free`]), the others for [`LANES`] modes side by side, in a register file
+//! whose registers hold a value per mode.
+//!
 //! Registers are 16-bit indices into a per-thread file of [`N_REGS`] values, so that indexing
 //! needs no bounds check; a function that would need more registers is not compiled (the
 //! [`crate::Engine`] then interprets its DAG, as it does for anything the compiler does not
@@ -461,8 +466,7 @@ impl Program {
                     }
                 }
                 // lane by lane: one slice of each mode's cache and shapes
-                for l in 0..lanes {
-                    let m = block + l;
+                for (l, m) in (block..block + lanes).enumerate() {
                     let cm = &c[m * len..(m + 1) * len];
                     for &(d, k) in &self.coefs {
                         r[usize::from(d)][l] = cm[k as usize];
