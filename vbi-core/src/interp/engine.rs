@@ -74,7 +74,8 @@ pub(crate) struct Compiled {
     /// A coupled model's functions, `[SystemFn as usize][order]` (empty otherwise).
     system: Vec<[Program; 3]>,
     /// A coupled model's member rows split into their time-free parts and the rest (`None`
-    /// for a closed-form model).
+    /// for a closed-form model, or where that form does not compile: then the rows are not
+    /// cached).
     member: Option<Box<MemberCache>>,
 }
 
@@ -174,9 +175,8 @@ impl Compiled {
                     .collect::<Result<_, _>>()?
             }
         };
-        let member = sys
-            .map(|sys| MemberCache::new(g, sys).map(Box::new))
-            .transpose()?;
+        // a cached form that does not compile leaves the rows uncached (the trait's defaults)
+        let member = sys.and_then(|sys| MemberCache::new(g, sys).ok().map(Box::new));
         Ok(Compiled {
             check,
             coefs,
