@@ -54,7 +54,6 @@ type LaneRegs = [Lane; N_REGS];
 /// What a register holds: one value ([`Program::run`]) or one per mode ([`Lane`]); every
 /// operation is the scalar one, lane by lane (the same roundings).
 trait Val: Copy {
-    fn splat(x: f64) -> Self;
     fn map(self, f: impl Fn(f64) -> f64) -> Self;
     fn zip(self, b: Self, f: impl Fn(f64, f64) -> f64) -> Self;
     fn zip3(self, b: Self, c: Self, f: impl Fn(f64, f64, f64) -> f64) -> Self;
@@ -62,10 +61,6 @@ trait Val: Copy {
 }
 
 impl Val for f64 {
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        x
-    }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
         f(self)
@@ -85,10 +80,6 @@ impl Val for f64 {
 }
 
 impl Val for Lane {
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        [x; LANES]
-    }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
         self.map(f)
@@ -399,11 +390,11 @@ impl Program {
             return;
         }
         with_regs(|r| {
-            self.start(io, r);
-            for &(d, s) in &self.xtj {
-                if s == Scalar::J {
-                    r[usize::from(d)] = io.j;
-                }
+            // every load first: those of `j`, `c` and `ints` have registers of their own
+            // (allocated after the mode-free instructions, which free none)
+            r[..self.consts.len()].copy_from_slice(&self.consts);
+            for &(d, i) in &self.params {
+                r[usize::from(d)] = io.p[i as usize];
             }
             for &(d, k) in &self.coefs {
                 r[usize::from(d)] = io.c[k as usize];
@@ -411,7 +402,14 @@ impl Program {
             for &(d, k) in &self.ints {
                 r[usize::from(d)] = io.ints[k as usize];
             }
-            exec_code(&self.code[self.n_fixed..], io.road, r);
+            for &(d, s) in &self.xtj {
+                r[usize::from(d)] = match s {
+                    Scalar::X => io.x,
+                    Scalar::T => io.t,
+                    Scalar::J => io.j,
+                };
+            }
+            exec_code(&self.code, io.road, r);
             for &(k, a) in &self.stores {
                 if let Some(o) = out.get_mut(k as usize) {
                     *o = r[usize::from(a)];
@@ -493,17 +491,17 @@ impl Program {
 
     /// The constants, the loads of `p`, `x` and `t`, and the instructions reading nothing else
     /// (the first [`Program::n_fixed`]).
-    fn start<V: Val>(&self, io: &Inputs<'_>, r: &mut [V; N_REGS]) {
+    fn start(&self, io: &Inputs<'_>, r: &mut LaneRegs) {
         for (reg, &c) in r.iter_mut().zip(&self.consts) {
-            *reg = V::splat(c);
+            *reg = [c; LANES];
         }
         for &(d, i) in &self.params {
-            r[usize::from(d)] = V::splat(io.p[i as usize]);
+            r[usize::from(d)] = [io.p[i as usize]; LANES];
         }
         for &(d, s) in &self.xtj {
             match s {
-                Scalar::X => r[usize::from(d)] = V::splat(io.x),
-                Scalar::T => r[usize::from(d)] = V::splat(io.t),
+                Scalar::X => r[usize::from(d)] = [io.x; LANES],
+                Scalar::T => r[usize::from(d)] = [io.t; LANES],
                 Scalar::J => {}
             }
         }
