@@ -19,6 +19,11 @@
 //! one: the generated code evaluates a branch used once only when it is taken, which saves
 //! work but gives the same value.
 //!
+//! [`Program::run_modes`] runs a coupled model's member rows for many modes in one call: the
+//! instructions that read neither `j` nor the cache nor the mode shapes once
+//! ([`Scope::hoist_mode_free`]), the others for [`LANES`] modes side by side, in a register file
+//! whose registers hold a value per mode.
+//!
 //! Registers are 16-bit indices into a per-thread file of [`N_REGS`] values, so that indexing
 //! needs no bounds check; a function that would need more registers is not compiled (the
 //! [`crate::Engine`] then interprets its DAG, as it does for anything the compiler does not
@@ -35,6 +40,63 @@ pub const N_REGS: usize = 1 << 16;
 
 /// A register file, one per thread.
 type Regs = [f64; N_REGS];
+
+/// The modes [`Program::run_modes`] computes side by side: each register holds one value per
+/// mode (a lane), each instruction is decoded once for them all.
+const LANES: usize = 8;
+
+/// One register of [`Program::run_modes`]: a value per mode.
+type Lane = [f64; LANES];
+
+/// A register file of lanes, one per thread.
+type LaneRegs = [Lane; N_REGS];
+
+/// What a register holds: one value ([`Program::run`]) or one per mode ([`Lane`]); every
+/// operation is the scalar one, lane by lane (the same roundings).
+trait Val: Copy {
+    fn map(self, f: impl Fn(f64) -> f64) -> Self;
+    fn zip(self, b: Self, f: impl Fn(f64, f64) -> f64) -> Self;
+    fn zip3(self, b: Self, c: Self, f: impl Fn(f64, f64, f64) -> f64) -> Self;
+    fn zip4(self, b: Self, x: Self, y: Self, f: impl Fn(f64, f64, f64, f64) -> f64) -> Self;
+}
+
+impl Val for f64 {
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        f(self)
+    }
+    #[inline(always)]
+    fn zip(self, b: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        f(self, b)
+    }
+    #[inline(always)]
+    fn zip3(self, b: Self, c: Self, f: impl Fn(f64, f64, f64) -> f64) -> Self {
+        f(self, b, c)
+    }
+    #[inline(always)]
+    fn zip4(self, b: Self, x: Self, y: Self, f: impl Fn(f64, f64, f64, f64) -> f64) -> Self {
+        f(self, b, x, y)
+    }
+}
+
+impl Val for Lane {
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        self.map(f)
+    }
+    #[inline(always)]
+    fn zip(self, b: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        std::array::from_fn(|l| f(self[l], b[l]))
+    }
+    #[inline(always)]
+    fn zip3(self, b: Self, c: Self, f: impl Fn(f64, f64, f64) -> f64) -> Self {
+        std::array::from_fn(|l| f(self[l], b[l], c[l]))
+    }
+    #[inline(always)]
+    fn zip4(self, b: Self, x: Self, y: Self, f: impl Fn(f64, f64, f64, f64) -> f64) -> Self {
+        std::array::from_fn(|l| f(self[l], b[l], x[l], y[l]))
+    }
+}
 
 /// One instruction over registers `R` (`u32` virtual registers while compiling, `u16` after
 /// register allocation). `d` is the destination; loads read the call's inputs.
@@ -220,6 +282,10 @@ pub struct Program {
     zero_fill: bool,
     /// The registers used (constants included).
     n_regs: usize,
+    /// The number of instructions at the start of `code` that read neither `j` nor `c` nor
+    /// `ints` (only with [`Scope::hoist_mode_free`]; 0 otherwise): [`Program::run_modes`]
+    /// computes them once for every mode.
+    n_fixed: usize,
 }
 
 /// How a function's roots are evaluated: which nodes are read from coefficient slots, which sums
@@ -233,6 +299,13 @@ pub struct Scope<'a> {
     pub split: Option<&'a HashMap<NodeId, (usize, Vec<NodeId>)>>,
     /// Zero `out[..roots.len()]` once and store only the roots that are not the constant 0.
     pub zero_fill: bool,
+    /// Store only the roots that are not the constant 0 and leave the others as they are (the
+    /// caller's zeros: [`crate::Coupled::member_rows_cached`]).
+    pub skip_zeros: bool,
+    /// Compute first what reads neither `j` nor `c` nor `ints` (the parameters, `x`, `t` and
+    /// constants only) and keep those registers, so that [`Program::run_modes`] computes them
+    /// once for all modes (the same operations on the same values).
+    pub hoist_mode_free: bool,
 }
 
 /// An input scalar of a call.
@@ -249,6 +322,23 @@ pub struct Uncompiled(pub String);
 
 thread_local! {
     static REGS: RefCell<Option<Box<Regs>>> = const { RefCell::new(None) };
+    static LANE_REGS: RefCell<Option<Box<LaneRegs>>> = const { RefCell::new(None) };
+}
+
+/// A zeroed register file of lanes on the heap (the pages are touched only where used).
+fn new_lane_regs() -> Box<LaneRegs> {
+    vec![[0.0; LANES]; N_REGS]
+        .into_boxed_slice()
+        .try_into()
+        .unwrap_or_else(|_| unreachable!("a boxed slice of N_REGS lanes"))
+}
+
+/// Runs `f` on this thread's register file of lanes.
+fn with_lane_regs(f: impl FnOnce(&mut LaneRegs)) {
+    LANE_REGS.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut slot) => f(slot.get_or_insert_with(new_lane_regs)),
+        Err(_) => f(&mut new_lane_regs()),
+    });
 }
 
 /// A zeroed register file on the heap (built without a large value on the stack).
@@ -299,87 +389,194 @@ impl Program {
         if self.stores.is_empty() {
             return;
         }
-        REGS.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut slot) => {
-                let regs = slot.get_or_insert_with(new_regs);
-                self.exec(io, regs, out);
+        with_regs(|r| {
+            // every load first: those of `j`, `c` and `ints` have registers of their own
+            // (allocated after the mode-free instructions, which free none)
+            r[..self.consts.len()].copy_from_slice(&self.consts);
+            for &(d, i) in &self.params {
+                r[usize::from(d)] = io.p[i as usize];
             }
-            // not reentrant in practice; a fresh file keeps it correct if it ever were
-            Err(_) => self.exec(io, &mut new_regs(), out),
+            for &(d, k) in &self.coefs {
+                r[usize::from(d)] = io.c[k as usize];
+            }
+            for &(d, k) in &self.ints {
+                r[usize::from(d)] = io.ints[k as usize];
+            }
+            for &(d, s) in &self.xtj {
+                r[usize::from(d)] = match s {
+                    Scalar::X => io.x,
+                    Scalar::T => io.t,
+                    Scalar::J => io.j,
+                };
+            }
+            exec_code(&self.code, io.road, r);
+            for &(k, a) in &self.stores {
+                if let Some(o) = out.get_mut(k as usize) {
+                    *o = r[usize::from(a)];
+                }
+            }
         });
     }
 
-    fn exec(&self, io: &Inputs<'_>, r: &mut Regs, out: &mut [f64]) {
-        r[..self.consts.len()].copy_from_slice(&self.consts);
-        for &(d, i) in &self.params {
-            r[usize::from(d)] = io.p[i as usize];
+    /// [`Program::run`] for `modes` modes at once, the inputs of the first `first` and each
+    /// next one's `j` one more (`+ 1.0`): mode `i`'s `c` at `c[i * len..(i + 1) * len]` (`len =
+    /// c.len() / modes`), its `ints` at `ints[i * n_ints..(i + 1) * n_ints]` (empty where there
+    /// are not so many), its roots at `out[i * n..(i + 1) * n]` (`n = out.len() / modes`). The
+    /// modes are computed [`LANES`] side by side (each instruction decoded once for them, every
+    /// lane the scalar operation), and the instructions reading none of `j`, `c`, `ints`
+    /// ([`Scope::hoist_mode_free`]) once for all: the values are those of `modes` calls of
+    /// [`Program::run`], bit for bit.
+    pub fn run_modes(
+        &self,
+        first: &Inputs<'_>,
+        modes: usize,
+        c: &[f64],
+        ints: &[f64],
+        n_ints: usize,
+        out: &mut [f64],
+    ) {
+        if modes == 0 {
+            return;
         }
-        for &(d, k) in &self.coefs {
-            r[usize::from(d)] = io.c[k as usize];
+        let (len, n) = (c.len() / modes, out.len() / modes);
+        if self.zero_fill {
+            let k = self.n_out.min(n);
+            for i in 0..modes {
+                out[i * n..i * n + k].fill(0.0);
+            }
         }
-        for &(d, k) in &self.ints {
-            r[usize::from(d)] = io.ints[k as usize];
+        if self.stores.is_empty() {
+            return;
         }
-        for &(d, s) in &self.xtj {
-            r[usize::from(d)] = match s {
-                Scalar::X => io.x,
-                Scalar::T => io.t,
-                Scalar::J => io.j,
-            };
-        }
-        for ins in &self.code {
-            match *ins {
-                // loads and stores are taken out of the code
-                Ins::Param(..) | Ins::X(_) | Ins::T(_) | Ins::J(_) | Ins::Coef(..) => {}
-                Ins::Int(..) | Ins::Store(..) => {}
-                Ins::AddMul(d, a, b, c) => {
-                    r[usize::from(d)] = r[usize::from(a)] + r[usize::from(b)] * r[usize::from(c)]
+        with_lane_regs(|r| {
+            self.start(first, r);
+            let mut j = first.j;
+            for block in (0..modes).step_by(LANES) {
+                let lanes = LANES.min(modes - block);
+                let mut js = [j; LANES];
+                for jl in js.iter_mut().take(lanes) {
+                    *jl = j;
+                    j += 1.0;
                 }
-                Ins::SubMul(d, a, b, c) => {
-                    r[usize::from(d)] = r[usize::from(a)] - r[usize::from(b)] * r[usize::from(c)]
-                }
-                Ins::Mul3(d, a, b, c) => {
-                    r[usize::from(d)] = r[usize::from(a)] * r[usize::from(b)] * r[usize::from(c)]
-                }
-                Ins::Add(d, a, b) => r[usize::from(d)] = r[usize::from(a)] + r[usize::from(b)],
-                Ins::Sub(d, a, b) => r[usize::from(d)] = r[usize::from(a)] - r[usize::from(b)],
-                Ins::Mul(d, a, b) => r[usize::from(d)] = r[usize::from(a)] * r[usize::from(b)],
-                Ins::Div(d, a, b) => r[usize::from(d)] = r[usize::from(a)] / r[usize::from(b)],
-                Ins::Neg(d, a) => r[usize::from(d)] = -r[usize::from(a)],
-                Ins::Recip(d, a) => r[usize::from(d)] = r[usize::from(a)].recip(),
-                Ins::Sqrt(d, a) => r[usize::from(d)] = r[usize::from(a)].sqrt(),
-                Ins::Powi(d, a, n) => r[usize::from(d)] = powi(r[usize::from(a)], n),
-                Ins::Powf(d, a, b) => r[usize::from(d)] = r[usize::from(a)].powf(r[usize::from(b)]),
-                Ins::Sin(d, a) => r[usize::from(d)] = r[usize::from(a)].sin(),
-                Ins::Cos(d, a) => r[usize::from(d)] = r[usize::from(a)].cos(),
-                Ins::Exp(d, a) => r[usize::from(d)] = r[usize::from(a)].exp(),
-                Ins::Ln(d, a) => r[usize::from(d)] = r[usize::from(a)].ln(),
-                Ins::Road(d, n, a) => {
-                    r[usize::from(d)] = crate::road::derivative(io.road, n, r[usize::from(a)])
-                }
-                Ins::Select(d, a, b, x, y) => {
-                    r[usize::from(d)] = if r[usize::from(a)] <= r[usize::from(b)] {
-                        r[usize::from(x)]
-                    } else {
-                        r[usize::from(y)]
+                for &(d, s) in &self.xtj {
+                    if s == Scalar::J {
+                        r[usize::from(d)] = js;
                     }
                 }
-                Ins::Within(d, u, lo, hi) => {
-                    let u = r[usize::from(u)];
-                    r[usize::from(d)] = if r[usize::from(lo)] <= u && u <= r[usize::from(hi)] {
+                // lane by lane: one slice of each mode's cache and shapes
+                for (l, m) in (block..block + lanes).enumerate() {
+                    let cm = &c[m * len..(m + 1) * len];
+                    for &(d, k) in &self.coefs {
+                        r[usize::from(d)][l] = cm[k as usize];
+                    }
+                    let im = ints.get(m * n_ints..(m + 1) * n_ints).unwrap_or(&[]);
+                    for &(d, k) in &self.ints {
+                        r[usize::from(d)][l] = im[k as usize];
+                    }
+                }
+                exec_code(&self.code[self.n_fixed..], first.road, r);
+                for (l, o) in out[block * n..(block + lanes) * n]
+                    .chunks_exact_mut(n.max(1))
+                    .enumerate()
+                {
+                    for &(k, a) in &self.stores {
+                        if let Some(o) = o.get_mut(k as usize) {
+                            *o = r[usize::from(a)][l];
+                        }
+                    }
+                }
+            }
+        });
+    }
+
+    /// The constants, the loads of `p`, `x` and `t`, and the instructions reading nothing else
+    /// (the first [`Program::n_fixed`]).
+    fn start(&self, io: &Inputs<'_>, r: &mut LaneRegs) {
+        for (reg, &c) in r.iter_mut().zip(&self.consts) {
+            *reg = [c; LANES];
+        }
+        for &(d, i) in &self.params {
+            r[usize::from(d)] = [io.p[i as usize]; LANES];
+        }
+        for &(d, s) in &self.xtj {
+            match s {
+                Scalar::X => r[usize::from(d)] = [io.x; LANES],
+                Scalar::T => r[usize::from(d)] = [io.t; LANES],
+                Scalar::J => {}
+            }
+        }
+        exec_code(&self.code[..self.n_fixed], io.road, r);
+    }
+}
+
+/// Runs `code` on the register file `r` (of values or of lanes).
+fn exec_code<V: Val>(code: &[Ins<u16>], road: Road<'_>, r: &mut [V; N_REGS]) {
+    let g = |r: &[V; N_REGS], a: u16| r[usize::from(a)];
+    for ins in code {
+        match *ins {
+            // loads and stores are taken out of the code
+            Ins::Param(..) | Ins::X(_) | Ins::T(_) | Ins::J(_) | Ins::Coef(..) => {}
+            Ins::Int(..) | Ins::Store(..) => {}
+            Ins::AddMul(d, a, b, c) => {
+                r[usize::from(d)] = g(r, a).zip3(g(r, b), g(r, c), |a, b, c| a + b * c)
+            }
+            Ins::SubMul(d, a, b, c) => {
+                r[usize::from(d)] = g(r, a).zip3(g(r, b), g(r, c), |a, b, c| a - b * c)
+            }
+            Ins::Mul3(d, a, b, c) => {
+                r[usize::from(d)] = g(r, a).zip3(g(r, b), g(r, c), |a, b, c| a * b * c)
+            }
+            Ins::Add(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), |a, b| a + b),
+            Ins::Sub(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), |a, b| a - b),
+            Ins::Mul(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), |a, b| a * b),
+            Ins::Div(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), |a, b| a / b),
+            Ins::Neg(d, a) => r[usize::from(d)] = g(r, a).map(|a| -a),
+            Ins::Recip(d, a) => r[usize::from(d)] = g(r, a).map(f64::recip),
+            Ins::Sqrt(d, a) => r[usize::from(d)] = g(r, a).map(f64::sqrt),
+            Ins::Powi(d, a, n) => r[usize::from(d)] = g(r, a).map(|a| powi(a, n)),
+            Ins::Powf(d, a, b) => r[usize::from(d)] = g(r, a).zip(g(r, b), f64::powf),
+            Ins::Sin(d, a) => r[usize::from(d)] = g(r, a).map(f64::sin),
+            Ins::Cos(d, a) => r[usize::from(d)] = g(r, a).map(f64::cos),
+            Ins::Exp(d, a) => r[usize::from(d)] = g(r, a).map(f64::exp),
+            Ins::Ln(d, a) => r[usize::from(d)] = g(r, a).map(f64::ln),
+            Ins::Road(d, n, a) => {
+                r[usize::from(d)] = g(r, a).map(|a| crate::road::derivative(road, n, a))
+            }
+            Ins::Select(d, a, b, x, y) => {
+                r[usize::from(d)] =
+                    g(r, a).zip4(
+                        g(r, b),
+                        g(r, x),
+                        g(r, y),
+                        |a, b, x, y| {
+                            if a <= b {
+                                x
+                            } else {
+                                y
+                            }
+                        },
+                    )
+            }
+            Ins::Within(d, u, lo, hi) => {
+                r[usize::from(d)] = g(r, u).zip3(g(r, lo), g(r, hi), |u, lo, hi| {
+                    if lo <= u && u <= hi {
                         1.0
                     } else {
                         0.0
                     }
-                }
-            }
-        }
-        for &(k, a) in &self.stores {
-            if let Some(o) = out.get_mut(k as usize) {
-                *o = r[usize::from(a)];
+                })
             }
         }
     }
+}
+
+/// Runs `f` on this thread's register file.
+fn with_regs(f: impl FnOnce(&mut Regs)) {
+    REGS.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut slot) => f(slot.get_or_insert_with(new_regs)),
+        // not reentrant in practice; a fresh file keeps it correct if it ever were
+        Err(_) => f(&mut new_regs()),
+    });
 }
 
 /// `x^n` as the generated code computes it: small powers as the products a compiler expands
@@ -455,6 +652,38 @@ fn fuse(code: Vec<Ins<u32>>) -> Vec<Ins<u32>> {
         .zip(gone)
         .filter_map(|(ins, g)| (!g).then_some(ins))
         .collect()
+}
+
+/// `code` with the instructions that read neither `j` nor `c` nor `ints` (loads of `p`, `x`,
+/// `t`, and arithmetic on those and on constants) first, each part in its order, and the
+/// registers they write. Single assignment: an instruction reads only registers written
+/// before it, so the order stays valid and the values are the same.
+fn mode_free_first(
+    code: Vec<Ins<u32>>,
+    consts: &HashMap<u32, f64>,
+) -> (Vec<Ins<u32>>, HashSet<u32>) {
+    let mut fixed: HashSet<u32> = HashSet::new();
+    let (mut first, mut rest) = (Vec::new(), Vec::new());
+    for ins in code {
+        let free = match ins {
+            Ins::Param(..) | Ins::X(_) | Ins::T(_) => true,
+            Ins::J(_) | Ins::Coef(..) | Ins::Int(..) | Ins::Store(..) => false,
+            _ => {
+                let mut all = true;
+                ins.reads(&mut |r| all &= fixed.contains(&r) || consts.contains_key(&r));
+                all
+            }
+        };
+        match (free, ins.dest()) {
+            (true, Some(d)) => {
+                fixed.insert(d);
+                first.push(ins);
+            }
+            _ => rest.push(ins),
+        }
+    }
+    first.extend(rest);
+    (first, fixed)
 }
 
 /// The code generator: virtual registers, one per value.
@@ -623,7 +852,10 @@ impl<'g, 's> Gen<'g, 's> {
             .iter()
             .copied()
             .enumerate()
-            .filter(|&(_, n)| !(self.scope.zero_fill && g.as_const(n) == Some(0.0)))
+            .filter(|&(_, n)| {
+                let skip = self.scope.zero_fill || self.scope.skip_zeros;
+                !(skip && g.as_const(n) == Some(0.0))
+            })
             .collect();
         let mut stack: Vec<(NodeId, bool)> = live.iter().rev().map(|&(_, r)| (r, false)).collect();
         for &(_, r) in &live {
@@ -695,6 +927,13 @@ impl<'g, 's> Gen<'g, 's> {
             .filter_map(|(ins, k)| k.then_some(ins))
             .collect();
         let code = fuse(code);
+        // what reads neither `j` nor `c` nor `ints` first (single assignment: such an
+        // instruction reads only what is computed before it), those registers kept to the end
+        let (code, fixed) = if self.scope.hoist_mode_free {
+            mode_free_first(code, &self.consts)
+        } else {
+            (code, HashSet::new())
+        };
         // constants actually read, in increasing register order
         let mut read: HashSet<u32> = HashSet::new();
         for ins in &code {
@@ -737,6 +976,7 @@ impl<'g, 's> Gen<'g, 's> {
             n_out,
             zero_fill: self.scope.zero_fill,
             n_regs: 0,
+            n_fixed: 0,
         };
         for (i, ins) in code.iter().enumerate() {
             // operands read for the last time free their registers before the destination is
@@ -751,7 +991,8 @@ impl<'g, 's> Gen<'g, 's> {
                 let p = *phys
                     .get(&r)
                     .ok_or_else(|| Uncompiled(format!("register {r} read before written")))?;
-                if last.get(&r) == Some(&i) && !self.consts.contains_key(&r) {
+                if last.get(&r) == Some(&i) && !self.consts.contains_key(&r) && !fixed.contains(&r)
+                {
                     free.push(p);
                 }
             }
@@ -774,7 +1015,12 @@ impl<'g, 's> Gen<'g, 's> {
                 Ins::T(d) => prog.xtj.push((d, Scalar::T)),
                 Ins::J(d) => prog.xtj.push((d, Scalar::J)),
                 Ins::Store(k, a) => prog.stores.push((k, a)),
-                other => prog.code.push(other),
+                other => {
+                    if ins.dest().is_some_and(|d| fixed.contains(&d)) {
+                        prog.n_fixed += 1;
+                    }
+                    prog.code.push(other)
+                }
             }
         }
         prog.n_regs = top;
