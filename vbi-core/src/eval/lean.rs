@@ -131,9 +131,7 @@ pub(crate) struct LeanWs {
     /// The derivative orders' series values at one mode.
     series: SeriesCache,
     merge: MergeWs,
-    /// The wanted outputs' values, `[wanted output][time]`, and the outputs of the row a
-    /// restricted request does not want.
-    cols: Vec<f64>,
+    /// The outputs of the row a restricted request does not want.
     unwanted: Vec<usize>,
 }
 
@@ -208,12 +206,13 @@ pub(super) fn value_into(
         let lims = &ws.lims[mi * n_t * stride..(mi + 1) * n_t * stride];
         for r in &ws.recipes {
             let a = map.1[r.integral];
-            each_component(r, &ws.osc, &ws.c, |coef, rt, ra, ph| {
+            each_component(r, &ws.osc, &ws.c, |coef, rt, ra, ph, _| {
                 let comp = Comp {
                     coef,
                     rt,
                     ra,
                     ph,
+                    steps: None,
                     a,
                     lo: r.lo,
                     hi: r.hi,
@@ -353,12 +352,13 @@ pub(super) fn derivs_into(
             if slopes.iter().all(|&a| a == 0.0) {
                 continue;
             }
-            each_component(r, &ws.osc, c, |coef, rt, ra, ph| {
+            each_component(r, &ws.osc, c, |coef, rt, ra, ph, steps| {
                 let comp = Comp {
                     coef,
                     rt,
                     ra,
                     ph,
+                    steps: Some(*steps),
                     a: 1.0,
                     lo: r.lo,
                     hi: r.hi,
@@ -396,14 +396,8 @@ pub(super) fn derivs_into(
     if nd > 0 {
         sum_pterms(&ws.pterms, &ws.amps, nd, &mut ws.basis, &mut ws.acc);
     }
-    // the wanted outputs' columns, then the rows in one pass (the outputs not wanted 0)
-    ws.cols.clear();
-    for s in 0..n_sel {
-        ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
-        let b = ws.base[s];
-        ws.cols.extend(ws.basis.mp.iter().map(|x| b + x));
-    }
-    // the outputs not wanted (`sel` is increasing)
+    // the outputs not wanted (`sel` is increasing) 0, then each wanted output's column into
+    // its place in the rows
     ws.unwanted.clear();
     let mut next = ws.map.sel.iter().peekable();
     for o in 0..n_out {
@@ -411,16 +405,24 @@ pub(super) fn derivs_into(
             ws.unwanted.push(o);
         }
     }
-    for (ti, row) in data.chunks_exact_mut(n_out).enumerate() {
-        for &o in &ws.unwanted {
-            row[o] = 0.0;
+    if !ws.unwanted.is_empty() {
+        for row in data.chunks_exact_mut(n_out) {
+            for &o in &ws.unwanted {
+                row[o] = 0.0;
+            }
         }
-        for (s, &o) in ws.map.sel.iter().enumerate() {
-            row[o] = ws.cols[s * n_t + ti];
+    }
+    let mut finite = true;
+    for (s, &o) in ws.map.sel.iter().enumerate() {
+        ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
+        let b = ws.base[s];
+        for (row, x) in data.chunks_exact_mut(n_out).zip(&ws.basis.mp) {
+            let v = b + x;
+            finite &= v.is_finite();
+            row[o] = v;
         }
     }
     // a non-finite value: the exact path finds it and says where
-    let finite = ws.cols.iter().fold(true, |ok, v| ok & v.is_finite());
     finite.then_some(Ok(()))
 }
 
@@ -637,7 +639,10 @@ impl Comp {
                         }
                         let e0 = (self.ph + self.rt * t[n] + self.ra * lim(n, slot)).exp();
                         let mut amp0 = self.coef * e0 * sign;
-                        let mut rate = self.rt * h + self.ra * d;
+                        let mut rate = self
+                            .steps
+                            .and_then(|st| st.step(h, d))
+                            .unwrap_or(self.rt * h + self.ra * d);
                         // Re(amp z^n) = Re(conj(amp) conj(z)^n): one of each conjugate pair
                         let conj = rate.im < 0.0;
                         if conj {
@@ -1035,7 +1040,6 @@ fn sum_pterms_base(
     let n_t = acc.len() / n_sel.max(1);
     // the powers of the step and the block's basis
     let (mut pr, mut pi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
-    let (mut br, mut bi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
     let mut tmp = [0.0f64; PBLOCK];
     let mut i = 0;
     while i < terms.len() {
@@ -1099,27 +1103,38 @@ fn sum_pterms_base(
             while b0 < n1 {
                 let w = (n1 - b0).min(PBLOCK);
                 let off = b0 - g0;
-                let (ar, ai) = (anchor.re, anchor.im);
                 // the whole block (the lengths known: no bounds checks, the loops unrolled and
-                // vectorised); a power 0 multiplies by 1 (the same bits), skipped; the last,
+                // vectorised) on the table of powers, the block's anchor carried by the
+                // amplitudes; a power 0 multiplies by 1 (the same bits), skipped; the last,
                 // partial block as a whole one, its tail dropped (the same operations)
-                for q in 0..PBLOCK {
-                    br[q] = ar * pr[q] - ai * pi[q];
-                    bi[q] = ar * pi[q] + ai * pr[q];
-                }
                 let m = |k: usize| -> &[f64; PBLOCK] {
                     let at = group[k].pow as usize * row + off;
                     bws.mp[at..at + PBLOCK].try_into().expect("a block")
                 };
-                let z = group[0].pow == 0;
-                let b = (&br, &bi);
+                let b = (&pr, &pi);
                 for &o in &bws.nz {
-                    let amp = |k: usize| amps[group[k].amps + o];
+                    // the group's powers whose amplitude for this output is not 0 (a product
+                    // by a zero amplitude adds a zero: skipped, the same numbers), times the
+                    // anchor
+                    let mut ks = [0usize; MAX_POLY];
+                    let mut av = [Complex64::new(0.0, 0.0); MAX_POLY];
+                    let mut nk = 0;
+                    for (k, t) in group.iter().enumerate() {
+                        let a = amps[t.amps + o];
+                        if a.re != 0.0 || a.im != 0.0 {
+                            ks[nk] = k;
+                            av[nk] = a * anchor;
+                            nk += 1;
+                        }
+                    }
+                    let amp = |k: usize| av[k];
+                    let m = |k: usize| m(ks[k]);
+                    let z = group[ks[0]].pow == 0;
                     // (a macro, not a closure: a closure is compiled apart, without AVX2)
                     macro_rules! run {
                         ($out:expr) => {{
                             let out: &mut [f64; PBLOCK] = $out;
-                            match (group.len(), z) {
+                            match (nk, z) {
                                 (1, true) => block_out::<1, true>(out, [amp(0)], b, [m(0)]),
                                 (1, false) => block_out::<1, false>(out, [amp(0)], b, [m(0)]),
                                 (2, true) => {
@@ -1145,10 +1160,10 @@ fn sum_pterms_base(
                                         let mut v = out[q];
                                         for k in 0..n {
                                             let (a, m) = (amp(k), m(k)[q]);
-                                            let (x, y) = if group[k].pow == 0 {
-                                                (br[q], bi[q])
+                                            let (x, y) = if group[ks[k]].pow == 0 {
+                                                (pr[q], pi[q])
                                             } else {
-                                                (br[q] * m, bi[q] * m)
+                                                (pr[q] * m, pi[q] * m)
                                             };
                                             v += a.re * x - a.im * y;
                                         }
@@ -1262,7 +1277,7 @@ fn each_component(
     r: &Recipe,
     osc: &[(OscKind, [usize; 3])],
     c: &[f64],
-    mut f: impl FnMut(Complex64, Complex64, Complex64, Complex64),
+    mut f: impl FnMut(Complex64, Complex64, Complex64, Complex64, &OscSteps),
 ) {
     let zero = Complex64::new(0.0, 0.0);
     let osc = &osc[r.osc0..r.osc1];
@@ -1278,6 +1293,7 @@ fn each_component(
             coef *= 2.0;
         }
         let (mut rt, mut ra, mut ph) = (zero, zero, zero);
+        let mut steps = OscSteps::default();
         let mut pos = 0;
         for &(kind, [sa, sb, sp]) in osc {
             let (a, b, p) = (c[sa], c[sb], c[sp]);
@@ -1285,6 +1301,7 @@ fn each_component(
                 rt += a;
                 ra += b;
                 ph += p;
+                steps.push(Complex64::new(a, 0.0), Complex64::new(b, 0.0));
                 continue;
             }
             let s = if pos == 0 || mask & (1 << (pos - 1)) == 0 {
@@ -1297,9 +1314,44 @@ fn each_component(
             rt += dt;
             ra += da;
             ph += dp;
+            steps.push(dt, da);
             coef *= factor;
         }
-        f(coef, rt, ra, ph);
+        f(coef, rt, ra, ph, &steps);
+    }
+}
+
+/// The most oscillators of a term whose step rates [`OscSteps`] forms oscillator by
+/// oscillator; a term with more takes `rt h + ra d`.
+const MAX_OSC: usize = 6;
+
+/// A component's exponent rates by oscillator, `(rate_t, rate_tau)` each, in the order
+/// [`each_component`] adds them up into `(rt, ra)`.
+#[derive(Clone, Copy, Debug, Default)]
+struct OscSteps {
+    n: usize,
+    r: [(Complex64, Complex64); MAX_OSC],
+}
+
+impl OscSteps {
+    fn push(&mut self, rt: Complex64, ra: Complex64) {
+        if let Some(x) = self.r.get_mut(self.n) {
+            *x = (rt, ra);
+        }
+        self.n += 1;
+    }
+
+    /// The rate of a step, `rt h + ra d` (`d` the limit's step), summed oscillator by
+    /// oscillator, `sum (rt_o h + ra_o d)`: an oscillator of `t - tau` (`rt_o = -ra_o`, as
+    /// the engine lowers `sin(w (t - tau))`) adds exactly 0 where `d = h`, so the two
+    /// components of a mode's forced response, whose rates are conjugate, get conjugate
+    /// bits (with `rt h + ra d` their imaginary parts, a difference of large numbers, differ
+    /// in the last bits, and their terms do not merge). `None` beyond [`MAX_OSC`].
+    fn step(&self, h: f64, d: f64) -> Option<Complex64> {
+        let r = self.r.get(..self.n)?;
+        Some(r.iter().fold(Complex64::new(0.0, 0.0), |s, &(rt, ra)| {
+            s + (rt * h + ra * d)
+        }))
     }
 }
 
@@ -1319,6 +1371,9 @@ struct Comp {
     rt: Complex64,
     ra: Complex64,
     ph: Complex64,
+    /// The rates by oscillator, from which the derivative orders form a step's rate
+    /// ([`OscSteps::step`]; the value's path takes `rt h + ra d`).
+    steps: Option<OscSteps>,
     a: f64,
     lo: usize,
     hi: usize,
