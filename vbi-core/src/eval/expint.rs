@@ -234,6 +234,68 @@ pub fn exp_poly_integrals(a: Complex64, pre: Complex64, lo: f64, hi: f64, out: &
     }
 }
 
+/// The most powers [`small_exp_poly_integrals`] takes.
+pub(crate) const SMALL_POWS: usize = 9;
+
+/// The terms of [`small_exp_poly_integrals`]' series: for `|z| <= 1` the first one left out is
+/// below `1 / (20! 21)`, `2^-65` of the smallest `|G_k(z)|` there (`e^-1 / (k + 1)`).
+const SMALL_TERMS: usize = 20;
+
+/// The coefficients `1 / (n! (n + k + 1))` of `G_k(z) = sum_n z^n / (n! (n + k + 1))`,
+/// `[n][k]`.
+fn small_coefs() -> &'static [[f64; SMALL_POWS]; SMALL_TERMS] {
+    static COEFS: std::sync::OnceLock<[[f64; SMALL_POWS]; SMALL_TERMS]> =
+        std::sync::OnceLock::new();
+    COEFS.get_or_init(|| {
+        let mut c = [[0.0; SMALL_POWS]; SMALL_TERMS];
+        let mut fact = 1.0;
+        for (n, row) in c.iter_mut().enumerate() {
+            if n > 0 {
+                fact *= n as f64;
+            }
+            for (k, x) in row.iter_mut().enumerate() {
+                *x = 1.0 / (fact * (n + k + 1) as f64);
+            }
+        }
+        c
+    })
+}
+
+/// [`exp_poly_integrals`] where the series is short, `|a (hi - lo)| <= 1` (every power takes
+/// the series there) and `0 <= lo < hi`, with at most [`SMALL_POWS`] powers: the series'
+/// `G_k(z)` by Horner's rule on a table of their coefficients ([`SMALL_TERMS`] of them, no
+/// division and no test of convergence) and the factor `exp(pre + a lo)` (at `lo` whatever
+/// the sign of `Re a`: the exponential changes by at most `e` over the interval). The same
+/// values as [`exp_poly_integrals`] to rounding (the series of `|z| <= 1` cancels at most by
+/// `e`); `false` (nothing written) elsewhere.
+pub(crate) fn small_exp_poly_integrals(
+    a: Complex64,
+    pre: Complex64,
+    lo: f64,
+    hi: f64,
+    out: &mut [Complex64],
+) -> bool {
+    let n = out.len();
+    let z = a * (hi - lo);
+    if !(lo >= 0.0 && lo < hi) || n > SMALL_POWS || !(z.norm_sqr() <= 1.0) {
+        return false;
+    }
+    let c = small_coefs();
+    let mut g = [Complex64::new(0.0, 0.0); SMALL_POWS];
+    for (k, gk) in g.iter_mut().enumerate().take(n) {
+        let mut acc = Complex64::new(c[SMALL_TERMS - 1][k], 0.0);
+        for row in c[..SMALL_TERMS - 1].iter().rev() {
+            acc = acc * z + row[k];
+        }
+        *gk = acc;
+    }
+    let f = exp_affine(pre, a, lo);
+    for (p, o) in out.iter_mut().enumerate() {
+        *o = f * series_sum(p as u32, lo, hi, &g[..n]);
+    }
+    true
+}
+
 /// `∫_lo^hi τ^p · exp(pre + a·τ) dτ`, exactly up to rounding, for integer `p >= 0`, complex `a`
 /// and `pre`, and finite `lo`, `hi` in either order.
 ///
@@ -392,6 +454,67 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_short_series_is_the_series_to_rounding() {
+        // every direction of `a`, `|z|` up to 1, intervals from 0 and away from it, each
+        // power against quadrature (relative to the integral of the modulus) and against
+        // `exp_poly_integrals`; beyond `|z| = 1` (or from a negative `lo`) it declines
+        let intervals: [(f64, f64); 4] = [(0.0, 1.0), (0.0, 0.01), (0.5, 1.5), (3.0, 3.2)];
+        let mut worst = 0.0f64;
+        for n in [1, 2, 5, SMALL_POWS] {
+            for z in [0.0, 1e-6, 0.1, 0.5, 0.9, 0.999] {
+                for dir in 0..16 {
+                    let theta = PI * f64::from(dir) / 8.0 + 0.01;
+                    for &(lo, hi) in &intervals {
+                        let a = Complex64::from_polar(z / (hi - lo), theta);
+                        let pre = normalised_pre(a, lo, hi);
+                        let mut short = vec![c(0.0, 0.0); n];
+                        assert!(small_exp_poly_integrals(a, pre, lo, hi, &mut short));
+                        let mut all = vec![c(0.0, 0.0); n];
+                        exp_poly_integrals(a, pre, lo, hi, &mut all);
+                        for (p, (s, e)) in short.iter().zip(&all).enumerate() {
+                            let (want, scale) = reference(p as u32, a, pre, lo, hi);
+                            worst = worst.max((s - want).norm() / scale);
+                            let close = (s - e).norm() <= 8.0 * f64::EPSILON * scale;
+                            assert!(close, "n={n} p={p} a={a} [{lo}, {hi}]: {s} {e}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(worst < 2e-15, "{worst:e}");
+        let mut out = [c(0.0, 0.0); 2];
+        assert!(!small_exp_poly_integrals(
+            c(0.0, 1.01),
+            c(0.0, 0.0),
+            0.0,
+            1.0,
+            &mut out
+        ));
+        assert!(!small_exp_poly_integrals(
+            c(0.0, 0.5),
+            c(0.0, 0.0),
+            -1.0,
+            0.5,
+            &mut out
+        ));
+        assert!(!small_exp_poly_integrals(
+            c(0.0, 0.5),
+            c(0.0, 0.0),
+            1.0,
+            1.0,
+            &mut out
+        ));
+        let mut many = [c(0.0, 0.0); SMALL_POWS + 1];
+        assert!(!small_exp_poly_integrals(
+            c(0.0, 0.5),
+            c(0.0, 0.0),
+            0.0,
+            1.0,
+            &mut many
+        ));
     }
 
     #[test]

@@ -53,7 +53,7 @@
 use num_complex::Complex64;
 
 use super::{trig_branch, uniform_step, Request, ResponseError, PROGRESS_EVERY};
-use crate::eval::expint::{exp_poly_integral, exp_poly_integrals};
+use crate::eval::expint::{exp_poly_integral, exp_poly_integrals, small_exp_poly_integrals};
 use crate::lower::plan::{Kernels, ModeContext, Order, OscKind, Plan};
 
 /// Steps between two anchors of a recurrence (a power of two).
@@ -539,7 +539,10 @@ impl SeriesCache {
             let v0 = self.vals.len();
             *e = (self.gen, (v0 / np) as u32);
             self.vals.resize(v0 + np, Complex64::new(0.0, 0.0));
-            exp_poly_integrals(c.ra, pre, lo, hi, &mut self.vals[v0..]);
+            let out = &mut self.vals[v0..];
+            if !small_exp_poly_integrals(c.ra, pre, lo, hi, out) {
+                exp_poly_integrals(c.ra, pre, lo, hi, out);
+            }
         }
         self.vals[e.1 as usize * np + p as usize]
     }
@@ -1085,10 +1088,20 @@ fn sum_pterms_base(
             let s = rate.exp();
             (pr[0], pi[0]) = (1.0, 0.0);
             (pr[1], pi[1]) = (s.re, s.im);
-            for q in 2..PBLOCK.min(n1 - n0) {
-                let (a, b) = (q >> 1, q - (q >> 1));
-                pr[q] = pr[a] * pr[b] - pi[a] * pi[b];
-                pi[q] = pr[a] * pi[b] + pi[a] * pr[b];
+            // by doubling: s^(h + q) = s^h s^q for q < h (a loop the compiler vectorises)
+            let len = PBLOCK.min(n1 - n0);
+            let mut h = 2;
+            while h < len {
+                let (a, b) = (pr[h / 2], pi[h / 2]);
+                let (sr, si) = (a * a - b * b, 2.0 * a * b);
+                let (lo_r, hi_r) = pr.split_at_mut(h);
+                let (lo_i, hi_i) = pi.split_at_mut(h);
+                let w = h.min(len - h);
+                for q in 0..w {
+                    hi_r[q] = sr * lo_r[q] - si * lo_i[q];
+                    hi_i[q] = sr * lo_i[q] + si * lo_r[q];
+                }
+                h *= 2;
             }
             let sb = Complex64::new(pr[PBLOCK / 2], pi[PBLOCK / 2]).powu(2);
             bws.nz.clear();
