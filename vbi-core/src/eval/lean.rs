@@ -27,21 +27,25 @@
 //! 6); only the others, the direct outputs, are summed over terms and times. A term `t^k tau^p`
 //! of an integral is, on a run where a limit is `tau = l_0 + d m` and `t = t_0 + h m` (`m`
 //! counted from the run's start), the antiderivative `exp(ra tau) Q_p(tau)` times `t^k`: `sum_i
-//! c_i m^i s^m`, `i <= k + p`. So every component gives one term per power and limit, carrying
-//! the amplitudes of all the wanted outputs (the map's slopes times its coefficient); terms of
-//! one piece, power and rate are merged (amplitudes added in the order they came: a mode's as
+//! c_i m^i s^m`, `i <= k + p`, its rate `ln s = rt h + ra d` summed oscillator by oscillator
+//! ([`OscSteps`]: an oscillator of `t - tau` adds exactly 0 where `d = h`, so the two conjugate
+//! components of a mode's forced response get conjugate bits and merge). So every component
+//! gives one term per power and limit, carrying the amplitudes of all the wanted outputs (the
+//! map's slopes times its coefficient); terms of one piece, power and rate are merged (amplitudes added in the order they came: a mode's as
 //! they come, then across modes by a sort of the keys). The
 //! terms of one rate, whatever their power, are given one start (the latest of theirs, where the
 //! last of their components' series ends: a term from an earlier start keeps the steps before it
 //! as a short term of its own), so that each rate's sequence `w_n = s^m` is formed once,
-//! [`PBLOCK`] times at a time as an anchor times a table of the powers `s^j` (no recurrence
-//! accumulates within a block), its powers' `w_n m^i` from it, and each output takes `sum_i
-//! Re(amp_i w_n m^i)` over the rate's powers in one pass over the block (a loop vectorised over
+//! [`PBLOCK`] times at a time as a table of the powers `s^j` (formed by doubling; no
+//! recurrence accumulates within a block), the block's anchor `s^(PBLOCK b)` carried by the
+//! amplitudes, and each output takes `sum_i Re(amp_i anchor s^j m^i)` over the rate's powers
+//! whose amplitude for it is not 0 in one pass over the block (a loop vectorised over
 //! the times, compiled for AVX2 where the CPU has it, without fused multiply-add; the last,
 //! partial block taken as a whole one and its tail dropped, the same operations). Where the
-//! closed form cancels (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is
-//! [`exp_poly_integral`], time by time, once per mode, component and time for all the powers
-//! the recipes take (the recipes of one mode share their components). The unwanted outputs are
+//! closed form cancels (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is the series
+//! of [`exp_poly_integral`], time by time, once per mode, component and time for all the powers
+//! the recipes take (the recipes of one mode share their components; where `|ra (hi - lo)| <=
+//! 1` by Horner's rule on a table, [`small_exp_poly_integrals`]). The unwanted outputs are
 //! 0, as `Request::with_wrt` documents.
 //!
 //! Nothing depends on the summation order but the last bits: the exact path stays the oracle
@@ -467,8 +471,8 @@ impl Sink<'_> {
 /// The series integrals `int_lo^hi tau^p exp(pre + ra tau) dtau` of one mode by component
 /// (its rates, phase and limit slots: the integrals of one mode share their oscillators, so
 /// their recipes share components and differ in coefficient and powers), at each time once
-/// for every power `p < np` ([`exp_poly_integrals`]: the same numbers as one power at a time,
-/// the series' `G_k` and exponential formed once).
+/// for every power `p < np` ([`small_exp_poly_integrals`] where `|ra (hi - lo)| <= 1`,
+/// otherwise [`exp_poly_integrals`]; the series' `G_k` and exponential formed once).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct SeriesCache {
     /// `(ra, rt, ph)` bits and the limit slots.
@@ -969,11 +973,12 @@ pub(crate) struct BasisWs {
 /// `acc[s * n_t + n] += sum Re(amp_s (n - origin)^pow exp(rate (n - n0)))` over the terms
 /// (sorted by [`merge_poly`]), as a shared basis: each rate group's sequence `w_n = s^(n -
 /// n0)` once, [`PBLOCK`] times at a time as `anchor s^j` (the powers `s^j`, `j < PBLOCK`, formed
-/// once per group by halving, `s^j = s^(j/2) s^(j - j/2)`; the anchor advanced by
-/// `s^PBLOCK`), each of its powers' `w_n (n - origin)^pow` from it, then each output's `sum
-/// Re(amp_s w_n (n - origin)^pow)` over the group's powers, added to the output once (the
-/// powers' products in registers, in increasing power), a loop the compiler vectorises over the
-/// times. Every basis value carries the rounding of a few multiplications (no recurrence
+/// once per group by doubling, `s^(h + q) = s^h s^q` for `q < h`, loops the compiler
+/// vectorises; the anchor advanced by `s^PBLOCK` and multiplied into the amplitudes), then
+/// each output's `sum Re(amp_s anchor s^j (n - origin)^pow)` over the group's powers whose
+/// amplitude for it is not 0 (a zero amplitude's product adds 0: skipped), added to the output
+/// once (the powers' products in registers, in increasing power), a loop the compiler
+/// vectorises over the times. Every basis value carries the rounding of a few multiplications (no recurrence
 /// accumulates over a block). A whole block is formed and multiplied out with its length
 /// known at compile time (fixed arrays: no bounds checks, the loops unrolled, the powers'
 /// count too for up to three), and a power 0 skips its product by 1; only a group's last,
