@@ -277,7 +277,8 @@ pub(crate) fn small_exp_poly_integrals(
 ) -> bool {
     let n = out.len();
     let z = a * (hi - lo);
-    if !(lo >= 0.0 && lo < hi) || n > SMALL_POWS || !(z.norm_sqr() <= 1.0) {
+    let z2 = z.norm_sqr();
+    if !(lo >= 0.0 && lo < hi) || n > SMALL_POWS || z2.is_nan() || z2 > 1.0 {
         return false;
     }
     let c = small_coefs();
