@@ -708,8 +708,19 @@ fn merge_poly(
         let g = (t.n1 as u128) << 64 | (t.origin as u128) << 32 | t.n0 as u128;
         (g, bits(t), t.pow)
     };
-    // the latest start of each rate group (the terms sorted by group)
+    // the latest start of each rate group (the terms sorted by group); the buffers sized at
+    // once (a fresh workspace grows them without reallocating)
+    let n = terms.len();
     scratch.groups.clear();
+    scratch.groups.reserve(n);
+    scratch.items.clear();
+    scratch.items.reserve(2 * n);
+    scratch.order.clear();
+    scratch.order.reserve(2 * n);
+    scratch.terms.clear();
+    scratch.terms.reserve(n);
+    scratch.amps.clear();
+    scratch.amps.reserve(n * n_sel);
     scratch
         .groups
         .extend(terms.iter().enumerate().map(|(i, t)| (rkey(t), t.n0, i)));
@@ -966,8 +977,9 @@ impl Deps {
 pub(crate) struct BasisWs {
     /// `(n - origin)^pow` on a group's range, `[pow][n]`.
     mp: Vec<f64>,
-    /// The outputs a rate group's amplitudes reach (nonzero), in increasing order.
-    nz: Vec<usize>,
+    /// The outputs a rate group's amplitudes reach (nonzero), in increasing order, each with
+    /// the count and places in the group of its powers whose amplitude is not 0.
+    nz: Vec<(usize, usize, [usize; MAX_POLY])>,
 }
 
 /// `acc[s * n_t + n] += sum Re(amp_s (n - origin)^pow exp(rate (n - n0)))` over the terms
@@ -1109,13 +1121,23 @@ fn sum_pterms_base(
                 h *= 2;
             }
             let sb = Complex64::new(pr[PBLOCK / 2], pi[PBLOCK / 2]).powu(2);
+            // the outputs the group reaches, each with its powers whose amplitude for it is
+            // not 0 (a product by a zero amplitude adds a zero: skipped, the same numbers)
             bws.nz.clear();
-            bws.nz.extend((0..n_sel).filter(|&o| {
-                group.iter().any(|t| {
+            for o in 0..n_sel {
+                let mut ks = [0usize; MAX_POLY];
+                let mut nk = 0;
+                for (k, t) in group.iter().enumerate() {
                     let a = amps[t.amps + o];
-                    a.re != 0.0 || a.im != 0.0
-                })
-            }));
+                    if a.re != 0.0 || a.im != 0.0 {
+                        ks[nk] = k;
+                        nk += 1;
+                    }
+                }
+                if nk > 0 {
+                    bws.nz.push((o, nk, ks));
+                }
+            }
             let mut anchor = Complex64::new(1.0, 0.0);
             let mut b0 = n0;
             while b0 < n1 {
@@ -1130,20 +1152,11 @@ fn sum_pterms_base(
                     bws.mp[at..at + PBLOCK].try_into().expect("a block")
                 };
                 let b = (&pr, &pi);
-                for &o in &bws.nz {
-                    // the group's powers whose amplitude for this output is not 0 (a product
-                    // by a zero amplitude adds a zero: skipped, the same numbers), times the
-                    // anchor
-                    let mut ks = [0usize; MAX_POLY];
+                for &(o, nk, ks) in &bws.nz {
+                    // the amplitudes of the output's powers times the anchor
                     let mut av = [Complex64::new(0.0, 0.0); MAX_POLY];
-                    let mut nk = 0;
-                    for (k, t) in group.iter().enumerate() {
-                        let a = amps[t.amps + o];
-                        if a.re != 0.0 || a.im != 0.0 {
-                            ks[nk] = k;
-                            av[nk] = a * anchor;
-                            nk += 1;
-                        }
+                    for (v, &k) in av.iter_mut().zip(&ks[..nk]) {
+                        *v = amps[group[k].amps + o] * anchor;
                     }
                     let amp = |k: usize| av[k];
                     let m = |k: usize| m(ks[k]);
