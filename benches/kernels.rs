@@ -127,8 +127,11 @@ fn slots(c: &mut Criterion) {
 /// Time histories at midspan, `t = 0..8 s` step 0.01 s (801 points), 10 modes, at the means
 /// (`v` = 5 m/s): value only, value and gradient (the goal: under 5 ms), and with the Hessian;
 /// the gradient and the Hessian by the five random parameters only (`order_1_random`,
-/// `order_2_random`: `Request::with_wrt`, what first and second order ask for); beside them the hand-written yardstick's value (`yardstick_value`) and value and gradient in
-/// the five random parameters (`yardstick_grad`), the denominators of the speed ratios.
+/// `order_2_random`: `Request::with_wrt`, what first and second order ask for); the value and
+/// that gradient by `evaluate_into` with one workspace and buffer reused (`order_0_reused`,
+/// `order_1_reused`); beside them the hand-written yardstick's value (`yardstick_value`) and
+/// value and gradient in the five random parameters (`yardstick_grad`), the denominators of the
+/// speed ratios.
 fn history(c: &mut Criterion) {
     let p = means();
     let times: Vec<f64> = (0..=800).map(|k| f64::from(k) * 0.01).collect();
@@ -168,6 +171,23 @@ fn history(c: &mut Criterion) {
                         .with_wrt(&random),
                 )
                 .expect("evaluates")
+            })
+        });
+    }
+    // the same two histories by `evaluate_into`, one workspace and buffer reused across the
+    // calls (what a caller evaluating repeatedly can do; `evaluate` builds both afresh)
+    for (order, wrt) in [(Order::Value, None), (Order::Gradient, Some(&random[..]))] {
+        let n_out = m::MODEL.plan().n_outputs(order);
+        let mut ws = vbi_core::Workspace::default();
+        let mut data = vec![0.0; times.len() * n_out];
+        g.bench_function(format!("order_{}_reused", order.index()), |b| {
+            b.iter(|| {
+                let req = Request::new(black_box(&p), X, &times, 10).with_order(order);
+                let req = match wrt {
+                    Some(w) => req.with_wrt(w),
+                    None => req,
+                };
+                vbi_core::evaluate_into(&m::MODEL, &req, &mut ws, &mut data).expect("evaluates");
             })
         });
     }
