@@ -210,7 +210,7 @@ pub(super) fn value_into(
         let lims = &ws.lims[mi * n_t * stride..(mi + 1) * n_t * stride];
         for r in &ws.recipes {
             let a = map.1[r.integral];
-            each_component(r, &ws.osc, &ws.c, |coef, rt, ra, ph, _| {
+            each_component::<false>(r, &ws.osc, &ws.c, |coef, rt, ra, ph, _| {
                 let comp = Comp {
                     coef,
                     rt,
@@ -356,7 +356,7 @@ pub(super) fn derivs_into(
             if slopes.iter().all(|&a| a == 0.0) {
                 continue;
             }
-            each_component(r, &ws.osc, c, |coef, rt, ra, ph, steps| {
+            each_component::<true>(r, &ws.osc, c, |coef, rt, ra, ph, steps| {
                 let comp = Comp {
                     coef,
                     rt,
@@ -1301,10 +1301,10 @@ fn outer_map(
 /// The most integrals of the value order the lean path takes.
 const MAX_INTS: usize = 8;
 
-/// Calls `f(coef, rate_t, rate_tau, phase)` for each complex exponential component of recipe
-/// `r`, as [`super::components`] expands it (the same operations in the same order, so the
-/// same numbers).
-fn each_component(
+/// Calls `f(coef, rate_t, rate_tau, phase, steps)` for each complex exponential component of
+/// recipe `r`, as [`super::components`] expands it (the same operations in the same order, so
+/// the same numbers); with `STEPS` the rates by oscillator in `steps` (otherwise empty).
+fn each_component<const STEPS: bool>(
     r: &Recipe,
     osc: &[(OscKind, [usize; 3])],
     c: &[f64],
@@ -1332,7 +1332,9 @@ fn each_component(
                 rt += a;
                 ra += b;
                 ph += p;
-                steps.push(Complex64::new(a, 0.0), Complex64::new(b, 0.0));
+                if STEPS {
+                    steps.push(Complex64::new(a, 0.0), Complex64::new(b, 0.0));
+                }
                 continue;
             }
             let s = if pos == 0 || mask & (1 << (pos - 1)) == 0 {
@@ -1345,7 +1347,9 @@ fn each_component(
             rt += dt;
             ra += da;
             ph += dp;
-            steps.push(dt, da);
+            if STEPS {
+                steps.push(dt, da);
+            }
             coef *= factor;
         }
         f(coef, rt, ra, ph, &steps);
