@@ -27,21 +27,25 @@
 //! 6); only the others, the direct outputs, are summed over terms and times. A term `t^k tau^p`
 //! of an integral is, on a run where a limit is `tau = l_0 + d m` and `t = t_0 + h m` (`m`
 //! counted from the run's start), the antiderivative `exp(ra tau) Q_p(tau)` times `t^k`: `sum_i
-//! c_i m^i s^m`, `i <= k + p`. So every component gives one term per power and limit, carrying
-//! the amplitudes of all the wanted outputs (the map's slopes times its coefficient); terms of
-//! one piece, power and rate are merged (amplitudes added in the order they came: a mode's as
+//! c_i m^i s^m`, `i <= k + p`, its rate `ln s = rt h + ra d` summed oscillator by oscillator
+//! ([`OscSteps`]: an oscillator of `t - tau` adds exactly 0 where `d = h`, so the two conjugate
+//! components of a mode's forced response get conjugate bits and merge). So every component
+//! gives one term per power and limit, carrying the amplitudes of all the wanted outputs (the
+//! map's slopes times its coefficient); terms of one piece, power and rate are merged (amplitudes added in the order they came: a mode's as
 //! they come, then across modes by a sort of the keys). The
 //! terms of one rate, whatever their power, are given one start (the latest of theirs, where the
 //! last of their components' series ends: a term from an earlier start keeps the steps before it
 //! as a short term of its own), so that each rate's sequence `w_n = s^m` is formed once,
-//! [`PBLOCK`] times at a time as an anchor times a table of the powers `s^j` (no recurrence
-//! accumulates within a block), its powers' `w_n m^i` from it, and each output takes `sum_i
-//! Re(amp_i w_n m^i)` over the rate's powers in one pass over the block (a loop vectorised over
+//! [`PBLOCK`] times at a time as a table of the powers `s^j` (formed by doubling; no
+//! recurrence accumulates within a block), the block's anchor `s^(PBLOCK b)` carried by the
+//! amplitudes, and each output takes `sum_i Re(amp_i anchor s^j m^i)` over the rate's powers
+//! whose amplitude for it is not 0 in one pass over the block (a loop vectorised over
 //! the times, compiled for AVX2 where the CPU has it, without fused multiply-add; the last,
 //! partial block taken as a whole one and its tail dropped, the same operations). Where the
-//! closed form cancels (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is
-//! [`exp_poly_integral`], time by time, once per mode, component and time for all the powers
-//! the recipes take (the recipes of one mode share their components). The unwanted outputs are
+//! closed form cancels (`|ra (hi - lo)| < 1/2 + p/2`) the component's integral is the series
+//! of [`exp_poly_integral`], time by time, once per mode, component and time for all the powers
+//! the recipes take (the recipes of one mode share their components; where `|ra (hi - lo)| <=
+//! 1` by Horner's rule on a table, [`small_exp_poly_integrals`]). The unwanted outputs are
 //! 0, as `Request::with_wrt` documents.
 //!
 //! Nothing depends on the summation order but the last bits: the exact path stays the oracle
@@ -53,7 +57,7 @@
 use num_complex::Complex64;
 
 use super::{trig_branch, uniform_step, Request, ResponseError, PROGRESS_EVERY};
-use crate::eval::expint::{exp_poly_integral, exp_poly_integrals};
+use crate::eval::expint::{exp_poly_integral, exp_poly_integrals, small_exp_poly_integrals};
 use crate::lower::plan::{Kernels, ModeContext, Order, OscKind, Plan};
 
 /// Steps between two anchors of a recurrence (a power of two).
@@ -131,9 +135,7 @@ pub(crate) struct LeanWs {
     /// The derivative orders' series values at one mode.
     series: SeriesCache,
     merge: MergeWs,
-    /// The wanted outputs' values, `[wanted output][time]`, and the outputs of the row a
-    /// restricted request does not want.
-    cols: Vec<f64>,
+    /// The outputs of the row a restricted request does not want.
     unwanted: Vec<usize>,
 }
 
@@ -208,12 +210,13 @@ pub(super) fn value_into(
         let lims = &ws.lims[mi * n_t * stride..(mi + 1) * n_t * stride];
         for r in &ws.recipes {
             let a = map.1[r.integral];
-            each_component(r, &ws.osc, &ws.c, |coef, rt, ra, ph| {
+            each_component::<false>(r, &ws.osc, &ws.c, |coef, rt, ra, ph, _| {
                 let comp = Comp {
                     coef,
                     rt,
                     ra,
                     ph,
+                    steps: None,
                     a,
                     lo: r.lo,
                     hi: r.hi,
@@ -353,12 +356,13 @@ pub(super) fn derivs_into(
             if slopes.iter().all(|&a| a == 0.0) {
                 continue;
             }
-            each_component(r, &ws.osc, c, |coef, rt, ra, ph| {
+            each_component::<true>(r, &ws.osc, c, |coef, rt, ra, ph, steps| {
                 let comp = Comp {
                     coef,
                     rt,
                     ra,
                     ph,
+                    steps: Some(*steps),
                     a: 1.0,
                     lo: r.lo,
                     hi: r.hi,
@@ -396,14 +400,8 @@ pub(super) fn derivs_into(
     if nd > 0 {
         sum_pterms(&ws.pterms, &ws.amps, nd, &mut ws.basis, &mut ws.acc);
     }
-    // the wanted outputs' columns, then the rows in one pass (the outputs not wanted 0)
-    ws.cols.clear();
-    for s in 0..n_sel {
-        ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
-        let b = ws.base[s];
-        ws.cols.extend(ws.basis.mp.iter().map(|x| b + x));
-    }
-    // the outputs not wanted (`sel` is increasing)
+    // the outputs not wanted (`sel` is increasing) 0, then each wanted output's column into
+    // its place in the rows
     ws.unwanted.clear();
     let mut next = ws.map.sel.iter().peekable();
     for o in 0..n_out {
@@ -411,16 +409,24 @@ pub(super) fn derivs_into(
             ws.unwanted.push(o);
         }
     }
-    for (ti, row) in data.chunks_exact_mut(n_out).enumerate() {
-        for &o in &ws.unwanted {
-            row[o] = 0.0;
+    if !ws.unwanted.is_empty() {
+        for row in data.chunks_exact_mut(n_out) {
+            for &o in &ws.unwanted {
+                row[o] = 0.0;
+            }
         }
-        for (s, &o) in ws.map.sel.iter().enumerate() {
-            row[o] = ws.cols[s * n_t + ti];
+    }
+    let mut finite = true;
+    for (s, &o) in ws.map.sel.iter().enumerate() {
+        ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
+        let b = ws.base[s];
+        for (row, x) in data.chunks_exact_mut(n_out).zip(&ws.basis.mp) {
+            let v = b + x;
+            finite &= v.is_finite();
+            row[o] = v;
         }
     }
     // a non-finite value: the exact path finds it and says where
-    let finite = ws.cols.iter().fold(true, |ok, v| ok & v.is_finite());
     finite.then_some(Ok(()))
 }
 
@@ -465,8 +471,8 @@ impl Sink<'_> {
 /// The series integrals `int_lo^hi tau^p exp(pre + ra tau) dtau` of one mode by component
 /// (its rates, phase and limit slots: the integrals of one mode share their oscillators, so
 /// their recipes share components and differ in coefficient and powers), at each time once
-/// for every power `p < np` ([`exp_poly_integrals`]: the same numbers as one power at a time,
-/// the series' `G_k` and exponential formed once).
+/// for every power `p < np` ([`small_exp_poly_integrals`] where `|ra (hi - lo)| <= 1`,
+/// otherwise [`exp_poly_integrals`]; the series' `G_k` and exponential formed once).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct SeriesCache {
     /// `(ra, rt, ph)` bits and the limit slots.
@@ -537,7 +543,10 @@ impl SeriesCache {
             let v0 = self.vals.len();
             *e = (self.gen, (v0 / np) as u32);
             self.vals.resize(v0 + np, Complex64::new(0.0, 0.0));
-            exp_poly_integrals(c.ra, pre, lo, hi, &mut self.vals[v0..]);
+            let out = &mut self.vals[v0..];
+            if !small_exp_poly_integrals(c.ra, pre, lo, hi, out) {
+                exp_poly_integrals(c.ra, pre, lo, hi, out);
+            }
         }
         self.vals[e.1 as usize * np + p as usize]
     }
@@ -637,7 +646,10 @@ impl Comp {
                         }
                         let e0 = (self.ph + self.rt * t[n] + self.ra * lim(n, slot)).exp();
                         let mut amp0 = self.coef * e0 * sign;
-                        let mut rate = self.rt * h + self.ra * d;
+                        let mut rate = self
+                            .steps
+                            .and_then(|st| st.step(h, d))
+                            .unwrap_or(self.rt * h + self.ra * d);
                         // Re(amp z^n) = Re(conj(amp) conj(z)^n): one of each conjugate pair
                         let conj = rate.im < 0.0;
                         if conj {
@@ -696,8 +708,19 @@ fn merge_poly(
         let g = (t.n1 as u128) << 64 | (t.origin as u128) << 32 | t.n0 as u128;
         (g, bits(t), t.pow)
     };
-    // the latest start of each rate group (the terms sorted by group)
+    // the latest start of each rate group (the terms sorted by group); the buffers sized at
+    // once (a fresh workspace grows them without reallocating)
+    let n = terms.len();
     scratch.groups.clear();
+    scratch.groups.reserve(n);
+    scratch.items.clear();
+    scratch.items.reserve(2 * n);
+    scratch.order.clear();
+    scratch.order.reserve(2 * n);
+    scratch.terms.clear();
+    scratch.terms.reserve(n);
+    scratch.amps.clear();
+    scratch.amps.reserve(n * n_sel);
     scratch
         .groups
         .extend(terms.iter().enumerate().map(|(i, t)| (rkey(t), t.n0, i)));
@@ -954,18 +977,20 @@ impl Deps {
 pub(crate) struct BasisWs {
     /// `(n - origin)^pow` on a group's range, `[pow][n]`.
     mp: Vec<f64>,
-    /// The outputs a rate group's amplitudes reach (nonzero), in increasing order.
-    nz: Vec<usize>,
+    /// The outputs a rate group's amplitudes reach (nonzero), in increasing order, each with
+    /// the count and places in the group of its powers whose amplitude is not 0.
+    nz: Vec<(usize, usize, [usize; MAX_POLY])>,
 }
 
 /// `acc[s * n_t + n] += sum Re(amp_s (n - origin)^pow exp(rate (n - n0)))` over the terms
 /// (sorted by [`merge_poly`]), as a shared basis: each rate group's sequence `w_n = s^(n -
 /// n0)` once, [`PBLOCK`] times at a time as `anchor s^j` (the powers `s^j`, `j < PBLOCK`, formed
-/// once per group by halving, `s^j = s^(j/2) s^(j - j/2)`; the anchor advanced by
-/// `s^PBLOCK`), each of its powers' `w_n (n - origin)^pow` from it, then each output's `sum
-/// Re(amp_s w_n (n - origin)^pow)` over the group's powers, added to the output once (the
-/// powers' products in registers, in increasing power), a loop the compiler vectorises over the
-/// times. Every basis value carries the rounding of a few multiplications (no recurrence
+/// once per group by doubling, `s^(h + q) = s^h s^q` for `q < h`, loops the compiler
+/// vectorises; the anchor advanced by `s^PBLOCK` and multiplied into the amplitudes), then
+/// each output's `sum Re(amp_s anchor s^j (n - origin)^pow)` over the group's powers whose
+/// amplitude for it is not 0 (a zero amplitude's product adds 0: skipped), added to the output
+/// once (the powers' products in registers, in increasing power), a loop the compiler
+/// vectorises over the times. Every basis value carries the rounding of a few multiplications (no recurrence
 /// accumulates over a block). A whole block is formed and multiplied out with its length
 /// known at compile time (fixed arrays: no bounds checks, the loops unrolled, the powers'
 /// count too for up to three), and a power 0 skips its product by 1; only a group's last,
@@ -1035,7 +1060,6 @@ fn sum_pterms_base(
     let n_t = acc.len() / n_sel.max(1);
     // the powers of the step and the block's basis
     let (mut pr, mut pi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
-    let (mut br, mut bi) = ([0.0f64; PBLOCK], [0.0f64; PBLOCK]);
     let mut tmp = [0.0f64; PBLOCK];
     let mut i = 0;
     while i < terms.len() {
@@ -1081,45 +1105,67 @@ fn sum_pterms_base(
             let s = rate.exp();
             (pr[0], pi[0]) = (1.0, 0.0);
             (pr[1], pi[1]) = (s.re, s.im);
-            for q in 2..PBLOCK.min(n1 - n0) {
-                let (a, b) = (q >> 1, q - (q >> 1));
-                pr[q] = pr[a] * pr[b] - pi[a] * pi[b];
-                pi[q] = pr[a] * pi[b] + pi[a] * pr[b];
+            // by doubling: s^(h + q) = s^h s^q for q < h (a loop the compiler vectorises)
+            let len = PBLOCK.min(n1 - n0);
+            let mut h = 2;
+            while h < len {
+                let (a, b) = (pr[h / 2], pi[h / 2]);
+                let (sr, si) = (a * a - b * b, 2.0 * a * b);
+                let (lo_r, hi_r) = pr.split_at_mut(h);
+                let (lo_i, hi_i) = pi.split_at_mut(h);
+                let w = h.min(len - h);
+                for q in 0..w {
+                    hi_r[q] = sr * lo_r[q] - si * lo_i[q];
+                    hi_i[q] = sr * lo_i[q] + si * lo_r[q];
+                }
+                h *= 2;
             }
             let sb = Complex64::new(pr[PBLOCK / 2], pi[PBLOCK / 2]).powu(2);
+            // the outputs the group reaches, each with its powers whose amplitude for it is
+            // not 0 (a product by a zero amplitude adds a zero: skipped, the same numbers)
             bws.nz.clear();
-            bws.nz.extend((0..n_sel).filter(|&o| {
-                group.iter().any(|t| {
+            for o in 0..n_sel {
+                let mut ks = [0usize; MAX_POLY];
+                let mut nk = 0;
+                for (k, t) in group.iter().enumerate() {
                     let a = amps[t.amps + o];
-                    a.re != 0.0 || a.im != 0.0
-                })
-            }));
+                    if a.re != 0.0 || a.im != 0.0 {
+                        ks[nk] = k;
+                        nk += 1;
+                    }
+                }
+                if nk > 0 {
+                    bws.nz.push((o, nk, ks));
+                }
+            }
             let mut anchor = Complex64::new(1.0, 0.0);
             let mut b0 = n0;
             while b0 < n1 {
                 let w = (n1 - b0).min(PBLOCK);
                 let off = b0 - g0;
-                let (ar, ai) = (anchor.re, anchor.im);
                 // the whole block (the lengths known: no bounds checks, the loops unrolled and
-                // vectorised); a power 0 multiplies by 1 (the same bits), skipped; the last,
+                // vectorised) on the table of powers, the block's anchor carried by the
+                // amplitudes; a power 0 multiplies by 1 (the same bits), skipped; the last,
                 // partial block as a whole one, its tail dropped (the same operations)
-                for q in 0..PBLOCK {
-                    br[q] = ar * pr[q] - ai * pi[q];
-                    bi[q] = ar * pi[q] + ai * pr[q];
-                }
                 let m = |k: usize| -> &[f64; PBLOCK] {
                     let at = group[k].pow as usize * row + off;
                     bws.mp[at..at + PBLOCK].try_into().expect("a block")
                 };
-                let z = group[0].pow == 0;
-                let b = (&br, &bi);
-                for &o in &bws.nz {
-                    let amp = |k: usize| amps[group[k].amps + o];
+                let b = (&pr, &pi);
+                for &(o, nk, ks) in &bws.nz {
+                    // the amplitudes of the output's powers times the anchor
+                    let mut av = [Complex64::new(0.0, 0.0); MAX_POLY];
+                    for (v, &k) in av.iter_mut().zip(&ks[..nk]) {
+                        *v = amps[group[k].amps + o] * anchor;
+                    }
+                    let amp = |k: usize| av[k];
+                    let m = |k: usize| m(ks[k]);
+                    let z = group[ks[0]].pow == 0;
                     // (a macro, not a closure: a closure is compiled apart, without AVX2)
                     macro_rules! run {
                         ($out:expr) => {{
                             let out: &mut [f64; PBLOCK] = $out;
-                            match (group.len(), z) {
+                            match (nk, z) {
                                 (1, true) => block_out::<1, true>(out, [amp(0)], b, [m(0)]),
                                 (1, false) => block_out::<1, false>(out, [amp(0)], b, [m(0)]),
                                 (2, true) => {
@@ -1145,10 +1191,10 @@ fn sum_pterms_base(
                                         let mut v = out[q];
                                         for k in 0..n {
                                             let (a, m) = (amp(k), m(k)[q]);
-                                            let (x, y) = if group[k].pow == 0 {
-                                                (br[q], bi[q])
+                                            let (x, y) = if group[ks[k]].pow == 0 {
+                                                (pr[q], pi[q])
                                             } else {
-                                                (br[q] * m, bi[q] * m)
+                                                (pr[q] * m, pi[q] * m)
                                             };
                                             v += a.re * x - a.im * y;
                                         }
@@ -1255,14 +1301,14 @@ fn outer_map(
 /// The most integrals of the value order the lean path takes.
 const MAX_INTS: usize = 8;
 
-/// Calls `f(coef, rate_t, rate_tau, phase)` for each complex exponential component of recipe
-/// `r`, as [`super::components`] expands it (the same operations in the same order, so the
-/// same numbers).
-fn each_component(
+/// Calls `f(coef, rate_t, rate_tau, phase, steps)` for each complex exponential component of
+/// recipe `r`, as [`super::components`] expands it (the same operations in the same order, so
+/// the same numbers); with `STEPS` the rates by oscillator in `steps` (otherwise empty).
+fn each_component<const STEPS: bool>(
     r: &Recipe,
     osc: &[(OscKind, [usize; 3])],
     c: &[f64],
-    mut f: impl FnMut(Complex64, Complex64, Complex64, Complex64),
+    mut f: impl FnMut(Complex64, Complex64, Complex64, Complex64, &OscSteps),
 ) {
     let zero = Complex64::new(0.0, 0.0);
     let osc = &osc[r.osc0..r.osc1];
@@ -1278,6 +1324,7 @@ fn each_component(
             coef *= 2.0;
         }
         let (mut rt, mut ra, mut ph) = (zero, zero, zero);
+        let mut steps = OscSteps::default();
         let mut pos = 0;
         for &(kind, [sa, sb, sp]) in osc {
             let (a, b, p) = (c[sa], c[sb], c[sp]);
@@ -1285,6 +1332,9 @@ fn each_component(
                 rt += a;
                 ra += b;
                 ph += p;
+                if STEPS {
+                    steps.push(Complex64::new(a, 0.0), Complex64::new(b, 0.0));
+                }
                 continue;
             }
             let s = if pos == 0 || mask & (1 << (pos - 1)) == 0 {
@@ -1297,9 +1347,46 @@ fn each_component(
             rt += dt;
             ra += da;
             ph += dp;
+            if STEPS {
+                steps.push(dt, da);
+            }
             coef *= factor;
         }
-        f(coef, rt, ra, ph);
+        f(coef, rt, ra, ph, &steps);
+    }
+}
+
+/// The most oscillators of a term whose step rates [`OscSteps`] forms oscillator by
+/// oscillator; a term with more takes `rt h + ra d`.
+const MAX_OSC: usize = 6;
+
+/// A component's exponent rates by oscillator, `(rate_t, rate_tau)` each, in the order
+/// [`each_component`] adds them up into `(rt, ra)`.
+#[derive(Clone, Copy, Debug, Default)]
+struct OscSteps {
+    n: usize,
+    r: [(Complex64, Complex64); MAX_OSC],
+}
+
+impl OscSteps {
+    fn push(&mut self, rt: Complex64, ra: Complex64) {
+        if let Some(x) = self.r.get_mut(self.n) {
+            *x = (rt, ra);
+        }
+        self.n += 1;
+    }
+
+    /// The rate of a step, `rt h + ra d` (`d` the limit's step), summed oscillator by
+    /// oscillator, `sum (rt_o h + ra_o d)`: an oscillator of `t - tau` (`rt_o = -ra_o`, as
+    /// the engine lowers `sin(w (t - tau))`) adds exactly 0 where `d = h`, so the two
+    /// components of a mode's forced response, whose rates are conjugate, get conjugate
+    /// bits (with `rt h + ra d` their imaginary parts, a difference of large numbers, differ
+    /// in the last bits, and their terms do not merge). `None` beyond [`MAX_OSC`].
+    fn step(&self, h: f64, d: f64) -> Option<Complex64> {
+        let r = self.r.get(..self.n)?;
+        Some(r.iter().fold(Complex64::new(0.0, 0.0), |s, &(rt, ra)| {
+            s + (rt * h + ra * d)
+        }))
     }
 }
 
@@ -1319,6 +1406,9 @@ struct Comp {
     rt: Complex64,
     ra: Complex64,
     ph: Complex64,
+    /// The rates by oscillator, from which the derivative orders form a step's rate
+    /// ([`OscSteps::step`]; the value's path takes `rt h + ra d`).
+    steps: Option<OscSteps>,
     a: f64,
     lo: usize,
     hi: usize,
