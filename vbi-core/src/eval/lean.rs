@@ -275,6 +275,51 @@ pub(super) fn derivs_into(
     ws: &mut LeanWs,
     data: &mut [f64],
 ) -> Option<Result<(), ResponseError>> {
+    derivs_sums(k, req, ws)?;
+    let n_out = k.plan().n_outputs(req.order);
+    // a non-finite value: the exact path finds it and says where
+    write_rows(ws, n_out, data, |d, v| *d = v).then_some(Ok(()))
+}
+
+/// What [`derivs_history`] gives.
+pub(super) enum Derivs {
+    /// The lean path does not apply (nothing was computed into a history).
+    Declined,
+    /// The history, every entry written; `true` where every entry is finite.
+    Written(Vec<f64>, bool),
+}
+
+/// [`derivs_into`] into a new history (`req.times.len() * n_outputs` entries) built without
+/// zeroing it first: the lean path writes every entry once.
+pub(super) fn derivs_history(k: &dyn Kernels, req: &Request<'_>, ws: &mut LeanWs) -> Derivs {
+    if derivs_sums(k, req, ws).is_none() {
+        return Derivs::Declined;
+    }
+    let n_out = k.plan().n_outputs(req.order);
+    let n = req.times.len() * n_out;
+    let mut data: Vec<f64> = Vec::with_capacity(n);
+    let slots = &mut data.spare_capacity_mut()[..n];
+    if cfg!(debug_assertions) {
+        // poisoned, so that a slot left unwritten shows (the tests compare every entry)
+        slots.iter_mut().for_each(|d| {
+            d.write(f64::NAN);
+        });
+    }
+    let finite = write_rows(ws, n_out, slots, |d, v| {
+        d.write(v);
+    });
+    // SAFETY: `write_rows` writes every one of the first `n` slots: its rows are
+    // `slots.chunks_exact_mut(n_out)`, `n / n_out = req.times.len()` of them, each zipped
+    // with a column of `req.times.len()` entries (asserted there), and in each row every
+    // output `o < n_out` is either wanted (in `sel`, increasing, every entry below `n_out`)
+    // and written from its column, or not and written 0.
+    unsafe { data.set_len(n) };
+    Derivs::Written(data, finite)
+}
+
+/// The sums of [`derivs_into`] into `ws` (`ws.acc`, `ws.base`, `ws.deps`, `ws.map.sel`), or
+/// `None` where the lean path does not apply.
+fn derivs_sums(k: &dyn Kernels, req: &Request<'_>, ws: &mut LeanWs) -> Option<()> {
     let plan = k.plan();
     let order = req.order;
     if order == Order::Value || req.road.is_some() {
@@ -400,6 +445,15 @@ pub(super) fn derivs_into(
     if nd > 0 {
         sum_pterms(&ws.pterms, &ws.amps, nd, &mut ws.basis, &mut ws.acc);
     }
+    Some(())
+}
+
+/// The rows of the history (`n_out` entries each, `data.len() / n_out` rows, as many as the
+/// times) from the sums [`derivs_sums`] left in `ws`, each entry by `set` once: the outputs
+/// not wanted 0, each wanted one from its column. `true` where every entry is finite.
+fn write_rows<T>(ws: &mut LeanWs, n_out: usize, data: &mut [T], set: impl Fn(&mut T, f64)) -> bool {
+    let n_t = ws.t.len();
+    assert_eq!(data.len(), n_t * n_out, "a row at every time");
     // the outputs not wanted (`sel` is increasing) 0, then each wanted output's column into
     // its place in the rows
     ws.unwanted.clear();
@@ -412,22 +466,22 @@ pub(super) fn derivs_into(
     if !ws.unwanted.is_empty() {
         for row in data.chunks_exact_mut(n_out) {
             for &o in &ws.unwanted {
-                row[o] = 0.0;
+                set(&mut row[o], 0.0);
             }
         }
     }
     let mut finite = true;
     for (s, &o) in ws.map.sel.iter().enumerate() {
         ws.deps.output(s, &ws.acc, n_t, &mut ws.basis.mp);
+        assert_eq!(ws.basis.mp.len(), n_t, "a column at every time");
         let b = ws.base[s];
         for (row, x) in data.chunks_exact_mut(n_out).zip(&ws.basis.mp) {
             let v = b + x;
             finite &= v.is_finite();
-            row[o] = v;
+            set(&mut row[o], v);
         }
     }
-    // a non-finite value: the exact path finds it and says where
-    finite.then_some(Ok(()))
+    finite
 }
 
 /// Where [`Comp::add_poly`] puts its terms (their amplitudes in `amps`; a term equal to one of
@@ -2213,7 +2267,9 @@ mod tests {
         Engine::from_source(&src, "smooth_fixed_span.vbi").expect("model compiles")
     }
 
-    /// The lean derivative history and the exact one, or `None` where the lean path declines.
+    /// The lean derivative history and the exact one, or `None` where the lean path declines;
+    /// the lean history built without zeroing ([`derivs_history`], its slots poisoned with NaN
+    /// in a debug build) is the one into a zeroed buffer to the bit, and [`crate::evaluate`]'s.
     fn both_derivs(k: &dyn Kernels, req: &Request<'_>) -> (Option<Vec<f64>>, Vec<f64>) {
         let n = req.times.len() * k.plan().n_outputs(req.order);
         let mut lean = vec![0.0; n];
@@ -2221,6 +2277,17 @@ mod tests {
             r.expect("finite");
             lean
         });
+        let bits = |d: &[f64]| d.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        match (&got, derivs_history(k, req, &mut LeanWs::default())) {
+            (Some(into), Derivs::Written(fresh, finite)) => {
+                assert!(finite);
+                assert_eq!(bits(&fresh), bits(into), "written without zeroing");
+                let via = crate::evaluate(k, req).expect("evaluates");
+                assert_eq!(bits(&via.data), bits(into), "through evaluate");
+            }
+            (None, Derivs::Declined) => {}
+            _ => panic!("derivs_history and derivs_into disagree"),
+        }
         let mut exact = vec![0.0; n];
         exact_into(k, req, &mut Workspace::default(), &mut exact).expect("evaluates");
         if req.wrt.is_some() {

@@ -856,7 +856,47 @@ pub fn evaluate(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseE
         });
     }
     check_response_index(req)?;
+    let smooth = req
+        .road
+        .filter(|r| k.plan().uses_road && !r.is_empty())
+        .is_none();
+    if smooth && req.order != Order::Value {
+        // what `superposed_into` does on a smooth road (the lean derivatives, else the exact
+        // path), the lean history built without zeroing it first
+        return derivs_history(k, req);
+    }
     history(k, req, |ws, data| superposed_into(k, req, true, ws, data))
+}
+
+/// [`evaluate`]'s derivatives on a smooth road: the lean history where it applies and is
+/// finite, otherwise the exact path's (which reports a non-finite result).
+fn derivs_history(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseError> {
+    let n_out = checked(k, req)?;
+    let mut ws = Workspace::default();
+    let (mut data, done) = match lean::derivs_history(k, req, &mut ws.lean) {
+        lean::Derivs::Written(data, finite) => (data, finite),
+        lean::Derivs::Declined => (vec![0.0; req.times.len() * n_out], false),
+    };
+    if !done {
+        // the entries a restricted request does not want are 0 after `mask_wrt`
+        exact_into(k, req, &mut ws, &mut data)?;
+        mask_wrt(k.plan(), req, &mut data);
+    }
+    Ok(History {
+        times: req.times.to_vec(),
+        order: req.order,
+        n_out,
+        data,
+    })
+}
+
+/// Validates the inputs; the number of outputs per time.
+fn checked(k: &dyn Kernels, req: &Request<'_>) -> Result<usize, ResponseError> {
+    let plan = k.plan();
+    validate(plan, req.params, req.times, req.modes)?;
+    check_requirements(k, req.params, req.x)?;
+    check_wrt(plan, req)?;
+    Ok(plan.n_outputs(req.order))
 }
 
 /// Validates the inputs, runs `fill` on a fresh workspace and buffer, and wraps the result.
@@ -866,10 +906,7 @@ fn history(
     fill: impl FnOnce(&mut Workspace, &mut [f64]) -> Result<(), ResponseError>,
 ) -> Result<History, ResponseError> {
     let plan = k.plan();
-    validate(plan, req.params, req.times, req.modes)?;
-    check_requirements(k, req.params, req.x)?;
-    check_wrt(plan, req)?;
-    let n_out = plan.n_outputs(req.order);
+    let n_out = checked(k, req)?;
     let mut data = vec![0.0; req.times.len() * n_out];
     let mut ws = Workspace::default();
     fill(&mut ws, &mut data)?;
