@@ -52,7 +52,8 @@
 //! (`tests` below compare them). Anything the paths do not cover (a non-uniform grid, a road
 //! for the derivatives, powers of `t` or `tau` in a value term, a derivative's term with `k + p >
 //! 8`, an outer map that reads `t` or is not affine, a non-finite result) returns
-//! `None` and the caller takes the exact path.
+//! `None` and the caller takes the exact path. [`crate::evaluate`]'s history on a smooth road
+//! is built by [`history`] without zeroing it first: the lean paths write every entry once.
 
 use num_complex::Complex64;
 
@@ -183,6 +184,14 @@ pub(super) fn value_into(
     ws: &mut LeanWs,
     data: &mut [f64],
 ) -> Option<Result<(), ResponseError>> {
+    let base = value_sums(k, req, ws)?;
+    // a non-finite value: the exact path finds it and says where
+    write_values(ws, base, data, |d, v| *d = v).then_some(Ok(()))
+}
+
+/// The value history's sums into `ws.acc` (`ws.t.len()` of them) and their common base, or
+/// `None` where the lean value path does not apply.
+fn value_sums(k: &dyn Kernels, req: &Request<'_>, ws: &mut LeanWs) -> Option<f64> {
     let plan = k.plan();
     if req.order != Order::Value || req.road.is_some() || !k.outer_time_free(Order::Value) {
         return None;
@@ -233,11 +242,20 @@ pub(super) fn value_into(
     }
     merge(&mut ws.terms);
     sum_terms(&ws.terms, &mut ws.lanes, &mut ws.acc);
+    Some(base)
+}
+
+/// The value at every time (`data`, as many entries as the times) from the sums
+/// [`value_sums`] left in `ws`, each entry by `set` once. `true` where every value is finite.
+fn write_values<T>(ws: &LeanWs, base: f64, data: &mut [T], set: impl Fn(&mut T, f64)) -> bool {
+    assert_eq!(data.len(), ws.acc.len(), "a value at every time");
+    let mut finite = true;
     for (d, a) in data.iter_mut().zip(&ws.acc) {
-        *d = base + a;
+        let v = base + a;
+        finite &= v.is_finite();
+        set(d, v);
     }
-    // a non-finite value: the exact path finds it and says where
-    data.iter().all(|v| v.is_finite()).then_some(Ok(()))
+    finite
 }
 
 /// The most coefficients of a component's polynomial in the time index (`t^k tau^p`: `k + p +
@@ -281,40 +299,71 @@ pub(super) fn derivs_into(
     write_rows(ws, n_out, data, |d, v| *d = v).then_some(Ok(()))
 }
 
-/// What [`derivs_history`] gives.
-pub(super) enum Derivs {
+/// What [`history`] gives.
+pub(super) enum Lean {
     /// The lean path does not apply (nothing was computed into a history).
     Declined,
     /// The history, every entry written; `true` where every entry is finite.
     Written(Vec<f64>, bool),
 }
 
-/// [`derivs_into`] into a new history (`req.times.len() * n_outputs` entries) built without
-/// zeroing it first: the lean path writes every entry once.
-pub(super) fn derivs_history(k: &dyn Kernels, req: &Request<'_>, ws: &mut LeanWs) -> Derivs {
-    if derivs_sums(k, req, ws).is_none() {
-        return Derivs::Declined;
+/// [`value_into`] or [`derivs_into`] (by `req.order`) into a new history
+/// (`req.times.len() * n_outputs` entries) built without zeroing it first: the lean paths
+/// write every entry once.
+pub(super) fn history(k: &dyn Kernels, req: &Request<'_>, ws: &mut LeanWs) -> Lean {
+    if req.order == Order::Value {
+        value_history(k, req, ws)
+    } else {
+        derivs_history(k, req, ws)
     }
-    let n_out = k.plan().n_outputs(req.order);
-    let n = req.times.len() * n_out;
+}
+
+/// `n` slots for a new history, poisoned with NaN in a debug build so that a slot left
+/// unwritten shows (the tests compare every entry).
+fn slots(n: usize) -> Vec<f64> {
     let mut data: Vec<f64> = Vec::with_capacity(n);
-    let slots = &mut data.spare_capacity_mut()[..n];
     if cfg!(debug_assertions) {
-        // poisoned, so that a slot left unwritten shows (the tests compare every entry)
-        slots.iter_mut().for_each(|d| {
+        data.spare_capacity_mut()[..n].iter_mut().for_each(|d| {
             d.write(f64::NAN);
         });
     }
-    let finite = write_rows(ws, n_out, slots, |d, v| {
+    data
+}
+
+/// [`history`] of the value.
+fn value_history(k: &dyn Kernels, req: &Request<'_>, ws: &mut LeanWs) -> Lean {
+    let Some(base) = value_sums(k, req, ws) else {
+        return Lean::Declined;
+    };
+    let n = req.times.len();
+    let mut data = slots(n);
+    let finite = write_values(ws, base, &mut data.spare_capacity_mut()[..n], |d, v| {
+        d.write(v);
+    });
+    // SAFETY: `write_values` writes every one of the first `n` slots: one per time, `n` of
+    // them (asserted there)
+    unsafe { data.set_len(n) };
+    Lean::Written(data, finite)
+}
+
+/// [`history`] of the derivatives.
+fn derivs_history(k: &dyn Kernels, req: &Request<'_>, ws: &mut LeanWs) -> Lean {
+    if derivs_sums(k, req, ws).is_none() {
+        return Lean::Declined;
+    }
+    let n_out = k.plan().n_outputs(req.order);
+    let n = req.times.len() * n_out;
+    let mut data = slots(n);
+    let finite = write_rows(ws, n_out, &mut data.spare_capacity_mut()[..n], |d, v| {
         d.write(v);
     });
     // SAFETY: `write_rows` writes every one of the first `n` slots: its rows are
-    // `slots.chunks_exact_mut(n_out)`, `n / n_out = req.times.len()` of them, each zipped
-    // with a column of `req.times.len()` entries (asserted there), and in each row every
+    // `chunks_exact_mut(n_out)` of them, `n / n_out = req.times.len()` rows (asserted there),
+    // each zipped with a column of `req.times.len()` entries (asserted), and in each row every
     // output `o < n_out` is either wanted (in `sel`, increasing, every entry below `n_out`)
     // and written from its column, or not and written 0.
     unsafe { data.set_len(n) };
-    Derivs::Written(data, finite)
+    Lean::Written(data, finite)
 }
 
 /// The sums of [`derivs_into`] into `ws` (`ws.acc`, `ws.base`, `ws.deps`, `ws.map.sel`), or
@@ -1875,9 +1924,27 @@ mod tests {
             r.expect("finite");
             lean
         });
+        same_history(k, req, got.as_deref());
         let mut exact = vec![0.0; n];
         exact_into(k, req, &mut Workspace::default(), &mut exact).expect("evaluates");
         (got, exact)
+    }
+
+    /// The lean history built without zeroing ([`history`], its slots poisoned with NaN in a
+    /// debug build) is `into` (the one into a zeroed buffer, `None` where the lean path
+    /// declines) to the bit, and so is [`crate::evaluate`]'s.
+    fn same_history(k: &dyn Kernels, req: &Request<'_>, into: Option<&[f64]>) {
+        let bits = |d: &[f64]| d.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        match (into, history(k, req, &mut LeanWs::default())) {
+            (Some(into), Lean::Written(fresh, finite)) => {
+                assert!(finite);
+                assert_eq!(bits(&fresh), bits(into), "written without zeroing");
+                let via = crate::evaluate(k, req).expect("evaluates");
+                assert_eq!(bits(&via.data), bits(into), "through evaluate");
+            }
+            (None, Lean::Declined) => {}
+            _ => panic!("history and the lean path into a buffer disagree"),
+        }
     }
 
     /// The worst difference relative to the history's largest value.
@@ -2267,9 +2334,8 @@ mod tests {
         Engine::from_source(&src, "smooth_fixed_span.vbi").expect("model compiles")
     }
 
-    /// The lean derivative history and the exact one, or `None` where the lean path declines;
-    /// the lean history built without zeroing ([`derivs_history`], its slots poisoned with NaN
-    /// in a debug build) is the one into a zeroed buffer to the bit, and [`crate::evaluate`]'s.
+    /// The lean derivative history and the exact one, or `None` where the lean path declines
+    /// (checked against [`history`] by `same_history`).
     fn both_derivs(k: &dyn Kernels, req: &Request<'_>) -> (Option<Vec<f64>>, Vec<f64>) {
         let n = req.times.len() * k.plan().n_outputs(req.order);
         let mut lean = vec![0.0; n];
@@ -2277,17 +2343,7 @@ mod tests {
             r.expect("finite");
             lean
         });
-        let bits = |d: &[f64]| d.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        match (&got, derivs_history(k, req, &mut LeanWs::default())) {
-            (Some(into), Derivs::Written(fresh, finite)) => {
-                assert!(finite);
-                assert_eq!(bits(&fresh), bits(into), "written without zeroing");
-                let via = crate::evaluate(k, req).expect("evaluates");
-                assert_eq!(bits(&via.data), bits(into), "through evaluate");
-            }
-            (None, Derivs::Declined) => {}
-            _ => panic!("derivs_history and derivs_into disagree"),
-        }
+        same_history(k, req, got.as_deref());
         let mut exact = vec![0.0; n];
         exact_into(k, req, &mut Workspace::default(), &mut exact).expect("evaluates");
         if req.wrt.is_some() {

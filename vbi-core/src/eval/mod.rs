@@ -856,29 +856,30 @@ pub fn evaluate(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseE
         });
     }
     check_response_index(req)?;
-    let smooth = req
+    if req
         .road
         .filter(|r| k.plan().uses_road && !r.is_empty())
-        .is_none();
-    if smooth && req.order != Order::Value {
-        // what `superposed_into` does on a smooth road (the lean derivatives, else the exact
-        // path), the lean history built without zeroing it first
-        return derivs_history(k, req);
+        .is_none()
+    {
+        // what `superposed_into` does on a smooth road (the lean paths, else the exact one),
+        // the lean history built without zeroing it first
+        return smooth_history(k, req);
     }
     history(k, req, |ws, data| superposed_into(k, req, true, ws, data))
 }
 
-/// [`evaluate`]'s derivatives on a smooth road: the lean history where it applies and is
-/// finite, otherwise the exact path's (which reports a non-finite result).
-fn derivs_history(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseError> {
+/// [`evaluate`] on a smooth road: the lean history where it applies and is finite, otherwise
+/// the exact path's (which reports a non-finite result).
+fn smooth_history(k: &dyn Kernels, req: &Request<'_>) -> Result<History, ResponseError> {
     let n_out = checked(k, req)?;
     let mut ws = Workspace::default();
-    let (mut data, done) = match lean::derivs_history(k, req, &mut ws.lean) {
-        lean::Derivs::Written(data, finite) => (data, finite),
-        lean::Derivs::Declined => (vec![0.0; req.times.len() * n_out], false),
+    let (mut data, done) = match lean::history(k, req, &mut ws.lean) {
+        lean::Lean::Written(data, finite) => (data, finite),
+        lean::Lean::Declined => (vec![0.0; req.times.len() * n_out], false),
     };
     if !done {
-        // the entries a restricted request does not want are 0 after `mask_wrt`
+        // it zeroes `data` first; the entries a restricted request does not want are 0 after
+        // `mask_wrt`
         exact_into(k, req, &mut ws, &mut data)?;
         mask_wrt(k.plan(), req, &mut data);
     }
