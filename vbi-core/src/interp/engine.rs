@@ -14,7 +14,7 @@ use crate::lower::coupled::{self, LoweredSystem, SystemFn};
 use crate::lower::plan::{
     IntegralPlan, Kernels, ModeContext, Order, OscPlan, ParamMeta, Plan, Requirement, TermPlan,
 };
-use crate::lower::system::{Coupled, SystemPlan};
+use crate::lower::system::{member_rows_mode_by_mode, Coupled, SystemPlan};
 use crate::lower::{self, LowerError, Lowered};
 use crate::symbolic::build::{self, Derived, ModelIr};
 use crate::symbolic::diff::Differ;
@@ -731,20 +731,8 @@ impl Coupled for Engine {
                 let n_shapes = self.system().n_shapes();
                 mc.rows[order.index()].run_modes(&io, modes, cache, shapes, n_shapes, out)
             }
-            None => {
-                // the trait's default: mode by mode
-                if modes == 0 {
-                    return;
-                }
-                let n = out.len() / modes;
-                let ns = self.system().n_shapes();
-                let mut mj = *m;
-                for i in 0..modes {
-                    let sh = shapes.get(i * ns..(i + 1) * ns).unwrap_or(&[]);
-                    self.member_rows_with(order, &mj, t, sh, &mut out[i * n..(i + 1) * n]);
-                    mj.j += 1.0;
-                }
-            }
+            // the rows interpreted: the trait's default, mode by mode (without a cache)
+            None => member_rows_mode_by_mode(self, order, m, t, modes, cache, shapes, out),
         }
     }
 }

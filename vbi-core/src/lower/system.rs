@@ -256,19 +256,35 @@ pub trait Coupled: Sync {
         shapes: &[f64],
         out: &mut [f64],
     ) {
-        if modes == 0 {
-            return;
-        }
-        let (len, n) = (cache.len() / modes, out.len() / modes);
-        let ns = 2 * self.system().n_angles;
-        let mut mj = *m;
-        for i in 0..modes {
-            let sh = shapes.get(i * ns..(i + 1) * ns).unwrap_or(&[]);
-            let o = &mut out[i * n..(i + 1) * n];
-            self.member_rows_cached(order, &mj, t, &cache[i * len..(i + 1) * len], sh, o);
-            mj.j += 1.0;
-        }
+        member_rows_mode_by_mode(self, order, m, t, modes, cache, shapes, out);
     }
     /// For each road argument `a`: `u_a` (slot `2a`) and `du_a/dt` (slot `2a + 1`) at time `t`.
     fn road_args(&self, order: Order, m: &ModeContext<'_>, t: f64, out: &mut [f64]);
+}
+
+/// [`Coupled::member_rows_cached_modes`] by one [`Coupled::member_rows_cached`] call per mode
+/// (the trait's default, and the fallback of an implementation whose own form does not apply).
+#[allow(clippy::too_many_arguments)]
+pub fn member_rows_mode_by_mode<C: Coupled + ?Sized>(
+    sys: &C,
+    order: Order,
+    m: &ModeContext<'_>,
+    t: f64,
+    modes: usize,
+    cache: &[f64],
+    shapes: &[f64],
+    out: &mut [f64],
+) {
+    if modes == 0 {
+        return;
+    }
+    let (len, n) = (cache.len() / modes, out.len() / modes);
+    let ns = 2 * sys.system().n_angles;
+    let mut mj = *m;
+    for i in 0..modes {
+        let sh = shapes.get(i * ns..(i + 1) * ns).unwrap_or(&[]);
+        let o = &mut out[i * n..(i + 1) * n];
+        sys.member_rows_cached(order, &mj, t, &cache[i * len..(i + 1) * len], sh, o);
+        mj.j += 1.0;
+    }
 }
