@@ -458,6 +458,15 @@ fn inputs<'a>(m: &ModeContext<'a>, t: f64, c: &'a [f64], ints: &'a [f64]) -> Inp
     }
 }
 
+/// [`inputs`] without the road: for the functions that do not read it (limits, the coupled
+/// models' rows and their cache).
+fn roadless_inputs<'a>(m: &ModeContext<'a>, t: f64, c: &'a [f64], ints: &'a [f64]) -> Inputs<'a> {
+    Inputs {
+        road: None,
+        ..inputs(m, t, c, ints)
+    }
+}
+
 /// Whether output `output` of a closed-form engine's outer expressions does not depend on `t`
 /// ([`Lowered::outputs_time_free`], one output).
 fn output_time_free(e: &Engine, output: usize) -> bool {
@@ -523,10 +532,7 @@ impl Kernels for Engine {
         match &self.compiled {
             // limits do not read the road
             Some(k) => {
-                let io = Inputs {
-                    road: None,
-                    ..inputs(m, t, &[], &[])
-                };
+                let io = roadless_inputs(m, t, &[], &[]);
                 k.limits[order.index()].run(&io, l)
             }
             None => self.interpreted().limits(order, m, t, l),
@@ -599,10 +605,7 @@ impl Engine {
         {
             Some(ps) => {
                 // coupled models' rows read neither the road (a column) nor the slots
-                let io = Inputs {
-                    road: None,
-                    ..inputs(m, t, &[], shapes)
-                };
+                let io = roadless_inputs(m, t, &[], shapes);
                 ps[order.index()].run(&io, out)
             }
             None => self.interpreted().system_fn(f, order, m, t, shapes, out),
@@ -680,10 +683,7 @@ impl Coupled for Engine {
     fn member_cache(&self, order: Order, m: &ModeContext<'_>, cache: &mut [f64]) {
         if let Some(mc) = self.member_cached() {
             // the parts read neither `t` nor the road nor the mode shapes
-            let io = Inputs {
-                road: None,
-                ..inputs(m, f64::NAN, &[], &[])
-            };
+            let io = roadless_inputs(m, f64::NAN, &[], &[]);
             mc.cache[order.index()].run(&io, cache);
         }
     }
@@ -699,10 +699,7 @@ impl Coupled for Engine {
     ) {
         match self.member_cached() {
             Some(mc) => {
-                let io = Inputs {
-                    road: None,
-                    ..inputs(m, t, cache, shapes)
-                };
+                let io = roadless_inputs(m, t, cache, shapes);
                 mc.rows[order.index()].run(&io, out)
             }
             None => self.member_rows_with(order, m, t, shapes, out),
@@ -724,10 +721,7 @@ impl Coupled for Engine {
     ) {
         match self.member_cached() {
             Some(mc) => {
-                let io = Inputs {
-                    road: None,
-                    ..inputs(m, t, &[], &[])
-                };
+                let io = roadless_inputs(m, t, &[], &[]);
                 let n_shapes = self.system().n_shapes();
                 mc.rows[order.index()].run_modes(&io, modes, cache, shapes, n_shapes, out)
             }
